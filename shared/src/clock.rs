@@ -1,0 +1,26 @@
+//! The one clock every process agrees on: `CLOCK_MONOTONIC` in nanoseconds.
+//!
+//! `std::time::Instant` reads the same clock but hides the raw value, and latency between
+//! processes needs the raw value in the sample header.
+
+/// Nanoseconds of `CLOCK_MONOTONIC`; comparable across processes on one machine.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn never_goes_backwards() {
+        let a = super::monotonic_ns();
+        let b = super::monotonic_ns();
+        assert!(b >= a);
+        assert!(a > 0);
+    }
+}

@@ -1,0 +1,523 @@
+//! Mission configuration: TOML, every field checked while parsing, unknown fields refused.
+//!
+//! A mission file has the tables `[mission]`, `[timing]`, `[world]` (with `[[world.obstacle]]`),
+//! `[plant]`, `[camera]`, `[target]`, `[predictor]` (with `[predictor.lm]`), `[planner]`,
+//! `[afcs]` and `[launcher]`; every table and field but the obstacles has a default, shown by
+//! `oats config --defaults`. Units: metres, seconds, radians; `_deg` fields are degrees.
+
+mod checked;
+mod error;
+
+pub use checked::{Finite, Fraction, NonNegative, Point, Positive, Size2};
+pub use error::ConfigError;
+
+use crate::world::{BoxObstacle, World};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A box obstacle as written in a file (checked), convertible to [`BoxObstacle`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    pub center: Point<2>,
+    pub size: Size2,
+    pub height: Positive,
+    #[serde(default = "zero")]
+    pub yaw_deg: Finite,
+}
+
+fn zero() -> Finite {
+    Finite(0.0)
+}
+
+impl From<&ObstacleConfig> for BoxObstacle {
+    fn from(o: &ObstacleConfig) -> Self {
+        BoxObstacle::new(o.center.0, o.size.0, o.height.0, o.yaw_deg.0)
+    }
+}
+
+/// `[world]`: the obstacles of the flight area.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldConfig {
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<ObstacleConfig>,
+}
+
+impl WorldConfig {
+    pub fn world(&self) -> World {
+        World::new(self.obstacles.iter().map(BoxObstacle::from).collect())
+    }
+}
+
+/// `[planner]`: the path planner of paper §III. Defaults are the paper's (λ = 0.1, r = 1,
+/// N_s = 32) where it gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// ξ, the gain of the attractive well (eq. 1).
+    pub xi: Positive,
+    /// Weight of the attractive potential in U_total.
+    pub attractive_weight: Positive,
+    /// Weight of the repulsive potentials in U_total.
+    pub repulsive_weight: Positive,
+    /// Superquadric exponent m (vertical rounding, eq. 2).
+    pub m: Positive,
+    /// Superquadric exponent n (horizontal rounding, eq. 2).
+    pub n: Positive,
+    /// Distance beyond the envelope at which the repulsion has faded to zero, metres.
+    pub influence: Positive,
+    /// N_s, the number of samples on the circle (§III-C).
+    pub samples: u32,
+    /// r, the radius of the sample circle, metres.
+    pub radius: Positive,
+    /// λ, the step length, metres.
+    pub step: Positive,
+    /// m of the progress monitor: the window, in steps (§III-D).
+    pub progress_window: u32,
+    /// μ, overfly factor: A_max = μ H_o, in [1.2, 2] as in the paper.
+    pub overfly_factor: Positive,
+    /// Cruise altitude above ground, metres.
+    pub cruise_altitude: Positive,
+    /// Smallest allowed distance to any box, metres.
+    pub safety_margin: Positive,
+    /// Steps after which a plan gives up.
+    pub max_steps: u32,
+    /// Distance at which the goal counts as reached, metres.
+    pub goal_tolerance: Positive,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            xi: Positive(1.0),
+            attractive_weight: Positive(1.0),
+            repulsive_weight: Positive(1.0),
+            m: Positive(2.0),
+            n: Positive(2.0),
+            influence: Positive(1.0),
+            samples: 32,
+            radius: Positive(1.0),
+            step: Positive(0.1),
+            progress_window: 20,
+            overfly_factor: Positive(1.5),
+            cruise_altitude: Positive(1.0),
+            safety_margin: Positive(0.2),
+            max_steps: 20_000,
+            goal_tolerance: Positive(0.1),
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Checks between fields; the error names the field.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if self.samples < 4 {
+            return Err(("planner.samples", format!("expected at least 4, got {}", self.samples)));
+        }
+        if self.progress_window < 2 {
+            return Err((
+                "planner.progress_window",
+                format!("expected at least 2, got {}", self.progress_window),
+            ));
+        }
+        if !(1.0..=4.0).contains(&self.overfly_factor.0) || self.overfly_factor.0 <= 1.0 {
+            return Err((
+                "planner.overfly_factor",
+                format!("expected more than 1 and at most 4 (paper: 1.2 to 2), got {}", self.overfly_factor),
+            ));
+        }
+        if self.step.0 > self.radius.0 {
+            return Err(("planner.step", format!("step {} exceeds the sample radius {}", self.step, self.radius)));
+        }
+        if self.max_steps == 0 {
+            return Err(("planner.max_steps", "expected at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// `[mission]`: what the mission is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MissionSection {
+    pub name: String,
+    /// `track` (follow the estimated target) or `goto` (fly to `goal`).
+    pub kind: MissionKind,
+    /// Simulated duration, seconds.
+    pub duration_s: Positive,
+    pub seed: u64,
+    /// Fixed goal of a go-to mission, `[x, y, z]`.
+    pub goal: Option<Point<3>>,
+}
+
+impl Default for MissionSection {
+    fn default() -> Self {
+        MissionSection {
+            name: "mission".into(),
+            kind: MissionKind::Track,
+            duration_s: Positive(120.0),
+            seed: 1,
+            goal: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissionKind {
+    Track,
+    Goto,
+}
+
+/// `[timing]`: the tick and the two timing modes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingConfig {
+    /// Simulated seconds per tick.
+    pub dt_s: Positive,
+    /// Deadline after which a service treats an input as stale, seconds of wall time.
+    pub input_deadline_s: Positive,
+}
+
+impl Default for TimingConfig {
+    fn default() -> Self {
+        TimingConfig {
+            dt_s: Positive(0.05),
+            input_deadline_s: Positive(0.5),
+        }
+    }
+}
+
+/// `[plant]`: the helicopter's dynamics, wind and GPS.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    pub start: Point<3>,
+    pub max_speed_mps: Positive,
+    pub max_climb_mps: Positive,
+    pub max_accel_mps2: Positive,
+    /// Time constant of the velocity-tracking lag.
+    pub velocity_tau_s: Positive,
+    /// Time constant of the yaw-rate lag.
+    pub yaw_tau_s: Positive,
+    /// Steady wind `[east, north]`, m/s.
+    pub wind_mps: Point<2>,
+    /// Standard deviation of the gusts, m/s.
+    pub gust_std_mps: NonNegative,
+    /// Standard deviation of the GPS position noise, metres.
+    pub gps_noise_m: NonNegative,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        PlantConfig {
+            start: Point([0.0, 0.0, 1.0]),
+            max_speed_mps: Positive(8.0),
+            max_climb_mps: Positive(3.0),
+            max_accel_mps2: Positive(4.0),
+            velocity_tau_s: Positive(0.4),
+            yaw_tau_s: Positive(0.3),
+            wind_mps: Point([0.0, 0.0]),
+            gust_std_mps: NonNegative(0.3),
+            gps_noise_m: NonNegative(0.2),
+        }
+    }
+}
+
+/// `[camera]`: the gimballed camera of the tracker.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Full field of view, degrees: the footprint radius is altitude × tan(fov/2).
+    pub fov_deg: Positive,
+    /// Standard deviation of the measured target position, metres.
+    pub noise_m: NonNegative,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            fov_deg: Positive(90.0),
+            noise_m: NonNegative(0.05),
+        }
+    }
+}
+
+/// `[target]`: how the ground target moves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TargetConfig {
+    /// `figure8`, `car`, `aversive` or `replay`.
+    pub behaviour: String,
+    pub start: Point<2>,
+    /// Typical speed, m/s.
+    pub speed_mps: Positive,
+    /// CSV track (`t,x,y`) for `replay`.
+    pub track_file: Option<String>,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        TargetConfig {
+            behaviour: "car".into(),
+            start: Point([0.0, 0.0]),
+            speed_mps: Positive(2.0),
+            track_file: None,
+        }
+    }
+}
+
+/// `[predictor.lm]`: Levenberg-Marquardt training, with MATLAB `trainlm`'s names and defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LmConfig {
+    pub mu: Positive,
+    pub mu_dec: Positive,
+    pub mu_inc: Positive,
+    pub mu_max: Positive,
+    pub epochs: u32,
+    pub goal: NonNegative,
+    pub min_grad: NonNegative,
+    pub max_fail: u32,
+}
+
+impl Default for LmConfig {
+    fn default() -> Self {
+        LmConfig {
+            mu: Positive(1e-3),
+            mu_dec: Positive(0.1),
+            mu_inc: Positive(10.0),
+            mu_max: Positive(1e10),
+            epochs: 1000,
+            goal: NonNegative(1e-5),
+            min_grad: NonNegative(1e-7),
+            max_fail: 6,
+        }
+    }
+}
+
+/// `[predictor]`: the trajectory predictor of paper §IV.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictorConfig {
+    /// d, the variable delay, ticks.
+    pub delay: u32,
+    /// N_buff, the coordinate buffer, samples.
+    pub buffer: u32,
+    /// Running E_6d (metres) above which retraining starts.
+    pub retrain_error_m: Positive,
+    /// Hidden this long, the target is declared lost, seconds.
+    pub lost_after_s: Positive,
+    pub lm: LmConfig,
+}
+
+impl Default for PredictorConfig {
+    fn default() -> Self {
+        PredictorConfig {
+            delay: 5,
+            buffer: 500,
+            retrain_error_m: Positive(0.5),
+            lost_after_s: Positive(20.0),
+            lm: LmConfig::default(),
+        }
+    }
+}
+
+/// `[afcs]`: the bridge from waypoints to motion commands.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AfcsConfig {
+    /// Distance at which a waypoint counts as reached, metres.
+    pub arrival_radius_m: Positive,
+    /// Setpoints older than this (simulated seconds) make the bridge hover.
+    pub stale_after_s: Positive,
+}
+
+impl Default for AfcsConfig {
+    fn default() -> Self {
+        AfcsConfig {
+            arrival_radius_m: Positive(0.3),
+            stale_after_s: Positive(0.5),
+        }
+    }
+}
+
+/// When a service is restarted (systemd's `Restart=`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    Never,
+    OnFailure,
+    Always,
+}
+
+/// `[launcher]`: supervision, with systemd's and dora's names.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LauncherConfig {
+    pub restart: RestartPolicy,
+    /// First restart delay, seconds; doubles up to `max_restart_delay_s`.
+    pub restart_delay_s: Positive,
+    pub max_restart_delay_s: Positive,
+    /// At most `max_restarts` restarts of one service within `restart_window_s`.
+    pub max_restarts: u32,
+    pub restart_window_s: Positive,
+    /// A service whose heartbeat is older than this is replaced (systemd's `WatchdogSec`).
+    pub health_check_timeout_s: Positive,
+}
+
+impl Default for LauncherConfig {
+    fn default() -> Self {
+        LauncherConfig {
+            restart: RestartPolicy::OnFailure,
+            restart_delay_s: Positive(0.1),
+            max_restart_delay_s: Positive(2.0),
+            max_restarts: 5,
+            restart_window_s: Positive(60.0),
+            health_check_timeout_s: Positive(1.0),
+        }
+    }
+}
+
+/// A whole mission file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MissionConfig {
+    pub mission: MissionSection,
+    pub timing: TimingConfig,
+    pub world: WorldConfig,
+    pub plant: PlantConfig,
+    pub camera: CameraConfig,
+    pub target: TargetConfig,
+    pub predictor: PredictorConfig,
+    pub planner: PlannerConfig,
+    pub afcs: AfcsConfig,
+    pub launcher: LauncherConfig,
+}
+
+impl MissionConfig {
+    /// Parses and checks mission TOML; `file` only names the source in errors.
+    pub fn parse(file: &Path, source: &str) -> Result<Self, ConfigError> {
+        let config: MissionConfig =
+            toml::from_str(source).map_err(|e| ConfigError::from_toml(file, source, &e))?;
+        config.check(file, source)?;
+        Ok(config)
+    }
+
+    /// Reads, parses and checks a mission file.
+    pub fn load(file: &Path) -> Result<Self, ConfigError> {
+        let source = read(file)?;
+        Self::parse(file, &source)
+    }
+
+    fn check(&self, file: &Path, source: &str) -> Result<(), ConfigError> {
+        self.planner
+            .check()
+            .map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
+        if self.predictor.delay == 0 {
+            return Err(ConfigError::field(file, source, "predictor.delay", "expected at least 1"));
+        }
+        if (self.predictor.buffer as usize) < 8 * self.predictor.delay as usize {
+            return Err(ConfigError::field(
+                file,
+                source,
+                "predictor.buffer",
+                format!(
+                    "buffer {} is too short for delay {}: a training pair spans 12·d = {} samples",
+                    self.predictor.buffer,
+                    self.predictor.delay,
+                    12 * self.predictor.delay
+                ),
+            ));
+        }
+        if self.mission.kind == MissionKind::Goto && self.mission.goal.is_none() {
+            return Err(ConfigError::field(
+                file,
+                source,
+                "mission.kind",
+                "a goto mission needs mission.goal = [x, y, z]",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Reads a configuration file into a string, with a located error.
+pub fn read(file: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(file).map_err(|e| ConfigError::file(file, format!("cannot read: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn parse(src: &str) -> Result<MissionConfig, ConfigError> {
+        MissionConfig::parse(Path::new("m.toml"), src)
+    }
+
+    #[test]
+    fn empty_file_is_the_defaults() {
+        assert_eq!(parse("").unwrap(), MissionConfig::default());
+    }
+
+    #[test]
+    fn obstacles_parse_into_the_world() {
+        let c = parse("[[world.obstacle]]\ncenter = [1, 2]\nsize = [3, 4]\nheight = 5\nyaw_deg = 30\n").unwrap();
+        let w = c.world.world();
+        assert_eq!(w.obstacles, vec![BoxObstacle::new([1.0, 2.0], [3.0, 4.0], 5.0, 30.0)]);
+    }
+
+    #[test]
+    fn unknown_field_is_located() {
+        let e = parse("[planner]\nstep = 0.1\nstpe = 0.2\n").unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (3, "planner.stpe"), "{e}");
+        assert!(e.message.contains("unknown field"), "{e}");
+    }
+
+    #[test]
+    fn negative_size_is_located() {
+        let e = parse("[[world.obstacle]]\ncenter = [0, 0]\nsize = [-1, 2]\nheight = 1\n").unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (3, "world.obstacle[0].size"), "{e}");
+        assert!(e.message.contains("-1"), "{e}");
+    }
+
+    #[test]
+    fn nan_is_located() {
+        let e = parse("[planner]\nxi = nan\n").unwrap_err();
+        assert_eq!((e.line, e.column, e.field.as_str()), (2, 6, "planner.xi"), "{e}");
+        assert!(e.message.contains("NaN"), "{e}");
+    }
+
+    #[test]
+    fn cross_field_checks_name_the_field() {
+        let e = parse("[planner]\nsamples = 2\n").unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (2, "planner.samples"), "{e}");
+        let e = parse("[mission]\nkind = \"goto\"\n").unwrap_err();
+        assert_eq!(e.field, "mission.kind");
+    }
+
+    #[test]
+    fn malformed_toml_is_located() {
+        let e = parse("[planner\nxi = 1\n").unwrap_err();
+        assert_eq!(e.line, 1, "{e}");
+    }
+
+    proptest! {
+        #[test]
+        fn no_input_panics_the_parser(src in "\\PC{0,200}") {
+            let _ = parse(&src);
+        }
+
+        #[test]
+        fn mutated_valid_files_never_panic(cut in 0usize..160, junk in "[\\[\\]=\"a-z0-9.\\n -]{0,12}") {
+            let valid = "[mission]\nname = \"x\"\n[planner]\nstep = 0.1\n[[world.obstacle]]\ncenter = [0, 0]\nsize = [1, 1]\nheight = 2\n";
+            let cut = cut.min(valid.len());
+            let src = format!("{}{}{}", &valid[..cut], junk, &valid[cut..]);
+            if let Err(e) = parse(&src) {
+                prop_assert!(!e.message.is_empty());
+            }
+        }
+    }
+}

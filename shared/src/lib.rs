@@ -1,0 +1,26 @@
+//! `oats-shared`: the wire contract and the mesh runtime of the OATS onboard mesh.
+//!
+//! Every process of the mesh links this crate and nothing else of the others' code:
+//! - [`wire`]: the fixed-size `#[repr(C)]` samples, one type per topic, each starting
+//!   with the common [`wire::Header`];
+//! - [`topic`]: topic names bound to their payload types;
+//! - [`mesh`], [`pubsub`], [`service_loop`], [`shutdown`]: opening an isolated mesh
+//!   instance, typed publishers/subscribers that wake readers, and the blocking service loop;
+//! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
+//!   and the world geometry it describes.
+
+pub mod clock;
+pub mod config;
+pub mod mesh;
+pub mod pubsub;
+pub mod service_loop;
+pub mod shutdown;
+pub mod topic;
+pub mod validate;
+pub mod wire;
+pub mod world;
+
+pub use mesh::{Mesh, MeshError, MeshId};
+pub use pubsub::{MeshPublisher, MeshSubscriber, ReaderKind};
+pub use service_loop::{LoopEvent, ServiceLoop};
+pub use validate::{Invalid, Validate};

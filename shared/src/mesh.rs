@@ -1,0 +1,255 @@
+//! One isolated mesh instance: an iceoryx2 node whose resources carry the mesh's own prefix
+//! and live under the mesh's own root folder.
+//!
+//! Two meshes with different ids never see each other's services, even with equal topic
+//! names (DESIGN.md: same prefix = cross-talk). Each process of a mesh opens one [`Mesh`].
+
+use crate::pubsub::{MeshPublisher, MeshSubscriber, ReaderKind};
+use crate::topic::Topic;
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+use std::fmt;
+use std::path::PathBuf;
+
+/// Environment variable that moves every mesh's root folder (default `/tmp/oats-mesh`).
+pub const ROOT_ENV: &str = "OATS_MESH_ROOT";
+/// Folder under which each mesh instance keeps its iceoryx2 files, one sub-folder per id.
+pub const DEFAULT_ROOT: &str = "/tmp/oats-mesh";
+/// Where iceoryx2 puts shared memory; files there carry the mesh prefix.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// Anything that went wrong talking to the mesh, with what was being done.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshError {
+    pub context: String,
+    pub cause: String,
+}
+
+impl MeshError {
+    pub fn new(context: impl Into<String>, cause: impl fmt::Display) -> Self {
+        MeshError {
+            context: context.into(),
+            cause: cause.to_string(),
+        }
+    }
+}
+
+impl fmt::Display for MeshError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.context, self.cause)
+    }
+}
+
+impl std::error::Error for MeshError {}
+
+/// The id of a mesh instance: 1 to 40 characters of `[A-Za-z0-9-]`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct MeshId(String);
+
+impl MeshId {
+    pub fn new(id: &str) -> Result<Self, MeshError> {
+        let ok = !id.is_empty()
+            && id.len() <= 40
+            && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
+        if ok {
+            Ok(MeshId(id.to_string()))
+        } else {
+            Err(MeshError::new(
+                format!("invalid mesh id {id:?}"),
+                "use 1 to 40 characters of letters, digits and '-'",
+            ))
+        }
+    }
+
+    /// A fresh id, unique on this machine: pid and monotonic time.
+    pub fn unique(stem: &str) -> Self {
+        let stem: String = stem
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
+            .take(16)
+            .collect();
+        let nanos = crate::clock::monotonic_ns() % 1_000_000_000_000;
+        MeshId(format!("{stem}-{}-{nanos}", std::process::id()))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The iceoryx2 prefix of every resource of this mesh.
+    pub fn prefix(&self) -> String {
+        format!("oats_{}_", self.0)
+    }
+
+    /// The folder of this mesh's iceoryx2 files (not the shared memory).
+    pub fn root_dir(&self) -> PathBuf {
+        let base = std::env::var_os(ROOT_ENV)
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_ROOT));
+        base.join(&self.0)
+    }
+
+    /// The iceoryx2 configuration that isolates this mesh.
+    pub fn iceoryx_config(&self) -> Result<Config, MeshError> {
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(self.prefix().as_bytes())
+            .map_err(|e| MeshError::new("mesh prefix", format!("{e:?}")))?;
+        let root = format!("{}/", self.root_dir().display());
+        let root = Path::new(root.as_bytes())
+            .map_err(|e| MeshError::new(format!("mesh root folder {root}"), format!("{e:?}")))?;
+        config.global.set_root_path(&root);
+        Ok(config)
+    }
+
+    /// Files of this mesh that exist now: shared memory and the root folder's files.
+    /// Empty once every process of the mesh has exited and [`MeshId::remove_files`] ran.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let prefix = self.prefix();
+        let mut found = Vec::new();
+        if let Ok(entries) = std::fs::read_dir(SHM_DIR) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    found.push(e.path());
+                }
+            }
+        }
+        collect_files(&self.root_dir(), &mut found);
+        found
+    }
+
+    /// Removes what iceoryx2 leaves after a clean exit (its `global_mgmt` file and empty
+    /// folders) and what dead nodes left. Call only when no process of the mesh is running.
+    pub fn remove_files(&self) {
+        for f in self.files() {
+            let _ = std::fs::remove_file(&f);
+        }
+        let _ = std::fs::remove_dir_all(self.root_dir());
+    }
+}
+
+fn collect_files(dir: &std::path::Path, out: &mut Vec<PathBuf>) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                collect_files(&p, out);
+            } else {
+                out.push(p);
+            }
+        }
+    }
+}
+
+impl fmt::Display for MeshId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Silences iceoryx2 below warnings unless the user asks for more with `IOX2_LOG_LEVEL`.
+pub fn quiet_iceoryx_logs() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// A process's membership of one mesh instance.
+pub struct Mesh {
+    id: MeshId,
+    config: Config,
+    node: Node<ipc::Service>,
+}
+
+impl fmt::Debug for Mesh {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Mesh").field("id", &self.id).finish()
+    }
+}
+
+impl Mesh {
+    /// Joins mesh `id` as node `node_name`. Stale resources of dead nodes of this mesh are
+    /// removed while the node is created (iceoryx2's `cleanup_dead_nodes_on_creation`).
+    pub fn open(id: &MeshId, node_name: &str) -> Result<Self, MeshError> {
+        quiet_iceoryx_logs();
+        let config = id.iceoryx_config()?;
+        std::fs::create_dir_all(id.root_dir())
+            .map_err(|e| MeshError::new(format!("create {}", id.root_dir().display()), e))?;
+        let name = NodeName::new(node_name)
+            .map_err(|e| MeshError::new(format!("node name {node_name:?}"), format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| MeshError::new(format!("join mesh {id} as {node_name}"), e))?;
+        Ok(Mesh {
+            id: id.clone(),
+            config,
+            node,
+        })
+    }
+
+    pub fn id(&self) -> &MeshId {
+        &self.id
+    }
+
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// A publisher on topic `T` that wakes its readers.
+    pub fn publisher<T: Topic>(&self) -> Result<MeshPublisher<T::Payload>, MeshError> {
+        MeshPublisher::open(&self.node, T::NAME, T::WAKES_READERS)
+    }
+
+    /// A subscriber on topic `T`, attachable to a [`crate::ServiceLoop`].
+    pub fn subscriber<T: Topic>(
+        &self,
+        kind: ReaderKind,
+    ) -> Result<MeshSubscriber<T::Payload>, MeshError> {
+        MeshSubscriber::open(&self.node, T::NAME, kind)
+    }
+
+    /// Names and states of the nodes of this mesh: `(name, pid, alive)`.
+    pub fn nodes(&self) -> Result<Vec<NodeInfo>, MeshError> {
+        let mut nodes = Vec::new();
+        Node::<ipc::Service>::list(&self.config, |state| {
+            match &state {
+                NodeState::Alive(view) => nodes.push(NodeInfo::from_view(view, true)),
+                NodeState::Dead(view) => nodes.push(NodeInfo::from_view(view, false)),
+                _ => {}
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| MeshError::new("list nodes", format!("{e:?}")))?;
+        Ok(nodes)
+    }
+
+    /// Removes the resources of nodes whose process died. Returns how many were cleaned.
+    pub fn cleanup_dead_nodes(&self) -> usize {
+        self.node.try_cleanup_dead_nodes().cleanups as usize
+    }
+}
+
+/// One node of a mesh, as `Node::list` sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeInfo {
+    pub name: String,
+    pub pid: u32,
+    pub alive: bool,
+}
+
+impl NodeInfo {
+    fn from_view<V: NodeView>(view: &V, alive: bool) -> Self {
+        let (name, pid) = view
+            .details()
+            .as_ref()
+            .map(|d| (d.name().to_string(), d.process_id().value() as u32))
+            .unwrap_or_default();
+        NodeInfo { name, pid, alive }
+    }
+}
+
+use iceoryx2::node::NodeView;

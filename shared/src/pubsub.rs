@@ -1,0 +1,281 @@
+//! Typed publishers and subscribers of one topic: an iceoryx2 publish-subscribe service for
+//! the samples plus an event service of the same name that wakes blocked readers.
+//!
+//! Every topic's service is a ring (safe overflow): a publisher never blocks on a slow reader,
+//! so an inspector can never slow the loop. Each reader counts what it lost from the gaps in
+//! the header's `sequence`, and what it rejected as invalid; a reader that must lose nothing
+//! (the flight recorder) takes the full buffer and is kept in step by the lockstep handshake.
+
+use crate::clock::monotonic_ns;
+use crate::mesh::MeshError;
+use crate::validate::Validate;
+use crate::wire::Stamped;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use std::cell::Cell;
+use std::fmt::Debug;
+
+/// Largest buffer a reader may ask for, per topic (samples).
+pub const MAX_READER_BUFFER: usize = 1024;
+/// Readers (subscribers) one topic allows: the services, the recorder, inspectors.
+pub const MAX_READERS: usize = 8;
+/// Writers one topic allows: its service, a restarted one not yet cleaned, replay, tests.
+pub const MAX_WRITERS: usize = 4;
+/// Processes that may open one topic.
+pub const MAX_NODES: usize = 16;
+
+/// How much a reader keeps when it falls behind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReaderKind {
+    /// Keeps up to [`MAX_READER_BUFFER`] samples: for readers that must see every sample.
+    Lossless,
+    /// Keeps only the newest few samples: monitors that may drop and must never slow the loop.
+    Lossy,
+}
+
+impl ReaderKind {
+    fn buffer(self) -> usize {
+        match self {
+            ReaderKind::Lossless => MAX_READER_BUFFER,
+            ReaderKind::Lossy => 4,
+        }
+    }
+}
+
+/// What a reader has seen so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ReaderStats {
+    /// Valid samples handed to the caller.
+    pub received: u64,
+    /// Samples refused by [`Validate`] (non-finite floats, unknown codes).
+    pub rejected: u64,
+    /// Samples overwritten before they were read (gaps in `sequence`).
+    pub dropped: u64,
+}
+
+impl std::ops::AddAssign for ReaderStats {
+    fn add_assign(&mut self, o: Self) {
+        self.received += o.received;
+        self.rejected += o.rejected;
+        self.dropped += o.dropped;
+    }
+}
+
+fn service_name(topic: &str) -> Result<ServiceName, MeshError> {
+    ServiceName::new(topic).map_err(|e| MeshError::new(format!("topic name {topic}"), format!("{e:?}")))
+}
+
+fn open_pubsub<T: ZeroCopySend + Debug + 'static>(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, MeshError>
+{
+    node.service_builder(&service_name(topic)?)
+        .publish_subscribe::<T>()
+        .enable_safe_overflow(true)
+        .subscriber_max_buffer_size(MAX_READER_BUFFER)
+        .history_size(0)
+        .max_subscribers(MAX_READERS)
+        .max_publishers(MAX_WRITERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| MeshError::new(format!("open topic {topic}"), e))
+}
+
+fn open_event(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, MeshError> {
+    node.service_builder(&service_name(topic)?)
+        .event()
+        .max_nodes(MAX_NODES)
+        .max_listeners(MAX_READERS)
+        .max_notifiers(MAX_WRITERS)
+        .open_or_create()
+        .map_err(|e| MeshError::new(format!("open wake-up event of {topic}"), e))
+}
+
+/// Writes samples of one topic and wakes its readers.
+pub struct MeshPublisher<T: ZeroCopySend + Debug + 'static> {
+    topic: &'static str,
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Option<Notifier<ipc::Service>>,
+    sequence: Cell<u64>,
+}
+
+impl<T: ZeroCopySend + Stamped + Copy + Debug + 'static> MeshPublisher<T> {
+    pub(crate) fn open(
+        node: &Node<ipc::Service>,
+        topic: &'static str,
+        wakes_readers: bool,
+    ) -> Result<Self, MeshError> {
+        let publisher = open_pubsub::<T>(node, topic)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| MeshError::new(format!("create publisher on {topic}"), e))?;
+        let notifier = if wakes_readers {
+            Some(
+                open_event(node, topic)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| MeshError::new(format!("create notifier on {topic}"), e))?,
+            )
+        } else {
+            None
+        };
+        Ok(MeshPublisher {
+            topic,
+            publisher,
+            notifier,
+            sequence: Cell::new(0),
+        })
+    }
+
+    /// Stamps `sequence` and `publish_ns` into the header, writes the sample into shared
+    /// memory and wakes the readers. Returns the stamped header.
+    pub fn publish(&self, mut payload: T) -> Result<crate::wire::Header, MeshError> {
+        let seq = self.sequence.get();
+        self.sequence.set(seq + 1);
+        let header = payload.header_mut();
+        header.sequence = seq;
+        header.publish_ns = monotonic_ns();
+        let header = *header;
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| MeshError::new(format!("loan a sample on {}", self.topic), e))?;
+        sample
+            .write_payload(payload)
+            .send()
+            .map_err(|e| MeshError::new(format!("send on {}", self.topic), e))?;
+        if let Some(n) = &self.notifier {
+            n.notify()
+                .map_err(|e| MeshError::new(format!("wake readers of {}", self.topic), e))?;
+        }
+        Ok(header)
+    }
+
+    /// Samples published so far.
+    pub fn published(&self) -> u64 {
+        self.sequence.get()
+    }
+}
+
+/// Reads samples of one topic; attach it to a [`crate::ServiceLoop`] to block until one arrives.
+pub struct MeshSubscriber<T: ZeroCopySend + Debug + 'static> {
+    topic: &'static str,
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    stats: Cell<ReaderStats>,
+    next_sequence: Cell<Option<u64>>,
+}
+
+impl<T: ZeroCopySend + Debug + 'static> Debug for MeshSubscriber<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MeshSubscriber")
+            .field("topic", &self.topic)
+            .field("stats", &self.stats.get())
+            .finish()
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> FileDescriptorBased for MeshSubscriber<T> {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        self.listener.file_descriptor()
+    }
+}
+
+impl<T: ZeroCopySend + Debug + 'static> SynchronousMultiplexing for MeshSubscriber<T> {}
+
+impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscriber<T> {
+    pub(crate) fn open(
+        node: &Node<ipc::Service>,
+        topic: &'static str,
+        kind: ReaderKind,
+    ) -> Result<Self, MeshError> {
+        let subscriber = open_pubsub::<T>(node, topic)?
+            .subscriber_builder()
+            .buffer_size(kind.buffer())
+            .create()
+            .map_err(|e| MeshError::new(format!("create subscriber on {topic}"), e))?;
+        let listener = open_event(node, topic)?
+            .listener_builder()
+            .create()
+            .map_err(|e| MeshError::new(format!("create listener on {topic}"), e))?;
+        Ok(MeshSubscriber {
+            topic,
+            subscriber,
+            listener,
+            stats: Cell::new(ReaderStats::default()),
+            next_sequence: Cell::new(None),
+        })
+    }
+
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+
+    /// The next valid sample, if one is waiting. Invalid samples are counted and skipped.
+    pub fn take(&self) -> Result<Option<T>, MeshError> {
+        // Consume the wake-ups first: a sample sent after this point is still received below,
+        // and its wake-up only makes one harmless extra pass.
+        self.listener
+            .try_wait(|_| {})
+            .map_err(|e| MeshError::new(format!("read wake-ups of {}", self.topic), e))?;
+        loop {
+            let sample = self
+                .subscriber
+                .receive()
+                .map_err(|e| MeshError::new(format!("receive on {}", self.topic), e))?;
+            let Some(sample) = sample else {
+                return Ok(None);
+            };
+            let payload = *sample.payload();
+            drop(sample);
+            let mut stats = self.stats.get();
+            let seq = payload.header().sequence;
+            if let Some(expected) = self.next_sequence.get() {
+                // A lower sequence is a restarted publisher, not a loss.
+                if seq > expected {
+                    stats.dropped += seq - expected;
+                }
+            }
+            self.next_sequence.set(Some(seq + 1));
+            match payload.validate() {
+                Ok(()) => {
+                    stats.received += 1;
+                    self.stats.set(stats);
+                    return Ok(Some(payload));
+                }
+                Err(_) => {
+                    stats.rejected += 1;
+                    self.stats.set(stats);
+                }
+            }
+        }
+    }
+
+    /// Every waiting valid sample, oldest first, into `each`. Returns how many.
+    pub fn drain(&self, mut each: impl FnMut(T)) -> Result<usize, MeshError> {
+        let mut n = 0;
+        while let Some(s) = self.take()? {
+            each(s);
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// The newest waiting valid sample; older ones are consumed.
+    pub fn latest(&self) -> Result<Option<T>, MeshError> {
+        let mut last = None;
+        self.drain(|s| last = Some(s))?;
+        Ok(last)
+    }
+
+    pub fn stats(&self) -> ReaderStats {
+        self.stats.get()
+    }
+}

@@ -1,0 +1,66 @@
+//! Process shutdown on SIGINT/SIGTERM, as something a WaitSet can wait on.
+//!
+//! iceoryx2's own signal handling is disabled on every node and WaitSet of the mesh (it would
+//! override `ctrlc`, and a process that waited once and then slept survived SIGTERM). Instead
+//! `ctrlc` sets a flag and writes one byte into a pipe whose read end every WaitSet watches, so a
+//! blocked service wakes at once, whichever thread the kernel delivered the signal to.
+
+use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::OnceLock;
+
+static REQUESTED: AtomicBool = AtomicBool::new(false);
+static WRITE_END: AtomicI32 = AtomicI32::new(-1);
+static READ_END: OnceLock<Result<i32, String>> = OnceLock::new();
+
+/// The read end of the shutdown pipe, attachable to a WaitSet.
+#[derive(Debug)]
+pub struct ShutdownSignal {
+    fd: FileDescriptor,
+}
+
+impl FileDescriptorBased for ShutdownSignal {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for ShutdownSignal {}
+
+/// Installs the SIGINT/SIGTERM handler once per process and returns a waitable signal.
+pub fn install() -> Result<ShutdownSignal, String> {
+    let read_end = READ_END
+        .get_or_init(|| {
+            let mut fds = [0i32; 2];
+            // SAFETY: `fds` has room for the two descriptors pipe2 writes.
+            if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_NONBLOCK | libc::O_CLOEXEC) } != 0 {
+                return Err(format!(
+                    "cannot create the shutdown pipe: {}",
+                    std::io::Error::last_os_error()
+                ));
+            }
+            WRITE_END.store(fds[1], Ordering::SeqCst);
+            ctrlc::set_handler(request).map_err(|e| format!("cannot install signal handler: {e}"))?;
+            Ok(fds[0])
+        })
+        .clone()?;
+    FileDescriptor::non_owning_new(read_end)
+        .map(|fd| ShutdownSignal { fd })
+        .ok_or_else(|| "shutdown pipe descriptor is invalid".to_string())
+}
+
+/// Asks the process to shut down, as a signal would.
+pub fn request() {
+    REQUESTED.store(true, Ordering::SeqCst);
+    let fd = WRITE_END.load(Ordering::SeqCst);
+    if fd >= 0 {
+        let byte = 1u8;
+        // SAFETY: writing one byte from a valid buffer; a full pipe already wakes the readers.
+        unsafe { libc::write(fd, (&byte as *const u8).cast(), 1) };
+    }
+}
+
+/// True once SIGINT or SIGTERM arrived (or [`request`] was called).
+pub fn requested() -> bool {
+    REQUESTED.load(Ordering::SeqCst)
+}

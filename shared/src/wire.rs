@@ -1,0 +1,527 @@
+//! The wire contract: one fixed-size `#[repr(C)]` payload per topic.
+//!
+//! Rules every payload follows (checked at compile time at the bottom of this file):
+//! - it starts with [`Header`], so any reader can compute latency without knowing the type;
+//! - it holds no pointer, no heap, no `String`/`Vec`: lists are arrays with a count;
+//! - enumerations travel as `u32` codes, because a `#[repr(u32)]` enum read from shared memory
+//!   that another process wrote could hold an invalid discriminant (undefined behaviour);
+//!   [`Validate`] rejects unknown codes and the typed accessors decode them;
+//! - each has an explicit `type_name`, so every crate agrees on the iceoryx2 type id.
+//!
+//! Layout: all fields are 8-byte `f64`/`u64` or pairs of `u32`, so there is no hidden
+//! padding and the sizes asserted below are the sums of the fields.
+
+use crate::validate::{code, finite, Invalid, Validate};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Common header of every sample.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::Header")]
+pub struct Header {
+    /// Simulation tick the sample belongs to (the plant's step counter).
+    pub tick: u64,
+    /// Simulated time of that tick, seconds.
+    pub sim_time_s: f64,
+    /// Monotonic time (ns) at which the plant published state(tick): the chain's origin.
+    pub origin_ns: u64,
+    /// Monotonic time (ns) at which this sample was published.
+    pub publish_ns: u64,
+    /// Per-publisher sample counter, from 0; a reader sees lost samples as gaps.
+    pub sequence: u64,
+}
+
+impl Header {
+    /// A header for a sample derived from one whose header is `cause`.
+    pub fn derived_from(cause: &Header) -> Self {
+        Header {
+            publish_ns: 0,
+            sequence: 0,
+            ..*cause
+        }
+    }
+}
+
+/// A point or vector in the plane, metres (x east, y north).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::Vec2")]
+pub struct Vec2 {
+    pub x: f64,
+    pub y: f64,
+}
+
+/// A point or vector in space, metres (x east, y north, z up).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::Vec3")]
+pub struct Vec3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl Vec2 {
+    pub const fn new(x: f64, y: f64) -> Self {
+        Vec2 { x, y }
+    }
+    fn floats(&self) -> [f64; 2] {
+        [self.x, self.y]
+    }
+}
+
+impl Vec3 {
+    pub const fn new(x: f64, y: f64, z: f64) -> Self {
+        Vec3 { x, y, z }
+    }
+    fn floats(&self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
+impl From<nalgebra::Vector3<f64>> for Vec3 {
+    fn from(v: nalgebra::Vector3<f64>) -> Self {
+        Vec3::new(v.x, v.y, v.z)
+    }
+}
+impl From<Vec3> for nalgebra::Vector3<f64> {
+    fn from(v: Vec3) -> Self {
+        nalgebra::Vector3::new(v.x, v.y, v.z)
+    }
+}
+impl From<nalgebra::Vector2<f64>> for Vec2 {
+    fn from(v: nalgebra::Vector2<f64>) -> Self {
+        Vec2::new(v.x, v.y)
+    }
+}
+impl From<Vec2> for nalgebra::Vector2<f64> {
+    fn from(v: Vec2) -> Self {
+        nalgebra::Vector2::new(v.x, v.y)
+    }
+}
+
+/// Declares a wire enumeration: a Rust enum plus its `u32` code conversions.
+macro_rules! wire_code {
+    ($(#[$doc:meta])* $name:ident { $($(#[$vdoc:meta])* $variant:ident = $value:literal => $text:literal),+ $(,)? }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $name { $($(#[$vdoc])* $variant = $value),+ }
+
+        impl $name {
+            /// All variants, in code order.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+            /// Number of valid codes (codes are `0..COUNT`).
+            pub const COUNT: u32 = [$($value),+].len() as u32;
+            pub const fn code(self) -> u32 { self as u32 }
+            pub fn from_code(code: u32) -> Option<Self> {
+                match code { $($value => Some($name::$variant),)+ _ => None }
+            }
+            /// The name users see in logs, CSV files and the inspector.
+            pub const fn name(self) -> &'static str {
+                match self { $($name::$variant => $text),+ }
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+
+wire_code!(
+    /// What the predictor's estimate is based on.
+    EstimateMode {
+        /// No model yet: the estimate is the last observation.
+        WarmingUp = 0 => "warming-up",
+        /// The target is visible; the estimate is the observation.
+        Observing = 1 => "observing",
+        /// The target is hidden; the estimate comes from the networks and the spline.
+        Predicting = 2 => "predicting",
+        /// Hidden for longer than the configured limit.
+        Lost = 3 => "lost",
+    }
+);
+
+wire_code!(
+    /// The planner's behaviour (paper §III-D).
+    Behaviour {
+        /// Path-planning behaviour: potential-field search at cruise altitude.
+        Ppb = 0 => "PPB",
+        /// Obstacle-overfly behaviour: crow line to the goal over the nearest obstacle.
+        Oob = 1 => "OOB",
+    }
+);
+
+wire_code!(
+    /// What the AFCS is asked to do.
+    CommandMode {
+        /// Follow the commanded velocity.
+        Track = 0 => "track",
+        /// Fail-safe: hold position (inputs went stale).
+        Hover = 1 => "hover",
+    }
+);
+
+wire_code!(
+    /// The processes of the mesh.
+    ServiceId {
+        Plant = 0 => "plant",
+        Tracker = 1 => "tracker",
+        Predictor = 2 => "predictor",
+        Planner = 3 => "planner",
+        AfcsBridge = 4 => "afcs-bridge",
+        Launcher = 5 => "launcher",
+        Probe = 6 => "probe",
+    }
+);
+
+wire_code!(
+    /// Commands of the launcher to the mesh.
+    ControlCommand {
+        Run = 0 => "run",
+        Stop = 1 => "stop",
+    }
+);
+
+/// The helicopter's state, published by the plant once per tick: the chain's origin.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::VehicleState")]
+pub struct VehicleState {
+    pub header: Header,
+    /// True position (only evaluation should use it; services use `gps_position`).
+    pub true_position: Vec3,
+    pub true_velocity: Vec3,
+    /// Position as measured by GPS (with noise).
+    pub gps_position: Vec3,
+    pub gps_velocity: Vec3,
+    /// Roll, pitch, yaw in radians.
+    pub attitude: Vec3,
+    pub yaw_rate: f64,
+}
+
+/// What the camera tracker reports about the target.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::TargetObservation")]
+pub struct TargetObservation {
+    pub header: Header,
+    /// 1 when the target is inside the footprint with a clear line of sight.
+    pub visible: u32,
+    pub _reserved: u32,
+    /// Measured ground position; meaningful only when `visible == 1`.
+    pub position: Vec2,
+    /// Standard deviation of the measurement noise, metres.
+    pub noise_std_m: f64,
+}
+
+impl TargetObservation {
+    pub fn is_visible(&self) -> bool {
+        self.visible == 1
+    }
+}
+
+/// Ground truth of the target, for evaluation and the inspector only.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::TargetTruth")]
+pub struct TargetTruth {
+    pub header: Header,
+    pub position: Vec2,
+    pub velocity: Vec2,
+}
+
+/// The predictor's estimate of the target (paper §IV).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::TargetEstimate")]
+pub struct TargetEstimate {
+    pub header: Header,
+    /// [`EstimateMode`] code.
+    pub mode: u32,
+    /// Generation of the networks in use (0 = none yet; +1 per training).
+    pub model_generation: u32,
+    /// Estimated position now.
+    pub position: Vec2,
+    /// Predicted positions at +2d, +4d, +6d ticks.
+    pub control_points: [Vec2; 3],
+    /// The delay d, ticks.
+    pub delay_ticks: u64,
+    /// Running averages E_2d, E_4d, E_6d of the prediction error, metres.
+    pub running_error: [f64; 3],
+    /// 1-sigma uncertainty of `position`, metres (grows while predicting).
+    pub uncertainty_m: f64,
+}
+
+impl TargetEstimate {
+    pub fn mode(&self) -> Option<EstimateMode> {
+        EstimateMode::from_code(self.mode)
+    }
+}
+
+/// Most waypoints a setpoint carries.
+pub const MAX_WAYPOINTS: usize = 8;
+
+/// The planner's output: the next waypoints (spacing λ) and the behaviour that made them.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::PlannerSetpoint")]
+pub struct PlannerSetpoint {
+    pub header: Header,
+    /// [`Behaviour`] code.
+    pub behaviour: u32,
+    /// How many entries of `waypoints` are valid.
+    pub waypoint_count: u32,
+    pub goal: Vec3,
+    pub waypoints: [Vec3; MAX_WAYPOINTS],
+}
+
+impl PlannerSetpoint {
+    pub fn behaviour(&self) -> Option<Behaviour> {
+        Behaviour::from_code(self.behaviour)
+    }
+    pub fn waypoints(&self) -> &[Vec3] {
+        &self.waypoints[..(self.waypoint_count as usize).min(MAX_WAYPOINTS)]
+    }
+}
+
+/// The low-level motion command the AFCS executes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::AfcsCommand")]
+pub struct AfcsCommand {
+    pub header: Header,
+    /// [`CommandMode`] code.
+    pub mode: u32,
+    pub _reserved: u32,
+    /// Commanded velocity, m/s.
+    pub velocity: Vec3,
+    /// Commanded yaw rate, rad/s.
+    pub yaw_rate: f64,
+}
+
+impl AfcsCommand {
+    pub fn mode(&self) -> Option<CommandMode> {
+        CommandMode::from_code(self.mode)
+    }
+}
+
+/// Liveness and counters of one service, published once per loop.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::Heartbeat")]
+pub struct Heartbeat {
+    pub header: Header,
+    /// [`ServiceId`] code.
+    pub service: u32,
+    pub pid: u32,
+    /// Loop iterations so far.
+    pub loops: u64,
+    /// Duration of the last loop's work, ns.
+    pub loop_time_ns: u64,
+    /// Samples received, rejected as invalid, and lost to overflow, over all inputs.
+    pub received: u64,
+    pub rejected: u64,
+    pub dropped: u64,
+    /// Input deadlines missed.
+    pub deadline_misses: u64,
+}
+
+/// Commands from the launcher to every service.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("oats::MissionControl")]
+pub struct MissionControl {
+    pub header: Header,
+    /// [`ControlCommand`] code.
+    pub command: u32,
+    pub _reserved: u32,
+    pub seed: u64,
+    /// Ticks the mission runs for.
+    pub total_ticks: u64,
+}
+
+impl MissionControl {
+    pub fn command(&self) -> Option<ControlCommand> {
+        ControlCommand::from_code(self.command)
+    }
+}
+
+/// A payload with the common header.
+pub trait Stamped {
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty),+) => {$(
+        impl Stamped for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )+};
+}
+stamped!(
+    VehicleState,
+    TargetObservation,
+    TargetTruth,
+    TargetEstimate,
+    PlannerSetpoint,
+    AfcsCommand,
+    Heartbeat,
+    MissionControl
+);
+
+impl Validate for Header {
+    fn validate(&self) -> Result<(), Invalid> {
+        finite("header.sim_time_s", &[self.sim_time_s])
+    }
+}
+
+impl Validate for VehicleState {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        finite("true_position", &self.true_position.floats())?;
+        finite("true_velocity", &self.true_velocity.floats())?;
+        finite("gps_position", &self.gps_position.floats())?;
+        finite("gps_velocity", &self.gps_velocity.floats())?;
+        finite("attitude", &self.attitude.floats())?;
+        finite("yaw_rate", &[self.yaw_rate])
+    }
+}
+
+impl Validate for TargetObservation {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("visible", self.visible, 2)?;
+        finite("position", &self.position.floats())?;
+        finite("noise_std_m", &[self.noise_std_m])
+    }
+}
+
+impl Validate for TargetTruth {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        finite("position", &self.position.floats())?;
+        finite("velocity", &self.velocity.floats())
+    }
+}
+
+impl Validate for TargetEstimate {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("mode", self.mode, EstimateMode::COUNT)?;
+        finite("position", &self.position.floats())?;
+        for p in &self.control_points {
+            finite("control_points", &p.floats())?;
+        }
+        finite("running_error", &self.running_error)?;
+        finite("uncertainty_m", &[self.uncertainty_m])
+    }
+}
+
+impl Validate for PlannerSetpoint {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("behaviour", self.behaviour, Behaviour::COUNT)?;
+        code("waypoint_count", self.waypoint_count, MAX_WAYPOINTS as u32 + 1)?;
+        finite("goal", &self.goal.floats())?;
+        for w in self.waypoints() {
+            finite("waypoints", &w.floats())?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for AfcsCommand {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("mode", self.mode, CommandMode::COUNT)?;
+        finite("velocity", &self.velocity.floats())?;
+        finite("yaw_rate", &[self.yaw_rate])
+    }
+}
+
+impl Validate for Heartbeat {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("service", self.service, ServiceId::COUNT)
+    }
+}
+
+impl Validate for MissionControl {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("command", self.command, ControlCommand::COUNT)
+    }
+}
+
+// Layout checks: the documented sizes, no hidden padding.
+const _: () = {
+    use core::mem::{align_of, size_of};
+    const H: usize = 40;
+    assert!(size_of::<Header>() == H);
+    assert!(size_of::<Vec2>() == 16 && size_of::<Vec3>() == 24);
+    assert!(size_of::<VehicleState>() == H + 5 * 24 + 8);
+    assert!(size_of::<TargetObservation>() == H + 8 + 16 + 8);
+    assert!(size_of::<TargetTruth>() == H + 2 * 16);
+    assert!(size_of::<TargetEstimate>() == H + 8 + 16 + 3 * 16 + 8 + 3 * 8 + 8);
+    assert!(size_of::<PlannerSetpoint>() == H + 8 + 24 + MAX_WAYPOINTS * 24);
+    assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
+    assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);
+    assert!(size_of::<MissionControl>() == H + 8 + 8 + 8);
+    assert!(align_of::<VehicleState>() == 8);
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip() {
+        for m in EstimateMode::ALL {
+            assert_eq!(EstimateMode::from_code(m.code()), Some(*m));
+        }
+        assert_eq!(EstimateMode::from_code(EstimateMode::COUNT), None);
+        assert_eq!(Behaviour::Oob.name(), "OOB");
+        assert_eq!(ServiceId::AfcsBridge.to_string(), "afcs-bridge");
+    }
+
+    #[test]
+    fn nan_is_rejected_with_the_field() {
+        let mut c = AfcsCommand::default();
+        assert!(c.validate().is_ok());
+        c.velocity.y = f64::NAN;
+        assert_eq!(c.validate().unwrap_err().field, "velocity");
+        let mut s = VehicleState::default();
+        s.header.sim_time_s = f64::INFINITY;
+        assert_eq!(s.validate().unwrap_err().field, "header.sim_time_s");
+    }
+
+    #[test]
+    fn unknown_codes_are_rejected() {
+        let e = TargetEstimate {
+            mode: 9,
+            ..Default::default()
+        };
+        assert_eq!(e.validate().unwrap_err().field, "mode");
+        let p = PlannerSetpoint {
+            waypoint_count: MAX_WAYPOINTS as u32 + 1,
+            ..Default::default()
+        };
+        assert_eq!(p.validate().unwrap_err().field, "waypoint_count");
+    }
+
+    #[test]
+    fn unused_waypoints_are_not_checked() {
+        let mut p = PlannerSetpoint {
+            waypoint_count: 1,
+            ..Default::default()
+        };
+        p.waypoints[3].x = f64::NAN;
+        assert!(p.validate().is_ok());
+        assert_eq!(p.waypoints().len(), 1);
+    }
+}
