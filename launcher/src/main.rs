@@ -1,1 +1,57 @@
-fn main(){}
+//! `oats`: the one binary of the OATS onboard mesh. Every tool is a subcommand, and the
+//! launcher starts each mesh process by re-executing this binary, so one `cargo build`
+//! builds everything a mission needs.
+
+mod bench_ipc;
+mod child;
+mod config_cmd;
+mod exit;
+mod probe;
+
+use clap::{Parser, Subcommand};
+use exit::Failure;
+
+#[derive(Parser)]
+#[command(
+    name = "oats",
+    version,
+    about = "OATS onboard mesh: missions, tools and services"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check a mission or world file and print it with every default filled in
+    Config(config_cmd::ConfigArgs),
+    /// Benchmarks of the mesh
+    #[command(subcommand)]
+    Bench(bench_ipc::BenchCommand),
+    /// Small mesh processes for tests and debugging: publish, subscribe, wait
+    #[command(subcommand, hide = true)]
+    Probe(probe::ProbeCommand),
+}
+
+fn main() {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let usage_error = e.use_stderr();
+            let _ = e.print();
+            std::process::exit(if usage_error { exit::USAGE } else { 0 });
+        }
+    };
+    let result: Result<(), Failure> = match cli.command {
+        Command::Config(args) => config_cmd::run(args),
+        Command::Bench(cmd) => bench_ipc::run(cmd),
+        Command::Probe(cmd) => probe::run(cmd),
+    };
+    if let Err(failure) = result {
+        if !failure.message.is_empty() {
+            eprintln!("oats: {}", failure.message);
+        }
+        std::process::exit(failure.code);
+    }
+}

@@ -42,34 +42,43 @@ impl fmt::Display for MeshError {
 
 impl std::error::Error for MeshError {}
 
-/// The id of a mesh instance: 1 to 40 characters of `[A-Za-z0-9-]`.
+/// Longest mesh id: iceoryx2's socket paths (root folder + prefix + service hash) must fit
+/// the 108 bytes of a Unix socket address; 25 characters is where they stop fitting here.
+pub const MAX_ID_LEN: usize = 24;
+
+/// The id of a mesh instance: 1 to [`MAX_ID_LEN`] characters of `[A-Za-z0-9-]`.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct MeshId(String);
 
 impl MeshId {
     pub fn new(id: &str) -> Result<Self, MeshError> {
         let ok = !id.is_empty()
-            && id.len() <= 40
+            && id.len() <= MAX_ID_LEN
             && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
         if ok {
             Ok(MeshId(id.to_string()))
         } else {
             Err(MeshError::new(
                 format!("invalid mesh id {id:?}"),
-                "use 1 to 40 characters of letters, digits and '-'",
+                format!("use 1 to {MAX_ID_LEN} characters of letters, digits and '-'"),
             ))
         }
     }
 
-    /// A fresh id, unique on this machine: pid and monotonic time.
+    /// A fresh id, unique on this machine: up to 8 characters of `stem`, then the pid and the
+    /// monotonic time in base 36 (a process making two ids gets two times).
     pub fn unique(stem: &str) -> Self {
         let stem: String = stem
             .chars()
             .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
-            .take(16)
+            .take(8)
             .collect();
-        let nanos = crate::clock::monotonic_ns() % 1_000_000_000_000;
-        MeshId(format!("{stem}-{}-{nanos}", std::process::id()))
+        let nanos = crate::clock::monotonic_ns() % 36u64.pow(7);
+        MeshId(format!(
+            "{stem}-{}-{}",
+            base36(std::process::id() as u64),
+            base36(nanos)
+        ))
     }
 
     pub fn as_str(&self) -> &str {
@@ -125,6 +134,20 @@ impl MeshId {
         }
         let _ = std::fs::remove_dir_all(self.root_dir());
     }
+}
+
+fn base36(mut v: u64) -> String {
+    const DIGITS: &[u8; 36] = b"0123456789abcdefghijklmnopqrstuvwxyz";
+    let mut out = Vec::new();
+    loop {
+        out.push(DIGITS[(v % 36) as usize]);
+        v /= 36;
+        if v == 0 {
+            break;
+        }
+    }
+    out.reverse();
+    String::from_utf8(out).expect("ascii digits")
 }
 
 fn collect_files(dir: &std::path::Path, out: &mut Vec<PathBuf>) {
@@ -253,3 +276,26 @@ impl NodeInfo {
 }
 
 use iceoryx2::node::NodeView;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_checked() {
+        assert!(MeshId::new("mission-1").is_ok());
+        assert!(MeshId::new("").is_err());
+        assert!(MeshId::new("has space").is_err());
+        assert!(MeshId::new(&"a".repeat(MAX_ID_LEN + 1)).is_err());
+    }
+
+    #[test]
+    fn unique_ids_fit_and_differ() {
+        let a = MeshId::unique("a-very-long-stem-name");
+        let b = MeshId::unique("a-very-long-stem-name");
+        assert_ne!(a, b);
+        assert!(MeshId::new(a.as_str()).is_ok(), "{a}");
+        assert_eq!(base36(0), "0");
+        assert_eq!(base36(36 * 36 - 1), "zz");
+    }
+}

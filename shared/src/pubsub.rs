@@ -65,14 +65,17 @@ impl std::ops::AddAssign for ReaderStats {
 }
 
 fn service_name(topic: &str) -> Result<ServiceName, MeshError> {
-    ServiceName::new(topic).map_err(|e| MeshError::new(format!("topic name {topic}"), format!("{e:?}")))
+    ServiceName::new(topic)
+        .map_err(|e| MeshError::new(format!("topic name {topic}"), format!("{e:?}")))
 }
 
 fn open_pubsub<T: ZeroCopySend + Debug + 'static>(
     node: &Node<ipc::Service>,
     topic: &str,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>, MeshError>
-{
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    MeshError,
+> {
     node.service_builder(&service_name(topic)?)
         .publish_subscribe::<T>()
         .enable_safe_overflow(true)
@@ -220,42 +223,55 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
 
     /// The next valid sample, if one is waiting. Invalid samples are counted and skipped.
     pub fn take(&self) -> Result<Option<T>, MeshError> {
-        // Consume the wake-ups first: a sample sent after this point is still received below,
-        // and its wake-up only makes one harmless extra pass.
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| MeshError::new(format!("read wake-ups of {}", self.topic), e))?;
         loop {
-            let sample = self
-                .subscriber
-                .receive()
-                .map_err(|e| MeshError::new(format!("receive on {}", self.topic), e))?;
-            let Some(sample) = sample else {
-                return Ok(None);
+            let payload = match self.receive()? {
+                Some(p) => p,
+                None => {
+                    // Empty: consume the wake-ups (one syscall per pass, not per sample), then
+                    // look once more, because a sample sent while we drained would otherwise
+                    // wait for the next wake-up.
+                    self.listener.try_wait(|_| {}).map_err(|e| {
+                        MeshError::new(format!("read wake-ups of {}", self.topic), e)
+                    })?;
+                    match self.receive()? {
+                        Some(p) => p,
+                        None => return Ok(None),
+                    }
+                }
             };
-            let payload = *sample.payload();
-            drop(sample);
-            let mut stats = self.stats.get();
-            let seq = payload.header().sequence;
-            if let Some(expected) = self.next_sequence.get() {
-                // A lower sequence is a restarted publisher, not a loss.
-                if seq > expected {
-                    stats.dropped += seq - expected;
-                }
-            }
-            self.next_sequence.set(Some(seq + 1));
-            match payload.validate() {
-                Ok(()) => {
-                    stats.received += 1;
-                    self.stats.set(stats);
-                    return Ok(Some(payload));
-                }
-                Err(_) => {
-                    stats.rejected += 1;
-                    self.stats.set(stats);
-                }
+            if let Some(valid) = self.account(payload) {
+                return Ok(Some(valid));
             }
         }
+    }
+
+    fn receive(&self) -> Result<Option<T>, MeshError> {
+        let sample = self
+            .subscriber
+            .receive()
+            .map_err(|e| MeshError::new(format!("receive on {}", self.topic), e))?;
+        Ok(sample.map(|s| *s.payload()))
+    }
+
+    /// Counts the sample (and any gap before it); returns it if it is valid.
+    fn account(&self, payload: T) -> Option<T> {
+        let mut stats = self.stats.get();
+        let seq = payload.header().sequence;
+        if let Some(expected) = self.next_sequence.get() {
+            // A lower sequence is a restarted publisher, not a loss.
+            if seq > expected {
+                stats.dropped += seq - expected;
+            }
+        }
+        self.next_sequence.set(Some(seq + 1));
+        let valid = payload.validate().is_ok();
+        if valid {
+            stats.received += 1;
+        } else {
+            stats.rejected += 1;
+        }
+        self.stats.set(stats);
+        valid.then_some(payload)
     }
 
     /// Every waiting valid sample, oldest first, into `each`. Returns how many.

@@ -186,7 +186,12 @@ impl ServiceLoop {
         Ok(LoopExit::Shutdown)
     }
 
-    fn finish_pass(&mut self, inputs: &[Input<'_>], started: u64, force: bool) -> Result<(), MeshError> {
+    fn finish_pass(
+        &mut self,
+        inputs: &[Input<'_>],
+        started: u64,
+        force: bool,
+    ) -> Result<(), MeshError> {
         let now = monotonic_ns();
         self.beat.loops += 1;
         self.beat.loop_time_ns = now - started;

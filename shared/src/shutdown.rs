@@ -40,7 +40,8 @@ pub fn install() -> Result<ShutdownSignal, String> {
                 ));
             }
             WRITE_END.store(fds[1], Ordering::SeqCst);
-            ctrlc::set_handler(request).map_err(|e| format!("cannot install signal handler: {e}"))?;
+            ctrlc::set_handler(request)
+                .map_err(|e| format!("cannot install signal handler: {e}"))?;
             Ok(fds[0])
         })
         .clone()?;

@@ -426,7 +426,11 @@ impl Validate for PlannerSetpoint {
     fn validate(&self) -> Result<(), Invalid> {
         self.header.validate()?;
         code("behaviour", self.behaviour, Behaviour::COUNT)?;
-        code("waypoint_count", self.waypoint_count, MAX_WAYPOINTS as u32 + 1)?;
+        code(
+            "waypoint_count",
+            self.waypoint_count,
+            MAX_WAYPOINTS as u32 + 1,
+        )?;
         finite("goal", &self.goal.floats())?;
         for w in self.waypoints() {
             finite("waypoints", &w.floats())?;

@@ -100,7 +100,10 @@ impl BoxObstacle {
         let (s, c) = self.yaw().sin_cos();
         let (hx, hy) = (self.size[0] / 2.0, self.size[1] / 2.0);
         [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)].map(|(x, y)| {
-            Vector2::new(self.center[0] + c * x - s * y, self.center[1] + s * x + c * y)
+            Vector2::new(
+                self.center[0] + c * x - s * y,
+                self.center[1] + s * x + c * y,
+            )
         })
     }
 }

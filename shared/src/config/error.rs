@@ -98,8 +98,14 @@ fn line_col(source: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(source.len());
     let before = &source.as_bytes()[..offset];
     let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-    let line_start = before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
-    let column = String::from_utf8_lossy(&before[line_start..]).chars().count() + 1;
+    let line_start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |p| p + 1);
+    let column = String::from_utf8_lossy(&before[line_start..])
+        .chars()
+        .count()
+        + 1;
     (line, column)
 }
 
@@ -164,20 +170,27 @@ fn find_field(source: &str, field: &str) -> Option<usize> {
 mod tests {
     use super::*;
 
-    const SRC: &str = "seed = 3\n[planner]\nstep = 0.1\n[[obstacle]]\nsize = [1, 2]\n[[obstacle]]\nheight = 4\n";
+    const SRC: &str =
+        "seed = 3\n[planner]\nstep = 0.1\n[[obstacle]]\nsize = [1, 2]\n[[obstacle]]\nheight = 4\n";
 
     #[test]
     fn fields_are_found_with_table_and_index() {
         assert_eq!(field_at(SRC, 2), "seed");
         assert_eq!(field_at(SRC, SRC.find("step").unwrap() + 7), "planner.step");
         assert_eq!(field_at(SRC, SRC.find("size").unwrap()), "obstacle[0].size");
-        assert_eq!(field_at(SRC, SRC.find("height").unwrap()), "obstacle[1].height");
+        assert_eq!(
+            field_at(SRC, SRC.find("height").unwrap()),
+            "obstacle[1].height"
+        );
     }
 
     #[test]
     fn located_errors_print_file_line_col_field() {
         let e = ConfigError::field(Path::new("w.toml"), SRC, "obstacle[1].height", "too tall");
-        assert_eq!(e.to_string(), "w.toml:7:1: field `obstacle[1].height`: too tall");
+        assert_eq!(
+            e.to_string(),
+            "w.toml:7:1: field `obstacle[1].height`: too tall"
+        );
         assert_eq!(line_col(SRC, 0), (1, 1));
     }
 }

@@ -113,7 +113,10 @@ impl PlannerConfig {
     /// Checks between fields; the error names the field.
     pub fn check(&self) -> Result<(), (&'static str, String)> {
         if self.samples < 4 {
-            return Err(("planner.samples", format!("expected at least 4, got {}", self.samples)));
+            return Err((
+                "planner.samples",
+                format!("expected at least 4, got {}", self.samples),
+            ));
         }
         if self.progress_window < 2 {
             return Err((
@@ -124,11 +127,20 @@ impl PlannerConfig {
         if !(1.0..=4.0).contains(&self.overfly_factor.0) || self.overfly_factor.0 <= 1.0 {
             return Err((
                 "planner.overfly_factor",
-                format!("expected more than 1 and at most 4 (paper: 1.2 to 2), got {}", self.overfly_factor),
+                format!(
+                    "expected more than 1 and at most 4 (paper: 1.2 to 2), got {}",
+                    self.overfly_factor
+                ),
             ));
         }
         if self.step.0 > self.radius.0 {
-            return Err(("planner.step", format!("step {} exceeds the sample radius {}", self.step, self.radius)));
+            return Err((
+                "planner.step",
+                format!(
+                    "step {} exceeds the sample radius {}",
+                    self.step, self.radius
+                ),
+            ));
         }
         if self.max_steps == 0 {
             return Err(("planner.max_steps", "expected at least 1".into()));
@@ -416,7 +428,12 @@ impl MissionConfig {
             .check()
             .map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
         if self.predictor.delay == 0 {
-            return Err(ConfigError::field(file, source, "predictor.delay", "expected at least 1"));
+            return Err(ConfigError::field(
+                file,
+                source,
+                "predictor.delay",
+                "expected at least 1",
+            ));
         }
         if (self.predictor.buffer as usize) < 8 * self.predictor.delay as usize {
             return Err(ConfigError::field(
@@ -464,9 +481,14 @@ mod tests {
 
     #[test]
     fn obstacles_parse_into_the_world() {
-        let c = parse("[[world.obstacle]]\ncenter = [1, 2]\nsize = [3, 4]\nheight = 5\nyaw_deg = 30\n").unwrap();
+        let c =
+            parse("[[world.obstacle]]\ncenter = [1, 2]\nsize = [3, 4]\nheight = 5\nyaw_deg = 30\n")
+                .unwrap();
         let w = c.world.world();
-        assert_eq!(w.obstacles, vec![BoxObstacle::new([1.0, 2.0], [3.0, 4.0], 5.0, 30.0)]);
+        assert_eq!(
+            w.obstacles,
+            vec![BoxObstacle::new([1.0, 2.0], [3.0, 4.0], 5.0, 30.0)]
+        );
     }
 
     #[test]
@@ -478,15 +500,24 @@ mod tests {
 
     #[test]
     fn negative_size_is_located() {
-        let e = parse("[[world.obstacle]]\ncenter = [0, 0]\nsize = [-1, 2]\nheight = 1\n").unwrap_err();
-        assert_eq!((e.line, e.field.as_str()), (3, "world.obstacle[0].size"), "{e}");
+        let e =
+            parse("[[world.obstacle]]\ncenter = [0, 0]\nsize = [-1, 2]\nheight = 1\n").unwrap_err();
+        assert_eq!(
+            (e.line, e.field.as_str()),
+            (3, "world.obstacle[0].size"),
+            "{e}"
+        );
         assert!(e.message.contains("-1"), "{e}");
     }
 
     #[test]
     fn nan_is_located() {
         let e = parse("[planner]\nxi = nan\n").unwrap_err();
-        assert_eq!((e.line, e.column, e.field.as_str()), (2, 6, "planner.xi"), "{e}");
+        assert_eq!(
+            (e.line, e.column, e.field.as_str()),
+            (2, 6, "planner.xi"),
+            "{e}"
+        );
         assert!(e.message.contains("NaN"), "{e}");
     }
 

@@ -1,0 +1,48 @@
+//! Exit codes and the error every subcommand returns.
+
+use std::fmt::Display;
+
+/// Bad command line, configuration or input file.
+pub const USAGE: i32 = 2;
+/// Something outside the input went wrong (the mesh, a child process, the file system).
+pub const RUNTIME: i32 = 3;
+
+/// Why a subcommand failed, and with which exit code.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: i32,
+    pub message: String,
+}
+
+impl Failure {
+    pub fn usage(m: impl Display) -> Self {
+        Failure {
+            code: USAGE,
+            message: m.to_string(),
+        }
+    }
+    pub fn runtime(m: impl Display) -> Self {
+        Failure {
+            code: RUNTIME,
+            message: m.to_string(),
+        }
+    }
+    pub fn with_code(code: i32, m: impl Display) -> Self {
+        Failure {
+            code,
+            message: m.to_string(),
+        }
+    }
+}
+
+impl From<oats_shared::MeshError> for Failure {
+    fn from(e: oats_shared::MeshError) -> Self {
+        Failure::runtime(e)
+    }
+}
+
+impl From<oats_shared::config::ConfigError> for Failure {
+    fn from(e: oats_shared::config::ConfigError) -> Self {
+        Failure::usage(e)
+    }
+}

@@ -1,0 +1,161 @@
+//! Helpers for the multi-process tests: start the real `oats` binary, read its output,
+//! and end what was started, by PID, even when a test fails.
+
+#![allow(dead_code)] // each test binary uses its own subset of these helpers
+
+use oats_shared::MeshId;
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+pub fn oats() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_oats"))
+}
+
+/// A started process; dropping it kills it by PID (and reaps it).
+pub struct Proc {
+    child: Option<Child>,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+    stderr: std::thread::JoinHandle<String>,
+}
+
+impl Proc {
+    pub fn start(args: &[&str]) -> Proc {
+        let mut child = oats()
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start oats");
+        let stdout = child.stdout.take().unwrap();
+        let mut stderr = child.stderr.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let stderr = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = stderr.read_to_string(&mut s);
+            s
+        });
+        Proc {
+            child: Some(child),
+            lines: rx,
+            seen: Vec::new(),
+            stderr,
+        }
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().unwrap().id() as i32
+    }
+
+    /// Waits for a stdout line equal to `want`.
+    pub fn expect_line(&mut self, want: &str, timeout: Duration) {
+        let until = Instant::now() + timeout;
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(line) if line == want => return,
+                Ok(line) => self.seen.push(line),
+                Err(_) => break,
+            }
+        }
+        let seen = std::mem::take(&mut self.seen);
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let status = c.wait();
+            let stderr = std::mem::replace(&mut self.stderr, std::thread::spawn(String::new))
+                .join()
+                .unwrap_or_default();
+            panic!(
+                "no line {want:?} within {timeout:?}; saw {seen:?}; {status:?}; stderr: {stderr}"
+            );
+        }
+        panic!("no line {want:?}: process already reaped");
+    }
+
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: signalling the PID of a child this test started and has not reaped.
+        assert_eq!(unsafe { libc::kill(self.pid(), sig) }, 0);
+    }
+
+    /// Waits for exit; returns status, remaining stdout lines and stderr.
+    pub fn wait(mut self, timeout: Duration) -> (ExitStatus, Vec<String>, String) {
+        let mut child = self.child.take().unwrap();
+        let until = Instant::now() + timeout;
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if Instant::now() > until {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!(
+                    "process did not exit within {timeout:?}; stdout so far {:?}",
+                    self.seen
+                );
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        let mut lines = std::mem::take(&mut self.seen);
+        while let Ok(l) = self.lines.recv_timeout(Duration::from_millis(500)) {
+            lines.push(l);
+        }
+        let stderr = std::mem::replace(&mut self.stderr, std::thread::spawn(String::new))
+            .join()
+            .unwrap_or_default();
+        (status, lines, stderr)
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// A mesh id for one test; dropping it removes the mesh's files.
+pub struct TestMesh(pub MeshId);
+
+impl TestMesh {
+    pub fn new(stem: &str) -> Self {
+        TestMesh(MeshId::unique(stem))
+    }
+    pub fn id(&self) -> &str {
+        self.0.as_str()
+    }
+    /// Files other than the one iceoryx2 keeps by design after a clean exit.
+    pub fn stale_files(&self) -> Vec<std::path::PathBuf> {
+        self.0
+            .files()
+            .into_iter()
+            .filter(|f| !f.to_string_lossy().ends_with("global_mgmt"))
+            .collect()
+    }
+}
+
+impl Drop for TestMesh {
+    fn drop(&mut self) {
+        self.0.remove_files();
+    }
+}
+
+/// The last stdout line parsed as JSON.
+pub fn last_json(lines: &[String]) -> serde_json::Value {
+    let line = lines
+        .iter()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON line in {lines:?}"));
+    serde_json::from_str(line).unwrap()
+}
