@@ -2,6 +2,8 @@
 
 use std::fmt::Display;
 
+/// The run ended but did not achieve its aim (e.g. a plan that did not reach the goal).
+pub const NOT_REACHED: i32 = 1;
 /// Bad command line, configuration or input file.
 pub const USAGE: i32 = 2;
 /// Something outside the input went wrong (the mesh, a child process, the file system).

@@ -6,6 +6,7 @@ mod bench_ipc;
 mod child;
 mod config_cmd;
 mod exit;
+mod plan_cmd;
 mod probe;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Plan a 3-D path through a world file (paper §III)
+    Plan(plan_cmd::PlanArgs),
     /// Check a mission or world file and print it with every default filled in
     Config(config_cmd::ConfigArgs),
     /// Benchmarks of the mesh
@@ -44,6 +47,7 @@ fn main() {
         }
     };
     let result: Result<(), Failure> = match cli.command {
+        Command::Plan(args) => plan_cmd::run(args),
         Command::Config(args) => config_cmd::run(args),
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),

@@ -1,1 +1,19 @@
+//! `oats-planner`: the 3-D path planner of the OATS paper (§III) as a pure library — no IPC,
+//! no files, no clock.
+//!
+//! - [`potential`]: the superquadric potential field (eq. 1, 2);
+//! - [`search`]: the directed sampled search (§III-C, eq. 3);
+//! - [`progress`]: the progress monitor that detects traps (§III-D);
+//! - [`overfly`]: the obstacle-overfly behaviour (§III-D);
+//! - [`planner`]: the PPB/OOB state machine, offline ([`Planner::plan`]) and incremental
+//!   ([`IncrementalPlanner`]);
+//! - [`plot`]: the SVG of a plan (top view with potential contours, side view).
 
+pub mod overfly;
+pub mod planner;
+pub mod plot;
+pub mod potential;
+pub mod progress;
+pub mod search;
+
+pub use planner::{IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints};

@@ -61,10 +61,10 @@ pub struct PlannerConfig {
     pub attractive_weight: Positive,
     /// Weight of the repulsive potentials in U_total.
     pub repulsive_weight: Positive,
-    /// Superquadric exponent m (vertical rounding, eq. 2).
-    pub m: Positive,
-    /// Superquadric exponent n (horizontal rounding, eq. 2).
-    pub n: Positive,
+    /// Superquadric exponent m (vertical rounding, eq. 2), a whole number >= 1.
+    pub m: u32,
+    /// Superquadric exponent n (horizontal rounding, eq. 2), a whole number >= 1.
+    pub n: u32,
     /// Distance beyond the envelope at which the repulsion has faded to zero, metres.
     pub influence: Positive,
     /// N_s, the number of samples on the circle (§III-C).
@@ -93,8 +93,8 @@ impl Default for PlannerConfig {
             xi: Positive(1.0),
             attractive_weight: Positive(1.0),
             repulsive_weight: Positive(1.0),
-            m: Positive(2.0),
-            n: Positive(2.0),
+            m: 3,
+            n: 3,
             influence: Positive(1.0),
             samples: 32,
             radius: Positive(1.0),
@@ -112,6 +112,12 @@ impl Default for PlannerConfig {
 impl PlannerConfig {
     /// Checks between fields; the error names the field.
     pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if !(1..=8).contains(&self.m) {
+            return Err(("planner.m", format!("expected 1 to 8, got {}", self.m)));
+        }
+        if !(1..=8).contains(&self.n) {
+            return Err(("planner.n", format!("expected 1 to 8, got {}", self.n)));
+        }
         if self.samples < 4 {
             return Err((
                 "planner.samples",
@@ -124,7 +130,7 @@ impl PlannerConfig {
                 format!("expected at least 2, got {}", self.progress_window),
             ));
         }
-        if !(1.0..=4.0).contains(&self.overfly_factor.0) || self.overfly_factor.0 <= 1.0 {
+        if self.overfly_factor.0 <= 1.0 || self.overfly_factor.0 > 4.0 {
             return Err((
                 "planner.overfly_factor",
                 format!(
@@ -457,6 +463,51 @@ impl MissionConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// A world file for `oats plan`: optional `start`, `goal`, `[planner]`, and `[[obstacle]]`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    pub start: Option<Point<3>>,
+    pub goal: Option<Point<3>>,
+    #[serde(default)]
+    pub planner: PlannerConfig,
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<ObstacleConfig>,
+}
+
+impl WorldFile {
+    /// Parses a world file, or a mission file (recognised by its `[world]` or `[mission]`
+    /// table: its start is `plant.start`, its goal `mission.goal`).
+    pub fn parse(file: &Path, source: &str) -> Result<Self, ConfigError> {
+        let table: toml::Table =
+            toml::from_str(source).map_err(|e| ConfigError::from_toml(file, source, &e))?;
+        if table.contains_key("world") || table.contains_key("mission") {
+            let m = MissionConfig::parse(file, source)?;
+            return Ok(WorldFile {
+                start: Some(m.plant.start),
+                goal: m.mission.goal,
+                planner: m.planner,
+                obstacles: m.world.obstacles,
+            });
+        }
+        let w: WorldFile =
+            toml::from_str(source).map_err(|e| ConfigError::from_toml(file, source, &e))?;
+        w.planner
+            .check()
+            .map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
+        Ok(w)
+    }
+
+    pub fn load(file: &Path) -> Result<Self, ConfigError> {
+        let source = read(file)?;
+        Self::parse(file, &source)
+    }
+
+    pub fn world(&self) -> World {
+        World::new(self.obstacles.iter().map(BoxObstacle::from).collect())
     }
 }
 

@@ -1,0 +1,481 @@
+//! The planner core: path-planning behaviour (PPB, the sampled search) and obstacle-overfly
+//! behaviour (OOB), switched by the progress monitor (§III-D: PPB → OOB → PPB, as often as
+//! needed). One [`Planner::step`] serves both APIs: [`Planner::plan`] runs it to the goal
+//! offline, [`IncrementalPlanner`] runs a few steps ahead of a vehicle towards a moving goal.
+
+use crate::overfly::{Overfly, OverflyRules};
+use crate::potential::PotentialField;
+use crate::progress::ProgressMonitor;
+use crate::search::{directions, segment_clear, Scratch, Search};
+use nalgebra::{Point2, Point3};
+use oats_shared::config::PlannerConfig;
+use oats_shared::wire::Behaviour;
+use oats_shared::world::World;
+use std::fmt;
+
+/// Tolerance for "at an altitude", metres.
+const ALT_EPS: f64 = 1e-9;
+
+/// Input the planner refuses to plan with.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlanError {
+    /// A configuration value is out of range: (field, why).
+    Config(&'static str, String),
+    /// A coordinate or size is not finite or not positive: (what, value).
+    Invalid(String, f64),
+    /// The start or goal lies inside the safety envelope of obstacle `index`.
+    InsideEnvelope { what: &'static str, index: usize },
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::Config(field, why) => write!(f, "planner setting `{field}`: {why}"),
+            PlanError::Invalid(what, v) => write!(f, "{what} is invalid: {v}"),
+            PlanError::InsideEnvelope { what, index } => write!(
+                f,
+                "the {what} lies inside the safety envelope of obstacle {index} (obstacle[{index}] of the world)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
+
+/// One point of a path and the behaviour that produced it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathPoint {
+    pub position: Point3<f64>,
+    pub behaviour: Behaviour,
+}
+
+/// Why a plan ended without reaching the goal.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Unreached {
+    /// `max_steps` steps were taken.
+    StepLimit(u32),
+    /// No safe step exists, even by climbing.
+    NoSafeStep(Point3<f64>),
+}
+
+impl fmt::Display for Unreached {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Unreached::StepLimit(n) => write!(f, "goal not reached within max_steps = {n}"),
+            Unreached::NoSafeStep(p) => {
+                write!(f, "no safe step from ({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)
+            }
+        }
+    }
+}
+
+/// The result of an offline plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Start first, equidistant points (λ) but for the last.
+    pub points: Vec<PathPoint>,
+    /// `None` when the goal was reached.
+    pub unreached: Option<Unreached>,
+    /// Times OOB was entered.
+    pub overflights: u32,
+}
+
+impl Plan {
+    pub fn reached(&self) -> bool {
+        self.unreached.is_none()
+    }
+    pub fn length(&self) -> f64 {
+        self.points
+            .windows(2)
+            .map(|w| (w[1].position - w[0].position).norm())
+            .sum()
+    }
+    pub fn max_altitude(&self) -> f64 {
+        self.points
+            .iter()
+            .map(|p| p.position.z)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// The state one planning run carries from step to step.
+#[derive(Debug, Clone)]
+pub struct PlanState {
+    pub position: Point3<f64>,
+    pub behaviour: Behaviour,
+    pub overflights: u32,
+    overfly: Option<Overfly>,
+    progress: ProgressMonitor,
+    scratch: Scratch,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// Moved to the new `position`.
+    Moved,
+    /// Already at the goal.
+    AtGoal,
+    /// No safe move exists.
+    Stuck,
+}
+
+/// The planner for one world and configuration.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    world: World,
+    field: PotentialField,
+    config: PlannerConfig,
+    directions: Vec<(f64, f64)>,
+}
+
+fn check_point(what: &str, p: &Point3<f64>) -> Result<(), PlanError> {
+    for (axis, v) in ["x", "y", "z"].iter().zip(p.iter()) {
+        if !v.is_finite() {
+            return Err(PlanError::Invalid(format!("{what} {axis}"), *v));
+        }
+    }
+    if p.z < 0.0 {
+        return Err(PlanError::Invalid(format!("{what} z (below ground)"), p.z));
+    }
+    Ok(())
+}
+
+impl Planner {
+    pub fn new(world: World, config: PlannerConfig) -> Result<Self, PlanError> {
+        config
+            .check()
+            .map_err(|(f, why)| PlanError::Config(f, why))?;
+        for (i, o) in world.obstacles.iter().enumerate() {
+            let values = [
+                o.center[0],
+                o.center[1],
+                o.size[0],
+                o.size[1],
+                o.height,
+                o.yaw_deg,
+            ];
+            if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+                return Err(PlanError::Invalid(format!("obstacle[{i}]"), *v));
+            }
+            if let Some(v) = [o.size[0], o.size[1], o.height].iter().find(|v| **v <= 0.0) {
+                return Err(PlanError::Invalid(
+                    format!("obstacle[{i}] size or height"),
+                    *v,
+                ));
+            }
+        }
+        Ok(Planner {
+            field: PotentialField::new(&world, &config),
+            directions: directions(config.samples),
+            world,
+            config,
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    pub fn field(&self) -> &PotentialField {
+        &self.field
+    }
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    fn cruise(&self) -> f64 {
+        self.config.cruise_altitude.0
+    }
+    fn step_len(&self) -> f64 {
+        self.config.step.0
+    }
+
+    fn rules(&self) -> OverflyRules<'_> {
+        OverflyRules {
+            field: &self.field,
+            mu: self.config.overfly_factor.0,
+            cruise: self.cruise(),
+            margin: self.config.safety_margin.0,
+            step: self.step_len(),
+        }
+    }
+
+    fn clear(&self, a: &Point3<f64>, b: &Point3<f64>) -> bool {
+        segment_clear(&self.world, a, b, self.config.safety_margin.0)
+    }
+
+    /// A new run from `start`; refuses a start inside an envelope.
+    pub fn start(&self, start: Point3<f64>) -> Result<PlanState, PlanError> {
+        check_point("start", &start)?;
+        if let Some(index) = self.field.inside(&start) {
+            return Err(PlanError::InsideEnvelope {
+                what: "start",
+                index,
+            });
+        }
+        Ok(PlanState {
+            position: start,
+            behaviour: Behaviour::Ppb,
+            overflights: 0,
+            overfly: None,
+            progress: ProgressMonitor::new(self.config.progress_window as usize, self.step_len()),
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// Refuses a goal that is not finite or lies inside an envelope.
+    pub fn check_goal(&self, goal: &Point3<f64>) -> Result<(), PlanError> {
+        check_point("goal", goal)?;
+        match self.field.inside(goal) {
+            Some(index) => Err(PlanError::InsideEnvelope {
+                what: "goal",
+                index,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// One step of length ≤ λ from `s.position` towards `goal`.
+    pub fn step(&self, s: &mut PlanState, goal: &Point3<f64>) -> Step {
+        let goal2 = Point2::new(goal.x, goal.y);
+        let p = s.position;
+        let to_goal = ((goal.x - p.x).powi(2) + (goal.y - p.y).powi(2)).sqrt();
+        let at_goal_xy = to_goal <= self.config.goal_tolerance.0;
+        let next = match s.behaviour {
+            Behaviour::Ppb => {
+                if at_goal_xy {
+                    self.vertical_towards(&p, goal.z)
+                } else if (p.z - self.cruise()).abs() > ALT_EPS {
+                    self.vertical_towards(&p, self.cruise())
+                } else if to_goal <= self.step_len() {
+                    let q = Point3::new(goal.x, goal.y, p.z);
+                    self.clear(&p, &q).then_some(q)
+                } else {
+                    let search = Search {
+                        field: &self.field,
+                        world: &self.world,
+                        directions: &self.directions,
+                        radius: self.config.radius.0,
+                        step: self.step_len(),
+                        margin: self.config.safety_margin.0,
+                    };
+                    search.next(&p, &goal2, &mut s.scratch)
+                }
+            }
+            Behaviour::Oob => self.overfly_step(s, &goal2),
+        };
+        let Some(q) = next else {
+            if at_goal_xy && (p.z - goal.z).abs() <= ALT_EPS {
+                return Step::AtGoal;
+            }
+            if s.behaviour == Behaviour::Ppb {
+                // Blocked on every side: that is the trap the overfly exists for.
+                self.enter_overfly(s);
+                return match self.overfly_step(s, &goal2) {
+                    Some(q) => {
+                        s.position = q;
+                        Step::Moved
+                    }
+                    None => Step::Stuck,
+                };
+            }
+            return Step::Stuck;
+        };
+        s.position = q;
+        match s.behaviour {
+            Behaviour::Ppb => {
+                s.progress.record(q);
+                if s.progress.trapped() && !at_goal_xy {
+                    self.enter_overfly(s);
+                }
+            }
+            Behaviour::Oob => {
+                let rules = self.rules();
+                let o = s.overfly.expect("OOB has an overfly");
+                if rules.passed(&o, &q, &goal2) && (q.z - self.cruise()).abs() <= ALT_EPS {
+                    s.behaviour = Behaviour::Ppb;
+                    s.overfly = None;
+                    s.progress.reset();
+                }
+            }
+        }
+        Step::Moved
+    }
+
+    fn enter_overfly(&self, s: &mut PlanState) {
+        if let Some(o) = Overfly::nearest(&self.world, &s.position) {
+            s.behaviour = Behaviour::Oob;
+            s.overfly = Some(o);
+            s.overflights += 1;
+            s.progress.reset();
+        }
+    }
+
+    /// A vertical move of at most λ towards altitude `z`, if one is needed and safe.
+    fn vertical_towards(&self, p: &Point3<f64>, z: f64) -> Option<Point3<f64>> {
+        if (p.z - z).abs() <= ALT_EPS {
+            return None;
+        }
+        let dz = (z - p.z).clamp(-self.step_len(), self.step_len());
+        let q = Point3::new(p.x, p.y, p.z + dz);
+        self.clear(p, &q).then_some(q)
+    }
+
+    fn overfly_step(&self, s: &mut PlanState, goal: &Point2<f64>) -> Option<Point3<f64>> {
+        let rules = self.rules();
+        let p = s.position;
+        let o = s.overfly.as_mut()?;
+        let dx = goal.x - p.x;
+        let dy = goal.y - p.y;
+        let d = dx.hypot(dy);
+        let along = d.min(self.step_len());
+        let (nx, ny) = if d > 0.0 {
+            (p.x + dx / d * along, p.y + dy / d * along)
+        } else {
+            (p.x, p.y)
+        };
+        let need_next = rules.altitude_over(nx, ny);
+        let need_here = rules.altitude_over(p.x, p.y);
+        let lam = self.step_len();
+        let q = if p.z < need_next - ALT_EPS {
+            Point3::new(p.x, p.y, (p.z + lam).min(need_next))
+        } else if p.z > need_here.max(need_next) + ALT_EPS {
+            Point3::new(p.x, p.y, (p.z - lam).max(need_here.max(need_next)))
+        } else if d > 0.0 {
+            Point3::new(nx, ny, p.z)
+        } else {
+            return None;
+        };
+        let q = if self.clear(&p, &q) {
+            q
+        } else {
+            // Something the profiles did not foresee blocks the move: climb over it.
+            let up = Point3::new(p.x, p.y, p.z + lam);
+            if !self.clear(&p, &up) {
+                return None;
+            }
+            up
+        };
+        if self.field.envelopes[o.obstacle].profile_height(q.x, q.y) > 0.0 {
+            o.over_it = true;
+        }
+        Some(q)
+    }
+
+    /// Plans offline from `start` to `goal`.
+    pub fn plan(&self, start: Point3<f64>, goal: Point3<f64>) -> Result<Plan, PlanError> {
+        self.check_goal(&goal)?;
+        let mut s = self.start(start)?;
+        let mut points = vec![PathPoint {
+            position: start,
+            behaviour: Behaviour::Ppb,
+        }];
+        let mut unreached = Some(Unreached::StepLimit(self.config.max_steps));
+        for _ in 0..self.config.max_steps {
+            let behaviour = s.behaviour;
+            match self.step(&mut s, &goal) {
+                Step::Moved => points.push(PathPoint {
+                    position: s.position,
+                    behaviour: if s.behaviour == Behaviour::Oob {
+                        Behaviour::Oob
+                    } else {
+                        behaviour
+                    },
+                }),
+                Step::AtGoal => {
+                    unreached = None;
+                    break;
+                }
+                Step::Stuck => {
+                    unreached = Some(Unreached::NoSafeStep(s.position));
+                    break;
+                }
+            }
+        }
+        Ok(Plan {
+            points,
+            unreached,
+            overflights: s.overflights,
+        })
+    }
+}
+
+/// The planner the planner process runs: it keeps its PPB/OOB state and progress history while
+/// the vehicle flies and the goal moves, and gives the next few waypoints each tick.
+#[derive(Debug, Clone)]
+pub struct IncrementalPlanner {
+    planner: Planner,
+    state: Option<PlanState>,
+}
+
+/// The waypoints ahead and the behaviour that chose them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoints {
+    pub behaviour: Behaviour,
+    pub points: Vec<Point3<f64>>,
+    pub at_goal: bool,
+}
+
+impl IncrementalPlanner {
+    pub fn new(planner: Planner) -> Self {
+        IncrementalPlanner {
+            planner,
+            state: None,
+        }
+    }
+
+    pub fn planner(&self) -> &Planner {
+        &self.planner
+    }
+
+    pub fn behaviour(&self) -> Behaviour {
+        self.state.as_ref().map_or(Behaviour::Ppb, |s| s.behaviour)
+    }
+
+    pub fn overflights(&self) -> u32 {
+        self.state.as_ref().map_or(0, |s| s.overflights)
+    }
+
+    /// Up to `count` waypoints from the vehicle's `position` towards `goal`. The first step is
+    /// kept as the planner's progress; the rest are a look-ahead that is planned again next time.
+    pub fn update(
+        &mut self,
+        position: Point3<f64>,
+        goal: Point3<f64>,
+        count: usize,
+    ) -> Result<Waypoints, PlanError> {
+        self.planner.check_goal(&goal)?;
+        let state = match self.state.take() {
+            Some(mut s) => {
+                check_point("position", &position)?;
+                s.position = position;
+                s
+            }
+            None => self.planner.start(position)?,
+        };
+        let mut ahead = state.clone();
+        let mut points = Vec::with_capacity(count);
+        let mut committed = None;
+        let mut at_goal = false;
+        for _ in 0..count {
+            match self.planner.step(&mut ahead, &goal) {
+                Step::Moved => {
+                    points.push(ahead.position);
+                    committed.get_or_insert_with(|| ahead.clone());
+                }
+                Step::AtGoal => {
+                    at_goal = points.is_empty();
+                    break;
+                }
+                Step::Stuck => break,
+            }
+        }
+        let behaviour = committed.as_ref().map_or(state.behaviour, |c| c.behaviour);
+        self.state = Some(committed.unwrap_or(state));
+        Ok(Waypoints {
+            behaviour,
+            points,
+            at_goal,
+        })
+    }
+}
