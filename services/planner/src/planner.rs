@@ -243,13 +243,14 @@ impl Planner {
         let at_goal_xy = to_goal <= self.config.goal_tolerance.0;
         let next = match s.behaviour {
             Behaviour::Ppb => {
-                if at_goal_xy {
+                let on_goal_xy = to_goal <= 1e-9;
+                let snap = Point3::new(goal.x, goal.y, p.z);
+                if !on_goal_xy && to_goal <= self.step_len() && self.clear(&p, &snap) {
+                    Some(snap)
+                } else if at_goal_xy {
                     self.vertical_towards(&p, goal.z)
                 } else if (p.z - self.cruise()).abs() > ALT_EPS {
                     self.vertical_towards(&p, self.cruise())
-                } else if to_goal <= self.step_len() {
-                    let q = Point3::new(goal.x, goal.y, p.z);
-                    self.clear(&p, &q).then_some(q)
                 } else {
                     let search = Search {
                         field: &self.field,
