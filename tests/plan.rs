@@ -171,3 +171,23 @@ fn an_unreachable_goal_exits_1_and_says_why() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_mission_file_with_a_world_table_is_accepted() {
+    let mission = "[mission]\nname = \"m\"\nkind = \"goto\"\ngoal = [10, 10, 1]\n[plant]\nstart = [0, 0, 1]\n[[world.obstacle]]\ncenter = [5, 5]\nsize = [2, 2]\nheight = 3\n";
+    let file = scratch("mission.toml");
+    std::fs::write(&file, mission).unwrap();
+    let out = oats()
+        .args(["plan", "--json", "--world"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["reached"], true);
+}
