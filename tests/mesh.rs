@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{last_json, oats, Proc, TestMesh};
+use common::{last_json, oats, run, run_json, Proc, TestMesh};
 use std::time::{Duration, Instant};
 
 const READY: Duration = Duration::from_secs(20);
@@ -235,51 +235,36 @@ fn bad_mission_files_exit_2_with_file_line_col_and_field() {
         );
         assert!(!stderr.contains("panicked"), "{stderr}");
     }
-    let out = oats()
-        .args(["config", "/nonexistent/m.toml"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/m.toml: cannot read"));
+    let (code, _, stderr) = run(&["config", "/nonexistent/m.toml"]);
+    assert_eq!(code, Some(2));
+    assert!(
+        stderr.contains("/nonexistent/m.toml: cannot read"),
+        "{stderr}"
+    );
 }
 
 #[test]
 fn usage_errors_exit_2() {
-    let out = oats()
-        .args(["bench", "ipc", "--pin", "sideways"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let out = oats()
-        .args(["probe", "wait", "--mesh", "bad id!"])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid mesh id"));
+    let (code, _, _) = run(&["bench", "ipc", "--pin", "sideways"]);
+    assert_eq!(code, Some(2));
+    let (code, _, stderr) = run(&["probe", "wait", "--mesh", "bad id!"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("invalid mesh id"), "{stderr}");
 }
 
 #[test]
 fn bench_ipc_json_reports_both_paths() {
-    let out = oats()
-        .args([
-            "bench",
-            "ipc",
-            "--round-trips",
-            "400",
-            "--rounds",
-            "2",
-            "--pin",
-            "same",
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = run_json(&[
+        "bench",
+        "ipc",
+        "--round-trips",
+        "400",
+        "--rounds",
+        "2",
+        "--pin",
+        "same",
+        "--json",
+    ]);
     for path in ["raw", "mesh"] {
         let p50 = v[path]["p50_us"].as_f64().unwrap();
         let p99 = v[path]["p99_us"].as_f64().unwrap();

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::oats;
+use common::{run, run_json};
 use std::path::PathBuf;
 
 fn config(name: &str) -> PathBuf {
@@ -20,23 +20,21 @@ fn scratch(name: &str) -> PathBuf {
 #[test]
 fn fig2c_writes_csv_svg_and_json() {
     let (csv, svg) = (scratch("c.csv"), scratch("c.svg"));
-    let out = oats()
-        .args(["plan", "--world"])
-        .arg(config("fig2c-vtrap-powerline.toml"))
-        .arg("--out")
-        .arg(&csv)
-        .arg("--svg")
-        .arg(&svg)
-        .arg("--json")
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (world, csv_s, svg_s) = (
+        config("fig2c-vtrap-powerline.toml"),
+        csv.to_string_lossy().into_owned(),
+        svg.to_string_lossy().into_owned(),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = run_json(&[
+        "plan",
+        "--world",
+        &world.to_string_lossy(),
+        "--out",
+        &csv_s,
+        "--svg",
+        &svg_s,
+        "--json",
+    ]);
     for key in [
         "reached",
         "steps",
@@ -81,31 +79,28 @@ fn fig2c_writes_csv_svg_and_json() {
 
 #[test]
 fn start_and_goal_from_the_command_line_override_the_file() {
-    let out = oats()
-        .args(["plan", "--world"])
-        .arg(config("fig2a-three-boxes.toml"))
-        .args(["--start", "9.5,0.5,1", "--goal", "0.5,9.5,1", "--json"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let world = config("fig2a-three-boxes.toml");
+    let v = run_json(&[
+        "plan",
+        "--world",
+        &world.to_string_lossy(),
+        "--start",
+        "9.5,0.5,1",
+        "--goal",
+        "0.5,9.5,1",
+        "--json",
+    ]);
+    assert_eq!(v["reached"], true);
 }
 
 fn plan_error(world: &str, extra: &[&str]) -> (i32, String) {
     let file = scratch(&format!("w{}.toml", world.len() + extra.len()));
     std::fs::write(&file, world).unwrap();
-    let out = oats()
-        .args(["plan", "--world"])
-        .arg(&file)
-        .args(extra)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).replace(&*file.to_string_lossy(), "FILE");
-    (out.status.code().unwrap_or(-1), stderr)
+    let path = file.to_string_lossy().into_owned();
+    let mut args = vec!["plan", "--world", &path];
+    args.extend_from_slice(extra);
+    let (code, _, stderr) = run(&args);
+    (code.unwrap_or(-1), stderr.replace(&path, "FILE"))
 }
 
 const ONE_BOX: &str = "start = [0, 0, 1]\ngoal = [10, 10, 1]\n[[obstacle]]\ncenter = [5, 5]\nsize = [2, 2]\nheight = 3\n";
@@ -177,17 +172,6 @@ fn a_mission_file_with_a_world_table_is_accepted() {
     let mission = "[mission]\nname = \"m\"\nkind = \"goto\"\ngoal = [10, 10, 1]\n[plant]\nstart = [0, 0, 1]\n[[world.obstacle]]\ncenter = [5, 5]\nsize = [2, 2]\nheight = 3\n";
     let file = scratch("mission.toml");
     std::fs::write(&file, mission).unwrap();
-    let out = oats()
-        .args(["plan", "--json", "--world"])
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = run_json(&["plan", "--json", "--world", &file.to_string_lossy()]);
     assert_eq!(v["reached"], true);
 }

@@ -206,6 +206,19 @@ fn raw_waitset() -> Result<(WaitSet<ipc::Service>, shutdown::ShutdownSignal), Fa
     Ok((ws, signal))
 }
 
+/// Attaches the raw path's listener and the shutdown signal; the guards keep them attached.
+fn attach_raw<'w, 'a>(
+    ws: &'w WaitSet<ipc::Service>,
+    raw: &'a RawPorts,
+    signal: &'a shutdown::ShutdownSignal,
+) -> Result<[WaitSetGuard<'w, 'a, ipc::Service>; 2], Failure> {
+    let e = |e| Failure::runtime(format!("attach to waitset: {e:?}"));
+    Ok([
+        ws.attach_notification(&raw.listener).map_err(e)?,
+        ws.attach_notification(signal).map_err(e)?,
+    ])
+}
+
 fn peer(a: PeerArgs) -> Result<(), Failure> {
     if let Some(cpu) = a.cpu {
         pin_to(cpu)?;
@@ -214,12 +227,7 @@ fn peer(a: PeerArgs) -> Result<(), Failure> {
     let node = raw_node(&id, "bench-raw-peer")?;
     let raw = raw_ports(&node, RAW_PONG, RAW_PING)?;
     let (ws, signal) = raw_waitset()?;
-    let _g1 = ws
-        .attach_notification(&raw.listener)
-        .map_err(|e| Failure::runtime(format!("{e:?}")))?;
-    let _g2 = ws
-        .attach_notification(&signal)
-        .map_err(|e| Failure::runtime(format!("{e:?}")))?;
+    let _guards = attach_raw(&ws, &raw, &signal)?;
     let mesh = Mesh::open(&id, "bench-mesh-peer")?;
     let ping = mesh.subscriber::<PingTopic>(ReaderKind::Lossless)?;
     let pong = mesh.publisher::<PongTopic>()?;
@@ -424,12 +432,7 @@ fn measure(id: &MeshId, a: &IpcArgs) -> Result<(Stats, Stats), Failure> {
     let node = raw_node(id, "bench-raw")?;
     let raw = raw_ports(&node, RAW_PING, RAW_PONG)?;
     let (ws, signal) = raw_waitset()?;
-    let _g1 = ws
-        .attach_notification(&raw.listener)
-        .map_err(|e| Failure::runtime(format!("{e:?}")))?;
-    let _g2 = ws
-        .attach_notification(&signal)
-        .map_err(|e| Failure::runtime(format!("{e:?}")))?;
+    let _guards = attach_raw(&ws, &raw, &signal)?;
     let mesh = Mesh::open(id, "bench-mesh")?;
     let ping = mesh.publisher::<PingTopic>()?;
     let pong = mesh.subscriber::<PongTopic>(ReaderKind::Lossless)?;

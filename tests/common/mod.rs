@@ -13,6 +13,23 @@ pub fn oats() -> Command {
     Command::new(env!("CARGO_BIN_EXE_oats"))
 }
 
+/// Runs `oats args` to completion: (exit code, stdout, stderr).
+pub fn run(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = oats().args(args).output().expect("run oats");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Runs `oats args`, asserts exit 0, and parses stdout as one JSON object.
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    let (code, stdout, stderr) = run(args);
+    assert_eq!(code, Some(0), "oats {args:?}: {stderr}");
+    serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("oats {args:?}: {e}: {stdout}"))
+}
+
 /// A started process; dropping it kills it by PID (and reaps it).
 pub struct Proc {
     child: Option<Child>,
