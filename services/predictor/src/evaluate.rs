@@ -1,0 +1,148 @@
+//! Running a predictor over a whole track and scoring it, so that the networks and the Kalman
+//! baselines are compared on the same ticks of the same track.
+
+use crate::kalman::Kalman;
+use crate::online::{Estimate, OnlinePredictor};
+use nalgebra::Point2;
+
+/// Anything that, fed one observation per tick, may predict +2d, +4d, +6d.
+pub trait TickPredictor {
+    /// Returns the estimate of now and, if it predicts yet, the three control points.
+    fn tick(&mut self, observation: Option<Point2<f64>>)
+        -> (Point2<f64>, Option<[Point2<f64>; 3]>);
+}
+
+impl TickPredictor for OnlinePredictor {
+    fn tick(
+        &mut self,
+        observation: Option<Point2<f64>>,
+    ) -> (Point2<f64>, Option<[Point2<f64>; 3]>) {
+        let e: Estimate = self.step(observation);
+        (e.position, e.predicted.then_some(e.control_points))
+    }
+}
+
+/// A Kalman filter predicting at the delays of the networks, from tick `from` on.
+pub struct KalmanPredictor {
+    pub filter: Kalman,
+    pub delay: usize,
+    pub from: usize,
+    tick: usize,
+}
+
+impl KalmanPredictor {
+    pub fn new(filter: Kalman, delay: usize, from: usize) -> Self {
+        KalmanPredictor {
+            filter,
+            delay,
+            from,
+            tick: 0,
+        }
+    }
+}
+
+impl TickPredictor for KalmanPredictor {
+    fn tick(
+        &mut self,
+        observation: Option<Point2<f64>>,
+    ) -> (Point2<f64>, Option<[Point2<f64>; 3]>) {
+        match observation {
+            Some(z) => self.filter.update(z),
+            None => self.filter.coast(),
+        }
+        self.tick += 1;
+        let d = self.delay;
+        let preds = (self.tick > self.from).then(|| {
+            [
+                self.filter.predict(2 * d),
+                self.filter.predict(4 * d),
+                self.filter.predict(6 * d),
+            ]
+        });
+        (self.filter.position(), preds)
+    }
+}
+
+/// One tick of an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    pub index: usize,
+    pub truth: Point2<f64>,
+    pub visible: bool,
+    pub estimate: Point2<f64>,
+    pub predictions: Option<[Point2<f64>; 3]>,
+}
+
+/// Scores of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub rows: Vec<Row>,
+    /// Mean Euclidean error of the +2d, +4d, +6d predictions over every row whose target
+    /// time is in the track.
+    pub e: [f64; 3],
+    pub scored: [usize; 3],
+    /// Error of the estimate while the target was hidden: mean and max (0 if never hidden).
+    pub hidden_mean: f64,
+    pub hidden_max: f64,
+}
+
+/// Runs `p` over `truth`, hiding the ticks where `visible` is false.
+pub fn evaluate(
+    p: &mut dyn TickPredictor,
+    truth: &[Point2<f64>],
+    visible: &[bool],
+    delay: usize,
+) -> Evaluation {
+    let rows: Vec<Row> = truth
+        .iter()
+        .zip(visible)
+        .enumerate()
+        .map(|(index, (z, v))| {
+            let (estimate, predictions) = p.tick(v.then_some(*z));
+            Row {
+                index,
+                truth: *z,
+                visible: *v,
+                estimate,
+                predictions,
+            }
+        })
+        .collect();
+    let mut sum = [0.0; 3];
+    let mut scored = [0usize; 3];
+    for r in &rows {
+        if let Some(pr) = r.predictions {
+            for k in 0..3 {
+                if let Some(t) = truth.get(r.index + 2 * (k + 1) * delay) {
+                    sum[k] += (pr[k] - t).norm();
+                    scored[k] += 1;
+                }
+            }
+        }
+    }
+    let e = std::array::from_fn(|k| {
+        if scored[k] > 0 {
+            sum[k] / scored[k] as f64
+        } else {
+            f64::NAN
+        }
+    });
+    let hidden: Vec<f64> = rows
+        .iter()
+        .filter(|r| !r.visible)
+        .map(|r| (r.estimate - r.truth).norm())
+        .collect();
+    let hidden_mean = if hidden.is_empty() {
+        0.0
+    } else {
+        hidden.iter().sum::<f64>() / hidden.len() as f64
+    };
+    let hidden_max = hidden.iter().cloned().fold(0.0, f64::max);
+    Evaluation {
+        rows,
+        e,
+        scored,
+        hidden_mean,
+        hidden_max,
+    }
+}

@@ -1,0 +1,23 @@
+//! `oats-predictor`: the target trajectory predictor of the OATS paper (§IV) as a pure
+//! library — no IPC, no files, no clock.
+//!
+//! - [`net`]: the 6-10-3 tansig network, one per axis;
+//! - [`dataset`]: training pairs from the coordinate buffer (eq. 4, 5) and their scaling;
+//! - [`init`]: Nguyen-Widrow initialisation;
+//! - [`normal_equations`]: JᵀJ and Jᵀe from the Jacobian's block structure;
+//! - [`lm`]: Levenberg-Marquardt training (`trainlm` rules);
+//! - [`model`]: the pair of networks, training both in parallel, saving and loading them;
+//! - [`spline`]: the interpolating cubic spline used while the target is hidden;
+//! - [`kalman`]: constant-velocity and constant-acceleration Kalman baselines;
+//! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in).
+
+pub mod dataset;
+pub mod evaluate;
+pub mod init;
+pub mod kalman;
+pub mod lm;
+pub mod model;
+pub mod net;
+pub mod normal_equations;
+pub mod online;
+pub mod spline;

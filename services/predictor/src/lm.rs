@@ -1,0 +1,191 @@
+//! Levenberg-Marquardt batch training (paper §IV-C), with MATLAB `trainlm`'s rules:
+//! `Δw = −(JᵀJ + μI)⁻¹ Jᵀe`; μ × `mu_dec` after a step that lowers the error, × `mu_inc` until
+//! one does (giving up past `mu_max`); stop at the MSE `goal`, after `epochs`, when the
+//! gradient norm falls below `min_grad`, or when the validation error has failed to improve
+//! `max_fail` times in a row — then the weights with the best validation error are kept.
+
+use crate::dataset::Dataset;
+use crate::net::{Net, OUTPUTS, PARAMS};
+use crate::normal_equations::{normal_equations, sse, Prepared};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+/// Training parameters, named as in MATLAB `trainlm`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LmParams {
+    pub mu: f64,
+    pub mu_dec: f64,
+    pub mu_inc: f64,
+    pub mu_max: f64,
+    pub epochs: u32,
+    pub goal: f64,
+    pub min_grad: f64,
+    pub max_fail: u32,
+}
+
+impl Default for LmParams {
+    /// `trainlm`'s defaults.
+    fn default() -> Self {
+        LmParams {
+            mu: 1e-3,
+            mu_dec: 0.1,
+            mu_inc: 10.0,
+            mu_max: 1e10,
+            epochs: 1000,
+            goal: 1e-5,
+            min_grad: 1e-7,
+            max_fail: 6,
+        }
+    }
+}
+
+/// Why training stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Stop {
+    Goal,
+    Epochs,
+    MinGrad,
+    MuMax,
+    ValidationFail,
+    /// Nothing to train on.
+    NoData,
+}
+
+/// What one training run did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    pub epochs: u32,
+    /// Training MSE (scaled units) of the returned weights.
+    pub mse: f64,
+    /// Validation MSE of the returned weights (NaN without validation data).
+    pub val_mse: f64,
+    pub stop: Stop,
+}
+
+fn mse(net: &Net, data: &Dataset) -> f64 {
+    if data.is_empty() {
+        f64::NAN
+    } else {
+        sse(net, data) / (OUTPUTS * data.len()) as f64
+    }
+}
+
+/// Trains `net` in place (a warm start from its current weights).
+pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> TrainReport {
+    if train.is_empty() {
+        return TrainReport {
+            epochs: 0,
+            mse: f64::NAN,
+            val_mse: f64::NAN,
+            stop: Stop::NoData,
+        };
+    }
+    let prep = Prepared::new(train);
+    let count = (OUTPUTS * train.len()) as f64;
+    let mut mu = p.mu;
+    let mut perf = sse(net, train) / count;
+    let mut best = net.clone();
+    let mut best_val = mse(net, val);
+    let mut fails = 0;
+    let mut epochs = 0;
+    let mut trial = net.clone();
+    let stop = 'training: loop {
+        if perf <= p.goal {
+            break Stop::Goal;
+        }
+        if epochs >= p.epochs {
+            break Stop::Epochs;
+        }
+        let (jtj, jte, _) = normal_equations(net, train, &prep);
+        let grad = 2.0 * jte.norm() / count;
+        if grad < p.min_grad {
+            break Stop::MinGrad;
+        }
+        epochs += 1;
+        loop {
+            let mut a: DMatrix<f64> = jtj.clone();
+            for d in 0..PARAMS {
+                a[(d, d)] += mu;
+            }
+            if let Some(chol) = a.cholesky() {
+                let step = chol.solve(&(-&jte));
+                for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(step.iter())) {
+                    *t = w + s;
+                }
+                let trial_perf = sse(&trial, train) / count;
+                if trial_perf < perf {
+                    std::mem::swap(net, &mut trial);
+                    perf = trial_perf;
+                    mu = (mu * p.mu_dec).max(1e-20);
+                    break;
+                }
+            }
+            mu *= p.mu_inc;
+            if mu > p.mu_max {
+                break 'training Stop::MuMax;
+            }
+        }
+        if !val.is_empty() {
+            let v = mse(net, val);
+            if v < best_val {
+                best_val = v;
+                best.w.copy_from_slice(&net.w);
+                fails = 0;
+            } else {
+                fails += 1;
+                if fails >= p.max_fail {
+                    break Stop::ValidationFail;
+                }
+            }
+        }
+    };
+    if !val.is_empty() && best_val <= mse(net, val) {
+        net.w.copy_from_slice(&best.w);
+    }
+    TrainReport {
+        epochs,
+        mse: mse(net, train),
+        val_mse: mse(net, val),
+        stop,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::init::nguyen_widrow;
+    use rand::SeedableRng;
+
+    #[test]
+    fn lm_reaches_the_goal_on_a_smooth_function() {
+        // Three smooth functions of six inputs, inside tansig range.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let inputs: Vec<[f64; 6]> = (0..200)
+            .map(|i| std::array::from_fn(|l| ((i * (l + 3)) as f64 * 0.0137).sin()))
+            .collect();
+        let targets = inputs
+            .iter()
+            .map(|x| {
+                let s: f64 = x.iter().sum::<f64>() / 6.0;
+                [0.5 * s, 0.4 * (s * 2.0).tanh(), 0.3 * x[0] * x[1]]
+            })
+            .collect();
+        let data = Dataset { inputs, targets };
+        let mut net = nguyen_widrow(&mut rng);
+        let report = train(&mut net, &data, &Dataset::default(), &LmParams::default());
+        assert_eq!(report.stop, Stop::Goal, "{report:?}");
+        assert!(report.mse < 1e-5);
+    }
+
+    #[test]
+    fn empty_data_is_reported() {
+        let mut net = Net::zeros();
+        let r = train(
+            &mut net,
+            &Dataset::default(),
+            &Dataset::default(),
+            &LmParams::default(),
+        );
+        assert_eq!(r.stop, Stop::NoData);
+    }
+}

@@ -1,0 +1,450 @@
+//! The online predictor (paper §IV-C, IV-D): fed one observation (or "not visible") per tick,
+//! it keeps the coordinate buffer, scores its own predictions as their time comes, keeps
+//! running averages E_2d, E_4d, E_6d over a window of N_buff, retrains automatically when
+//! E_6d degrades past a level, and, while the target is hidden, fills in a position for every
+//! tick from an interpolating cubic spline through the last observation and the three control
+//! points — past +6d it feeds its own fill-in back as history and predicts again, with an
+//! uncertainty that grows with the time hidden, until it declares the target lost.
+//!
+//! Training runs in line (deterministic: lockstep runs and `oats predict`) or on a worker
+//! thread whose result is swapped in when ready (off the hot path: real-time runs).
+
+use crate::lm::LmParams;
+use crate::model::{Model, ModelError, TrainRequest, TrainSummary};
+use crate::spline::CubicSpline;
+use nalgebra::Point2;
+use std::collections::VecDeque;
+use std::sync::mpsc;
+use std::time::Instant;
+
+/// When to retrain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RetrainPolicy {
+    /// When the running E_6d exceeds the configured level.
+    Auto,
+    /// Train once, when the buffer first fills.
+    Never,
+}
+
+/// Where training runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrainMode {
+    Inline,
+    Background,
+}
+
+/// Settings of the online predictor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnlineConfig {
+    /// d, ticks.
+    pub delay: usize,
+    /// N_buff, samples.
+    pub buffer: usize,
+    /// Running E_6d (metres) above which retraining starts.
+    pub retrain_error_m: f64,
+    /// Hidden this many ticks, the target is lost.
+    pub lost_after_ticks: usize,
+    pub lm: LmParams,
+    pub retrain: RetrainPolicy,
+    pub mode: TrainMode,
+    pub seed: u64,
+}
+
+impl OnlineConfig {
+    pub fn new(delay: usize, buffer: usize) -> Self {
+        OnlineConfig {
+            delay,
+            buffer,
+            retrain_error_m: 0.5,
+            lost_after_ticks: 400,
+            lm: LmParams::default(),
+            retrain: RetrainPolicy::Auto,
+            mode: TrainMode::Inline,
+            seed: 1,
+        }
+    }
+}
+
+/// What the estimate is based on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    WarmingUp,
+    Observing,
+    Predicting,
+    Lost,
+}
+
+/// The predictor's output for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub mode: Mode,
+    pub position: Point2<f64>,
+    /// Predicted positions at +2d, +4d, +6d (equal to `position` while warming up).
+    pub control_points: [Point2<f64>; 3],
+    /// Whether `control_points` come from a model.
+    pub predicted: bool,
+    pub uncertainty_m: f64,
+    pub generation: u32,
+    pub running_error: [f64; 3],
+}
+
+/// One training, for the report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainEvent {
+    pub tick: u64,
+    pub generation: u32,
+    pub summary: TrainSummary,
+    /// Wall time of the training (the only clock reading; it changes no result).
+    pub ms: f64,
+}
+
+/// A running mean over the last `window` values.
+#[derive(Debug, Clone)]
+struct RunningMean {
+    values: VecDeque<f64>,
+    sum: f64,
+    window: usize,
+}
+
+impl RunningMean {
+    fn new(window: usize) -> Self {
+        RunningMean {
+            values: VecDeque::with_capacity(window),
+            sum: 0.0,
+            window,
+        }
+    }
+    fn push(&mut self, v: f64) {
+        if self.values.len() == self.window {
+            self.sum -= self.values.pop_front().unwrap_or(0.0);
+        }
+        self.values.push_back(v);
+        self.sum += v;
+    }
+    fn mean(&self) -> f64 {
+        if self.values.is_empty() {
+            0.0
+        } else {
+            self.sum / self.values.len() as f64
+        }
+    }
+    fn len(&self) -> usize {
+        self.values.len()
+    }
+    fn clear(&mut self) {
+        self.values.clear();
+        self.sum = 0.0;
+    }
+}
+
+/// The spline segment of an occlusion.
+#[derive(Debug, Clone)]
+struct FillIn {
+    started: u64,
+    anchor: u64,
+    x: CubicSpline,
+    y: CubicSpline,
+}
+
+/// A finished training: its result, the tick it started at, its wall time in ms.
+struct TrainOutcome {
+    result: Result<(Model, TrainSummary), ModelError>,
+    tick: u64,
+    ms: f64,
+}
+
+struct Worker {
+    rx: mpsc::Receiver<TrainOutcome>,
+}
+
+/// The online predictor.
+pub struct OnlinePredictor {
+    cfg: OnlineConfig,
+    model: Option<Model>,
+    history: VecDeque<Point2<f64>>,
+    observed: VecDeque<bool>,
+    tick: u64,
+    /// Predictions awaiting their tick: (target tick, horizon index, position).
+    pending: VecDeque<(u64, usize, Point2<f64>)>,
+    errors: [RunningMean; 3],
+    fill: Option<FillIn>,
+    events: Vec<TrainEvent>,
+    worker: Option<Worker>,
+    last_control: Option<[Point2<f64>; 3]>,
+}
+
+impl OnlinePredictor {
+    pub fn new(cfg: OnlineConfig, model: Option<Model>) -> Self {
+        OnlinePredictor {
+            errors: std::array::from_fn(|_| RunningMean::new(cfg.buffer)),
+            cfg,
+            model,
+            history: VecDeque::with_capacity(cfg.buffer + 1),
+            observed: VecDeque::with_capacity(cfg.buffer + 1),
+            tick: 0,
+            pending: VecDeque::new(),
+            fill: None,
+            events: Vec::new(),
+            worker: None,
+            last_control: None,
+        }
+    }
+
+    pub fn model(&self) -> Option<&Model> {
+        self.model.as_ref()
+    }
+
+    /// Every training so far.
+    pub fn trainings(&self) -> &[TrainEvent] {
+        &self.events
+    }
+
+    /// Trainings after the first.
+    pub fn retrains(&self) -> usize {
+        self.events.len().saturating_sub(usize::from(
+            self.events.first().is_some_and(|e| e.generation == 1),
+        ))
+    }
+
+    pub fn running_error(&self) -> [f64; 3] {
+        std::array::from_fn(|k| self.errors[k].mean())
+    }
+
+    fn d(&self) -> usize {
+        self.cfg.delay
+    }
+
+    fn push_history(&mut self, p: Point2<f64>, observed: bool) {
+        let keep = self.cfg.buffer.max(6 * self.d() + 1);
+        if self.history.len() == keep {
+            self.history.pop_front();
+            self.observed.pop_front();
+        }
+        self.history.push_back(p);
+        self.observed.push_back(observed);
+    }
+
+    fn predict_now(&self) -> Option<[Point2<f64>; 3]> {
+        let m = self.model.as_ref()?;
+        if self.history.len() < m.history_len() {
+            return None;
+        }
+        let (a, b) = self.history.as_slices();
+        let start = self.history.len() - m.history_len();
+        if start >= a.len() {
+            Some(m.predict(&b[start - a.len()..]))
+        } else {
+            let h: Vec<Point2<f64>> = self.history.range(start..).copied().collect();
+            Some(m.predict(&h))
+        }
+    }
+
+    /// One tick: `Some(position)` when the target is seen, `None` when it is hidden.
+    pub fn step(&mut self, observation: Option<Point2<f64>>) -> Estimate {
+        self.tick += 1;
+        self.collect_background();
+        let d = self.d() as u64;
+        let position = match observation {
+            Some(z) => {
+                self.fill = None;
+                while let Some(&(t, k, p)) = self.pending.front() {
+                    if t > self.tick {
+                        break;
+                    }
+                    self.pending.pop_front();
+                    if t == self.tick {
+                        self.errors[k].push((p - z).norm());
+                    }
+                }
+                self.push_history(z, true);
+                self.maybe_train();
+                z
+            }
+            None => {
+                while self
+                    .pending
+                    .front()
+                    .is_some_and(|&(t, _, _)| t <= self.tick)
+                {
+                    self.pending.pop_front();
+                }
+                let p = self.fill_in();
+                self.push_history(p, false);
+                p
+            }
+        };
+        let control = self.predict_now();
+        if let (Some(c), Some(_)) = (control, observation) {
+            for (k, p) in c.iter().enumerate() {
+                self.pending
+                    .push_back((self.tick + 2 * (k as u64 + 1) * d, k, *p));
+            }
+        }
+        if control.is_some() {
+            self.last_control = control;
+        }
+        let hidden_for = self.fill.as_ref().map_or(0, |f| self.tick - f.started);
+        let mode = match (observation, &self.model) {
+            (_, None) => Mode::WarmingUp,
+            (Some(_), Some(_)) => Mode::Observing,
+            (None, Some(_)) if hidden_for as usize > self.cfg.lost_after_ticks => Mode::Lost,
+            (None, Some(_)) => Mode::Predicting,
+        };
+        let e6 = self.errors[2].mean().max(0.05);
+        let uncertainty_m = if observation.is_some() {
+            0.0
+        } else {
+            e6 * (hidden_for as f64 / (6 * d) as f64).max(0.1)
+        };
+        Estimate {
+            mode,
+            position,
+            control_points: control.unwrap_or([position; 3]),
+            predicted: control.is_some(),
+            uncertainty_m,
+            generation: self.model.as_ref().map_or(0, |m| m.generation),
+            running_error: self.running_error(),
+        }
+    }
+
+    /// The fill-in position for this hidden tick (the last one without a model).
+    fn fill_in(&mut self) -> Point2<f64> {
+        let last = self.history.back().copied().unwrap_or_else(Point2::origin);
+        let d6 = 6 * self.d() as u64;
+        let needs_segment = match &self.fill {
+            None => true,
+            Some(f) => self.tick > f.anchor + d6,
+        };
+        if needs_segment {
+            let started = self.fill.as_ref().map_or(self.tick, |f| f.started);
+            let control = if self.fill.is_none() {
+                self.last_control
+            } else {
+                None
+            }
+            .or_else(|| self.predict_now());
+            let Some(c) = control else {
+                return last;
+            };
+            let d = self.d() as f64;
+            let t = [0.0, 2.0 * d, 4.0 * d, 6.0 * d];
+            let xs = [last.x, c[0].x, c[1].x, c[2].x];
+            let ys = [last.y, c[0].y, c[1].y, c[2].y];
+            let (Some(x), Some(y)) = (CubicSpline::natural(&t, &xs), CubicSpline::natural(&t, &ys))
+            else {
+                return last;
+            };
+            self.fill = Some(FillIn {
+                started,
+                anchor: self.tick - 1,
+                x,
+                y,
+            });
+        }
+        let f = self.fill.as_ref().expect("a fill-in segment exists");
+        let s = (self.tick - f.anchor) as f64;
+        Point2::new(f.x.at(s), f.y.at(s))
+    }
+
+    fn observed_count(&self) -> usize {
+        self.observed.iter().filter(|o| **o).count()
+    }
+
+    fn maybe_train(&mut self) {
+        if self.worker.is_some() || self.history.len() < self.cfg.buffer {
+            return;
+        }
+        let due = match (&self.model, self.cfg.retrain) {
+            (None, _) => self.observed_count() >= self.cfg.buffer * 3 / 4,
+            (Some(_), RetrainPolicy::Never) => false,
+            (Some(_), RetrainPolicy::Auto) => {
+                // Judge a model only on a fair share of its own scored predictions (the errors
+                // restart with each model), so one burst of error cannot retrain every tick.
+                let judged = self.errors[2].len() >= (self.cfg.buffer / 10).max(6 * self.d());
+                judged && self.errors[2].mean() > self.cfg.retrain_error_m
+            }
+        };
+        if due {
+            self.start_training();
+        }
+    }
+
+    fn start_training(&mut self) {
+        let positions: Vec<Point2<f64>> = self.history.iter().copied().collect();
+        let observed: Vec<bool> = self.observed.iter().copied().collect();
+        let warm = self.model.clone();
+        let cfg = self.cfg;
+        let tick = self.tick;
+        let seed = cfg.seed.wrapping_add(self.events.len() as u64);
+        let run = move || {
+            let t0 = Instant::now();
+            let req = TrainRequest {
+                positions: &positions,
+                observed: &observed,
+                delay: cfg.delay,
+                params: cfg.lm,
+                seed,
+                warm: warm.as_ref(),
+                parallel: true,
+            };
+            let result = Model::train(&req);
+            TrainOutcome {
+                result,
+                tick,
+                ms: t0.elapsed().as_secs_f64() * 1e3,
+            }
+        };
+        match self.cfg.mode {
+            TrainMode::Inline => {
+                let result = run();
+                self.install(result);
+            }
+            TrainMode::Background => {
+                let (tx, rx) = mpsc::channel();
+                std::thread::spawn(move || {
+                    let _ = tx.send(run());
+                });
+                self.worker = Some(Worker { rx });
+            }
+        }
+    }
+
+    fn collect_background(&mut self) {
+        let Some(w) = &self.worker else { return };
+        match w.rx.try_recv() {
+            Ok(result) => {
+                self.worker = None;
+                self.install(result);
+            }
+            Err(mpsc::TryRecvError::Empty) => {}
+            Err(mpsc::TryRecvError::Disconnected) => self.worker = None,
+        }
+    }
+
+    /// Waits for a background training to finish and installs it (for shutdown and tests).
+    pub fn finish_training(&mut self) {
+        if let Some(w) = self.worker.take() {
+            if let Ok(result) = w.rx.recv() {
+                self.install(result);
+            }
+        }
+    }
+
+    fn install(&mut self, outcome: TrainOutcome) {
+        let TrainOutcome { result, tick, ms } = outcome;
+        if let Ok((model, summary)) = result {
+            self.events.push(TrainEvent {
+                tick,
+                generation: model.generation,
+                summary,
+                ms,
+            });
+            self.model = Some(model);
+            // The running errors described the old model.
+            for e in &mut self.errors {
+                e.clear();
+            }
+            self.pending.clear();
+        }
+    }
+}

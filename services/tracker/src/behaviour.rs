@@ -1,0 +1,167 @@
+//! One type over every target behaviour, and track generation.
+
+use crate::aversive::Aversive;
+use crate::car::{Car, CarLimits};
+use crate::figure8::{Circle, Figure8};
+use crate::track::{Sample, Track};
+use nalgebra::Point2;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::fmt;
+use std::str::FromStr;
+
+/// The behaviours by name, as configs and the command line give them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BehaviourKind {
+    Figure8,
+    Circle,
+    Car,
+    Aversive,
+    Replay,
+}
+
+impl FromStr for BehaviourKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "figure8" => Ok(BehaviourKind::Figure8),
+            "circle" => Ok(BehaviourKind::Circle),
+            "car" => Ok(BehaviourKind::Car),
+            "aversive" => Ok(BehaviourKind::Aversive),
+            "replay" => Ok(BehaviourKind::Replay),
+            other => Err(format!(
+                "unknown behaviour {other:?}: expected figure8, circle, car, aversive or replay"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for BehaviourKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            BehaviourKind::Figure8 => "figure8",
+            BehaviourKind::Circle => "circle",
+            BehaviourKind::Car => "car",
+            BehaviourKind::Aversive => "aversive",
+            BehaviourKind::Replay => "replay",
+        })
+    }
+}
+
+/// A moving target.
+#[derive(Debug, Clone)]
+pub enum Behaviour {
+    Figure8(Figure8),
+    Circle(Circle),
+    Car(Car),
+    Aversive(Aversive),
+    /// A recorded track, played sample by sample; it stops at its last sample.
+    Replay {
+        track: Track,
+        index: usize,
+    },
+}
+
+impl Behaviour {
+    /// A behaviour starting at `start` with typical speed `speed` (m/s; the figure-of-eight and
+    /// the circle keep their paper geometry and take ~400 ticks of `dt` per loop).
+    pub fn new(
+        kind: BehaviourKind,
+        start: Point2<f64>,
+        speed: f64,
+        dt: f64,
+        seed: u64,
+    ) -> Result<Self, String> {
+        let rng = ChaCha8Rng::seed_from_u64(seed);
+        Ok(match kind {
+            BehaviourKind::Figure8 => {
+                let mut f = Figure8::paper(dt);
+                f.center = start;
+                Behaviour::Figure8(f)
+            }
+            BehaviourKind::Circle => Behaviour::Circle(Circle::through(start, 6.0, 400.0 * dt)),
+            BehaviourKind::Car => Behaviour::Car(Car::new(start, CarLimits::typical(speed), rng)),
+            BehaviourKind::Aversive => Behaviour::Aversive(Aversive::new(Car::new(
+                start,
+                CarLimits::typical(speed),
+                rng,
+            ))),
+            BehaviourKind::Replay => {
+                return Err("replay needs a recorded track: use Behaviour::replay".into())
+            }
+        })
+    }
+
+    pub fn replay(track: Track) -> Result<Self, String> {
+        if track.is_empty() {
+            return Err("the recorded track has no samples".into());
+        }
+        Ok(Behaviour::Replay { track, index: 0 })
+    }
+
+    pub fn position(&self) -> Point2<f64> {
+        match self {
+            Behaviour::Figure8(f) => f.position(),
+            Behaviour::Circle(c) => c.position(),
+            Behaviour::Car(c) => c.position,
+            Behaviour::Aversive(a) => a.car.position,
+            Behaviour::Replay { track, index } => track.samples[*index].position,
+        }
+    }
+
+    pub fn advance(&mut self, dt: f64) {
+        match self {
+            Behaviour::Figure8(f) => f.advance(dt),
+            Behaviour::Circle(c) => c.advance(dt),
+            Behaviour::Car(c) => c.advance(dt),
+            Behaviour::Aversive(a) => a.advance(dt),
+            Behaviour::Replay { track, index } => *index = (*index + 1).min(track.len() - 1),
+        }
+    }
+
+    /// `steps` samples, `dt` apart, from t = 0.
+    pub fn generate(&mut self, steps: usize, dt: f64) -> Track {
+        let mut samples = Vec::with_capacity(steps);
+        for k in 0..steps {
+            if k > 0 {
+                self.advance(dt);
+            }
+            samples.push(Sample {
+                t: k as f64 * dt,
+                position: self.position(),
+            });
+        }
+        Track { samples }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn same_seed_same_track_and_different_seed_differs() {
+        for kind in [BehaviourKind::Car, BehaviourKind::Aversive] {
+            let gen = |seed| {
+                Behaviour::new(kind, Point2::origin(), 3.0, 0.05, seed)
+                    .unwrap()
+                    .generate(2000, 0.05)
+            };
+            assert_eq!(gen(1), gen(1));
+            assert_ne!(gen(1), gen(2));
+        }
+    }
+
+    #[test]
+    fn replay_plays_the_recorded_track() {
+        let rec = Behaviour::new(BehaviourKind::Figure8, Point2::origin(), 1.0, 0.05, 0)
+            .unwrap()
+            .generate(50, 0.05);
+        let again = Behaviour::replay(rec.clone()).unwrap().generate(50, 0.05);
+        assert_eq!(
+            again.samples.iter().map(|s| s.position).collect::<Vec<_>>(),
+            rec.positions().collect::<Vec<_>>()
+        );
+        assert!("zigzag".parse::<BehaviourKind>().is_err());
+    }
+}

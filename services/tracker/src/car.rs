@@ -1,0 +1,119 @@
+//! The manoeuvring car of the paper's Fig. 6: random changes of heading, speed and
+//! acceleration, within car-like limits (bounded acceleration, turning radius, curvature rate).
+
+use nalgebra::{Point2, Vector2};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Car-like limits and how often the driver changes their mind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarLimits {
+    /// Typical speed, m/s; the car drives between 0.3× and 1.6× of it.
+    pub speed: f64,
+    pub max_accel: f64,
+    pub min_turn_radius: f64,
+    /// Most change of curvature per second, 1/(m·s).
+    pub max_curvature_rate: f64,
+    /// Mean number of new decisions (speed, curvature) per second.
+    pub decisions_per_s: f64,
+    /// The car turns back towards the origin beyond this distance, metres.
+    pub area_radius: f64,
+}
+
+impl CarLimits {
+    pub fn typical(speed: f64) -> Self {
+        CarLimits {
+            speed,
+            max_accel: 1.5,
+            min_turn_radius: 4.0,
+            max_curvature_rate: 0.25,
+            decisions_per_s: 0.4,
+            area_radius: 40.0,
+        }
+    }
+}
+
+/// The car's state.
+#[derive(Debug, Clone)]
+pub struct Car {
+    pub position: Point2<f64>,
+    pub heading: f64,
+    pub speed: f64,
+    pub curvature: f64,
+    pub target_speed: f64,
+    pub target_curvature: f64,
+    pub limits: CarLimits,
+    rng: ChaCha8Rng,
+}
+
+impl Car {
+    pub fn new(start: Point2<f64>, limits: CarLimits, rng: ChaCha8Rng) -> Self {
+        Car {
+            position: start,
+            heading: 0.0,
+            speed: limits.speed,
+            curvature: 0.0,
+            target_speed: limits.speed,
+            target_curvature: 0.0,
+            limits,
+            rng,
+        }
+    }
+
+    pub fn rng(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
+    }
+
+    pub fn max_curvature(&self) -> f64 {
+        1.0 / self.limits.min_turn_radius
+    }
+
+    pub fn advance(&mut self, dt: f64) {
+        let l = self.limits;
+        if self.rng.random::<f64>() < l.decisions_per_s * dt {
+            self.target_speed = l.speed * self.rng.random_range(0.3..1.6);
+            let k = self.max_curvature();
+            // Often straight, else a bend of random sharpness.
+            self.target_curvature = if self.rng.random::<f64>() < 0.35 {
+                0.0
+            } else {
+                self.rng.random_range(-k..k)
+            };
+        }
+        let to_origin = -self.position.coords;
+        if to_origin.norm() > l.area_radius {
+            // Steer back into the area: curve towards the origin.
+            let ahead = Vector2::new(self.heading.cos(), self.heading.sin());
+            let side = ahead.perp(&to_origin).signum();
+            self.target_curvature = side * self.max_curvature();
+        }
+        let dv = (self.target_speed - self.speed).clamp(-l.max_accel * dt, l.max_accel * dt);
+        self.speed += dv;
+        let dk = (self.target_curvature - self.curvature)
+            .clamp(-l.max_curvature_rate * dt, l.max_curvature_rate * dt);
+        self.curvature = (self.curvature + dk).clamp(-self.max_curvature(), self.max_curvature());
+        self.heading += self.speed * self.curvature * dt;
+        self.position += self.speed * dt * Vector2::new(self.heading.cos(), self.heading.sin());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn car_stays_within_its_limits() {
+        let limits = CarLimits::typical(3.0);
+        let mut car = Car::new(Point2::origin(), limits, ChaCha8Rng::seed_from_u64(7));
+        let dt = 0.05;
+        let mut last_speed = car.speed;
+        for _ in 0..20_000 {
+            car.advance(dt);
+            assert!((car.speed - last_speed).abs() <= limits.max_accel * dt + 1e-12);
+            assert!(car.curvature.abs() <= 1.0 / limits.min_turn_radius + 1e-12);
+            assert!(car.position.coords.norm() < limits.area_radius + 30.0);
+            last_speed = car.speed;
+        }
+    }
+}

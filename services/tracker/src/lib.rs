@@ -1,0 +1,17 @@
+//! `oats-tracker`: how the ground target moves. Every behaviour is seeded and deterministic:
+//! the same seed gives the same track, bit for bit.
+//!
+//! - [`track`]: a track (times and positions), its CSV form `t,x,y`, and parsing it back;
+//! - [`figure8`]: the figure-of-eight of the paper's Fig. 5, and a circle;
+//! - [`car`]: the manoeuvring car of Fig. 6;
+//! - [`aversive`]: a target that reverses or dodges at random moments;
+//! - [`behaviour`]: one enum over them all, plus replay of a recorded track.
+
+pub mod aversive;
+pub mod behaviour;
+pub mod car;
+pub mod figure8;
+pub mod track;
+
+pub use behaviour::{Behaviour, BehaviourKind};
+pub use track::{ParseError, Track};
