@@ -6,7 +6,7 @@
 
 use crate::dataset::Dataset;
 use crate::net::{Net, OUTPUTS, PARAMS};
-use crate::normal_equations::{normal_equations, sse, Prepared};
+use crate::normal_equations::{normal_equations_with, sse_keeping, Prepared};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -66,7 +66,7 @@ fn mse(net: &Net, data: &Dataset) -> f64 {
     if data.is_empty() {
         f64::NAN
     } else {
-        sse(net, data) / (OUTPUTS * data.len()) as f64
+        crate::normal_equations::sse(net, data) / (OUTPUTS * data.len()) as f64
     }
 }
 
@@ -83,7 +83,13 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
     let prep = Prepared::new(train);
     let count = (OUTPUTS * train.len()) as f64;
     let mut mu = p.mu;
-    let mut perf = sse(net, train) / count;
+    // Activations of the current weights, and of the trial weights (swapped on acceptance),
+    // so the normal equations need no forward pass of their own.
+    let (mut acts, mut trial_acts) = (
+        Vec::with_capacity(train.len()),
+        Vec::with_capacity(train.len()),
+    );
+    let mut perf = sse_keeping(net, train, &mut acts) / count;
     let mut best = net.clone();
     let mut best_val = mse(net, val);
     let mut fails = 0;
@@ -96,7 +102,7 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
         if epochs >= p.epochs {
             break Stop::Epochs;
         }
-        let (jtj, jte, _) = normal_equations(net, train, &prep);
+        let (jtj, jte, _) = normal_equations_with(net, train, &prep, &acts);
         let grad = 2.0 * jte.norm() / count;
         if grad < p.min_grad {
             break Stop::MinGrad;
@@ -112,9 +118,10 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
                 for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(step.iter())) {
                     *t = w + s;
                 }
-                let trial_perf = sse(&trial, train) / count;
+                let trial_perf = sse_keeping(&trial, train, &mut trial_acts) / count;
                 if trial_perf < perf {
                     std::mem::swap(net, &mut trial);
+                    std::mem::swap(&mut acts, &mut trial_acts);
                     perf = trial_perf;
                     mu = (mu * p.mu_dec).max(1e-20);
                     break;

@@ -7,12 +7,13 @@
 //!   Qᵀ P of an N×55 matrix (the distinct entries of V_i) and an N×28 matrix (those of
 //!   x̃_i x̃_iᵀ, constant over training) instead of a 3N×70 Gram matrix;
 //! - output k × output k: the Gram matrix of the rows s_ik·h̃_i; different outputs: zero;
-//! - hidden×output k: `Σ_i (u_ik ⊗ x̃_i)(s_ik h̃_i)ᵀ`, one N×70 by N×11 product per output.
+//! - hidden×output k: `Σ_i (u_ik ⊗ x̃_i)(s_ik h̃_i)ᵀ = v_kj · Σ_i (D_ij x̃_il)(s_ik² h̃_im)` —
+//!   one 70×N by N×33 product for all three outputs (D_ij = 1 − h_ij²).
 //!
 //! About a quarter of the multiply-adds of forming JᵀJ from the dense 3N×103 Jacobian.
 
 use crate::dataset::Dataset;
-use crate::net::{Net, HID1, HIDDEN, HIDDEN_PARAMS, IN1, INPUTS, OUTPUTS, PARAMS};
+use crate::net::{Activations, Net, HID1, HIDDEN, HIDDEN_PARAMS, IN1, INPUTS, OUTPUTS, PARAMS};
 use nalgebra::{DMatrix, DVector};
 
 const HID_PAIRS: usize = HIDDEN * (HIDDEN + 1) / 2;
@@ -63,51 +64,96 @@ pub fn sse(net: &Net, data: &Dataset) -> f64 {
         .sum()
 }
 
+/// The sum of squared errors, keeping every sample's activations in `out` (so the next
+/// epoch's normal equations need no second forward pass).
+pub fn sse_keeping(net: &Net, data: &Dataset, out: &mut Vec<Activations>) -> f64 {
+    out.clear();
+    let mut sum = 0.0;
+    for (x, t) in data.inputs.iter().zip(&data.targets) {
+        let a = net.activations(x);
+        sum += (0..OUTPUTS)
+            .map(|k| (a.output[k] - t[k]).powi(2))
+            .sum::<f64>();
+        out.push(a);
+    }
+    sum
+}
+
 /// (JᵀJ, Jᵀe, sum of squared errors) with J = ∂o/∂w and e = o − t.
 pub fn normal_equations(
     net: &Net,
     data: &Dataset,
     prep: &Prepared,
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let mut acts = Vec::with_capacity(data.len());
+    sse_keeping(net, data, &mut acts);
+    normal_equations_with(net, data, prep, &acts)
+}
+
+/// As [`normal_equations`], from the activations of `net` on `data`.
+pub fn normal_equations_with(
+    net: &Net,
+    data: &Dataset,
+    prep: &Prepared,
+    acts: &[Activations],
+) -> (DMatrix<f64>, DVector<f64>, f64) {
     let n = data.len();
-    let mut q = DMatrix::<f64>::zeros(n, HID_PAIRS);
-    let mut g: Vec<DMatrix<f64>> = (0..OUTPUTS)
-        .map(|_| DMatrix::zeros(n, HIDDEN_PARAMS))
-        .collect();
-    let mut hs: Vec<DMatrix<f64>> = (0..OUTPUTS).map(|_| DMatrix::zeros(n, HID1)).collect();
+    // Matrices filled one sample at a time are stored with one column per sample, so each
+    // sample writes a contiguous column and the products below are plain GEMMs.
+    // Q (55×N): the distinct entries of V_i = Σ_k u_ik u_ikᵀ.
+    let mut q = DMatrix::<f64>::zeros(HID_PAIRS, n);
+    // A (70×N): D_ij·x̃_il, the part of u_ik ⊗ x̃_i shared by all outputs.
+    let mut a_mat = DMatrix::<f64>::zeros(HIDDEN_PARAMS, n);
+    // Hᵀ (11×N): h̃_i. B (N×33): s_ik²·h̃_i for each output k.
+    let mut ht = DMatrix::<f64>::zeros(HID1, n);
+    let mut b = DMatrix::<f64>::zeros(n, OUTPUTS * HID1);
+    // Per sample: Σ_k e_ik s_ik v_kj D_ij (N×10), and e_ik s_ik (N×3).
     let mut eu = DMatrix::<f64>::zeros(n, HIDDEN);
-    let mut jte = DVector::<f64>::zeros(PARAMS);
+    let mut es = DMatrix::<f64>::zeros(n, OUTPUTS);
+    let v = |k: usize, j: usize| net.w[Net::output_index(k, j)];
     let mut sse = 0.0;
     for i in 0..n {
-        let a = net.activations(&data.inputs[i]);
-        let mut u = [[0.0; HIDDEN]; OUTPUTS];
+        let act = &acts[i];
+        let x = prep.x.row(i);
+        let mut s = [0.0; OUTPUTS];
+        let mut w = [0.0; OUTPUTS];
         for k in 0..OUTPUTS {
-            let o = a.output[k];
-            let s = 1.0 - o * o;
+            let o = act.output[k];
+            s[k] = 1.0 - o * o;
+            w[k] = s[k] * s[k];
             let e = o - data.targets[i][k];
             sse += e * e;
-            for j in 0..HIDDEN {
-                u[k][j] = s * net.w[Net::output_index(k, j)] * (1.0 - a.hidden[j] * a.hidden[j]);
-                hs[k][(i, j)] = s * a.hidden[j];
-                eu[(i, j)] += e * u[k][j];
-                for l in 0..IN1 {
-                    g[k][(i, j * IN1 + l)] = u[k][j] * prep.x[(i, l)];
-                }
+            es[(i, k)] = e * s[k];
+        }
+        let dh: [f64; HIDDEN] = std::array::from_fn(|j| 1.0 - act.hidden[j] * act.hidden[j]);
+        let col = &mut a_mat.as_mut_slice()[i * HIDDEN_PARAMS..(i + 1) * HIDDEN_PARAMS];
+        for j in 0..HIDDEN {
+            for l in 0..IN1 {
+                col[j * IN1 + l] = dh[j] * x[l];
             }
-            hs[k][(i, HIDDEN)] = s;
+            eu[(i, j)] = dh[j] * (0..OUTPUTS).map(|k| es[(i, k)] * v(k, j)).sum::<f64>();
+        }
+        let hcol = &mut ht.as_mut_slice()[i * HID1..(i + 1) * HID1];
+        hcol[..HIDDEN].copy_from_slice(&act.hidden);
+        hcol[HIDDEN] = 1.0;
+        for k in 0..OUTPUTS {
             for m in 0..HID1 {
-                jte[HIDDEN_PARAMS + k * HID1 + m] += e * hs[k][(i, m)];
+                b[(i, k * HID1 + m)] = w[k] * hcol[m];
             }
         }
+        let qcol = &mut q.as_mut_slice()[i * HID_PAIRS..(i + 1) * HID_PAIRS];
+        let mut idx = 0;
         for j in 0..HIDDEN {
             for jj in j..HIDDEN {
-                q[(i, pair_index(j, jj, HIDDEN))] = (0..OUTPUTS).map(|k| u[k][j] * u[k][jj]).sum();
+                let c: f64 = (0..OUTPUTS).map(|k| w[k] * v(k, j) * v(k, jj)).sum();
+                qcol[idx] = dh[j] * dh[jj] * c;
+                idx += 1;
             }
         }
     }
     let mut jtj = DMatrix::<f64>::zeros(PARAMS, PARAMS);
-    // Hidden × hidden from Qᵀ P.
-    let r = q.tr_mul(&prep.p);
+    // Hidden × hidden from Q P.
+    let r = &q * &prep.p;
     for j in 0..HIDDEN {
         for jj in 0..HIDDEN {
             let row = pair_index(j, jj, HIDDEN);
@@ -118,22 +164,41 @@ pub fn normal_equations(
             }
         }
     }
-    // Hidden part of Jᵀe: Σ_i x̃_il Σ_k e_ik u_ik[j].
+    // Hidden × output k: v_kj · (A B)[(j,l), (k,m)].
+    let t = &a_mat * &b;
+    // Output k × output k: (Hᵀ B_k), the Gram matrix of s_ik·h̃_i.
+    let gram = &ht * &b;
+    for k in 0..OUTPUTS {
+        let off = HIDDEN_PARAMS + k * HID1;
+        for j in 0..HIDDEN {
+            let vkj = v(k, j);
+            for l in 0..IN1 {
+                for m in 0..HID1 {
+                    let c = vkj * t[(j * IN1 + l, k * HID1 + m)];
+                    jtj[(j * IN1 + l, off + m)] = c;
+                    jtj[(off + m, j * IN1 + l)] = c;
+                }
+            }
+        }
+        for m in 0..HID1 {
+            for mm in 0..HID1 {
+                jtj[(off + m, off + mm)] = gram[(m, k * HID1 + mm)];
+            }
+        }
+    }
+    let mut jte = DVector::<f64>::zeros(PARAMS);
+    // Hidden part: Σ_i x̃_il · eu_ij. Output part: Σ_i h̃_im · e_ik s_ik.
     let xe = prep.x.tr_mul(&eu);
     for j in 0..HIDDEN {
         for l in 0..IN1 {
             jte[j * IN1 + l] = xe[(l, j)];
         }
     }
+    let he = &ht * &es;
     for k in 0..OUTPUTS {
-        let off = HIDDEN_PARAMS + k * HID1;
-        let gram = hs[k].tr_mul(&hs[k]);
-        jtj.view_mut((off, off), (HID1, HID1)).copy_from(&gram);
-        let cross = g[k].tr_mul(&hs[k]);
-        jtj.view_mut((0, off), (HIDDEN_PARAMS, HID1))
-            .copy_from(&cross);
-        jtj.view_mut((off, 0), (HID1, HIDDEN_PARAMS))
-            .copy_from(&cross.transpose());
+        for m in 0..HID1 {
+            jte[HIDDEN_PARAMS + k * HID1 + m] = he[(m, k)];
+        }
     }
     (jtj, jte, sse)
 }

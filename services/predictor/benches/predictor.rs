@@ -1,0 +1,135 @@
+//! Predictor benchmarks on the paper's figure-of-eight (d = 5, N_buff = 500):
+//! one LM epoch of one net, cold training of both nets (in parallel) to the stopping rule,
+//! a warm retrain, and one prediction step. `cargo bench -p oats-predictor`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Point2;
+use oats_predictor::dataset::{raw_pairs, scaled, Scaling};
+use oats_predictor::init::nguyen_widrow;
+use oats_predictor::lm::{train, LmParams};
+use oats_predictor::model::{Model, TrainRequest};
+use oats_predictor::online::{OnlineConfig, OnlinePredictor};
+use oats_tracker::{Behaviour, BehaviourKind};
+use rand::SeedableRng;
+use std::hint::black_box;
+
+const D: usize = 5;
+const BUFFER: usize = 500;
+
+fn benches(c: &mut Criterion) {
+    let dt = 0.05;
+    let track: Vec<Point2<f64>> =
+        Behaviour::new(BehaviourKind::Figure8, Point2::origin(), 1.0, dt, 0)
+            .unwrap()
+            .generate(BUFFER + 200, dt)
+            .positions()
+            .collect();
+    let buffer = &track[..BUFFER];
+    let observed = vec![true; BUFFER];
+
+    // One epoch of one net on the training split of a full buffer (70 % of the pairs), from
+    // weights 10 epochs into training, so that μ is settled as in a typical epoch.
+    let xs: Vec<f64> = buffer.iter().map(|p| p.x).collect();
+    let (ins, outs) = raw_pairs(&xs, &observed, D);
+    let all = scaled(&Scaling::fit(&ins, &outs), &ins, &outs);
+    let split: Vec<usize> = (0..all.len() * 70 / 100).collect();
+    let data = all.subset(&split);
+    let mut start = nguyen_widrow(&mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+    let warmup = LmParams {
+        epochs: 10,
+        ..LmParams::default()
+    };
+    train(&mut start, &data, &Default::default(), &warmup);
+    {
+        use oats_predictor::normal_equations::{normal_equations, sse, Prepared};
+        let prep = Prepared::new(&data);
+        c.bench_function("parts: normal equations (with forward pass)", |b| {
+            b.iter(|| black_box(normal_equations(&start, &data, &prep)))
+        });
+        let (jtj, jte, _) = normal_equations(&start, &data, &prep);
+        c.bench_function("parts: cholesky solve", |b| {
+            b.iter(|| {
+                let mut a = jtj.clone();
+                for d in 0..a.nrows() {
+                    a[(d, d)] += 1e-3;
+                }
+                black_box(a.cholesky().unwrap().solve(&jte))
+            })
+        });
+        c.bench_function("parts: sse", |b| b.iter(|| black_box(sse(&start, &data))));
+    }
+    let one_epoch = LmParams {
+        epochs: 1,
+        goal: 0.0,
+        min_grad: 0.0,
+        mu: 1e-5,
+        ..LmParams::default()
+    };
+    c.bench_function(
+        &format!("LM epoch, one net, {} training pairs", data.len()),
+        |b| {
+            b.iter(|| {
+                let mut net = start.clone();
+                black_box(train(&mut net, &data, &Default::default(), &one_epoch))
+            })
+        },
+    );
+
+    let req = |warm| TrainRequest {
+        positions: buffer,
+        observed: &observed,
+        delay: D,
+        params: LmParams::default(),
+        seed: 1,
+        warm,
+        parallel: true,
+    };
+    let (model, summary) = Model::train(&req(None)).unwrap();
+    println!(
+        "cold training: epochs {:?}, stops {:?}",
+        summary.epochs(),
+        summary.stops()
+    );
+    let mut group = c.benchmark_group("training");
+    group.sample_size(20);
+    group.bench_function("cold, both nets in parallel, to the stopping rule", |b| {
+        b.iter(|| black_box(Model::train(&req(None)).unwrap()))
+    });
+    // A warm retrain after the target changed behaviour: the buffer holds the last 350 samples
+    // of the eight and 150 of a circle, and training starts from the eight's weights.
+    let mut changed: Vec<Point2<f64>> = track[BUFFER - 350..BUFFER].to_vec();
+    let mut circle =
+        Behaviour::new(BehaviourKind::Circle, *changed.last().unwrap(), 1.0, dt, 0).unwrap();
+    circle.advance(dt);
+    changed.extend(circle.generate(150, dt).positions());
+    let warm_req = TrainRequest {
+        positions: &changed,
+        warm: Some(&model),
+        ..req(None)
+    };
+    let (_, warm_summary) = Model::train(&warm_req).unwrap();
+    println!(
+        "warm retraining: epochs {:?}, stops {:?}",
+        warm_summary.epochs(),
+        warm_summary.stops()
+    );
+    group.bench_function("warm retrain, both nets in parallel", |b| {
+        b.iter(|| black_box(Model::train(&warm_req).unwrap()))
+    });
+    group.finish();
+
+    let mut online = OnlinePredictor::new(OnlineConfig::new(D, BUFFER), Some(model));
+    for p in &track[..BUFFER] {
+        online.step(Some(*p));
+    }
+    let mut i = BUFFER;
+    c.bench_function("one prediction step (observe, score, predict)", |b| {
+        b.iter(|| {
+            i = if i + 1 < track.len() { i + 1 } else { BUFFER };
+            black_box(online.step(Some(track[i])))
+        })
+    });
+}
+
+criterion_group!(predictor_benches, benches);
+criterion_main!(predictor_benches);
