@@ -7,7 +7,9 @@ mod child;
 mod config_cmd;
 mod exit;
 mod plan_cmd;
+mod predict_cmd;
 mod probe;
+mod track_cmd;
 
 use clap::{Parser, Subcommand};
 use exit::Failure;
@@ -27,6 +29,12 @@ struct Cli {
 enum Command {
     /// Plan a 3-D path through a world file (paper §III)
     Plan(plan_cmd::PlanArgs),
+    /// Generate a target track (CSV t,x,y) from a target behaviour
+    Track(track_cmd::TrackArgs),
+    /// Train initial predictor weights on a recorded track (paper §IV-C)
+    Train(predict_cmd::TrainArgs),
+    /// Run the trajectory predictor (or a Kalman baseline) over a recorded track (paper §IV)
+    Predict(predict_cmd::PredictArgs),
     /// Check a mission or world file and print it with every default filled in
     Config(config_cmd::ConfigArgs),
     /// Benchmarks of the mesh
@@ -48,6 +56,9 @@ fn main() {
     };
     let result: Result<(), Failure> = match cli.command {
         Command::Plan(args) => plan_cmd::run(args),
+        Command::Track(args) => track_cmd::run(args),
+        Command::Train(args) => predict_cmd::train(args),
+        Command::Predict(args) => predict_cmd::predict(args),
         Command::Config(args) => config_cmd::run(args),
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),

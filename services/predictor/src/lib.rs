@@ -9,7 +9,8 @@
 //! - [`model`]: the pair of networks, training both in parallel, saving and loading them;
 //! - [`spline`]: the interpolating cubic spline used while the target is hidden;
 //! - [`kalman`]: constant-velocity and constant-acceleration Kalman baselines;
-//! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in).
+//! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in);
+//! - [`evaluate`]: running a predictor over a track and scoring it; [`plot`]: its SVG.
 
 pub mod dataset;
 pub mod evaluate;
@@ -20,4 +21,5 @@ pub mod model;
 pub mod net;
 pub mod normal_equations;
 pub mod online;
+pub mod plot;
 pub mod spline;

@@ -164,8 +164,9 @@ pub struct OnlinePredictor {
     history: VecDeque<Point2<f64>>,
     observed: VecDeque<bool>,
     tick: u64,
-    /// Predictions awaiting their tick: (target tick, horizon index, position).
-    pending: VecDeque<(u64, usize, Point2<f64>)>,
+    /// Per horizon (+2d, +4d, +6d), the predictions awaiting their tick: (target tick,
+    /// position), in tick order.
+    pending: [VecDeque<(u64, Point2<f64>)>; 3],
     errors: [RunningMean; 3],
     fill: Option<FillIn>,
     events: Vec<TrainEvent>,
@@ -182,7 +183,7 @@ impl OnlinePredictor {
             history: VecDeque::with_capacity(cfg.buffer + 1),
             observed: VecDeque::with_capacity(cfg.buffer + 1),
             tick: 0,
-            pending: VecDeque::new(),
+            pending: Default::default(),
             fill: None,
             events: Vec::new(),
             worker: None,
@@ -246,14 +247,18 @@ impl OnlinePredictor {
         let d = self.d() as u64;
         let position = match observation {
             Some(z) => {
-                self.fill = None;
-                while let Some(&(t, k, p)) = self.pending.front() {
-                    if t > self.tick {
-                        break;
-                    }
-                    self.pending.pop_front();
-                    if t == self.tick {
-                        self.errors[k].push((p - z).norm());
+                if let Some(f) = self.fill.take() {
+                    self.reconcile_fill_in(&f, z);
+                }
+                for (queue, errors) in self.pending.iter_mut().zip(&mut self.errors) {
+                    while let Some(&(t, p)) = queue.front() {
+                        if t > self.tick {
+                            break;
+                        }
+                        queue.pop_front();
+                        if t == self.tick {
+                            errors.push((p - z).norm());
+                        }
                     }
                 }
                 self.push_history(z, true);
@@ -261,12 +266,11 @@ impl OnlinePredictor {
                 z
             }
             None => {
-                while self
-                    .pending
-                    .front()
-                    .is_some_and(|&(t, _, _)| t <= self.tick)
-                {
-                    self.pending.pop_front();
+                // Predictions for hidden ticks cannot be scored.
+                for queue in &mut self.pending {
+                    while queue.front().is_some_and(|&(t, _)| t <= self.tick) {
+                        queue.pop_front();
+                    }
                 }
                 let p = self.fill_in();
                 self.push_history(p, false);
@@ -276,8 +280,7 @@ impl OnlinePredictor {
         let control = self.predict_now();
         if let (Some(c), Some(_)) = (control, observation) {
             for (k, p) in c.iter().enumerate() {
-                self.pending
-                    .push_back((self.tick + 2 * (k as u64 + 1) * d, k, *p));
+                self.pending[k].push_back((self.tick + 2 * (k as u64 + 1) * d, *p));
             }
         }
         if control.is_some() {
@@ -304,6 +307,22 @@ impl OnlinePredictor {
             uncertainty_m,
             generation: self.model.as_ref().map_or(0, |m| m.generation),
             running_error: self.running_error(),
+        }
+    }
+
+    /// When the target reappears, bends the filled-in history so that it meets the observation:
+    /// the gap between the spline's position for now and the observation is spread linearly
+    /// over the hidden ticks. Without this, the jump would enter the next predictions' inputs
+    /// as a burst of speed.
+    fn reconcile_fill_in(&mut self, f: &FillIn, z: Point2<f64>) {
+        let s = (self.tick - f.anchor) as f64;
+        let gap = z - Point2::new(f.x.at(s), f.y.at(s));
+        let hidden = self.observed.iter().rev().take_while(|o| !**o).count();
+        let n = self.history.len();
+        for j in 0..hidden {
+            // j = 0 is the newest hidden sample: it gets the most correction.
+            let weight = (hidden - j) as f64 / (hidden + 1) as f64;
+            self.history[n - 1 - j] += gap * weight;
         }
     }
 
@@ -444,7 +463,7 @@ impl OnlinePredictor {
             for e in &mut self.errors {
                 e.clear();
             }
-            self.pending.clear();
+            self.pending.iter_mut().for_each(VecDeque::clear);
         }
     }
 }

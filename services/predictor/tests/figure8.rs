@@ -196,3 +196,24 @@ fn background_training_installs_a_model_off_the_hot_path() {
     assert_eq!(&back, m);
     assert!(oats_predictor::model::Model::from_bytes(b"not weights").is_err());
 }
+
+#[test]
+fn running_errors_score_every_horizon() {
+    let track = figure8(1500);
+    let mut p = OnlinePredictor::new(OnlineConfig::new(D, BUFFER), None);
+    let mut last = None;
+    for z in &track {
+        last = Some(p.step(Some(*z)));
+    }
+    let r = last.unwrap().running_error;
+    let all = vec![true; track.len()];
+    let (e, _) = ann(&track, &all);
+    // Errors grow with the horizon, and each running average is close to the run's mean.
+    assert!(r[0] < r[1] && r[1] < r[2], "{r:?}");
+    for (k, (running, mean)) in r.iter().zip(e.e).enumerate() {
+        assert!(
+            (running - mean).abs() < 0.5 * mean + 1e-3,
+            "horizon {k}: {running} vs {mean}"
+        );
+    }
+}

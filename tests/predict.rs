@@ -1,0 +1,215 @@
+//! `oats track`, `oats train` and `oats predict` as a user runs them.
+
+mod common;
+
+use common::{run, run_json};
+use std::path::PathBuf;
+
+fn scratch(name: &str) -> String {
+    let dir = std::env::temp_dir().join(format!("oats-predict-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name).to_string_lossy().into_owned()
+}
+
+fn track(behaviour: &str, steps: &str, seed: &str, name: &str) -> String {
+    let out = scratch(name);
+    let (code, _, err) = run(&[
+        "track",
+        "--behaviour",
+        behaviour,
+        "--steps",
+        steps,
+        "--seed",
+        seed,
+        "--out",
+        &out,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    out
+}
+
+#[test]
+fn tracks_are_seeded_csv() {
+    let a = std::fs::read_to_string(track("car", "500", "3", "car-a.csv")).unwrap();
+    let b = std::fs::read_to_string(track("car", "500", "3", "car-b.csv")).unwrap();
+    let c = std::fs::read_to_string(track("car", "500", "4", "car-c.csv")).unwrap();
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_eq!(a.lines().next(), Some("t,x,y"));
+    assert_eq!(a.lines().count(), 501);
+    let (code, stdout, _) = run(&["track", "--behaviour", "figure8", "--steps", "3"]);
+    assert_eq!(code, Some(0));
+    assert_eq!(stdout.lines().count(), 4);
+}
+
+#[test]
+fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
+    let f8 = track("figure8", "1500", "1", "f8.csv");
+    let (csv1, csv2, svg) = (scratch("p1.csv"), scratch("p2.csv"), scratch("p.svg"));
+    let v = run_json(&[
+        "predict",
+        "--track",
+        &f8,
+        "--delay",
+        "5",
+        "--buffer",
+        "500",
+        "--occlude",
+        "900:30",
+        "--out",
+        &csv1,
+        "--svg",
+        &svg,
+        "--json",
+    ]);
+    for key in [
+        "E2d",
+        "E4d",
+        "E6d",
+        "running_E2d",
+        "running_E4d",
+        "running_E6d",
+        "retrains",
+        "train_ms",
+        "epochs",
+        "mse",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert!(v["E6d"].as_f64().unwrap() < 0.5, "{v}");
+    assert_eq!(v["hidden_ticks"], 30);
+    run_json(&[
+        "predict",
+        "--track",
+        &f8,
+        "--occlude",
+        "900:30",
+        "--out",
+        &csv2,
+        "--json",
+    ]);
+    let (a, b) = (std::fs::read(&csv1).unwrap(), std::fs::read(&csv2).unwrap());
+    assert_eq!(a, b, "same seed, same predictions");
+    let text = String::from_utf8(a).unwrap();
+    assert_eq!(text.lines().next(), Some("t,x,y,px2,py2,px4,py4,px6,py6"));
+    assert_eq!(text.lines().count() as u64, v["rows"].as_u64().unwrap() + 1);
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    for id in [
+        "panel-x",
+        "panel-y",
+        "panel-track",
+        "fill-in",
+        "prediction-6d",
+    ] {
+        assert!(svg.contains(id), "missing {id}");
+    }
+    assert_eq!(svg.matches("<g").count(), svg.matches("</g>").count());
+}
+
+#[test]
+fn networks_beat_both_kalman_baselines_on_the_same_track() {
+    let f8 = track("figure8", "1500", "1", "f8-cmp.csv");
+    let e = |model: &str| {
+        run_json(&["predict", "--track", &f8, "--model", model, "--json"])["E6d"]
+            .as_f64()
+            .unwrap()
+    };
+    let (ann, cv, ca) = (e("ann"), e("cv"), e("ca"));
+    assert!(ann < cv && ann < ca, "ann {ann} cv {cv} ca {ca}");
+}
+
+#[test]
+fn trained_weights_load_and_predict_from_the_first_full_history() {
+    let f8 = track("figure8", "800", "1", "f8-train.csv");
+    let weights = scratch("w.bin");
+    let t = run_json(&["train", "--track", &f8, "--out", &weights]);
+    assert_eq!(t["stop"][0], "Goal");
+    let v = run_json(&[
+        "predict",
+        "--track",
+        &f8,
+        "--weights",
+        &weights,
+        "--retrain",
+        "never",
+        "--json",
+    ]);
+    assert_eq!(v["retrains"], 0);
+    // No warm-up: predictions from tick 6d on.
+    assert_eq!(v["rows"], 800 - 30);
+    assert!(v["E6d"].as_f64().unwrap() < 0.1, "{v}");
+}
+
+fn bad(args: &[&str], want: &str) {
+    let (code, _, stderr) = run(args);
+    assert_eq!(code, Some(2), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(want),
+        "{args:?}: want {want:?} in {stderr:?}"
+    );
+    assert!(!stderr.contains("panicked"));
+}
+
+#[test]
+fn bad_inputs_exit_2_with_line_and_field() {
+    let write = |name: &str, text: &str| {
+        let p = scratch(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let mut rows = String::from("t,x,y\n");
+    for i in 0..600 {
+        rows.push_str(&format!("{},{},{}\n", i as f64 * 0.05, i, 0));
+    }
+    let malformed = write(
+        "m.csv",
+        &rows
+            .replacen("10,10,0", "10,ten,0", 1)
+            .replacen("0.5,10,0", "0.5,ten,0", 1),
+    );
+    bad(&["predict", "--track", &malformed], "m.csv:12: field `x`");
+    let backwards = write("b.csv", &rows.replacen("0.5,10,0", "0.3,10,0", 1));
+    bad(&["predict", "--track", &backwards], "b.csv:12: field `t`");
+    let nan = write("n.csv", &rows.replacen("0.5,10,0", "0.5,NaN,0", 1));
+    bad(
+        &["predict", "--track", &nan, "--buffer", "100"],
+        "n.csv:12: field `x`",
+    );
+    let short = write("s.csv", "t,x,y\n0,0,0\n0.05,1,1\n");
+    bad(
+        &["predict", "--track", &short, "--buffer", "100"],
+        "fewer than the buffer",
+    );
+    let ok = write("ok.csv", &rows);
+    bad(
+        &["predict", "--track", &ok, "--occlude", "10-20"],
+        "--occlude: \"10-20\"",
+    );
+    bad(
+        &["predict", "--track", &ok, "--occlude", "590:30"],
+        "outside the track",
+    );
+    bad(
+        &["predict", "--track", &ok, "--buffer", "50"],
+        "--buffer: 50 is too small",
+    );
+    bad(&["predict", "--track", &ok, "--delay", "0"], "--delay");
+    let junk = write("junk.bin", "not weights");
+    bad(
+        &["predict", "--track", &ok, "--weights", &junk],
+        "not a predictor weights file",
+    );
+    bad(
+        &["track", "--behaviour", "zigzag", "--steps", "3"],
+        "unknown behaviour",
+    );
+    bad(
+        &[
+            "predict",
+            "--track",
+            &PathBuf::from("/nonexistent.csv").to_string_lossy(),
+        ],
+        "/nonexistent.csv: cannot read",
+    );
+}
