@@ -56,21 +56,30 @@ fn benches(c: &mut Criterion) {
                 black_box(a.cholesky().unwrap().solve(&jte))
             })
         });
+        let mut mine = oats_predictor::cholesky::Cholesky::new(jtj.nrows());
+        let mut x = vec![0.0; jtj.nrows()];
+        c.bench_function("parts: own cholesky solve", |b| {
+            b.iter(|| {
+                assert!(mine.factor(jtj.as_slice(), 1e-3));
+                mine.solve(jte.as_slice(), &mut x);
+                black_box(x[0])
+            })
+        });
         c.bench_function("parts: sse", |b| b.iter(|| black_box(sse(&start, &data))));
     }
-    let one_epoch = LmParams {
-        epochs: 1,
+    // Ten epochs from there: per epoch, one Jacobian and as many μ trials as LM needs.
+    let ten_epochs = LmParams {
+        epochs: 10,
         goal: 0.0,
         min_grad: 0.0,
-        mu: 1e-5,
         ..LmParams::default()
     };
     c.bench_function(
-        &format!("LM epoch, one net, {} training pairs", data.len()),
+        &format!("LM, 10 epochs, one net, {} training pairs", data.len()),
         |b| {
             b.iter(|| {
                 let mut net = start.clone();
-                black_box(train(&mut net, &data, &Default::default(), &one_epoch))
+                black_box(train(&mut net, &data, &Default::default(), &ten_epochs))
             })
         },
     );
@@ -90,6 +99,7 @@ fn benches(c: &mut Criterion) {
         summary.epochs(),
         summary.stops()
     );
+    println!("cold trials {:?}", summary.reports.map(|r| r.trials));
     let mut group = c.benchmark_group("training");
     group.sample_size(20);
     group.bench_function("cold, both nets in parallel, to the stopping rule", |b| {
@@ -113,8 +123,33 @@ fn benches(c: &mut Criterion) {
         warm_summary.epochs(),
         warm_summary.stops()
     );
-    group.bench_function("warm retrain, both nets in parallel", |b| {
+    println!("warm trials {:?}", warm_summary.reports.map(|r| r.trials));
+    group.bench_function("warm retrain after a change to a circle, both nets", |b| {
         b.iter(|| black_box(Model::train(&warm_req).unwrap()))
+    });
+    // A warm retrain after the target sped up: the same eight, 25 % faster.
+    let mut fast = oats_tracker::figure8::Figure8::paper(dt * 1.25);
+    let faster: Vec<Point2<f64>> = (0..BUFFER)
+        .map(|_| {
+            let p = fast.position();
+            fast.advance(dt);
+            p
+        })
+        .collect();
+    let sped_req = TrainRequest {
+        positions: &faster,
+        warm: Some(&model),
+        ..req(None)
+    };
+    let (_, sped) = Model::train(&sped_req).unwrap();
+    println!(
+        "warm (sped up) retraining: epochs {:?}, trials {:?}, stops {:?}",
+        sped.epochs(),
+        sped.reports.map(|r| r.trials),
+        sped.stops()
+    );
+    group.bench_function("warm retrain after a 25 % speed-up, both nets", |b| {
+        b.iter(|| black_box(Model::train(&sped_req).unwrap()))
     });
     group.finish();
 

@@ -12,6 +12,7 @@
 //! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in);
 //! - [`evaluate`]: running a predictor over a track and scoring it; [`plot`]: its SVG.
 
+pub mod cholesky;
 pub mod dataset;
 pub mod evaluate;
 pub mod init;

@@ -4,10 +4,10 @@
 //! gradient norm falls below `min_grad`, or when the validation error has failed to improve
 //! `max_fail` times in a row — then the weights with the best validation error are kept.
 
+use crate::cholesky::Cholesky;
 use crate::dataset::Dataset;
 use crate::net::{Net, OUTPUTS, PARAMS};
 use crate::normal_equations::{normal_equations_with, sse_keeping, Prepared};
-use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 /// Training parameters, named as in MATLAB `trainlm`.
@@ -55,6 +55,8 @@ pub enum Stop {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrainReport {
     pub epochs: u32,
+    /// Steps tried (one factorisation of JᵀJ + μI each); more than `epochs` when μ had to grow.
+    pub trials: u32,
     /// Training MSE (scaled units) of the returned weights.
     pub mse: f64,
     /// Validation MSE of the returned weights (NaN without validation data).
@@ -75,6 +77,7 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
     if train.is_empty() {
         return TrainReport {
             epochs: 0,
+            trials: 0,
             mse: f64::NAN,
             val_mse: f64::NAN,
             stop: Stop::NoData,
@@ -94,7 +97,10 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
     let mut best_val = mse(net, val);
     let mut fails = 0;
     let mut epochs = 0;
+    let mut trials = 0;
     let mut trial = net.clone();
+    let mut chol = Cholesky::new(PARAMS);
+    let mut step = vec![0.0; PARAMS];
     let stop = 'training: loop {
         if perf <= p.goal {
             break Stop::Goal;
@@ -108,14 +114,12 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
             break Stop::MinGrad;
         }
         epochs += 1;
+        let neg_jte: Vec<f64> = jte.iter().map(|v| -v).collect();
         loop {
-            let mut a: DMatrix<f64> = jtj.clone();
-            for d in 0..PARAMS {
-                a[(d, d)] += mu;
-            }
-            if let Some(chol) = a.cholesky() {
-                let step = chol.solve(&(-&jte));
-                for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(step.iter())) {
+            trials += 1;
+            if chol.factor(jtj.as_slice(), mu) {
+                chol.solve(&neg_jte, &mut step);
+                for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(&step)) {
                     *t = w + s;
                 }
                 let trial_perf = sse_keeping(&trial, train, &mut trial_acts) / count;
@@ -151,6 +155,7 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
     }
     TrainReport {
         epochs,
+        trials,
         mse: mse(net, train),
         val_mse: mse(net, val),
         stop,
