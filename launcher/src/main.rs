@@ -9,6 +9,8 @@ mod exit;
 mod plan_cmd;
 mod predict_cmd;
 mod probe;
+mod service;
+mod start;
 mod track_cmd;
 
 use clap::{Parser, Subcommand};
@@ -27,6 +29,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run a mission: spawn, supervise and record the mesh (the default mission without a file)
+    Start(start::StartArgs),
     /// Plan a 3-D path through a world file (paper §III)
     Plan(plan_cmd::PlanArgs),
     /// Generate a target track (CSV t,x,y) from a target behaviour
@@ -40,6 +44,9 @@ enum Command {
     /// Benchmarks of the mesh
     #[command(subcommand)]
     Bench(bench_ipc::BenchCommand),
+    /// The mesh's processes (started by `oats start`)
+    #[command(subcommand, hide = true)]
+    Service(service::ServiceCommand),
     /// Small mesh processes for tests and debugging: publish, subscribe, wait
     #[command(subcommand, hide = true)]
     Probe(probe::ProbeCommand),
@@ -55,6 +62,7 @@ fn main() {
         }
     };
     let result: Result<(), Failure> = match cli.command {
+        Command::Start(args) => start::run(args),
         Command::Plan(args) => plan_cmd::run(args),
         Command::Track(args) => track_cmd::run(args),
         Command::Train(args) => predict_cmd::train(args),
@@ -62,6 +70,7 @@ fn main() {
         Command::Config(args) => config_cmd::run(args),
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),
+        Command::Service(cmd) => service::run(cmd),
     };
     if let Err(failure) = result {
         if !failure.message.is_empty() {

@@ -11,6 +11,7 @@
 
 pub mod clock;
 pub mod config;
+pub mod flight_log;
 pub mod mesh;
 pub mod pubsub;
 pub mod service_loop;

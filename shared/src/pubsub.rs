@@ -22,10 +22,11 @@ use std::fmt::Debug;
 pub const MAX_READER_BUFFER: usize = 1024;
 /// Readers (subscribers) one topic allows: the services, the recorder, inspectors.
 pub const MAX_READERS: usize = 8;
-/// Writers one topic allows: its service, a restarted one not yet cleaned, replay, tests.
-pub const MAX_WRITERS: usize = 4;
+/// Writers one topic allows: the heartbeat topic has one per process (six in a mission),
+/// plus restarted processes whose dead predecessors are not yet cleaned up.
+pub const MAX_WRITERS: usize = 12;
 /// Processes that may open one topic.
-pub const MAX_NODES: usize = 16;
+pub const MAX_NODES: usize = 24;
 
 /// How much a reader keeps when it falls behind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

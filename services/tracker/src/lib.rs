@@ -5,10 +5,12 @@
 //! - [`figure8`]: the figure-of-eight of the paper's Fig. 5, and a circle;
 //! - [`car`]: the manoeuvring car of Fig. 6;
 //! - [`aversive`]: a target that reverses or dodges at random moments;
-//! - [`behaviour`]: one enum over them all, plus replay of a recorded track.
+//! - [`behaviour`]: one enum over them all, plus replay of a recorded track;
+//! - [`camera`]: what the gimballed camera sees (footprint and line of sight).
 
 pub mod aversive;
 pub mod behaviour;
+pub mod camera;
 pub mod car;
 pub mod figure8;
 pub mod track;

@@ -1,0 +1,119 @@
+//! The plant process: owns simulated time. Lockstep: publish state(k), wait for command(k),
+//! step. It re-publishes state(k) when no command comes within the input deadline (a
+//! downstream service restarted), and never runs more than `RECORDER_WINDOW` ticks ahead of
+//! what the launcher has recorded, so the flight recorder loses nothing.
+
+use super::{Context, IDLE_WAKE};
+use crate::exit::Failure;
+use nalgebra::{Point3, Vector3};
+use oats_plant::{Command, Plant, PlantParams};
+use oats_shared::clock::monotonic_ns;
+use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
+use oats_shared::topic::{AfcsCommandTopic, VehicleStateTopic};
+use oats_shared::wire::{CommandMode, ControlCommand, Header, ServiceId, Vec3, VehicleState};
+use oats_shared::ReaderKind;
+
+/// Ticks the plant may run ahead of the recorder.
+pub const RECORDER_WINDOW: u64 = 200;
+
+pub fn run(ctx: Context) -> Result<(), Failure> {
+    let m = &ctx.mission;
+    let p = &m.plant;
+    let params = PlantParams {
+        max_speed: p.max_speed_mps.0,
+        max_climb: p.max_climb_mps.0,
+        max_accel: p.max_accel_mps2.0,
+        velocity_tau: p.velocity_tau_s.0,
+        yaw_tau: p.yaw_tau_s.0,
+        gust_std: p.gust_std_mps.0,
+        gust_tau: 2.0,
+        gps_noise: p.gps_noise_m.0,
+    };
+    let dt = m.timing.dt_s.0;
+    let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
+    let start = Point3::from(p.start.0);
+    let mut plant = Plant::new(params, start, m.mission.seed);
+    let control = ctx.control()?;
+    let commands = ctx
+        .mesh
+        .subscriber::<AfcsCommandTopic>(ReaderKind::Lossless)?;
+    let states = ctx.mesh.publisher::<VehicleStateTopic>()?;
+    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Plant)?;
+
+    let (mut running, mut total, mut recorded) = (false, 0u64, 0u64);
+    let mut k = 0u64;
+    let mut pending: Option<(VehicleState, u64)> = None; // state(k) published, and when
+    let publish = |k: u64, plant: &Plant, origin: u64| -> Result<VehicleState, Failure> {
+        let s = &plant.state;
+        let v = |x: Vector3<f64>| Vec3::new(x.x, x.y, x.z);
+        let state = VehicleState {
+            header: Header {
+                tick: k,
+                sim_time_s: k as f64 * dt,
+                origin_ns: origin,
+                ..Default::default()
+            },
+            true_position: v(s.position.coords),
+            true_velocity: v(s.velocity),
+            gps_position: v(s.gps_position.coords),
+            gps_velocity: v(s.gps_velocity),
+            attitude: Vec3::new(0.0, 0.0, s.yaw),
+            yaw_rate: s.yaw_rate,
+        };
+        states.publish(state)?;
+        Ok(state)
+    };
+    let inputs = [Input::new(&control), Input::new(&commands)];
+    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
+        match event {
+            LoopEvent::Input(0) => {
+                let mut stop = false;
+                control.drain(|c| match c.command() {
+                    Some(ControlCommand::Run) => {
+                        running = true;
+                        total = c.total_ticks;
+                        recorded = c.header.tick;
+                    }
+                    Some(ControlCommand::Stop) => stop = true,
+                    None => {}
+                })?;
+                if stop {
+                    return Ok(Flow::Stop);
+                }
+            }
+            LoopEvent::Input(_) => {
+                while let Some(c) = commands.take()? {
+                    if pending.is_some_and(|(s, _)| s.header.tick == c.header.tick) {
+                        let cmd = match c.mode() {
+                            Some(CommandMode::Track) => Command {
+                                velocity: Vector3::new(c.velocity.x, c.velocity.y, c.velocity.z),
+                                yaw_rate: c.yaw_rate,
+                            },
+                            _ => Command::HOVER,
+                        };
+                        plant.step(&cmd, dt);
+                        k += 1;
+                        pending = None;
+                    }
+                }
+            }
+            LoopEvent::Interval | LoopEvent::DeadlineMissed(_) => {
+                // The chain stalled (a service restarted): offer state(k) again.
+                if let Some((s, at)) = pending {
+                    if monotonic_ns() - at > retry_ns {
+                        states.publish(s)?;
+                        pending = Some((s, monotonic_ns()));
+                    }
+                }
+            }
+        }
+        if running && pending.is_none() && k < total && k <= recorded + RECORDER_WINDOW {
+            let now = monotonic_ns();
+            let s = publish(k, &plant, now)?;
+            svc.current = s.header;
+            pending = Some((s, now));
+        }
+        Ok::<_, Failure>(Flow::Continue)
+    })?;
+    Ok(())
+}

@@ -1,0 +1,109 @@
+//! The predictor process: the online predictor, trained in line (lockstep runs stay
+//! deterministic). Its weights are saved to the run folder after each training and loaded at
+//! start, so a restart costs no retraining.
+
+use super::{stop_requested, Context, TickCache, IDLE_WAKE};
+use crate::exit::Failure;
+use nalgebra::Point2;
+use oats_predictor::lm::LmParams;
+use oats_predictor::model::Model;
+use oats_predictor::online::{Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode};
+use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
+use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
+use oats_shared::wire::{EstimateMode, Header, ServiceId, TargetEstimate, Vec2};
+use oats_shared::ReaderKind;
+
+pub const WEIGHTS_FILE: &str = "weights.bin";
+
+pub fn run(ctx: Context) -> Result<(), Failure> {
+    let m = &ctx.mission;
+    let pc = &m.predictor;
+    let lm = LmParams {
+        mu: pc.lm.mu.0,
+        mu_dec: pc.lm.mu_dec.0,
+        mu_inc: pc.lm.mu_inc.0,
+        mu_max: pc.lm.mu_max.0,
+        epochs: pc.lm.epochs,
+        goal: pc.lm.goal.0,
+        min_grad: pc.lm.min_grad.0,
+        max_fail: pc.lm.max_fail,
+    };
+    let mut cfg = OnlineConfig::new(pc.delay as usize, pc.buffer as usize);
+    cfg.retrain_error_m = pc.retrain_error_m.0;
+    cfg.lost_after_ticks = (pc.lost_after_s.0 / m.timing.dt_s.0).round() as usize;
+    cfg.lm = lm;
+    cfg.retrain = RetrainPolicy::Auto;
+    cfg.mode = TrainMode::Inline;
+    cfg.seed = m.mission.seed;
+    let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
+    let saved = std::fs::read(&weights_path)
+        .ok()
+        .and_then(|b| Model::from_bytes(&b).ok());
+    let mut generation = saved.as_ref().map_or(0, |m| m.generation);
+    if let Some(m) = &saved {
+        eprintln!(
+            "predictor: resumed with saved weights, generation {}",
+            m.generation
+        );
+    }
+    let mut predictor = OnlinePredictor::new(cfg, saved);
+    let control = ctx.control()?;
+    let observations = ctx
+        .mesh
+        .subscriber::<TargetObservationTopic>(ReaderKind::Lossless)?;
+    let estimates = ctx.mesh.publisher::<TargetEstimateTopic>()?;
+    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Predictor)?;
+    let mut cache: TickCache<TargetEstimate> = TickCache::new();
+    let inputs = [Input::new(&control), Input::new(&observations)];
+    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
+        if event == LoopEvent::Input(0) && stop_requested(&control)? {
+            return Ok(Flow::Stop);
+        }
+        while let Some(o) = observations.take()? {
+            let k = o.header.tick;
+            svc.current = o.header;
+            if cache.done(k) {
+                estimates.publish(cache.output.expect("cached"))?;
+                continue;
+            }
+            let seen = o
+                .is_visible()
+                .then(|| Point2::new(o.position.x, o.position.y));
+            let e = predictor.step(seen);
+            if let Some(model) = predictor.model() {
+                if model.generation != generation {
+                    generation = model.generation;
+                    save(&weights_path, model)?;
+                }
+            }
+            let mode = match e.mode {
+                Mode::WarmingUp => EstimateMode::WarmingUp,
+                Mode::Observing => EstimateMode::Observing,
+                Mode::Predicting => EstimateMode::Predicting,
+                Mode::Lost => EstimateMode::Lost,
+            };
+            let est = TargetEstimate {
+                header: Header::derived_from(&o.header),
+                mode: mode.code(),
+                model_generation: e.generation,
+                position: Vec2::new(e.position.x, e.position.y),
+                control_points: e.control_points.map(|p| Vec2::new(p.x, p.y)),
+                delay_ticks: pc.delay as u64,
+                running_error: e.running_error,
+                uncertainty_m: e.uncertainty_m,
+            };
+            let h = estimates.publish(est)?;
+            cache.store(k, TargetEstimate { header: h, ..est });
+        }
+        Ok::<_, Failure>(Flow::Continue)
+    })?;
+    Ok(())
+}
+
+/// Writes the weights atomically: a crash mid-write leaves the previous file intact.
+fn save(path: &std::path::Path, model: &Model) -> Result<(), Failure> {
+    let tmp = path.with_extension("bin.tmp");
+    std::fs::write(&tmp, model.to_bytes())
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| Failure::runtime(format!("{}: cannot save weights: {e}", path.display())))
+}

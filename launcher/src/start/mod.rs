@@ -1,0 +1,435 @@
+//! `oats start`: run a mission. Writes the run folder, spawns each service as its own
+//! process, supervises them, records every topic to the flight log, prints progress and a
+//! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
+
+mod record;
+mod supervise;
+
+use crate::exit::Failure;
+use clap::Args;
+use nalgebra::Point3;
+use oats_shared::config::MissionConfig;
+use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
+use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
+use oats_shared::topic::*;
+use oats_shared::wire::{ControlCommand, EstimateMode, Header, MissionControl, ServiceId};
+use oats_shared::{Mesh, MeshId, ReaderKind};
+use record::{mean, quantile, Recorder};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use supervise::{Event, Supervisor};
+
+/// The mission `oats start` runs without a file.
+pub const DEFAULT_MISSION: &str = include_str!("../../../configs/default-mission.toml");
+/// Exit code of an interrupted mission (128 + SIGINT).
+pub const INTERRUPTED: i32 = 130;
+/// How long the services may take to start.
+const START_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long a mission may go without a new tick before it is declared stalled.
+const STALL_TIMEOUT: Duration = Duration::from_secs(20);
+
+#[derive(Args)]
+pub struct StartArgs {
+    /// Mission file (TOML); the embedded default mission when omitted
+    mission: Option<PathBuf>,
+    /// `max` (lockstep, as fast as the chain allows)
+    #[arg(long, default_value = "max")]
+    speed: String,
+    /// Override the mission's seed
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run folder (default runs/<mission>-<unix time>)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress lines
+    #[arg(long)]
+    quiet: bool,
+    /// Print the summary as JSON
+    #[arg(long)]
+    json: bool,
+}
+
+fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
+    let mut m = match &a.mission {
+        Some(p) => MissionConfig::load(p)?,
+        None => MissionConfig::parse(Path::new("<default mission>"), DEFAULT_MISSION)?,
+    };
+    if let Some(seed) = a.seed {
+        m.mission.seed = seed;
+    }
+    Ok(m)
+}
+
+pub fn run(a: StartArgs) -> Result<(), Failure> {
+    if a.speed != "max" {
+        return Err(Failure::usage(format!(
+            "--speed {}: real-time runs are not built yet; use --speed max (lockstep)",
+            a.speed
+        )));
+    }
+    let mission = load(&a)?;
+    let name: String = mission
+        .mission
+        .name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    let run_dir = match &a.out {
+        Some(d) => d.clone(),
+        None => {
+            let secs = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            PathBuf::from("runs").join(format!("{name}-{secs}"))
+        }
+    };
+    std::fs::create_dir_all(&run_dir)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    let mission_file = run_dir.join("mission.toml");
+    let text = toml::to_string(&mission).map_err(Failure::runtime)?;
+    std::fs::write(&mission_file, text)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", mission_file.display())))?;
+    let id = MeshId::unique(&name);
+    let result = fly(&a, &mission, &id, &run_dir, &mission_file);
+    id.remove_files();
+    let summary = result?;
+    std::fs::write(
+        run_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?,
+    )
+    .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    if a.json {
+        println!("{summary}");
+    } else {
+        print_summary(&summary, &run_dir);
+    }
+    match summary["outcome"].as_str() {
+        Some("completed") => Ok(()),
+        Some("interrupted") => Err(Failure::with_code(INTERRUPTED, "")),
+        _ => Err(Failure::with_code(
+            1,
+            format!(
+                "mission failed: {}",
+                summary["failure"].as_str().unwrap_or("see summary.json")
+            ),
+        )),
+    }
+}
+
+fn print_summary(s: &serde_json::Value, run_dir: &Path) {
+    println!(
+        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; retrains {}; collisions {}; min clearance {:.2} m; digest {}",
+        s["outcome"].as_str().unwrap_or("?"),
+        s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
+        100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
+        s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
+        s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0), s["digest"].as_str().unwrap_or("")
+    );
+    println!("run folder: {}", run_dir.display());
+}
+
+const SERVICES: [(&str, ServiceId); 5] = [
+    ("plant", ServiceId::Plant),
+    ("tracker", ServiceId::Tracker),
+    ("predictor", ServiceId::Predictor),
+    ("planner", ServiceId::Planner),
+    ("afcs-bridge", ServiceId::AfcsBridge),
+];
+
+fn fly(
+    a: &StartArgs,
+    m: &MissionConfig,
+    id: &MeshId,
+    run_dir: &Path,
+    mission_file: &Path,
+) -> Result<serde_json::Value, Failure> {
+    let dt = m.timing.dt_s.0;
+    let total = (m.mission.duration_s.0 / dt).round() as u64;
+    let mesh = Mesh::open(id, "launcher")?;
+    let states = mesh.subscriber::<VehicleStateTopic>(ReaderKind::Lossless)?;
+    let observations = mesh.subscriber::<TargetObservationTopic>(ReaderKind::Lossless)?;
+    let truths = mesh.subscriber::<TargetTruthTopic>(ReaderKind::Lossless)?;
+    let estimates = mesh.subscriber::<TargetEstimateTopic>(ReaderKind::Lossless)?;
+    let setpoints = mesh.subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
+    let commands = mesh.subscriber::<AfcsCommandTopic>(ReaderKind::Lossless)?;
+    let heartbeats = mesh.subscriber::<HeartbeatTopic>(ReaderKind::Lossless)?;
+    let control = mesh.publisher::<MissionControlTopic>()?;
+    let header = LogHeader {
+        magic: MAGIC.into(),
+        version: VERSION,
+        mission: m.mission.name.clone(),
+        seed: m.mission.seed,
+        dt_s: dt,
+    };
+    let mut rec = Recorder::create(&run_dir.join("flight.log"), &header, m.world.world())
+        .map_err(Failure::runtime)?;
+
+    let mut sup = Supervisor::new(m.launcher);
+    for (name, _) in SERVICES {
+        let args = vec![
+            "service".to_string(),
+            name.to_string(),
+            "--mesh".into(),
+            id.to_string(),
+            "--mission".into(),
+            mission_file.display().to_string(),
+            "--run-dir".into(),
+            run_dir.display().to_string(),
+        ];
+        sup.start(name, args)
+            .map_err(|e| Failure::runtime(format!("cannot start {name}: {e}")))?;
+    }
+    let started = Instant::now();
+    let mut flying_since: Option<Instant> = None;
+    let mut last_progress = Instant::now();
+    let mut last_tick_seen: Option<u64> = None;
+    let mut failure: Option<String> = None;
+    let mut completed = false;
+    let mut last_announced = 0u64;
+    let per_second = (1.0 / dt).round().max(1.0) as u64;
+    let mut service = ServiceLoop::new(&mesh, ServiceId::Launcher)?;
+    let run_cmd = |recorded: u64| MissionControl {
+        header: Header {
+            tick: recorded,
+            ..Default::default()
+        },
+        command: ControlCommand::Run.code(),
+        seed: m.mission.seed,
+        total_ticks: total,
+        ..Default::default()
+    };
+    let inputs = [
+        Input::new(&states),
+        Input::new(&observations),
+        Input::new(&truths),
+        Input::new(&estimates),
+        Input::new(&setpoints),
+        Input::new(&commands),
+        Input::new(&heartbeats),
+    ];
+    let exit = service.run(&inputs, Some(Duration::from_millis(50)), |_, event| {
+        let e = |x: String| Failure::runtime(format!("flight log: {x}"));
+        if let LoopEvent::Input(i) = event {
+            match i {
+                0 => {
+                    while let Some(s) = states.take()? {
+                        rec.vehicle_state(&s).map_err(e)?;
+                        if !a.quiet
+                            && s.header.tick % per_second == 0
+                            && s.header.tick > last_announced
+                        {
+                            last_announced = s.header.tick;
+                            progress(&rec, s.header.tick, dt);
+                        }
+                    }
+                }
+                1 => {
+                    while let Some(o) = observations.take()? {
+                        rec.observation(&o).map_err(e)?
+                    }
+                }
+                2 => {
+                    while let Some(t) = truths.take()? {
+                        rec.truth(&t).map_err(e)?
+                    }
+                }
+                3 => {
+                    while let Some(x) = estimates.take()? {
+                        rec.estimate(&x).map_err(e)?
+                    }
+                }
+                4 => {
+                    while let Some(p) = setpoints.take()? {
+                        rec.setpoint(&p).map_err(e)?
+                    }
+                }
+                5 => {
+                    let before = rec.last_command_tick;
+                    while let Some(c) = commands.take()? {
+                        rec.command(&c).map_err(e)?
+                    }
+                    if rec.last_command_tick != before {
+                        last_progress = Instant::now();
+                        if let Some(k) = rec.last_command_tick {
+                            last_tick_seen = Some(k);
+                            if k % 50 == 0 {
+                                control.publish(run_cmd(k))?;
+                            }
+                            if k + 1 >= total {
+                                completed = true;
+                                return Ok(Flow::Stop);
+                            }
+                        }
+                    }
+                }
+                _ => {
+                    while let Some(h) = heartbeats.take()? {
+                        rec.heartbeat(&h).map_err(e)?;
+                        sup.heartbeat(h.pid);
+                    }
+                }
+            }
+            if rec.unflushed > 2000 {
+                rec.flush().map_err(e)?;
+            }
+            return Ok(Flow::Continue);
+        }
+        // Interval: read the heartbeats (they wake no one), supervise, start the mission once
+        // everyone is up, watch for stalls.
+        while let Some(h) = heartbeats.take()? {
+            rec.heartbeat(&h).map_err(e)?;
+            sup.heartbeat(h.pid);
+        }
+        for ev in sup.check() {
+            match ev {
+                Event::Exited {
+                    name,
+                    status,
+                    restarting_in,
+                } => eprintln!(
+                    "oats: {name} ended ({status}); restarting in {:?}",
+                    restarting_in.unwrap_or_default()
+                ),
+                Event::Restarted { name, pid } => eprintln!("oats: {name} restarted as pid {pid}"),
+                Event::Silent { name, for_ms } => {
+                    eprintln!("oats: {name} silent for {for_ms} ms: replacing it")
+                }
+                Event::GaveUp { name, why } => {
+                    failure = Some(format!("{name}: {why}"));
+                    return Ok(Flow::Stop);
+                }
+            }
+        }
+        match flying_since {
+            None if sup.all_alive_and_beating() => {
+                flying_since = Some(Instant::now());
+                last_progress = Instant::now();
+                control.publish(run_cmd(0))?;
+            }
+            None if started.elapsed() > START_TIMEOUT => {
+                failure = Some(format!(
+                    "services did not start within {} s",
+                    START_TIMEOUT.as_secs()
+                ));
+                return Ok(Flow::Stop);
+            }
+            Some(_) => {
+                control.publish(run_cmd(last_tick_seen.unwrap_or(0)))?;
+                if last_progress.elapsed() > STALL_TIMEOUT {
+                    failure = Some(format!(
+                        "no tick for {} s (last tick {:?})",
+                        STALL_TIMEOUT.as_secs(),
+                        last_tick_seen
+                    ));
+                    return Ok(Flow::Stop);
+                }
+            }
+            None => {}
+        }
+        Ok::<_, Failure>(Flow::Continue)
+    })?;
+    let wall = flying_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    control.publish(MissionControl {
+        command: ControlCommand::Stop.code(),
+        ..Default::default()
+    })?;
+    sup.stop_all(Duration::from_secs(2));
+    rec.flush().map_err(Failure::runtime)?;
+    let interrupted = exit == LoopExit::Shutdown;
+    let lost = rec
+        .last_estimate
+        .is_some_and(|e| e.mode() == Some(EstimateMode::Lost));
+    let outcome = if interrupted {
+        "interrupted"
+    } else if completed && rec.collisions == 0 && !lost {
+        "completed"
+    } else {
+        if failure.is_none() {
+            failure = Some(if rec.collisions > 0 {
+                format!("{} ticks inside a box", rec.collisions)
+            } else {
+                "target lost for good".into()
+            });
+        }
+        "failed"
+    };
+    let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
+    let est = rec.last_estimate;
+    let lat =
+        |v: &[f64]| serde_json::json!({ "p50_us": quantile(v, 0.5), "p99_us": quantile(v, 0.99) });
+    let services: serde_json::Map<String, serde_json::Value> = sup
+        .services
+        .iter()
+        .map(|s| {
+            (
+                s.name.to_string(),
+                serde_json::json!({ "restarts": s.restarts, "deadline_misses": s.deadline_misses }),
+            )
+        })
+        .collect();
+    Ok(serde_json::json!({
+        "outcome": outcome,
+        "failure": failure,
+        "mission": m.mission.name,
+        "seed": m.mission.seed,
+        "ticks": ticks,
+        "sim_s": ticks as f64 * dt,
+        "wall_s": wall,
+        "ticks_per_s": if wall > 0.0 { ticks as f64 / wall } else { 0.0 },
+        "visible_fraction": if rec.observed_ticks > 0 { rec.visible_ticks as f64 / rec.observed_ticks as f64 } else { 0.0 },
+        "occlusions": rec.occlusions,
+        "longest_occlusion_s": rec.longest_occlusion as f64 * dt,
+        "estimate_error_visible": { "mean": mean(&rec.error_visible), "p95": quantile(&rec.error_visible, 0.95) },
+        "estimate_error_occluded": { "mean": mean(&rec.error_hidden), "p95": quantile(&rec.error_hidden, 0.95) },
+        "E2d": est.map_or(0.0, |e| e.running_error[0]),
+        "E4d": est.map_or(0.0, |e| e.running_error[1]),
+        "E6d": est.map_or(0.0, |e| e.running_error[2]),
+        "retrains": est.map_or(0, |e| e.model_generation.saturating_sub(1)),
+        "collisions": rec.collisions,
+        "min_clearance_m": if rec.min_clearance.is_finite() { rec.min_clearance } else { -1.0 },
+        "restarts": services.iter().map(|(k, v)| (k.clone(), v["restarts"].clone())).collect::<serde_json::Map<_, _>>(),
+        "deadline_misses": services.iter().map(|(k, v)| (k.clone(), v["deadline_misses"].clone())).collect::<serde_json::Map<_, _>>(),
+        "latency": {
+            "tracker": lat(&rec.hops.tracker), "predictor": lat(&rec.hops.predictor), "planner": lat(&rec.hops.planner),
+            "afcs_bridge": lat(&rec.hops.afcs), "end_to_end": lat(&rec.hops.end_to_end),
+        },
+        "flight_log_records": rec.records(),
+        "digest": rec.digest(),
+    }))
+}
+
+fn progress(rec: &Recorder, tick: u64, dt: f64) {
+    let heli = rec
+        .last_state
+        .map(|s| Point3::new(s.true_position.x, s.true_position.y, s.true_position.z));
+    let target = rec.last_truth.map(|t| (t.position.x, t.position.y));
+    let visible = rec.last_observation.map(|o| {
+        if o.is_visible() {
+            "visible"
+        } else {
+            "occluded"
+        }
+    });
+    let mode = rec.last_estimate.and_then(|e| e.mode()).map(|m| m.name());
+    let behaviour = rec
+        .last_setpoint
+        .and_then(|p| p.behaviour())
+        .map(|b| b.name());
+    let h = heli.map_or("-".into(), |p| {
+        format!("({:6.1},{:6.1},{:5.1})", p.x, p.y, p.z)
+    });
+    let t = target.map_or("-".into(), |(x, y)| format!("({:6.1},{:6.1})", x, y));
+    println!(
+        "t {:6.1} s  tick {tick:6}  heli {h}  target {t}  {:8}  predictor {:11}  planner {}",
+        tick as f64 * dt,
+        visible.unwrap_or("-"),
+        mode.unwrap_or("-"),
+        behaviour.unwrap_or("-")
+    );
+}

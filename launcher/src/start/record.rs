@@ -1,0 +1,270 @@
+//! The flight recorder: writes every sample to the flight log and keeps what the summary
+//! needs — coverage, estimate errors, clearance, latencies and the run's digest.
+
+use nalgebra::Point3;
+use oats_shared::flight_log::{bytes_of, LogHeader, LogTopic, LogWriter, Loggable};
+use oats_shared::wire::*;
+use oats_shared::world::World;
+use std::collections::{BTreeMap, HashSet};
+use std::io::BufWriter;
+
+/// Publish times of one tick's samples along the chain, ns.
+#[derive(Debug, Clone, Copy, Default)]
+struct Chain {
+    origin: u64,
+    state: u64,
+    observation: u64,
+    estimate: u64,
+    setpoint: u64,
+}
+
+/// Latency samples of one hop, µs.
+#[derive(Debug, Default)]
+pub struct Hops {
+    pub tracker: Vec<f64>,
+    pub predictor: Vec<f64>,
+    pub planner: Vec<f64>,
+    pub afcs: Vec<f64>,
+    pub end_to_end: Vec<f64>,
+}
+
+/// FNV-1a, 64 bit: a stable hash (std's hasher may change between releases).
+#[derive(Debug, Clone, Copy)]
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 ^= *b as u64;
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
+pub struct Recorder {
+    log: LogWriter<BufWriter<std::fs::File>>,
+    world: World,
+    /// First sample of each (topic, tick) only: repeats after a restart are logged but
+    /// counted once.
+    seen: HashSet<(LogTopic, u64)>,
+    digests: BTreeMap<LogTopic, Fnv>,
+    chains: BTreeMap<u64, Chain>,
+    pub hops: Hops,
+    truth: BTreeMap<u64, Vec2>,
+    pub visible_ticks: u64,
+    pub observed_ticks: u64,
+    pub occlusions: u64,
+    pub longest_occlusion: u64,
+    current_occlusion: u64,
+    pub error_visible: Vec<f64>,
+    pub error_hidden: Vec<f64>,
+    pub collisions: u64,
+    pub min_clearance: f64,
+    pub last_state: Option<VehicleState>,
+    pub last_truth: Option<TargetTruth>,
+    pub last_observation: Option<TargetObservation>,
+    pub last_estimate: Option<TargetEstimate>,
+    pub last_setpoint: Option<PlannerSetpoint>,
+    /// Highest tick whose AfcsCommand was recorded.
+    pub last_command_tick: Option<u64>,
+    pub unflushed: u64,
+}
+
+/// A copy of `bytes` with the wall-clock and per-process header fields zeroed (origin,
+/// publish time, sequence): what is left is equal for equal seeds.
+fn deterministic(bytes: &[u8]) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    b[16..40].fill(0);
+    b
+}
+
+impl Recorder {
+    pub fn create(
+        path: &std::path::Path,
+        header: &LogHeader,
+        world: World,
+    ) -> Result<Self, String> {
+        let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(Recorder {
+            log: LogWriter::new(BufWriter::new(file), header)?,
+            world,
+            seen: HashSet::new(),
+            digests: BTreeMap::new(),
+            chains: BTreeMap::new(),
+            hops: Hops::default(),
+            truth: BTreeMap::new(),
+            visible_ticks: 0,
+            observed_ticks: 0,
+            occlusions: 0,
+            longest_occlusion: 0,
+            current_occlusion: 0,
+            error_visible: Vec::new(),
+            error_hidden: Vec::new(),
+            collisions: 0,
+            min_clearance: f64::INFINITY,
+            last_state: None,
+            last_truth: None,
+            last_observation: None,
+            last_estimate: None,
+            last_setpoint: None,
+            last_command_tick: None,
+            unflushed: 0,
+        })
+    }
+
+    pub fn records(&self) -> u64 {
+        self.log.records
+    }
+
+    pub fn flush(&mut self) -> Result<(), String> {
+        self.unflushed = 0;
+        self.log.flush()
+    }
+
+    /// Logs a sample; returns true the first time its (topic, tick) is seen.
+    fn log<T: Loggable + Stamped>(&mut self, s: &T) -> Result<bool, String> {
+        self.log.record(s)?;
+        self.unflushed += 1;
+        let first = self.seen.insert((T::TOPIC, s.header().tick));
+        if first && T::TOPIC != LogTopic::Heartbeat && T::TOPIC != LogTopic::MissionControl {
+            self.digests
+                .entry(T::TOPIC)
+                .or_insert_with(Fnv::new)
+                .write(&deterministic(bytes_of(s)));
+        }
+        Ok(first)
+    }
+
+    pub fn vehicle_state(&mut self, s: &VehicleState) -> Result<(), String> {
+        if self.log(s)? {
+            let c = self.chains.entry(s.header.tick).or_default();
+            c.origin = s.header.origin_ns;
+            c.state = s.header.publish_ns;
+            let p = Point3::new(s.true_position.x, s.true_position.y, s.true_position.z);
+            let clearance = self.world.clearance(&p);
+            self.min_clearance = self.min_clearance.min(clearance);
+            if clearance <= 0.0 {
+                self.collisions += 1;
+            }
+            self.last_state = Some(*s);
+        }
+        Ok(())
+    }
+
+    pub fn truth(&mut self, t: &TargetTruth) -> Result<(), String> {
+        if self.log(t)? {
+            self.truth.insert(t.header.tick, t.position);
+            self.last_truth = Some(*t);
+        }
+        Ok(())
+    }
+
+    pub fn observation(&mut self, o: &TargetObservation) -> Result<(), String> {
+        if self.log(o)? {
+            self.chains.entry(o.header.tick).or_default().observation = o.header.publish_ns;
+            self.observed_ticks += 1;
+            if o.is_visible() {
+                self.visible_ticks += 1;
+                self.current_occlusion = 0;
+            } else {
+                if self.current_occlusion == 0 {
+                    self.occlusions += 1;
+                }
+                self.current_occlusion += 1;
+                self.longest_occlusion = self.longest_occlusion.max(self.current_occlusion);
+            }
+            self.last_observation = Some(*o);
+        }
+        Ok(())
+    }
+
+    pub fn estimate(&mut self, e: &TargetEstimate) -> Result<(), String> {
+        if self.log(e)? {
+            self.chains.entry(e.header.tick).or_default().estimate = e.header.publish_ns;
+            if let Some(t) = self.truth.remove(&e.header.tick) {
+                let err = ((e.position.x - t.x).powi(2) + (e.position.y - t.y).powi(2)).sqrt();
+                match e.mode() {
+                    Some(EstimateMode::Observing) => self.error_visible.push(err),
+                    Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
+                        self.error_hidden.push(err)
+                    }
+                    _ => {}
+                }
+            }
+            self.last_estimate = Some(*e);
+        }
+        Ok(())
+    }
+
+    pub fn setpoint(&mut self, p: &PlannerSetpoint) -> Result<(), String> {
+        if self.log(p)? {
+            self.chains.entry(p.header.tick).or_default().setpoint = p.header.publish_ns;
+            self.last_setpoint = Some(*p);
+        }
+        Ok(())
+    }
+
+    pub fn command(&mut self, c: &AfcsCommand) -> Result<(), String> {
+        if self.log(c)? {
+            let k = c.header.tick;
+            if let Some(ch) = self.chains.remove(&k) {
+                let us = |a: u64, b: u64| {
+                    if a >= b && b > 0 {
+                        Some((a - b) as f64 / 1e3)
+                    } else {
+                        None
+                    }
+                };
+                let h = &mut self.hops;
+                let push = |v: &mut Vec<f64>, x: Option<f64>| {
+                    if let Some(x) = x {
+                        v.push(x)
+                    }
+                };
+                push(&mut h.tracker, us(ch.observation, ch.state));
+                push(&mut h.predictor, us(ch.estimate, ch.observation));
+                push(&mut h.planner, us(ch.setpoint, ch.estimate));
+                push(&mut h.afcs, us(c.header.publish_ns, ch.setpoint));
+                push(&mut h.end_to_end, us(c.header.publish_ns, ch.origin));
+            }
+            self.last_command_tick = Some(self.last_command_tick.map_or(k, |t| t.max(k)));
+        }
+        Ok(())
+    }
+
+    pub fn heartbeat(&mut self, h: &Heartbeat) -> Result<(), String> {
+        self.log(h).map(|_| ())
+    }
+
+    /// The run's digest: per topic (heartbeats and control excluded), the hash of its first
+    /// samples per tick without wall-clock fields; combined in topic order.
+    pub fn digest(&self) -> String {
+        let mut all = Fnv::new();
+        for (topic, d) in &self.digests {
+            all.write(&[*topic as u8]);
+            all.write(&d.0.to_le_bytes());
+        }
+        format!("{:016x}", all.0)
+    }
+}
+
+/// p-quantile of `v` (0 for an empty list).
+pub fn quantile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * p).round() as usize]
+}
+
+pub fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}

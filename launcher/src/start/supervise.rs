@@ -1,0 +1,242 @@
+//! Supervision of the service processes, with systemd's and dora's vocabulary: a restart
+//! policy (never / on-failure / always), a restart delay doubling up to a maximum, a start
+//! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a silent
+//! service gets SIGTERM, then SIGKILL, then the restart path).
+
+use oats_shared::config::{LauncherConfig, RestartPolicy};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// One supervised service.
+pub struct Supervised {
+    pub name: &'static str,
+    args: Vec<String>,
+    child: Option<Child>,
+    pub restarts: u32,
+    recent: Vec<Instant>,
+    delay: Duration,
+    restart_at: Option<Instant>,
+    pub last_heartbeat: Option<Instant>,
+    pub pid: u32,
+    terminating: Option<Instant>,
+    pub deadline_misses: u64,
+}
+
+/// What the supervisor saw in one pass.
+#[derive(Debug, PartialEq)]
+pub enum Event {
+    Exited {
+        name: &'static str,
+        status: String,
+        restarting_in: Option<Duration>,
+    },
+    Restarted {
+        name: &'static str,
+        pid: u32,
+    },
+    Silent {
+        name: &'static str,
+        for_ms: u128,
+    },
+    /// Out of restarts: the mission fails.
+    GaveUp {
+        name: &'static str,
+        why: String,
+    },
+}
+
+pub struct Supervisor {
+    pub services: Vec<Supervised>,
+    cfg: LauncherConfig,
+}
+
+fn describe(s: &ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (s.code(), s.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(sig)) => format!("signal {sig}"),
+        _ => "unknown status".into(),
+    }
+}
+
+impl Supervisor {
+    pub fn new(cfg: LauncherConfig) -> Self {
+        Supervisor {
+            services: Vec::new(),
+            cfg,
+        }
+    }
+
+    fn spawn(args: &[String]) -> std::io::Result<Child> {
+        Command::new(std::env::current_exe()?)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+    }
+
+    pub fn start(&mut self, name: &'static str, args: Vec<String>) -> std::io::Result<()> {
+        let child = Self::spawn(&args)?;
+        let pid = child.id();
+        self.services.push(Supervised {
+            name,
+            args,
+            child: Some(child),
+            restarts: 0,
+            recent: Vec::new(),
+            delay: Duration::from_secs_f64(self.cfg.restart_delay_s.0),
+            restart_at: None,
+            last_heartbeat: None,
+            pid,
+            terminating: None,
+            deadline_misses: 0,
+        });
+        Ok(())
+    }
+
+    /// Records a heartbeat of the service with `pid`.
+    pub fn heartbeat(&mut self, pid: u32) {
+        if let Some(s) = self.services.iter_mut().find(|s| s.pid == pid) {
+            s.last_heartbeat = Some(Instant::now());
+        }
+    }
+
+    pub fn all_alive_and_beating(&self) -> bool {
+        self.services
+            .iter()
+            .all(|s| s.child.is_some() && s.last_heartbeat.is_some())
+    }
+
+    /// One supervision pass: reap, restart, and enforce heartbeat deadlines.
+    pub fn check(&mut self) -> Vec<Event> {
+        let mut events = Vec::new();
+        let now = Instant::now();
+        let timeout = Duration::from_secs_f64(self.cfg.health_check_timeout_s.0);
+        let window = Duration::from_secs_f64(self.cfg.restart_window_s.0);
+        let max_delay = Duration::from_secs_f64(self.cfg.max_restart_delay_s.0);
+        for s in &mut self.services {
+            // A silent service: SIGTERM, and SIGKILL if that does not end it.
+            if let (Some(child), Some(beat)) = (&s.child, s.last_heartbeat) {
+                let silent = now.duration_since(beat);
+                match s.terminating {
+                    None if silent > timeout => {
+                        s.deadline_misses += 1;
+                        events.push(Event::Silent {
+                            name: s.name,
+                            for_ms: silent.as_millis(),
+                        });
+                        // SAFETY: signalling the PID of a child we own and have not reaped.
+                        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+                        // A stopped process only sees SIGTERM once continued.
+                        unsafe { libc::kill(child.id() as i32, libc::SIGCONT) };
+                        s.terminating = Some(now);
+                    }
+                    Some(at) if now.duration_since(at) > Duration::from_millis(500) => {
+                        // SAFETY: as above.
+                        unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(child) = &mut s.child {
+                if let Ok(Some(status)) = child.try_wait() {
+                    s.child = None;
+                    let failed = !status.success() || s.terminating.is_some();
+                    s.terminating = None;
+                    let restart = match self.cfg.restart {
+                        RestartPolicy::Never => false,
+                        RestartPolicy::OnFailure => failed,
+                        RestartPolicy::Always => true,
+                    };
+                    s.recent.retain(|t| now.duration_since(*t) < window);
+                    if restart && s.recent.len() < self.cfg.max_restarts as usize {
+                        s.restart_at = Some(now + s.delay);
+                        events.push(Event::Exited {
+                            name: s.name,
+                            status: describe(&status),
+                            restarting_in: Some(s.delay),
+                        });
+                        s.delay = (s.delay * 2).min(max_delay);
+                    } else {
+                        let why = if restart {
+                            format!(
+                                "{}; {} restarts within {} s",
+                                describe(&status),
+                                s.recent.len(),
+                                window.as_secs()
+                            )
+                        } else {
+                            format!(
+                                "{} (restart policy: {:?})",
+                                describe(&status),
+                                self.cfg.restart
+                            )
+                        };
+                        events.push(Event::GaveUp { name: s.name, why });
+                    }
+                }
+            }
+            if s.restart_at.is_some_and(|t| now >= t) {
+                s.restart_at = None;
+                match Self::spawn(&s.args) {
+                    Ok(child) => {
+                        s.pid = child.id();
+                        s.child = Some(child);
+                        s.restarts += 1;
+                        s.recent.push(now);
+                        s.last_heartbeat = Some(now);
+                        events.push(Event::Restarted {
+                            name: s.name,
+                            pid: s.pid,
+                        });
+                    }
+                    Err(e) => events.push(Event::GaveUp {
+                        name: s.name,
+                        why: format!("cannot restart: {e}"),
+                    }),
+                }
+            }
+        }
+        events
+    }
+
+    /// Ends every service, in the order they were started: they are asked (the caller has
+    /// published Stop), then SIGTERM, then SIGKILL.
+    pub fn stop_all(&mut self, grace: Duration) {
+        for s in &mut self.services {
+            s.restart_at = None;
+            let Some(mut child) = s.child.take() else {
+                continue;
+            };
+            let until = Instant::now() + grace;
+            let mut termed = false;
+            loop {
+                if let Ok(Some(_)) = child.try_wait() {
+                    break;
+                }
+                let now = Instant::now();
+                if now > until + grace {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break;
+                }
+                if now > until && !termed {
+                    // SAFETY: signalling the PID of a child we own and have not reaped.
+                    unsafe {
+                        libc::kill(child.id() as i32, libc::SIGTERM);
+                        libc::kill(child.id() as i32, libc::SIGCONT);
+                    }
+                    termed = true;
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        self.stop_all(Duration::from_millis(200));
+    }
+}

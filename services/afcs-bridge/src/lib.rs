@@ -1,0 +1,114 @@
+//! `oats-afcs-bridge`: turns the planner's waypoints into the velocity command the AFCS flies,
+//! and fails safe — hover — when the setpoints or the vehicle state go stale, as PX4 does when
+//! offboard control is lost. Pure: the caller says how old its inputs are.
+
+use nalgebra::{Point3, Vector3};
+
+/// Bridge settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeParams {
+    pub max_speed: f64,
+    pub max_climb: f64,
+    /// Distance at which the last waypoint counts as reached, m.
+    pub arrival_radius: f64,
+    /// Inputs older than this (simulated s) trigger the hover.
+    pub stale_after: f64,
+    /// Proportional gain from position error to velocity, 1/s.
+    pub gain: f64,
+}
+
+/// What the bridge decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    Track(Vector3<f64>),
+    /// Fail-safe; the reason for the log.
+    Hover(&'static str),
+}
+
+/// The command for the vehicle at `position` following `waypoints`, given the age of the
+/// setpoint and of the state (simulated seconds).
+pub fn command(
+    p: &BridgeParams,
+    position: &Point3<f64>,
+    waypoints: &[Point3<f64>],
+    setpoint_age: f64,
+    state_age: f64,
+) -> Decision {
+    if state_age > p.stale_after {
+        return Decision::Hover("vehicle state is stale");
+    }
+    if setpoint_age > p.stale_after {
+        return Decision::Hover("setpoints are stale");
+    }
+    let Some(target) = waypoints.last() else {
+        return Decision::Hover("no waypoints");
+    };
+    let error = target - position;
+    if error.norm() < p.arrival_radius {
+        return Decision::Track(Vector3::zeros());
+    }
+    let mut v = error * p.gain;
+    let h = v.xy().norm();
+    if h > p.max_speed {
+        v.x *= p.max_speed / h;
+        v.y *= p.max_speed / h;
+    }
+    v.z = v.z.clamp(-p.max_climb, p.max_climb);
+    Decision::Track(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const P: BridgeParams = BridgeParams {
+        max_speed: 4.0,
+        max_climb: 2.0,
+        arrival_radius: 0.3,
+        stale_after: 0.5,
+        gain: 1.5,
+    };
+
+    #[test]
+    fn flies_towards_the_last_waypoint_within_limits() {
+        let d = command(
+            &P,
+            &Point3::origin(),
+            &[Point3::new(1.0, 0.0, 0.0), Point3::new(10.0, 0.0, 10.0)],
+            0.0,
+            0.0,
+        );
+        let Decision::Track(v) = d else {
+            panic!("{d:?}")
+        };
+        assert!((v.xy().norm() - 4.0).abs() < 1e-12 && v.z == 2.0);
+    }
+
+    #[test]
+    fn stale_inputs_make_it_hover() {
+        assert_eq!(
+            command(
+                &P,
+                &Point3::origin(),
+                &[Point3::new(1.0, 0.0, 0.0)],
+                0.6,
+                0.0
+            ),
+            Decision::Hover("setpoints are stale")
+        );
+        assert_eq!(
+            command(
+                &P,
+                &Point3::origin(),
+                &[Point3::new(1.0, 0.0, 0.0)],
+                0.0,
+                0.6
+            ),
+            Decision::Hover("vehicle state is stale")
+        );
+        assert_eq!(
+            command(&P, &Point3::origin(), &[], 0.0, 0.0),
+            Decision::Hover("no waypoints")
+        );
+    }
+}

@@ -1,0 +1,188 @@
+//! `oats-plant`: the helicopter as the AFCS flies it, the owner of simulated time.
+//!
+//! The AFCS tracks a commanded velocity and yaw rate with first-order lags, within limits on
+//! horizontal speed, climb rate and acceleration. Wind is a steady part the AFCS compensates
+//! plus gusts it does not (a first-order Gauss-Markov process, seeded). GPS measures the
+//! position with white noise. Pure: no IPC, no clock — the caller steps it.
+
+use nalgebra::{Point3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Dynamics, wind and sensor parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantParams {
+    pub max_speed: f64,
+    pub max_climb: f64,
+    pub max_accel: f64,
+    pub velocity_tau: f64,
+    pub yaw_tau: f64,
+    /// Standard deviation of the gusts, m/s.
+    pub gust_std: f64,
+    /// Correlation time of the gusts, s.
+    pub gust_tau: f64,
+    pub gps_noise: f64,
+}
+
+/// The helicopter's true state and its GPS measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    pub position: Point3<f64>,
+    pub velocity: Vector3<f64>,
+    pub yaw: f64,
+    pub yaw_rate: f64,
+    pub gps_position: Point3<f64>,
+    pub gps_velocity: Vector3<f64>,
+}
+
+/// The helicopter.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    pub params: PlantParams,
+    pub state: PlantState,
+    gust: Vector3<f64>,
+    rng: ChaCha8Rng,
+}
+
+/// A velocity and yaw-rate command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    pub velocity: Vector3<f64>,
+    pub yaw_rate: f64,
+}
+
+impl Command {
+    pub const HOVER: Command = Command {
+        velocity: Vector3::new(0.0, 0.0, 0.0),
+        yaw_rate: 0.0,
+    };
+}
+
+fn unit_normal(rng: &mut ChaCha8Rng) -> f64 {
+    Normal::new(0.0, 1.0).expect("unit normal").sample(rng)
+}
+
+impl Plant {
+    pub fn new(params: PlantParams, start: Point3<f64>, seed: u64) -> Self {
+        let mut plant = Plant {
+            params,
+            state: PlantState {
+                position: start,
+                velocity: Vector3::zeros(),
+                yaw: 0.0,
+                yaw_rate: 0.0,
+                gps_position: start,
+                gps_velocity: Vector3::zeros(),
+            },
+            gust: Vector3::zeros(),
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        };
+        plant.measure();
+        plant
+    }
+
+    /// Limits a command to what the AFCS accepts.
+    pub fn limit(&self, c: &Command) -> Vector3<f64> {
+        let mut v = c.velocity;
+        let h = v.xy().norm();
+        if h > self.params.max_speed {
+            let f = self.params.max_speed / h;
+            v.x *= f;
+            v.y *= f;
+        }
+        v.z = v.z.clamp(-self.params.max_climb, self.params.max_climb);
+        v
+    }
+
+    /// Advances `dt` seconds under command `c`.
+    pub fn step(&mut self, c: &Command, dt: f64) {
+        let p = self.params;
+        let target = self.limit(c);
+        let s = &mut self.state;
+        let mut dv = (target - s.velocity) * (dt / p.velocity_tau).min(1.0);
+        let max_dv = p.max_accel * dt;
+        if dv.norm() > max_dv {
+            dv *= max_dv / dv.norm();
+        }
+        s.velocity += dv;
+        s.yaw_rate += (c.yaw_rate - s.yaw_rate) * (dt / p.yaw_tau).min(1.0);
+        s.yaw = (s.yaw + s.yaw_rate * dt).rem_euclid(std::f64::consts::TAU);
+        // Gauss-Markov gusts: exact discretisation of dg = -g/τ dt + σ√(2/τ) dW.
+        let a = (-dt / p.gust_tau).exp();
+        let b = p.gust_std * (1.0 - a * a).sqrt();
+        for i in 0..3 {
+            let n = unit_normal(&mut self.rng);
+            self.gust[i] = a * self.gust[i] + b * n * if i == 2 { 0.3 } else { 1.0 };
+        }
+        s.position += (s.velocity + self.gust) * dt;
+        if s.position.z < 0.0 {
+            s.position.z = 0.0;
+            s.velocity.z = s.velocity.z.max(0.0);
+        }
+        self.measure();
+    }
+
+    fn measure(&mut self) {
+        let n = self.params.gps_noise;
+        let noise = Vector3::new(
+            unit_normal(&mut self.rng),
+            unit_normal(&mut self.rng),
+            unit_normal(&mut self.rng),
+        ) * n;
+        let s = &mut self.state;
+        s.gps_position = s.position + noise;
+        s.gps_velocity = s.velocity + self.gust;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> PlantParams {
+        PlantParams {
+            max_speed: 4.0,
+            max_climb: 2.0,
+            max_accel: 3.0,
+            velocity_tau: 0.4,
+            yaw_tau: 0.3,
+            gust_std: 0.0,
+            gust_tau: 2.0,
+            gps_noise: 0.0,
+        }
+    }
+
+    #[test]
+    fn tracks_commands_within_limits() {
+        let mut p = Plant::new(params(), Point3::new(0.0, 0.0, 2.0), 1);
+        let c = Command {
+            velocity: Vector3::new(10.0, 0.0, 5.0),
+            yaw_rate: 0.5,
+        };
+        let mut last = p.state.velocity;
+        for _ in 0..200 {
+            p.step(&c, 0.05);
+            assert!((p.state.velocity - last).norm() <= 3.0 * 0.05 + 1e-12);
+            last = p.state.velocity;
+        }
+        assert!((p.state.velocity.x - 4.0).abs() < 1e-3 && (p.state.velocity.z - 2.0).abs() < 1e-3);
+        assert!((p.state.yaw_rate - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn same_seed_same_flight() {
+        let mut prm = params();
+        prm.gust_std = 0.5;
+        prm.gps_noise = 0.2;
+        let fly = |seed| {
+            let mut p = Plant::new(prm, Point3::new(0.0, 0.0, 2.0), seed);
+            for _ in 0..100 {
+                p.step(&Command::HOVER, 0.05);
+            }
+            p.state
+        };
+        assert_eq!(fly(3), fly(3));
+        assert_ne!(fly(3), fly(4));
+    }
+}

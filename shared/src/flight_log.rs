@@ -1,0 +1,237 @@
+//! The flight log: every sample of every topic, in arrival order, after a versioned header.
+//!
+//! Format (bincode 2, standard configuration): a [`LogHeader`], then records
+//! `(topic code: u8, payload: Vec<u8>)` where the payload is the sample's `#[repr(C)]` bytes.
+//! Records are written whole and flushed in batches, so after a crash the file is readable up
+//! to its last whole record; [`read`] says whether it ended cleanly.
+
+use crate::wire::{
+    AfcsCommand, Heartbeat, MissionControl, PlannerSetpoint, TargetEstimate, TargetObservation,
+    TargetTruth, VehicleState,
+};
+use serde::{Deserialize, Serialize};
+use std::io::{Read, Write};
+
+pub const MAGIC: &str = "oats-flight-log";
+pub const VERSION: u32 = 1;
+
+/// The first thing in a flight log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogHeader {
+    pub magic: String,
+    pub version: u32,
+    pub mission: String,
+    pub seed: u64,
+    pub dt_s: f64,
+}
+
+/// The topics a log holds, by code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum LogTopic {
+    VehicleState = 0,
+    TargetObservation = 1,
+    TargetTruth = 2,
+    TargetEstimate = 3,
+    PlannerSetpoint = 4,
+    AfcsCommand = 5,
+    Heartbeat = 6,
+    MissionControl = 7,
+}
+
+impl LogTopic {
+    pub const ALL: [LogTopic; 8] = [
+        LogTopic::VehicleState,
+        LogTopic::TargetObservation,
+        LogTopic::TargetTruth,
+        LogTopic::TargetEstimate,
+        LogTopic::PlannerSetpoint,
+        LogTopic::AfcsCommand,
+        LogTopic::Heartbeat,
+        LogTopic::MissionControl,
+    ];
+
+    pub fn from_code(c: u8) -> Option<Self> {
+        Self::ALL.get(c as usize).copied()
+    }
+
+    pub fn name(self) -> &'static str {
+        [
+            "vehicle_state",
+            "target_observation",
+            "target_truth",
+            "target_estimate",
+            "planner_setpoint",
+            "afcs_command",
+            "heartbeat",
+            "mission_control",
+        ][self as usize]
+    }
+
+    /// Size of the payload of this topic, bytes.
+    pub fn size(self) -> usize {
+        use std::mem::size_of;
+        match self {
+            LogTopic::VehicleState => size_of::<VehicleState>(),
+            LogTopic::TargetObservation => size_of::<TargetObservation>(),
+            LogTopic::TargetTruth => size_of::<TargetTruth>(),
+            LogTopic::TargetEstimate => size_of::<TargetEstimate>(),
+            LogTopic::PlannerSetpoint => size_of::<PlannerSetpoint>(),
+            LogTopic::AfcsCommand => size_of::<AfcsCommand>(),
+            LogTopic::Heartbeat => size_of::<Heartbeat>(),
+            LogTopic::MissionControl => size_of::<MissionControl>(),
+        }
+    }
+}
+
+/// A payload type that has a log topic.
+pub trait Loggable: Copy {
+    const TOPIC: LogTopic;
+}
+
+macro_rules! loggable {
+    ($($t:ty => $topic:ident),+) => {$(impl Loggable for $t { const TOPIC: LogTopic = LogTopic::$topic; })+};
+}
+loggable!(VehicleState => VehicleState, TargetObservation => TargetObservation, TargetTruth => TargetTruth,
+    TargetEstimate => TargetEstimate, PlannerSetpoint => PlannerSetpoint, AfcsCommand => AfcsCommand,
+    Heartbeat => Heartbeat, MissionControl => MissionControl);
+
+/// The raw bytes of a sample.
+pub fn bytes_of<T: Loggable>(v: &T) -> &[u8] {
+    // SAFETY: every wire type is #[repr(C)], made of f64/u64/u32 fields with no padding
+    // (asserted in wire.rs), so all its bytes are initialised.
+    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// A sample read back from its bytes; `None` if the size does not match.
+pub fn from_bytes<T: Loggable>(b: &[u8]) -> Option<T> {
+    if b.len() != std::mem::size_of::<T>() {
+        return None;
+    }
+    // SAFETY: the size matches and every bit pattern is a valid value of these POD types
+    // (floats and integers only; enumerations travel as u32 codes).
+    Some(unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
+}
+
+fn config() -> bincode::config::Configuration {
+    bincode::config::standard()
+}
+
+/// Writes a flight log.
+pub struct LogWriter<W: Write> {
+    out: W,
+    pub records: u64,
+}
+
+impl<W: Write> LogWriter<W> {
+    pub fn new(mut out: W, header: &LogHeader) -> Result<Self, String> {
+        bincode::serde::encode_into_std_write(header, &mut out, config())
+            .map_err(|e| e.to_string())?;
+        Ok(LogWriter { out, records: 0 })
+    }
+
+    pub fn record<T: Loggable>(&mut self, sample: &T) -> Result<(), String> {
+        self.record_raw(T::TOPIC, bytes_of(sample))
+    }
+
+    pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), String> {
+        bincode::serde::encode_into_std_write((topic as u8, bytes), &mut self.out, config())
+            .map_err(|e| e.to_string())?;
+        self.records += 1;
+        Ok(())
+    }
+
+    pub fn flush(&mut self) -> Result<(), String> {
+        self.out.flush().map_err(|e| e.to_string())
+    }
+}
+
+/// A whole log read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogContents {
+    pub header: LogHeader,
+    pub records: Vec<(LogTopic, Vec<u8>)>,
+    /// True when the file ended inside a record (a crash while writing).
+    pub truncated: bool,
+}
+
+/// Reads a flight log up to its last whole record.
+pub fn read(mut input: impl Read) -> Result<LogContents, String> {
+    let mut bytes = Vec::new();
+    input.read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    let (header, mut pos): (LogHeader, usize) = bincode::serde::decode_from_slice(&bytes, config())
+        .map_err(|e| format!("not a flight log (header: {e})"))?;
+    if header.magic != MAGIC {
+        return Err(format!("not a flight log (tag {:?})", header.magic));
+    }
+    if header.version != VERSION {
+        return Err(format!(
+            "flight log version {} (this build reads {VERSION})",
+            header.version
+        ));
+    }
+    let mut records = Vec::new();
+    let mut truncated = false;
+    while pos < bytes.len() {
+        match bincode::serde::decode_from_slice::<(u8, Vec<u8>), _>(&bytes[pos..], config()) {
+            Ok(((code, payload), used)) => {
+                let topic = LogTopic::from_code(code)
+                    .ok_or_else(|| format!("unknown topic code {code} at byte {pos}"))?;
+                if payload.len() != topic.size() {
+                    return Err(format!(
+                        "record at byte {pos}: {} bytes for {}, expected {}",
+                        payload.len(),
+                        topic.name(),
+                        topic.size()
+                    ));
+                }
+                records.push((topic, payload));
+                pos += used;
+            }
+            Err(_) => {
+                truncated = true;
+                break;
+            }
+        }
+    }
+    Ok(LogContents {
+        header,
+        records,
+        truncated,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> LogHeader {
+        LogHeader {
+            magic: MAGIC.into(),
+            version: VERSION,
+            mission: "t".into(),
+            seed: 1,
+            dt_s: 0.05,
+        }
+    }
+
+    #[test]
+    fn round_trip_and_truncation() {
+        let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
+        let mut s = VehicleState::default();
+        for k in 0..10 {
+            s.header.tick = k;
+            w.record(&s).unwrap();
+        }
+        w.record(&AfcsCommand::default()).unwrap();
+        let bytes = w.out.clone();
+        let log = read(&bytes[..]).unwrap();
+        assert!(!log.truncated);
+        assert_eq!(log.records.len(), 11);
+        let back: VehicleState = from_bytes(&log.records[9].1).unwrap();
+        assert_eq!(back.header.tick, 9);
+        let cut = read(&bytes[..bytes.len() - 5]).unwrap();
+        assert!(cut.truncated);
+        assert_eq!(cut.records.len(), 10);
+        assert!(read(&b"garbage"[..]).is_err());
+    }
+}
