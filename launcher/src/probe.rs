@@ -21,6 +21,8 @@ pub enum ProbeCommand {
     Subscribe(SubscribeArgs),
     /// Block on an input until SIGINT/SIGTERM, then exit 0
     Wait(MeshArg),
+    /// Publish one AfcsCommand whose velocity is NaN (the plant must reject it)
+    InjectNan(MeshArg),
 }
 
 #[derive(Args)]
@@ -76,6 +78,7 @@ pub fn run(cmd: ProbeCommand) -> Result<(), Failure> {
         ProbeCommand::Publish(a) => publish(a),
         ProbeCommand::Subscribe(a) => subscribe(a),
         ProbeCommand::Wait(a) => wait(a),
+        ProbeCommand::InjectNan(a) => inject_nan(a),
     }
 }
 
@@ -225,5 +228,20 @@ fn wait(a: MeshArg) -> Result<(), Failure> {
         Ok::<_, Failure>(Flow::Continue)
     })?;
     println!("{}", serde_json::json!({ "exit": "shutdown" }));
+    Ok(())
+}
+
+fn inject_nan(a: MeshArg) -> Result<(), Failure> {
+    use oats_shared::topic::AfcsCommandTopic;
+    use oats_shared::wire::{AfcsCommand, CommandMode};
+    let mesh = open(&a, "probe-inject")?;
+    let publisher = mesh.publisher::<AfcsCommandTopic>()?;
+    let bad = AfcsCommand {
+        mode: CommandMode::Track.code(),
+        velocity: Vec3::new(f64::NAN, 0.0, 0.0),
+        ..Default::default()
+    };
+    publisher.publish(bad)?;
+    println!("{}", serde_json::json!({ "published": 1 }));
     Ok(())
 }

@@ -174,7 +174,9 @@ pub struct MeshSubscriber<T: ZeroCopySend + Debug + 'static> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     listener: Listener<ipc::Service>,
     stats: Cell<ReaderStats>,
-    next_sequence: Cell<Option<u64>>,
+    /// Per publisher (iceoryx2's unique id), the sequence expected next. Several publishers
+    /// may write one topic (a restarted service, a test injector); gaps are counted per writer.
+    next_sequence: std::cell::RefCell<Vec<(u128, u64)>>,
 }
 
 impl<T: ZeroCopySend + Debug + 'static> Debug for MeshSubscriber<T> {
@@ -214,7 +216,7 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
             subscriber,
             listener,
             stats: Cell::new(ReaderStats::default()),
-            next_sequence: Cell::new(None),
+            next_sequence: std::cell::RefCell::new(Vec::new()),
         })
     }
 
@@ -246,25 +248,34 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
         }
     }
 
-    fn receive(&self) -> Result<Option<T>, MeshError> {
+    fn receive(&self) -> Result<Option<(T, u128)>, MeshError> {
         let sample = self
             .subscriber
             .receive()
             .map_err(|e| MeshError::new(format!("receive on {}", self.topic), e))?;
-        Ok(sample.map(|s| *s.payload()))
+        Ok(sample.map(|s| (*s.payload(), s.header().publisher_id().value())))
     }
 
-    /// Counts the sample (and any gap before it); returns it if it is valid.
-    fn account(&self, payload: T) -> Option<T> {
+    /// Counts the sample (and any gap before it from the same publisher); returns it if valid.
+    fn account(&self, (payload, publisher): (T, u128)) -> Option<T> {
         let mut stats = self.stats.get();
         let seq = payload.header().sequence;
-        if let Some(expected) = self.next_sequence.get() {
-            // A lower sequence is a restarted publisher, not a loss.
-            if seq > expected {
-                stats.dropped += seq - expected;
+        let mut next = self.next_sequence.borrow_mut();
+        match next.iter_mut().find(|(p, _)| *p == publisher) {
+            Some((_, expected)) => {
+                if seq > *expected {
+                    stats.dropped += seq - *expected;
+                }
+                *expected = seq + 1;
+            }
+            None => {
+                if next.len() >= 16 {
+                    next.remove(0);
+                }
+                next.push((publisher, seq + 1));
             }
         }
-        self.next_sequence.set(Some(seq + 1));
+        drop(next);
         let valid = payload.validate().is_ok();
         if valid {
             stats.received += 1;

@@ -98,6 +98,27 @@ impl Proc {
         panic!("no line {want:?}: process already reaped");
     }
 
+    /// Waits for a stdout line for which `want` is true; returns it.
+    pub fn wait_for(
+        &mut self,
+        what: &str,
+        timeout: Duration,
+        want: impl Fn(&str) -> bool,
+    ) -> String {
+        let until = Instant::now() + timeout;
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(line) if want(&line) => return line,
+                Ok(line) => self.seen.push(line),
+                Err(_) => break,
+            }
+        }
+        panic!(
+            "no line with {what} within {timeout:?}; last lines {:?}",
+            self.seen.iter().rev().take(5).collect::<Vec<_>>()
+        );
+    }
+
     pub fn signal(&self, sig: i32) {
         // SAFETY: signalling the PID of a child this test started and has not reaped.
         assert_eq!(unsafe { libc::kill(self.pid(), sig) }, 0);

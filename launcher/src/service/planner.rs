@@ -9,10 +9,14 @@ use oats_shared::config::MissionKind;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
-    Behaviour, Header, PlannerSetpoint, ServiceId, TargetEstimate, Vec3, VehicleState,
-    MAX_WAYPOINTS,
+    Behaviour, EstimateMode, Header, PlannerSetpoint, ServiceId, TargetEstimate, Vec3,
+    VehicleState, MAX_WAYPOINTS,
 };
 use oats_shared::ReaderKind;
+
+/// Speed along the search spiral, m/s, and its starting radius, m.
+const SEARCH_SPEED: f64 = 4.0;
+const SEARCH_R0: f64 = 3.0;
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let m = &ctx.mission;
@@ -36,6 +40,10 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let mut cache: TickCache<PlannerSetpoint> = TickCache::new();
     let (mut state, mut estimate): (Option<VehicleState>, Option<TargetEstimate>) = (None, None);
     let mut goal: Option<Point3<f64>> = fixed_goal;
+    let mut lost_since: Option<u64> = None;
+    // The camera footprint at cruise altitude, less a fifth for overlap.
+    let footprint = 0.8 * cruise * (m.camera.fov_deg.0.to_radians() / 2.0).tan();
+    let dt = m.timing.dt_s.0;
     let inputs = [
         Input::new(&control),
         Input::new(&states),
@@ -69,7 +77,22 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         svc.current = s.header;
         if fixed_goal.is_none() {
-            let wanted = Point3::new(e.position.x, e.position.y, cruise);
+            let [mut dx, mut dy] = m.mission.tracking_offset.0;
+            if e.mode() == Some(EstimateMode::Lost) {
+                // Search (paper ref. [2]): an Archimedean spiral r = r0 + b·θ round the last
+                // estimate, flown at a constant `SEARCH_SPEED`, its turns `footprint` apart so
+                // the camera's footprint sweeps the ground without gaps.
+                let since = *lost_since.get_or_insert(k);
+                let travelled = (k - since) as f64 * dt * SEARCH_SPEED;
+                let b = footprint / std::f64::consts::TAU;
+                let theta = ((SEARCH_R0 * SEARCH_R0 + 2.0 * b * travelled).sqrt() - SEARCH_R0) / b;
+                let r = SEARCH_R0 + b * theta;
+                dx += r * theta.cos();
+                dy += r * theta.sin();
+            } else {
+                lost_since = None;
+            }
+            let wanted = Point3::new(e.position.x + dx, e.position.y + dy, cruise);
             // A goal inside an envelope (the target beside a building) cannot be planned
             // to: keep flying to the last one that could.
             if inc.planner().check_goal(&wanted).is_ok() {

@@ -6,12 +6,15 @@
 use super::{Context, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
-use oats_plant::{Command, Plant, PlantParams};
+use oats_plant::{Checkpoint, Command, Plant, PlantParams};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, VehicleStateTopic};
 use oats_shared::wire::{CommandMode, ControlCommand, Header, ServiceId, Vec3, VehicleState};
 use oats_shared::ReaderKind;
+use std::fs::File;
+use std::os::unix::fs::FileExt;
+use std::path::Path;
 
 /// Ticks the plant may run ahead of the recorder.
 pub const RECORDER_WINDOW: u64 = 200;
@@ -32,7 +35,20 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let dt = m.timing.dt_s.0;
     let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
     let start = Point3::from(p.start.0);
-    let mut plant = Plant::new(params, start, m.mission.seed);
+    let ckpt_path = ctx.args.run_dir.join(CHECKPOINT_FILE);
+    let (mut plant, mut k) = match read_checkpoint(&ckpt_path) {
+        Some((tick, c)) => {
+            eprintln!("plant: resumed from its checkpoint at tick {tick}");
+            (Plant::restore(params, &c), tick)
+        }
+        None => (Plant::new(params, start, m.mission.seed), 0),
+    };
+    let ckpt = File::options()
+        .create(true)
+        .write(true)
+        .truncate(false)
+        .open(&ckpt_path)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", ckpt_path.display())))?;
     let control = ctx.control()?;
     let commands = ctx
         .mesh
@@ -41,7 +57,6 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Plant)?;
 
     let (mut running, mut total, mut recorded) = (false, 0u64, 0u64);
-    let mut k = 0u64;
     let mut pending: Option<(VehicleState, u64)> = None; // state(k) published, and when
     let publish = |k: u64, plant: &Plant, origin: u64| -> Result<VehicleState, Failure> {
         let s = &plant.state;
@@ -108,6 +123,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             }
         }
         if running && pending.is_none() && k < total && k <= recorded + RECORDER_WINDOW {
+            write_checkpoint(&ckpt, k, &plant.checkpoint())?;
             let now = monotonic_ns();
             let s = publish(k, &plant, now)?;
             svc.current = s.header;
@@ -116,4 +132,39 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// The plant's checkpoint in the run folder: written at every tick, read by a restarted plant.
+pub const CHECKPOINT_FILE: &str = "plant.ckpt";
+const SLOT: usize = 8 + Checkpoint::LEN + 8;
+
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Two slots used in turn (tick parity), each `tick | checkpoint | checksum`: a plant killed
+/// mid-write leaves the other slot whole.
+fn write_checkpoint(file: &File, tick: u64, c: &Checkpoint) -> Result<(), Failure> {
+    let mut slot = Vec::with_capacity(SLOT);
+    slot.extend_from_slice(&tick.to_le_bytes());
+    slot.extend_from_slice(&c.to_bytes());
+    let sum = fnv(&slot);
+    slot.extend_from_slice(&sum.to_le_bytes());
+    file.write_all_at(&slot, (tick % 2) * SLOT as u64)
+        .map_err(|e| Failure::runtime(format!("plant checkpoint: {e}")))
+}
+
+fn read_checkpoint(path: &Path) -> Option<(u64, Checkpoint)> {
+    let bytes = std::fs::read(path).ok()?;
+    bytes
+        .chunks_exact(SLOT)
+        .filter_map(|slot| {
+            let (body, sum) = slot.split_at(SLOT - 8);
+            (fnv(body) == u64::from_le_bytes(sum.try_into().ok()?)).then_some(())?;
+            let tick = u64::from_le_bytes(body[..8].try_into().ok()?);
+            Some((tick, Checkpoint::from_bytes(&body[8..])?))
+        })
+        .max_by_key(|(tick, _)| *tick)
 }

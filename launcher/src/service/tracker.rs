@@ -64,7 +64,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             }
             while at_tick < k {
                 last = target.position();
-                target.advance(dt);
+                target.advance_in(&world, dt);
                 at_tick += 1;
             }
             let p = target.position();

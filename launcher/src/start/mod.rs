@@ -47,6 +47,38 @@ pub struct StartArgs {
     /// Print the summary as JSON
     #[arg(long)]
     json: bool,
+    /// Where the processes run: `one` core (the lockstep chain runs one process at a time, and
+    /// a wake-up on the same core is ~10x cheaper here) or `spread` over all cores
+    #[arg(long, value_enum, default_value_t = Cpus::One)]
+    cpus: Cpus,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Cpus {
+    One,
+    Spread,
+}
+
+/// Pins this process (and so every child it starts) to the core it runs on now.
+fn pin_to_current_core() -> Result<(), Failure> {
+    // SAFETY: sched_getcpu has no preconditions; the cpu_set_t is zeroed before use.
+    unsafe {
+        let cpu = libc::sched_getcpu();
+        if cpu < 0 {
+            return Err(Failure::runtime(
+                "cannot tell which core this process runs on",
+            ));
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu as usize, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(Failure::runtime(format!(
+                "cannot pin to core {cpu}: {}",
+                std::io::Error::last_os_error()
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
@@ -96,6 +128,17 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     std::fs::write(&mission_file, text)
         .map_err(|e| Failure::runtime(format!("{}: {e}", mission_file.display())))?;
     let id = MeshId::unique(&name);
+    if a.cpus == Cpus::One {
+        pin_to_current_core()?;
+    }
+    eprintln!(
+        "oats: mission {} on mesh {id}, run folder {}",
+        mission.mission.name,
+        run_dir.display()
+    );
+    // Tools (and tests) find the running mesh of a run folder here.
+    std::fs::write(run_dir.join("mesh.id"), id.as_str())
+        .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
     let result = fly(&a, &mission, &id, &run_dir, &mission_file);
     id.remove_files();
     let summary = result?;
@@ -342,9 +385,11 @@ fn fly(
     sup.stop_all(Duration::from_secs(2));
     rec.flush().map_err(Failure::runtime)?;
     let interrupted = exit == LoopExit::Shutdown;
-    let lost = rec
-        .last_estimate
-        .is_some_and(|e| e.mode() == Some(EstimateMode::Lost));
+    // Losing the target fails a track mission only; a go-to mission does not follow it.
+    let lost = m.mission.kind == oats_shared::config::MissionKind::Track
+        && rec
+            .last_estimate
+            .is_some_and(|e| e.mode() == Some(EstimateMode::Lost));
     let outcome = if interrupted {
         "interrupted"
     } else if completed && rec.collisions == 0 && !lost {
@@ -399,6 +444,13 @@ fn fly(
             "tracker": lat(&rec.hops.tracker), "predictor": lat(&rec.hops.predictor), "planner": lat(&rec.hops.planner),
             "afcs_bridge": lat(&rec.hops.afcs), "end_to_end": lat(&rec.hops.end_to_end),
         },
+        "rejected": rec.heartbeats.values().filter_map(|h| {
+            ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.rejected)))
+        }).collect::<serde_json::Map<_, _>>(),
+        "dropped": rec.heartbeats.values().filter_map(|h| {
+            ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.dropped)))
+        }).collect::<serde_json::Map<_, _>>(),
+        "mesh": id.to_string(),
         "flight_log_records": rec.records(),
         "digest": rec.digest(),
     }))

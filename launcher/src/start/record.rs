@@ -71,6 +71,8 @@ pub struct Recorder {
     /// Highest tick whose AfcsCommand was recorded.
     pub last_command_tick: Option<u64>,
     pub unflushed: u64,
+    /// The newest heartbeat of each service (by service code).
+    pub heartbeats: BTreeMap<u32, Heartbeat>,
 }
 
 /// A copy of `bytes` with the wall-clock and per-process header fields zeroed (origin,
@@ -112,6 +114,7 @@ impl Recorder {
             last_setpoint: None,
             last_command_tick: None,
             unflushed: 0,
+            heartbeats: BTreeMap::new(),
         })
     }
 
@@ -236,6 +239,7 @@ impl Recorder {
     }
 
     pub fn heartbeat(&mut self, h: &Heartbeat) -> Result<(), String> {
+        self.heartbeats.insert(h.service, *h);
         self.log(h).map(|_| ())
     }
 

@@ -40,14 +40,23 @@ pub fn command(
     if setpoint_age > p.stale_after {
         return Decision::Hover("setpoints are stale");
     }
-    let Some(target) = waypoints.last() else {
+    let Some(last) = waypoints.last() else {
         return Decision::Hover("no waypoints");
     };
-    let error = target - position;
-    if error.norm() < p.arrival_radius {
+    let remaining = last - position;
+    if remaining.norm() < p.arrival_radius {
         return Decision::Track(Vector3::zeros());
     }
-    let mut v = error * p.gain;
+    // Direction: towards the first waypoint beyond the arrival radius, so the helicopter
+    // follows the planned path instead of cutting across to its end (the straight line to the
+    // last waypoint is not checked against obstacles; the path is). Speed: from the distance
+    // still to go, so a long look-ahead does not slow it down.
+    let next = waypoints
+        .iter()
+        .find(|w| (*w - position).norm() > p.arrival_radius)
+        .unwrap_or(last);
+    let dir = (next - position).normalize();
+    let mut v = dir * (remaining.norm() * p.gain);
     let h = v.xy().norm();
     if h > p.max_speed {
         v.x *= p.max_speed / h;
@@ -82,6 +91,21 @@ mod tests {
             panic!("{d:?}")
         };
         assert!((v.xy().norm() - 4.0).abs() < 1e-12 && v.z == 2.0);
+    }
+
+    #[test]
+    fn follows_the_path_not_the_chord() {
+        // An L-shaped path: first east, then north. The command points east, along the path.
+        let path = [
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+            Point3::new(2.0, 1.0, 0.0),
+            Point3::new(2.0, 2.0, 0.0),
+        ];
+        let Decision::Track(v) = command(&P, &Point3::origin(), &path, 0.0, 0.0) else {
+            panic!()
+        };
+        assert!(v.y.abs() < 1e-12 && v.x > 0.0, "{v:?}");
     }
 
     #[test]

@@ -200,8 +200,18 @@ impl Planner {
         }
     }
 
+    /// Whether the move a → b is safe: it keeps the safety margin to every box — or, when a
+    /// is already inside a margin (a gust or tracking error put it there), it stays off the
+    /// boxes themselves and does not come closer to any, so the vehicle can always get out.
     fn clear(&self, a: &Point3<f64>, b: &Point3<f64>) -> bool {
-        segment_clear(&self.world, a, b, self.config.safety_margin.0)
+        let margin = self.config.safety_margin.0;
+        if segment_clear(&self.world, a, b, margin) {
+            return true;
+        }
+        let here = self.world.clearance(a);
+        here < margin
+            && segment_clear(&self.world, a, b, 0.0)
+            && self.world.clearance(b) >= here - 1e-9
     }
 
     /// A new run from `start`; refuses a start inside an envelope.

@@ -63,7 +63,83 @@ fn unit_normal(rng: &mut ChaCha8Rng) -> f64 {
     Normal::new(0.0, 1.0).expect("unit normal").sample(rng)
 }
 
+/// Everything needed to continue a flight exactly where it stopped (a restarted plant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Checkpoint {
+    pub state: PlantState,
+    pub gust: Vector3<f64>,
+    pub seed: [u8; 32],
+    /// Position in the random stream (ChaCha word position).
+    pub word_pos: u128,
+}
+
+impl Checkpoint {
+    /// Bytes of the checkpoint: 25 little-endian f64s, the seed and the word position.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let s = &self.state;
+        let mut f = vec![s.position.x, s.position.y, s.position.z, s.yaw, s.yaw_rate];
+        f.extend(s.velocity.iter());
+        f.extend(s.gps_position.coords.iter());
+        f.extend(s.gps_velocity.iter());
+        f.extend(self.gust.iter());
+        let mut out: Vec<u8> = f.iter().flat_map(|v| v.to_le_bytes()).collect();
+        out.extend_from_slice(&self.seed);
+        out.extend_from_slice(&self.word_pos.to_le_bytes());
+        out
+    }
+
+    pub const LEN: usize = 17 * 8 + 32 + 16;
+
+    pub fn from_bytes(b: &[u8]) -> Option<Self> {
+        if b.len() != Self::LEN {
+            return None;
+        }
+        let f: Vec<f64> = b[..17 * 8]
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        if f.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let v3 = |i: usize| Vector3::new(f[i], f[i + 1], f[i + 2]);
+        Some(Checkpoint {
+            state: PlantState {
+                position: Point3::new(f[0], f[1], f[2]),
+                yaw: f[3],
+                yaw_rate: f[4],
+                velocity: v3(5),
+                gps_position: Point3::from(v3(8)),
+                gps_velocity: v3(11),
+            },
+            gust: v3(14),
+            seed: b[136..168].try_into().ok()?,
+            word_pos: u128::from_le_bytes(b[168..184].try_into().ok()?),
+        })
+    }
+}
+
 impl Plant {
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            state: self.state,
+            gust: self.gust,
+            seed: self.rng.get_seed(),
+            word_pos: self.rng.get_word_pos(),
+        }
+    }
+
+    /// The plant exactly as it was at `c`.
+    pub fn restore(params: PlantParams, c: &Checkpoint) -> Self {
+        let mut rng = ChaCha8Rng::from_seed(c.seed);
+        rng.set_word_pos(c.word_pos);
+        Plant {
+            params,
+            state: c.state,
+            gust: c.gust,
+            rng,
+        }
+    }
+
     pub fn new(params: PlantParams, start: Point3<f64>, seed: u64) -> Self {
         let mut plant = Plant {
             params,
@@ -168,6 +244,25 @@ mod tests {
         }
         assert!((p.state.velocity.x - 4.0).abs() < 1e-3 && (p.state.velocity.z - 2.0).abs() < 1e-3);
         assert!((p.state.yaw_rate - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_restored_plant_continues_the_same_flight() {
+        let mut prm = params();
+        prm.gust_std = 0.5;
+        prm.gps_noise = 0.2;
+        let mut a = Plant::new(prm, Point3::new(0.0, 0.0, 2.0), 9);
+        for _ in 0..50 {
+            a.step(&Command::HOVER, 0.05);
+        }
+        let c = Checkpoint::from_bytes(&a.checkpoint().to_bytes()).unwrap();
+        let mut b = Plant::restore(prm, &c);
+        for _ in 0..50 {
+            a.step(&Command::HOVER, 0.05);
+            b.step(&Command::HOVER, 0.05);
+        }
+        assert_eq!(a.state, b.state);
+        assert!(Checkpoint::from_bytes(&[0; 3]).is_none());
     }
 
     #[test]

@@ -172,6 +172,8 @@ pub struct OnlinePredictor {
     events: Vec<TrainEvent>,
     worker: Option<Worker>,
     last_control: Option<[Point2<f64>; 3]>,
+    /// Consecutive ticks without an observation.
+    hidden_ticks: usize,
 }
 
 impl OnlinePredictor {
@@ -188,6 +190,7 @@ impl OnlinePredictor {
             events: Vec::new(),
             worker: None,
             last_control: None,
+            hidden_ticks: 0,
         }
     }
 
@@ -265,6 +268,16 @@ impl OnlinePredictor {
                 self.maybe_train();
                 z
             }
+            None if self.lost() => {
+                // Lost: stop extrapolating and hold the last estimate, where a search starts
+                // (paper ref. [2]); a runaway extrapolation would lead the helicopter away.
+                let p = self.history.back().copied().unwrap_or_else(Point2::origin);
+                for queue in &mut self.pending {
+                    queue.clear();
+                }
+                self.push_history(p, false);
+                p
+            }
             None => {
                 // Predictions for hidden ticks cannot be scored.
                 for queue in &mut self.pending {
@@ -287,10 +300,16 @@ impl OnlinePredictor {
             self.last_control = control;
         }
         let hidden_for = self.fill.as_ref().map_or(0, |f| self.tick - f.started);
+        if observation.is_some() {
+            self.hidden_ticks = 0;
+        } else {
+            self.hidden_ticks += 1;
+        }
         let mode = match (observation, &self.model) {
+            // Hidden too long, with or without a model: time to search.
+            (None, _) if self.hidden_ticks > self.cfg.lost_after_ticks => Mode::Lost,
             (_, None) => Mode::WarmingUp,
             (Some(_), Some(_)) => Mode::Observing,
-            (None, Some(_)) if hidden_for as usize > self.cfg.lost_after_ticks => Mode::Lost,
             (None, Some(_)) => Mode::Predicting,
         };
         let e6 = self.errors[2].mean().max(0.05);
@@ -310,13 +329,25 @@ impl OnlinePredictor {
         }
     }
 
+    fn lost(&self) -> bool {
+        self.fill
+            .as_ref()
+            .is_some_and(|f| (self.tick - f.started) as usize > self.cfg.lost_after_ticks)
+    }
+
     /// When the target reappears, bends the filled-in history so that it meets the observation:
     /// the gap between the spline's position for now and the observation is spread linearly
     /// over the hidden ticks. Without this, the jump would enter the next predictions' inputs
     /// as a burst of speed.
     fn reconcile_fill_in(&mut self, f: &FillIn, z: Point2<f64>) {
         let s = (self.tick - f.anchor) as f64;
-        let gap = z - Point2::new(f.x.at(s), f.y.at(s));
+        // Where the estimate would be now: the spline, or the held position once lost.
+        let expected = if (self.tick - f.started) as usize > self.cfg.lost_after_ticks {
+            self.history.back().copied().unwrap_or(z)
+        } else {
+            Point2::new(f.x.at(s), f.y.at(s))
+        };
+        let gap = z - expected;
         let hidden = self.observed.iter().rev().take_while(|o| !**o).count();
         let n = self.history.len();
         for j in 0..hidden {

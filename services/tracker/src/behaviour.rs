@@ -92,6 +92,16 @@ impl Behaviour {
         })
     }
 
+    /// Keeps the car-like behaviours within `radius` metres of the origin.
+    pub fn with_area(mut self, radius: f64) -> Self {
+        match &mut self {
+            Behaviour::Car(c) => c.limits.area_radius = radius,
+            Behaviour::Aversive(a) => a.car.limits.area_radius = radius,
+            _ => {}
+        }
+        self
+    }
+
     pub fn replay(track: Track) -> Result<Self, String> {
         if track.is_empty() {
             return Err("the recorded track has no samples".into());
@@ -117,6 +127,16 @@ impl Behaviour {
             Behaviour::Aversive(a) => a.advance(dt),
             Behaviour::Replay { track, index } => *index = (*index + 1).min(track.len() - 1),
         }
+    }
+
+    /// Advances `dt`, keeping the car-like behaviours out of the boxes of `world`.
+    pub fn advance_in(&mut self, world: &oats_shared::world::World, dt: f64) {
+        match self {
+            Behaviour::Car(c) => c.avoid(world, 3.0 + 2.0 * c.speed),
+            Behaviour::Aversive(a) => a.car.avoid(world, 3.0 + 2.0 * a.car.speed),
+            _ => {}
+        }
+        self.advance(dt);
     }
 
     /// `steps` samples, `dt` apart, from t = 0.

@@ -68,6 +68,28 @@ impl Car {
         1.0 / self.limits.min_turn_radius
     }
 
+    /// Steers away from boxes of `world` within `lookahead` metres ahead (a driver does not
+    /// drive into buildings): the car turns at its tightest radius towards the side with more
+    /// room until the way ahead is clear.
+    pub fn avoid(&mut self, world: &oats_shared::world::World, lookahead: f64) {
+        let clear = |heading: f64| {
+            let ahead = self.position + lookahead * Vector2::new(heading.cos(), heading.sin());
+            world.clearance(&nalgebra::Point3::new(ahead.x, ahead.y, 0.5)) > 1.0
+        };
+        if !world.obstacles.is_empty() && !clear(self.heading) {
+            let k = self.max_curvature();
+            let side = if clear(self.heading + 0.6) || !clear(self.heading - 0.6) {
+                1.0
+            } else {
+                -1.0
+            };
+            self.target_curvature = side * k;
+            self.curvature = self.target_curvature;
+            // Slow down while turning away.
+            self.target_speed = self.target_speed.min(0.5 * self.limits.speed);
+        }
+    }
+
     pub fn advance(&mut self, dt: f64) {
         let l = self.limits;
         if self.rng.random::<f64>() < l.decisions_per_s * dt {

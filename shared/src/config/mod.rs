@@ -167,6 +167,9 @@ pub struct MissionSection {
     pub seed: u64,
     /// Fixed goal of a go-to mission, `[x, y, z]`.
     pub goal: Option<Point<3>>,
+    /// Where the helicopter keeps itself relative to the target in a track mission, `[dx, dy]`
+    /// metres: an offset makes the camera look at an angle, so buildings can hide the target.
+    pub tracking_offset: Point<2>,
 }
 
 impl Default for MissionSection {
@@ -177,6 +180,7 @@ impl Default for MissionSection {
             duration_s: Positive(120.0),
             seed: 1,
             goal: None,
+            tracking_offset: Point([0.0, 0.0]),
         }
     }
 }
@@ -273,6 +277,8 @@ pub struct TargetConfig {
     pub speed_mps: Positive,
     /// CSV track (`t,x,y`) for `replay`.
     pub track_file: Option<String>,
+    /// The car-like behaviours turn back beyond this distance from the origin, metres.
+    pub area_radius_m: Positive,
 }
 
 impl Default for TargetConfig {
@@ -282,6 +288,7 @@ impl Default for TargetConfig {
             start: Point([0.0, 0.0]),
             speed_mps: Positive(2.0),
             track_file: None,
+            area_radius_m: Positive(40.0),
         }
     }
 }

@@ -1,0 +1,286 @@
+//! Multi-process mission tests: `oats start` with the real service processes, real shared
+//! memory and real signals; each mission on its own mesh instance and run folder.
+
+mod common;
+
+use common::{run, Proc};
+use oats_shared::MeshId;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+const DONE: Duration = Duration::from_secs(120);
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("oats-mission-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+/// The default mission, lasting `seconds` simulated seconds; with `goto`, a go-to mission
+/// across the town block instead of tracking (the supervision tests judge the mesh, not how
+/// well a random car is kept in view).
+fn mission_file(name: &str, seconds: u32, goto: bool) -> String {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
+    )
+    .unwrap();
+    let mut text = text.replace("duration_s = 120.0", &format!("duration_s = {seconds}.0"));
+    if goto {
+        text = text.replace(
+            "kind = \"track\"",
+            "kind = \"goto\"\ngoal = [-5.0, -5.0, 10.0]",
+        );
+    }
+    let path = scratch(&format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// After a mission: no file of its mesh left, the flight log whole and readable.
+fn assert_clean(dir: &Path) {
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let mesh = MeshId::new(id.trim()).unwrap();
+    assert!(mesh.files().is_empty(), "left behind: {:?}", mesh.files());
+    let log = oats_shared::flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap())
+        .unwrap();
+    assert!(!log.records.is_empty());
+}
+
+/// The PIDs of the launcher's service processes, by name (children of `launcher`).
+fn services(launcher: i32) -> Vec<(String, i32)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        let after = &stat[stat.rfind(')').map_or(0, |i| i + 2)..];
+        let ppid: i32 = after
+            .split(' ')
+            .nth(1)
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0);
+        if ppid != launcher {
+            continue;
+        }
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if let Some(i) = args.iter().position(|a| a == "service") {
+            out.push((args[i + 1].clone(), pid));
+        }
+    }
+    out
+}
+
+fn alive(pid: i32) -> bool {
+    // A zombie still answers kill(0); read its state instead.
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+}
+
+fn tick_of(line: &str) -> Option<u64> {
+    line.split_whitespace()
+        .skip_while(|w| *w != "tick")
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn start(mission: &str, dir: &Path, extra: &[&str]) -> Proc {
+    let d = dir.to_string_lossy().into_owned();
+    let mut args = vec!["start", mission, "--out", &d];
+    args.extend_from_slice(extra);
+    Proc::start(&args)
+}
+
+#[test]
+fn the_default_mission_completes_without_collision_and_is_deterministic() {
+    let (a, b) = (scratch("default-a"), scratch("default-b"));
+    for dir in [&a, &b] {
+        let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+        assert_eq!(code, Some(0), "{err}");
+        assert_clean(dir);
+    }
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_eq!(sa["outcome"], "completed");
+    assert_eq!(sa["ticks"], 2400);
+    assert_eq!(sa["collisions"], 0);
+    assert!(sa["min_clearance_m"].as_f64().unwrap() > 0.0);
+    assert_eq!(sa["digest"], sb["digest"], "equal seeds, equal flights");
+    for key in [
+        "visible_fraction",
+        "occlusions",
+        "longest_occlusion_s",
+        "E2d",
+        "E4d",
+        "E6d",
+        "retrains",
+        "restarts",
+        "deadline_misses",
+        "latency",
+        "wall_s",
+        "ticks_per_s",
+    ] {
+        assert!(sa.get(key).is_some(), "summary lacks {key}");
+    }
+    assert!(sa["latency"]["end_to_end"]["p50_us"].as_f64().unwrap() > 0.0);
+    let log =
+        oats_shared::flight_log::read(std::fs::File::open(a.join("flight.log")).unwrap()).unwrap();
+    assert_eq!(
+        log.records.len() as u64,
+        sa["flight_log_records"].as_u64().unwrap()
+    );
+    assert!(!log.truncated);
+    // Another seed flies another flight.
+    let c = scratch("default-c");
+    let (code, _, _) = run(&[
+        "start",
+        "--quiet",
+        "--seed",
+        "8",
+        "--out",
+        &c.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0));
+    assert_ne!(summary(&c)["digest"], sa["digest"]);
+}
+
+#[test]
+fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
+    let mission = mission_file("kill", 300, true);
+    for victim in ["tracker", "predictor", "planner", "afcs-bridge", "plant"] {
+        let dir = scratch(&format!("kill-{victim}"));
+        let mut launcher = start(&mission, &dir, &[]);
+        launcher.wait_for("tick 1500", DONE, |l| tick_of(l).is_some_and(|t| t >= 1500));
+        if victim == "predictor" {
+            // Kill it only once it has weights to come back with.
+            let weights = dir.join("weights.bin");
+            let until = std::time::Instant::now() + DONE;
+            while !weights.exists() {
+                assert!(
+                    std::time::Instant::now() < until,
+                    "the predictor never trained"
+                );
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        let (_, pid) = services(launcher.pid())
+            .into_iter()
+            .find(|(n, _)| n == victim)
+            .expect("the service runs");
+        // SAFETY: the PID of a process the launcher (our child) started and still runs.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+        let (status, _, stderr) = launcher.wait(DONE);
+        assert_eq!(status.code(), Some(0), "{victim}: {stderr}");
+        let s = summary(&dir);
+        assert_eq!(s["outcome"], "completed", "{victim}");
+        assert_eq!(s["collisions"], 0, "{victim}");
+        assert_eq!(s["restarts"][victim], 1, "{victim}: {}", s["restarts"]);
+        assert_eq!(s["ticks"], 6000);
+        match victim {
+            "predictor" => assert!(stderr.contains("resumed with saved weights"), "{stderr}"),
+            "plant" => assert!(stderr.contains("resumed from its checkpoint"), "{stderr}"),
+            _ => {}
+        }
+        assert_clean(&dir);
+    }
+}
+
+#[test]
+fn a_stopped_service_is_caught_by_the_heartbeat_deadline_and_replaced() {
+    let dir = scratch("sigstop");
+    let mut launcher = start(&mission_file("stop", 200, true), &dir, &[]);
+    launcher.wait_for("tick 1000", DONE, |l| tick_of(l).is_some_and(|t| t >= 1000));
+    let (_, pid) = services(launcher.pid())
+        .into_iter()
+        .find(|(n, _)| n == "planner")
+        .unwrap();
+    // SAFETY: as above.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    let (status, _, stderr) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("planner silent for"), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(s["outcome"], "completed");
+    assert_eq!(s["restarts"]["planner"], 1);
+    assert!(s["deadline_misses"]["planner"].as_u64().unwrap() >= 1);
+    assert!(!alive(pid), "the stopped planner was ended");
+    assert_clean(&dir);
+}
+
+#[test]
+fn sigint_to_the_launcher_stops_everything_and_exits_130() {
+    let dir = scratch("sigint");
+    let mut launcher = start(&mission_file("sigint", 600, false), &dir, &[]);
+    launcher.wait_for("tick 2000", DONE, |l| tick_of(l).is_some_and(|t| t >= 2000));
+    let children = services(launcher.pid());
+    assert_eq!(children.len(), 5, "{children:?}");
+    launcher.signal(libc::SIGINT);
+    let (status, _, stderr) = launcher.wait(Duration::from_secs(20));
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    for (name, pid) in children {
+        assert!(!alive(pid), "{name} ({pid}) still runs");
+    }
+    let s = summary(&dir);
+    assert_eq!(s["outcome"], "interrupted");
+    assert!(s["ticks"].as_u64().unwrap() < 12000);
+    assert_clean(&dir);
+}
+
+#[test]
+fn two_missions_in_parallel_fly_as_they_fly_alone() {
+    let (solo, a, b) = (scratch("solo"), scratch("par-a"), scratch("par-b"));
+    let (code, _, _) = run(&["start", "--quiet", "--out", &solo.to_string_lossy()]);
+    assert_eq!(code, Some(0));
+    let pa = start("--quiet", &a, &[]);
+    let pb = start("--quiet", &b, &[]);
+    for p in [pa, pb] {
+        let (status, _, stderr) = p.wait(DONE);
+        assert_eq!(status.code(), Some(0), "{stderr}");
+    }
+    let d = summary(&solo)["digest"].clone();
+    assert_eq!(summary(&a)["digest"], d);
+    assert_eq!(summary(&b)["digest"], d);
+    assert_clean(&a);
+    assert_clean(&b);
+}
+
+#[test]
+fn a_nan_command_injected_into_the_mesh_is_rejected_by_the_plant() {
+    let dir = scratch("nan");
+    let mut launcher = start(&mission_file("nan", 200, true), &dir, &[]);
+    launcher.wait_for("tick 1000", DONE, |l| tick_of(l).is_some_and(|t| t >= 1000));
+    let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let (code, _, err) = run(&["probe", "inject-nan", "--mesh", mesh.trim()]);
+    assert_eq!(code, Some(0), "{err}");
+    let (status, _, stderr) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(s["rejected"]["plant"], 1, "{}", s["rejected"]);
+    assert_eq!(s["collisions"], 0);
+    assert_eq!(s["outcome"], "completed");
+}
+
+#[test]
+fn a_bad_mission_file_exits_2_with_its_location() {
+    let path = scratch("bad.toml");
+    std::fs::write(&path, "[mission]\nduration_s = -5\n").unwrap();
+    let (code, _, stderr) = run(&["start", &path.to_string_lossy()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("bad.toml:2:14: field `mission.duration_s`"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = run(&["start", "--speed", "fast"]);
+    assert_eq!(code, Some(2), "{stderr}");
+}
