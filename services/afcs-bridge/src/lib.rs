@@ -79,18 +79,22 @@ mod tests {
     };
 
     #[test]
-    fn flies_towards_the_last_waypoint_within_limits() {
-        let d = command(
-            &P,
-            &Point3::origin(),
-            &[Point3::new(1.0, 0.0, 0.0), Point3::new(10.0, 0.0, 10.0)],
-            0.0,
-            0.0,
-        );
-        let Decision::Track(v) = d else {
-            panic!("{d:?}")
+    fn speed_and_climb_stay_within_limits() {
+        let far = [Point3::new(1.0, 0.0, 0.0), Point3::new(10.0, 0.0, 0.0)];
+        let Decision::Track(v) = command(&P, &Point3::origin(), &far, 0.0, 0.0) else {
+            panic!()
         };
-        assert!((v.xy().norm() - 4.0).abs() < 1e-12 && v.z == 2.0);
+        assert!((v.xy().norm() - 4.0).abs() < 1e-12 && v.z == 0.0, "{v:?}");
+        let up = [Point3::new(0.0, 0.0, 1.0), Point3::new(0.0, 0.0, 10.0)];
+        let Decision::Track(v) = command(&P, &Point3::origin(), &up, 0.0, 0.0) else {
+            panic!()
+        };
+        assert_eq!(v.z, 2.0);
+        let here = [Point3::new(0.1, 0.0, 0.0)];
+        assert_eq!(
+            command(&P, &Point3::origin(), &here, 0.0, 0.0),
+            Decision::Track(Vector3::zeros())
+        );
     }
 
     #[test]
