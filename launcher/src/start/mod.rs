@@ -451,6 +451,10 @@ fn fly(
             ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.dropped)))
         }).collect::<serde_json::Map<_, _>>(),
         "mesh": id.to_string(),
+        "final_position": rec.last_state.map(|s| [s.true_position.x, s.true_position.y, s.true_position.z]),
+        "goal_distance_m": m.mission.goal.zip(rec.last_state).map(|(g, s)| {
+            ((g.0[0] - s.true_position.x).powi(2) + (g.0[1] - s.true_position.y).powi(2) + (g.0[2] - s.true_position.z).powi(2)).sqrt()
+        }),
         "flight_log_records": rec.records(),
         "digest": rec.digest(),
     }))
