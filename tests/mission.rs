@@ -116,7 +116,11 @@ fn the_default_mission_completes_without_collision_and_is_deterministic() {
     assert_eq!(sa["ticks"], 2400);
     assert_eq!(sa["collisions"], 0);
     assert!(sa["min_clearance_m"].as_f64().unwrap() > 0.0);
-    assert_eq!(sa["digest"], sb["digest"], "equal seeds, equal flights");
+    assert_eq!(
+        sa["digest"], sb["digest"],
+        "equal seeds, equal flights; restarts {} and {}",
+        sa["restarts"], sb["restarts"]
+    );
     for key in [
         "visible_fraction",
         "occlusions",
@@ -282,5 +286,29 @@ fn a_bad_mission_file_exits_2_with_its_location() {
         "{stderr}"
     );
     let (code, _, stderr) = run(&["start", "--speed", "fast"]);
+    assert_eq!(code, Some(2), "{stderr}");
+}
+
+#[test]
+fn a_real_time_run_is_paced_by_the_wall_clock() {
+    let dir = scratch("realtime");
+    let mission = mission_file("realtime", 10, false);
+    let (code, _, stderr) = run(&[
+        "start",
+        &mission,
+        "--speed",
+        "20",
+        "--quiet",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(s["ticks"], 200);
+    assert_eq!(s["collisions"], 0);
+    // 10 simulated seconds at 20x cannot take less than half a second of wall time.
+    assert!(s["wall_s"].as_f64().unwrap() >= 0.45, "{}", s["wall_s"]);
+    assert_clean(&dir);
+    let (code, _, stderr) = run(&["start", &mission, "--speed", "-3"]);
     assert_eq!(code, Some(2), "{stderr}");
 }

@@ -42,28 +42,39 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Stop);
         }
         let mut repeated = false;
+        // Keep the newest of each input; a late repeat of a tick already handled only asks
+        // for the cached output again.
         while let Some(s) = states.take()? {
             repeated |= cache.done(s.header.tick);
-            state = Some(s);
+            if state.is_none_or(|old| s.header.tick >= old.header.tick) {
+                state = Some(s);
+            }
         }
         while let Some(p) = setpoints.take()? {
             repeated |= cache.done(p.header.tick);
-            setpoint = Some(p);
+            if setpoint.is_none_or(|old| p.header.tick >= old.header.tick) {
+                setpoint = Some(p);
+            }
         }
         let Some(s) = state else {
             return Ok(Flow::Continue);
         };
-        let k = s.header.tick;
+        // Keyed by the setpoint's tick, flown from the newest state (in real time it may be
+        // newer than the setpoint: its age is what makes the bridge hover).
+        let Some(sp) = setpoint else {
+            return Ok(Flow::Continue);
+        };
+        let k = sp.header.tick;
+        if s.header.tick < k {
+            return Ok(Flow::Continue);
+        }
         if cache.done(k) {
             if repeated {
                 commands.publish(cache.output.expect("cached"))?;
             }
             return Ok(Flow::Continue);
         }
-        let Some(sp) = setpoint.filter(|p| p.header.tick == k) else {
-            return Ok(Flow::Continue);
-        };
-        svc.current = s.header;
+        svc.current = sp.header;
         let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
         let waypoints: Vec<Point3<f64>> = sp
             .waypoints()
@@ -72,7 +83,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             .collect();
         let age = s.header.sim_time_s - sp.header.sim_time_s;
         let mut cmd = AfcsCommand {
-            header: Header::derived_from(&s.header),
+            header: Header::derived_from(&sp.header),
             ..Default::default()
         };
         match command(&params, &here, &waypoints, age, 0.0) {

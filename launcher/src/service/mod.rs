@@ -104,6 +104,11 @@ impl<T: Copy> TickCache<T> {
     pub fn done(&self, k: u64) -> bool {
         self.tick == Some(k)
     }
+    /// Whether tick `k` is older than the last one handled: a late repeat, to be ignored
+    /// (handling it again would advance the service's state twice).
+    pub fn stale(&self, k: u64) -> bool {
+        self.tick.is_some_and(|t| k < t)
+    }
     pub fn store(&mut self, k: u64, out: T) {
         self.tick = Some(k);
         self.output = Some(out);

@@ -54,19 +54,27 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Stop);
         }
         let mut repeated = false;
+        // Keep the newest of each input; a late repeat of a tick already handled only asks
+        // for the cached output again.
         while let Some(s) = states.take()? {
             repeated |= cache.done(s.header.tick);
-            state = Some(s);
+            if state.is_none_or(|old| s.header.tick >= old.header.tick) {
+                state = Some(s);
+            }
         }
         while let Some(e) = estimates.take()? {
             repeated |= cache.done(e.header.tick);
-            estimate = Some(e);
+            if estimate.is_none_or(|old| e.header.tick >= old.header.tick) {
+                estimate = Some(e);
+            }
         }
         let (Some(s), Some(e)) = (state, estimate) else {
             return Ok(Flow::Continue);
         };
-        let k = s.header.tick;
-        if e.header.tick != k {
+        // Keyed by the estimate's tick, planned from the newest state: in lockstep that is the
+        // state of the same tick; in real time the state may already be newer.
+        let k = e.header.tick;
+        if s.header.tick < k {
             return Ok(Flow::Continue);
         }
         if cache.done(k) {
@@ -75,7 +83,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             }
             return Ok(Flow::Continue);
         }
-        svc.current = s.header;
+        svc.current = e.header;
         if fixed_goal.is_none() {
             let [mut dx, mut dy] = m.mission.tracking_offset.0;
             if e.mode() == Some(EstimateMode::Lost) {
@@ -101,7 +109,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
         let mut sp = PlannerSetpoint {
-            header: Header::derived_from(&s.header),
+            header: Header::derived_from(&e.header),
             ..Default::default()
         };
         if let Some(g) = goal {

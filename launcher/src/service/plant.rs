@@ -1,5 +1,6 @@
 //! The plant process: owns simulated time. Lockstep: publish state(k), wait for command(k),
-//! step. It re-publishes state(k) when no command comes within the input deadline (a
+//! step. Real time (`timing.speed` = N > 0): step every dt/N of wall time with the newest
+//! command, hovering when it is older than `afcs.stale_after_s`. It re-publishes state(k) when no command comes within the input deadline (a
 //! downstream service restarted), and never runs more than `RECORDER_WINDOW` ticks ahead of
 //! what the launcher has recorded, so the flight recorder loses nothing.
 
@@ -78,6 +79,20 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         states.publish(state)?;
         Ok(state)
     };
+    let speed = m.timing.speed.0;
+    if speed > 0.0 {
+        return real_time(
+            &ctx,
+            plant,
+            k,
+            speed,
+            &control,
+            &commands,
+            &states,
+            &ckpt,
+            &mut service,
+        );
+    }
     let inputs = [Input::new(&control), Input::new(&commands)];
     service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
         match event {
@@ -167,4 +182,94 @@ fn read_checkpoint(path: &Path) -> Option<(u64, Checkpoint)> {
             Some((tick, Checkpoint::from_bytes(&body[8..])?))
         })
         .max_by_key(|(tick, _)| *tick)
+}
+
+/// The real-time loop: a tick every dt/speed of wall time, the newest command applied.
+#[allow(clippy::too_many_arguments)]
+fn real_time(
+    ctx: &Context,
+    mut plant: Plant,
+    mut k: u64,
+    speed: f64,
+    control: &oats_shared::MeshSubscriber<oats_shared::wire::MissionControl>,
+    commands: &oats_shared::MeshSubscriber<oats_shared::wire::AfcsCommand>,
+    states: &oats_shared::MeshPublisher<VehicleState>,
+    ckpt: &File,
+    service: &mut ServiceLoop,
+) -> Result<(), Failure> {
+    let m = &ctx.mission;
+    let dt = m.timing.dt_s.0;
+    let stale_ticks = (m.afcs.stale_after_s.0 / dt).ceil() as u64;
+    let (mut running, mut total) = (false, 0u64);
+    let mut latest: Option<oats_shared::wire::AfcsCommand> = None;
+    let period = std::time::Duration::from_secs_f64(dt / speed);
+    let inputs = [Input::new(control), Input::new(commands)];
+    service.run(&inputs, Some(period.min(IDLE_WAKE)), |svc, event| {
+        match event {
+            LoopEvent::Input(0) => {
+                let mut stop = false;
+                control.drain(|c| match c.command() {
+                    Some(ControlCommand::Run) => {
+                        running = true;
+                        total = c.total_ticks;
+                    }
+                    Some(ControlCommand::Stop) => stop = true,
+                    None => {}
+                })?;
+                if stop {
+                    return Ok(Flow::Stop);
+                }
+            }
+            LoopEvent::Input(_) => {
+                while let Some(c) = commands.take()? {
+                    if latest.is_none_or(|l| c.header.tick >= l.header.tick) {
+                        latest = Some(c);
+                    }
+                }
+            }
+            LoopEvent::Interval | LoopEvent::DeadlineMissed(_) => {
+                if !running || k >= total {
+                    return Ok(Flow::Continue);
+                }
+                if k > 0 {
+                    let cmd = match latest {
+                        Some(c)
+                            if c.header.tick + stale_ticks >= k
+                                && c.mode() == Some(CommandMode::Track) =>
+                        {
+                            Command {
+                                velocity: Vector3::new(c.velocity.x, c.velocity.y, c.velocity.z),
+                                yaw_rate: c.yaw_rate,
+                            }
+                        }
+                        // Stale or no command: the AFCS holds position.
+                        _ => Command::HOVER,
+                    };
+                    plant.step(&cmd, dt);
+                }
+                write_checkpoint(ckpt, k, &plant.checkpoint())?;
+                let s = &plant.state;
+                let v = |x: Vector3<f64>| Vec3::new(x.x, x.y, x.z);
+                let state = VehicleState {
+                    header: Header {
+                        tick: k,
+                        sim_time_s: k as f64 * dt,
+                        origin_ns: monotonic_ns(),
+                        ..Default::default()
+                    },
+                    true_position: v(s.position.coords),
+                    true_velocity: v(s.velocity),
+                    gps_position: v(s.gps_position.coords),
+                    gps_velocity: v(s.gps_velocity),
+                    attitude: Vec3::new(0.0, 0.0, s.yaw),
+                    yaw_rate: s.yaw_rate,
+                };
+                states.publish(state)?;
+                svc.current = state.header;
+                k += 1;
+            }
+        }
+        Ok::<_, Failure>(Flow::Continue)
+    })?;
+    Ok(())
 }

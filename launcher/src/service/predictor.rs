@@ -61,6 +61,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         while let Some(o) = observations.take()? {
             let k = o.header.tick;
+            if cache.stale(k) {
+                continue;
+            }
             svc.current = o.header;
             if cache.done(k) {
                 estimates.publish(cache.output.expect("cached"))?;

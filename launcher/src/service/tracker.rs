@@ -55,6 +55,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         while let Some(s) = states.take()? {
             let k = s.header.tick;
+            if cache.stale(k) {
+                continue;
+            }
             svc.current = s.header;
             if cache.done(k) {
                 let (o, t) = cache.output.expect("cached with the tick");

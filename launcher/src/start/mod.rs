@@ -32,7 +32,8 @@ const STALL_TIMEOUT: Duration = Duration::from_secs(20);
 pub struct StartArgs {
     /// Mission file (TOML); the embedded default mission when omitted
     mission: Option<PathBuf>,
-    /// `max` (lockstep, as fast as the chain allows)
+    /// `max`: lockstep, as fast as the chain allows (deterministic); N: real time × N, the
+    /// plant stepping on the wall clock with the latest command
     #[arg(long, default_value = "max")]
     speed: String,
     /// Override the mission's seed
@@ -89,16 +90,21 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     if let Some(seed) = a.seed {
         m.mission.seed = seed;
     }
+    m.timing.speed.0 = match a.speed.as_str() {
+        "max" => 0.0,
+        n => match n.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => v,
+            _ => {
+                return Err(Failure::usage(format!(
+                    "--speed {n:?}: expected max or a number > 0"
+                )))
+            }
+        },
+    };
     Ok(m)
 }
 
 pub fn run(a: StartArgs) -> Result<(), Failure> {
-    if a.speed != "max" {
-        return Err(Failure::usage(format!(
-            "--speed {}: real-time runs are not built yet; use --speed max (lockstep)",
-            a.speed
-        )));
-    }
     let mission = load(&a)?;
     let name: String = mission
         .mission
@@ -378,6 +384,27 @@ fn fly(
         Ok::<_, Failure>(Flow::Continue)
     })?;
     let wall = flying_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    // The last command can arrive before the other topics' last samples were read: record
+    // whatever is still queued, so the log and the digest hold every sample.
+    let e = |x: String| Failure::runtime(format!("flight log: {x}"));
+    while let Some(s) = states.take()? {
+        rec.vehicle_state(&s).map_err(e)?;
+    }
+    while let Some(o) = observations.take()? {
+        rec.observation(&o).map_err(e)?;
+    }
+    while let Some(t) = truths.take()? {
+        rec.truth(&t).map_err(e)?;
+    }
+    while let Some(x) = estimates.take()? {
+        rec.estimate(&x).map_err(e)?;
+    }
+    while let Some(p) = setpoints.take()? {
+        rec.setpoint(&p).map_err(e)?;
+    }
+    while let Some(c) = commands.take()? {
+        rec.command(&c).map_err(e)?;
+    }
     control.publish(MissionControl {
         command: ControlCommand::Stop.code(),
         ..Default::default()

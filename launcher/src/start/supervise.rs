@@ -1,7 +1,7 @@
 //! Supervision of the service processes, with systemd's and dora's vocabulary: a restart
 //! policy (never / on-failure / always), a restart delay doubling up to a maximum, a start
-//! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a silent
-//! service gets SIGTERM, then SIGKILL, then the restart path).
+//! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a service
+//! silent past it that also uses no CPU gets SIGTERM, then SIGKILL, then the restart path).
 
 use oats_shared::config::{LauncherConfig, RestartPolicy};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -20,6 +20,18 @@ pub struct Supervised {
     pub pid: u32,
     terminating: Option<Instant>,
     pub deadline_misses: u64,
+    /// When the silence was first examined, and the CPU time (clock ticks) then: tells a busy
+    /// service from a hung one.
+    cpu_seen: Option<(Instant, u64)>,
+}
+
+/// User + system CPU time of `pid`, in clock ticks (from /proc).
+fn cpu_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let after = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = after.split(' ').collect();
+    // Fields 14 and 15 of stat (utime, stime), counted from after the command name.
+    Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
 }
 
 /// What the supervisor saw in one pass.
@@ -91,6 +103,7 @@ impl Supervisor {
             pid,
             terminating: None,
             deadline_misses: 0,
+            cpu_seen: None,
         });
         Ok(())
     }
@@ -116,27 +129,46 @@ impl Supervisor {
         let window = Duration::from_secs_f64(self.cfg.restart_window_s.0);
         let max_delay = Duration::from_secs_f64(self.cfg.max_restart_delay_s.0);
         for s in &mut self.services {
-            // A silent service: SIGTERM, and SIGKILL if that does not end it.
+            // A silent service that has used no CPU either for half a second (stopped, or
+            // stuck): SIGTERM, then SIGKILL if that does not end it. A silent service that
+            // computes (a long training on a loaded machine) is busy, not hung.
             if let (Some(child), Some(beat)) = (&s.child, s.last_heartbeat) {
-                let silent = now.duration_since(beat);
+                let silent = now.duration_since(beat) > timeout;
                 match s.terminating {
-                    None if silent > timeout => {
-                        s.deadline_misses += 1;
-                        events.push(Event::Silent {
-                            name: s.name,
-                            for_ms: silent.as_millis(),
-                        });
-                        // SAFETY: signalling the PID of a child we own and have not reaped.
-                        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-                        // A stopped process only sees SIGTERM once continued.
-                        unsafe { libc::kill(child.id() as i32, libc::SIGCONT) };
-                        s.terminating = Some(now);
+                    Some(at) => {
+                        if now.duration_since(at) > Duration::from_millis(500) {
+                            // SAFETY: signalling the PID of a child we own and have not reaped.
+                            unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+                        }
                     }
-                    Some(at) if now.duration_since(at) > Duration::from_millis(500) => {
-                        // SAFETY: as above.
-                        unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+                    None if silent => {
+                        let cpu = cpu_time(child.id());
+                        match s.cpu_seen {
+                            Some((since, before))
+                                if now.duration_since(since) >= Duration::from_millis(500) =>
+                            {
+                                if cpu == Some(before) {
+                                    s.deadline_misses += 1;
+                                    events.push(Event::Silent {
+                                        name: s.name,
+                                        for_ms: now.duration_since(beat).as_millis(),
+                                    });
+                                    // SAFETY: as above. A stopped process only acts on SIGTERM
+                                    // once continued.
+                                    unsafe {
+                                        libc::kill(child.id() as i32, libc::SIGTERM);
+                                        libc::kill(child.id() as i32, libc::SIGCONT);
+                                    }
+                                    s.terminating = Some(now);
+                                } else {
+                                    s.cpu_seen = cpu.map(|c| (now, c));
+                                }
+                            }
+                            Some(_) => {}
+                            None => s.cpu_seen = cpu.map(|c| (now, c)),
+                        }
                     }
-                    _ => {}
+                    None => s.cpu_seen = None,
                 }
             }
             if let Some(child) = &mut s.child {

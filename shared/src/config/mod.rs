@@ -200,6 +200,9 @@ pub struct TimingConfig {
     pub dt_s: Positive,
     /// Deadline after which a service treats an input as stale, seconds of wall time.
     pub input_deadline_s: Positive,
+    /// 0: lockstep (the plant waits for each tick's command, as fast as the chain allows);
+    /// N > 0: real time × N (the plant steps on the wall clock with the latest command).
+    pub speed: NonNegative,
 }
 
 impl Default for TimingConfig {
@@ -207,6 +210,7 @@ impl Default for TimingConfig {
         TimingConfig {
             dt_s: Positive(0.05),
             input_deadline_s: Positive(0.5),
+            speed: NonNegative(0.0),
         }
     }
 }
