@@ -312,3 +312,26 @@ fn a_real_time_run_is_paced_by_the_wall_clock() {
     let (code, _, stderr) = run(&["start", &mission, "--speed", "-3"]);
     assert_eq!(code, Some(2), "{stderr}");
 }
+
+#[test]
+fn only_evaluation_reads_the_ground_truth() {
+    let dir = scratch("truth");
+    let mut launcher = start(&mission_file("truth", 200, false), &dir, &[]);
+    launcher.wait_for("tick 200", DONE, |l| tick_of(l).is_some_and(|t| t >= 200));
+    let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let (code, stdout, err) = run(&["probe", "readers", "--mesh", mesh.trim()]);
+    assert_eq!(code, Some(0), "{err}");
+    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    // The estimate has its real readers (the planner and the recorder), so the listing works...
+    assert_eq!(
+        r["target_estimate"],
+        serde_json::json!(["launcher", "planner"]),
+        "{r}"
+    );
+    // ...and the truth is read by the recorder alone: never by the predictor or the planner.
+    assert_eq!(r["target_truth"], serde_json::json!(["launcher"]), "{r}");
+    launcher.signal(libc::SIGINT);
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(130));
+    assert_clean(&dir);
+}

@@ -23,6 +23,8 @@ pub enum ProbeCommand {
     Wait(MeshArg),
     /// Publish one AfcsCommand whose velocity is NaN (the plant must reject it)
     InjectNan(MeshArg),
+    /// Print the nodes that read the ground-truth and the estimate topics
+    Readers(MeshArg),
 }
 
 #[derive(Args)]
@@ -79,6 +81,7 @@ pub fn run(cmd: ProbeCommand) -> Result<(), Failure> {
         ProbeCommand::Subscribe(a) => subscribe(a),
         ProbeCommand::Wait(a) => wait(a),
         ProbeCommand::InjectNan(a) => inject_nan(a),
+        ProbeCommand::Readers(a) => readers(a),
     }
 }
 
@@ -243,5 +246,18 @@ fn inject_nan(a: MeshArg) -> Result<(), Failure> {
     };
     publisher.publish(bad)?;
     println!("{}", serde_json::json!({ "published": 1 }));
+    Ok(())
+}
+
+fn readers(a: MeshArg) -> Result<(), Failure> {
+    use oats_shared::topic::{TargetEstimateTopic, TargetTruthTopic};
+    let mesh = open(&a, "probe-readers")?;
+    println!(
+        "{}",
+        serde_json::json!({
+            "target_truth": mesh.readers::<TargetTruthTopic>()?,
+            "target_estimate": mesh.readers::<TargetEstimateTopic>()?,
+        })
+    );
     Ok(())
 }

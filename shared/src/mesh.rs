@@ -235,6 +235,30 @@ impl Mesh {
         MeshSubscriber::open(&self.node, T::NAME, kind)
     }
 
+    /// Names of the nodes that read topic `T` now (one entry per subscriber).
+    pub fn readers<T: Topic>(&self) -> Result<Vec<String>, MeshError> {
+        let ids = crate::pubsub::reader_nodes::<T::Payload>(&self.node, T::NAME)?;
+        let mut names = std::collections::HashMap::new();
+        Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Alive(view) = &state {
+                let name = view
+                    .details()
+                    .as_ref()
+                    .map(|d| d.name().to_string())
+                    .unwrap_or_default();
+                names.insert(view.id().value(), name);
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| MeshError::new("list nodes", format!("{e:?}")))?;
+        let mut out: Vec<String> = ids
+            .iter()
+            .map(|id| names.get(id).cloned().unwrap_or_else(|| "?".into()))
+            .collect();
+        out.sort();
+        Ok(out)
+    }
+
     /// Names and states of the nodes of this mesh: `(name, pid, alive)`.
     pub fn nodes(&self) -> Result<Vec<NodeInfo>, MeshError> {
         let mut nodes = Vec::new();

@@ -102,6 +102,20 @@ fn open_event(
         .map_err(|e| MeshError::new(format!("open wake-up event of {topic}"), e))
 }
 
+/// The nodes that have a subscriber on `topic` now.
+pub(crate) fn reader_nodes<T: ZeroCopySend + Debug + 'static>(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<Vec<u128>, MeshError> {
+    let service = open_pubsub::<T>(node, topic)?;
+    let mut ids = Vec::new();
+    service.dynamic_config().list_subscribers(|d| {
+        ids.push(d.node_id.value());
+        CallbackProgression::Continue
+    });
+    Ok(ids)
+}
+
 /// Writes samples of one topic and wakes its readers.
 pub struct MeshPublisher<T: ZeroCopySend + Debug + 'static> {
     topic: &'static str,
