@@ -253,80 +253,52 @@ fn fly(
         total_ticks: total,
         ..Default::default()
     };
-    let inputs = [
-        Input::new(&states),
-        Input::new(&observations),
-        Input::new(&truths),
-        Input::new(&estimates),
-        Input::new(&setpoints),
-        Input::new(&commands),
-        Input::new(&heartbeats),
-    ];
-    let exit = service.run(&inputs, Some(Duration::from_millis(50)), |_, event| {
+    // Only the end of the chain wakes the recorder: one wake-up per tick instead of one per
+    // sample (all six processes share a core by default). Each wake-up, and each interval,
+    // drains every topic in chain order; samples wait at most one tick in their buffers.
+    let inputs = [Input::new(&commands)];
+    let exit = service.run(&inputs, Some(Duration::from_millis(20)), |_, event| {
         let e = |x: String| Failure::runtime(format!("flight log: {x}"));
-        if let LoopEvent::Input(i) = event {
-            match i {
-                0 => {
-                    while let Some(s) = states.take()? {
-                        rec.vehicle_state(&s).map_err(e)?;
-                        if !a.quiet
-                            && s.header.tick % per_second == 0
-                            && s.header.tick > last_announced
-                        {
-                            last_announced = s.header.tick;
-                            progress(&rec, s.header.tick, dt);
-                        }
-                    }
+        while let Some(s) = states.take()? {
+            rec.vehicle_state(&s).map_err(e)?;
+            if !a.quiet && s.header.tick % per_second == 0 && s.header.tick > last_announced {
+                last_announced = s.header.tick;
+                progress(&rec, s.header.tick, dt);
+            }
+        }
+        while let Some(o) = observations.take()? {
+            rec.observation(&o).map_err(e)?
+        }
+        while let Some(t) = truths.take()? {
+            rec.truth(&t).map_err(e)?
+        }
+        while let Some(x) = estimates.take()? {
+            rec.estimate(&x).map_err(e)?
+        }
+        while let Some(p) = setpoints.take()? {
+            rec.setpoint(&p).map_err(e)?
+        }
+        let before = rec.last_command_tick;
+        while let Some(c) = commands.take()? {
+            rec.command(&c).map_err(e)?
+        }
+        if rec.last_command_tick != before {
+            last_progress = Instant::now();
+            if let Some(k) = rec.last_command_tick {
+                last_tick_seen = Some(k);
+                if k % 50 == 0 {
+                    control.publish(run_cmd(k))?;
                 }
-                1 => {
-                    while let Some(o) = observations.take()? {
-                        rec.observation(&o).map_err(e)?
-                    }
-                }
-                2 => {
-                    while let Some(t) = truths.take()? {
-                        rec.truth(&t).map_err(e)?
-                    }
-                }
-                3 => {
-                    while let Some(x) = estimates.take()? {
-                        rec.estimate(&x).map_err(e)?
-                    }
-                }
-                4 => {
-                    while let Some(p) = setpoints.take()? {
-                        rec.setpoint(&p).map_err(e)?
-                    }
-                }
-                5 => {
-                    let before = rec.last_command_tick;
-                    while let Some(c) = commands.take()? {
-                        rec.command(&c).map_err(e)?
-                    }
-                    if rec.last_command_tick != before {
-                        last_progress = Instant::now();
-                        if let Some(k) = rec.last_command_tick {
-                            last_tick_seen = Some(k);
-                            if k % 50 == 0 {
-                                control.publish(run_cmd(k))?;
-                            }
-                            if k + 1 >= total {
-                                completed = true;
-                                return Ok(Flow::Stop);
-                            }
-                        }
-                    }
-                }
-                _ => {
-                    while let Some(h) = heartbeats.take()? {
-                        rec.heartbeat(&h).map_err(e)?;
-                        sup.heartbeat(h.pid);
-                    }
+                if k + 1 >= total {
+                    completed = true;
+                    return Ok(Flow::Stop);
                 }
             }
-            if rec.unflushed > 2000 {
-                rec.flush().map_err(e)?;
-            }
+        }
+        if rec.unflushed > 2000 {
+            rec.flush().map_err(e)?;
+        }
+        if let LoopEvent::Input(_) = event {
             return Ok(Flow::Continue);
         }
         // Interval: read the heartbeats (they wake no one), supervise, start the mission once
