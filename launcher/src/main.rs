@@ -6,9 +6,11 @@ mod bench_ipc;
 mod child;
 mod config_cmd;
 mod exit;
+mod inspect;
 mod plan_cmd;
 mod predict_cmd;
 mod probe;
+mod registry;
 mod service;
 mod start;
 mod track_cmd;
@@ -31,6 +33,10 @@ struct Cli {
 enum Command {
     /// Run a mission: spawn, supervise and record the mesh (the default mission without a file)
     Start(start::StartArgs),
+    /// The meshes running on this machine
+    List(inspect::ListArgs),
+    /// Attach to a running mesh as a pure reader: rates, latest values, latencies, services
+    Inspect(inspect::InspectArgs),
     /// Plan a 3-D path through a world file (paper §III)
     Plan(plan_cmd::PlanArgs),
     /// Generate a target track (CSV t,x,y) from a target behaviour
@@ -64,6 +70,8 @@ fn main() {
     let result: Result<(), Failure> = match cli.command {
         Command::Start(args) => start::run(args),
         Command::Plan(args) => plan_cmd::run(args),
+        Command::List(args) => inspect::list(args),
+        Command::Inspect(args) => inspect::inspect(args),
         Command::Track(args) => track_cmd::run(args),
         Command::Train(args) => predict_cmd::train(args),
         Command::Predict(args) => predict_cmd::predict(args),

@@ -142,9 +142,11 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         mission.mission.name,
         run_dir.display()
     );
-    // Tools (and tests) find the running mesh of a run folder here.
+    // Tools (and tests) find the running mesh of a run folder here; `oats list` finds the
+    // running meshes by their registration in the mesh's own folder (removed with it).
     std::fs::write(run_dir.join("mesh.id"), id.as_str())
         .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    crate::registry::register(&id, &mission.mission.name, &run_dir).map_err(Failure::runtime)?;
     let result = fly(&a, &mission, &id, &run_dir, &mission_file);
     id.remove_files();
     let summary = result?;

@@ -1,0 +1,287 @@
+//! `oats list` and `oats inspect`: see the meshes running on this machine, and attach to one
+//! as a pure reader — lossy subscribers that never slow the loop — to show each topic's rate,
+//! latest values and latencies, and each service's heartbeat.
+
+use crate::exit::Failure;
+use crate::registry::{self, Registration};
+use clap::{Args, Subcommand};
+use oats_shared::clock::monotonic_ns;
+use oats_shared::service_loop::{Flow, LoopEvent, ServiceLoop};
+use oats_shared::topic::*;
+use oats_shared::wire::{Heartbeat, ServiceId, Stamped};
+use oats_shared::{Mesh, MeshId, MeshSubscriber, ReaderKind};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::time::Duration;
+
+#[derive(Args)]
+pub struct ListArgs {
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn list(a: ListArgs) -> Result<(), Failure> {
+    let all = registry::running();
+    if a.json {
+        println!("{}", serde_json::to_string(&all).map_err(Failure::runtime)?);
+        return Ok(());
+    }
+    if all.is_empty() {
+        println!("no mesh is running");
+    }
+    for r in all {
+        println!(
+            "{}  mission {}  launcher pid {}  up {} s  run folder {}",
+            r.mesh,
+            r.mission,
+            r.pid,
+            registry::uptime_s(&r),
+            r.run_dir.display()
+        );
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct InspectArgs {
+    /// Mesh id (the only running mesh when omitted)
+    mesh: Option<String>,
+    #[command(subcommand)]
+    what: Option<InspectWhat>,
+    /// Print one snapshot and exit (the default; the interactive view is not built yet)
+    #[arg(long)]
+    once: bool,
+    /// Print the snapshot as one JSON object
+    #[arg(long)]
+    json: bool,
+    /// Seconds to watch before the snapshot
+    #[arg(long, default_value_t = 1.0)]
+    window: f64,
+}
+
+#[derive(Subcommand)]
+pub enum InspectWhat {
+    /// Print each sample of a topic as it arrives
+    Echo {
+        /// vehicle_state, target_observation, target_truth, target_estimate, planner_setpoint,
+        /// afcs_command or heartbeat
+        topic: String,
+    },
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+}
+
+/// Per topic: what the inspector saw.
+#[derive(Default)]
+struct Seen {
+    received: u64,
+    dropped: u64,
+    latest: Option<serde_json::Value>,
+    latency_us: Vec<f64>,
+}
+
+fn take_all<
+    T: Stamped
+        + oats_shared::Validate
+        + Copy
+        + std::fmt::Debug
+        + iceoryx2::prelude::ZeroCopySend
+        + 'static,
+>(
+    sub: &MeshSubscriber<T>,
+    seen: &mut Seen,
+    describe: impl Fn(&T) -> serde_json::Value,
+) -> Result<(), Failure> {
+    while let Some(s) = sub.take()? {
+        let h = s.header();
+        if h.origin_ns > 0 && h.publish_ns >= h.origin_ns {
+            seen.latency_us
+                .push((h.publish_ns - h.origin_ns) as f64 / 1e3);
+        }
+        seen.latest = Some(describe(&s));
+    }
+    let st = sub.stats();
+    seen.received = st.received;
+    seen.dropped = st.dropped;
+    Ok(())
+}
+
+fn quantile(v: &[f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * p).round() as usize]
+}
+
+pub fn inspect(a: InspectArgs) -> Result<(), Failure> {
+    let reg = registry::find(a.mesh.as_deref())?;
+    let id = MeshId::new(&reg.mesh).map_err(Failure::usage)?;
+    let mesh = Mesh::open(&id, "inspector")?;
+    match a.what {
+        Some(InspectWhat::Echo { topic }) => echo(&mesh, &reg, &topic),
+        None => snapshot(&mesh, &reg, &a),
+    }
+}
+
+fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Failure> {
+    if !(a.window.is_finite() && a.window > 0.0) {
+        return Err(Failure::usage(format!(
+            "--window: expected a number > 0, got {}",
+            a.window
+        )));
+    }
+    let lossy = ReaderKind::Lossy;
+    let states = mesh.subscriber::<VehicleStateTopic>(lossy)?;
+    let observations = mesh.subscriber::<TargetObservationTopic>(lossy)?;
+    let estimates = mesh.subscriber::<TargetEstimateTopic>(lossy)?;
+    let setpoints = mesh.subscriber::<PlannerSetpointTopic>(lossy)?;
+    let commands = mesh.subscriber::<AfcsCommandTopic>(lossy)?;
+    let heartbeats = mesh.subscriber::<HeartbeatTopic>(ReaderKind::Lossless)?;
+    let mut seen: BTreeMap<&str, Seen> = BTreeMap::new();
+    let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
+    let start = monotonic_ns();
+    let until = start + (a.window * 1e9) as u64;
+    let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
+    let mut mesh_gone = false;
+    // Polls on an interval: the inspector attaches no wake-up to the mesh's topics, so it costs
+    // the loop nothing but the samples it copies.
+    service.run(&[], Some(Duration::from_millis(20)), |_, event| {
+        if event == LoopEvent::Interval {
+            take_all(&states, seen.entry("vehicle_state").or_default(), |s| serde_json::json!({
+                "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
+                "position": [s.true_position.x, s.true_position.y, s.true_position.z],
+            }))?;
+            take_all(&observations, seen.entry("target_observation").or_default(), |o| serde_json::json!({
+                "tick": o.header.tick, "visible": o.is_visible(), "position": [o.position.x, o.position.y],
+            }))?;
+            take_all(&estimates, seen.entry("target_estimate").or_default(), |e| serde_json::json!({
+                "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
+                "generation": e.model_generation, "running_error": e.running_error,
+            }))?;
+            take_all(&setpoints, seen.entry("planner_setpoint").or_default(), |p| serde_json::json!({
+                "tick": p.header.tick, "behaviour": p.behaviour().map(|b| b.name()), "waypoints": p.waypoint_count,
+            }))?;
+            take_all(&commands, seen.entry("afcs_command").or_default(), |c| serde_json::json!({
+                "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
+            }))?;
+            while let Some(h) = heartbeats.take()? {
+                beats.insert(h.service, h);
+            }
+            if !alive(reg.pid) {
+                mesh_gone = true;
+                return Ok(Flow::Stop);
+            }
+        }
+        Ok::<_, Failure>(if monotonic_ns() >= until { Flow::Stop } else { Flow::Continue })
+    })?;
+    if mesh_gone {
+        return Err(Failure::with_code(
+            1,
+            format!("mesh {} ended while attached", reg.mesh),
+        ));
+    }
+    let window_s = (monotonic_ns() - start) as f64 * 1e-9;
+    let now = monotonic_ns();
+    let topics: serde_json::Map<String, serde_json::Value> = seen
+        .iter()
+        .map(|(name, s)| {
+            (name.to_string(), serde_json::json!({
+                "rate_hz": (s.received + s.dropped) as f64 / window_s,
+                "received": s.received,
+                "dropped": s.dropped,
+                "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
+                "latest": s.latest,
+            }))
+        })
+        .collect();
+    let services: serde_json::Map<String, serde_json::Value> = beats
+        .values()
+        .filter_map(|h| {
+            let name = ServiceId::from_code(h.service)?.name().to_string();
+            let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
+            Some((name, serde_json::json!({
+                "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
+                "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
+                "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
+            })))
+        })
+        .collect();
+    let out = serde_json::json!({
+        "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
+        "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
+        "topics": topics, "services": services,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "mesh {} (mission {}, launcher pid {}, up {} s)",
+            reg.mesh,
+            reg.mission,
+            reg.pid,
+            registry::uptime_s(reg)
+        );
+        for (name, t) in out["topics"].as_object().into_iter().flatten() {
+            println!(
+                "  {name:20} {:8.1} Hz  latency p50 {:7.1} µs  latest {}",
+                t["rate_hz"].as_f64().unwrap_or(0.0),
+                t["latency_from_origin_us"]["p50"].as_f64().unwrap_or(0.0),
+                t["latest"]
+            );
+        }
+        for (name, s) in out["services"].as_object().into_iter().flatten() {
+            println!(
+                "  {name:12} pid {:7}  {:10}  heartbeat {:6.1} ms ago",
+                s["pid"],
+                s["state"].as_str().unwrap_or(""),
+                s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+    Ok(())
+}
+
+fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
+    macro_rules! echo_topic {
+        ($t:ty) => {{
+            let sub = mesh.subscriber::<$t>(ReaderKind::Lossy)?;
+            let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
+            let mut gone = false;
+            let mut out = std::io::stdout().lock();
+            service.run(&[], Some(Duration::from_millis(10)), |_, _| {
+                while let Some(s) = sub.take()? {
+                    // A closed pipe (`| head`) ends the echo quietly, as it ends `cat`.
+                    if writeln!(out, "{s:?}").and_then(|_| out.flush()).is_err() {
+                        return Ok(Flow::Stop);
+                    }
+                }
+                if !alive(reg.pid) {
+                    gone = true;
+                    return Ok(Flow::Stop);
+                }
+                Ok::<_, Failure>(Flow::Continue)
+            })?;
+            if gone {
+                return Err(Failure::with_code(1, format!("mesh {} ended", reg.mesh)));
+            }
+            Ok(())
+        }};
+    }
+    match topic {
+        "vehicle_state" => echo_topic!(VehicleStateTopic),
+        "target_observation" => echo_topic!(TargetObservationTopic),
+        "target_truth" => echo_topic!(TargetTruthTopic),
+        "target_estimate" => echo_topic!(TargetEstimateTopic),
+        "planner_setpoint" => echo_topic!(PlannerSetpointTopic),
+        "afcs_command" => echo_topic!(AfcsCommandTopic),
+        "heartbeat" => echo_topic!(HeartbeatTopic),
+        other => Err(Failure::usage(format!(
+            "unknown topic {other:?}: one of {}",
+            ALL_NAMES.join(", ").replace("oats/", "")
+        ))),
+    }
+}

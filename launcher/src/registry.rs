@@ -1,0 +1,90 @@
+//! Which meshes run on this machine: each launcher registers its mesh in the mesh's own folder
+//! (`<mesh root>/<id>/launcher.json`), which is removed with the mesh's files when it ends.
+
+use oats_shared::MeshId;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+const FILE: &str = "launcher.json";
+
+/// A running mesh.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Registration {
+    pub mesh: String,
+    pub mission: String,
+    pub pid: u32,
+    pub started_unix_s: u64,
+    pub run_dir: PathBuf,
+}
+
+fn now_unix() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<(), String> {
+    let r = Registration {
+        mesh: id.to_string(),
+        mission: mission.to_string(),
+        pid: std::process::id(),
+        started_unix_s: now_unix(),
+        run_dir: std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()),
+    };
+    std::fs::create_dir_all(id.root_dir()).map_err(|e| e.to_string())?;
+    let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
+    std::fs::write(id.root_dir().join(FILE), text)
+        .map_err(|e| format!("{}: {e}", id.root_dir().display()))
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+}
+
+/// The registered meshes whose launcher still runs.
+pub fn running() -> Vec<Registration> {
+    let root = MeshId::new("x")
+        .map(|id| id.root_dir())
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let Some(root) = root else { return Vec::new() };
+    let mut out: Vec<Registration> = std::fs::read_dir(root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| std::fs::read_to_string(e.path().join(FILE)).ok())
+        .filter_map(|t| serde_json::from_str::<Registration>(&t).ok())
+        .filter(|r| alive(r.pid))
+        .collect();
+    out.sort_by_key(|r| r.started_unix_s);
+    out
+}
+
+/// The one running mesh with this id (or the only one, without an id).
+pub fn find(id: Option<&str>) -> Result<Registration, crate::exit::Failure> {
+    use crate::exit::Failure;
+    let all = running();
+    match id {
+        Some(id) => all.into_iter().find(|r| r.mesh == id).ok_or_else(|| {
+            Failure::with_code(1, format!("no mesh {id:?} is running (see `oats list`)"))
+        }),
+        None => match all.len() {
+            0 => Err(Failure::with_code(
+                1,
+                "no mesh is running: start one with `oats start`",
+            )),
+            1 => Ok(all.into_iter().next().expect("one")),
+            n => Err(Failure::usage(format!(
+                "{n} meshes are running ({}): name one",
+                all.iter()
+                    .map(|r| r.mesh.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))),
+        },
+    }
+}
+
+pub fn uptime_s(r: &Registration) -> u64 {
+    now_unix().saturating_sub(r.started_unix_s)
+}
