@@ -6,10 +6,11 @@ use crate::exit::Failure;
 use crate::registry::{self, Registration};
 use clap::{Args, Subcommand};
 use oats_shared::clock::monotonic_ns;
+use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, LoopEvent, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{Heartbeat, ServiceId, Stamped};
-use oats_shared::{Mesh, MeshId, MeshSubscriber, ReaderKind};
+use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::time::Duration;
@@ -90,7 +91,7 @@ fn take_all<
         + iceoryx2::prelude::ZeroCopySend
         + 'static,
 >(
-    sub: &MeshSubscriber<T>,
+    sub: &PolledReader<T>,
     seen: &mut Seen,
     describe: impl Fn(&T) -> serde_json::Value,
 ) -> Result<(), Failure> {
@@ -134,13 +135,12 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
             a.window
         )));
     }
-    let lossy = ReaderKind::Lossy;
-    let states = mesh.subscriber::<VehicleStateTopic>(lossy)?;
-    let observations = mesh.subscriber::<TargetObservationTopic>(lossy)?;
-    let estimates = mesh.subscriber::<TargetEstimateTopic>(lossy)?;
-    let setpoints = mesh.subscriber::<PlannerSetpointTopic>(lossy)?;
-    let commands = mesh.subscriber::<AfcsCommandTopic>(lossy)?;
-    let heartbeats = mesh.subscriber::<HeartbeatTopic>(ReaderKind::Lossless)?;
+    let states = mesh.polled_reader::<VehicleStateTopic>()?;
+    let observations = mesh.polled_reader::<TargetObservationTopic>()?;
+    let estimates = mesh.polled_reader::<TargetEstimateTopic>()?;
+    let setpoints = mesh.polled_reader::<PlannerSetpointTopic>()?;
+    let commands = mesh.polled_reader::<AfcsCommandTopic>()?;
+    let heartbeats = mesh.polled_reader::<HeartbeatTopic>()?;
     let mut seen: BTreeMap<&str, Seen> = BTreeMap::new();
     let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
     let start = monotonic_ns();
@@ -248,7 +248,7 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
 fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
     macro_rules! echo_topic {
         ($t:ty) => {{
-            let sub = mesh.subscriber::<$t>(ReaderKind::Lossy)?;
+            let sub = mesh.polled_reader::<$t>()?;
             let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
             let mut gone = false;
             let mut out = std::io::stdout().lock();

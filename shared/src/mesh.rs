@@ -235,6 +235,13 @@ impl Mesh {
         MeshSubscriber::open(&self.node, T::NAME, kind)
     }
 
+    /// A reader of topic `T` that is never woken and costs the writers nothing.
+    pub fn polled_reader<T: Topic>(
+        &self,
+    ) -> Result<crate::pubsub::PolledReader<T::Payload>, MeshError> {
+        crate::pubsub::PolledReader::open(&self.node, T::NAME)
+    }
+
     /// Names of the nodes that read topic `T` now (one entry per subscriber).
     pub fn readers<T: Topic>(&self) -> Result<Vec<String>, MeshError> {
         let ids = crate::pubsub::reader_nodes::<T::Payload>(&self.node, T::NAME)?;

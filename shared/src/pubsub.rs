@@ -270,34 +270,8 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
         Ok(sample.map(|s| (*s.payload(), s.header().publisher_id().value())))
     }
 
-    /// Counts the sample (and any gap before it from the same publisher); returns it if valid.
-    fn account(&self, (payload, publisher): (T, u128)) -> Option<T> {
-        let mut stats = self.stats.get();
-        let seq = payload.header().sequence;
-        let mut next = self.next_sequence.borrow_mut();
-        match next.iter_mut().find(|(p, _)| *p == publisher) {
-            Some((_, expected)) => {
-                if seq > *expected {
-                    stats.dropped += seq - *expected;
-                }
-                *expected = seq + 1;
-            }
-            None => {
-                if next.len() >= 16 {
-                    next.remove(0);
-                }
-                next.push((publisher, seq + 1));
-            }
-        }
-        drop(next);
-        let valid = payload.validate().is_ok();
-        if valid {
-            stats.received += 1;
-        } else {
-            stats.rejected += 1;
-        }
-        self.stats.set(stats);
-        valid.then_some(payload)
+    fn account(&self, item: (T, u128)) -> Option<T> {
+        account(&self.stats, &self.next_sequence, item)
     }
 
     /// Every waiting valid sample, oldest first, into `each`. Returns how many.
@@ -320,4 +294,94 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
     pub fn stats(&self) -> ReaderStats {
         self.stats.get()
     }
+}
+
+/// A reader that is never woken: no event listener, so writers notify it nothing and it costs
+/// the loop only the samples it copies. Poll it with [`PolledReader::take`] on an interval
+/// (the inspector does).
+pub struct PolledReader<T: ZeroCopySend + Debug + 'static> {
+    inner: MeshSubscriberCore<T>,
+}
+
+/// The receiving and accounting both reader kinds share.
+struct MeshSubscriberCore<T: ZeroCopySend + Debug + 'static> {
+    topic: &'static str,
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    stats: Cell<ReaderStats>,
+    next_sequence: std::cell::RefCell<Vec<(u128, u64)>>,
+}
+
+impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> PolledReader<T> {
+    pub(crate) fn open(node: &Node<ipc::Service>, topic: &'static str) -> Result<Self, MeshError> {
+        let subscriber = open_pubsub::<T>(node, topic)?
+            .subscriber_builder()
+            .buffer_size(ReaderKind::Lossy.buffer())
+            .create()
+            .map_err(|e| MeshError::new(format!("create subscriber on {topic}"), e))?;
+        Ok(PolledReader {
+            inner: MeshSubscriberCore {
+                topic,
+                subscriber,
+                stats: Cell::new(ReaderStats::default()),
+                next_sequence: std::cell::RefCell::new(Vec::new()),
+            },
+        })
+    }
+
+    /// The next valid sample, if one is waiting.
+    pub fn take(&self) -> Result<Option<T>, MeshError> {
+        let c = &self.inner;
+        loop {
+            let sample = c
+                .subscriber
+                .receive()
+                .map_err(|e| MeshError::new(format!("receive on {}", c.topic), e))?;
+            let Some(sample) = sample else {
+                return Ok(None);
+            };
+            let item = (*sample.payload(), sample.header().publisher_id().value());
+            drop(sample);
+            if let Some(v) = account(&c.stats, &c.next_sequence, item) {
+                return Ok(Some(v));
+            }
+        }
+    }
+
+    pub fn stats(&self) -> ReaderStats {
+        self.inner.stats.get()
+    }
+}
+
+/// Counts a sample (and any gap before it from the same publisher); returns it if valid.
+fn account<T: Stamped + Validate>(
+    stats: &Cell<ReaderStats>,
+    next_sequence: &std::cell::RefCell<Vec<(u128, u64)>>,
+    (payload, publisher): (T, u128),
+) -> Option<T> {
+    let mut st = stats.get();
+    let seq = payload.header().sequence;
+    let mut next = next_sequence.borrow_mut();
+    match next.iter_mut().find(|(p, _)| *p == publisher) {
+        Some((_, expected)) => {
+            if seq > *expected {
+                st.dropped += seq - *expected;
+            }
+            *expected = seq + 1;
+        }
+        None => {
+            if next.len() >= 16 {
+                next.remove(0);
+            }
+            next.push((publisher, seq + 1));
+        }
+    }
+    drop(next);
+    let valid = payload.validate().is_ok();
+    if valid {
+        st.received += 1;
+    } else {
+        st.rejected += 1;
+    }
+    stats.set(st);
+    valid.then_some(payload)
 }
