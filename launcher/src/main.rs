@@ -11,6 +11,8 @@ mod plan_cmd;
 mod predict_cmd;
 mod probe;
 mod registry;
+mod replay;
+mod report;
 mod service;
 mod start;
 mod track_cmd;
@@ -37,6 +39,10 @@ enum Command {
     List(inspect::ListArgs),
     /// Attach to a running mesh as a pure reader: rates, latest values, latencies, services
     Inspect(inspect::InspectArgs),
+    /// Write plots and report.md for a run folder from its flight log
+    Report(report::ReportArgs),
+    /// Republish a flight log onto a new mesh, or check its integrity
+    Replay(replay::ReplayArgs),
     /// Plan a 3-D path through a world file (paper §III)
     Plan(plan_cmd::PlanArgs),
     /// Generate a target track (CSV t,x,y) from a target behaviour
@@ -71,6 +77,8 @@ fn main() {
         Command::Start(args) => start::run(args),
         Command::Plan(args) => plan_cmd::run(args),
         Command::List(args) => inspect::list(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Report(args) => report::run(args),
         Command::Inspect(args) => inspect::inspect(args),
         Command::Track(args) => track_cmd::run(args),
         Command::Train(args) => predict_cmd::train(args),

@@ -155,6 +155,9 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?,
     )
     .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    if let Err(e) = crate::report::write_report(&run_dir) {
+        eprintln!("oats: the report could not be written: {}", e.message);
+    }
     if a.json {
         println!("{summary}");
     } else {

@@ -1,0 +1,189 @@
+//! `oats replay`: publish a flight log's samples onto a new mesh at the logged pace (or
+//! faster), so the inspector or any subscriber can watch a past flight; `--check` reads a log
+//! end to end and reports its integrity.
+
+use crate::exit::Failure;
+use clap::Args;
+use oats_shared::clock::monotonic_ns;
+use oats_shared::flight_log::{from_bytes, read, LogContents, LogTopic};
+use oats_shared::service_loop::{Flow, ServiceLoop};
+use oats_shared::topic::*;
+use oats_shared::wire::*;
+use oats_shared::{Mesh, MeshId, MeshPublisher};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(Args)]
+pub struct ReplayArgs {
+    /// The flight log (a run folder's flight.log)
+    log: PathBuf,
+    /// `max`, or N times the logged pace
+    #[arg(long, default_value = "1")]
+    speed: String,
+    /// Only read the log and report its integrity
+    #[arg(long)]
+    check: bool,
+    /// Mesh id to publish on (default: a new one, printed)
+    #[arg(long)]
+    mesh: Option<String>,
+    /// Wait until this many readers subscribe to vehicle_state before replaying
+    #[arg(long, default_value_t = 0)]
+    wait_for_readers: usize,
+}
+
+pub fn load(path: &Path) -> Result<LogContents, Failure> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
+    read(std::io::BufReader::new(file))
+        .map_err(|e| Failure::usage(format!("{}: {e}", path.display())))
+}
+
+fn check(path: &Path, log: &LogContents) {
+    let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
+    for (t, _) in &log.records {
+        *counts.entry(t.name()).or_default() += 1;
+    }
+    let ticks = log
+        .records
+        .iter()
+        .filter(|(t, _)| *t == LogTopic::VehicleState)
+        .filter_map(|(_, b)| from_bytes::<VehicleState>(b))
+        .map(|s| s.header.tick)
+        .max();
+    println!(
+        "{}",
+        serde_json::json!({
+            "file": path.display().to_string(),
+            "mission": log.header.mission, "seed": log.header.seed, "dt_s": log.header.dt_s, "version": log.header.version,
+            "records": log.records.len(), "topics": counts, "last_tick": ticks, "truncated": log.truncated,
+        })
+    );
+}
+
+struct Publishers {
+    state: MeshPublisher<VehicleState>,
+    observation: MeshPublisher<TargetObservation>,
+    truth: MeshPublisher<TargetTruth>,
+    estimate: MeshPublisher<TargetEstimate>,
+    setpoint: MeshPublisher<PlannerSetpoint>,
+    command: MeshPublisher<AfcsCommand>,
+    heartbeat: MeshPublisher<Heartbeat>,
+}
+
+impl Publishers {
+    fn publish(&self, topic: LogTopic, bytes: &[u8]) -> Result<(), Failure> {
+        let bad = || Failure::runtime(format!("a {} record of the wrong size", topic.name()));
+        match topic {
+            LogTopic::VehicleState => self
+                .state
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::TargetObservation => self
+                .observation
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::TargetTruth => self
+                .truth
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::TargetEstimate => self
+                .estimate
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::PlannerSetpoint => self
+                .setpoint
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::AfcsCommand => self
+                .command
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::Heartbeat => self
+                .heartbeat
+                .publish(from_bytes(bytes).ok_or_else(bad)?)
+                .map(drop)?,
+            LogTopic::MissionControl => {}
+        }
+        Ok(())
+    }
+}
+
+pub fn run(a: ReplayArgs) -> Result<(), Failure> {
+    let log = load(&a.log)?;
+    if a.check {
+        check(&a.log, &log);
+        return Ok(());
+    }
+    let speed = match a.speed.as_str() {
+        "max" => f64::INFINITY,
+        s => match s.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => v,
+            _ => {
+                return Err(Failure::usage(format!(
+                    "--speed {s:?}: expected max or a number > 0"
+                )))
+            }
+        },
+    };
+    let id = match &a.mesh {
+        Some(m) => MeshId::new(m).map_err(Failure::usage)?,
+        None => MeshId::unique("replay"),
+    };
+    eprintln!(
+        "oats: replaying {} ({} records{}) on mesh {id}",
+        a.log.display(),
+        log.records.len(),
+        if log.truncated { ", truncated" } else { "" }
+    );
+    let result = replay(&id, &log, speed, a.wait_for_readers);
+    if a.mesh.is_none() {
+        id.remove_files();
+    }
+    result
+}
+
+fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<(), Failure> {
+    let mesh = Mesh::open(id, "replay")?;
+    let p = Publishers {
+        state: mesh.publisher::<VehicleStateTopic>()?,
+        observation: mesh.publisher::<TargetObservationTopic>()?,
+        truth: mesh.publisher::<TargetTruthTopic>()?,
+        estimate: mesh.publisher::<TargetEstimateTopic>()?,
+        setpoint: mesh.publisher::<PlannerSetpointTopic>()?,
+        command: mesh.publisher::<AfcsCommandTopic>()?,
+        heartbeat: mesh.publisher::<HeartbeatTopic>()?,
+    };
+    let mut service = ServiceLoop::new(&mesh, ServiceId::Probe)?;
+    let mut next = 0usize;
+    let mut started: Option<u64> = None;
+    let mut published = 0u64;
+    service.run(&[], Some(Duration::from_millis(1)), |_, _| {
+        if started.is_none() {
+            if mesh.readers::<VehicleStateTopic>()?.len() < readers {
+                return Ok(Flow::Continue);
+            }
+            started = Some(monotonic_ns());
+        }
+        let elapsed_s = (monotonic_ns() - started.unwrap_or(0)) as f64 * 1e-9;
+        while let Some((topic, bytes)) = log.records.get(next) {
+            // Pace by the simulated time of the states: a state is due at sim_time / speed.
+            if *topic == LogTopic::VehicleState && speed.is_finite() {
+                if let Some(s) = from_bytes::<VehicleState>(bytes) {
+                    if s.header.sim_time_s / speed > elapsed_s {
+                        return Ok(Flow::Continue);
+                    }
+                }
+            }
+            p.publish(*topic, bytes)?;
+            published += 1;
+            next += 1;
+        }
+        Ok::<_, Failure>(Flow::Stop)
+    })?;
+    println!(
+        "{}",
+        serde_json::json!({ "mesh": id.to_string(), "published": published })
+    );
+    Ok(())
+}

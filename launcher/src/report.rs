@@ -1,0 +1,422 @@
+//! `oats report RUN_DIR`: read a run's flight log and write SVG plots — the map, the altitude
+//! profile, the tracking distance, the prediction errors with retrains marked, per-hop
+//! latency histograms — and `report.md` showing them with the summary. `oats start` calls it.
+
+use crate::exit::Failure;
+use crate::replay::load;
+use clap::Args;
+use oats_shared::config::MissionConfig;
+use oats_shared::flight_log::{from_bytes, LogTopic};
+use oats_shared::wire::*;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// A run folder of `oats start`
+    run_dir: PathBuf,
+}
+
+const W: f64 = 760.0;
+const H: f64 = 300.0;
+const PAD: f64 = 50.0;
+
+/// One line of a chart: its name, its colour and its (x, y) points.
+type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
+
+/// A line chart: series of (x, y) points, vertical markers.
+fn chart(title: &str, xlabel: &str, series: &[Series<'_>], markers: &[f64]) -> String {
+    let pts = series.iter().flat_map(|s| s.2.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in pts.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        (x0, x1, y0, y1) = (x0.min(*x), x1.max(*x), y0.min(*y), y1.max(*y));
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    y0 = y0.min(0.0);
+    let (sx, sy) = (
+        (W - 2.0 * PAD) / (x1 - x0).max(1e-9),
+        (H - 2.0 * PAD) / (y1 - y0).max(1e-9),
+    );
+    let px = |x: f64| PAD + (x - x0) * sx;
+    let py = |y: f64| H - PAD - (y - y0) * sy;
+    let mut s = format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="20" font-size="13">{title}</text>"##
+    );
+    let _ = write!(
+        s,
+        r##"<line x1="{PAD}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#000"/><line x1="{PAD}" y1="{PAD}" x2="{PAD}" y2="{:.1}" stroke="#000"/>"##,
+        H - PAD,
+        W - PAD,
+        H - PAD,
+        H - PAD
+    );
+    let _ = write!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}">{xlabel}</text><text x="5" y="{:.1}">{y1:.2}</text><text x="5" y="{:.1}">{y0:.2}</text><text x="{PAD}" y="{:.1}">{x0:.1}</text><text x="{:.1}" y="{:.1}">{x1:.1}</text>"#,
+        W / 2.0,
+        H - 10.0,
+        PAD,
+        H - PAD,
+        H - PAD + 14.0,
+        W - PAD - 30.0,
+        H - PAD + 14.0
+    );
+    for m in markers {
+        let _ = write!(
+            s,
+            r##"<line class="marker" x1="{0:.1}" y1="{PAD}" x2="{0:.1}" y2="{1:.1}" stroke="#999" stroke-dasharray="4 3"/>"##,
+            px(*m),
+            H - PAD
+        );
+    }
+    for (i, (name, colour, p)) in series.iter().enumerate() {
+        let d: Vec<String> = p
+            .iter()
+            .filter(|q| q.0.is_finite() && q.1.is_finite())
+            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
+            .collect();
+        let _ = write!(
+            s,
+            r#"<polyline class="series" data-name="{name}" fill="none" stroke="{colour}" stroke-width="1.3" points="{}"/>"#,
+            d.join(" ")
+        );
+        let _ = write!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}" fill="{colour}">{name}</text>"#,
+            W - PAD - 150.0,
+            PAD + 14.0 * i as f64
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The map: obstacles shaded by height, the helicopter's path by behaviour, the target's true
+/// path, the estimates, and the estimates while hidden.
+fn map(
+    world: &oats_shared::world::World,
+    heli: &[(f64, f64, Behaviour)],
+    truth: &[(f64, f64)],
+    est: &[(f64, f64, bool)],
+) -> String {
+    let mut xs: Vec<f64> = heli
+        .iter()
+        .map(|p| p.0)
+        .chain(truth.iter().map(|p| p.0))
+        .collect();
+    let mut ys: Vec<f64> = heli
+        .iter()
+        .map(|p| p.1)
+        .chain(truth.iter().map(|p| p.1))
+        .collect();
+    for o in &world.obstacles {
+        for c in o.footprint_corners() {
+            xs.push(c.x);
+            ys.push(c.y);
+        }
+    }
+    let lo = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let (x0, y0) = (lo(&xs) - 2.0, lo(&ys) - 2.0);
+    let span = (hi(&xs) - x0 + 2.0).max(hi(&ys) - y0 + 2.0).max(1.0);
+    let size = 640.0;
+    let k = (size - 2.0 * PAD) / span;
+    let px = |x: f64| PAD + (x - x0) * k;
+    let py = |y: f64| size - PAD - (y - y0) * k;
+    let mut s = format!(
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="20" font-size="13">Map: helicopter PPB (blue) / OOB (red), target truth (green), estimate (grey), hidden (orange)</text>"##
+    );
+    let hmax = world
+        .obstacles
+        .iter()
+        .map(|o| o.height)
+        .fold(1e-9, f64::max);
+    for o in &world.obstacles {
+        let shade = (210.0 - 150.0 * o.height / hmax) as u8;
+        let p: Vec<String> = o
+            .footprint_corners()
+            .iter()
+            .map(|c| format!("{:.1},{:.1}", px(c.x), py(c.y)))
+            .collect();
+        let _ = write!(
+            s,
+            r##"<polygon class="obstacle" data-height="{}" points="{}" fill="rgb({shade},{shade},{shade})" stroke="#333"/>"##,
+            o.height,
+            p.join(" ")
+        );
+    }
+    let line = |s: &mut String, pts: Vec<(f64, f64)>, colour: &str, class: &str| {
+        let d: Vec<String> = pts
+            .iter()
+            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
+            .collect();
+        let _ = write!(
+            s,
+            r#"<polyline class="{class}" fill="none" stroke="{colour}" stroke-width="1.4" points="{}"/>"#,
+            d.join(" ")
+        );
+    };
+    line(&mut s, truth.to_vec(), "#2ca02c", "target");
+    line(
+        &mut s,
+        est.iter().map(|e| (e.0, e.1)).collect(),
+        "#999999",
+        "estimate",
+    );
+    for run in est.chunk_by(|a, b| a.2 == b.2).filter(|r| r[0].2) {
+        line(
+            &mut s,
+            run.iter().map(|e| (e.0, e.1)).collect(),
+            "#ff7f0e",
+            "hidden",
+        );
+    }
+    for run in heli.chunk_by(|a, b| a.2 == b.2) {
+        let colour = if run[0].2 == Behaviour::Oob {
+            "#d62728"
+        } else {
+            "#1f5fbf"
+        };
+        line(
+            &mut s,
+            run.iter().map(|p| (p.0, p.1)).collect(),
+            colour,
+            &format!("path {}", run[0].2.name()),
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+fn histogram(title: &str, hops: &[(&str, Vec<f64>)]) -> String {
+    // Log-spaced bins from 1 µs to 100 ms.
+    let bins = 40;
+    let edge = |i: usize| 10f64.powf(i as f64 * 5.0 / bins as f64);
+    let series: Vec<Series<'_>> = hops
+        .iter()
+        .zip(["#1f5fbf", "#2ca02c", "#d62728", "#9467bd", "#111111"])
+        .map(|((name, v), colour)| {
+            let mut counts = vec![0f64; bins];
+            for x in v {
+                let i = ((x.max(1.0).log10() / 5.0) * bins as f64) as usize;
+                counts[i.min(bins - 1)] += 1.0;
+            }
+            (
+                *name,
+                colour,
+                (0..bins).map(|i| (edge(i).log10(), counts[i])).collect(),
+            )
+        })
+        .collect();
+    chart(title, "log10(latency / µs)", &series, &[])
+}
+
+pub fn run(a: ReportArgs) -> Result<(), Failure> {
+    write_report(&a.run_dir).map(|files| {
+        for f in files {
+            println!("{}", f.display());
+        }
+    })
+}
+
+/// Writes the plots and report.md into `dir`; returns the files written.
+pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+    let log = load(&dir.join("flight.log"))?;
+    let mission = MissionConfig::load(&dir.join("mission.toml"))?;
+    let world = mission.world.world();
+    let dt = log.header.dt_s;
+    let (mut heli, mut truth, mut est, mut alt, mut dist) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut errors: [Vec<(f64, f64)>; 3] = Default::default();
+    let mut retrains = Vec::new();
+    let mut behaviour: BTreeMap<u64, Behaviour> = BTreeMap::new();
+    let mut truth_at: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
+    let mut chain: BTreeMap<u64, [u64; 5]> = BTreeMap::new();
+    let mut hops: [Vec<f64>; 5] = Default::default();
+    let mut generation = 0;
+    let mut seen = std::collections::HashSet::new();
+    for (topic, bytes) in &log.records {
+        let tick = u64::from_le_bytes(bytes[..8].try_into().expect("a header"));
+        if !seen.insert((*topic, tick)) {
+            continue;
+        }
+        let t = tick as f64 * dt;
+        match topic {
+            LogTopic::PlannerSetpoint => {
+                let p: PlannerSetpoint = from_bytes(bytes).expect("sized");
+                behaviour.insert(tick, p.behaviour().unwrap_or(Behaviour::Ppb));
+                chain.entry(tick).or_default()[3] = p.header.publish_ns;
+            }
+            LogTopic::VehicleState => {
+                let s: VehicleState = from_bytes(bytes).expect("sized");
+                let b = behaviour
+                    .range(..=tick)
+                    .next_back()
+                    .map_or(Behaviour::Ppb, |(_, b)| *b);
+                heli.push((s.true_position.x, s.true_position.y, b));
+                alt.push((t, s.true_position.z));
+                if let Some((x, y)) = truth_at.get(&tick.saturating_sub(1)) {
+                    dist.push((
+                        t,
+                        ((s.true_position.x - x).powi(2) + (s.true_position.y - y).powi(2)).sqrt(),
+                    ));
+                }
+                let c = chain.entry(tick).or_default();
+                c[0] = s.header.origin_ns;
+                c[1] = s.header.publish_ns;
+            }
+            LogTopic::TargetTruth => {
+                let v: TargetTruth = from_bytes(bytes).expect("sized");
+                truth.push((v.position.x, v.position.y));
+                truth_at.insert(tick, (v.position.x, v.position.y));
+            }
+            LogTopic::TargetObservation => {
+                let o: TargetObservation = from_bytes(bytes).expect("sized");
+                chain.entry(tick).or_default()[2] = o.header.publish_ns;
+            }
+            LogTopic::TargetEstimate => {
+                let e: TargetEstimate = from_bytes(bytes).expect("sized");
+                let hidden = matches!(
+                    e.mode(),
+                    Some(EstimateMode::Predicting) | Some(EstimateMode::Lost)
+                );
+                est.push((e.position.x, e.position.y, hidden));
+                for (k, v) in errors.iter_mut().enumerate() {
+                    v.push((t, e.running_error[k]));
+                }
+                if e.model_generation > generation {
+                    if generation > 0 {
+                        retrains.push(t);
+                    }
+                    generation = e.model_generation;
+                }
+                chain.entry(tick).or_default()[4] = e.header.publish_ns;
+            }
+            LogTopic::AfcsCommand => {
+                let c: AfcsCommand = from_bytes(bytes).expect("sized");
+                if let Some(ch) = chain.remove(&tick) {
+                    let us = |a: u64, b: u64| (a > b && b > 0).then(|| (a - b) as f64 / 1e3);
+                    // origin, state, observation, setpoint, estimate
+                    let pairs = [
+                        (ch[2], ch[1]),
+                        (ch[4], ch[2]),
+                        (ch[3], ch[4]),
+                        (c.header.publish_ns, ch[3]),
+                        (c.header.publish_ns, ch[0]),
+                    ];
+                    for (v, (a, b)) in hops.iter_mut().zip(pairs) {
+                        v.extend(us(a, b));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let heights: Vec<(f64, f64)> = alt
+        .iter()
+        .zip(&heli)
+        .map(|((t, _), (x, y, _))| {
+            let under = world
+                .obstacles
+                .iter()
+                .filter(|o| o.footprint_distance(&nalgebra::Vector2::new(*x, *y)) == 0.0)
+                .map(|o| o.height)
+                .fold(0.0, f64::max);
+            (*t, under)
+        })
+        .collect();
+    let files = [
+        ("map.svg", map(&world, &heli, &truth, &est)),
+        (
+            "altitude.svg",
+            chart(
+                "Altitude (m) over time, and the height of the boxes below",
+                "t (s)",
+                &[
+                    ("altitude", "#1f5fbf", alt),
+                    ("boxes below", "#777777", heights),
+                ],
+                &[],
+            ),
+        ),
+        (
+            "tracking.svg",
+            chart(
+                "Horizontal distance helicopter–target (m)",
+                "t (s)",
+                &[("distance", "#1f5fbf", dist)],
+                &[],
+            ),
+        ),
+        (
+            "errors.svg",
+            chart(
+                "Running prediction errors E2d, E4d, E6d (m); dashed: retrains",
+                "t (s)",
+                &[
+                    ("E2d", "#d62728", errors[0].clone()),
+                    ("E4d", "#2ca02c", errors[1].clone()),
+                    ("E6d", "#111111", errors[2].clone()),
+                ],
+                &retrains,
+            ),
+        ),
+        (
+            "latency.svg",
+            histogram(
+                "Per-hop latency histograms",
+                &[
+                    ("tracker", hops[0].clone()),
+                    ("predictor", hops[1].clone()),
+                    ("planner", hops[2].clone()),
+                    ("afcs-bridge", hops[3].clone()),
+                    ("end to end", hops[4].clone()),
+                ],
+            ),
+        ),
+    ];
+    let mut written = Vec::new();
+    for (name, svg) in &files {
+        let p = dir.join(name);
+        std::fs::write(&p, svg).map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
+        written.push(p);
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let mut md = format!("# Flight report: {}\n\n", log.header.mission);
+    if log.truncated {
+        md.push_str("**The flight log is truncated**: it ends inside a record (the run was cut off); everything up to the last whole record is shown.\n\n");
+    }
+    let _ = writeln!(
+        md,
+        "Seed {}, tick {} s, {} records.\n",
+        log.header.seed,
+        dt,
+        log.records.len()
+    );
+    if let Some(serde_json::Value::Object(m)) = &summary {
+        md.push_str("| field | value |\n|---|---|\n");
+        for (k, v) in m {
+            if !v.is_object() {
+                let _ = writeln!(md, "| {k} | {v} |");
+            }
+        }
+        md.push('\n');
+    }
+    for (name, _) in &files {
+        let _ = writeln!(md, "![{name}]({name})\n");
+    }
+    let p = dir.join("report.md");
+    std::fs::write(&p, md).map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
+    written.push(p);
+    Ok(written)
+}

@@ -1,0 +1,119 @@
+//! `oats report` and `oats replay` on real run folders.
+
+mod common;
+
+use common::{run, run_json, Proc};
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("oats-report-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+fn mission_run(name: &str) -> PathBuf {
+    let dir = scratch(name);
+    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    dir
+}
+
+fn well_formed_svg(text: &str) {
+    assert!(
+        text.starts_with("<svg") && text.trim_end().ends_with("</svg>"),
+        "not an SVG document"
+    );
+    // Every element is closed: self-closing or with an end tag.
+    let opens = text.matches('<').count();
+    let closes = text.matches("/>").count() + text.matches("</").count() * 2;
+    assert_eq!(opens, closes, "unbalanced tags");
+}
+
+#[test]
+fn start_writes_the_report_and_each_plot_shows_the_flight() {
+    let dir = mission_run("report");
+    for f in [
+        "map.svg",
+        "altitude.svg",
+        "tracking.svg",
+        "errors.svg",
+        "latency.svg",
+    ] {
+        let text = std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+        well_formed_svg(&text);
+    }
+    let map = std::fs::read_to_string(dir.join("map.svg")).unwrap();
+    assert_eq!(
+        map.matches(r#"class="obstacle""#).count(),
+        7,
+        "the six buildings and the power line"
+    );
+    assert!(map.contains(r#"class="path PPB""#) && map.contains(r#"class="target""#));
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("![map.svg](map.svg)") && md.contains("| outcome | \"completed\" |"),
+        "{md}"
+    );
+    assert!(!md.contains("truncated"));
+}
+
+#[test]
+fn a_truncated_flight_log_still_reports_and_says_so() {
+    let dir = mission_run("truncated");
+    let log = dir.join("flight.log");
+    let bytes = std::fs::read(&log).unwrap();
+    std::fs::write(&log, &bytes[..bytes.len() * 2 / 3 + 7]).unwrap();
+    let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(std::fs::read_to_string(dir.join("report.md"))
+        .unwrap()
+        .contains("truncated"));
+    let v = run_json(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(v["truncated"], true);
+    assert!(v["records"].as_u64().unwrap() > 1000);
+    let (code, _, stderr) = run(&["replay", "/nonexistent/flight.log", "--check"]);
+    assert_eq!(code, Some(2), "{stderr}");
+}
+
+#[test]
+fn a_replayed_log_gives_the_logged_sample_sequence() {
+    let dir = mission_run("replay");
+    let log = dir.join("flight.log");
+    let check = run_json(&["replay", &log.to_string_lossy(), "--check"]);
+    let states = check["topics"]["vehicle_state"].as_u64().unwrap();
+    let mesh = oats_shared::MeshId::unique("t-replay");
+    let count = states.to_string();
+    let mut sub = Proc::start(&[
+        "probe",
+        "subscribe",
+        "--mesh",
+        mesh.as_str(),
+        "--count",
+        &count,
+    ]);
+    sub.expect_line("ready", Duration::from_secs(20));
+    let out = run_json(&[
+        "replay",
+        &log.to_string_lossy(),
+        "--mesh",
+        mesh.as_str(),
+        "--wait-for-readers",
+        "1",
+        "--speed",
+        "40",
+    ]);
+    assert_eq!(out["published"], check["records"]);
+    let (status, lines, err) = sub.wait(Duration::from_secs(60));
+    assert!(status.success(), "{err}");
+    let r = common::last_json(&lines);
+    assert_eq!(r["received"].as_u64(), Some(states), "{r}");
+    assert_eq!(r["first_tick"], 0);
+    assert_eq!(r["last_tick"], check["last_tick"]);
+    assert_eq!(r["in_order"], true);
+    assert_eq!(r["dropped"], 0);
+    mesh.remove_files();
+    assert!(mesh.files().is_empty());
+}
