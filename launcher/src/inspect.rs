@@ -7,7 +7,7 @@ use crate::registry::{self, Registration};
 use clap::{Args, Subcommand};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
-use oats_shared::service_loop::{Flow, LoopEvent, ServiceLoop};
+use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{Heartbeat, ServiceId, Stamped};
 use oats_shared::{Mesh, MeshId};
@@ -49,7 +49,8 @@ pub struct InspectArgs {
     mesh: Option<String>,
     #[command(subcommand)]
     what: Option<InspectWhat>,
-    /// Print one snapshot and exit (the default; the interactive view is not built yet)
+    /// Print one snapshot and exit (the default when standard output is not a terminal;
+    /// on a terminal the default is the interactive view: arrows pick a topic, q quits)
     #[arg(long)]
     once: bool,
     /// Print the snapshot as one JSON object
@@ -124,7 +125,157 @@ pub fn inspect(a: InspectArgs) -> Result<(), Failure> {
     let mesh = Mesh::open(&id, "inspector")?;
     match a.what {
         Some(InspectWhat::Echo { topic }) => echo(&mesh, &reg, &topic),
+        None if !a.once && !a.json && std::io::IsTerminal::is_terminal(&std::io::stdout()) => {
+            interactive(&mesh, &reg)
+        }
         None => snapshot(&mesh, &reg, &a),
+    }
+}
+
+/// The inspector's readers, kept across windows.
+struct Watch {
+    states: PolledReader<VehicleState>,
+    observations: PolledReader<oats_shared::wire::TargetObservation>,
+    estimates: PolledReader<oats_shared::wire::TargetEstimate>,
+    setpoints: PolledReader<oats_shared::wire::PlannerSetpoint>,
+    commands: PolledReader<oats_shared::wire::AfcsCommand>,
+    heartbeats: PolledReader<Heartbeat>,
+}
+
+use oats_shared::wire::VehicleState;
+
+impl Watch {
+    fn new(mesh: &Mesh) -> Result<Self, Failure> {
+        Ok(Watch {
+            states: mesh.polled_reader::<VehicleStateTopic>()?,
+            observations: mesh.polled_reader::<TargetObservationTopic>()?,
+            estimates: mesh.polled_reader::<TargetEstimateTopic>()?,
+            setpoints: mesh.polled_reader::<PlannerSetpointTopic>()?,
+            commands: mesh.polled_reader::<AfcsCommandTopic>()?,
+            heartbeats: mesh.polled_reader::<HeartbeatTopic>()?,
+        })
+    }
+
+    /// Watches for `window` seconds; the snapshot, or None if the mesh ended meanwhile.
+    fn window(
+        &mut self,
+        reg: &Registration,
+        window: f64,
+    ) -> Result<Option<serde_json::Value>, Failure> {
+        let counts = |r: oats_shared::pubsub::ReaderStats| r.received + r.dropped;
+        let base = [
+            counts(self.states.stats()),
+            counts(self.observations.stats()),
+            counts(self.estimates.stats()),
+            counts(self.setpoints.stats()),
+            counts(self.commands.stats()),
+        ];
+        let mut seen: BTreeMap<&str, Seen> = BTreeMap::new();
+        let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
+        let start = monotonic_ns();
+        let until = start + (window * 1e9) as u64;
+        let mut mesh_gone = false;
+        let w = &*self;
+        // Polls on an interval: the inspector attaches no wake-up to the mesh's topics, so it
+        // costs the loop nothing but the samples it copies.
+        let (states, observations, estimates, setpoints, commands, heartbeats) = (
+            &w.states,
+            &w.observations,
+            &w.estimates,
+            &w.setpoints,
+            &w.commands,
+            &w.heartbeats,
+        );
+        let mut poll = || -> Result<bool, Failure> {
+            take_all(states, seen.entry("vehicle_state").or_default(), |s| {
+                serde_json::json!({
+                    "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
+                    "position": [s.true_position.x, s.true_position.y, s.true_position.z],
+                })
+            })?;
+            take_all(
+                observations,
+                seen.entry("target_observation").or_default(),
+                |o| {
+                    serde_json::json!({
+                        "tick": o.header.tick, "visible": o.is_visible(), "position": [o.position.x, o.position.y],
+                    })
+                },
+            )?;
+            take_all(estimates, seen.entry("target_estimate").or_default(), |e| {
+                serde_json::json!({
+                    "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
+                    "generation": e.model_generation, "running_error": e.running_error,
+                })
+            })?;
+            take_all(
+                setpoints,
+                seen.entry("planner_setpoint").or_default(),
+                |p| {
+                    serde_json::json!({
+                        "tick": p.header.tick, "behaviour": p.behaviour().map(|b| b.name()), "waypoints": p.waypoint_count,
+                    })
+                },
+            )?;
+            take_all(commands, seen.entry("afcs_command").or_default(), |c| {
+                serde_json::json!({
+                    "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
+                })
+            })?;
+            while let Some(h) = heartbeats.take()? {
+                beats.insert(h.service, h);
+            }
+            Ok(alive(reg.pid))
+        };
+        while monotonic_ns() < until {
+            std::thread::sleep(Duration::from_millis(20));
+            if oats_shared::shutdown::requested() || !poll()? {
+                mesh_gone = !alive(reg.pid);
+                break;
+            }
+        }
+        if mesh_gone {
+            return Ok(None);
+        }
+        let window_s = (monotonic_ns() - start) as f64 * 1e-9;
+        let now = monotonic_ns();
+        let names = [
+            "vehicle_state",
+            "target_observation",
+            "target_estimate",
+            "planner_setpoint",
+            "afcs_command",
+        ];
+        let topics: serde_json::Map<String, serde_json::Value> = seen
+            .iter()
+            .map(|(name, s)| {
+                let b = names.iter().position(|n| n == name).map_or(0, |i| base[i]);
+                (name.to_string(), serde_json::json!({
+                    "rate_hz": (s.received + s.dropped).saturating_sub(b) as f64 / window_s,
+                    "received": s.received,
+                    "dropped": s.dropped,
+                    "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
+                    "latest": s.latest,
+                }))
+            })
+            .collect();
+        let services: serde_json::Map<String, serde_json::Value> = beats
+            .values()
+            .filter_map(|h| {
+                let name = ServiceId::from_code(h.service)?.name().to_string();
+                let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
+                Some((name, serde_json::json!({
+                    "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
+                    "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
+                    "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
+                })))
+            })
+            .collect();
+        Ok(Some(serde_json::json!({
+            "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
+            "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
+            "topics": topics, "services": services,
+        })))
     }
 }
 
@@ -135,86 +286,14 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
             a.window
         )));
     }
-    let states = mesh.polled_reader::<VehicleStateTopic>()?;
-    let observations = mesh.polled_reader::<TargetObservationTopic>()?;
-    let estimates = mesh.polled_reader::<TargetEstimateTopic>()?;
-    let setpoints = mesh.polled_reader::<PlannerSetpointTopic>()?;
-    let commands = mesh.polled_reader::<AfcsCommandTopic>()?;
-    let heartbeats = mesh.polled_reader::<HeartbeatTopic>()?;
-    let mut seen: BTreeMap<&str, Seen> = BTreeMap::new();
-    let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
-    let start = monotonic_ns();
-    let until = start + (a.window * 1e9) as u64;
-    let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
-    let mut mesh_gone = false;
-    // Polls on an interval: the inspector attaches no wake-up to the mesh's topics, so it costs
-    // the loop nothing but the samples it copies.
-    service.run(&[], Some(Duration::from_millis(20)), |_, event| {
-        if event == LoopEvent::Interval {
-            take_all(&states, seen.entry("vehicle_state").or_default(), |s| serde_json::json!({
-                "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
-                "position": [s.true_position.x, s.true_position.y, s.true_position.z],
-            }))?;
-            take_all(&observations, seen.entry("target_observation").or_default(), |o| serde_json::json!({
-                "tick": o.header.tick, "visible": o.is_visible(), "position": [o.position.x, o.position.y],
-            }))?;
-            take_all(&estimates, seen.entry("target_estimate").or_default(), |e| serde_json::json!({
-                "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
-                "generation": e.model_generation, "running_error": e.running_error,
-            }))?;
-            take_all(&setpoints, seen.entry("planner_setpoint").or_default(), |p| serde_json::json!({
-                "tick": p.header.tick, "behaviour": p.behaviour().map(|b| b.name()), "waypoints": p.waypoint_count,
-            }))?;
-            take_all(&commands, seen.entry("afcs_command").or_default(), |c| serde_json::json!({
-                "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
-            }))?;
-            while let Some(h) = heartbeats.take()? {
-                beats.insert(h.service, h);
-            }
-            if !alive(reg.pid) {
-                mesh_gone = true;
-                return Ok(Flow::Stop);
-            }
-        }
-        Ok::<_, Failure>(if monotonic_ns() >= until { Flow::Stop } else { Flow::Continue })
-    })?;
-    if mesh_gone {
+    oats_shared::shutdown::install().map_err(Failure::runtime)?;
+    let mut watch = Watch::new(mesh)?;
+    let Some(out) = watch.window(reg, a.window)? else {
         return Err(Failure::with_code(
             1,
             format!("mesh {} ended while attached", reg.mesh),
         ));
-    }
-    let window_s = (monotonic_ns() - start) as f64 * 1e-9;
-    let now = monotonic_ns();
-    let topics: serde_json::Map<String, serde_json::Value> = seen
-        .iter()
-        .map(|(name, s)| {
-            (name.to_string(), serde_json::json!({
-                "rate_hz": (s.received + s.dropped) as f64 / window_s,
-                "received": s.received,
-                "dropped": s.dropped,
-                "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
-                "latest": s.latest,
-            }))
-        })
-        .collect();
-    let services: serde_json::Map<String, serde_json::Value> = beats
-        .values()
-        .filter_map(|h| {
-            let name = ServiceId::from_code(h.service)?.name().to_string();
-            let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
-            Some((name, serde_json::json!({
-                "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
-                "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
-                "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
-            })))
-        })
-        .collect();
-    let out = serde_json::json!({
-        "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
-        "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
-        "topics": topics, "services": services,
-    });
+    };
     if a.json {
         println!("{out}");
     } else {
@@ -284,4 +363,166 @@ fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
             ALL_NAMES.join(", ").replace("oats/", "")
         ))),
     }
+}
+
+/// The interactive view: refreshes in place every quarter second.
+fn interactive(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
+    use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind};
+    oats_shared::shutdown::install().map_err(Failure::runtime)?;
+    let mut watch = Watch::new(mesh)?;
+    let mut terminal = ratatui::init();
+    let mut selected = 0usize;
+    let result = 'view: loop {
+        let snap = match watch.window(reg, 0.25) {
+            Ok(Some(v)) => v,
+            Ok(None) => {
+                break Err(Failure::with_code(
+                    1,
+                    format!("mesh {} ended while attached", reg.mesh),
+                ))
+            }
+            Err(e) => break Err(e),
+        };
+        if oats_shared::shutdown::requested() {
+            break Ok(());
+        }
+        let topics: Vec<(String, serde_json::Value)> = snap["topics"]
+            .as_object()
+            .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .unwrap_or_default();
+        selected = selected.min(topics.len().saturating_sub(1));
+        if let Err(e) = terminal.draw(|f| render(f, &snap, &topics, selected)) {
+            break Err(Failure::runtime(format!("terminal: {e}")));
+        }
+        while event::poll(Duration::ZERO).unwrap_or(false) {
+            if let Ok(Event::Key(k)) = event::read() {
+                if k.kind != KeyEventKind::Press {
+                    continue;
+                }
+                match k.code {
+                    KeyCode::Char('q') | KeyCode::Esc => break 'view Ok(()),
+                    KeyCode::Up => selected = selected.saturating_sub(1),
+                    KeyCode::Down => selected += 1,
+                    _ => {}
+                }
+            }
+        }
+    };
+    ratatui::restore();
+    result
+}
+
+fn render(
+    f: &mut ratatui::Frame,
+    snap: &serde_json::Value,
+    topics: &[(String, serde_json::Value)],
+    selected: usize,
+) {
+    use ratatui::layout::{Constraint, Layout};
+    use ratatui::style::{Modifier, Style};
+    use ratatui::widgets::{Block, Paragraph, Row, Table};
+    let [head, top, detail, bottom] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Length(topics.len() as u16 + 3),
+        Constraint::Min(5),
+        Constraint::Length(10),
+    ])
+    .areas(f.area());
+    f.render_widget(
+        Paragraph::new(format!(
+            "mesh {}  mission {}  launcher pid {}  up {} s   (↑↓ topic, q quit)",
+            snap["mesh"].as_str().unwrap_or(""),
+            snap["mission"].as_str().unwrap_or(""),
+            snap["launcher_pid"],
+            snap["uptime_s"]
+        )),
+        head,
+    );
+    let rows = topics.iter().enumerate().map(|(i, (name, t))| {
+        let style = if i == selected {
+            Style::default().add_modifier(Modifier::REVERSED)
+        } else {
+            Style::default()
+        };
+        Row::new(vec![
+            name.clone(),
+            format!("{:.1}", t["rate_hz"].as_f64().unwrap_or(0.0)),
+            format!(
+                "{:.1}",
+                t["latency_from_origin_us"]["p50"].as_f64().unwrap_or(0.0)
+            ),
+            format!(
+                "{:.1}",
+                t["latency_from_origin_us"]["p99"].as_f64().unwrap_or(0.0)
+            ),
+            t["dropped"].to_string(),
+            t["latest"]["tick"].to_string(),
+        ])
+        .style(style)
+    });
+    let widths = [
+        Constraint::Length(20),
+        Constraint::Length(10),
+        Constraint::Length(12),
+        Constraint::Length(12),
+        Constraint::Length(9),
+        Constraint::Length(10),
+    ];
+    f.render_widget(
+        Table::new(rows, widths)
+            .header(
+                Row::new(vec![
+                    "topic", "rate Hz", "p50 µs", "p99 µs", "dropped", "tick",
+                ])
+                .style(Style::default().add_modifier(Modifier::BOLD)),
+            )
+            .block(Block::bordered().title("topics (latency from the chain's origin)")),
+        top,
+    );
+    let fields = topics.get(selected).map_or(String::new(), |(name, t)| {
+        let latest = serde_json::to_string_pretty(&t["latest"]).unwrap_or_default();
+        format!("{name}\n{latest}")
+    });
+    f.render_widget(
+        Paragraph::new(fields).block(Block::bordered().title("latest sample")),
+        detail,
+    );
+    let services = snap["services"].as_object().map(|m| {
+        m.iter()
+            .map(|(name, s)| {
+                Row::new(vec![
+                    name.clone(),
+                    s["pid"].to_string(),
+                    s["state"].as_str().unwrap_or("").to_string(),
+                    format!("{:.0}", s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)),
+                    s["rejected"].to_string(),
+                    s["deadline_misses"].to_string(),
+                ])
+            })
+            .collect::<Vec<_>>()
+    });
+    let widths = [
+        Constraint::Length(12),
+        Constraint::Length(8),
+        Constraint::Length(11),
+        Constraint::Length(14),
+        Constraint::Length(9),
+        Constraint::Length(10),
+    ];
+    f.render_widget(
+        Table::new(services.unwrap_or_default(), widths)
+            .header(
+                Row::new(vec![
+                    "service",
+                    "pid",
+                    "state",
+                    "heartbeat ms",
+                    "rejected",
+                    "misses",
+                ])
+                .style(Style::default().add_modifier(Modifier::BOLD)),
+            )
+            .block(Block::bordered().title("services")),
+        bottom,
+    );
 }
