@@ -147,6 +147,13 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     std::fs::write(run_dir.join("mesh.id"), id.as_str())
         .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
     crate::registry::register(&id, &mission.mission.name, &run_dir).map_err(Failure::runtime)?;
+    // iceoryx2's own tools read ./config/iceoryx2.toml: with this file, `iox2 service list`
+    // and `iox2 node list` run from the run folder see this mission's mesh.
+    let iox2 = run_dir.join("config");
+    let iox2_config = toml::to_string(&id.iceoryx_config()?).map_err(Failure::runtime)?;
+    std::fs::create_dir_all(&iox2)
+        .and_then(|_| std::fs::write(iox2.join("iceoryx2.toml"), iox2_config))
+        .map_err(|e| Failure::runtime(format!("{}: {e}", iox2.display())))?;
     let result = fly(&a, &mission, &id, &run_dir, &mission_file);
     id.remove_files();
     let summary = result?;
