@@ -9,11 +9,7 @@ use std::time::Duration;
 const DONE: Duration = Duration::from_secs(120);
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("oats-inspect-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    let _ = std::fs::remove_dir_all(&p);
-    p
+    common::scratch("inspect-test", name)
 }
 
 fn long_mission(seconds: u32) -> String {

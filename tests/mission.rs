@@ -11,11 +11,7 @@ use std::time::Duration;
 const DONE: Duration = Duration::from_secs(120);
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("oats-mission-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    let _ = std::fs::remove_dir_all(&p);
-    p
+    common::scratch("mission-test", name)
 }
 
 /// The default mission, lasting `seconds` simulated seconds; with `goto`, a go-to mission

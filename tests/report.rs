@@ -7,11 +7,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("oats-report-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join(name);
-    let _ = std::fs::remove_dir_all(&p);
-    p
+    common::scratch("report-test", name)
 }
 
 fn mission_run(name: &str) -> PathBuf {

@@ -235,18 +235,45 @@ fn wait(a: MeshArg) -> Result<(), Failure> {
 }
 
 fn inject_nan(a: MeshArg) -> Result<(), Failure> {
-    use oats_shared::topic::AfcsCommandTopic;
+    use oats_shared::topic::{AfcsCommandTopic, HeartbeatTopic};
     use oats_shared::wire::{AfcsCommand, CommandMode};
     let mesh = open(&a, "probe-inject")?;
     let publisher = mesh.publisher::<AfcsCommandTopic>()?;
+    let heartbeats = mesh.polled_reader::<HeartbeatTopic>()?;
     let bad = AfcsCommand {
         mode: CommandMode::Track.code(),
         velocity: Vec3::new(f64::NAN, 0.0, 0.0),
         ..Default::default()
     };
     publisher.publish(bad)?;
-    println!("{}", serde_json::json!({ "published": 1 }));
-    Ok(())
+    // Stay until the plant says it rejected the sample: a publisher that leaves takes its
+    // undelivered samples with it.
+    let mut service = ServiceLoop::new(&mesh, ServiceId::Probe)?;
+    let deadline = monotonic_ns() + 10_000_000_000;
+    let mut rejected = None;
+    service.run(&[], Some(Duration::from_millis(5)), |_, _| {
+        while let Some(h) = heartbeats.take()? {
+            if h.service == ServiceId::Plant.code() && h.rejected > 0 {
+                rejected = Some(h.rejected);
+            }
+        }
+        Ok::<_, Failure>(if rejected.is_some() || monotonic_ns() > deadline {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        })
+    })?;
+    println!(
+        "{}",
+        serde_json::json!({ "published": 1, "plant_rejected": rejected })
+    );
+    match rejected {
+        Some(_) => Ok(()),
+        None => Err(Failure::with_code(
+            1,
+            "the plant did not report the rejection within 10 s",
+        )),
+    }
 }
 
 fn readers(a: MeshArg) -> Result<(), Failure> {

@@ -9,6 +9,15 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+/// A fresh path `name` in this test binary's scratch folder `<tmp>/oats-<group>-<pid>/`.
+pub fn scratch(group: &str, name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("oats-{group}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
 pub fn oats() -> Command {
     Command::new(env!("CARGO_BIN_EXE_oats"))
 }

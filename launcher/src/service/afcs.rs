@@ -1,7 +1,7 @@
 //! The AFCS bridge process: waypoints to velocity commands within the vehicle's limits, and
 //! a fail-safe hover when the setpoints or the state go stale.
 
-use super::{stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::Point3;
 use oats_afcs_bridge::{command, BridgeParams, Decision};
@@ -41,21 +41,8 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         if event == LoopEvent::Input(0) && stop_requested(&control)? {
             return Ok(Flow::Stop);
         }
-        let mut repeated = false;
-        // Keep the newest of each input; a late repeat of a tick already handled only asks
-        // for the cached output again.
-        while let Some(s) = states.take()? {
-            repeated |= cache.done(s.header.tick);
-            if state.is_none_or(|old| s.header.tick >= old.header.tick) {
-                state = Some(s);
-            }
-        }
-        while let Some(p) = setpoints.take()? {
-            repeated |= cache.done(p.header.tick);
-            if setpoint.is_none_or(|old| p.header.tick >= old.header.tick) {
-                setpoint = Some(p);
-            }
-        }
+        let repeated = keep_newest(&states, &mut state, &cache)?
+            | keep_newest(&setpoints, &mut setpoint, &cache)?;
         let Some(s) = state else {
             return Ok(Flow::Continue);
         };

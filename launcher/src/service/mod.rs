@@ -87,6 +87,33 @@ fn stop_requested(control: &MeshSubscriber<MissionControl>) -> Result<bool, Fail
     Ok(stop)
 }
 
+/// Reads every waiting sample of `sub` into `slot`, keeping the newest tick; returns whether
+/// one of them repeats the tick `cache` handled last (a late repeat only asks for the cached
+/// output again).
+pub fn keep_newest<T, O: Copy>(
+    sub: &MeshSubscriber<T>,
+    slot: &mut Option<T>,
+    cache: &TickCache<O>,
+) -> Result<bool, Failure>
+where
+    T: oats_shared::wire::Stamped
+        + oats_shared::Validate
+        + Copy
+        + std::fmt::Debug
+        + iceoryx2::prelude::ZeroCopySend
+        + 'static,
+{
+    let mut repeated = false;
+    while let Some(s) = sub.take()? {
+        let tick = s.header().tick;
+        repeated |= cache.done(tick);
+        if slot.is_none_or(|old| tick >= old.header().tick) {
+            *slot = Some(s);
+        }
+    }
+    Ok(repeated)
+}
+
 /// The output of the last tick handled, to publish again when that tick's input repeats.
 pub struct TickCache<T> {
     pub tick: Option<u64>,

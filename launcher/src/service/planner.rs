@@ -1,7 +1,7 @@
 //! The planner process: the incremental planner towards the estimated target (track missions,
 //! at cruise altitude) or a fixed goal (go-to missions); the next waypoints every tick.
 
-use super::{stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::Point3;
 use oats_planner::{IncrementalPlanner, Planner};
@@ -53,21 +53,8 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         if event == LoopEvent::Input(0) && stop_requested(&control)? {
             return Ok(Flow::Stop);
         }
-        let mut repeated = false;
-        // Keep the newest of each input; a late repeat of a tick already handled only asks
-        // for the cached output again.
-        while let Some(s) = states.take()? {
-            repeated |= cache.done(s.header.tick);
-            if state.is_none_or(|old| s.header.tick >= old.header.tick) {
-                state = Some(s);
-            }
-        }
-        while let Some(e) = estimates.take()? {
-            repeated |= cache.done(e.header.tick);
-            if estimate.is_none_or(|old| e.header.tick >= old.header.tick) {
-                estimate = Some(e);
-            }
-        }
+        let repeated = keep_newest(&states, &mut state, &cache)?
+            | keep_newest(&estimates, &mut estimate, &cache)?;
         let (Some(s), Some(e)) = (state, estimate) else {
             return Ok(Flow::Continue);
         };

@@ -60,22 +60,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let (mut running, mut total, mut recorded) = (false, 0u64, 0u64);
     let mut pending: Option<(VehicleState, u64)> = None; // state(k) published, and when
     let publish = |k: u64, plant: &Plant, origin: u64| -> Result<VehicleState, Failure> {
-        let s = &plant.state;
-        let v = |x: Vector3<f64>| Vec3::new(x.x, x.y, x.z);
-        let state = VehicleState {
-            header: Header {
-                tick: k,
-                sim_time_s: k as f64 * dt,
-                origin_ns: origin,
-                ..Default::default()
-            },
-            true_position: v(s.position.coords),
-            true_velocity: v(s.velocity),
-            gps_position: v(s.gps_position.coords),
-            gps_velocity: v(s.gps_velocity),
-            attitude: Vec3::new(0.0, 0.0, s.yaw),
-            yaw_rate: s.yaw_rate,
-        };
+        let state = vehicle_state(k, dt, plant, origin);
         states.publish(state)?;
         Ok(state)
     };
@@ -248,22 +233,7 @@ fn real_time(
                     plant.step(&cmd, dt);
                 }
                 write_checkpoint(ckpt, k, &plant.checkpoint())?;
-                let s = &plant.state;
-                let v = |x: Vector3<f64>| Vec3::new(x.x, x.y, x.z);
-                let state = VehicleState {
-                    header: Header {
-                        tick: k,
-                        sim_time_s: k as f64 * dt,
-                        origin_ns: monotonic_ns(),
-                        ..Default::default()
-                    },
-                    true_position: v(s.position.coords),
-                    true_velocity: v(s.velocity),
-                    gps_position: v(s.gps_position.coords),
-                    gps_velocity: v(s.gps_velocity),
-                    attitude: Vec3::new(0.0, 0.0, s.yaw),
-                    yaw_rate: s.yaw_rate,
-                };
+                let state = vehicle_state(k, dt, &plant, monotonic_ns());
                 states.publish(state)?;
                 svc.current = state.header;
                 k += 1;
@@ -272,4 +242,24 @@ fn real_time(
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// The sample of the plant's state at tick `k`.
+fn vehicle_state(k: u64, dt: f64, plant: &Plant, origin_ns: u64) -> VehicleState {
+    let s = &plant.state;
+    let v = |x: Vector3<f64>| Vec3::new(x.x, x.y, x.z);
+    VehicleState {
+        header: Header {
+            tick: k,
+            sim_time_s: k as f64 * dt,
+            origin_ns,
+            ..Default::default()
+        },
+        true_position: v(s.position.coords),
+        true_velocity: v(s.velocity),
+        gps_position: v(s.gps_position.coords),
+        gps_velocity: v(s.gps_velocity),
+        attitude: Vec3::new(0.0, 0.0, s.yaw),
+        yaw_rate: s.yaw_rate,
+    }
 }

@@ -389,6 +389,9 @@ fn fly(
     while let Some(c) = commands.take()? {
         rec.command(&c).map_err(e)?;
     }
+    while let Some(h) = heartbeats.take()? {
+        rec.heartbeat(&h).map_err(e)?;
+    }
     control.publish(MissionControl {
         command: ControlCommand::Stop.code(),
         ..Default::default()
