@@ -93,6 +93,9 @@ pub struct ServiceLoop {
 
 impl ServiceLoop {
     pub fn new(mesh: &Mesh, service: ServiceId) -> Result<Self, MeshError> {
+        // Install the signal handler now, not at the first wait: a SIGINT or SIGTERM that
+        // comes in between must end the process cleanly, not kill it.
+        shutdown::install().map_err(|e| MeshError::new("shutdown signal", e))?;
         Ok(ServiceLoop {
             service,
             heartbeat: mesh.publisher::<HeartbeatTopic>()?,
