@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{run, Proc};
+use common::{run, tick_of, Proc};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -24,14 +24,6 @@ fn long_mission(seconds: u32) -> String {
     )
     .unwrap();
     path.to_string_lossy().into_owned()
-}
-
-fn tick_of(line: &str) -> Option<u64> {
-    line.split_whitespace()
-        .skip_while(|w| *w != "tick")
-        .nth(1)?
-        .parse()
-        .ok()
 }
 
 fn summary(dir: &Path) -> serde_json::Value {

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{run, Proc};
+use common::{run, tick_of, Proc};
 use oats_shared::MeshId;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -82,14 +82,6 @@ fn services(launcher: i32) -> Vec<(String, i32)> {
 fn alive(pid: i32) -> bool {
     // A zombie still answers kill(0); read its state instead.
     std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
-}
-
-fn tick_of(line: &str) -> Option<u64> {
-    line.split_whitespace()
-        .skip_while(|w| *w != "tick")
-        .nth(1)?
-        .parse()
-        .ok()
 }
 
 fn start(mission: &str, dir: &Path, extra: &[&str]) -> Proc {

@@ -18,6 +18,15 @@ pub fn scratch(group: &str, name: &str) -> std::path::PathBuf {
     p
 }
 
+/// The tick of an `oats start` progress line (`… tick   1234 …`).
+pub fn tick_of(line: &str) -> Option<u64> {
+    line.split_whitespace()
+        .skip_while(|w| *w != "tick")
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
 pub fn oats() -> Command {
     Command::new(env!("CARGO_BIN_EXE_oats"))
 }

@@ -81,21 +81,18 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let inputs = [Input::new(&control), Input::new(&commands)];
     service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
         match event {
-            LoopEvent::Input(0) => {
-                let mut stop = false;
-                control.drain(|c| match c.command() {
-                    Some(ControlCommand::Run) => {
-                        running = true;
-                        total = c.total_ticks;
-                        recorded = c.header.tick;
-                    }
-                    Some(ControlCommand::Stop) => stop = true,
-                    None => {}
-                })?;
-                if stop {
-                    return Ok(Flow::Stop);
+            LoopEvent::Input(0) => match read_control(&control)? {
+                Control::Stop => return Ok(Flow::Stop),
+                Control::Run {
+                    total: t,
+                    recorded: r,
+                } => {
+                    running = true;
+                    total = t;
+                    recorded = r;
                 }
-            }
+                Control::Nothing => {}
+            },
             LoopEvent::Input(_) => {
                 while let Some(c) = commands.take()? {
                     if pending.is_some_and(|(s, _)| s.header.tick == c.header.tick) {
@@ -191,20 +188,14 @@ fn real_time(
     let inputs = [Input::new(control), Input::new(commands)];
     service.run(&inputs, Some(period.min(IDLE_WAKE)), |svc, event| {
         match event {
-            LoopEvent::Input(0) => {
-                let mut stop = false;
-                control.drain(|c| match c.command() {
-                    Some(ControlCommand::Run) => {
-                        running = true;
-                        total = c.total_ticks;
-                    }
-                    Some(ControlCommand::Stop) => stop = true,
-                    None => {}
-                })?;
-                if stop {
-                    return Ok(Flow::Stop);
+            LoopEvent::Input(0) => match read_control(control)? {
+                Control::Stop => return Ok(Flow::Stop),
+                Control::Run { total: t, .. } => {
+                    running = true;
+                    total = t;
                 }
-            }
+                Control::Nothing => {}
+            },
             LoopEvent::Input(_) => {
                 while let Some(c) = commands.take()? {
                     if latest.is_none_or(|l| c.header.tick >= l.header.tick) {
@@ -262,4 +253,32 @@ fn vehicle_state(k: u64, dt: f64, plant: &Plant, origin_ns: u64) -> VehicleState
         attitude: Vec3::new(0.0, 0.0, s.yaw),
         yaw_rate: s.yaw_rate,
     }
+}
+
+/// What the launcher's control topic said since the last look.
+enum Control {
+    Nothing,
+    /// Run `total` ticks; the launcher has recorded up to tick `recorded`.
+    Run {
+        total: u64,
+        recorded: u64,
+    },
+    Stop,
+}
+
+fn read_control(
+    control: &oats_shared::MeshSubscriber<oats_shared::wire::MissionControl>,
+) -> Result<Control, Failure> {
+    let mut out = Control::Nothing;
+    control.drain(|c| match c.command() {
+        Some(ControlCommand::Run) if !matches!(out, Control::Stop) => {
+            out = Control::Run {
+                total: c.total_ticks,
+                recorded: c.header.tick,
+            }
+        }
+        Some(ControlCommand::Stop) => out = Control::Stop,
+        _ => {}
+    })?;
+    Ok(out)
 }
