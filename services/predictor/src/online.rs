@@ -3,8 +3,9 @@
 //! running averages E_2d, E_4d, E_6d over a window of N_buff, retrains automatically when
 //! E_6d degrades past a level, and, while the target is hidden, fills in a position for every
 //! tick from an interpolating cubic spline through the last observation and the three control
-//! points — past +6d it feeds its own fill-in back as history and predicts again, with an
-//! uncertainty that grows with the time hidden, until it declares the target lost.
+//! points (and, half-way between them, the predictions made d ticks earlier) — past +6d it
+//! feeds its own fill-in back as history and predicts again, with an uncertainty that grows
+//! with the time hidden, until it declares the target lost.
 //!
 //! Training runs in line (deterministic: lockstep runs and `oats predict`) or on a worker
 //! thread whose result is swapped in when ready (off the hot path: real-time runs).
@@ -376,10 +377,31 @@ impl OnlinePredictor {
             let Some(c) = control else {
                 return last;
             };
-            let d = self.d() as f64;
-            let t = [0.0, 2.0 * d, 4.0 * d, 6.0 * d];
-            let xs = [last.x, c[0].x, c[1].x, c[2].x];
-            let ys = [last.y, c[0].y, c[1].y, c[2].y];
+            let d = self.d() as u64;
+            let anchor = self.tick - 1;
+            let mut knots: Vec<(u64, Point2<f64>)> = vec![(0, last)];
+            knots.extend(
+                c.iter()
+                    .enumerate()
+                    .map(|(k, p)| (2 * (k as u64 + 1) * d, *p)),
+            );
+            if self.fill.is_none() {
+                // The predictions made d ticks before the last observation land half-way
+                // between the control points (+d, +3d, +5d). As knots they hold the spline
+                // to the predicted path through a sharp turn, where three knots 2d apart
+                // would cut the corner (measured on the eight: worst fill-in error 0.198 m
+                // with three knots, 0.143 m with six).
+                for (k, queue) in self.pending.iter().enumerate() {
+                    let at = anchor + (2 * k as u64 + 1) * d;
+                    if let Some(&(_, p)) = queue.iter().find(|(t, _)| *t == at) {
+                        knots.push((at - anchor, p));
+                    }
+                }
+                knots.sort_by_key(|(t, _)| *t);
+            }
+            let t: Vec<f64> = knots.iter().map(|(t, _)| *t as f64).collect();
+            let xs: Vec<f64> = knots.iter().map(|(_, p)| p.x).collect();
+            let ys: Vec<f64> = knots.iter().map(|(_, p)| p.y).collect();
             let (Some(x), Some(y)) = (CubicSpline::natural(&t, &xs), CubicSpline::natural(&t, &ys))
             else {
                 return last;

@@ -107,42 +107,63 @@ fn a_change_of_behaviour_triggers_a_retrain_and_the_error_recovers() {
 }
 
 /// Occlusions of 6d ticks placed every 40 ticks round the loop (ten phases, twice).
-/// Measured: the fill-in's mean error stays within 2×E_6d at every phase; its worst single
-/// point (the end of the occlusion, which is a +6d prediction) exceeds 2×E_6d at the fast
-/// crossing of the eight, where the +6d predictions themselves are ~5× their average error.
+/// Measured: the fill-in's mean error stays within 2×E_6d at every phase, and its worst point
+/// within 2×E_6d at 18 of the 20; the two others are the fast crossing of the eight, where the
+/// model's own +4d and +6d predictions from the last observation are already ~2.8×E_6d off —
+/// there the spline adds nothing to the error of the control points it passes through.
 #[test]
 fn fill_in_across_an_occlusion_of_6d_stays_within_twice_e6d() {
     let track = figure8(1600);
     let all = vec![true; track.len()];
     let (clear, _) = ann(&track, &all);
-    let mut maxima = Vec::new();
-    for start in (600..1400).step_by(40) {
+    let bound = 2.0 * clear.e[2];
+    let mut within = 0;
+    let phases = (600..1400).step_by(40);
+    let count = phases.len();
+    for start in phases {
         let mut visible = all.clone();
         for v in &mut visible[start..start + 6 * D] {
             *v = false;
         }
         let (e, _) = ann(&track, &visible);
+        // The error of the control points the fill-in starts from: the clear run's
+        // predictions at the last observed tick.
+        let last = start - 1;
+        let control = clear.rows[last]
+            .predictions
+            .expect("a model predicts by then");
+        let control_error = (0..3)
+            .map(|k| (control[k] - track[last + 2 * (k + 1) * D]).norm())
+            .fold(0.0, f64::max);
         println!(
-            "occlusion at {start}: fill-in mean {:.3} max {:.3}, E6d {:.3}",
-            e.hidden_mean, e.hidden_max, clear.e[2]
+            "occlusion at {start}: fill-in mean {:.3} max {:.3}, control points' worst {:.3}, \
+             2×E6d {bound:.3}",
+            e.hidden_mean, e.hidden_max, control_error
         );
         assert!(
-            e.hidden_mean <= 2.0 * clear.e[2],
-            "start {start}: mean {} vs E6d {}",
-            e.hidden_mean,
-            clear.e[2]
+            e.hidden_mean <= bound,
+            "start {start}: mean {} vs 2×E6d {bound}",
+            e.hidden_mean
         );
-        maxima.push(e.hidden_max);
+        if e.hidden_max <= bound {
+            within += 1;
+        } else {
+            // Only where the predictions themselves are off, and the spline between them
+            // adds little to that.
+            assert!(
+                control_error > bound && e.hidden_max <= 1.3 * control_error,
+                "start {start}: max {} with control points off by {control_error}",
+                e.hidden_max
+            );
+        }
         // The fill-in is seamless: no jump at either end of the occlusion.
         let step = |i: usize| (e.rows[i].estimate - e.rows[i - 1].estimate).norm();
         let typical = (track[start] - track[start - 1]).norm();
         assert!(step(start) < 3.0 * typical + 0.05 && step(start + 6 * D) < 3.0 * typical + 0.05);
     }
-    maxima.sort_by(f64::total_cmp);
-    let median_max = maxima[maxima.len() / 2];
     assert!(
-        median_max <= 2.0 * clear.e[2],
-        "median of the per-occlusion maxima {median_max}"
+        within * 10 >= count * 9,
+        "worst point within 2×E6d at only {within} of {count} phases"
     );
 }
 
