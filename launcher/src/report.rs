@@ -132,7 +132,7 @@ fn map(
     let px = |x: f64| PAD + (x - x0) * k;
     let py = |y: f64| size - PAD - (y - y0) * k;
     let mut s = format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="20" font-size="13">Map: helicopter PPB (blue) / OOB (red), target truth (green), estimate (grey), hidden (orange)</text>"##
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="18" font-size="13">Map: helicopter PPB (blue) / OOB (red), target truth (green),</text><text x="{PAD}" y="34" font-size="13">estimate (grey), estimate while hidden (orange)</text>"##
     );
     let hmax = world
         .obstacles

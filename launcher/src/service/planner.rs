@@ -3,7 +3,8 @@
 
 use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
-use nalgebra::Point3;
+use nalgebra::{Point2, Point3, Vector2};
+use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::MissionKind;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
@@ -71,8 +72,11 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Continue);
         }
         svc.current = e.header;
+        let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
         if fixed_goal.is_none() {
-            let [mut dx, mut dy] = m.mission.tracking_offset.0;
+            // Where to look: the estimate, or, once the target is lost, a point moving along
+            // the search pattern round it.
+            let mut centre = Point2::new(e.position.x, e.position.y);
             if e.mode() == Some(EstimateMode::Lost) {
                 // Search (paper ref. [2]): an Archimedean spiral r = r0 + b·θ round the last
                 // estimate, flown at a constant `SEARCH_SPEED`, its turns `footprint` apart so
@@ -82,19 +86,24 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 let b = footprint / std::f64::consts::TAU;
                 let theta = ((SEARCH_R0 * SEARCH_R0 + 2.0 * b * travelled).sqrt() - SEARCH_R0) / b;
                 let r = SEARCH_R0 + b * theta;
-                dx += r * theta.cos();
-                dy += r * theta.sin();
+                centre += Vector2::new(theta.cos(), theta.sin()) * r;
             } else {
                 lost_since = None;
             }
-            let wanted = Point3::new(e.position.x + dx, e.position.y + dy, cruise);
-            // A goal inside an envelope (the target beside a building) cannot be planned
-            // to: keep flying to the last one that could.
-            if inc.planner().check_goal(&wanted).is_ok() {
-                goal = Some(wanted);
+            // Watch from the tracking offset, turned round the target where that point is
+            // inside a building's envelope or has no line of sight; with no viewpoint that can
+            // be planned to at all, keep the last goal.
+            if let Some(v) = viewpoint(
+                inc.planner(),
+                centre,
+                oats_tracker::camera::CAR_TOP_M,
+                Vector2::from(m.mission.tracking_offset.0),
+                cruise,
+                here,
+            ) {
+                goal = Some(v.position);
             }
         }
-        let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
         let mut sp = PlannerSetpoint {
             header: Header::derived_from(&e.header),
             ..Default::default()

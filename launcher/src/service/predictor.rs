@@ -32,6 +32,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     cfg.retrain_error_m = pc.retrain_error_m.0;
     cfg.lost_after_ticks = (pc.lost_after_s.0 / m.timing.dt_s.0).round() as usize;
     cfg.lm = lm;
+    cfg.retrain_max_epochs = pc.retrain_max_epochs;
     cfg.retrain = RetrainPolicy::Auto;
     cfg.mode = TrainMode::Inline;
     cfg.seed = m.mission.seed;
@@ -109,4 +110,20 @@ fn save(path: &std::path::Path, model: &Model) -> Result<(), Failure> {
     std::fs::write(&tmp, model.to_bytes())
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| Failure::runtime(format!("{}: cannot save weights: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use oats_predictor::online::OnlineConfig;
+    use oats_shared::config::PredictorConfig;
+
+    /// `oats predict` runs the library's defaults, a mission the config's: they must agree.
+    #[test]
+    fn library_and_config_defaults_agree() {
+        let (lib, cfg) = (OnlineConfig::new(5, 500), PredictorConfig::default());
+        assert_eq!(lib.retrain_max_epochs, cfg.retrain_max_epochs);
+        assert_eq!(lib.retrain_error_m, cfg.retrain_error_m.0);
+        assert_eq!(lib.lm.epochs, cfg.lm.epochs);
+        assert_eq!(lib.lm.goal, cfg.lm.goal.0);
+    }
 }

@@ -34,7 +34,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let camera = Camera {
         fov_rad: m.camera.fov_deg.0.to_radians(),
         noise_m: m.camera.noise_m.0,
-        target_height: 0.3,
+        target_height: oats_tracker::camera::CAR_TOP_M,
     };
     let noise = Normal::new(0.0, camera.noise_m.max(1e-12)).map_err(Failure::runtime)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(m.mission.seed ^ 0x0074_7261_636b_6572);

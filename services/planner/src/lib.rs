@@ -7,7 +7,8 @@
 //! - [`overfly`]: the obstacle-overfly behaviour (§III-D);
 //! - [`planner`]: the PPB/OOB state machine, offline ([`Planner::plan`]) and incremental
 //!   ([`IncrementalPlanner`]);
-//! - [`plot`]: the SVG of a plan (top view with potential contours, side view).
+//! - [`plot`]: the SVG of a plan (top view with potential contours, side view);
+//! - [`viewpoint`]: where to fly to keep a ground target in view.
 
 pub mod overfly;
 pub mod planner;
@@ -15,5 +16,6 @@ pub mod plot;
 pub mod potential;
 pub mod progress;
 pub mod search;
+pub mod viewpoint;
 
 pub use planner::{IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints};

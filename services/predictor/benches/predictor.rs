@@ -1,6 +1,7 @@
 //! Predictor benchmarks on the paper's figure-of-eight (d = 5, N_buff = 500):
 //! one LM epoch of one net, cold training of both nets (in parallel) to the stopping rule,
-//! a warm retrain, and one prediction step. `cargo bench -p oats-predictor`.
+//! warm retrains (to the stopping rule, and capped as the online predictor runs them), and one
+//! prediction step. `cargo bench -p oats-predictor`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Point2;
@@ -117,6 +118,15 @@ fn benches(c: &mut Criterion) {
         warm: Some(&model),
         ..req(None)
     };
+    // As the online predictor runs it: at most `retrain_max_epochs`.
+    let cap = OnlineConfig::new(D, BUFFER).retrain_max_epochs;
+    let capped_req = TrainRequest {
+        params: LmParams {
+            epochs: cap,
+            ..LmParams::default()
+        },
+        ..warm_req
+    };
     let (_, warm_summary) = Model::train(&warm_req).unwrap();
     println!(
         "warm retraining: epochs {:?}, stops {:?}",
@@ -124,9 +134,21 @@ fn benches(c: &mut Criterion) {
         warm_summary.stops()
     );
     println!("warm trials {:?}", warm_summary.reports.map(|r| r.trials));
-    group.bench_function("warm retrain after a change to a circle, both nets", |b| {
-        b.iter(|| black_box(Model::train(&warm_req).unwrap()))
-    });
+    group.bench_function(
+        "warm retrain after a change to a circle, both nets, to the stopping rule",
+        |b| b.iter(|| black_box(Model::train(&warm_req).unwrap())),
+    );
+    let (_, capped) = Model::train(&capped_req).unwrap();
+    println!(
+        "warm retraining capped at {cap} epochs: epochs {:?}, validation MSE {:?} (uncapped {:?})",
+        capped.epochs(),
+        capped.reports.map(|r| r.val_mse),
+        warm_summary.reports.map(|r| r.val_mse)
+    );
+    group.bench_function(
+        format!("warm retrain after a change to a circle, both nets, online cap {cap} epochs"),
+        |b| b.iter(|| black_box(Model::train(&capped_req).unwrap())),
+    );
     // A warm retrain after the target sped up: the same eight, 25 % faster.
     let mut fast = oats_tracker::figure8::Figure8::paper(dt * 1.25);
     let faster: Vec<Point2<f64>> = (0..BUFFER)

@@ -82,6 +82,7 @@ impl TrainSummary {
 pub const MIN_PAIRS: usize = 20;
 
 /// Training data and options.
+#[derive(Clone, Copy)]
 pub struct TrainRequest<'a> {
     pub positions: &'a [Point2<f64>],
     /// Whether each position was observed (not filled in).

@@ -45,7 +45,11 @@ pub struct OnlineConfig {
     pub retrain_error_m: f64,
     /// Hidden this many ticks, the target is lost.
     pub lost_after_ticks: usize,
+    /// Training parameters; a cold start runs to `lm`'s stopping rule.
     pub lm: LmParams,
+    /// A retrain (warm start) stops after at most this many epochs, which bounds its time;
+    /// if the running error is still above the level once judged, another retrain follows.
+    pub retrain_max_epochs: u32,
     pub retrain: RetrainPolicy,
     pub mode: TrainMode,
     pub seed: u64,
@@ -59,6 +63,7 @@ impl OnlineConfig {
             retrain_error_m: 0.5,
             lost_after_ticks: 400,
             lm: LmParams::default(),
+            retrain_max_epochs: 70,
             retrain: RetrainPolicy::Auto,
             mode: TrainMode::Inline,
             seed: 1,
@@ -446,6 +451,13 @@ impl OnlinePredictor {
         let observed: Vec<bool> = self.observed.iter().copied().collect();
         let warm = self.model.clone();
         let cfg = self.cfg;
+        let params = match warm {
+            Some(_) => LmParams {
+                epochs: cfg.lm.epochs.min(cfg.retrain_max_epochs),
+                ..cfg.lm
+            },
+            None => cfg.lm,
+        };
         let tick = self.tick;
         let seed = cfg.seed.wrapping_add(self.events.len() as u64);
         let run = move || {
@@ -454,7 +466,7 @@ impl OnlinePredictor {
                 positions: &positions,
                 observed: &observed,
                 delay: cfg.delay,
-                params: cfg.lm,
+                params,
                 seed,
                 warm: warm.as_ref(),
                 parallel: true,

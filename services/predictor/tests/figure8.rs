@@ -87,6 +87,11 @@ fn a_change_of_behaviour_triggers_a_retrain_and_the_error_recovers() {
             .collect::<Vec<_>>()
     );
     assert!(!after.is_empty(), "no retrain after the change");
+    // Retrains are warm starts, cut short at the configured number of epochs.
+    let cap = OnlineConfig::new(D, BUFFER).retrain_max_epochs;
+    assert!(after
+        .iter()
+        .all(|t| t.summary.epochs().iter().all(|e| *e <= cap)));
     assert!(after[0].generation >= 2 && after[0].tick as usize <= change + BUFFER);
     let level = OnlineConfig::new(D, BUFFER).retrain_error_m;
     let peak = running[change..change + BUFFER]

@@ -6,6 +6,9 @@
 use nalgebra::{Point2, Point3};
 use oats_shared::world::World;
 
+/// Height of a car's roof, the part of the target the camera must see, metres.
+pub const CAR_TOP_M: f64 = 0.3;
+
 /// Camera settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {

@@ -338,6 +338,11 @@ pub struct PredictorConfig {
     pub retrain_error_m: Positive,
     /// Hidden this long, the target is declared lost, seconds.
     pub lost_after_s: Positive,
+    /// Epochs a retrain (warm start) may take at most, so that it costs a bounded time
+    /// (~0.3 ms an epoch for both nets here: 70 epochs ≈ 20–23 ms, within a 25 ms budget).
+    /// A retrain cut short that leaves the error above `retrain_error_m` is followed by
+    /// another one, from its weights.
+    pub retrain_max_epochs: u32,
     pub lm: LmConfig,
 }
 
@@ -348,6 +353,7 @@ impl Default for PredictorConfig {
             buffer: 500,
             retrain_error_m: Positive(0.5),
             lost_after_s: Positive(20.0),
+            retrain_max_epochs: 70,
             lm: LmConfig::default(),
         }
     }
@@ -449,6 +455,14 @@ impl MissionConfig {
                 file,
                 source,
                 "predictor.delay",
+                "expected at least 1",
+            ));
+        }
+        if self.predictor.retrain_max_epochs == 0 {
+            return Err(ConfigError::field(
+                file,
+                source,
+                "predictor.retrain_max_epochs",
                 "expected at least 1",
             ));
         }
@@ -589,6 +603,12 @@ mod tests {
         assert_eq!((e.line, e.field.as_str()), (2, "planner.samples"), "{e}");
         let e = parse("[mission]\nkind = \"goto\"\n").unwrap_err();
         assert_eq!(e.field, "mission.kind");
+        let e = parse("[predictor]\nretrain_max_epochs = 0\n").unwrap_err();
+        assert_eq!(
+            (e.line, e.field.as_str()),
+            (2, "predictor.retrain_max_epochs"),
+            "{e}"
+        );
     }
 
     #[test]
