@@ -24,9 +24,16 @@ fn mission_file(name: &str, seconds: u32, goto: bool) -> String {
     .unwrap();
     let mut text = text.replace("duration_s = 120.0", &format!("duration_s = {seconds}.0"));
     if goto {
+        // Seed 7's car drives through the camera's view of this goal early on, so the
+        // predictor has trained (and saved weights) by the time the tests interfere.
         text = text.replace(
             "kind = \"track\"",
             "kind = \"goto\"\ngoal = [-5.0, -5.0, 10.0]",
+        );
+        text = text.replace("seed = 3\n", "seed = 7\n");
+        assert!(
+            text.contains("seed = 7\n"),
+            "the default mission's seed line moved"
         );
     }
     let path = scratch(&format!("{name}.toml"));
