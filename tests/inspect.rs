@@ -136,3 +136,168 @@ fn inspecting_nothing_or_a_dying_mesh_says_so() {
     id.remove_files();
     assert!(id.files().is_empty());
 }
+
+/// The interactive view, in a real pseudo-terminal: it draws the topics, ↓ moves to the next
+/// topic's fields, q quits with exit 0 and the terminal restored.
+#[test]
+fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
+    use std::io::{Read, Write};
+    use std::os::fd::{FromRawFd, OwnedFd};
+    let dir = scratch("tui");
+    let mut launcher = Proc::start(&[
+        "start",
+        &long_mission(3000),
+        "--speed",
+        "1",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let (mut master, mut slave) = (0, 0);
+    let size = libc::winsize {
+        ws_row: 40,
+        ws_col: 110,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    // SAFETY: openpty writes two new descriptors into the integers it is given.
+    let rc = unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            std::ptr::null_mut(),
+            std::ptr::null(),
+            &size,
+        )
+    };
+    assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
+    // SAFETY: both descriptors are fresh and owned here alone.
+    let (master, slave) = unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) };
+    let mut view = common::oats()
+        .args(["inspect", mesh.trim()])
+        .stdin(slave.try_clone().unwrap())
+        .stdout(slave.try_clone().unwrap())
+        .stderr(slave)
+        .spawn()
+        .unwrap();
+    let mut input = std::fs::File::from(master.try_clone().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+    std::thread::spawn(move || {
+        let mut out = std::fs::File::from(master);
+        let mut buf = [0u8; 4096];
+        // Ends with EIO once the view exits and the terminal's last user is gone.
+        while let Ok(n) = out.read(&mut buf) {
+            if n == 0 || tx.send(buf[..n].to_vec()).is_err() {
+                break;
+            }
+        }
+    });
+    let mut screen = String::new();
+    let wait_for = |what: &str, screen: &mut String| {
+        let until = std::time::Instant::now() + Duration::from_secs(20);
+        while !screen.contains(what) {
+            let left = until
+                .checked_duration_since(std::time::Instant::now())
+                .unwrap_or_else(|| panic!("no {what:?} on the screen: {screen:?}"));
+            if let Ok(bytes) = rx.recv_timeout(left) {
+                screen.push_str(&String::from_utf8_lossy(&bytes));
+            }
+        }
+    };
+    wait_for("vehicle_state", &mut screen);
+    wait_for("afcs-bridge", &mut screen);
+    // The first topic (afcs_command) is selected: its fields show; planner_setpoint's do not.
+    wait_for("velocity", &mut screen);
+    assert!(!screen.contains("behaviour"), "{screen:?}");
+    input.write_all(b"\x1b[B").unwrap();
+    wait_for("behaviour", &mut screen);
+    input.write_all(b"q").unwrap();
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = view.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > until {
+            let _ = view.kill();
+            panic!("q did not quit the view");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(0));
+    launcher.signal(libc::SIGINT);
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(130));
+}
+
+/// iceoryx2's own tools find a mission's mesh from its run folder: `iox2` reads
+/// `./config/iceoryx2.toml`; here the same library calls it makes list the mission's services
+/// and nodes through that file.
+#[test]
+fn stock_iceoryx2_tooling_sees_the_mesh_through_the_run_folder_config() {
+    use iceoryx2::config::Config;
+    use iceoryx2::prelude::*;
+    let dir = scratch("iox2");
+    let mut launcher = Proc::start(&[
+        "start",
+        &long_mission(3000),
+        "--speed",
+        "1",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    let file = dir.join("config/iceoryx2.toml");
+    let path = FilePath::new(file.to_string_lossy().as_bytes()).unwrap();
+    let config = Config::from_file(&path).unwrap();
+    let mut services = Vec::new();
+    ipc::Service::list(&config, |s| {
+        services.push(s.static_details.name().to_string());
+        CallbackProgression::Continue
+    })
+    .unwrap();
+    for topic in ["vehicle_state", "target_estimate", "afcs_command"] {
+        assert!(
+            services.iter().any(|s| s.contains(topic)),
+            "{topic} not in {services:?}"
+        );
+    }
+    let mut nodes = 0;
+    Node::<ipc::Service>::list(&config, |n| {
+        if let NodeState::Alive(_) = n {
+            nodes += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .unwrap();
+    assert!(nodes >= 6, "{nodes} live nodes");
+    launcher.signal(libc::SIGINT);
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(130));
+}
+
+#[test]
+fn the_inspector_bench_compares_alone_and_watched_runs() {
+    let v = common::run_json(&[
+        "bench",
+        "inspect",
+        "--pairs",
+        "1",
+        "--duration",
+        "60",
+        "--json",
+    ]);
+    assert_eq!(v["digests_equal"], true, "{v}");
+    for figure in ["ticks_per_s", "cpu_us_per_tick"] {
+        let f = &v[figure];
+        assert!(f["alone_median"].as_f64().unwrap() > 0.0, "{v}");
+        assert!(f["watched_median"].as_f64().unwrap() > 0.0, "{v}");
+        assert!(f["median_pair_difference_pct"].as_f64().is_some(), "{v}");
+    }
+    assert!(
+        v["inspector_vehicle_state_hz"][0].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    let (code, _, err) = run(&["bench", "inspect", "--pairs", "0"]);
+    assert_eq!(code, Some(2), "{err}");
+}

@@ -330,3 +330,38 @@ fn only_evaluation_reads_the_ground_truth() {
     assert_eq!(status.code(), Some(130));
     assert_clean(&dir);
 }
+
+#[test]
+fn a_killed_launcher_takes_its_services_with_it() {
+    let dir = scratch("launcher-killed");
+    let mut launcher = start(
+        &mission_file("launcher-killed", 3000, true),
+        &dir,
+        &["--speed", "1"],
+    );
+    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    let pids: Vec<i32> = services(launcher.pid())
+        .into_iter()
+        .map(|(_, p)| p)
+        .collect();
+    assert_eq!(pids.len(), 5, "{pids:?}");
+    // Removes, pass or fail, what only the launcher would have removed.
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let _mesh = common::TestMesh(MeshId::new(id.trim()).unwrap());
+    // SAFETY: the PID of our own child, the launcher; it cannot clean up after SIGKILL.
+    unsafe { libc::kill(launcher.pid(), libc::SIGKILL) };
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    while pids.iter().any(|p| alive(*p)) {
+        if std::time::Instant::now() > until {
+            let left: Vec<i32> = pids.iter().copied().filter(|p| alive(*p)).collect();
+            for p in &left {
+                // SAFETY: PIDs of the services this test's launcher started.
+                unsafe { libc::kill(*p, libc::SIGKILL) };
+            }
+            panic!("services outlived their launcher: {left:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), None, "killed by a signal");
+}

@@ -28,6 +28,8 @@ use std::time::Duration;
 pub enum BenchCommand {
     /// Round trips between two processes: bare iceoryx2 vs the mesh runtime
     Ipc(IpcArgs),
+    /// Ticks/s of a lockstep mission alone and with an inspector attached, side by side
+    Inspect(crate::bench_inspect::InspectBenchArgs),
     /// The echoing side of `bench ipc` (started by it)
     #[command(hide = true)]
     IpcPeer(PeerArgs),
@@ -90,6 +92,7 @@ const READY_TIMEOUT: Duration = Duration::from_secs(20);
 pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => bench(a),
+        BenchCommand::Inspect(a) => crate::bench_inspect::run(a),
         BenchCommand::IpcPeer(a) => peer(a),
     }
 }

@@ -2,6 +2,7 @@
 //! launcher starts each mesh process by re-executing this binary, so one `cargo build`
 //! builds everything a mission needs.
 
+mod bench_inspect;
 mod bench_ipc;
 mod child;
 mod config_cmd;

@@ -172,8 +172,21 @@ impl Proc {
 }
 
 impl Drop for Proc {
+    /// SIGTERM first, so that a launcher ends its services and removes its mesh (a test that
+    /// failed half-way leaves nothing running); SIGKILL if it has not exited within 5 s.
     fn drop(&mut self) {
         if let Some(mut c) = self.child.take() {
+            if let Ok(None) = c.try_wait() {
+                // SAFETY: the PID of our own child, not yet reaped.
+                unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+                let until = Instant::now() + Duration::from_secs(5);
+                while Instant::now() < until {
+                    if let Ok(Some(_)) = c.try_wait() {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
             let _ = c.kill();
             let _ = c.wait();
         }

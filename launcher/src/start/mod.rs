@@ -39,6 +39,9 @@ pub struct StartArgs {
     /// Override the mission's seed
     #[arg(long)]
     seed: Option<u64>,
+    /// Override the mission's duration, simulated seconds
+    #[arg(long)]
+    duration: Option<f64>,
     /// Run folder (default runs/<mission>-<unix time>)
     #[arg(long)]
     out: Option<PathBuf>,
@@ -89,6 +92,14 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     };
     if let Some(seed) = a.seed {
         m.mission.seed = seed;
+    }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Failure::usage(format!(
+                "--duration {d}: expected a number of seconds > 0"
+            )));
+        }
+        m.mission.duration_s.0 = d;
     }
     m.timing.speed.0 = match a.speed.as_str() {
         "max" => 0.0,
@@ -432,6 +443,17 @@ fn fly(
             )
         })
         .collect();
+    let (cpu_services, cpu_launcher) = (
+        cpu_seconds(libc::RUSAGE_CHILDREN),
+        cpu_seconds(libc::RUSAGE_SELF),
+    );
+    let cpu_per_tick = |s: f64| {
+        if ticks > 0 {
+            s * 1e6 / ticks as f64
+        } else {
+            0.0
+        }
+    };
     Ok(serde_json::json!({
         "outcome": outcome,
         "failure": failure,
@@ -441,6 +463,8 @@ fn fly(
         "sim_s": ticks as f64 * dt,
         "wall_s": wall,
         "ticks_per_s": if wall > 0.0 { ticks as f64 / wall } else { 0.0 },
+        "cpu_s": { "services": cpu_services, "launcher": cpu_launcher },
+        "cpu_us_per_tick": { "services": cpu_per_tick(cpu_services), "launcher": cpu_per_tick(cpu_launcher) },
         "visible_fraction": if rec.observed_ticks > 0 { rec.visible_ticks as f64 / rec.observed_ticks as f64 } else { 0.0 },
         "occlusions": rec.occlusions,
         "longest_occlusion_s": rec.longest_occlusion as f64 * dt,
@@ -502,4 +526,16 @@ fn progress(rec: &Recorder, tick: u64, dt: f64) {
         mode.unwrap_or("-"),
         behaviour.unwrap_or("-")
     );
+}
+
+/// User + system CPU seconds of this process (`RUSAGE_SELF`) or of its children that have
+/// ended (`RUSAGE_CHILDREN`: the services, every restart included, once stopped).
+fn cpu_seconds(who: libc::c_int) -> f64 {
+    // SAFETY: getrusage writes into the zeroed struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(who, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
 }

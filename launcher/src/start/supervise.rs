@@ -80,12 +80,28 @@ impl Supervisor {
     }
 
     fn spawn(args: &[String]) -> std::io::Result<Child> {
-        Command::new(std::env::current_exe()?)
-            .args(args)
+        use std::os::unix::process::CommandExt;
+        let launcher = std::process::id() as libc::pid_t;
+        let mut cmd = Command::new(std::env::current_exe()?);
+        cmd.args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
+            .stderr(Stdio::inherit());
+        // SAFETY: the closure runs in the child between fork and exec and calls only
+        // async-signal-safe functions (prctl, getppid, _exit).
+        unsafe {
+            cmd.pre_exec(move || {
+                // A launcher that dies — even by SIGKILL — takes its services with it
+                // (SIGTERM: they end cleanly); none is left running a mission nobody
+                // supervises. If it died before this line, end now.
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != launcher {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
+        cmd.spawn()
     }
 
     pub fn start(&mut self, name: &'static str, args: Vec<String>) -> std::io::Result<()> {
