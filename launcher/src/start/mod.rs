@@ -196,12 +196,12 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 
 fn print_summary(s: &serde_json::Value, run_dir: &Path) {
     println!(
-        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; retrains {}; collisions {}; min clearance {:.2} m; digest {}",
+        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {:.2} m; digest {}",
         s["outcome"].as_str().unwrap_or("?"),
         s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
         100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
         s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
-        s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0), s["digest"].as_str().unwrap_or("")
+        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0), s["digest"].as_str().unwrap_or("")
     );
     println!("run folder: {}", run_dir.display());
 }
@@ -443,6 +443,7 @@ fn fly(
             )
         })
         .collect();
+    let (e_kd, scored) = rec.prediction_errors();
     let (cpu_services, cpu_launcher) = (
         cpu_seconds(libc::RUSAGE_CHILDREN),
         cpu_seconds(libc::RUSAGE_SELF),
@@ -470,9 +471,11 @@ fn fly(
         "longest_occlusion_s": rec.longest_occlusion as f64 * dt,
         "estimate_error_visible": { "mean": mean(&rec.error_visible), "p95": quantile(&rec.error_visible, 0.95) },
         "estimate_error_occluded": { "mean": mean(&rec.error_hidden), "p95": quantile(&rec.error_hidden, 0.95) },
-        "E2d": est.map_or(0.0, |e| e.running_error[0]),
-        "E4d": est.map_or(0.0, |e| e.running_error[1]),
-        "E6d": est.map_or(0.0, |e| e.running_error[2]),
+        "E2d": finite_or_null(e_kd[0]),
+        "E4d": finite_or_null(e_kd[1]),
+        "E6d": finite_or_null(e_kd[2]),
+        "predictions_scored": scored,
+        "running_E6d": est.map_or(0.0, |e| e.running_error[2]),
         "retrains": est.map_or(0, |e| e.model_generation.saturating_sub(1)),
         "collisions": rec.collisions,
         "min_clearance_m": if rec.min_clearance.is_finite() { rec.min_clearance } else { -1.0 },
@@ -538,4 +541,13 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// JSON has no NaN: a figure with nothing to average is `null`.
+fn finite_or_null(v: f64) -> serde_json::Value {
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
 }

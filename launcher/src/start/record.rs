@@ -54,6 +54,11 @@ pub struct Recorder {
     chains: BTreeMap<u64, Chain>,
     pub hops: Hops,
     truth: BTreeMap<u64, Vec2>,
+    /// Every tick's true target position, for scoring the predictions at the end.
+    truth_track: BTreeMap<u64, Vec2>,
+    /// The predictor's +2d, +4d, +6d control points made while it observed: (target tick,
+    /// horizon 0..3, position).
+    predictions: Vec<(u64, usize, Vec2)>,
     pub visible_ticks: u64,
     pub observed_ticks: u64,
     pub occlusions: u64,
@@ -98,6 +103,8 @@ impl Recorder {
             chains: BTreeMap::new(),
             hops: Hops::default(),
             truth: BTreeMap::new(),
+            truth_track: BTreeMap::new(),
+            predictions: Vec::new(),
             visible_ticks: 0,
             observed_ticks: 0,
             occlusions: 0,
@@ -160,6 +167,7 @@ impl Recorder {
     pub fn truth(&mut self, t: &TargetTruth) -> Result<(), String> {
         if self.log(t)? {
             self.truth.insert(t.header.tick, t.position);
+            self.truth_track.insert(t.header.tick, t.position);
             self.last_truth = Some(*t);
         }
         Ok(())
@@ -197,9 +205,38 @@ impl Recorder {
                     _ => {}
                 }
             }
+            // Control points are predictions only from a model that saw the target now.
+            if e.mode() == Some(EstimateMode::Observing) && e.model_generation > 0 {
+                for (k, p) in e.control_points.iter().enumerate() {
+                    let at = e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
+                    self.predictions.push((at, k, *p));
+                }
+            }
             self.last_estimate = Some(*e);
         }
         Ok(())
+    }
+
+    /// E_2d, E_4d, E_6d over the mission: the mean distance of each horizon's predictions
+    /// from where the target truly was at their time, and how many were scored.
+    pub fn prediction_errors(&self) -> ([f64; 3], [usize; 3]) {
+        let (mut sum, mut n) = ([0.0; 3], [0usize; 3]);
+        for (at, k, p) in &self.predictions {
+            if let Some(t) = self.truth_track.get(at) {
+                sum[*k] += ((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt();
+                n[*k] += 1;
+            }
+        }
+        (
+            std::array::from_fn(|k| {
+                if n[k] > 0 {
+                    sum[k] / n[k] as f64
+                } else {
+                    f64::NAN
+                }
+            }),
+            n,
+        )
     }
 
     pub fn setpoint(&mut self, p: &PlannerSetpoint) -> Result<(), String> {
