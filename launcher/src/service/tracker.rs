@@ -61,8 +61,8 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             svc.current = s.header;
             if cache.done(k) {
                 let (o, t) = cache.output.expect("cached with the tick");
-                observations.publish(o)?;
                 truths.publish(t)?;
+                observations.publish(o)?;
                 continue;
             }
             while at_tick < k {
@@ -92,8 +92,12 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 position: Vec2::new(p.x, p.y),
                 velocity: Vec2::new(v.x, v.y),
             };
-            let o = observations.publish(obs)?;
+            // The truth first: the observation sets off the chain that ends in tick k's
+            // command, and the recorder stops on the last command, so everything of tick k
+            // must already be in the mesh by then (published after it, the last truth was
+            // lost when the tracker was preempted between the two).
             let t = truths.publish(truth)?;
+            let o = observations.publish(obs)?;
             cache.store(
                 k,
                 (
