@@ -7,7 +7,7 @@
 use crate::cholesky::Cholesky;
 use crate::dataset::Dataset;
 use crate::net::{Net, OUTPUTS, PARAMS};
-use crate::normal_equations::{normal_equations_with, sse_keeping, Prepared};
+use crate::normal_equations::{normal_equations_with, sse_keeping, sse_keeping_below, Prepared};
 use serde::{Deserialize, Serialize};
 
 /// Training parameters, named as in MATLAB `trainlm`.
@@ -122,7 +122,11 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
                 for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(&step)) {
                     *t = w + s;
                 }
-                let trial_perf = sse_keeping(&trial, train, &mut trial_acts) / count;
+                // The bound sits a hair above the current error, so that giving up early
+                // never rejects a step the comparison below would accept.
+                let bound = perf * count * (1.0 + 1e-9);
+                let trial_perf = sse_keeping_below(&trial, train, &mut trial_acts, bound)
+                    .map_or(f64::INFINITY, |s| s / count);
                 if trial_perf < perf {
                     std::mem::swap(net, &mut trial);
                     std::mem::swap(&mut acts, &mut trial_acts);
@@ -130,6 +134,7 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
                     mu = (mu * p.mu_dec).max(1e-20);
                     break;
                 }
+                // Otherwise the step did not lower the error: raise μ and try again.
             }
             mu *= p.mu_inc;
             if mu > p.mu_max {

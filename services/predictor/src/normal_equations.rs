@@ -79,6 +79,31 @@ pub fn sse_keeping(net: &Net, data: &Dataset, out: &mut Vec<Activations>) -> f64
     sum
 }
 
+/// As [`sse_keeping`], but gives up — `None` — as soon as the sum reaches `limit`: a
+/// Levenberg-Marquardt trial step that does not lower the error is rejected whatever the rest
+/// of the data says, so about half of each rejected trial's forward pass is saved.
+pub fn sse_keeping_below(
+    net: &Net,
+    data: &Dataset,
+    out: &mut Vec<Activations>,
+    limit: f64,
+) -> Option<f64> {
+    out.clear();
+    let mut sum = 0.0;
+    for (x, t) in data.inputs.iter().zip(&data.targets) {
+        let a = net.activations(x);
+        sum += (0..OUTPUTS)
+            .map(|k| (a.output[k] - t[k]).powi(2))
+            .sum::<f64>();
+        if sum >= limit {
+            return None;
+        }
+        out.push(a);
+    }
+    // A NaN sum (a diverged step) never counts as lower.
+    (sum < limit).then_some(sum)
+}
+
 /// (JᵀJ, Jᵀe, sum of squared errors) with J = ∂o/∂w and e = o − t.
 pub fn normal_equations(
     net: &Net,
@@ -239,5 +264,33 @@ mod tests {
         assert!((jte - j.tr_mul(&e)).abs().max() < 1e-10);
         assert!((s - e.norm_squared()).abs() < 1e-10);
         assert!((s - sse(&net, &data)).abs() < 1e-10);
+    }
+
+    #[test]
+    fn the_bounded_sum_gives_up_exactly_at_its_limit() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let net = Net {
+            w: (0..PARAMS).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        };
+        let data = Dataset {
+            inputs: (0..30)
+                .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+                .collect(),
+            targets: (0..30)
+                .map(|_| std::array::from_fn(|_| rng.random_range(-0.8..0.8)))
+                .collect(),
+        };
+        let (mut full, mut bounded) = (Vec::new(), Vec::new());
+        let s = sse_keeping(&net, &data, &mut full);
+        assert_eq!(
+            sse_keeping_below(&net, &data, &mut bounded, s * 1.0001),
+            Some(s)
+        );
+        assert_eq!(bounded.len(), full.len());
+        assert_eq!(sse_keeping_below(&net, &data, &mut bounded, s), None);
+        assert_eq!(sse_keeping_below(&net, &data, &mut bounded, f64::NAN), None);
+        let mut diverged = net.clone();
+        diverged.w[0] = f64::NAN;
+        assert_eq!(sse_keeping_below(&diverged, &data, &mut bounded, 1e9), None);
     }
 }
