@@ -78,6 +78,12 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
             "{topic}: implausible latency {p50}"
         );
         assert!(t["latest"]["tick"].as_u64().is_some(), "{topic}: {t}");
+        if topic != "vehicle_state" {
+            // A hop is part of the latency from the origin.
+            let hop = t["hop_us"]["p50"].as_f64().expect("a hop measured");
+            let p99 = t["latency_from_origin_us"]["p99"].as_f64().unwrap();
+            assert!((0.0..=p99).contains(&hop), "{topic}: hop {hop} µs, {t}");
+        }
     }
     for s in ["plant", "tracker", "predictor", "planner", "afcs-bridge"] {
         assert_eq!(
@@ -207,11 +213,17 @@ fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
     };
     wait_for("vehicle_state", &mut screen);
     wait_for("afcs-bridge", &mut screen);
-    // The first topic (afcs_command) is selected: its fields show; planner_setpoint's do not.
-    wait_for("velocity", &mut screen);
-    assert!(!screen.contains("behaviour"), "{screen:?}");
+    // The first topic of the chain (vehicle_state) is selected — drawn in reverse video, its
+    // fields shown — until ↓ selects the next one (target_observation).
+    const REVERSE: &str = "\x1b[7m";
+    wait_for(&format!("{REVERSE}vehicle_state"), &mut screen);
+    wait_for("sim_time_s", &mut screen);
+    assert!(
+        !screen.contains(&format!("{REVERSE}target_observation")),
+        "{screen:?}"
+    );
     input.write_all(b"\x1b[B").unwrap();
-    wait_for("behaviour", &mut screen);
+    wait_for(&format!("{REVERSE}target_observation"), &mut screen);
     input.write_all(b"q").unwrap();
     let until = std::time::Instant::now() + Duration::from_secs(10);
     let status = loop {

@@ -82,6 +82,46 @@ struct Seen {
     dropped: u64,
     latest: Option<serde_json::Value>,
     latency_us: Vec<f64>,
+    /// Publish time of the recent ticks read, for the hop of the next topic in the chain.
+    published: BTreeMap<u64, u64>,
+    /// This topic's publish time minus its upstream topic's, same tick.
+    hop_us: Vec<f64>,
+}
+
+/// Ticks of publish times kept per topic to pair with the next topic's samples.
+const HOP_MEMORY: usize = 64;
+
+/// The chain, upstream first: each topic's hop is measured from the one before it.
+const CHAIN: [&str; 5] = [
+    "vehicle_state",
+    "target_observation",
+    "target_estimate",
+    "planner_setpoint",
+    "afcs_command",
+];
+
+/// Pairs the samples just read on `topic` with its upstream topic's of the same tick.
+fn pair_hops(seen: &mut BTreeMap<&'static str, Seen>, topic: &'static str, new: &[(u64, u64)]) {
+    let Some(i) = CHAIN.iter().position(|t| *t == topic) else {
+        return;
+    };
+    let upstream: Vec<Option<u64>> = match i.checked_sub(1).and_then(|u| seen.get(CHAIN[u])) {
+        Some(up) => new
+            .iter()
+            .map(|(k, _)| up.published.get(k).copied())
+            .collect(),
+        None => vec![None; new.len()],
+    };
+    let s = seen.entry(topic).or_default();
+    for ((tick, at), up) in new.iter().zip(upstream) {
+        if let Some(up) = up.filter(|up| at >= up) {
+            s.hop_us.push((at - up) as f64 / 1e3);
+        }
+        s.published.insert(*tick, *at);
+    }
+    while s.published.len() > HOP_MEMORY {
+        s.published.pop_first();
+    }
 }
 
 fn take_all<
@@ -95,19 +135,21 @@ fn take_all<
     sub: &PolledReader<T>,
     seen: &mut Seen,
     describe: impl Fn(&T) -> serde_json::Value,
-) -> Result<(), Failure> {
+) -> Result<Vec<(u64, u64)>, Failure> {
+    let mut new = Vec::new();
     while let Some(s) = sub.take()? {
         let h = s.header();
         if h.origin_ns > 0 && h.publish_ns >= h.origin_ns {
             seen.latency_us
                 .push((h.publish_ns - h.origin_ns) as f64 / 1e3);
         }
+        new.push((h.tick, h.publish_ns));
         seen.latest = Some(describe(&s));
     }
     let st = sub.stats();
     seen.received = st.received;
     seen.dropped = st.dropped;
-    Ok(())
+    Ok(new)
 }
 
 fn quantile(v: &[f64], p: f64) -> f64 {
@@ -217,13 +259,14 @@ impl Watch {
             &w.heartbeats,
         );
         let mut poll = || -> Result<bool, Failure> {
-            take_all(states, seen.entry("vehicle_state").or_default(), |s| {
+            let new = take_all(states, seen.entry("vehicle_state").or_default(), |s| {
                 serde_json::json!({
                     "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
                     "position": [s.true_position.x, s.true_position.y, s.true_position.z],
                 })
             })?;
-            take_all(
+            pair_hops(&mut seen, "vehicle_state", &new);
+            let new = take_all(
                 observations,
                 seen.entry("target_observation").or_default(),
                 |o| {
@@ -232,13 +275,15 @@ impl Watch {
                     })
                 },
             )?;
-            take_all(estimates, seen.entry("target_estimate").or_default(), |e| {
+            pair_hops(&mut seen, "target_observation", &new);
+            let new = take_all(estimates, seen.entry("target_estimate").or_default(), |e| {
                 serde_json::json!({
                     "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
                     "generation": e.model_generation, "running_error": e.running_error,
                 })
             })?;
-            take_all(
+            pair_hops(&mut seen, "target_estimate", &new);
+            let new = take_all(
                 setpoints,
                 seen.entry("planner_setpoint").or_default(),
                 |p| {
@@ -247,11 +292,13 @@ impl Watch {
                     })
                 },
             )?;
-            take_all(commands, seen.entry("afcs_command").or_default(), |c| {
+            pair_hops(&mut seen, "planner_setpoint", &new);
+            let new = take_all(commands, seen.entry("afcs_command").or_default(), |c| {
                 serde_json::json!({
                     "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
                 })
             })?;
+            pair_hops(&mut seen, "afcs_command", &new);
             while let Some(h) = heartbeats.take()? {
                 beats.insert(h.service, h);
             }
@@ -269,22 +316,17 @@ impl Watch {
         }
         let window_s = (monotonic_ns() - start) as f64 * 1e-9;
         let now = monotonic_ns();
-        let names = [
-            "vehicle_state",
-            "target_observation",
-            "target_estimate",
-            "planner_setpoint",
-            "afcs_command",
-        ];
         let topics: serde_json::Map<String, serde_json::Value> = seen
             .iter()
             .map(|(name, s)| {
-                let b = names.iter().position(|n| n == name).map_or(0, |i| base[i]);
+                let b = CHAIN.iter().position(|n| n == name).map_or(0, |i| base[i]);
                 (name.to_string(), serde_json::json!({
                     "rate_hz": (s.received + s.dropped).saturating_sub(b) as f64 / window_s,
                     "received": s.received,
                     "dropped": s.dropped,
                     "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
+                    "hop_from": CHAIN.iter().position(|t| t == name).and_then(|i| i.checked_sub(1)).map(|u| CHAIN[u]),
+                    "hop_us": (!s.hop_us.is_empty()).then(|| serde_json::json!({ "p50": quantile(&s.hop_us, 0.5), "p99": quantile(&s.hop_us, 0.99) })),
                     "latest": s.latest,
                 }))
             })
@@ -307,6 +349,13 @@ impl Watch {
             "topics": topics, "services": services,
         })))
     }
+}
+
+/// A snapshot's topics in the chain's order, upstream first.
+fn chain_order(snap: &serde_json::Value) -> impl Iterator<Item = (&String, &serde_json::Value)> {
+    let mut topics: Vec<_> = snap["topics"].as_object().into_iter().flatten().collect();
+    topics.sort_by_key(|(name, _)| CHAIN.iter().position(|t| t == name));
+    topics.into_iter()
 }
 
 fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Failure> {
@@ -334,11 +383,14 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
             reg.pid,
             registry::uptime_s(reg)
         );
-        for (name, t) in out["topics"].as_object().into_iter().flatten() {
+        for (name, t) in chain_order(&out) {
             println!(
-                "  {name:20} {:8.1} Hz  latency p50 {:7.1} µs  latest {}",
+                "  {name:20} {:8.1} Hz  latency p50 {:7.1} µs  hop p50 {:>7} µs  latest {}",
                 t["rate_hz"].as_f64().unwrap_or(0.0),
                 t["latency_from_origin_us"]["p50"].as_f64().unwrap_or(0.0),
+                t["hop_us"]["p50"]
+                    .as_f64()
+                    .map_or("-".into(), |v| format!("{v:.1}")),
                 t["latest"]
             );
         }
@@ -416,10 +468,9 @@ fn interactive(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
         if oats_shared::shutdown::requested() {
             break Ok(());
         }
-        let topics: Vec<(String, serde_json::Value)> = snap["topics"]
-            .as_object()
-            .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
-            .unwrap_or_default();
+        let topics: Vec<(String, serde_json::Value)> = chain_order(&snap)
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
         selected = selected.min(topics.len().saturating_sub(1));
         if let Err(e) = terminal.draw(|f| render(f, &snap, &topics, selected)) {
             break Err(Failure::runtime(format!("terminal: {e}")));
@@ -485,6 +536,9 @@ fn render(
                 "{:.1}",
                 t["latency_from_origin_us"]["p99"].as_f64().unwrap_or(0.0)
             ),
+            t["hop_us"]["p50"]
+                .as_f64()
+                .map_or("-".into(), |v| format!("{v:.1}")),
             t["dropped"].to_string(),
             t["latest"]["tick"].to_string(),
         ])
@@ -495,6 +549,7 @@ fn render(
         Constraint::Length(10),
         Constraint::Length(12),
         Constraint::Length(12),
+        Constraint::Length(12),
         Constraint::Length(9),
         Constraint::Length(10),
     ];
@@ -502,11 +557,19 @@ fn render(
         Table::new(rows, widths)
             .header(
                 Row::new(vec![
-                    "topic", "rate Hz", "p50 µs", "p99 µs", "dropped", "tick",
+                    "topic",
+                    "rate Hz",
+                    "p50 µs",
+                    "p99 µs",
+                    "hop p50 µs",
+                    "dropped",
+                    "tick",
                 ])
                 .style(Style::default().add_modifier(Modifier::BOLD)),
             )
-            .block(Block::bordered().title("topics (latency from the chain's origin)")),
+            .block(Block::bordered().title(
+                "topics (latency from the chain's origin; hop: from the topic above, same tick)",
+            )),
         top,
     );
     let fields = topics.get(selected).map_or(String::new(), |(name, t)| {
