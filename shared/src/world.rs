@@ -19,6 +19,10 @@ pub struct BoxObstacle {
     /// Rotation of the box's x axis from east, counter-clockwise, degrees.
     #[serde(default)]
     pub yaw_deg: f64,
+    /// Whether a camera sees through it: a power line is cables between pylons, to be flown
+    /// clear of (the planner treats it as any box) but no screen for the view.
+    #[serde(default)]
+    pub see_through: bool,
 }
 
 impl BoxObstacle {
@@ -28,6 +32,15 @@ impl BoxObstacle {
             size,
             height,
             yaw_deg,
+            see_through: false,
+        }
+    }
+
+    /// The same box, see-through (see [`BoxObstacle::see_through`]).
+    pub fn seen_through(self) -> Self {
+        BoxObstacle {
+            see_through: true,
+            ..self
         }
     }
 
@@ -138,9 +151,12 @@ impl World {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// Whether any box blocks the straight line from `a` to `b` (line of sight).
+    /// Whether any box blocks the straight line from `a` to `b` (line of sight); see-through
+    /// boxes do not.
     pub fn blocks(&self, a: &Point3<f64>, b: &Point3<f64>) -> bool {
-        self.obstacles.iter().any(|o| o.segment_within(a, b, 0.0))
+        self.obstacles
+            .iter()
+            .any(|o| !o.see_through && o.segment_within(a, b, 0.0))
     }
 }
 
@@ -180,6 +196,16 @@ mod tests {
         let over = (Point3::new(-0.5, 0.0, 2.5), Point3::new(0.5, 0.0, 2.5));
         assert!(!wall.segment_within(&over.0, &over.1, 0.3));
         assert!(wall.segment_within(&over.0, &over.1, 0.6));
+    }
+
+    #[test]
+    fn a_see_through_box_hides_nothing_and_still_has_its_clearance() {
+        let line = BoxObstacle::new([0.0, 0.0], [0.3, 10.0], 14.0, 0.0);
+        let (a, b) = (Point3::new(-5.0, 0.0, 10.0), Point3::new(5.0, 0.0, 0.3));
+        assert!(World::new(vec![line]).blocks(&a, &b));
+        let w = World::new(vec![line.seen_through()]);
+        assert!(!w.blocks(&a, &b));
+        assert!((w.clearance(&Point3::new(1.15, 0.0, 5.0)) - 1.0).abs() < 1e-12);
     }
 
     proptest! {

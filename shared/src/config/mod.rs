@@ -24,6 +24,9 @@ pub struct ObstacleConfig {
     pub height: Positive,
     #[serde(default = "zero")]
     pub yaw_deg: Finite,
+    /// A camera sees through it (a power line); the planner still keeps clear of it.
+    #[serde(default)]
+    pub see_through: bool,
 }
 
 fn zero() -> Finite {
@@ -32,7 +35,12 @@ fn zero() -> Finite {
 
 impl From<&ObstacleConfig> for BoxObstacle {
     fn from(o: &ObstacleConfig) -> Self {
-        BoxObstacle::new(o.center.0, o.size.0, o.height.0, o.yaw_deg.0)
+        let b = BoxObstacle::new(o.center.0, o.size.0, o.height.0, o.yaw_deg.0);
+        if o.see_through {
+            b.seen_through()
+        } else {
+            b
+        }
     }
 }
 
