@@ -26,6 +26,22 @@ fn long_mission(seconds: u32) -> String {
     path.to_string_lossy().into_owned()
 }
 
+/// A long mission at real-time speed, once its first ticks are flown: its run folder and
+/// launcher.
+fn flying_in_real_time(name: &str) -> (PathBuf, Proc) {
+    let dir = scratch(name);
+    let mut launcher = Proc::start(&[
+        "start",
+        &long_mission(3000),
+        "--speed",
+        "1",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    (dir, launcher)
+}
+
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
@@ -149,16 +165,7 @@ fn inspecting_nothing_or_a_dying_mesh_says_so() {
 fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
     use std::io::{Read, Write};
     use std::os::fd::{FromRawFd, OwnedFd};
-    let dir = scratch("tui");
-    let mut launcher = Proc::start(&[
-        "start",
-        &long_mission(3000),
-        "--speed",
-        "1",
-        "--out",
-        &dir.to_string_lossy(),
-    ]);
-    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    let (dir, launcher) = flying_in_real_time("tui");
     let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
     let (mut master, mut slave) = (0, 0);
     let size = libc::winsize {
@@ -249,16 +256,7 @@ fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
 fn stock_iceoryx2_tooling_sees_the_mesh_through_the_run_folder_config() {
     use iceoryx2::config::Config;
     use iceoryx2::prelude::*;
-    let dir = scratch("iox2");
-    let mut launcher = Proc::start(&[
-        "start",
-        &long_mission(3000),
-        "--speed",
-        "1",
-        "--out",
-        &dir.to_string_lossy(),
-    ]);
-    launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
+    let (dir, launcher) = flying_in_real_time("iox2");
     let file = dir.join("config/iceoryx2.toml");
     let path = FilePath::new(file.to_string_lossy().as_bytes()).unwrap();
     let config = Config::from_file(&path).unwrap();

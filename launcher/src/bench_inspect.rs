@@ -8,10 +8,11 @@
 //! differences, the spread of the runs alone (the noise a difference must exceed to count),
 //! and whether every digest matched.
 
+use crate::child::ChildGuard;
 use crate::exit::Failure;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[derive(Args)]
@@ -107,12 +108,12 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
     if let Some(m) = &a.mission {
         cmd.arg(m);
     }
-    let launcher = Owned::new(cmd.spawn().map_err(Failure::runtime)?);
+    let launcher = ChildGuard::new(cmd.spawn().map_err(Failure::runtime)?);
     let inspector = match watch_for {
         Some(wall) => Some(attach(dir, wall * WATCH_SHARE)?),
         None => None,
     };
-    let out = launcher.finish()?;
+    let out = launcher.finish().map_err(Failure::runtime)?;
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| {
         Failure::runtime(format!(
             "oats start printed no summary ({e}); exit {:?}",
@@ -121,7 +122,7 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
     })?;
     let seen_hz = match inspector {
         Some(i) => {
-            let out = i.finish()?;
+            let out = i.finish().map_err(Failure::runtime)?;
             let snap: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|_| {
                 Failure::runtime(
                     "the inspector printed no snapshot: the mission ended before its window \
@@ -146,7 +147,7 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
 }
 
 /// Starts `oats inspect MESH --once --json --window W` once the mission in `dir` has its mesh.
-fn attach(dir: &Path, window: f64) -> Result<Owned, Failure> {
+fn attach(dir: &Path, window: f64) -> Result<ChildGuard, Failure> {
     let until = Instant::now() + ATTACH_TIMEOUT;
     let id = loop {
         if let Ok(id) = std::fs::read_to_string(dir.join("mesh.id")) {
@@ -169,32 +170,7 @@ fn attach(dir: &Path, window: f64) -> Result<Owned, Failure> {
     cmd.args(["inspect", &id, "--once", "--json", "--window"])
         .arg(format!("{window:.3}"))
         .stdout(Stdio::piped());
-    Ok(Owned::new(cmd.spawn().map_err(Failure::runtime)?))
-}
-
-/// A child process, ended by PID (SIGTERM) if this process gives up on it.
-struct Owned(Option<Child>);
-
-impl Owned {
-    fn new(child: Child) -> Self {
-        Owned(Some(child))
-    }
-
-    /// Waits for it to exit by itself and collects its standard output.
-    fn finish(mut self) -> Result<std::process::Output, Failure> {
-        let child = self.0.take().expect("finished once");
-        child.wait_with_output().map_err(Failure::runtime)
-    }
-}
-
-impl Drop for Owned {
-    fn drop(&mut self) {
-        if let Some(mut child) = self.0.take() {
-            // SAFETY: signalling the PID of our own child, not yet reaped.
-            unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-            let _ = child.wait();
-        }
-    }
+    Ok(ChildGuard::new(cmd.spawn().map_err(Failure::runtime)?))
 }
 
 fn median(v: &[f64]) -> f64 {

@@ -21,6 +21,18 @@ impl ChildGuard {
         Ok(ChildGuard { child: Some(child) })
     }
 
+    /// Guards a child started some other way.
+    pub fn new(child: Child) -> Self {
+        ChildGuard { child: Some(child) }
+    }
+
+    /// Waits for it to exit by itself; its exit status and whatever it printed on a piped
+    /// standard output.
+    pub fn finish(mut self) -> std::io::Result<std::process::Output> {
+        let child = self.child.take().expect("a guarded child");
+        child.wait_with_output()
+    }
+
     /// SIGTERM, wait up to `grace`, then SIGKILL. Returns the exit status if it exited.
     pub fn stop(&mut self, grace: Duration) -> Option<std::process::ExitStatus> {
         let mut child = self.child.take()?;

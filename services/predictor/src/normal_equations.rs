@@ -233,20 +233,26 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
-    #[test]
-    fn structured_equals_dense_jacobian() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    /// A random net and `n` random pairs inside the tansig range.
+    fn random_case(seed: u64, n: usize) -> (Net, Dataset) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let net = Net {
             w: (0..PARAMS).map(|_| rng.random_range(-1.0..1.0)).collect(),
         };
         let data = Dataset {
-            inputs: (0..40)
+            inputs: (0..n)
                 .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
                 .collect(),
-            targets: (0..40)
+            targets: (0..n)
                 .map(|_| std::array::from_fn(|_| rng.random_range(-0.8..0.8)))
                 .collect(),
         };
+        (net, data)
+    }
+
+    #[test]
+    fn structured_equals_dense_jacobian() {
+        let (net, data) = random_case(9, 40);
         let mut j = DMatrix::<f64>::zeros(3 * data.len(), PARAMS);
         let mut e = DVector::<f64>::zeros(3 * data.len());
         for (i, x) in data.inputs.iter().enumerate() {
@@ -268,18 +274,7 @@ mod tests {
 
     #[test]
     fn the_bounded_sum_gives_up_exactly_at_its_limit() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let net = Net {
-            w: (0..PARAMS).map(|_| rng.random_range(-1.0..1.0)).collect(),
-        };
-        let data = Dataset {
-            inputs: (0..30)
-                .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
-                .collect(),
-            targets: (0..30)
-                .map(|_| std::array::from_fn(|_| rng.random_range(-0.8..0.8)))
-                .collect(),
-        };
+        let (net, data) = random_case(3, 30);
         let (mut full, mut bounded) = (Vec::new(), Vec::new());
         let s = sse_keeping(&net, &data, &mut full);
         assert_eq!(
