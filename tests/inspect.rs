@@ -311,3 +311,37 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
     let (code, _, err) = run(&["bench", "inspect", "--pairs", "0"]);
     assert_eq!(code, Some(2), "{err}");
 }
+
+/// A service that dies is shown restarting, then running again under a new pid with its
+/// restart counted.
+#[test]
+fn the_inspector_shows_a_restarted_service_and_counts_it() {
+    let (dir, launcher) = flying_in_real_time("restart");
+    let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let snapshot = || {
+        common::run_json(&[
+            "inspect",
+            mesh.trim(),
+            "--once",
+            "--json",
+            "--window",
+            "0.3",
+        ])
+    };
+    let before = snapshot()["services"]["tracker"].clone();
+    assert_eq!(before["restarts"], 0, "{before}");
+    let pid = before["pid"].as_i64().unwrap() as i32;
+    // SAFETY: the tracker this test's launcher started (its pid read from its heartbeat).
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    loop {
+        let now = snapshot()["services"]["tracker"].clone();
+        if now["restarts"] == 1 && now["state"] == "running" && now["pid"] != before["pid"] {
+            break;
+        }
+        assert!(std::time::Instant::now() < until, "no restart seen: {now}");
+    }
+    launcher.signal(libc::SIGINT);
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), Some(130));
+}

@@ -331,13 +331,19 @@ impl Watch {
                 }))
             })
             .collect();
+        // Restarts are the launcher's to count; it rewrites its registration at each.
+        let restarts = registry::current(&reg.mesh)
+            .map(|r| r.restarts)
+            .unwrap_or_default();
         let services: serde_json::Map<String, serde_json::Value> = beats
             .values()
             .filter_map(|h| {
                 let name = ServiceId::from_code(h.service)?.name().to_string();
                 let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
+                let restarts = restarts.get(name.as_str()).copied().unwrap_or(0);
                 Some((name, serde_json::json!({
                     "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
+                    "restarts": restarts,
                     "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
                     "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
                 })))
@@ -396,9 +402,10 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
         }
         for (name, s) in out["services"].as_object().into_iter().flatten() {
             println!(
-                "  {name:12} pid {:7}  {:10}  heartbeat {:6.1} ms ago",
+                "  {name:12} pid {:7}  {:10}  restarts {}  heartbeat {:6.1} ms ago",
                 s["pid"],
                 s["state"].as_str().unwrap_or(""),
+                s["restarts"],
                 s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)
             );
         }
@@ -587,6 +594,7 @@ fn render(
                     name.clone(),
                     s["pid"].to_string(),
                     s["state"].as_str().unwrap_or("").to_string(),
+                    s["restarts"].to_string(),
                     format!("{:.0}", s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)),
                     s["rejected"].to_string(),
                     s["deadline_misses"].to_string(),
@@ -598,6 +606,7 @@ fn render(
         Constraint::Length(12),
         Constraint::Length(8),
         Constraint::Length(11),
+        Constraint::Length(9),
         Constraint::Length(14),
         Constraint::Length(9),
         Constraint::Length(10),
@@ -609,6 +618,7 @@ fn render(
                     "service",
                     "pid",
                     "state",
+                    "restarts",
                     "heartbeat ms",
                     "rejected",
                     "misses",

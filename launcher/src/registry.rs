@@ -15,6 +15,9 @@ pub struct Registration {
     pub pid: u32,
     pub started_unix_s: u64,
     pub run_dir: PathBuf,
+    /// Restarts so far, by service name (rewritten by the launcher at each restart).
+    #[serde(default)]
+    pub restarts: std::collections::BTreeMap<String, u32>,
 }
 
 fn now_unix() -> u64 {
@@ -23,18 +26,36 @@ fn now_unix() -> u64 {
         .map_or(0, |d| d.as_secs())
 }
 
-pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<(), String> {
+pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registration, String> {
     let r = Registration {
         mesh: id.to_string(),
         mission: mission.to_string(),
         pid: std::process::id(),
         started_unix_s: now_unix(),
         run_dir: std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()),
+        restarts: Default::default(),
     };
     std::fs::create_dir_all(id.root_dir()).map_err(|e| e.to_string())?;
-    let text = serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?;
-    std::fs::write(id.root_dir().join(FILE), text)
-        .map_err(|e| format!("{}: {e}", id.root_dir().display()))
+    write(id, &r)?;
+    Ok(r)
+}
+
+/// Writes the registration whole to a temporary file and renames it over the old one, so a
+/// reader never sees half a file.
+pub fn write(id: &MeshId, r: &Registration) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(r).map_err(|e| e.to_string())?;
+    let (tmp, path) = (
+        id.root_dir().join("launcher.json.tmp"),
+        id.root_dir().join(FILE),
+    );
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, &path))
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The registration of mesh `id` as it is now, if its launcher still runs.
+pub fn current(id: &str) -> Option<Registration> {
+    running().into_iter().find(|r| r.mesh == id)
 }
 
 fn alive(pid: u32) -> bool {

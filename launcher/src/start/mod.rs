@@ -157,7 +157,8 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // running meshes by their registration in the mesh's own folder (removed with it).
     std::fs::write(run_dir.join("mesh.id"), id.as_str())
         .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
-    crate::registry::register(&id, &mission.mission.name, &run_dir).map_err(Failure::runtime)?;
+    let registration = crate::registry::register(&id, &mission.mission.name, &run_dir)
+        .map_err(Failure::runtime)?;
     // iceoryx2's own tools read ./config/iceoryx2.toml: with this file, `iox2 service list`
     // and `iox2 node list` run from the run folder see this mission's mesh.
     let iox2 = run_dir.join("config");
@@ -165,7 +166,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     std::fs::create_dir_all(&iox2)
         .and_then(|_| std::fs::write(iox2.join("iceoryx2.toml"), iox2_config))
         .map_err(|e| Failure::runtime(format!("{}: {e}", iox2.display())))?;
-    let result = fly(&a, &mission, &id, &run_dir, &mission_file);
+    let result = fly(&a, &mission, &id, &run_dir, &mission_file, registration);
     id.remove_files();
     let summary = result?;
     std::fs::write(
@@ -220,6 +221,7 @@ fn fly(
     id: &MeshId,
     run_dir: &Path,
     mission_file: &Path,
+    mut registration: crate::registry::Registration,
 ) -> Result<serde_json::Value, Failure> {
     let dt = m.timing.dt_s.0;
     let total = (m.mission.duration_s.0 / dt).round() as u64;
@@ -340,7 +342,13 @@ fn fly(
                     "oats: {name} ended ({status}); restarting in {:?}",
                     restarting_in.unwrap_or_default()
                 ),
-                Event::Restarted { name, pid } => eprintln!("oats: {name} restarted as pid {pid}"),
+                Event::Restarted { name, pid } => {
+                    eprintln!("oats: {name} restarted as pid {pid}");
+                    *registration.restarts.entry(name.to_string()).or_default() += 1;
+                    if let Err(why) = crate::registry::write(id, &registration) {
+                        eprintln!("oats: cannot update the registration: {why}");
+                    }
+                }
                 Event::Silent { name, for_ms } => {
                     eprintln!("oats: {name} silent for {for_ms} ms: replacing it")
                 }
