@@ -172,6 +172,38 @@ fn fill_in_across_an_occlusion_of_6d_stays_within_twice_e6d() {
     );
 }
 
+/// The fill-in passes through its knots: the three control points predicted at the last
+/// observation (at +2d, +4d, +6d) and the predictions made d ticks before it (at +d, +3d, +5d).
+#[test]
+fn the_fill_in_passes_through_the_control_points_and_half_way_knots() {
+    let track = figure8(900);
+    let (start, d) = (700, D);
+    let mut p = OnlinePredictor::new(OnlineConfig::new(D, BUFFER), None);
+    let mut estimates = Vec::new();
+    for (i, z) in track.iter().enumerate() {
+        let hidden = (start..start + 6 * d).contains(&i);
+        estimates.push(p.step((!hidden).then_some(*z)));
+    }
+    let last = start - 1;
+    let (now, earlier) = (&estimates[last], &estimates[last - d]);
+    assert!(now.predicted && earlier.predicted);
+    let close = |a: nalgebra::Point2<f64>, b: nalgebra::Point2<f64>| (a - b).norm() < 1e-9;
+    for k in 0..3 {
+        let at_control = &estimates[last + 2 * (k + 1) * d];
+        assert!(
+            close(at_control.position, now.control_points[k]),
+            "+{}d",
+            2 * (k + 1)
+        );
+        let half_way = &estimates[last + (2 * k + 1) * d];
+        assert!(
+            close(half_way.position, earlier.control_points[k]),
+            "+{}d",
+            2 * k + 1
+        );
+    }
+}
+
 #[test]
 fn a_long_occlusion_keeps_predicting_with_growing_uncertainty_then_loses_the_target() {
     let track = figure8(1400);
