@@ -304,10 +304,12 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
         assert!(f["watched_median"].as_f64().unwrap() > 0.0, "{v}");
         assert!(f["median_pair_difference_pct"].as_f64().is_some(), "{v}");
     }
-    assert!(
-        v["inspector_vehicle_state_hz"][0].as_f64().unwrap() > 0.0,
-        "{v}"
-    );
+    // The inspector attached to the watched run (its rate is there when its window closed
+    // before the short mission ended).
+    assert_eq!(v["inspector_attached"], 1, "{v}");
+    if let Some(hz) = v["inspector_vehicle_state_hz"][0].as_f64() {
+        assert!(hz > 0.0, "{v}");
+    }
     let (code, _, err) = run(&["bench", "inspect", "--pairs", "0"]);
     assert_eq!(code, Some(2), "{err}");
 }

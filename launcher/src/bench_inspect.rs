@@ -37,8 +37,12 @@ struct Run {
     cpu_us_per_tick: f64,
     wall_s: f64,
     digest: String,
-    /// What the inspector saw: vehicle_state's rate, Hz (watched runs).
+    /// What the inspector saw: vehicle_state's rate, Hz (watched runs whose inspector's
+    /// window closed before the mission ended).
     seen_hz: Option<f64>,
+    /// Watched runs: whether the inspector attached (its snapshot, or the mesh ended while it
+    /// was attached — a run shorter than expected).
+    attached: bool,
 }
 
 /// The attached inspector's window, as a share of the mission's expected wall time.
@@ -120,18 +124,24 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
             out.status.code()
         ))
     })?;
-    let seen_hz = match inspector {
+    let (seen_hz, attached) = match inspector {
         Some(i) => {
             let out = i.finish().map_err(Failure::runtime)?;
-            let snap: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|_| {
-                Failure::runtime(
-                    "the inspector printed no snapshot: the mission ended before its window \
-                     (raise --duration)",
-                )
-            })?;
-            snap["topics"]["vehicle_state"]["rate_hz"].as_f64()
+            match serde_json::from_slice::<serde_json::Value>(&out.stdout) {
+                Ok(snap) => (snap["topics"]["vehicle_state"]["rate_hz"].as_f64(), true),
+                Err(_) => {
+                    let why = String::from_utf8_lossy(&out.stderr);
+                    if !why.contains("ended while attached") {
+                        return Err(Failure::runtime(format!(
+                            "the inspector did not attach: {}",
+                            why.trim()
+                        )));
+                    }
+                    (None, true)
+                }
+            }
         }
-        None => None,
+        None => (None, false),
     };
     let num = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
     Ok(Run {
@@ -143,6 +153,7 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
         wall_s: num("wall_s"),
         digest: summary["digest"].as_str().unwrap_or("").to_string(),
         seen_hz,
+        attached,
     })
 }
 
@@ -169,7 +180,8 @@ fn attach(dir: &Path, window: f64) -> Result<ChildGuard, Failure> {
     let mut cmd = oats()?;
     cmd.args(["inspect", &id, "--once", "--json", "--window"])
         .arg(format!("{window:.3}"))
-        .stdout(Stdio::piped());
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
     Ok(ChildGuard::new(cmd.spawn().map_err(Failure::runtime)?))
 }
 
@@ -280,6 +292,7 @@ fn report(a: &InspectBenchArgs, alone: &[Run], watched: &[Run]) -> Result<(), Fa
             "pairs": a.pairs, "duration_s": a.duration,
             "ticks_per_s": rate.json(), "cpu_us_per_tick": cpu.json(),
             "inspector_vehicle_state_hz": seen,
+            "inspector_attached": watched.iter().filter(|r| r.attached).count(),
             "digests_equal": digests_equal,
         });
         println!("{v}");
@@ -333,6 +346,7 @@ mod tests {
             wall_s: 1.0,
             digest: String::new(),
             seen_hz: None,
+            attached: false,
         }
     }
 
