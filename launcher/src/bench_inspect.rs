@@ -4,9 +4,10 @@
 //! Pairs of the same mission (same seed) run one after the other: one alone, one with
 //! `oats inspect --once` attached from its first ticks for most of its run. The order
 //! alternates within pairs (alone first, then watched first) so that drift on this noisy VM
-//! hits both alike. Reported: every run's ticks/s, the medians, the median of the per-pair
-//! differences, the spread of the runs alone (the noise a difference must exceed to count),
-//! and whether every digest matched.
+//! hits both alike. Reported for ticks/s and for CPU time per tick: every run, the medians,
+//! the per-pair differences with their median and their mean (with a 95 % interval), the
+//! spread of the runs alone (the noise a difference must exceed to count); and whether every
+//! digest matched.
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
