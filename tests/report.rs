@@ -50,10 +50,13 @@ fn start_writes_the_report_and_each_plot_shows_the_flight() {
     assert!(map.contains(r#"class="path PPB""#) && map.contains(r#"class="target""#));
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
-        md.contains("![map.svg](map.svg)") && md.contains("| outcome | \"completed\" |"),
+        md.contains("![map.svg](map.svg)") && md.contains("| outcome | completed |"),
         "{md}"
     );
     assert!(!md.contains("truncated"));
+    // Tables of the summary are flattened, numbers shown at a readable precision.
+    assert!(md.contains("| latency.end_to_end | {p50_us: "), "{md}");
+    assert!(md.contains("| restarts.planner | 0 |"), "{md}");
 }
 
 #[test]

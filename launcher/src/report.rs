@@ -405,9 +405,14 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     );
     if let Some(serde_json::Value::Object(m)) = &summary {
         md.push_str("| field | value |\n|---|---|\n");
-        for (k, v) in m {
-            if !v.is_object() {
-                let _ = writeln!(md, "| {k} | {v} |");
+        // Scalars and lists first, then each table of the summary (latency, CPU, restarts…)
+        // flattened as `table.field`; numbers to a readable precision.
+        for (k, v) in m.iter().filter(|(_, v)| !v.is_object()) {
+            let _ = writeln!(md, "| {k} | {} |", readable(v));
+        }
+        for (k, v) in m.iter().filter(|(_, v)| v.is_object()) {
+            for (field, value) in v.as_object().into_iter().flatten() {
+                let _ = writeln!(md, "| {k}.{field} | {} |", readable(value));
             }
         }
         md.push('\n');
@@ -419,4 +424,52 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     std::fs::write(&p, md).map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
     written.push(p);
     Ok(written)
+}
+
+/// A summary value for the report's table: numbers to four significant digits, strings bare,
+/// lists and tables as compact JSON of such numbers.
+fn readable(v: &serde_json::Value) -> String {
+    use serde_json::Value;
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x != 0.0 && (x.abs() >= 1e5 || x.abs() < 1e-3) {
+                format!("{x:.3e}")
+            } else {
+                let digits = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
+                format!("{x:.digits$}")
+            }
+        }
+        Value::String(s) => s.clone(),
+        Value::Array(items) => format!(
+            "[{}]",
+            items.iter().map(readable).collect::<Vec<_>>().join(", ")
+        ),
+        Value::Object(m) => format!(
+            "{{{}}}",
+            m.iter()
+                .map(|(k, v)| format!("{k}: {}", readable(v)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        other => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::readable;
+    use serde_json::json;
+
+    #[test]
+    fn summary_values_read_at_four_significant_digits() {
+        assert_eq!(readable(&json!(0.5153185236569001)), "0.5153");
+        assert_eq!(readable(&json!(4711.827108142616)), "4712");
+        assert_eq!(readable(&json!(2.5888327157430018)), "2.589");
+        assert_eq!(readable(&json!(1.5e-5)), "1.500e-5");
+        assert_eq!(readable(&json!(12)), "12");
+        assert_eq!(readable(&json!("completed")), "completed");
+        assert_eq!(readable(&json!([1.23456, 7])), "[1.235, 7]");
+        assert_eq!(readable(&json!({"p50_us": 97.0912})), "{p50_us: 97.09}");
+    }
 }
