@@ -109,6 +109,19 @@ mod tests {
         Planner::new(World::new(obstacles), config).unwrap()
     }
 
+    /// The viewpoint at 10 m for a target at the origin, offset (-5, -5), seen from `from`.
+    fn watch(p: &Planner, from: Point3<f64>) -> Viewpoint {
+        viewpoint(
+            p,
+            Point2::origin(),
+            0.3,
+            Vector2::new(-5.0, -5.0),
+            10.0,
+            from,
+        )
+        .unwrap()
+    }
+
     fn building(x: f64, y: f64, height: f64) -> BoxObstacle {
         BoxObstacle::new([x, y], [8.0, 6.0], height, 0.0)
     }
@@ -116,15 +129,7 @@ mod tests {
     #[test]
     fn the_configured_offset_when_it_is_usable() {
         let p = planner(vec![building(30.0, 30.0, 10.0)]);
-        let v = viewpoint(
-            &p,
-            Point2::origin(),
-            0.3,
-            Vector2::new(-5.0, -5.0),
-            10.0,
-            Point3::new(0.0, -20.0, 10.0),
-        )
-        .unwrap();
+        let v = watch(&p, Point3::new(0.0, -20.0, 10.0));
         assert_eq!(v.choice, Choice::Offset);
         assert_eq!(v.position, Point3::new(-5.0, -5.0, 10.0));
         assert!(v.line_of_sight);
@@ -134,15 +139,7 @@ mod tests {
     fn an_offset_inside_a_building_is_turned_away_from_it() {
         // The building covers the configured viewpoint (-5, -5) at 10 m.
         let p = planner(vec![building(-5.0, -5.0, 12.0)]);
-        let v = viewpoint(
-            &p,
-            Point2::origin(),
-            0.3,
-            Vector2::new(-5.0, -5.0),
-            10.0,
-            Point3::new(20.0, 0.0, 10.0),
-        )
-        .unwrap();
+        let v = watch(&p, Point3::new(20.0, 0.0, 10.0));
         assert_eq!(v.choice, Choice::Turned);
         assert!(p.check_goal(&v.position).is_ok());
         assert!(v.line_of_sight);
@@ -158,15 +155,7 @@ mod tests {
         let p = planner(vec![wall]);
         let configured = Point3::new(-5.0, -5.0, 10.0);
         assert!(p.check_goal(&configured).is_ok());
-        let v = viewpoint(
-            &p,
-            Point2::origin(),
-            0.3,
-            Vector2::new(-5.0, -5.0),
-            10.0,
-            configured,
-        )
-        .unwrap();
+        let v = watch(&p, configured);
         assert_eq!(v.choice, Choice::Turned);
         assert!(v.line_of_sight);
     }

@@ -67,16 +67,8 @@ pub fn sse(net: &Net, data: &Dataset) -> f64 {
 /// The sum of squared errors, keeping every sample's activations in `out` (so the next
 /// epoch's normal equations need no second forward pass).
 pub fn sse_keeping(net: &Net, data: &Dataset, out: &mut Vec<Activations>) -> f64 {
-    out.clear();
-    let mut sum = 0.0;
-    for (x, t) in data.inputs.iter().zip(&data.targets) {
-        let a = net.activations(x);
-        sum += (0..OUTPUTS)
-            .map(|k| (a.output[k] - t[k]).powi(2))
-            .sum::<f64>();
-        out.push(a);
-    }
-    sum
+    // Unbounded: tansig outputs lie in [−1, 1], so the sum never reaches infinity.
+    forward_keeping(net, data, out, f64::INFINITY)
 }
 
 /// As [`sse_keeping`], but gives up — `None` — as soon as the sum reaches `limit`: a
@@ -88,6 +80,15 @@ pub fn sse_keeping_below(
     out: &mut Vec<Activations>,
     limit: f64,
 ) -> Option<f64> {
+    let sum = forward_keeping(net, data, out, limit);
+    // A NaN sum (a diverged step) never counts as lower.
+    (sum < limit).then_some(sum)
+}
+
+/// The forward pass over `data` keeping the activations; it stops once the sum of squared
+/// errors reaches `limit` (and `out` then holds only the samples before).
+#[inline]
+fn forward_keeping(net: &Net, data: &Dataset, out: &mut Vec<Activations>, limit: f64) -> f64 {
     out.clear();
     let mut sum = 0.0;
     for (x, t) in data.inputs.iter().zip(&data.targets) {
@@ -96,12 +97,11 @@ pub fn sse_keeping_below(
             .map(|k| (a.output[k] - t[k]).powi(2))
             .sum::<f64>();
         if sum >= limit {
-            return None;
+            return sum;
         }
         out.push(a);
     }
-    // A NaN sum (a diverged step) never counts as lower.
-    (sum < limit).then_some(sum)
+    sum
 }
 
 /// (JᵀJ, Jᵀe, sum of squared errors) with J = ∂o/∂w and e = o − t.
