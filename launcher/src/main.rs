@@ -11,12 +11,15 @@ mod inspect;
 mod plan_cmd;
 mod predict_cmd;
 mod probe;
+mod random_town;
 mod registry;
 mod replay;
 mod report;
 mod service;
 mod start;
+mod sweep;
 mod track_cmd;
+mod world_cmd;
 
 use clap::{Parser, Subcommand};
 use exit::Failure;
@@ -52,6 +55,12 @@ enum Command {
     Train(predict_cmd::TrainArgs),
     /// Run the trajectory predictor (or a Kalman baseline) over a recorded track (paper §IV)
     Predict(predict_cmd::PredictArgs),
+    /// Fly a batch of lockstep missions over many seeds (or random towns): a line per flight
+    /// and an aggregate
+    Sweep(sweep::SweepArgs),
+    /// Make worlds and missions
+    #[command(subcommand)]
+    World(world_cmd::WorldCommand),
     /// Check a mission or world file and print it with every default filled in
     Config(config_cmd::ConfigArgs),
     /// Benchmarks of the mesh
@@ -85,6 +94,8 @@ fn main() {
         Command::Train(args) => predict_cmd::train(args),
         Command::Predict(args) => predict_cmd::predict(args),
         Command::Config(args) => config_cmd::run(args),
+        Command::Sweep(args) => sweep::run(args),
+        Command::World(cmd) => world_cmd::run(cmd),
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),
         Command::Service(cmd) => service::run(cmd),

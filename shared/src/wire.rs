@@ -165,6 +165,22 @@ wire_code!(
 );
 
 wire_code!(
+    /// Why the AFCS bridge's safety guard replaced the command the path asked for.
+    Intervention {
+        /// The command is the path's.
+        None = 0 => "none",
+        /// Less horizontal speed, to stop in time.
+        Slow = 1 => "slow",
+        /// No horizontal speed.
+        Stop = 2 => "stop",
+        /// A climb, to clear a box.
+        Climb = 3 => "climb",
+        /// Inside the required clearance already: the move that gets away fastest.
+        Escape = 4 => "escape",
+    }
+);
+
+wire_code!(
     /// The processes of the mesh.
     ServiceId {
         Plant = 0 => "plant",
@@ -295,7 +311,8 @@ pub struct AfcsCommand {
     pub header: Header,
     /// [`CommandMode`] code.
     pub mode: u32,
-    pub _reserved: u32,
+    /// [`Intervention`] code: whether (and why) the safety guard replaced the command.
+    pub intervention: u32,
     /// Commanded velocity, m/s.
     pub velocity: Vec3,
     /// Commanded yaw rate, rad/s.
@@ -305,6 +322,9 @@ pub struct AfcsCommand {
 impl AfcsCommand {
     pub fn mode(&self) -> Option<CommandMode> {
         CommandMode::from_code(self.mode)
+    }
+    pub fn intervention(&self) -> Option<Intervention> {
+        Intervention::from_code(self.intervention)
     }
 }
 
@@ -443,6 +463,7 @@ impl Validate for AfcsCommand {
     fn validate(&self) -> Result<(), Invalid> {
         self.header.validate()?;
         code("mode", self.mode, CommandMode::COUNT)?;
+        code("intervention", self.intervention, Intervention::COUNT)?;
         finite("velocity", &self.velocity.floats())?;
         finite("yaw_rate", &[self.yaw_rate])
     }

@@ -1,26 +1,48 @@
-//! The AFCS bridge process: waypoints to velocity commands within the vehicle's limits, and
-//! a fail-safe hover when the setpoints or the state go stale.
+//! The AFCS bridge process: waypoints to velocity commands within the vehicle's limits, every
+//! command checked by the safety guard (and the gust flown out), and a fail-safe hover when
+//! the setpoints or the state go stale.
 
-use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{keep_newest, plant, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
+use oats_afcs_bridge::guard::{guard, GuardParams};
+use oats_afcs_bridge::gust::GustObserver;
+use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_afcs_bridge::{command, BridgeParams, Decision};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, PlannerSetpointTopic, VehicleStateTopic};
 use oats_shared::wire::{
-    AfcsCommand, CommandMode, Header, PlannerSetpoint, ServiceId, Vec3, VehicleState,
+    AfcsCommand, CommandMode, Header, Intervention, PlannerSetpoint, ServiceId, Vec3, VehicleState,
 };
 use oats_shared::ReaderKind;
 
+/// Longest guard prediction, seconds (a stop from full speed takes ~3 s here).
+const GUARD_HORIZON_S: f64 = 8.0;
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let m = &ctx.mission;
+    let response = plant::params(&m.plant);
+    let dt = m.timing.dt_s.0;
     let params = BridgeParams {
         max_speed: m.plant.max_speed_mps.0,
         max_climb: m.plant.max_climb_mps.0,
         arrival_radius: m.afcs.arrival_radius_m.0,
         stale_after: m.afcs.stale_after_s.0,
         gain: 1.5,
+        braking: 0.5 * m.plant.max_accel_mps2.0,
     };
+    let world = m.world.world();
+    let lockstep = m.timing.speed.0 == 0.0;
+    let guard_params = m.afcs.guard.then_some(GuardParams {
+        response,
+        required: m.planner.safety_margin.0 + m.afcs.guard_buffer_m.0,
+        // In real time a command may be flown one tick longer than meant (it arrives late).
+        reaction_s: if lockstep { dt } else { 2.0 * dt },
+        dt,
+        horizon_s: GUARD_HORIZON_S,
+    });
+    let mut nav = NavFilter::new(DEFAULT_GAIN);
+    let mut gusts = GustObserver::new(response);
     let control = ctx.control()?;
     let states = ctx
         .mesh
@@ -62,7 +84,14 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Continue);
         }
         svc.current = sp.header;
-        let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
+        let ground_velocity = Vector3::from(s.gps_velocity);
+        let here = nav.update(
+            s.header.tick,
+            Point3::from(Vector3::from(s.gps_position)),
+            ground_velocity,
+            dt,
+        );
+        let gust = gusts.update(s.header.tick, ground_velocity, dt);
         let waypoints: Vec<Point3<f64>> = sp
             .waypoints()
             .iter()
@@ -74,11 +103,25 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             ..Default::default()
         };
         match command(&params, &here, &waypoints, age, 0.0) {
-            Decision::Track(v) => {
+            Decision::Track(wanted) => {
+                let (ground, intervention) = match &guard_params {
+                    Some(g) => {
+                        let v = guard(&world, g, &here, &ground_velocity, &wanted);
+                        (v.velocity, v.intervention)
+                    }
+                    None => (wanted, Intervention::None),
+                };
+                // Fly the gust out: the AFCS flies its command plus the air's motion.
+                let flown = response.limit(&(ground - gust));
                 cmd.mode = CommandMode::Track.code();
-                cmd.velocity = Vec3::new(v.x, v.y, v.z);
+                cmd.velocity = Vec3::from(flown);
+                cmd.intervention = intervention.code();
+                gusts.commanded(flown);
             }
-            Decision::Hover(_) => cmd.mode = CommandMode::Hover.code(),
+            Decision::Hover(_) => {
+                cmd.mode = CommandMode::Hover.code();
+                gusts.commanded(Vector3::zeros());
+            }
         }
         let h = commands.publish(cmd)?;
         cache.store(k, AfcsCommand { header: h, ..cmd });

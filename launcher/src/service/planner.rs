@@ -3,7 +3,8 @@
 
 use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
-use nalgebra::{Point2, Point3, Vector2};
+use nalgebra::{Point2, Point3, Vector2, Vector3};
+use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::MissionKind;
@@ -45,6 +46,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     // The camera footprint at cruise altitude, less a fifth for overlap.
     let footprint = 0.8 * cruise * (m.camera.fov_deg.0.to_radians() / 2.0).tan();
     let dt = m.timing.dt_s.0;
+    let mut nav = NavFilter::new(DEFAULT_GAIN);
     let inputs = [
         Input::new(&control),
         Input::new(&states),
@@ -72,7 +74,12 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Continue);
         }
         svc.current = e.header;
-        let here = Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z);
+        let here = nav.update(
+            s.header.tick,
+            Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z),
+            Vector3::from(s.gps_velocity),
+            dt,
+        );
         if fixed_goal.is_none() {
             // Where to look: the estimate, or, once the target is lost, a point moving along
             // the search pattern round it.
@@ -118,10 +125,13 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                         *slot = Vec3::new(p.x, p.y, p.z);
                     }
                     if w.points.is_empty() {
-                        // At the goal (or stuck): hold here.
+                        // At the goal: hold it; stuck: hold here.
                         sp.waypoint_count = 1;
-                        sp.waypoints[0] =
-                            Vec3::new(here.x, here.y, here.z.max(cruise.min(here.z + 1.0)));
+                        sp.waypoints[0] = if w.at_goal {
+                            Vec3::new(g.x, g.y, g.z)
+                        } else {
+                            Vec3::new(here.x, here.y, here.z.max(cruise.min(here.z + 1.0)))
+                        };
                     }
                 }
                 Err(err) => {

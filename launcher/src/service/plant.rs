@@ -20,10 +20,9 @@ use std::path::Path;
 /// Ticks the plant may run ahead of the recorder.
 pub const RECORDER_WINDOW: u64 = 200;
 
-pub fn run(ctx: Context) -> Result<(), Failure> {
-    let m = &ctx.mission;
-    let p = &m.plant;
-    let params = PlantParams {
+/// The plant's parameters as the mission gives them.
+pub fn params(p: &oats_shared::config::PlantConfig) -> PlantParams {
+    PlantParams {
         max_speed: p.max_speed_mps.0,
         max_climb: p.max_climb_mps.0,
         max_accel: p.max_accel_mps2.0,
@@ -32,7 +31,13 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         gust_std: p.gust_std_mps.0,
         gust_tau: 2.0,
         gps_noise: p.gps_noise_m.0,
-    };
+    }
+}
+
+pub fn run(ctx: Context) -> Result<(), Failure> {
+    let m = &ctx.mission;
+    let p = &m.plant;
+    let params = params(p);
     let dt = m.timing.dt_s.0;
     let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
     let start = Point3::from(p.start.0);

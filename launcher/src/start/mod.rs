@@ -12,7 +12,9 @@ use oats_shared::config::MissionConfig;
 use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{ControlCommand, EstimateMode, Header, MissionControl, ServiceId};
+use oats_shared::wire::{
+    ControlCommand, EstimateMode, Header, Intervention, MissionControl, ServiceId,
+};
 use oats_shared::{Mesh, MeshId, ReaderKind};
 use record::{mean, quantile, Recorder};
 use std::path::{Path, PathBuf};
@@ -197,13 +199,19 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 
 fn print_summary(s: &serde_json::Value, run_dir: &Path) {
     println!(
-        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {:.2} m; digest {}",
+        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {:.2} m (margin {:.2}); safety interventions {}; OOB ticks {}; digest {}",
         s["outcome"].as_str().unwrap_or("?"),
         s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
         100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
         s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
-        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0), s["digest"].as_str().unwrap_or("")
+        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0),
+        s["safety_margin_m"].as_f64().unwrap_or(0.0),
+        s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
+        s["oob_ticks"], s["digest"].as_str().unwrap_or("")
     );
+    if let Some(why) = s["failure"].as_str() {
+        println!("failed: {why}");
+    }
     println!("run folder: {}", run_dir.display());
 }
 
@@ -423,20 +431,35 @@ fn fly(
         && rec
             .last_estimate
             .is_some_and(|e| e.mode() == Some(EstimateMode::Lost));
+    let margin = m.planner.safety_margin.0;
+    let goal_distance = m.mission.goal.zip(rec.last_state).map(|(g, s)| {
+        (Point3::from(g.0) - Point3::from(nalgebra::Vector3::from(s.true_position))).norm()
+    });
+    let verdict = Verdict {
+        collisions: rec.collisions,
+        min_clearance: rec.min_clearance,
+        margin,
+        goal: goal_distance
+            .filter(|_| m.mission.kind == oats_shared::config::MissionKind::Goto)
+            .map(|d| (d, m.planner.goal_tolerance.0)),
+        lost,
+    };
     let outcome = if interrupted {
         "interrupted"
-    } else if completed && rec.collisions == 0 && !lost {
-        "completed"
-    } else {
-        if failure.is_none() {
-            failure = Some(if rec.collisions > 0 {
-                format!("{} ticks inside a box", rec.collisions)
-            } else {
-                "target lost for good".into()
-            });
-        }
+    } else if !completed {
         "failed"
+    } else {
+        match verdict.failure() {
+            None => "completed",
+            Some(why) => {
+                failure = Some(why);
+                "failed"
+            }
+        }
     };
+    if outcome == "failed" && failure.is_none() {
+        failure = verdict.failure();
+    }
     let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
     let est = rec.last_estimate;
     let lat =
@@ -501,12 +524,54 @@ fn fly(
         }).collect::<serde_json::Map<_, _>>(),
         "mesh": id.to_string(),
         "final_position": rec.last_state.map(|s| [s.true_position.x, s.true_position.y, s.true_position.z]),
-        "goal_distance_m": m.mission.goal.zip(rec.last_state).map(|(g, s)| {
-            ((g.0[0] - s.true_position.x).powi(2) + (g.0[1] - s.true_position.y).powi(2) + (g.0[2] - s.true_position.z).powi(2)).sqrt()
-        }),
+        "goal_distance_m": goal_distance,
+        "safety_margin_m": margin,
+        "margin_broken": rec.min_clearance < margin,
+        "safety_interventions": Intervention::ALL.iter().filter(|i| **i != Intervention::None)
+            .map(|i| (i.name().to_string(), serde_json::json!(rec.interventions.get(i.name()).copied().unwrap_or(0))))
+            .collect::<serde_json::Map<_, _>>(),
+        "oob_ticks": rec.oob_ticks,
+        "climbs": rec.climbs,
+        "max_altitude_m": finite_or_null(rec.max_altitude),
+        "reacquisitions": rec.reacquisitions,
+        "longest_search_s": rec.longest_search as f64 * dt,
         "flight_log_records": rec.records(),
         "digest": rec.digest(),
     }))
+}
+
+/// What decides a finished flight's outcome, whatever else it did.
+struct Verdict {
+    collisions: u64,
+    min_clearance: f64,
+    margin: f64,
+    /// A go-to mission's final distance from its goal, and the tolerance.
+    goal: Option<(f64, f64)>,
+    /// A track mission that ended with its target lost.
+    lost: bool,
+}
+
+impl Verdict {
+    /// Why the flight failed, or `None` when it did what it was for.
+    fn failure(&self) -> Option<String> {
+        if self.collisions > 0 {
+            return Some(format!("{} ticks inside a box", self.collisions));
+        }
+        if self.min_clearance < self.margin {
+            return Some(format!(
+                "broke the safety margin: came to {:.3} m of a box (margin {:.3} m)",
+                self.min_clearance, self.margin
+            ));
+        }
+        if let Some((d, tol)) = self.goal {
+            if d > tol {
+                return Some(format!(
+                    "ended {d:.3} m from the goal (goal_tolerance {tol:.3} m)"
+                ));
+            }
+        }
+        self.lost.then(|| "target lost for good".into())
+    }
 }
 
 fn progress(rec: &Recorder, tick: u64, dt: f64) {

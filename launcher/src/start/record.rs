@@ -78,6 +78,16 @@ pub struct Recorder {
     pub unflushed: u64,
     /// The newest heartbeat of each service (by service code).
     pub heartbeats: BTreeMap<u32, Heartbeat>,
+    /// Commands the AFCS bridge's safety guard replaced, by reason.
+    pub interventions: BTreeMap<&'static str, u64>,
+    /// Ticks the planner flew the obstacle-overfly behaviour, and how often it entered it.
+    pub oob_ticks: u64,
+    pub climbs: u64,
+    pub max_altitude: f64,
+    /// Times a lost target was seen again, and the longest search, in ticks.
+    pub reacquisitions: u64,
+    pub longest_search: u64,
+    current_search: u64,
 }
 
 /// A copy of `bytes` with the wall-clock and per-process header fields zeroed (origin,
@@ -122,6 +132,13 @@ impl Recorder {
             last_command_tick: None,
             unflushed: 0,
             heartbeats: BTreeMap::new(),
+            interventions: BTreeMap::new(),
+            oob_ticks: 0,
+            climbs: 0,
+            max_altitude: f64::NEG_INFINITY,
+            reacquisitions: 0,
+            longest_search: 0,
+            current_search: 0,
         })
     }
 
@@ -159,6 +176,7 @@ impl Recorder {
             if clearance <= 0.0 {
                 self.collisions += 1;
             }
+            self.max_altitude = self.max_altitude.max(p.z);
             self.last_state = Some(*s);
         }
         Ok(())
@@ -205,6 +223,17 @@ impl Recorder {
                     _ => {}
                 }
             }
+            if e.mode() == Some(EstimateMode::Lost) {
+                self.current_search += 1;
+                self.longest_search = self.longest_search.max(self.current_search);
+            } else {
+                if self.current_search > 0 && e.mode() == Some(EstimateMode::Observing) {
+                    self.reacquisitions += 1;
+                }
+                if e.mode() == Some(EstimateMode::Observing) {
+                    self.current_search = 0;
+                }
+            }
             // Control points are predictions only from a model that saw the target now.
             if e.mode() == Some(EstimateMode::Observing) && e.model_generation > 0 {
                 for (k, p) in e.control_points.iter().enumerate() {
@@ -242,6 +271,12 @@ impl Recorder {
     pub fn setpoint(&mut self, p: &PlannerSetpoint) -> Result<(), String> {
         if self.log(p)? {
             self.chains.entry(p.header.tick).or_default().setpoint = p.header.publish_ns;
+            if p.behaviour() == Some(Behaviour::Oob) {
+                self.oob_ticks += 1;
+                if self.last_setpoint.and_then(|l| l.behaviour()) != Some(Behaviour::Oob) {
+                    self.climbs += 1;
+                }
+            }
             self.last_setpoint = Some(*p);
         }
         Ok(())
@@ -250,6 +285,9 @@ impl Recorder {
     pub fn command(&mut self, c: &AfcsCommand) -> Result<(), String> {
         if self.log(c)? {
             let k = c.header.tick;
+            if let Some(i) = c.intervention().filter(|i| *i != Intervention::None) {
+                *self.interventions.entry(i.name()).or_default() += 1;
+            }
             if let Some(ch) = self.chains.remove(&k) {
                 let us = |a: u64, b: u64| {
                     if a >= b && b > 0 {

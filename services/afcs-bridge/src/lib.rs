@@ -1,6 +1,17 @@
 //! `oats-afcs-bridge`: turns the planner's waypoints into the velocity command the AFCS flies,
-//! and fails safe — hover — when the setpoints or the vehicle state go stale, as PX4 does when
-//! offboard control is lost. Pure: the caller says how old its inputs are.
+//! keeps every command safe, and fails safe — hover — when the setpoints or the vehicle state
+//! go stale, as PX4 does when offboard control is lost. Pure: the caller says how old its
+//! inputs are.
+//!
+//! - [`command`]: path following (this file);
+//! - [`navigation`]: the position the bridge and the planner fly from (GPS smoothed by the
+//!   measured velocity);
+//! - [`gust`]: the gust the AFCS does not fly out, observed so the bridge can;
+//! - [`guard`]: the last-line check that no command's next seconds enter the safety margin.
+
+pub mod guard;
+pub mod gust;
+pub mod navigation;
 
 use nalgebra::{Point3, Vector3};
 
@@ -15,6 +26,9 @@ pub struct BridgeParams {
     pub stale_after: f64,
     /// Proportional gain from position error to velocity, 1/s.
     pub gain: f64,
+    /// Deceleration the follower plans to stop with at the end of the path, m/s² (less than
+    /// the vehicle's limit: its velocity lag eats into the braking distance).
+    pub braking: f64,
 }
 
 /// What the bridge decided.
@@ -45,7 +59,8 @@ pub fn command(
     };
     let remaining = last - position;
     if remaining.norm() < p.arrival_radius {
-        return Decision::Track(Vector3::zeros());
+        // Hold the end of the path: a position loop, so gusts do not carry the vehicle off.
+        return Decision::Track(remaining * p.gain);
     }
     // Direction: towards the first waypoint beyond the arrival radius, so the helicopter
     // follows the planned path instead of cutting across to its end (the straight line to the
@@ -56,7 +71,10 @@ pub fn command(
         .find(|w| (*w - position).norm() > p.arrival_radius)
         .unwrap_or(last);
     let dir = (next - position).normalize();
-    let mut v = dir * (remaining.norm() * p.gain);
+    // Fast enough to get on, slow enough to stop where the path ends (v² = 2·a·s along it).
+    let to_go = path_length(position, waypoints);
+    let speed = (remaining.norm() * p.gain).min((2.0 * p.braking * to_go).sqrt());
+    let mut v = dir * speed;
     let h = v.xy().norm();
     if h > p.max_speed {
         v.x *= p.max_speed / h;
@@ -64,6 +82,17 @@ pub fn command(
     }
     v.z = v.z.clamp(-p.max_climb, p.max_climb);
     Decision::Track(v)
+}
+
+/// Length of the path from `position` through every waypoint.
+fn path_length(position: &Point3<f64>, waypoints: &[Point3<f64>]) -> f64 {
+    let mut at = *position;
+    let mut length = 0.0;
+    for w in waypoints {
+        length += (w - at).norm();
+        at = *w;
+    }
+    length
 }
 
 #[cfg(test)]
@@ -76,6 +105,7 @@ mod tests {
         arrival_radius: 0.3,
         stale_after: 0.5,
         gain: 1.5,
+        braking: 100.0,
     };
 
     #[test]
@@ -93,7 +123,8 @@ mod tests {
         let here = [Point3::new(0.1, 0.0, 0.0)];
         assert_eq!(
             command(&P, &Point3::origin(), &here, 0.0, 0.0),
-            Decision::Track(Vector3::zeros())
+            Decision::Track(Vector3::new(0.1 * 1.5, 0.0, 0.0)),
+            "within the arrival radius it holds the path's end"
         );
     }
 

@@ -25,6 +25,39 @@ pub struct PlantParams {
     pub gps_noise: f64,
 }
 
+impl PlantParams {
+    /// A velocity command limited to what the AFCS accepts: horizontal speed, climb rate.
+    pub fn limit(&self, command: &Vector3<f64>) -> Vector3<f64> {
+        let mut v = *command;
+        let h = v.xy().norm();
+        if h > self.max_speed {
+            let f = self.max_speed / h;
+            v.x *= f;
+            v.y *= f;
+        }
+        v.z = v.z.clamp(-self.max_climb, self.max_climb);
+        v
+    }
+
+    /// The AFCS's velocity response over `dt`: a first-order lag towards the limited command,
+    /// its change bounded by the acceleration limit. The plant flies it; the AFCS bridge
+    /// predicts with it (the vehicle's response model, as an autopilot's companion knows it).
+    pub fn velocity_response(
+        &self,
+        velocity: &Vector3<f64>,
+        command: &Vector3<f64>,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let target = self.limit(command);
+        let mut dv = (target - velocity) * (dt / self.velocity_tau).min(1.0);
+        let max_dv = self.max_accel * dt;
+        if dv.norm() > max_dv {
+            dv *= max_dv / dv.norm();
+        }
+        velocity + dv
+    }
+}
+
 /// The helicopter's true state and its GPS measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
@@ -160,28 +193,14 @@ impl Plant {
 
     /// Limits a command to what the AFCS accepts.
     pub fn limit(&self, c: &Command) -> Vector3<f64> {
-        let mut v = c.velocity;
-        let h = v.xy().norm();
-        if h > self.params.max_speed {
-            let f = self.params.max_speed / h;
-            v.x *= f;
-            v.y *= f;
-        }
-        v.z = v.z.clamp(-self.params.max_climb, self.params.max_climb);
-        v
+        self.params.limit(&c.velocity)
     }
 
     /// Advances `dt` seconds under command `c`.
     pub fn step(&mut self, c: &Command, dt: f64) {
         let p = self.params;
-        let target = self.limit(c);
         let s = &mut self.state;
-        let mut dv = (target - s.velocity) * (dt / p.velocity_tau).min(1.0);
-        let max_dv = p.max_accel * dt;
-        if dv.norm() > max_dv {
-            dv *= max_dv / dv.norm();
-        }
-        s.velocity += dv;
+        s.velocity = p.velocity_response(&s.velocity, &c.velocity, dt);
         s.yaw_rate += (c.yaw_rate - s.yaw_rate) * (dt / p.yaw_tau).min(1.0);
         s.yaw = (s.yaw + s.yaw_rate * dt).rem_euclid(std::f64::consts::TAU);
         // Gauss-Markov gusts: exact discretisation of dg = -g/τ dt + σ√(2/τ) dW.

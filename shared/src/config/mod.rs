@@ -375,6 +375,13 @@ pub struct AfcsConfig {
     pub arrival_radius_m: Positive,
     /// Setpoints older than this (simulated seconds) make the bridge hover.
     pub stale_after_s: Positive,
+    /// The last-line safety guard: no command whose next seconds (flown for a tick, then
+    /// braking or braking while climbing, at the vehicle's limits) would come closer to a box
+    /// than `planner.safety_margin + guard_buffer_m`. Off only to measure what it does.
+    pub guard: bool,
+    /// What the guard keeps beyond the safety margin for what its prediction does not know
+    /// (navigation error, the gusts to come), metres.
+    pub guard_buffer_m: NonNegative,
 }
 
 impl Default for AfcsConfig {
@@ -382,6 +389,8 @@ impl Default for AfcsConfig {
         AfcsConfig {
             arrival_radius_m: Positive(0.3),
             stale_after_s: Positive(0.5),
+            guard: true,
+            guard_buffer_m: NonNegative(0.1),
         }
     }
 }
