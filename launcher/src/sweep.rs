@@ -280,7 +280,11 @@ pub fn flight(
 ) -> Flight {
     let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
     let u = |k: &str| s[k].as_u64().unwrap_or(0);
-    let min_clearance = f("min_clearance_m");
+    // No box in the world: nothing to come close to (older builds wrote -1).
+    let min_clearance = match s["min_clearance_m"].as_f64() {
+        Some(c) if c >= 0.0 => c,
+        _ => f64::INFINITY,
+    };
     let interventions = match &s["safety_interventions"] {
         serde_json::Value::Object(m) => m.values().filter_map(|v| v.as_u64()).sum(),
         v => v.as_u64().unwrap_or(0),
@@ -310,11 +314,15 @@ pub fn flight(
 
 fn line(f: &Flight) -> String {
     format!(
-        "seed {:5}  {:10}  collisions {:3}  min clearance {:6.2} m (margin {:.2}){}  visible {:3.0} %  E6d {}  interventions {:4}  oob {:5}  {:5.0} ticks/s{}",
+        "seed {:5}  {:10}  collisions {:3}  min clearance {:>6} m (margin {:.2}){}  visible {:3.0} %  E6d {}  interventions {:4}  oob {:5}  {:5.0} ticks/s{}",
         f.seed,
         f.outcome,
         f.collisions,
-        f.min_clearance_m,
+        if f.min_clearance_m.is_finite() {
+            format!("{:.2}", f.min_clearance_m)
+        } else {
+            "-".into()
+        },
         f.safety_margin_m,
         if f.margin_broken { " BROKEN" } else { "" },
         100.0 * f.visible_fraction,

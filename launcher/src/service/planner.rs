@@ -5,9 +5,10 @@ use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
+use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
 use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
-use oats_shared::config::MissionKind;
+use oats_shared::config::{MissionKind, PlannerConfig};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -16,13 +17,23 @@ use oats_shared::wire::{
 };
 use oats_shared::ReaderKind;
 
-/// Speed along the search spiral, m/s, and its starting radius, m.
-const SEARCH_SPEED: f64 = 4.0;
+/// Radius of the searched disc when a search starts, metres.
 const SEARCH_R0: f64 = 3.0;
+/// Ticks between two choices of the search point (it is held in between).
+const SEARCH_EVERY: u64 = 10;
+
+/// The planner's settings in flight: the path keeps the safety margin plus twice the AFCS
+/// guard's buffer — one buffer is the guard's own reserve, the other keeps ordinary tracking
+/// errors from waking the guard — so the guard watches the path instead of fighting it.
+pub fn planning_config(m: &oats_shared::config::MissionConfig) -> PlannerConfig {
+    let mut c = m.planner;
+    c.safety_margin.0 += 2.0 * m.afcs.guard_buffer_m.0;
+    c
+}
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let m = &ctx.mission;
-    let planner = Planner::new(m.world.world(), m.planner)
+    let planner = Planner::new(m.world.world(), planning_config(m))
         .map_err(|e| Failure::usage(format!("{}: {e}", ctx.args.mission.display())))?;
     let cruise = m.planner.cruise_altitude.0;
     let fixed_goal = match m.mission.kind {
@@ -42,9 +53,19 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let mut cache: TickCache<PlannerSetpoint> = TickCache::new();
     let (mut state, mut estimate): (Option<VehicleState>, Option<TargetEstimate>) = (None, None);
     let mut goal: Option<Point3<f64>> = fixed_goal;
-    let mut lost_since: Option<u64> = None;
-    // The camera footprint at cruise altitude, less a fifth for overlap.
-    let footprint = 0.8 * cruise * (m.camera.fov_deg.0.to_radians() / 2.0).tan();
+    let mut hidden_ticks: u64 = 0;
+    let mut last_seen = LastSeen::default();
+    let mut search: Option<(u64, SearchPoint)> = None;
+    let search_params = SearchParams {
+        min_altitude: cruise,
+        max_altitude: m.mission.search_max_altitude_m.0.max(cruise),
+        fov: m.camera.fov_deg.0.to_radians(),
+        target_height: oats_tracker::camera::CAR_TOP_M,
+        target_speed: m.target.speed_mps.0,
+        initial_radius: SEARCH_R0,
+    };
+    // The predictor's fill-in is trusted for 6d ticks (its farthest control point).
+    let trusted_ticks = 6 * m.predictor.delay as u64;
     let dt = m.timing.dt_s.0;
     let mut nav = NavFilter::new(DEFAULT_GAIN);
     let inputs = [
@@ -81,34 +102,48 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             dt,
         );
         if fixed_goal.is_none() {
-            // Where to look: the estimate, or, once the target is lost, a point moving along
-            // the search pattern round it.
-            let mut centre = Point2::new(e.position.x, e.position.y);
-            if e.mode() == Some(EstimateMode::Lost) {
-                // Search (paper ref. [2]): an Archimedean spiral r = r0 + b·θ round the last
-                // estimate, flown at a constant `SEARCH_SPEED`, its turns `footprint` apart so
-                // the camera's footprint sweeps the ground without gaps.
-                let since = *lost_since.get_or_insert(k);
-                let travelled = (k - since) as f64 * dt * SEARCH_SPEED;
-                let b = footprint / std::f64::consts::TAU;
-                let theta = ((SEARCH_R0 * SEARCH_R0 + 2.0 * b * travelled).sqrt() - SEARCH_R0) / b;
-                let r = SEARCH_R0 + b * theta;
-                centre += Vector2::new(theta.cos(), theta.sin()) * r;
-            } else {
-                lost_since = None;
+            let seen = matches!(
+                e.mode(),
+                Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
+            );
+            hidden_ticks = if seen { 0 } else { hidden_ticks + 1 };
+            let target = Point2::new(e.position.x, e.position.y);
+            if seen {
+                last_seen.see(k, target, dt);
             }
-            // Watch from the tracking offset, turned round the target where that point is
-            // inside a building's envelope or has no line of sight; with no viewpoint that can
-            // be planned to at all, keep the last goal.
-            if let Some(v) = viewpoint(
-                inc.planner(),
-                centre,
-                oats_tracker::camera::CAR_TOP_M,
-                Vector2::from(m.mission.tracking_offset.0),
-                cruise,
-                here,
-            ) {
-                goal = Some(v.position);
+            if hidden_ticks > trusted_ticks {
+                // Hidden longer than the prediction holds: search the area it can have reached
+                // since it was last seen.
+                let unseen_s = hidden_ticks as f64 * dt;
+                let due = search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
+                if due {
+                    let centre = last_seen.expected(unseen_s).unwrap_or(target);
+                    if let Some(p) =
+                        search_point(inc.planner(), &search_params, centre, unseen_s, &here)
+                    {
+                        search = Some((k, p));
+                    }
+                }
+                if let Some((_, p)) = search {
+                    inc.set_cruise(Some(p.position.z));
+                    goal = Some(p.position);
+                }
+            } else {
+                search = None;
+                inc.set_cruise(None);
+                // Watch from the tracking offset, turned round the target where that point is
+                // inside a building's envelope or has no line of sight; with no viewpoint that
+                // can be planned to at all, keep the last goal.
+                if let Some(v) = viewpoint(
+                    inc.planner(),
+                    target,
+                    oats_tracker::camera::CAR_TOP_M,
+                    Vector2::from(m.mission.tracking_offset.0),
+                    cruise,
+                    here,
+                ) {
+                    goal = Some(v.position);
+                }
             }
         }
         let mut sp = PlannerSetpoint {
@@ -145,4 +180,33 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// Where the target was last seen and how it was moving then.
+#[derive(Default)]
+struct LastSeen {
+    at: Option<(u64, Point2<f64>)>,
+    velocity: Vector2<f64>,
+}
+
+/// How long the last velocity is followed before the search centre stops moving, seconds.
+const CARRY_S: f64 = 2.0;
+
+impl LastSeen {
+    fn see(&mut self, tick: u64, p: Point2<f64>, dt: f64) {
+        if let Some((k, q)) = self.at {
+            if tick > k {
+                let v = (p - q) / ((tick - k) as f64 * dt);
+                // Smoothed over ~10 ticks: the observations are noisy.
+                self.velocity += (v - self.velocity) * 0.1;
+            }
+        }
+        self.at = Some((tick, p));
+    }
+
+    /// The centre of the reachable area `unseen_s` seconds after the last sighting.
+    fn expected(&self, unseen_s: f64) -> Option<Point2<f64>> {
+        self.at
+            .map(|(_, p)| p + self.velocity * unseen_s.min(CARRY_S))
+    }
 }

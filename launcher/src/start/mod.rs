@@ -204,7 +204,7 @@ fn print_summary(s: &serde_json::Value, run_dir: &Path) {
         s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
         100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
         s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
-        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(0.0),
+        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(f64::INFINITY),
         s["safety_margin_m"].as_f64().unwrap_or(0.0),
         s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
         s["oob_ticks"], s["digest"].as_str().unwrap_or("")
@@ -509,7 +509,8 @@ fn fly(
         "running_E6d": est.map_or(0.0, |e| e.running_error[2]),
         "retrains": est.map_or(0, |e| e.model_generation.saturating_sub(1)),
         "collisions": rec.collisions,
-        "min_clearance_m": if rec.min_clearance.is_finite() { rec.min_clearance } else { -1.0 },
+        // A world without boxes has no clearance to speak of: null.
+        "min_clearance_m": finite_or_null(rec.min_clearance),
         "restarts": services.iter().map(|(k, v)| (k.clone(), v["restarts"].clone())).collect::<serde_json::Map<_, _>>(),
         "deadline_misses": services.iter().map(|(k, v)| (k.clone(), v["deadline_misses"].clone())).collect::<serde_json::Map<_, _>>(),
         "latency": {

@@ -18,9 +18,10 @@
 //!
 //! When the wanted command is not safe, the guard takes the safe candidate nearest to it:
 //! slower (3/4, 1/2, 1/4, none of its horizontal speed), climbing, or both — each an
-//! [`Intervention`]. When none is safe (a gust already pushed the vehicle inside `required`),
-//! it takes the candidate whose prediction stays farthest from the boxes, moving away from the
-//! nearest one among them ([`Intervention::Escape`]).
+//! [`Intervention`]. A vehicle that a gust already pushed inside `required` is held to "no
+//! closer than now" instead (so it can climb, slide along the wall or leave). When no
+//! candidate is safe, the guard takes the one whose prediction stays farthest from the boxes,
+//! moving away from the nearest one among them ([`Intervention::Escape`]).
 
 use nalgebra::{Point3, Vector2, Vector3};
 use oats_plant::PlantParams;
@@ -68,9 +69,20 @@ pub fn guard(
     wanted: &Vector3<f64>,
 ) -> Verdict {
     let wanted = g.response.limit(wanted);
-    let predict = |c: &Vector3<f64>| worst_clearance(world, g, position, velocity, c);
+    // Inside the required clearance already (a gust put it there), a command is safe when
+    // no predicted point comes closer than the vehicle is now: it may climb, slide along a
+    // wall or leave, and cannot creep in.
+    let now = world.clearance(position);
+    let inside = now < g.required;
+    let required = if inside { now - 1e-9 } else { g.required };
+    let measure = if inside {
+        Measure::Points
+    } else {
+        Measure::Bound
+    };
+    let predict = |c: &Vector3<f64>| worst_clearance(world, g, position, velocity, c, measure);
     let nominal = predict(&wanted);
-    if nominal >= g.required {
+    if nominal >= required {
         return Verdict {
             velocity: wanted,
             intervention: Intervention::None,
@@ -82,7 +94,7 @@ pub fn guard(
     let mut best = (wanted, nominal);
     for c in candidates {
         let worst = predict(&c);
-        if worst >= g.required {
+        if worst >= required {
             return Verdict {
                 velocity: c,
                 intervention: classify(&wanted, &c),
@@ -146,6 +158,16 @@ fn away_from_boxes(world: &World, p: &Point3<f64>) -> Option<Vector2<f64>> {
     (grad.norm() > 1e-9 && grad.iter().all(|v| v.is_finite())).then(|| grad.normalize())
 }
 
+/// How a predicted step's clearance is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Measure {
+    /// A lower bound over the whole segment flown: the clearance at its middle less half its
+    /// length (clearance changes by at most the distance moved).
+    Bound,
+    /// The clearance at the end of each step.
+    Points,
+}
+
 /// The smallest clearance of command `c` flown for the reaction time and then the better of
 /// the two contingencies (see the module docs).
 pub fn worst_clearance(
@@ -154,6 +176,7 @@ pub fn worst_clearance(
     position: &Point3<f64>,
     velocity: &Vector3<f64>,
     c: &Vector3<f64>,
+    measure: Measure,
 ) -> f64 {
     let mut p = *position;
     let mut v = *velocity;
@@ -161,12 +184,14 @@ pub fn worst_clearance(
     let mut t = 0.0;
     while t < g.reaction_s - 1e-12 {
         let step = g.dt.min(g.reaction_s - t);
-        worst = worst.min(advance(world, g, &mut p, &mut v, c, step));
+        worst = worst.min(advance(world, g, &mut p, &mut v, c, step, measure));
         t += step;
     }
-    let brake = contingency(world, g, p, v, &Vector3::zeros(), t, |v| v.norm());
+    let stop = |v: &Vector3<f64>| v.norm();
+    let brake = contingency(world, g, (p, v), &Vector3::zeros(), t, stop, measure);
     let climb = Vector3::new(0.0, 0.0, g.response.max_climb);
-    let climbing = contingency(world, g, p, v, &climb, t, |v| v.xy().norm());
+    let level = |v: &Vector3<f64>| v.xy().norm();
+    let climbing = contingency(world, g, (p, v), &climb, t, level, measure);
     worst.min(brake.max(climbing))
 }
 
@@ -175,22 +200,21 @@ pub fn worst_clearance(
 fn contingency(
     world: &World,
     g: &GuardParams,
-    mut p: Point3<f64>,
-    mut v: Vector3<f64>,
+    (mut p, mut v): (Point3<f64>, Vector3<f64>),
     command: &Vector3<f64>,
     mut t: f64,
     speed: impl Fn(&Vector3<f64>) -> f64,
+    measure: Measure,
 ) -> f64 {
     let mut worst = f64::INFINITY;
     while t < g.horizon_s && speed(&v) >= STOPPED {
-        worst = worst.min(advance(world, g, &mut p, &mut v, command, g.dt));
+        worst = worst.min(advance(world, g, &mut p, &mut v, command, g.dt, measure));
         t += g.dt;
     }
     worst
 }
 
-/// One prediction step; the clearance of the segment flown, bounded from below by the
-/// clearance at its end less half its length (clearance changes by at most the distance moved).
+/// One prediction step; its clearance taken as `measure` says.
 fn advance(
     world: &World,
     g: &GuardParams,
@@ -198,6 +222,7 @@ fn advance(
     v: &mut Vector3<f64>,
     command: &Vector3<f64>,
     dt: f64,
+    measure: Measure,
 ) -> f64 {
     *v = g.response.velocity_response(v, command, dt);
     let before = *p;
@@ -209,7 +234,10 @@ fn advance(
     }
     let moved = *p - before;
     let mid = before + moved * 0.5;
-    world.clearance(&mid) - moved.norm() * 0.5
+    match measure {
+        Measure::Bound => world.clearance(&mid) - moved.norm() * 0.5,
+        Measure::Points => world.clearance(p),
+    }
 }
 
 #[cfg(test)]
@@ -307,8 +335,10 @@ mod tests {
             let mut p = Point3::new(x, y, z);
             let mut v = g.response.limit(&Vector3::new(vx, vy, 0.0));
             // Only starts from which some contingency is safe: the guard's promise.
-            prop_assume!(worst_clearance(&world, &g, &p, &v, &Vector3::zeros()) >= g.required
-                || worst_clearance(&world, &g, &p, &v, &Vector3::new(0.0, 0.0, 3.0)) >= g.required);
+            let safe = |c: Vector3<f64>| {
+                worst_clearance(&world, &g, &p, &v, &c, Measure::Bound) >= g.required
+            };
+            prop_assume!(safe(Vector3::zeros()) || safe(Vector3::new(0.0, 0.0, 3.0)));
             let wanted = Vector3::new(wx, wy, wz);
             for _ in 0..200 {
                 let verdict = guard(&world, &g, &p, &v, &wanted);

@@ -8,7 +8,8 @@
 //! - [`planner`]: the PPB/OOB state machine, offline ([`Planner::plan`]) and incremental
 //!   ([`IncrementalPlanner`]);
 //! - [`plot`]: the SVG of a plan (top view with potential contours, side view);
-//! - [`viewpoint`]: where to fly to keep a ground target in view.
+//! - [`viewpoint`]: where to fly to keep a ground target in view;
+//! - [`target_search`]: where to look for a target hidden longer than its prediction holds.
 
 pub mod overfly;
 pub mod planner;
@@ -16,6 +17,7 @@ pub mod plot;
 pub mod potential;
 pub mod progress;
 pub mod search;
+pub mod target_search;
 pub mod viewpoint;
 
 pub use planner::{IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints};

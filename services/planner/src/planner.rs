@@ -102,6 +102,9 @@ impl Plan {
 #[derive(Debug, Clone)]
 pub struct PlanState {
     pub position: Point3<f64>,
+    /// The altitude the path-planning behaviour flies at (the configured cruise altitude,
+    /// unless the incremental planner is told otherwise: a search flies higher).
+    pub cruise: f64,
     pub behaviour: Behaviour,
     pub overflights: u32,
     overfly: Option<Overfly>,
@@ -190,11 +193,11 @@ impl Planner {
         self.config.step.0
     }
 
-    fn rules(&self) -> OverflyRules<'_> {
+    fn rules(&self, cruise: f64) -> OverflyRules<'_> {
         OverflyRules {
             field: &self.field,
             mu: self.config.overfly_factor.0,
-            cruise: self.cruise(),
+            cruise,
             margin: self.config.safety_margin.0,
             step: self.step_len(),
         }
@@ -225,10 +228,15 @@ impl Planner {
         }
         Ok(PlanState {
             position: start,
+            cruise: self.cruise(),
             behaviour: Behaviour::Ppb,
             overflights: 0,
             overfly: None,
-            progress: ProgressMonitor::new(self.config.progress_window as usize, self.step_len()),
+            progress: ProgressMonitor::new(
+                self.config.progress_window as usize,
+                self.step_len(),
+                self.config.radius.0 + self.config.goal_tolerance.0,
+            ),
             scratch: Scratch::default(),
         })
     }
@@ -259,8 +267,8 @@ impl Planner {
                     Some(snap)
                 } else if at_goal_xy {
                     self.vertical_towards(&p, goal.z)
-                } else if (p.z - self.cruise()).abs() > ALT_EPS {
-                    self.vertical_towards(&p, self.cruise())
+                } else if (p.z - s.cruise).abs() > ALT_EPS {
+                    self.vertical_towards(&p, s.cruise)
                 } else {
                     let search = Search {
                         field: &self.field,
@@ -295,15 +303,15 @@ impl Planner {
         s.position = q;
         match s.behaviour {
             Behaviour::Ppb => {
-                s.progress.record(q);
-                if s.progress.trapped() && !at_goal_xy {
+                s.progress.record(q, goal2);
+                if s.progress.trapped() && !at_goal_xy && self.blocked(&q, goal) {
                     self.enter_overfly(s);
                 }
             }
             Behaviour::Oob => {
-                let rules = self.rules();
+                let rules = self.rules(s.cruise);
                 let o = s.overfly.expect("OOB has an overfly");
-                if rules.passed(&o, &q, &goal2) && (q.z - self.cruise()).abs() <= ALT_EPS {
+                if rules.passed(&o, &q, &goal2) && (q.z - s.cruise).abs() <= ALT_EPS {
                     s.behaviour = Behaviour::Ppb;
                     s.overfly = None;
                     s.progress.reset();
@@ -311,6 +319,14 @@ impl Planner {
             }
         }
         Step::Moved
+    }
+
+    /// Whether a box stands between `p` and the goal: the straight line at `p`'s altitude
+    /// comes within the safety margin of one. Only then is a lack of progress a trap to climb
+    /// out of (§III-D); without a box in the way, the potential field finds the way round.
+    fn blocked(&self, p: &Point3<f64>, goal: &Point3<f64>) -> bool {
+        let level = Point3::new(goal.x, goal.y, p.z);
+        !segment_clear(&self.world, p, &level, self.config.safety_margin.0)
     }
 
     fn enter_overfly(&self, s: &mut PlanState) {
@@ -333,7 +349,7 @@ impl Planner {
     }
 
     fn overfly_step(&self, s: &mut PlanState, goal: &Point2<f64>) -> Option<Point3<f64>> {
-        let rules = self.rules();
+        let rules = self.rules(s.cruise);
         let p = s.position;
         let o = s.overfly.as_mut()?;
         let dx = goal.x - p.x;
@@ -417,6 +433,7 @@ impl Planner {
 pub struct IncrementalPlanner {
     planner: Planner,
     state: Option<PlanState>,
+    cruise: f64,
 }
 
 /// The waypoints ahead and the behaviour that chose them.
@@ -430,6 +447,7 @@ pub struct Waypoints {
 impl IncrementalPlanner {
     pub fn new(planner: Planner) -> Self {
         IncrementalPlanner {
+            cruise: planner.cruise(),
             planner,
             state: None,
         }
@@ -447,6 +465,16 @@ impl IncrementalPlanner {
         self.state.as_ref().map_or(0, |s| s.overflights)
     }
 
+    /// Flies the path-planning behaviour at `altitude` from now on (a search climbs to see
+    /// farther); `None` returns to the configured cruise altitude.
+    pub fn set_cruise(&mut self, altitude: Option<f64>) {
+        let cruise = altitude.unwrap_or(self.planner.cruise());
+        if let Some(s) = &mut self.state {
+            s.cruise = cruise;
+        }
+        self.cruise = cruise;
+    }
+
     /// Up to `count` waypoints from the vehicle's `position` towards `goal`. The first step is
     /// kept as the planner's progress; the rest are a look-ahead that is planned again next time.
     pub fn update(
@@ -462,7 +490,11 @@ impl IncrementalPlanner {
                 s.position = position;
                 s
             }
-            None => self.planner.start(position)?,
+            None => {
+                let mut s = self.planner.start(position)?;
+                s.cruise = self.cruise;
+                s
+            }
         };
         let mut ahead = state.clone();
         let mut points = Vec::with_capacity(count);

@@ -178,6 +178,9 @@ pub struct MissionSection {
     /// Where the helicopter keeps itself relative to the target in a track mission, `[dx, dy]`
     /// metres: an offset makes the camera look at an angle, so buildings can hide the target.
     pub tracking_offset: Point<2>,
+    /// Highest altitude a search for a hidden target climbs to (its camera footprint grows
+    /// with altitude), metres.
+    pub search_max_altitude_m: Positive,
 }
 
 impl Default for MissionSection {
@@ -189,6 +192,7 @@ impl Default for MissionSection {
             seed: 1,
             goal: None,
             tracking_offset: Point([0.0, 0.0]),
+            search_max_altitude_m: Positive(30.0),
         }
     }
 }

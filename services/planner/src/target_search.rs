@@ -1,0 +1,262 @@
+//! Where to look for a target that has been hidden longer than its prediction can be trusted.
+//!
+//! The target is somewhere in a disc round where it was last seen, carried a little along
+//! its last velocity (the caller's `centre`); the disc widens at the target's speed with the
+//! time it has been unseen: the reachable area.
+//! The search flies to the point from which the camera sees most of that disc:
+//! - **altitude**: the camera's footprint (altitude · tan(fov/2)) should cover the disc, so the
+//!   search climbs as the disc grows, up to `max_altitude`; from higher up, the line of sight
+//!   also clears more buildings;
+//! - **position**: candidate points over the disc are scored by the share of ground points of
+//!   the disc they see (inside the footprint, no building in the line of sight — the camera's
+//!   own model), so the helicopter moves round the buildings that could hide the target;
+//! - once the disc outgrows the footprint at `max_altitude`, the candidates sweep round it:
+//!   the centre of the scored area walks an Archimedean spiral whose turns are a footprint
+//!   apart (paper ref. [2]), so the whole reachable area is covered in turn.
+//!
+//! Pure: the caller gives the time.
+
+use crate::planner::Planner;
+use nalgebra::{Point2, Point3, Vector2};
+
+/// Search settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchParams {
+    /// Altitude the search starts from (the cruise altitude), metres.
+    pub min_altitude: f64,
+    /// Highest altitude the search climbs to, metres.
+    pub max_altitude: f64,
+    /// The camera's full field of view, radians.
+    pub fov: f64,
+    /// Height of the target's visible top, metres.
+    pub target_height: f64,
+    /// How fast the target may drive away while unseen, m/s.
+    pub target_speed: f64,
+    /// Radius of the disc when the search starts, metres.
+    pub initial_radius: f64,
+}
+
+/// Where the search flies now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchPoint {
+    pub position: Point3<f64>,
+    /// Radius of the disc searched, metres.
+    pub radius: f64,
+    /// Share of the disc's sample points seen from `position`.
+    pub coverage: f64,
+}
+
+/// Candidate points per ring (and rings) over the disc.
+const CANDIDATE_DIRECTIONS: usize = 8;
+const CANDIDATE_RINGS: [f64; 3] = [0.0, 0.35, 0.7];
+/// Ground sample points per ring (and rings) of the disc.
+const SAMPLE_DIRECTIONS: usize = 12;
+const SAMPLE_RINGS: [f64; 3] = [0.0, 0.5, 1.0];
+/// How far ahead of the disc's growth the altitude is chosen, seconds (a climb takes time).
+const CLIMB_LEAD_S: f64 = 4.0;
+/// Speed of the scored area's centre along the sweep spiral, m/s.
+const SWEEP_SPEED: f64 = 4.0;
+
+/// The footprint radius at `altitude`.
+pub fn footprint(params: &SearchParams, altitude: f64) -> f64 {
+    altitude.max(0.0) * (params.fov / 2.0).tan()
+}
+
+/// Radius of the disc the target may be in, `unseen_s` seconds after the prediction ran out.
+pub fn radius(params: &SearchParams, unseen_s: f64) -> f64 {
+    params.initial_radius + params.target_speed * unseen_s.max(0.0)
+}
+
+/// Whether a camera at `camera` sees ground point `target` (footprint and line of sight).
+fn sees(
+    planner: &Planner,
+    params: &SearchParams,
+    camera: &Point3<f64>,
+    target: &Point2<f64>,
+) -> bool {
+    if (camera.xy() - target).norm() > footprint(params, camera.z) {
+        return false;
+    }
+    let t = Point3::new(target.x, target.y, params.target_height);
+    !planner.world().blocks(camera, &t)
+}
+
+/// The search point `unseen_s` seconds into a search round `centre`, for a helicopter at
+/// `from`. `None` when no candidate can be planned to.
+pub fn search_point(
+    planner: &Planner,
+    params: &SearchParams,
+    centre: Point2<f64>,
+    unseen_s: f64,
+    from: &Point3<f64>,
+) -> Option<SearchPoint> {
+    let r = radius(params, unseen_s);
+    // Climb for the disc as it will be once the climb is done, not as it is.
+    let ahead = radius(params, unseen_s + CLIMB_LEAD_S);
+    let altitude =
+        (ahead / (params.fov / 2.0).tan()).clamp(params.min_altitude, params.max_altitude);
+    let reach = footprint(params, altitude);
+    // The area scored: the whole disc while the footprint covers it, else a footprint-sized
+    // patch that sweeps the disc along a spiral from its centre.
+    let (area_centre, area_radius) = if reach >= r {
+        (centre, r)
+    } else {
+        // Seconds since the disc outgrew the footprint.
+        let since = unseen_s - (reach - params.initial_radius) / params.target_speed.max(1e-9);
+        let offset = spiral(reach, since.max(0.0) * SWEEP_SPEED);
+        let rim = r - reach;
+        let offset = if offset.norm() > rim {
+            offset * (rim / offset.norm())
+        } else {
+            offset
+        };
+        (centre + offset, reach)
+    };
+    let samples: Vec<Point2<f64>> =
+        ring_points(area_centre, area_radius, &SAMPLE_RINGS, SAMPLE_DIRECTIONS);
+    ring_points(
+        area_centre,
+        area_radius,
+        &CANDIDATE_RINGS,
+        CANDIDATE_DIRECTIONS,
+    )
+    .into_iter()
+    .map(|c| Point3::new(c.x, c.y, altitude))
+    .filter(|p| planner.check_goal(p).is_ok())
+    .map(|p| {
+        let seen = samples
+            .iter()
+            .filter(|s| sees(planner, params, &p, s))
+            .count();
+        let coverage = seen as f64 / samples.len() as f64;
+        // Nearer points win ties: a tenth of the coverage per disc radius of travel.
+        let score = coverage - 0.1 * (p.xy() - from.xy()).norm() / area_radius.max(1.0);
+        (
+            score,
+            SearchPoint {
+                position: p,
+                radius: r,
+                coverage,
+            },
+        )
+    })
+    .max_by(|a, b| a.0.total_cmp(&b.0))
+    .map(|(_, s)| s)
+}
+
+/// Points on rings (shares of `radius`) round `centre`, the centre once.
+fn ring_points(
+    centre: Point2<f64>,
+    radius: f64,
+    rings: &[f64],
+    directions: usize,
+) -> Vec<Point2<f64>> {
+    let mut out = Vec::with_capacity(rings.len() * directions);
+    for &share in rings {
+        if share == 0.0 {
+            out.push(centre);
+            continue;
+        }
+        for k in 0..directions {
+            let a = std::f64::consts::TAU * (k as f64 + 0.5 * share) / directions as f64;
+            out.push(centre + Vector2::new(a.cos(), a.sin()) * (share * radius));
+        }
+    }
+    out
+}
+
+/// The offset after `travelled` metres along an Archimedean spiral r = (spacing/2π)·θ.
+fn spiral(spacing: f64, travelled: f64) -> Vector2<f64> {
+    let b = spacing / std::f64::consts::TAU;
+    // Arc length of r = bθ is ≈ bθ²/2 for the turns that matter here.
+    let theta = (2.0 * travelled / b.max(1e-9)).sqrt();
+    let r = b * theta;
+    Vector2::new(theta.cos(), theta.sin()) * r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oats_shared::config::PlannerConfig;
+    use oats_shared::world::{BoxObstacle, World};
+
+    fn params() -> SearchParams {
+        SearchParams {
+            min_altitude: 10.0,
+            max_altitude: 30.0,
+            fov: 110f64.to_radians(),
+            target_height: 0.3,
+            target_speed: 2.0,
+            initial_radius: 3.0,
+        }
+    }
+
+    fn planner(world: World) -> Planner {
+        let c = PlannerConfig {
+            safety_margin: oats_shared::config::Positive(1.5),
+            step: oats_shared::config::Positive(0.4),
+            radius: oats_shared::config::Positive(2.0),
+            cruise_altitude: oats_shared::config::Positive(10.0),
+            ..PlannerConfig::default()
+        };
+        Planner::new(world, c).unwrap()
+    }
+
+    #[test]
+    fn the_search_climbs_as_the_disc_widens_up_to_its_ceiling() {
+        let p = planner(World::default());
+        let at = |t: f64| {
+            search_point(
+                &p,
+                &params(),
+                Point2::origin(),
+                t,
+                &Point3::new(0.0, 0.0, 10.0),
+            )
+            .unwrap()
+        };
+        let (early, later, late) = (at(0.0), at(8.0), at(60.0));
+        assert!(early.position.z >= 10.0 && early.position.z < later.position.z);
+        assert!(later.position.z > early.position.z);
+        assert_eq!(late.position.z, 30.0);
+        // In open ground the whole disc is seen while the footprint covers it.
+        assert_eq!(later.coverage, 1.0);
+        assert!(footprint(&params(), later.position.z) >= later.radius - 1e-9);
+    }
+
+    #[test]
+    fn a_building_that_hides_part_of_the_disc_moves_the_helicopter() {
+        // A tall block just east of the centre: from straight above the centre its far side is
+        // in the building's shadow at a low altitude, so a better point is off-centre.
+        let world = World::new(vec![BoxObstacle::new([6.0, 0.0], [4.0, 16.0], 14.0, 0.0)]);
+        let p = planner(world);
+        let s = search_point(
+            &p,
+            &params(),
+            Point2::origin(),
+            2.0,
+            &Point3::new(0.0, 0.0, 10.0),
+        )
+        .unwrap();
+        let above = Point3::new(0.0, 0.0, s.position.z);
+        let samples = ring_points(Point2::origin(), s.radius, &SAMPLE_RINGS, SAMPLE_DIRECTIONS);
+        let seen_above = samples
+            .iter()
+            .filter(|t| sees(&p, &params(), &above, t))
+            .count() as f64
+            / samples.len() as f64;
+        assert!(s.coverage >= seen_above, "{s:?} vs {seen_above}");
+        assert!(p.check_goal(&s.position).is_ok());
+    }
+
+    #[test]
+    fn past_the_ceiling_the_search_sweeps_the_disc() {
+        let p = planner(World::default());
+        let from = Point3::new(0.0, 0.0, 30.0);
+        let a = search_point(&p, &params(), Point2::origin(), 40.0, &from).unwrap();
+        let b = search_point(&p, &params(), Point2::origin(), 60.0, &from).unwrap();
+        assert!(a.radius > footprint(&params(), 30.0));
+        assert!((a.position - b.position).norm() > 5.0, "{a:?} {b:?}");
+        assert!(a.position.xy().coords.norm() <= a.radius + 1e-9);
+    }
+}
