@@ -35,7 +35,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let lockstep = m.timing.speed.0 == 0.0;
     let guard_params = m.afcs.guard.then_some(GuardParams {
         response,
-        required: m.planner.safety_margin.0 + m.afcs.guard_buffer_m.0,
+        required: m.planner.safety_margin.0 + m.guard_buffer(),
         // In real time a command may be flown one tick longer than meant (it arrives late).
         reaction_s: if lockstep { dt } else { 2.0 * dt },
         dt,

@@ -27,7 +27,7 @@ const SEARCH_EVERY: u64 = 10;
 /// errors from waking the guard — so the guard watches the path instead of fighting it.
 pub fn planning_config(m: &oats_shared::config::MissionConfig) -> PlannerConfig {
     let mut c = m.planner;
-    c.safety_margin.0 += 2.0 * m.afcs.guard_buffer_m.0;
+    c.safety_margin.0 += 2.0 * m.guard_buffer();
     c
 }
 

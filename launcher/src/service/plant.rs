@@ -31,6 +31,7 @@ pub fn params(p: &oats_shared::config::PlantConfig) -> PlantParams {
         gust_std: p.gust_std_mps.0,
         gust_tau: 2.0,
         gps_noise: p.gps_noise_m.0,
+        wind: p.wind_mps.0,
     }
 }
 

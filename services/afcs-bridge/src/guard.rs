@@ -257,6 +257,7 @@ mod tests {
                 gust_std: 0.0,
                 gust_tau: 2.0,
                 gps_noise: 0.0,
+                wind: [0.0, 0.0],
             },
             required: 1.5,
             reaction_s: 0.05,

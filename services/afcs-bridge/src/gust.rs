@@ -68,6 +68,7 @@ mod tests {
             gust_std: 0.5,
             gust_tau: 2.0,
             gps_noise: 0.15,
+            wind: [2.0, -1.0],
         };
         let dt = 0.05;
         let mut plant = Plant::new(params, Point3::new(0.0, 0.0, 10.0), 5);

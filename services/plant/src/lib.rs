@@ -2,8 +2,10 @@
 //!
 //! The AFCS tracks a commanded velocity and yaw rate with first-order lags, within limits on
 //! horizontal speed, climb rate and acceleration. Wind is a steady part the AFCS compensates
-//! plus gusts it does not (a first-order Gauss-Markov process, seeded). GPS measures the
-//! position with white noise. Pure: no IPC, no clock — the caller steps it.
+//! plus gusts it does not (a first-order Gauss-Markov process, seeded). The steady part still
+//! costs speed: `max_speed` is the top *airspeed*, so into a headwind the vehicle reaches less
+//! ground speed than it is asked for. GPS measures the position with white noise. Pure: no
+//! IPC, no clock — the caller steps it.
 
 use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
@@ -13,6 +15,7 @@ use rand_distr::{Distribution, Normal};
 /// Dynamics, wind and sensor parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantParams {
+    /// Top horizontal speed, over the ground and through the air, m/s.
     pub max_speed: f64,
     pub max_climb: f64,
     pub max_accel: f64,
@@ -23,6 +26,8 @@ pub struct PlantParams {
     /// Correlation time of the gusts, s.
     pub gust_tau: f64,
     pub gps_noise: f64,
+    /// Steady wind (east, north), m/s: compensated, but the airspeed it takes is limited.
+    pub wind: [f64; 2],
 }
 
 impl PlantParams {
@@ -39,6 +44,30 @@ impl PlantParams {
         v
     }
 
+    /// The ground velocity the AFCS can fly for a limited command: the airspeed it takes
+    /// (command less wind) is at most `max_speed`, so a headwind shortens the command.
+    pub fn through_wind(&self, command: &Vector3<f64>) -> Vector3<f64> {
+        let wind = nalgebra::Vector2::new(self.wind[0], self.wind[1]);
+        let air = command.xy() - wind;
+        if air.norm() <= self.max_speed {
+            return *command;
+        }
+        // The longest s ≤ 1 with |s·c − w| = max_speed: the command's direction, shortened.
+        let c = command.xy();
+        let (a, b, q) = (
+            c.norm_squared(),
+            -2.0 * c.dot(&wind),
+            wind.norm_squared() - self.max_speed * self.max_speed,
+        );
+        let disc = b * b - 4.0 * a * q;
+        let s = if a > 0.0 && disc >= 0.0 {
+            ((-b + disc.sqrt()) / (2.0 * a)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        Vector3::new(c.x * s, c.y * s, command.z)
+    }
+
     /// The AFCS's velocity response over `dt`: a first-order lag towards the limited command,
     /// its change bounded by the acceleration limit. The plant flies it; the AFCS bridge
     /// predicts with it (the vehicle's response model, as an autopilot's companion knows it).
@@ -48,7 +77,7 @@ impl PlantParams {
         command: &Vector3<f64>,
         dt: f64,
     ) -> Vector3<f64> {
-        let target = self.limit(command);
+        let target = self.through_wind(&self.limit(command));
         let mut dv = (target - velocity) * (dt / self.velocity_tau).min(1.0);
         let max_dv = self.max_accel * dt;
         if dv.norm() > max_dv {
@@ -245,7 +274,25 @@ mod tests {
             gust_std: 0.0,
             gust_tau: 2.0,
             gps_noise: 0.0,
+            wind: [0.0, 0.0],
         }
+    }
+
+    #[test]
+    fn a_headwind_costs_ground_speed_and_a_tailwind_none() {
+        let mut p = params();
+        p.wind = [-3.0, 0.0];
+        let east = Vector3::new(4.0, 0.0, 0.0);
+        // Into 3 m/s of wind the 4 m/s airspeed limit leaves 1 m/s over the ground.
+        assert!((p.through_wind(&east).x - 1.0).abs() < 1e-12);
+        assert_eq!(p.through_wind(&-east), -east);
+        // Across the wind: √(4² − 3²) over the ground... of the command's direction.
+        let north = Vector3::new(0.0, 4.0, 0.0);
+        let v = p.through_wind(&north);
+        assert!(
+            ((v.xy() - nalgebra::Vector2::new(-3.0, 0.0)).norm() - 4.0).abs() < 1e-9,
+            "{v}"
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 
 mod checked;
 mod error;
+pub mod flyable;
 
 pub use checked::{Finite, Fraction, NonNegative, Point, Positive, Size2};
 pub use error::ConfigError;
@@ -384,8 +385,9 @@ pub struct AfcsConfig {
     /// than `planner.safety_margin + guard_buffer_m`. Off only to measure what it does.
     pub guard: bool,
     /// What the guard keeps beyond the safety margin for what its prediction does not know
-    /// (navigation error, the gusts to come), metres.
-    pub guard_buffer_m: NonNegative,
+    /// (navigation error, the gusts to come), metres. Unset: 1.25 × what the plant's GPS noise
+    /// and gusts need (see [`flyable`]); the planner keeps twice it beyond the margin.
+    pub guard_buffer_m: Option<NonNegative>,
 }
 
 impl Default for AfcsConfig {
@@ -394,7 +396,7 @@ impl Default for AfcsConfig {
             arrival_radius_m: Positive(0.3),
             stale_after_s: Positive(0.5),
             guard: true,
-            guard_buffer_m: NonNegative(0.1),
+            guard_buffer_m: None,
         }
     }
 }
@@ -453,6 +455,15 @@ pub struct MissionConfig {
 }
 
 impl MissionConfig {
+    /// The AFCS guard's buffer beyond the safety margin, metres (`afcs.guard_buffer_m`, or
+    /// derived from the plant's noise when unset).
+    pub fn guard_buffer(&self) -> f64 {
+        self.afcs.guard_buffer_m.map_or(
+            flyable::DERIVED_BUFFER_SHARE * flyable::needed_buffer(self),
+            |b| b.0,
+        )
+    }
+
     /// Parses and checks mission TOML; `file` only names the source in errors.
     pub fn parse(file: &Path, source: &str) -> Result<Self, ConfigError> {
         let config: MissionConfig =
@@ -508,7 +519,14 @@ impl MissionConfig {
                 "a goto mission needs mission.goal = [x, y, z]",
             ));
         }
-        Ok(())
+        flyable::check(self).map_err(|(field, msg)| {
+            ConfigError::field(
+                file,
+                source,
+                field,
+                format!("cannot be flown safely: {msg}"),
+            )
+        })
     }
 }
 
@@ -578,13 +596,14 @@ mod tests {
 
     #[test]
     fn obstacles_parse_into_the_world() {
-        let c =
-            parse("[[world.obstacle]]\ncenter = [1, 2]\nsize = [3, 4]\nheight = 5\nyaw_deg = 30\n")
-                .unwrap();
+        let c = parse(
+            "[[world.obstacle]]\ncenter = [10, 20]\nsize = [3, 4]\nheight = 5\nyaw_deg = 30\n",
+        )
+        .unwrap();
         let w = c.world.world();
         assert_eq!(
             w.obstacles,
-            vec![BoxObstacle::new([1.0, 2.0], [3.0, 4.0], 5.0, 30.0)]
+            vec![BoxObstacle::new([10.0, 20.0], [3.0, 4.0], 5.0, 30.0)]
         );
     }
 
@@ -630,6 +649,22 @@ mod tests {
             (2, "predictor.retrain_max_epochs"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_mission_that_cannot_be_flown_safely_names_its_field() {
+        let e = parse("[plant]\nmax_speed_mps = 4\nwind_mps = [3.5, 0]\n").unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (3, "plant.wind_mps"), "{e}");
+        assert!(e.message.contains("cannot be flown safely"), "{e}");
+        let e = parse("[plant]\ngps_noise_m = 1.0\n[afcs]\nguard_buffer_m = 0.2\n").unwrap_err();
+        assert_eq!(e.field, "afcs.guard_buffer_m", "{e}");
+        let boxed = "[[world.obstacle]]\ncenter = [0, 0]\nsize = [4, 4]\nheight = 5\n";
+        let e = parse(&format!("[plant]\nstart = [0, 2.1, 1]\n{boxed}")).unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (2, "plant.start"), "{e}");
+        let goto = "[mission]\nkind = \"goto\"\ngoal = [2.2, 0, 1]\n[plant]\nstart = [9, 9, 1]\n";
+        let e = parse(&format!("{goto}{boxed}")).unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (3, "mission.goal"), "{e}");
+        assert!(parse(&format!("[plant]\nstart = [0, 9, 1]\n{boxed}")).is_ok());
     }
 
     #[test]
