@@ -78,10 +78,43 @@ impl BoxObstacle {
         self.distance(&Point3::new(p.x, p.y, self.height / 2.0))
     }
 
-    /// Whether the segment `a`-`b` comes closer than `margin` to the box, tested exactly
-    /// against the box enlarged by `margin` on every side (a slab test in the box's frame).
-    /// The enlarged box contains the true margin region, so `false` proves clearance.
+    /// Whether the segment `a`-`b` comes closer than `margin` to the box (exact: a point
+    /// beside a corner at `margin` is not within it, as it would be for the box enlarged by
+    /// `margin`, which [`BoxObstacle::slab_within`] tests and this refines).
     pub fn segment_within(&self, a: &Point3<f64>, b: &Point3<f64>, margin: f64) -> bool {
+        self.slab_within(a, b, margin) && (margin <= 0.0 || self.segment_distance(a, b) < margin)
+    }
+
+    /// The smallest distance from the segment `a`-`b` to the box. The distance to a convex
+    /// set is convex along a line, so a golden-section search finds its minimum.
+    pub fn segment_distance(&self, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+        let at = |t: f64| self.distance(&(a + (b - a) * t));
+        let g = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut f1, mut f2) = (at(x1), at(x2));
+        for _ in 0..60 {
+            if f1 <= f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - g * (hi - lo);
+                f1 = at(x1);
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + g * (hi - lo);
+                f2 = at(x2);
+            }
+        }
+        f1.min(f2).min(at(0.0)).min(at(1.0))
+    }
+
+    /// Whether the segment `a`-`b` enters the box enlarged by `margin` on every side (a slab
+    /// test in the box's frame). The enlarged box contains the true margin region, so `false`
+    /// proves clearance; near the corners it is conservative.
+    pub fn slab_within(&self, a: &Point3<f64>, b: &Point3<f64>, margin: f64) -> bool {
         let la = self.to_local(a);
         let lb = self.to_local(b);
         let h = self.half_extents().add_scalar(margin);
@@ -187,6 +220,17 @@ mod tests {
     }
 
     #[test]
+    fn beside_a_corner_is_clear_by_the_true_distance() {
+        // 1.3 m off both faces of a corner: 1.84 m from the box, clear of a 1.7 m margin,
+        // although inside the box enlarged by 1.7 m.
+        let b = unit_box();
+        let (p, q) = (Point3::new(2.3, 2.3, 1.0), Point3::new(2.3, 2.3, 6.0));
+        assert!(b.slab_within(&p, &q, 1.7));
+        assert!(!b.segment_within(&p, &q, 1.7));
+        assert!(b.segment_within(&p, &q, 1.9));
+    }
+
+    #[test]
     fn segment_through_a_thin_wall_is_caught() {
         let wall = BoxObstacle::new([0.0, 0.0], [0.05, 10.0], 2.0, 0.0);
         let a = Point3::new(-0.5, 0.0, 1.0);
@@ -224,6 +268,12 @@ mod tests {
             }
             if !b.segment_within(&p, &q, 0.2) {
                 prop_assert!(sampled >= 0.2 - 1e-9);
+            }
+            // Exact: the segment's distance is the sampled one (to the sampling's resolution).
+            prop_assert!((b.segment_distance(&p, &q) - sampled).abs() < 2e-3,
+                "{} vs {}", b.segment_distance(&p, &q), sampled);
+            if sampled >= 0.2 + 2e-3 {
+                prop_assert!(!b.segment_within(&p, &q, 0.2));
             }
         }
     }
