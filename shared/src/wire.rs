@@ -267,7 +267,8 @@ pub struct TargetEstimate {
     pub delay_ticks: u64,
     /// Running averages E_2d, E_4d, E_6d of the prediction error, metres.
     pub running_error: [f64; 3],
-    /// 1-sigma uncertainty of `position`, metres (grows while predicting).
+    /// 1-sigma uncertainty of `position`, metres: 0 exactly when it is an observation, and
+    /// growing while the target is hidden.
     pub uncertainty_m: f64,
 }
 

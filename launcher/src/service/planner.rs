@@ -102,10 +102,12 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             dt,
         );
         if fixed_goal.is_none() {
+            // An estimate is an observation exactly when its uncertainty is zero (a hidden
+            // target's estimate has some, in warm-up too).
             let seen = matches!(
                 e.mode(),
                 Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
-            );
+            ) && e.uncertainty_m == 0.0;
             hidden_ticks = if seen { 0 } else { hidden_ticks + 1 };
             let target = Point2::new(e.position.x, e.position.y);
             if seen {

@@ -223,16 +223,16 @@ impl Recorder {
                     _ => {}
                 }
             }
+            // An estimate is an observation exactly when its uncertainty is zero.
+            let observed = e.uncertainty_m == 0.0 && e.mode() != Some(EstimateMode::Lost);
             if e.mode() == Some(EstimateMode::Lost) {
                 self.current_search += 1;
                 self.longest_search = self.longest_search.max(self.current_search);
-            } else {
-                if self.current_search > 0 && e.mode() == Some(EstimateMode::Observing) {
+            } else if observed {
+                if self.current_search > 0 {
                     self.reacquisitions += 1;
                 }
-                if e.mode() == Some(EstimateMode::Observing) {
-                    self.current_search = 0;
-                }
+                self.current_search = 0;
             }
             // Control points are predictions only from a model that saw the target now.
             if e.mode() == Some(EstimateMode::Observing) && e.model_generation > 0 {

@@ -1,0 +1,407 @@
+//! Closed-loop safety and outcomes, flown by the real `oats` binary (every service its own
+//! process, real shared memory): the safety margin holds on the true state over random towns
+//! and seeds, a late climb over a tall wall in a tail wind stays clear, station-keeping in open
+//! ground never overflies, a target that hides in a building is found again, every mission in
+//! `configs/` meets its outcome, and `oats sweep` reports what the runs' summaries say.
+
+mod common;
+
+use common::run;
+use std::path::{Path, PathBuf};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("safety-test", name)
+}
+
+fn configs(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../configs")
+        .join(name)
+}
+
+fn json(text: &str, what: &str) -> serde_json::Value {
+    serde_json::from_str(text).unwrap_or_else(|e| panic!("{what}: {e}: {text}"))
+}
+
+/// Flies `mission` (lockstep) and returns its exit code and summary.
+fn fly(mission: &Path, name: &str, extra: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let out = scratch(name);
+    let (m, o) = (mission.to_string_lossy(), out.to_string_lossy());
+    let mut args = vec!["start", &m, "--quiet", "--json", "--out", &o];
+    args.extend_from_slice(extra);
+    let (code, stdout, stderr) = run(&args);
+    (code, json(&stdout, &format!("{name}: {stderr}")))
+}
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let p = scratch(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Asserts the flight kept its margin on the true state, within the property's 5 cm.
+fn assert_kept_margin(s: &serde_json::Value, what: &str) {
+    assert_eq!(s["collisions"], 0, "{what}: {s}");
+    let margin = s["safety_margin_m"].as_f64().unwrap();
+    if let Some(c) = s["min_clearance_m"].as_f64() {
+        assert!(
+            c >= margin - 0.05,
+            "{what}: came to {c} m (margin {margin})"
+        );
+    }
+}
+
+#[test]
+fn random_towns_keep_the_margin_in_every_flight() {
+    let out = scratch("towns");
+    let o = out.to_string_lossy();
+    let (code, stdout, stderr) = run(&[
+        "sweep",
+        "--random-towns",
+        "--seeds",
+        "1..20",
+        "--jobs",
+        "2",
+        "--json",
+        "--out",
+        &o,
+    ]);
+    let report = json(&stdout, &stderr);
+    let flights = report["flights"].as_array().unwrap();
+    assert_eq!(flights.len(), 20);
+    for f in flights {
+        assert_eq!(f["collisions"], 0, "{f}");
+        let (c, margin) = (
+            f["min_clearance_m"].as_f64().unwrap(),
+            f["safety_margin_m"].as_f64().unwrap(),
+        );
+        assert!(
+            c >= margin - 0.05,
+            "seed {}: {c} m (margin {margin})",
+            f["seed"]
+        );
+    }
+    assert_eq!(report["aggregate"]["collided"], 0);
+    assert_eq!(code, Some(0), "no flight broke its margin: {stderr}");
+}
+
+/// A wall taller than the cruise altitude across the whole way, a tail wind pushing the
+/// helicopter at it and a slow climb: the overfly must climb before it advances.
+const LATE_CLIMB: &str = r#"
+[mission]
+name = "late-climb"
+kind = "goto"
+duration_s = 90.0
+seed = 5
+goal = [40.0, 0.0, 10.0]
+
+[plant]
+start = [0.0, 0.0, 10.0]
+max_speed_mps = 6.0
+max_climb_mps = 1.0
+max_accel_mps2 = 4.0
+wind_mps = [3.0, 0.0]
+gust_std_mps = 0.3
+gps_noise_m = 0.15
+
+[target]
+behaviour = "car"
+start = [0.0, -20.0]
+
+[planner]
+step = 0.4
+radius = 2.0
+influence = 3.0
+safety_margin = 1.5
+cruise_altitude = 10.0
+goal_tolerance = 0.5
+
+[[world.obstacle]]
+center = [20.0, 0.0]
+size = [4.0, 120.0]
+height = 16.0
+"#;
+
+#[test]
+fn a_late_climb_over_a_tall_wall_in_a_tail_wind_stays_clear() {
+    // (The code before the guard flew into this wall: 1,666 ticks inside it.)
+    let (code, s) = fly(&write("late-climb.toml", LATE_CLIMB), "late-climb", &[]);
+    assert_kept_margin(&s, "late climb");
+    assert!(s["min_clearance_m"].as_f64().unwrap() >= 1.5, "{s}");
+    assert!(s["climbs"].as_u64().unwrap() >= 1, "it climbed over: {s}");
+    assert!(s["max_altitude_m"].as_f64().unwrap() > 16.0 + 1.5, "{s}");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(code, Some(0));
+}
+
+#[test]
+fn station_keeping_behind_a_slow_target_in_open_ground_never_overflies() {
+    let mission = r#"
+[mission]
+name = "station-keeping"
+kind = "track"
+duration_s = 60.0
+seed = 2
+tracking_offset = [-5.0, -5.0]
+
+[plant]
+start = [-5.0, -5.0, 10.0]
+
+[camera]
+fov_deg = 110.0
+
+[target]
+behaviour = "car"
+speed_mps = 0.5
+area_radius_m = 8.0
+
+[planner]
+step = 0.4
+radius = 2.0
+influence = 3.0
+safety_margin = 1.5
+cruise_altitude = 10.0
+goal_tolerance = 0.5
+
+[[world.obstacle]]
+center = [60.0, 0.0]
+size = [10.0, 10.0]
+height = 12.0
+"#;
+    let (code, s) = fly(&write("station.toml", mission), "station", &[]);
+    assert_eq!(s["oob_ticks"], 0, "{s}");
+    assert_eq!(s["climbs"], 0, "{s}");
+    assert!(s["max_altitude_m"].as_f64().unwrap() < 11.0, "{s}");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(code, Some(0));
+}
+
+#[test]
+fn a_target_that_drives_through_a_building_is_found_on_its_far_side() {
+    // 1.5 m/s east along y = 0 through a 30 m long building (a parking garage): hidden for
+    // 20 s, longer than the fill-in and than `lost_after_s`, then out on the far side.
+    let track = scratch("garage.csv");
+    let mut csv = String::from("t,x,y\n");
+    for i in 0..=1300 {
+        let t = i as f64 * 0.05;
+        csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
+    }
+    std::fs::write(&track, csv).unwrap();
+    let mission = format!(
+        r#"
+[mission]
+name = "garage"
+kind = "track"
+duration_s = 65.0
+seed = 4
+tracking_offset = [-5.0, -5.0]
+
+[plant]
+start = [-35.0, -5.0, 10.0]
+
+[camera]
+fov_deg = 110.0
+
+[target]
+behaviour = "replay"
+track_file = "{}"
+speed_mps = 1.5
+
+[predictor]
+lost_after_s = 8.0
+
+[planner]
+step = 0.4
+radius = 2.0
+influence = 3.0
+safety_margin = 1.5
+cruise_altitude = 10.0
+goal_tolerance = 0.5
+
+[[world.obstacle]]
+center = [5.0, 0.0]
+size = [30.0, 8.0]
+height = 5.0
+"#,
+        track.display()
+    );
+    let (code, s) = fly(&write("garage.toml", &mission), "garage", &[]);
+    assert!(
+        s["longest_occlusion_s"].as_f64().unwrap() >= 15.0,
+        "it was hidden: {s}"
+    );
+    assert!(
+        s["longest_search_s"].as_f64().unwrap() > 0.0,
+        "it was lost: {s}"
+    );
+    assert!(
+        s["reacquisitions"].as_u64().unwrap() >= 1,
+        "and found again: {s}"
+    );
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_kept_margin(&s, "garage");
+    assert_eq!(code, Some(0));
+}
+
+#[test]
+fn every_mission_in_configs_meets_its_outcome_margin_and_goal() {
+    let mut missions: Vec<PathBuf> = std::fs::read_dir(configs(""))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            text.contains("[mission]")
+        })
+        .collect();
+    missions.sort();
+    assert!(missions.len() >= 6, "{missions:?}");
+    for m in &missions {
+        let name = m.file_stem().unwrap().to_string_lossy().into_owned();
+        let (code, s) = fly(m, &name, &[]);
+        assert_eq!(s["outcome"], "completed", "{name}: {s}");
+        assert_eq!(code, Some(0), "{name}");
+        assert_kept_margin(&s, &name);
+        assert_eq!(s["margin_broken"], false, "{name}");
+        if let Some(d) = s["goal_distance_m"].as_f64() {
+            let text = std::fs::read_to_string(m).unwrap();
+            if text.contains("kind = \"goto\"") {
+                let tol = oats_shared::config::MissionConfig::load(m)
+                    .unwrap()
+                    .planner
+                    .goal_tolerance
+                    .0;
+                assert!(
+                    d <= tol,
+                    "{name}: ended {d} m from its goal (tolerance {tol})"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_go_to_mission_held_away_from_its_goal_fails() {
+    // Five simulated seconds are far too few to reach the goal: the flight is safe, ends
+    // where it is, and is not counted as done.
+    let (code, s) = fly(
+        &configs("goto-fig2a.toml"),
+        "held-away",
+        &["--duration", "5"],
+    );
+    assert_eq!(s["outcome"], "failed", "{s}");
+    assert_eq!(code, Some(1));
+    let why = s["failure"].as_str().unwrap();
+    assert!(why.contains("from the goal"), "{why}");
+    assert_eq!(s["collisions"], 0);
+}
+
+#[test]
+fn sweep_table_and_json_agree_with_the_runs_summaries() {
+    let out = scratch("sweep");
+    let o = out.to_string_lossy();
+    let (code, stdout, stderr) = run(&["sweep", "--seeds", "1..5", "--jobs", "2", "--out", &o]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    let report = json(
+        &std::fs::read_to_string(out.join("sweep.json")).unwrap(),
+        "sweep.json",
+    );
+    let flights = report["flights"].as_array().unwrap();
+    assert_eq!(flights.len(), 5);
+    let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("seed ")).collect();
+    assert_eq!(lines.len(), 5, "{stdout}");
+    let mut completed = 0;
+    for (k, f) in (1..=5).zip(flights) {
+        let s = json(
+            &std::fs::read_to_string(out.join(format!("seed-{k}/summary.json"))).unwrap(),
+            "summary",
+        );
+        assert_eq!(f["seed"], k);
+        assert_eq!(s["seed"], k);
+        for (field, key) in [
+            ("outcome", "outcome"),
+            ("collisions", "collisions"),
+            ("min_clearance_m", "min_clearance_m"),
+            ("visible_fraction", "visible_fraction"),
+            ("oob_ticks", "oob_ticks"),
+            ("ticks_per_s", "ticks_per_s"),
+        ] {
+            assert_eq!(f[field], s[key], "seed {k}: {field}");
+        }
+        let interventions: u64 = s["safety_interventions"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|v| v.as_u64().unwrap())
+            .sum();
+        assert_eq!(f["safety_interventions"], interventions);
+        let line = lines
+            .iter()
+            .find(|l| l.split_whitespace().nth(1) == Some(&k.to_string()))
+            .unwrap_or_else(|| panic!("no line for seed {k}: {stdout}"));
+        assert!(line.contains(s["outcome"].as_str().unwrap()), "{line}");
+        assert!(
+            line.contains(&format!("{:.2}", s["min_clearance_m"].as_f64().unwrap())),
+            "{line}"
+        );
+        completed += usize::from(s["outcome"] == "completed");
+    }
+    assert_eq!(report["aggregate"]["completed"], completed);
+    assert_eq!(report["aggregate"]["flights"], 5);
+    assert!(stdout.contains("5 flights:"), "{stdout}");
+}
+
+#[test]
+fn a_random_town_is_a_mission_oats_config_accepts() {
+    let file = scratch("town.toml");
+    let f = file.to_string_lossy();
+    let (code, _, err) = run(&[
+        "world",
+        "random",
+        "--seed",
+        "11",
+        "--buildings",
+        "8",
+        "--target",
+        "aversive",
+        "--out",
+        &f,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = run(&["config", &f]);
+    assert_eq!(code, Some(0), "{err}");
+    let m = oats_shared::config::MissionConfig::load(&file).unwrap();
+    assert_eq!(m.target.behaviour, "aversive");
+    assert!(
+        m.world.obstacles.iter().any(|o| o.see_through),
+        "a power line"
+    );
+    let (code, _, err) = run(&[
+        "world",
+        "random",
+        "--seed",
+        "1",
+        "--buildings",
+        "99",
+        "--out",
+        &f,
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+#[test]
+fn a_mission_that_cannot_be_flown_safely_is_refused_with_its_field() {
+    let windy = write(
+        "windy.toml",
+        "[plant]\nmax_speed_mps = 4.0\nwind_mps = [3.5, 0.0]\n",
+    );
+    let w = windy.to_string_lossy();
+    for cmd in [vec!["config", &*w], vec!["start", &*w, "--quiet"]] {
+        let (code, _, err) = run(&cmd);
+        assert_eq!(code, Some(2), "{cmd:?}: {err}");
+        assert!(
+            err.contains(":3:") && err.contains("plant.wind_mps"),
+            "{err}"
+        );
+        assert!(err.contains("cannot be flown safely"), "{err}");
+    }
+}
