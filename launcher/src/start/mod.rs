@@ -209,9 +209,6 @@ fn print_summary(s: &serde_json::Value, run_dir: &Path) {
         s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
         s["oob_ticks"], s["digest"].as_str().unwrap_or("")
     );
-    if let Some(why) = s["failure"].as_str() {
-        println!("failed: {why}");
-    }
     println!("run folder: {}", run_dir.display());
 }
 
@@ -427,10 +424,11 @@ fn fly(
     rec.flush().map_err(Failure::runtime)?;
     let interrupted = exit == LoopExit::Shutdown;
     // Losing the target fails a track mission only; a go-to mission does not follow it.
-    let lost = m.mission.kind == oats_shared::config::MissionKind::Track
+    let lost = (m.mission.kind == oats_shared::config::MissionKind::Track
         && rec
             .last_estimate
-            .is_some_and(|e| e.mode() == Some(EstimateMode::Lost));
+            .is_some_and(|e| e.mode() == Some(EstimateMode::Lost)))
+    .then_some(rec.current_search as f64 * dt);
     let margin = m.planner.safety_margin.0;
     let goal_distance = m.mission.goal.zip(rec.last_state).map(|(g, s)| {
         (Point3::from(g.0) - Point3::from(nalgebra::Vector3::from(s.true_position))).norm()
@@ -548,8 +546,8 @@ struct Verdict {
     margin: f64,
     /// A go-to mission's final distance from its goal, and the tolerance.
     goal: Option<(f64, f64)>,
-    /// A track mission that ended with its target lost.
-    lost: bool,
+    /// A track mission that ended with its target lost: for how long it had been searched.
+    lost: Option<f64>,
 }
 
 impl Verdict {
@@ -571,7 +569,8 @@ impl Verdict {
                 ));
             }
         }
-        self.lost.then(|| "target lost for good".into())
+        self.lost
+            .map(|s| format!("the target was lost at the end (searched for {s:.1} s)"))
     }
 }
 

@@ -87,7 +87,8 @@ pub struct Recorder {
     /// Times a lost target was seen again, and the longest search, in ticks.
     pub reacquisitions: u64,
     pub longest_search: u64,
-    current_search: u64,
+    /// Ticks of the search going on now (0 when the target is in view).
+    pub current_search: u64,
 }
 
 /// A copy of `bytes` with the wall-clock and per-process header fields zeroed (origin,
