@@ -294,7 +294,7 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
         "--pairs",
         "1",
         "--duration",
-        "60",
+        "240",
         "--json",
     ]);
     assert_eq!(v["digests_equal"], true, "{v}");

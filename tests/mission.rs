@@ -35,10 +35,22 @@ fn mission_file(name: &str, seconds: u32, goto: bool) -> String {
             text.contains("seed = 7\n"),
             "the default mission's seed line moved"
         );
+        // A short coordinate buffer (t_fill = 40 · 5 ticks = 10 s), so the predictor trains
+        // on the few seconds the car is in view from the goal.
+        let buffer = line_starting(&text, "buffer = ");
+        text = text.replace(&buffer, "buffer = 40");
     }
     let path = scratch(&format!("{name}.toml"));
     std::fs::write(&path, text).unwrap();
     path.to_string_lossy().into_owned()
+}
+
+/// The whole line of `text` that starts with `prefix`.
+fn line_starting(text: &str, prefix: &str) -> String {
+    text.lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no line {prefix:?}"))
+        .to_string()
 }
 
 fn summary(dir: &Path) -> serde_json::Value {

@@ -44,7 +44,8 @@ fn tracks_are_seeded_csv() {
 
 #[test]
 fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
-    let f8 = track("figure8", "1500", "1", "f8.csv");
+    // The buffer (500 coordinates, 5 ticks apart) fills at tick 2,500.
+    let f8 = track("figure8", "4000", "1", "f8.csv");
     let (csv1, csv2, svg) = (scratch("p1.csv"), scratch("p2.csv"), scratch("p.svg"));
     let v = run_json(&[
         "predict",
@@ -55,7 +56,7 @@ fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
         "--buffer",
         "500",
         "--occlude",
-        "900:30",
+        "3000:30",
         "--out",
         &csv1,
         "--svg",
@@ -83,7 +84,7 @@ fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
         "--track",
         &f8,
         "--occlude",
-        "900:30",
+        "3000:30",
         "--out",
         &csv2,
         "--json",
@@ -109,7 +110,7 @@ fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
 
 #[test]
 fn networks_beat_both_kalman_baselines_on_the_same_track() {
-    let f8 = track("figure8", "1500", "1", "f8-cmp.csv");
+    let f8 = track("figure8", "4000", "1", "f8-cmp.csv");
     let e = |model: &str| {
         run_json(&["predict", "--track", &f8, "--model", model, "--json"])["E6d"]
             .as_f64()
@@ -121,7 +122,7 @@ fn networks_beat_both_kalman_baselines_on_the_same_track() {
 
 #[test]
 fn trained_weights_load_and_predict_from_the_first_full_history() {
-    let f8 = track("figure8", "800", "1", "f8-train.csv");
+    let f8 = track("figure8", "2600", "1", "f8-train.csv");
     let weights = scratch("w.bin");
     let t = run_json(&["train", "--track", &f8, "--out", &weights]);
     assert_eq!(t["stop"][0], "Goal");
@@ -137,7 +138,7 @@ fn trained_weights_load_and_predict_from_the_first_full_history() {
     ]);
     assert_eq!(v["retrains"], 0);
     // No warm-up: predictions from tick 6d on.
-    assert_eq!(v["rows"], 800 - 30);
+    assert_eq!(v["rows"], 2600 - 30);
     assert!(v["E6d"].as_f64().unwrap() < 0.1, "{v}");
 }
 
@@ -159,7 +160,7 @@ fn bad_inputs_exit_2_with_line_and_field() {
         p
     };
     let mut rows = String::from("t,x,y\n");
-    for i in 0..600 {
+    for i in 0..3000 {
         rows.push_str(&format!("{},{},{}\n", i as f64 * 0.05, i, 0));
     }
     let malformed = write(
@@ -187,12 +188,12 @@ fn bad_inputs_exit_2_with_line_and_field() {
         "--occlude: \"10-20\"",
     );
     bad(
-        &["predict", "--track", &ok, "--occlude", "590:30"],
+        &["predict", "--track", &ok, "--occlude", "2990:30"],
         "outside the track",
     );
     bad(
-        &["predict", "--track", &ok, "--buffer", "50"],
-        "--buffer: 50 is too small",
+        &["predict", "--track", &ok, "--buffer", "20"],
+        "--buffer: 20 is too small",
     );
     bad(&["predict", "--track", &ok, "--delay", "0"], "--delay");
     let junk = write("junk.bin", "not weights");

@@ -4,7 +4,6 @@ use crate::exit::Failure;
 use crate::track_cmd;
 use clap::{Args, ValueEnum};
 use nalgebra::Point2;
-use oats_predictor::dataset::span;
 use oats_predictor::evaluate::{evaluate, Evaluation, KalmanPredictor, TickPredictor};
 use oats_predictor::kalman::{Kalman, KalmanParams, MotionModel};
 use oats_predictor::lm::LmParams;
@@ -23,7 +22,8 @@ pub struct Common {
     /// d: the variable delay, ticks
     #[arg(long, default_value_t = 5)]
     delay: usize,
-    /// N_buff: the coordinate buffer, samples
+    /// N_buff: the coordinate buffer, coordinates d ticks apart (eq. 6: it spans N_buff · d
+    /// ticks of the track)
     #[arg(long, default_value_t = 500)]
     buffer: usize,
     /// Seed of the train/validation/test split and of the initial weights
@@ -89,18 +89,23 @@ fn check_common(c: &Common, samples: usize) -> Result<(), Failure> {
     if c.delay == 0 {
         return Err(Failure::usage("--delay: expected at least 1"));
     }
-    let needed = span(c.delay) + MIN_PAIRS;
+    // A pair spans 12 coordinates of the buffer.
+    let needed = 12 + MIN_PAIRS;
     if c.buffer < needed {
         return Err(Failure::usage(format!(
-            "--buffer: {} is too small for delay {}: at least {needed} (12·d + {MIN_PAIRS} training pairs)",
-            c.buffer, c.delay
+            "--buffer: {} is too small: at least {needed} coordinates (a training pair spans 12, \
+             and training needs {MIN_PAIRS} pairs)",
+            c.buffer
         )));
     }
-    if samples < c.buffer {
+    let fill = c.buffer * c.delay;
+    if samples < fill {
         return Err(Failure::usage(format!(
-            "{}: the track has {samples} samples, fewer than the buffer of {}",
+            "{}: the track has {samples} samples, fewer than the buffer of {} coordinates \
+             {} ticks apart ({fill} samples)",
             c.track.display(),
-            c.buffer
+            c.buffer,
+            c.delay
         )));
     }
     Ok(())
@@ -114,7 +119,9 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
 pub fn train(a: TrainArgs) -> Result<(), Failure> {
     let track = track_cmd::load(&a.common.track)?;
     check_common(&a.common, track.len())?;
-    let positions: Vec<Point2<f64>> = track.positions().take(a.common.buffer).collect();
+    // The first full buffer: N_buff coordinates d ticks apart.
+    let fill = a.common.buffer * a.common.delay;
+    let positions: Vec<Point2<f64>> = track.positions().take(fill).collect();
     let observed = vec![true; positions.len()];
     let t0 = Instant::now();
     let (model, summary) = Model::train(&TrainRequest {

@@ -1,9 +1,13 @@
-//! Training pairs from a coordinate buffer (paper eq. 5) and their scaling into tansig range.
+//! Training pairs from a coordinate buffer (paper eq. 5, 6) and their scaling into tansig
+//! range.
 //!
-//! For delay d and one axis with positions X_abs(n):
+//! The coordinate buffer (eq. 6) holds N_buff coordinates spaced d ticks apart, the newest
+//! last: it spans t_fill = t_step · N_buff · d of the track ([`coordinate_buffer`]). For delay
+//! d and one axis with positions X_abs(n):
 //! inputs  `X_rel(n) = X_abs(n) − X_abs(n − d)` for n = 0, −d, …, −5d (six values);
 //! targets `X_abs(+kd) − X_abs(0)` for k = 2, 4, 6 (three displacements).
-//! A pair therefore spans 12·d samples.
+//! A pair therefore spans 12·d ticks — 12 coordinates of the buffer — and the pairs are taken
+//! at every coordinate, i.e. at a stride of d ticks ([`buffer_pairs`]).
 //!
 //! Scaling: inputs are divided by `input` and targets by `output[k]`, chosen as 1.25× the
 //! largest magnitude seen, so training data lies within ±0.8 — inside the open range (−1, 1)
@@ -106,6 +110,32 @@ pub fn raw_pairs(
     (xs, ts)
 }
 
+/// The coordinate buffer of eq. 6 from per-tick `values`: every d-th sample, aligned so that
+/// the newest sample is the last coordinate; `usable` strided alike.
+pub fn coordinate_buffer(values: &[f64], usable: &[bool], d: usize) -> (Vec<f64>, Vec<bool>) {
+    let d = d.max(1);
+    let Some(last) = values.len().checked_sub(1) else {
+        return (Vec::new(), Vec::new());
+    };
+    let first = last % d;
+    let picked: Vec<usize> = (first..=last).step_by(d).collect();
+    (
+        picked.iter().map(|&n| values[n]).collect(),
+        picked.iter().map(|&n| usable[n]).collect(),
+    )
+}
+
+/// The training pairs of eq. 5 from per-tick `values`: those of the coordinate buffer, whose
+/// neighbouring coordinates are d ticks apart (so a pair's lag of one coordinate is d ticks).
+pub fn buffer_pairs(
+    values: &[f64],
+    usable: &[bool],
+    d: usize,
+) -> (Vec<[f64; INPUTS]>, Vec<[f64; OUTPUTS]>) {
+    let (coords, ok) = coordinate_buffer(values, usable, d);
+    raw_pairs(&coords, &ok, 1)
+}
+
 /// Scales raw pairs into a dataset.
 pub fn scaled(s: &Scaling, xs: &[[f64; INPUTS]], ts: &[[f64; OUTPUTS]]) -> Dataset {
     Dataset {
@@ -130,6 +160,28 @@ mod tests {
         assert_eq!(xs[0][0], v(12) - v(10));
         assert_eq!(xs[0][5], v(2) - v(0));
         assert_eq!(ts[0], [v(16) - v(12), v(20) - v(12), v(24) - v(12)]);
+    }
+
+    #[test]
+    fn the_buffer_holds_coordinates_d_apart_and_pairs_are_taken_at_stride_d() {
+        // A ramp x(n) = n over 103 ticks, d = 5: the buffer is 2, 7, …, 102 (the newest last).
+        let values: Vec<f64> = (0..103).map(|i| i as f64).collect();
+        let usable = vec![true; 103];
+        let (coords, _) = coordinate_buffer(&values, &usable, 5);
+        assert_eq!(coords.len(), 21);
+        assert_eq!((coords[0], coords[20]), (2.0, 102.0));
+        assert!(coords.windows(2).all(|w| w[1] - w[0] == 5.0));
+        let (xs, ts) = buffer_pairs(&values, &usable, 5);
+        // 21 coordinates, a pair spans 12 of them: 21 − 12 pairs, one per coordinate.
+        assert_eq!(xs.len(), 21 - 12);
+        // On a ramp every relative input is d and every target 2d, 4d, 6d.
+        assert!(xs.iter().all(|x| x.iter().all(|v| *v == 5.0)));
+        assert!(ts.iter().all(|t| *t == [10.0, 20.0, 30.0]));
+        // A buffer of N_buff coordinates spans N_buff·d ticks.
+        let long: Vec<f64> = (0..2500).map(|i| i as f64).collect();
+        let (c, _) = coordinate_buffer(&long, &vec![true; 2500], 5);
+        assert_eq!(c.len(), 500);
+        assert_eq!(c[499] - c[0], (500.0 - 1.0) * 5.0);
     }
 
     #[test]

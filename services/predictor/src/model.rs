@@ -1,7 +1,7 @@
 //! The predictor's model: the two networks (x and y), their scalings and the delay d; trained
 //! together (in parallel, one thread per axis), saved and loaded with bincode.
 
-use crate::dataset::{raw_pairs, scaled, span, Dataset, Scaling};
+use crate::dataset::{buffer_pairs, scaled, Dataset, Scaling};
 use crate::init::nguyen_widrow;
 use crate::lm::{train, LmParams, Stop, TrainReport};
 use crate::net::{Net, INPUTS, OUTPUTS};
@@ -51,7 +51,7 @@ impl fmt::Display for ModelError {
         match self {
             ModelError::TooFewPairs { pairs, needed } => write!(
                 f,
-                "{pairs} usable training pairs, at least {needed} needed (a pair spans 12·d samples)"
+                "{pairs} usable training pairs, at least {needed} needed (a pair spans 12 coordinates of the buffer, 12·d ticks, all observed)"
             ),
             ModelError::Corrupt(why) => write!(f, "not a predictor weights file: {why}"),
         }
@@ -104,14 +104,14 @@ impl Model {
         let axis = |a: usize| -> Vec<f64> { req.positions.iter().map(|p| p[a]).collect() };
         let (xs, ys) = (axis(0), axis(1));
         let raw = [
-            raw_pairs(&xs, req.observed, d),
-            raw_pairs(&ys, req.observed, d),
+            buffer_pairs(&xs, req.observed, d),
+            buffer_pairs(&ys, req.observed, d),
         ];
         let pairs = raw[0].0.len();
         if pairs < MIN_PAIRS {
             return Err(ModelError::TooFewPairs {
                 pairs,
-                needed: MIN_PAIRS.max(span(d) + MIN_PAIRS),
+                needed: MIN_PAIRS,
             });
         }
         let scalings: [Scaling; 2] = std::array::from_fn(|a| {

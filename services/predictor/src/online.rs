@@ -1,6 +1,8 @@
 //! The online predictor (paper §IV-C, IV-D): fed one observation (or "not visible") per tick,
-//! it keeps the coordinate buffer, scores its own predictions as their time comes, keeps
-//! running averages E_2d, E_4d, E_6d over a window of N_buff, retrains automatically when
+//! it keeps the coordinate buffer (N_buff coordinates d ticks apart, eq. 6: it spans
+//! t_fill = N_buff · d ticks — 125 s for the paper's d = 5, N_buff = 500 at 20 Hz), scores its
+//! own predictions as their time comes, keeps running averages E_2d, E_4d, E_6d over t_fill,
+//! trains first once the buffer is full (three quarters observed), retrains automatically when
 //! E_6d degrades past a level, and, while the target is hidden, fills in a position for every
 //! tick from an interpolating cubic spline through the last observation and the three control
 //! points (and, half-way between them, the predictions made d ticks earlier) — past +6d it
@@ -39,7 +41,8 @@ pub enum TrainMode {
 pub struct OnlineConfig {
     /// d, ticks.
     pub delay: usize,
-    /// N_buff, samples.
+    /// N_buff, coordinates: the buffer holds N_buff coordinates d ticks apart (eq. 6), so it
+    /// spans t_fill = N_buff · d ticks.
     pub buffer: usize,
     /// Running E_6d (metres) above which retraining starts.
     pub retrain_error_m: f64,
@@ -56,6 +59,11 @@ pub struct OnlineConfig {
 }
 
 impl OnlineConfig {
+    /// t_fill in ticks: N_buff · d (eq. 6), the span of the coordinate buffer.
+    pub fn fill_ticks(&self) -> usize {
+        self.buffer * self.delay.max(1)
+    }
+
     pub fn new(delay: usize, buffer: usize) -> Self {
         OnlineConfig {
             delay,
@@ -185,11 +193,11 @@ pub struct OnlinePredictor {
 impl OnlinePredictor {
     pub fn new(cfg: OnlineConfig, model: Option<Model>) -> Self {
         OnlinePredictor {
-            errors: std::array::from_fn(|_| RunningMean::new(cfg.buffer)),
+            errors: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
             cfg,
             model,
-            history: VecDeque::with_capacity(cfg.buffer + 1),
-            observed: VecDeque::with_capacity(cfg.buffer + 1),
+            history: VecDeque::with_capacity(cfg.fill_ticks() + 1),
+            observed: VecDeque::with_capacity(cfg.fill_ticks() + 1),
             tick: 0,
             pending: Default::default(),
             fill: None,
@@ -225,7 +233,7 @@ impl OnlinePredictor {
     }
 
     fn push_history(&mut self, p: Point2<f64>, observed: bool) {
-        let keep = self.cfg.buffer.max(6 * self.d() + 1);
+        let keep = self.cfg.fill_ticks().max(6 * self.d() + 1);
         if self.history.len() == keep {
             self.history.pop_front();
             self.observed.pop_front();
@@ -428,16 +436,19 @@ impl OnlinePredictor {
     }
 
     fn maybe_train(&mut self) {
-        if self.worker.is_some() || self.history.len() < self.cfg.buffer {
+        // Enough data: a full buffer (t_fill), three quarters of it observed.
+        let fill = self.cfg.fill_ticks();
+        if self.worker.is_some() || self.history.len() < fill {
             return;
         }
         let due = match (&self.model, self.cfg.retrain) {
-            (None, _) => self.observed_count() >= self.cfg.buffer * 3 / 4,
+            (None, _) => self.observed_count() >= fill * 3 / 4,
             (Some(_), RetrainPolicy::Never) => false,
             (Some(_), RetrainPolicy::Auto) => {
                 // Judge a model only on a fair share of its own scored predictions (the errors
                 // restart with each model), so one burst of error cannot retrain every tick.
-                let judged = self.errors[2].len() >= (self.cfg.buffer / 10).max(6 * self.d());
+                // (a tenth of t_fill, at least 6d ticks).
+                let judged = self.errors[2].len() >= (fill / 10).max(6 * self.d());
                 judged && self.errors[2].mean() > self.cfg.retrain_error_m
             }
         };

@@ -345,7 +345,8 @@ impl Default for LmConfig {
 pub struct PredictorConfig {
     /// d, the variable delay, ticks.
     pub delay: u32,
-    /// N_buff, the coordinate buffer, samples.
+    /// N_buff, the coordinate buffer: N_buff coordinates d ticks apart (eq. 6), so it spans
+    /// t_fill = dt · N_buff · d seconds; the first training waits until it is full.
     pub buffer: u32,
     /// Running E_6d (metres) above which retraining starts.
     pub retrain_error_m: Positive,
@@ -498,16 +499,16 @@ impl MissionConfig {
                 "expected at least 1",
             ));
         }
-        if (self.predictor.buffer as usize) < 8 * self.predictor.delay as usize {
+        // A training pair spans 12 coordinates of the buffer; training needs 20 pairs.
+        if self.predictor.buffer < 32 {
             return Err(ConfigError::field(
                 file,
                 source,
                 "predictor.buffer",
                 format!(
-                    "buffer {} is too short for delay {}: a training pair spans 12·d = {} samples",
-                    self.predictor.buffer,
-                    self.predictor.delay,
-                    12 * self.predictor.delay
+                    "buffer {} is too short: a training pair spans 12 of its coordinates and \
+                     training needs 20 pairs, so at least 32",
+                    self.predictor.buffer
                 ),
             ));
         }
