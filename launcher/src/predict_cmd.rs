@@ -4,7 +4,10 @@ use crate::exit::Failure;
 use crate::track_cmd;
 use clap::{Args, ValueEnum};
 use nalgebra::Point2;
-use oats_predictor::evaluate::{evaluate, Evaluation, KalmanPredictor, TickPredictor};
+use oats_predictor::arbiter::{ModelChoice, ModelKind as Predictor};
+use oats_predictor::evaluate::{
+    evaluate, evaluate_models, Evaluation, KalmanPredictor, TickPredictor,
+};
 use oats_predictor::kalman::{Kalman, KalmanParams, MotionModel};
 use oats_predictor::lm::LmParams;
 use oats_predictor::model::{Model, TrainRequest, MIN_PAIRS};
@@ -48,6 +51,8 @@ pub enum ModelKind {
     Cv,
     /// Constant-acceleration Kalman filter
     Ca,
+    /// Per horizon, whichever of the three has the lowest running error
+    Auto,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -213,8 +218,13 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
         None => None,
     };
     let (eval, extra): (Evaluation, serde_json::Value) = match a.model {
-        ModelKind::Ann => {
+        ModelKind::Ann | ModelKind::Auto => {
             let mut cfg = OnlineConfig::new(c.delay, c.buffer);
+            cfg.model = if a.model == ModelKind::Auto {
+                ModelChoice::Auto
+            } else {
+                ModelChoice::Only(Predictor::Ann)
+            };
             cfg.seed = c.seed;
             cfg.retrain_error_m = a.retrain_error;
             cfg.retrain = match a.retrain {
@@ -222,8 +232,22 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
                 Retrain::Never => RetrainPolicy::Never,
             };
             let mut p = OnlinePredictor::new(cfg, initial);
-            let eval = evaluate(&mut p, &truth, &visible, c.delay);
+            let all = evaluate_models(&mut p, &truth, &visible, c.delay);
+            let eval = all.published;
             let running = p.running_error();
+            let per_model: serde_json::Map<String, serde_json::Value> = Predictor::ALL
+                .iter()
+                .map(|m| {
+                    let (e, share) = (all.models[m.index()], all.chosen_share[m.index()]);
+                    (
+                        m.name().to_string(),
+                        serde_json::json!({
+                            "E2d": e[0], "E4d": e[1], "E6d": e[2],
+                            "chosen_share": { "2d": share[0], "4d": share[1], "6d": share[2] },
+                        }),
+                    )
+                })
+                .collect();
             let t = p.trainings();
             let extra = serde_json::json!({
                 "running_E2d": running[0], "running_E4d": running[1], "running_E6d": running[2],
@@ -232,6 +256,7 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
                 "train_ticks": t.iter().map(|e| e.tick).collect::<Vec<_>>(),
                 "epochs": t.iter().map(|e| e.summary.epochs()).collect::<Vec<_>>(),
                 "mse": t.iter().map(|e| e.summary.reports.map(|r| r.mse)).collect::<Vec<_>>(),
+                "models": per_model,
             });
             (eval, extra)
         }
@@ -241,11 +266,12 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
             } else {
                 MotionModel::ConstantAcceleration
             };
-            // Scored on the same ticks as the networks: from the end of their warm-up.
+            // Scored on the same ticks as the networks: from the end of their warm-up (the
+            // coordinate buffer full, N_buff · d ticks).
             let mut k = KalmanPredictor::new(
                 Kalman::new(mm, KalmanParams::default_for(mm)),
                 c.delay,
-                c.buffer,
+                c.buffer * c.delay,
             );
             let eval = evaluate(&mut k as &mut dyn TickPredictor, &truth, &visible, c.delay);
             (
@@ -287,7 +313,7 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
         )?;
     }
     let mut summary = serde_json::json!({
-        "model": format!("{}", match a.model { ModelKind::Ann => "ann", ModelKind::Cv => "cv", ModelKind::Ca => "ca" }),
+        "model": match a.model { ModelKind::Ann => "ann", ModelKind::Cv => "cv", ModelKind::Ca => "ca", ModelKind::Auto => "auto" },
         "E2d": eval.e[0], "E4d": eval.e[1], "E6d": eval.e[2],
         "rows": eval.rows.iter().filter(|r| r.predictions.is_some()).count(),
         "hidden_ticks": visible.iter().filter(|v| !**v).count(),

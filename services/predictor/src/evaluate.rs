@@ -1,6 +1,7 @@
 //! Running a predictor over a whole track and scoring it, so that the networks and the Kalman
 //! baselines are compared on the same ticks of the same track.
 
+use crate::arbiter::ModelKind;
 use crate::kalman::Kalman;
 use crate::online::{Estimate, OnlinePredictor};
 use nalgebra::Point2;
@@ -86,6 +87,115 @@ pub struct Evaluation {
     pub hidden_max: f64,
 }
 
+/// Mean Euclidean error of the +2d, +4d, +6d predictions `(tick, predictions)` against
+/// `truth`, over those whose target time is in the track; and how many were scored.
+pub fn score(
+    predictions: impl Iterator<Item = (usize, Option<[Point2<f64>; 3]>)>,
+    truth: &[Point2<f64>],
+    delay: usize,
+) -> ([f64; 3], [usize; 3]) {
+    let mut sum = [0.0; 3];
+    let mut scored = [0usize; 3];
+    for (index, p) in predictions {
+        if let Some(pr) = p {
+            for k in 0..3 {
+                if let Some(t) = truth.get(index + 2 * (k + 1) * delay) {
+                    sum[k] += (pr[k] - t).norm();
+                    scored[k] += 1;
+                }
+            }
+        }
+    }
+    let e = std::array::from_fn(|k| {
+        if scored[k] > 0 {
+            sum[k] / scored[k] as f64
+        } else {
+            f64::NAN
+        }
+    });
+    (e, scored)
+}
+
+/// Every model of an online predictor scored on the same ticks — those where all of them
+/// predict: the published predictions, each model's own (by [`ModelKind`]), and the share of
+/// those ticks each model was chosen at each horizon.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelEvaluation {
+    pub published: Evaluation,
+    pub models: [[f64; 3]; 3],
+    pub chosen_share: [[f64; 3]; 3],
+}
+
+/// Runs the online predictor `p` over `truth` (hidden where `visible` is false), scoring
+/// every model it runs.
+pub fn evaluate_models(
+    p: &mut OnlinePredictor,
+    truth: &[Point2<f64>],
+    visible: &[bool],
+    delay: usize,
+) -> ModelEvaluation {
+    let mut estimates = Vec::with_capacity(truth.len());
+    let rows: Vec<Row> = truth
+        .iter()
+        .zip(visible)
+        .enumerate()
+        .map(|(index, (z, v))| {
+            let e = p.step(v.then_some(*z));
+            estimates.push(e);
+            Row {
+                index,
+                truth: *z,
+                visible: *v,
+                estimate: e.position,
+                predictions: e.predicted.then_some(e.control_points),
+            }
+        })
+        .collect();
+    // Scored where every model predicts (the networks start last, once the buffer is full),
+    // so the published predictions and each model's are judged on the same ticks.
+    let common = |e: &Estimate| e.predicted && e.models.iter().all(Option::is_some);
+    let mut published = summarise(rows, truth, delay);
+    (published.e, published.scored) = score(
+        estimates.iter().enumerate().map(|(i, e)| {
+            (
+                i,
+                e.predicted
+                    .then_some(e.control_points)
+                    .filter(|_| common(e)),
+            )
+        }),
+        truth,
+        delay,
+    );
+    let models = ModelKind::ALL.map(|m| {
+        score(
+            estimates
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| common(e))
+                .map(|(i, e)| (i, e.models[m.index()])),
+            truth,
+            delay,
+        )
+        .0
+    });
+    let common_ticks = estimates.iter().filter(|e| common(e)).count().max(1) as f64;
+    let chosen_share = ModelKind::ALL.map(|m| {
+        std::array::from_fn(|k| {
+            estimates
+                .iter()
+                .filter(|e| common(e) && e.chosen[k] == Some(m))
+                .count() as f64
+                / common_ticks
+        })
+    });
+    ModelEvaluation {
+        published,
+        models,
+        chosen_share,
+    }
+}
+
 /// Runs `p` over `truth`, hiding the ticks where `visible` is false.
 pub fn evaluate(
     p: &mut dyn TickPredictor,
@@ -108,25 +218,12 @@ pub fn evaluate(
             }
         })
         .collect();
-    let mut sum = [0.0; 3];
-    let mut scored = [0usize; 3];
-    for r in &rows {
-        if let Some(pr) = r.predictions {
-            for k in 0..3 {
-                if let Some(t) = truth.get(r.index + 2 * (k + 1) * delay) {
-                    sum[k] += (pr[k] - t).norm();
-                    scored[k] += 1;
-                }
-            }
-        }
-    }
-    let e = std::array::from_fn(|k| {
-        if scored[k] > 0 {
-            sum[k] / scored[k] as f64
-        } else {
-            f64::NAN
-        }
-    });
+    summarise(rows, truth, delay)
+}
+
+/// The scores of a run's rows.
+fn summarise(rows: Vec<Row>, truth: &[Point2<f64>], delay: usize) -> Evaluation {
+    let (e, scored) = score(rows.iter().map(|r| (r.index, r.predictions)), truth, delay);
     let hidden: Vec<f64> = rows
         .iter()
         .filter(|r| !r.visible)

@@ -10,8 +10,10 @@
 //! - [`spline`]: the interpolating cubic spline used while the target is hidden;
 //! - [`kalman`]: constant-velocity and constant-acceleration Kalman baselines;
 //! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in);
+//! - [`arbiter`]: per horizon, the model (networks or a Kalman filter) with the lowest error;
 //! - [`evaluate`]: running a predictor over a track and scoring it; [`plot`]: its SVG.
 
+pub mod arbiter;
 pub mod cholesky;
 pub mod dataset;
 pub mod evaluate;

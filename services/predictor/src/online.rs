@@ -12,6 +12,8 @@
 //! Training runs in line (deterministic: lockstep runs and `oats predict`) or on a worker
 //! thread whose result is swapped in when ready (off the hot path: real-time runs).
 
+use crate::arbiter::{Arbiter, ModelChoice, ModelKind, Standing};
+use crate::kalman::{Kalman, KalmanParams, MotionModel};
 use crate::lm::LmParams;
 use crate::model::{Model, ModelError, TrainRequest, TrainSummary};
 use crate::spline::CubicSpline;
@@ -56,6 +58,9 @@ pub struct OnlineConfig {
     pub retrain: RetrainPolicy,
     pub mode: TrainMode,
     pub seed: u64,
+    /// Whose predictions are published: the networks', a Kalman filter's, or per horizon the
+    /// best (`Auto`, see [`crate::arbiter`]). All three run and are scored in any case.
+    pub model: ModelChoice,
 }
 
 impl OnlineConfig {
@@ -75,6 +80,7 @@ impl OnlineConfig {
             retrain: RetrainPolicy::Auto,
             mode: TrainMode::Inline,
             seed: 1,
+            model: ModelChoice::Only(ModelKind::Ann),
         }
     }
 }
@@ -99,7 +105,15 @@ pub struct Estimate {
     pub predicted: bool,
     pub uncertainty_m: f64,
     pub generation: u32,
+    /// The published model's running errors per horizon (the networks' when they are the
+    /// only choice).
     pub running_error: [f64; 3],
+    /// The model whose prediction each horizon publishes.
+    pub chosen: [Option<ModelKind>; 3],
+    /// Every model's predictions now (`None` while it does not predict), by [`ModelKind`].
+    pub models: [Option<[Point2<f64>; 3]>; 3],
+    /// Every model's running errors per horizon, by [`ModelKind`].
+    pub model_errors: [[f64; 3]; 3],
 }
 
 /// One training, for the report.
@@ -151,6 +165,9 @@ impl RunningMean {
     }
 }
 
+/// Predictions awaiting their tick: (target tick, position), in tick order.
+type Due = VecDeque<(u64, Point2<f64>)>;
+
 /// The spline segment of an occlusion.
 #[derive(Debug, Clone)]
 struct FillIn {
@@ -180,7 +197,7 @@ pub struct OnlinePredictor {
     tick: u64,
     /// Per horizon (+2d, +4d, +6d), the predictions awaiting their tick: (target tick,
     /// position), in tick order.
-    pending: [VecDeque<(u64, Point2<f64>)>; 3],
+    pending: [Due; 3],
     errors: [RunningMean; 3],
     fill: Option<FillIn>,
     events: Vec<TrainEvent>,
@@ -188,6 +205,49 @@ pub struct OnlinePredictor {
     last_control: Option<[Point2<f64>; 3]>,
     /// Consecutive ticks without an observation.
     hidden_ticks: usize,
+    /// The constant-velocity and constant-acceleration filters, fed the same observations.
+    filters: [Kalman; 2],
+    filter_updates: usize,
+    /// Their predictions awaiting their tick, and their running errors, per horizon.
+    filter_pending: [[Due; 3]; 2],
+    filter_errors: [[RunningMean; 3]; 2],
+    /// The published predictions awaiting their tick (the fill-in's half-way knots).
+    published: [Due; 3],
+    /// The networks' running errors as the arbiter sees them: not restarted by a retrain
+    /// (the retrain rule judges each model on its own predictions; the arbiter judges the
+    /// networks, whichever generation made the prediction).
+    ann_record: [RunningMean; 3],
+    arbiter: Arbiter,
+}
+
+/// Observations a Kalman filter needs before it predicts.
+const FILTER_WARM_UP: usize = 10;
+
+fn filter(model: MotionModel) -> Kalman {
+    Kalman::new(model, KalmanParams::default_for(model))
+}
+
+/// The error of the prediction of `queue` due at `tick` against the observation `z`, if
+/// there is one; drops those whose tick has come.
+fn score(queue: &mut Due, tick: u64, z: Point2<f64>) -> Option<f64> {
+    let mut error = None;
+    while let Some(&(t, p)) = queue.front() {
+        if t > tick {
+            break;
+        }
+        queue.pop_front();
+        if t == tick {
+            error = Some((p - z).norm());
+        }
+    }
+    error
+}
+
+/// Drops the predictions of `queue` whose tick has come.
+fn prune(queue: &mut Due, tick: u64) {
+    while queue.front().is_some_and(|&(t, _)| t <= tick) {
+        queue.pop_front();
+    }
 }
 
 impl OnlinePredictor {
@@ -205,7 +265,59 @@ impl OnlinePredictor {
             worker: None,
             last_control: None,
             hidden_ticks: 0,
+            filters: [
+                filter(MotionModel::ConstantVelocity),
+                filter(MotionModel::ConstantAcceleration),
+            ],
+            filter_updates: 0,
+            filter_pending: Default::default(),
+            filter_errors: std::array::from_fn(|_| {
+                std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks()))
+            }),
+            published: Default::default(),
+            ann_record: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
+            arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1)),
         }
+    }
+
+    /// Every model's running errors per horizon, by [`ModelKind`].
+    pub fn model_errors(&self) -> [[f64; 3]; 3] {
+        [
+            self.running_error(),
+            std::array::from_fn(|k| self.filter_errors[0][k].mean()),
+            std::array::from_fn(|k| self.filter_errors[1][k].mean()),
+        ]
+    }
+
+    /// The filters' predictions at +2d, +4d, +6d, once they have seen enough.
+    fn filter_predictions(&self) -> [Option<[Point2<f64>; 3]>; 2] {
+        let d = self.d();
+        std::array::from_fn(|i| {
+            (self.filter_updates >= FILTER_WARM_UP).then(|| {
+                let f = &self.filters[i];
+                [f.predict(2 * d), f.predict(4 * d), f.predict(6 * d)]
+            })
+        })
+    }
+
+    /// Every model's predictions now, by [`ModelKind`].
+    fn model_predictions(&self) -> [Option<[Point2<f64>; 3]>; 3] {
+        let [cv, ca] = self.filter_predictions();
+        [self.predict_now(), cv, ca]
+    }
+
+    /// The published predictions from every model's: per horizon the chosen model's, or,
+    /// where that one does not predict, the first that does.
+    fn arbitrate(
+        models: &[Option<[Point2<f64>; 3]>; 3],
+        chosen: &[Option<ModelKind>; 3],
+    ) -> Option<[Point2<f64>; 3]> {
+        let first = models.iter().flatten().next()?;
+        Some(std::array::from_fn(|k| {
+            chosen[k]
+                .and_then(|m| models[m.index()].map(|c| c[k]))
+                .unwrap_or(first[k])
+        }))
     }
 
     pub fn model(&self) -> Option<&Model> {
@@ -262,19 +374,31 @@ impl OnlinePredictor {
         self.tick += 1;
         self.collect_background();
         let d = self.d() as u64;
+        for f in &mut self.filters {
+            match observation {
+                Some(z) => f.update(z),
+                None => f.coast(),
+            }
+        }
+        if observation.is_some() {
+            self.filter_updates += 1;
+        }
         let position = match observation {
             Some(z) => {
                 if let Some(f) = self.fill.take() {
                     self.reconcile_fill_in(&f, z);
                 }
-                for (queue, errors) in self.pending.iter_mut().zip(&mut self.errors) {
-                    while let Some(&(t, p)) = queue.front() {
-                        if t > self.tick {
-                            break;
-                        }
-                        queue.pop_front();
-                        if t == self.tick {
-                            errors.push((p - z).norm());
+                for k in 0..3 {
+                    if let Some(e) = score(&mut self.pending[k], self.tick, z) {
+                        self.errors[k].push(e);
+                        self.ann_record[k].push(e);
+                    }
+                }
+                for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors)
+                {
+                    for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
+                        if let Some(v) = score(queue, self.tick, z) {
+                            e.push(v);
                         }
                     }
                 }
@@ -286,7 +410,7 @@ impl OnlinePredictor {
                 // Lost: stop extrapolating and hold the last estimate, where a search starts
                 // (paper ref. [2]); a runaway extrapolation would lead the helicopter away.
                 let p = self.history.back().copied().unwrap_or_else(Point2::origin);
-                for queue in &mut self.pending {
+                for queue in self.pending.iter_mut().chain(&mut self.published) {
                     queue.clear();
                 }
                 self.push_history(p, false);
@@ -294,20 +418,57 @@ impl OnlinePredictor {
             }
             None => {
                 // Predictions for hidden ticks cannot be scored.
-                for queue in &mut self.pending {
-                    while queue.front().is_some_and(|&(t, _)| t <= self.tick) {
-                        queue.pop_front();
-                    }
-                }
+                let tick = self.tick;
+                self.pending
+                    .iter_mut()
+                    .chain(self.filter_pending.iter_mut().flatten())
+                    .for_each(|q| prune(q, tick));
                 let p = self.fill_in();
                 self.push_history(p, false);
                 p
             }
         };
-        let control = self.predict_now();
-        if let (Some(c), Some(_)) = (control, observation) {
-            for (k, p) in c.iter().enumerate() {
-                self.pending[k].push_back((self.tick + 2 * (k as u64 + 1) * d, *p));
+        let models = self.model_predictions();
+        let standings: [[Standing; 3]; 3] = {
+            let errors = [
+                &self.ann_record,
+                &self.filter_errors[0],
+                &self.filter_errors[1],
+            ];
+            std::array::from_fn(|m| {
+                std::array::from_fn(|k| Standing {
+                    available: models[m].is_some(),
+                    error: errors[m][k].mean(),
+                    scored: errors[m][k].len(),
+                })
+            })
+        };
+        let chosen = self.arbiter.choose(&standings);
+        let control = match self.cfg.model {
+            // The networks alone publish exactly their own predictions.
+            ModelChoice::Only(ModelKind::Ann) => models[0],
+            _ => Self::arbitrate(&models, &chosen),
+        };
+        let tick = self.tick;
+        self.published.iter_mut().for_each(|q| prune(q, tick));
+        if observation.is_some() {
+            let due = |k: usize| tick + 2 * (k as u64 + 1) * d;
+            if let Some(c) = models[0] {
+                for (k, p) in c.iter().enumerate() {
+                    self.pending[k].push_back((due(k), *p));
+                }
+            }
+            for (i, m) in models[1..].iter().enumerate() {
+                if let Some(c) = m {
+                    for (k, p) in c.iter().enumerate() {
+                        self.filter_pending[i][k].push_back((due(k), *p));
+                    }
+                }
+            }
+            if let Some(c) = control {
+                for (k, p) in c.iter().enumerate() {
+                    self.published[k].push_back((due(k), *p));
+                }
             }
         }
         if control.is_some() {
@@ -319,14 +480,22 @@ impl OnlinePredictor {
         } else {
             self.hidden_ticks += 1;
         }
-        let mode = match (observation, &self.model) {
+        let predicts = self.model.is_some() || control.is_some();
+        let mode = match (observation, predicts) {
             // Hidden too long, with or without a model: time to search.
             (None, _) if self.hidden_ticks > self.cfg.lost_after_ticks => Mode::Lost,
-            (_, None) => Mode::WarmingUp,
-            (Some(_), Some(_)) => Mode::Observing,
-            (None, Some(_)) => Mode::Predicting,
+            (_, false) => Mode::WarmingUp,
+            (Some(_), true) => Mode::Observing,
+            (None, true) => Mode::Predicting,
         };
-        let e6 = self.errors[2].mean().max(0.05);
+        let model_errors = self.model_errors();
+        let running_error: [f64; 3] = match self.cfg.model {
+            ModelChoice::Only(m) => model_errors[m.index()],
+            ModelChoice::Auto => std::array::from_fn(|k| {
+                chosen[k].map_or(model_errors[0][k], |m| model_errors[m.index()][k])
+            }),
+        };
+        let e6 = running_error[2].max(0.05);
         let uncertainty_m = if observation.is_some() {
             0.0
         } else {
@@ -339,7 +508,10 @@ impl OnlinePredictor {
             predicted: control.is_some(),
             uncertainty_m,
             generation: self.model.as_ref().map_or(0, |m| m.generation),
-            running_error: self.running_error(),
+            running_error,
+            chosen,
+            models,
+            model_errors,
         }
     }
 
@@ -386,7 +558,7 @@ impl OnlinePredictor {
             } else {
                 None
             }
-            .or_else(|| self.predict_now());
+            .or_else(|| self.published_now());
             let Some(c) = control else {
                 return last;
             };
@@ -404,7 +576,7 @@ impl OnlinePredictor {
                 // to the predicted path through a sharp turn, where three knots 2d apart
                 // would cut the corner (measured on the eight: worst fill-in error 0.198 m
                 // with three knots, 0.143 m with six).
-                for (k, queue) in self.pending.iter().enumerate() {
+                for (k, queue) in self.published.iter().enumerate() {
                     let at = anchor + (2 * k as u64 + 1) * d;
                     if let Some(&(_, p)) = queue.iter().find(|(t, _)| *t == at) {
                         knots.push((at - anchor, p));
@@ -429,6 +601,38 @@ impl OnlinePredictor {
         let f = self.fill.as_ref().expect("a fill-in segment exists");
         let s = (self.tick - f.anchor) as f64;
         Point2::new(f.x.at(s), f.y.at(s))
+    }
+
+    /// Scores new networks on the newest stretch of observed history, so the arbiter can
+    /// judge them at once instead of waiting 6d ticks for their first prediction to come due
+    /// (in-sample, so a little optimistic; the real errors follow).
+    fn backtest(&mut self) {
+        let Some(m) = &self.model else { return };
+        let d = self.d();
+        let h: Vec<Point2<f64>> = self.history.iter().copied().collect();
+        let seen: Vec<bool> = self.observed.iter().copied().collect();
+        let need = m.history_len();
+        let newest = h.len().saturating_sub(6 * d + 1);
+        let from = newest.saturating_sub(self.arbiter.min_scored).max(need - 1);
+        for now in from..newest {
+            let window = &h[now + 1 - need..=now];
+            if !seen[now + 1 - need..=now + 6 * d].iter().all(|o| *o) {
+                continue;
+            }
+            let c = m.predict(window);
+            for k in 0..3 {
+                self.ann_record[k].push((c[k] - h[now + 2 * (k + 1) * d]).norm());
+            }
+        }
+    }
+
+    /// What would be published now (the fill-in's next segment past +6d).
+    fn published_now(&self) -> Option<[Point2<f64>; 3]> {
+        let models = self.model_predictions();
+        match self.cfg.model {
+            ModelChoice::Only(ModelKind::Ann) => models[0],
+            _ => Self::arbitrate(&models, &self.arbiter.chosen()),
+        }
     }
 
     fn observed_count(&self) -> usize {
@@ -535,11 +739,16 @@ impl OnlinePredictor {
                 ms,
             });
             self.model = Some(model);
+            self.backtest();
             // The running errors described the old model.
             for e in &mut self.errors {
                 e.clear();
             }
             self.pending.iter_mut().for_each(VecDeque::clear);
+            if self.cfg.model == ModelChoice::Only(ModelKind::Ann) {
+                // The knots of the old networks' predictions no longer apply.
+                self.published.iter_mut().for_each(VecDeque::clear);
+            }
         }
     }
 }

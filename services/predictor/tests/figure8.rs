@@ -107,10 +107,7 @@ fn a_change_of_behaviour_triggers_a_retrain_and_the_error_recovers() {
     );
     // Within t_fill of the change the running E6d is back under the retrain level,
     // and it stays there.
-    let recovered = running[change + FILL..]
-        .iter()
-        .cloned()
-        .fold(0.0, f64::max);
+    let recovered = running[change + FILL..].iter().cloned().fold(0.0, f64::max);
     assert!(recovered < level, "running E6d after recovery {recovered}");
 }
 
