@@ -48,7 +48,9 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 #[test]
 fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
-    let mission = long_mission(300);
+    // Long enough (~30,000 ticks, seconds of wall time) for the inspector and the echo to
+    // attach one after the other while it flies.
+    let mission = long_mission(1500);
     let (plain, watched) = (scratch("plain"), scratch("watched"));
     let (code, _, err) = run(&[
         "start",

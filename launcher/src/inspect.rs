@@ -9,7 +9,7 @@ use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{Heartbeat, ServiceId, Stamped};
+use oats_shared::wire::{Heartbeat, PredictionModel, ServiceId, Stamped};
 use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -280,6 +280,7 @@ impl Watch {
                 serde_json::json!({
                     "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
                     "generation": e.model_generation, "running_error": e.running_error,
+                    "model": e.chosen.map(|c| PredictionModel::from_code(c).map_or("?", |m| m.name())),
                 })
             })?;
             pair_hops(&mut seen, "target_estimate", &new);

@@ -2,6 +2,9 @@
 //! launcher starts each mesh process by re-executing this binary, so one `cargo build`
 //! builds everything a mission needs.
 
+// The mission summary is one `serde_json::json!` literal, deeper than the default limit.
+#![recursion_limit = "256"]
+
 mod bench_inspect;
 mod bench_ipc;
 mod child;

@@ -13,7 +13,8 @@ use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
 pub const MAGIC: &str = "oats-flight-log";
-pub const VERSION: u32 = 1;
+/// 2: the target estimate carries every prediction model's points.
+pub const VERSION: u32 = 2;
 
 /// The first thing in a flight log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -145,6 +145,20 @@ wire_code!(
 );
 
 wire_code!(
+    /// The model a prediction comes from.
+    PredictionModel {
+        /// The network pair of §IV.
+        Ann = 0 => "ann",
+        /// Constant-velocity Kalman filter.
+        Cv = 1 => "cv",
+        /// Constant-acceleration Kalman filter.
+        Ca = 2 => "ca",
+        /// No model predicts.
+        None = 3 => "none",
+    }
+);
+
+wire_code!(
     /// The planner's behaviour (paper §III-D).
     Behaviour {
         /// Path-planning behaviour: potential-field search at cruise altitude.
@@ -270,6 +284,13 @@ pub struct TargetEstimate {
     /// 1-sigma uncertainty of `position`, metres: 0 exactly when it is an observation, and
     /// growing while the target is hidden.
     pub uncertainty_m: f64,
+    /// [`PredictionModel`] code of the model each control point comes from (+2d, +4d, +6d).
+    pub chosen: [u32; 3],
+    /// Bit m set when model m (a [`PredictionModel`] code) predicts this tick.
+    pub predicting: u32,
+    /// Every model's +2d, +4d, +6d predictions, by [`PredictionModel`] code (zero where its
+    /// `predicting` bit is clear), so the models can be scored side by side.
+    pub model_points: [[Vec2; 3]; 3],
 }
 
 impl TargetEstimate {
@@ -439,6 +460,14 @@ impl Validate for TargetEstimate {
             finite("control_points", &p.floats())?;
         }
         finite("running_error", &self.running_error)?;
+        for c in self.chosen {
+            code("chosen", c, PredictionModel::COUNT)?;
+        }
+        for points in &self.model_points {
+            for p in points {
+                finite("model_points", &p.floats())?;
+            }
+        }
         finite("uncertainty_m", &[self.uncertainty_m])
     }
 }
@@ -493,7 +522,7 @@ const _: () = {
     assert!(size_of::<VehicleState>() == H + 5 * 24 + 8);
     assert!(size_of::<TargetObservation>() == H + 8 + 16 + 8);
     assert!(size_of::<TargetTruth>() == H + 2 * 16);
-    assert!(size_of::<TargetEstimate>() == H + 8 + 16 + 3 * 16 + 8 + 3 * 8 + 8);
+    assert!(size_of::<TargetEstimate>() == H + 8 + 16 + 3 * 16 + 8 + 3 * 8 + 8 + 16 + 9 * 16);
     assert!(size_of::<PlannerSetpoint>() == H + 8 + 24 + MAX_WAYPOINTS * 24);
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
     assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);

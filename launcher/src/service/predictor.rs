@@ -5,12 +5,14 @@
 use super::{stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::Point2;
+use oats_predictor::arbiter::{ModelChoice, ModelKind};
 use oats_predictor::lm::LmParams;
 use oats_predictor::model::Model;
 use oats_predictor::online::{Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode};
+use oats_shared::config::PredictorModel;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
-use oats_shared::wire::{EstimateMode, Header, ServiceId, TargetEstimate, Vec2};
+use oats_shared::wire::{EstimateMode, Header, PredictionModel, ServiceId, TargetEstimate, Vec2};
 use oats_shared::ReaderKind;
 
 pub const WEIGHTS_FILE: &str = "weights.bin";
@@ -36,6 +38,12 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     cfg.retrain = RetrainPolicy::Auto;
     cfg.mode = TrainMode::Inline;
     cfg.seed = m.mission.seed;
+    cfg.model = match pc.model {
+        PredictorModel::Auto => ModelChoice::Auto,
+        PredictorModel::Ann => ModelChoice::Only(ModelKind::Ann),
+        PredictorModel::Cv => ModelChoice::Only(ModelKind::Cv),
+        PredictorModel::Ca => ModelChoice::Only(ModelKind::Ca),
+    };
     let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
     let saved = std::fs::read(&weights_path)
         .ok()
@@ -95,6 +103,15 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 delay_ticks: pc.delay as u64,
                 running_error: e.running_error,
                 uncertainty_m: e.uncertainty_m,
+                chosen: e.chosen.map(|c| wire_model(c).code()),
+                predicting: ModelKind::ALL
+                    .iter()
+                    .filter(|m| e.models[m.index()].is_some())
+                    .fold(0, |bits, m| bits | 1 << wire_model(Some(*m)).code()),
+                model_points: ModelKind::ALL.map(|m| {
+                    e.models[m.index()]
+                        .map_or([Vec2::default(); 3], |c| c.map(|p| Vec2::new(p.x, p.y)))
+                }),
             };
             let h = estimates.publish(est)?;
             cache.store(k, TargetEstimate { header: h, ..est });
@@ -102,6 +119,16 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// The wire code of a prediction model.
+fn wire_model(m: Option<ModelKind>) -> PredictionModel {
+    match m {
+        Some(ModelKind::Ann) => PredictionModel::Ann,
+        Some(ModelKind::Cv) => PredictionModel::Cv,
+        Some(ModelKind::Ca) => PredictionModel::Ca,
+        None => PredictionModel::None,
+    }
 }
 
 /// Writes the weights atomically: a crash mid-write leaves the previous file intact.

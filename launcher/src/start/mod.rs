@@ -13,7 +13,7 @@ use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{
-    ControlCommand, EstimateMode, Header, Intervention, MissionControl, ServiceId,
+    ControlCommand, EstimateMode, Header, Intervention, MissionControl, PredictionModel, ServiceId,
 };
 use oats_shared::{Mesh, MeshId, ReaderKind};
 use record::{mean, quantile, Recorder};
@@ -484,6 +484,25 @@ fn fly(
             0.0
         }
     };
+    let models: serde_json::Map<String, serde_json::Value> = PredictionModel::ALL
+        .iter()
+        .filter(|m| **m != PredictionModel::None)
+        .map(|m| {
+            let (e, c) = (rec.model_errors()[m.code() as usize], rec.chosen[m.code() as usize]);
+            let share = |k: usize| {
+                if rec.common_ticks > 0 {
+                    c[k] as f64 / rec.common_ticks as f64
+                } else {
+                    0.0
+                }
+            };
+            let figures = serde_json::json!({
+                "E2d": finite_or_null(e[0]), "E4d": finite_or_null(e[1]), "E6d": finite_or_null(e[2]),
+                "chosen_share": { "2d": share(0), "4d": share(1), "6d": share(2) },
+            });
+            (m.name().to_string(), figures)
+        })
+        .collect();
     Ok(serde_json::json!({
         "outcome": outcome,
         "failure": failure,
@@ -504,6 +523,7 @@ fn fly(
         "E4d": finite_or_null(e_kd[1]),
         "E6d": finite_or_null(e_kd[2]),
         "predictions_scored": scored,
+        "models": models,
         "running_E6d": est.map_or(0.0, |e| e.running_error[2]),
         "retrains": est.map_or(0, |e| e.model_generation.saturating_sub(1)),
         "collisions": rec.collisions,

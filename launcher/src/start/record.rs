@@ -59,6 +59,11 @@ pub struct Recorder {
     /// The predictor's +2d, +4d, +6d control points made while it observed: (target tick,
     /// horizon 0..3, position).
     predictions: Vec<(u64, usize, Vec2)>,
+    /// Every model's predictions, at the ticks all of them predict: per model (by
+    /// `PredictionModel` code) as `predictions`; and how often each was chosen per horizon.
+    model_predictions: [Vec<(u64, usize, Vec2)>; 3],
+    pub chosen: [[u64; 3]; 3],
+    pub common_ticks: u64,
     pub visible_ticks: u64,
     pub observed_ticks: u64,
     pub occlusions: u64,
@@ -116,6 +121,9 @@ impl Recorder {
             truth: BTreeMap::new(),
             truth_track: BTreeMap::new(),
             predictions: Vec::new(),
+            model_predictions: Default::default(),
+            chosen: [[0; 3]; 3],
+            common_ticks: 0,
             visible_ticks: 0,
             observed_ticks: 0,
             occlusions: 0,
@@ -236,10 +244,23 @@ impl Recorder {
                 self.current_search = 0;
             }
             // Control points are predictions only from a model that saw the target now.
-            if e.mode() == Some(EstimateMode::Observing) && e.model_generation > 0 {
+            let at = |k: usize| e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
+            if e.mode() == Some(EstimateMode::Observing) && e.predicting != 0 {
                 for (k, p) in e.control_points.iter().enumerate() {
-                    let at = e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
-                    self.predictions.push((at, k, *p));
+                    self.predictions.push((at(k), k, *p));
+                }
+                if e.predicting & 0b111 == 0b111 {
+                    self.common_ticks += 1;
+                    for (m, points) in e.model_points.iter().enumerate() {
+                        for (k, p) in points.iter().enumerate() {
+                            self.model_predictions[m].push((at(k), k, *p));
+                        }
+                    }
+                    for (k, c) in e.chosen.iter().enumerate() {
+                        if let Some(row) = self.chosen.get_mut(*c as usize) {
+                            row[k] += 1;
+                        }
+                    }
                 }
             }
             self.last_estimate = Some(*e);
@@ -250,8 +271,18 @@ impl Recorder {
     /// E_2d, E_4d, E_6d over the mission: the mean distance of each horizon's predictions
     /// from where the target truly was at their time, and how many were scored.
     pub fn prediction_errors(&self) -> ([f64; 3], [usize; 3]) {
+        self.score(&self.predictions)
+    }
+
+    /// E_2d, E_4d, E_6d of each model (by `PredictionModel` code), on the ticks all of them
+    /// predicted.
+    pub fn model_errors(&self) -> [[f64; 3]; 3] {
+        std::array::from_fn(|m| self.score(&self.model_predictions[m]).0)
+    }
+
+    fn score(&self, predictions: &[(u64, usize, Vec2)]) -> ([f64; 3], [usize; 3]) {
         let (mut sum, mut n) = ([0.0; 3], [0usize; 3]);
-        for (at, k, p) in &self.predictions {
+        for (at, k, p) in predictions {
             if let Some(t) = self.truth_track.get(at) {
                 sum[*k] += ((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt();
                 n[*k] += 1;

@@ -357,7 +357,20 @@ pub struct PredictorConfig {
     /// A retrain cut short that leaves the error above `retrain_error_m` is followed by
     /// another one, from its weights.
     pub retrain_max_epochs: u32,
+    /// Whose predictions the predictor publishes: `auto` (per horizon the model with the
+    /// lowest running error), or always `ann`, `cv` or `ca`.
+    pub model: PredictorModel,
     pub lm: LmConfig,
+}
+
+/// `predictor.model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PredictorModel {
+    Auto,
+    Ann,
+    Cv,
+    Ca,
 }
 
 impl Default for PredictorConfig {
@@ -368,6 +381,7 @@ impl Default for PredictorConfig {
             retrain_error_m: Positive(0.5),
             lost_after_s: Positive(20.0),
             retrain_max_epochs: 70,
+            model: PredictorModel::Auto,
             lm: LmConfig::default(),
         }
     }
