@@ -122,7 +122,17 @@ fn the_default_mission_completes_without_collision_and_is_deterministic() {
     assert_eq!(sa["outcome"], "completed");
     assert_eq!(sa["ticks"], 2400);
     assert_eq!(sa["collisions"], 0);
-    assert!(sa["min_clearance_m"].as_f64().unwrap() > 0.0);
+    assert!(
+        sa["min_clearance_m"].as_f64().unwrap() >= 1.5,
+        "the margin held"
+    );
+    // The published predictions, scored against the truth (measured 1.1 m at this seed).
+    let e6d = sa["E6d"].as_f64().expect("predictions were scored");
+    assert!(e6d < 2.5, "E6d {e6d}");
+    let models = &sa["models"];
+    for m in ["ann", "cv", "ca"] {
+        assert!(models[m]["E6d"].as_f64().is_some(), "{m}: {models}");
+    }
     assert_eq!(
         sa["digest"], sb["digest"],
         "equal seeds, equal flights; restarts {} and {}",

@@ -214,3 +214,59 @@ fn bad_inputs_exit_2_with_line_and_field() {
         "/nonexistent.csv: cannot read",
     );
 }
+
+#[test]
+fn bench_accuracy_tabulates_every_model_per_delay() {
+    let v = run_json(&[
+        "bench",
+        "accuracy",
+        "--behaviour",
+        "figure8",
+        "--steps",
+        "3000",
+        "--delays",
+        "1,5",
+        "--buffer",
+        "100",
+        "--json",
+    ]);
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{v}");
+    for r in rows {
+        for m in ["ann", "cv", "ca", "auto"] {
+            for h in ["E2d", "E4d", "E6d"] {
+                assert!(r[m][h].as_f64().is_some_and(|e| e > 0.0), "{m} {h}: {r}");
+            }
+        }
+        let e = |m: &str| r[m]["E6d"].as_f64().unwrap();
+        // Auto is never far from the best column.
+        assert!(e("auto") <= 1.2 * e("ann").min(e("cv")).min(e("ca")), "{r}");
+        if r["delay"] == 5 {
+            // The buffer spans 500 ticks, more than a loop of the eight (§IV-C: t_patt ≤
+            // t_fill): the networks win and auto publishes theirs. (At d = 1 it spans a
+            // quarter of a loop, and the CA filter is better.)
+            assert!(e("ann") < e("ca") && e("ann") < e("cv"), "{r}");
+            assert!(e("auto") <= 1.05 * e("ann"), "{r}");
+        }
+    }
+    let (code, table, err) = run(&[
+        "bench",
+        "accuracy",
+        "--behaviour",
+        "car",
+        "--steps",
+        "2000",
+        "--delays",
+        "3",
+        "--buffer",
+        "100",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        table.contains("| d | ann | cv | ca | auto | scored |"),
+        "{table}"
+    );
+    assert!(table.lines().any(|l| l.starts_with("| 3 |")), "{table}");
+    let (code, _, err) = run(&["bench", "accuracy", "--behaviour", "car", "--delays", "0"]);
+    assert_eq!(code, Some(2), "{err}");
+}

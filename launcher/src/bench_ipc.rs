@@ -30,6 +30,8 @@ pub enum BenchCommand {
     Ipc(IpcArgs),
     /// Ticks/s of a lockstep mission alone and with an inspector attached, side by side
     Inspect(crate::bench_inspect::InspectBenchArgs),
+    /// The paper's Table I for a track: E2d/E4d/E6d per delay for ann, cv, ca and auto
+    Accuracy(crate::bench_accuracy::AccuracyArgs),
     /// The echoing side of `bench ipc` (started by it)
     #[command(hide = true)]
     IpcPeer(PeerArgs),
@@ -93,6 +95,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => bench(a),
         BenchCommand::Inspect(a) => crate::bench_inspect::run(a),
+        BenchCommand::Accuracy(a) => crate::bench_accuracy::run(a),
         BenchCommand::IpcPeer(a) => peer(a),
     }
 }

@@ -5,6 +5,7 @@
 // The mission summary is one `serde_json::json!` literal, deeper than the default limit.
 #![recursion_limit = "256"]
 
+mod bench_accuracy;
 mod bench_inspect;
 mod bench_ipc;
 mod child;

@@ -47,7 +47,11 @@ fn figure_of_eight_e6d_meets_the_paper_and_beats_kalman() {
             ))
             .collect::<Vec<_>>()
     );
-    assert!(e.e[2] <= 0.10, "E6d = {}", e.e[2]);
+    // Within 1.5× of what is measured and in the README (0.010 / 0.027 / 0.036 m; the
+    // paper's eq. 8: 0.02 / 0.05 / 0.10).
+    for (k, measured) in [0.010, 0.027, 0.036].iter().enumerate() {
+        assert!(e.e[k] <= 1.5 * measured, "E_{}d = {}", 2 * (k + 1), e.e[k]);
+    }
     for model in [
         MotionModel::ConstantVelocity,
         MotionModel::ConstantAcceleration,
