@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Point2;
-use oats_predictor::dataset::{raw_pairs, scaled, Scaling};
+use oats_predictor::dataset::{buffer_pairs, scaled, Scaling};
 use oats_predictor::init::nguyen_widrow;
 use oats_predictor::lm::{train, LmParams};
 use oats_predictor::model::{Model, TrainRequest};
@@ -16,22 +16,24 @@ use std::hint::black_box;
 
 const D: usize = 5;
 const BUFFER: usize = 500;
+/// t_fill in ticks: the buffer's N_buff coordinates are d ticks apart (eq. 6).
+const FILL: usize = BUFFER * D;
 
 fn benches(c: &mut Criterion) {
     let dt = 0.05;
     let track: Vec<Point2<f64>> =
         Behaviour::new(BehaviourKind::Figure8, Point2::origin(), 1.0, dt, 0)
             .unwrap()
-            .generate(BUFFER + 200, dt)
+            .generate(FILL + 200, dt)
             .positions()
             .collect();
-    let buffer = &track[..BUFFER];
-    let observed = vec![true; BUFFER];
+    let buffer = &track[..FILL];
+    let observed = vec![true; FILL];
 
     // One epoch of one net on the training split of a full buffer (70 % of the pairs), from
     // weights 10 epochs into training, so that μ is settled as in a typical epoch.
     let xs: Vec<f64> = buffer.iter().map(|p| p.x).collect();
-    let (ins, outs) = raw_pairs(&xs, &observed, D);
+    let (ins, outs) = buffer_pairs(&xs, &observed, D);
     let all = scaled(&Scaling::fit(&ins, &outs), &ins, &outs);
     let split: Vec<usize> = (0..all.len() * 70 / 100).collect();
     let data = all.subset(&split);
@@ -106,13 +108,13 @@ fn benches(c: &mut Criterion) {
     group.bench_function("cold, both nets in parallel, to the stopping rule", |b| {
         b.iter(|| black_box(Model::train(&req(None)).unwrap()))
     });
-    // A warm retrain after the target changed behaviour: the buffer holds the last 350 samples
-    // of the eight and 150 of a circle, and training starts from the eight's weights.
-    let mut changed: Vec<Point2<f64>> = track[BUFFER - 350..BUFFER].to_vec();
+    // A warm retrain after the target changed behaviour: the buffer holds 70 % of the eight
+    // and 30 % of a circle, and training starts from the eight's weights.
+    let mut changed: Vec<Point2<f64>> = track[FILL * 3 / 10..FILL].to_vec();
     let mut circle =
         Behaviour::new(BehaviourKind::Circle, *changed.last().unwrap(), 1.0, dt, 0).unwrap();
     circle.advance(dt);
-    changed.extend(circle.generate(150, dt).positions());
+    changed.extend(circle.generate(FILL * 3 / 10, dt).positions());
     let warm_req = TrainRequest {
         positions: &changed,
         warm: Some(&model),
@@ -151,7 +153,7 @@ fn benches(c: &mut Criterion) {
     );
     // A warm retrain after the target sped up: the same eight, 25 % faster.
     let mut fast = oats_tracker::figure8::Figure8::paper(dt * 1.25);
-    let faster: Vec<Point2<f64>> = (0..BUFFER)
+    let faster: Vec<Point2<f64>> = (0..FILL)
         .map(|_| {
             let p = fast.position();
             fast.advance(dt);
