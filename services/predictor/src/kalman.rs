@@ -91,14 +91,14 @@ impl<const N: usize> Filter<N> {
         Point2::new(self.axes[0].x[0], self.axes[1].x[0])
     }
 
+    /// The position `ticks` ahead: the first row of Fⁿ for the CV and CA transitions is
+    /// (1, n, n²/2), so no matrix power is needed.
     fn predict(&self, ticks: usize) -> Point2<f64> {
+        let n = ticks as f64;
+        let row = [1.0, n, 0.5 * n * n];
         let mut out = Point2::origin();
         for (a, ax) in self.axes.iter().enumerate() {
-            let mut x = ax.x;
-            for _ in 0..ticks {
-                x = self.f * x;
-            }
-            out[a] = x[0];
+            out[a] = (0..N).map(|i| row[i] * ax.x[i]).sum();
         }
         out
     }
