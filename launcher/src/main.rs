@@ -12,6 +12,7 @@ mod child;
 mod config_cmd;
 mod exit;
 mod inspect;
+mod out;
 mod plan_cmd;
 mod predict_cmd;
 mod probe;

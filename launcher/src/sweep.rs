@@ -169,7 +169,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
             match result {
                 Ok(f) => {
                     if !a.json {
-                        println!("{}", line(&f));
+                        crate::say!("{}", line(&f));
                     }
                     flights.push(f);
                 }
@@ -201,7 +201,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     std::fs::write(&file, &json)
         .map_err(|e| Failure::runtime(format!("{}: {e}", file.display())))?;
     if a.json {
-        println!("{json}");
+        crate::say!("{json}");
     } else {
         print_aggregate(&report.aggregate, &file);
     }
@@ -367,7 +367,7 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
 }
 
 fn print_aggregate(g: &Aggregate, file: &Path) {
-    println!(
+    crate::say!(
         "{} flights: {} completed ({:.1} %); collided {} ({} ticks inside a box); margin broken {}; worst clearance {:.3} m (seed {}), {:+.3} m from its margin; interventions {:.1}/flight; OOB ticks {:.0}/flight; visible {:.0} %; median {:.0} ticks/s",
         g.flights,
         g.completed,
@@ -383,7 +383,7 @@ fn print_aggregate(g: &Aggregate, file: &Path) {
         100.0 * g.mean_visible_fraction,
         g.median_ticks_per_s,
     );
-    println!("sweep: {}", file.display());
+    crate::say!("sweep: {}", file.display());
 }
 
 #[cfg(test)]

@@ -180,7 +180,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         eprintln!("oats: the report could not be written: {}", e.message);
     }
     if a.json {
-        println!("{summary}");
+        crate::say!("{summary}");
     } else {
         print_summary(&summary, &run_dir);
     }
@@ -198,7 +198,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 }
 
 fn print_summary(s: &serde_json::Value, run_dir: &Path) {
-    println!(
+    crate::say!(
         "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {:.2} m (margin {:.2}); safety interventions {}; OOB ticks {}; digest {}",
         s["outcome"].as_str().unwrap_or("?"),
         s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
@@ -209,7 +209,7 @@ fn print_summary(s: &serde_json::Value, run_dir: &Path) {
         s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
         s["oob_ticks"], s["digest"].as_str().unwrap_or("")
     );
-    println!("run folder: {}", run_dir.display());
+    crate::say!("run folder: {}", run_dir.display());
 }
 
 const SERVICES: [(&str, ServiceId); 5] = [
@@ -615,7 +615,7 @@ fn progress(rec: &Recorder, tick: u64, dt: f64) {
         format!("({:6.1},{:6.1},{:5.1})", p.x, p.y, p.z)
     });
     let t = target.map_or("-".into(), |(x, y)| format!("({:6.1},{:6.1})", x, y));
-    println!(
+    crate::say!(
         "t {:6.1} s  tick {tick:6}  heli {h}  target {t}  {:8}  predictor {:11}  planner {}",
         tick as f64 * dt,
         visible.unwrap_or("-"),
