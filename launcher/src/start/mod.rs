@@ -3,6 +3,7 @@
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
 mod record;
+mod run_lock;
 mod supervise;
 
 use crate::exit::Failure;
@@ -96,9 +97,10 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
         m.mission.seed = seed;
     }
     if let Some(d) = a.duration {
-        if !(d.is_finite() && d > 0.0) {
+        if !(d.is_finite() && d >= m.timing.dt_s.0 && d <= 86_400.0) {
             return Err(Failure::usage(format!(
-                "--duration {d}: expected a number of seconds > 0"
+                "--duration {d}: expected {} to 86400 seconds (at least one tick, at most a day)",
+                m.timing.dt_s.0
             )));
         }
         m.mission.duration_s.0 = d;
@@ -106,10 +108,10 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     m.timing.speed.0 = match a.speed.as_str() {
         "max" => 0.0,
         n => match n.parse::<f64>() {
-            Ok(v) if v.is_finite() && v > 0.0 => v,
+            Ok(v) if (0.01..=1_000.0).contains(&v) => v,
             _ => {
                 return Err(Failure::usage(format!(
-                    "--speed {n:?}: expected max or a number > 0"
+                    "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
                 )))
             }
         },
@@ -140,8 +142,16 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
             PathBuf::from("runs").join(format!("{name}-{secs}"))
         }
     };
+    let existed = run_dir.exists();
     std::fs::create_dir_all(&run_dir)
         .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    if !existed {
+        // A flight log is flight data: the folder is the user's alone.
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&run_dir, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    }
+    let _lock = run_lock::RunLock::take(&run_dir)?;
     let mission_file = run_dir.join("mission.toml");
     let text = toml::to_string(&mission).map_err(Failure::runtime)?;
     std::fs::write(&mission_file, text)

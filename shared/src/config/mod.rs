@@ -8,6 +8,7 @@
 mod checked;
 mod error;
 pub mod flyable;
+pub mod ranges;
 
 pub use checked::{Finite, Fraction, NonNegative, Point, Positive, Size2};
 pub use error::ConfigError;
@@ -494,9 +495,20 @@ impl MissionConfig {
     }
 
     fn check(&self, file: &Path, source: &str) -> Result<(), ConfigError> {
+        if source.lines().all(|l| {
+            let t = l.trim();
+            t.is_empty() || t.starts_with('#')
+        }) {
+            return Err(ConfigError::file(
+                file,
+                "the mission file has no settings (empty or only comments); `oats config \
+                 --defaults` shows every field",
+            ));
+        }
         self.planner
             .check()
             .map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
+        ranges::check(self).map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
         if self.predictor.delay == 0 {
             return Err(ConfigError::field(
                 file,
@@ -605,8 +617,40 @@ mod tests {
     }
 
     #[test]
-    fn empty_file_is_the_defaults() {
-        assert_eq!(parse("").unwrap(), MissionConfig::default());
+    fn an_empty_or_comment_only_file_is_an_error_and_one_setting_gives_the_defaults() {
+        for src in ["", "\n", "# nothing\n\n  # here\n"] {
+            let e = parse(src).unwrap_err();
+            assert!(e.message.contains("no settings"), "{e}");
+        }
+        let one = parse("[mission]\nname = \"mission\"\n").unwrap();
+        assert_eq!(one, MissionConfig::default());
+    }
+
+    #[test]
+    fn values_out_of_range_name_their_field() {
+        for (src, field) in [
+            (
+                "[launcher]\nrestart_delay_s = 1e20\n",
+                "launcher.restart_delay_s",
+            ),
+            ("[timing]\ndt_s = 5.0\n", "timing.dt_s"),
+            ("[mission]\nduration_s = 1e9\n", "mission.duration_s"),
+            ("[planner]\nsamples = 50000000\n", "planner.samples"),
+            ("[camera]\nfov_deg = 200\n", "camera.fov_deg"),
+            ("[target]\nbehaviour = \"zigzag\"\n", "target.behaviour"),
+            ("[target]\nbehaviour = \"replay\"\n", "target.behaviour"),
+            ("[mission]\nname = \"\"\n", "mission.name"),
+            ("[mission]\nname = \"../x\"\n", "mission.name"),
+            ("[mission]\nname = \"vol über\"\n", "mission.name"),
+            ("[plant]\nstart = [0, 9, -1]\n", "plant.start"),
+            ("[predictor]\nbuffer = 20\n", "predictor.buffer"),
+        ] {
+            let e = parse(src).unwrap_err();
+            assert_eq!(e.field, field, "{src}: {e}");
+            assert!(e.line >= 2, "{src}: located: {e}");
+        }
+        let inside = "[target]\nstart = [0, 0]\n[[world.obstacle]]\ncenter = [0, 0]\nsize = [4, 4]\nheight = 3\n[plant]\nstart = [0, 9, 1]\n";
+        assert_eq!(parse(inside).unwrap_err().field, "target.start");
     }
 
     #[test]
@@ -673,13 +717,13 @@ mod tests {
         assert!(e.message.contains("cannot be flown safely"), "{e}");
         let e = parse("[plant]\ngps_noise_m = 1.0\n[afcs]\nguard_buffer_m = 0.2\n").unwrap_err();
         assert_eq!(e.field, "afcs.guard_buffer_m", "{e}");
-        let boxed = "[[world.obstacle]]\ncenter = [0, 0]\nsize = [4, 4]\nheight = 5\n";
-        let e = parse(&format!("[plant]\nstart = [0, 2.1, 1]\n{boxed}")).unwrap_err();
+        let boxed = "[[world.obstacle]]\ncenter = [20, 0]\nsize = [4, 4]\nheight = 5\n";
+        let e = parse(&format!("[plant]\nstart = [20, 2.1, 1]\n{boxed}")).unwrap_err();
         assert_eq!((e.line, e.field.as_str()), (2, "plant.start"), "{e}");
-        let goto = "[mission]\nkind = \"goto\"\ngoal = [2.2, 0, 1]\n[plant]\nstart = [9, 9, 1]\n";
+        let goto = "[mission]\nkind = \"goto\"\ngoal = [22.2, 0, 1]\n[plant]\nstart = [9, 9, 1]\n";
         let e = parse(&format!("{goto}{boxed}")).unwrap_err();
         assert_eq!((e.line, e.field.as_str()), (3, "mission.goal"), "{e}");
-        assert!(parse(&format!("[plant]\nstart = [0, 9, 1]\n{boxed}")).is_ok());
+        assert!(parse(&format!("[plant]\nstart = [20, 9, 1]\n{boxed}")).is_ok());
     }
 
     #[test]

@@ -1,0 +1,161 @@
+//! Ranges of the mission's values that the types alone do not bound: every duration, rate and
+//! count has a plausible span, so that a typo (`restart_delay_s = 1e20`, `samples = 50000000`)
+//! is refused with its field instead of panicking a service or running for hours.
+
+use super::MissionConfig;
+use crate::world::World;
+use nalgebra::Vector2;
+
+/// The target behaviours the tracker knows.
+pub const TARGET_BEHAVIOURS: [&str; 5] = ["figure8", "circle", "car", "aversive", "replay"];
+
+/// `(field, value, low, high)`: the value must lie in `[low, high]`.
+fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'static str, String)> {
+    if (low..=high).contains(&v) {
+        Ok(())
+    } else {
+        Err((
+            field,
+            format!("{v} is out of range: expected {low} to {high}"),
+        ))
+    }
+}
+
+/// The first value out of its range: (field, why).
+pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
+    check_name(&m.mission.name)?;
+    within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
+    within(
+        "timing.input_deadline_s",
+        m.timing.input_deadline_s.0,
+        0.001,
+        60.0,
+    )?;
+    within(
+        "mission.duration_s",
+        m.mission.duration_s.0,
+        m.timing.dt_s.0,
+        86_400.0,
+    )?;
+    within(
+        "mission.search_max_altitude_m",
+        m.mission.search_max_altitude_m.0,
+        1.0,
+        500.0,
+    )?;
+    let l = &m.launcher;
+    within(
+        "launcher.restart_delay_s",
+        l.restart_delay_s.0,
+        0.0,
+        3_600.0,
+    )?;
+    within(
+        "launcher.max_restart_delay_s",
+        l.max_restart_delay_s.0,
+        l.restart_delay_s.0,
+        3_600.0,
+    )?;
+    within(
+        "launcher.restart_window_s",
+        l.restart_window_s.0,
+        0.0,
+        86_400.0,
+    )?;
+    within(
+        "launcher.health_check_timeout_s",
+        l.health_check_timeout_s.0,
+        0.05,
+        3_600.0,
+    )?;
+    within("launcher.max_restarts", l.max_restarts as f64, 0.0, 1_000.0)?;
+    within("planner.samples", m.planner.samples as f64, 4.0, 1_024.0)?;
+    within(
+        "planner.max_steps",
+        m.planner.max_steps as f64,
+        1.0,
+        1_000_000.0,
+    )?;
+    within("camera.fov_deg", m.camera.fov_deg.0, 1.0, 170.0)?;
+    within("plant.max_speed_mps", m.plant.max_speed_mps.0, 0.01, 100.0)?;
+    within("plant.max_climb_mps", m.plant.max_climb_mps.0, 0.01, 50.0)?;
+    within(
+        "plant.max_accel_mps2",
+        m.plant.max_accel_mps2.0,
+        0.01,
+        100.0,
+    )?;
+    within("plant.start", m.plant.start.0[2], 0.0, 10_000.0)?;
+    within("predictor.delay", m.predictor.delay as f64, 1.0, 100.0)?;
+    within(
+        "predictor.buffer",
+        m.predictor.buffer as f64,
+        32.0,
+        100_000.0,
+    )?;
+    within(
+        "predictor.retrain_max_epochs",
+        m.predictor.retrain_max_epochs as f64,
+        1.0,
+        100_000.0,
+    )?;
+    within(
+        "predictor.lm.epochs",
+        m.predictor.lm.epochs as f64,
+        1.0,
+        1_000_000.0,
+    )?;
+    if !TARGET_BEHAVIOURS.contains(&m.target.behaviour.as_str()) {
+        return Err((
+            "target.behaviour",
+            format!(
+                "unknown behaviour {:?}: expected one of {}",
+                m.target.behaviour,
+                TARGET_BEHAVIOURS.join(", ")
+            ),
+        ));
+    }
+    if m.target.behaviour == "replay" && m.target.track_file.is_none() {
+        return Err((
+            "target.behaviour",
+            "\"replay\" needs target.track_file = \"track.csv\"".into(),
+        ));
+    }
+    let world: World = m.world.world();
+    let t = Vector2::from(m.target.start.0);
+    // (A replayed track starts where its file says.)
+    let generated = m.target.behaviour != "replay";
+    if let Some(i) = generated
+        .then(|| {
+            world
+                .obstacles
+                .iter()
+                .position(|o| !o.see_through && o.footprint_distance(&t) == 0.0)
+        })
+        .flatten()
+    {
+        return Err((
+            "target.start",
+            format!("the target starts inside obstacle {i} (world.obstacle[{i}])"),
+        ));
+    }
+    Ok(())
+}
+
+/// A mission name names run folders and mesh ids: printable ASCII letters, digits, '-', '_'
+/// and spaces, 1 to 64 of them.
+fn check_name(name: &str) -> Result<(), (&'static str, String)> {
+    let ok = !name.trim().is_empty()
+        && name.len() <= 64
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | ' '));
+    if ok {
+        Ok(())
+    } else {
+        Err((
+            "mission.name",
+            format!("{name:?}: use 1 to 64 letters, digits, '-', '_' or spaces"),
+        ))
+    }
+}

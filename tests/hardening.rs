@@ -1,0 +1,123 @@
+//! What a careless user does to a mission, done by the real binary: close its standard output,
+//! start a second launcher into the same run folder, hand it values out of range; and a check
+//! over the flight log itself (not the recorder's counter) that the recorder lost nothing.
+
+mod common;
+
+use common::{oats, run, Proc};
+use oats_shared::flight_log::{self, LogTopic};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufRead, BufReader};
+use std::os::unix::fs::PermissionsExt;
+use std::path::PathBuf;
+use std::process::Stdio;
+use std::time::Duration;
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("hardening-test", name)
+}
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_closed_standard_output_ends_the_progress_lines_not_the_mission() {
+    // As `oats start | head -2` does it: two lines read, then the pipe closed.
+    let dir = scratch("closed-stdout");
+    let mut child = oats()
+        .args(["start", "--out", &dir.to_string_lossy()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    for _ in 0..2 {
+        assert!(lines.next().unwrap().unwrap().contains("tick"));
+    }
+    drop(lines);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(summary(&dir)["outcome"], "completed");
+}
+
+#[test]
+fn two_launchers_cannot_share_a_run_folder_and_it_is_the_users_alone() {
+    let dir = scratch("shared-folder");
+    let d = dir.to_string_lossy().into_owned();
+    // The first flies in real time, long enough for the second to try.
+    let mut first = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
+    first.wait_for("a progress line", Duration::from_secs(30), |l| {
+        l.contains("tick")
+    });
+    let (code, _, err) = run(&["start", "--quiet", "--out", &d]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(&format!("pid {}", first.pid())),
+        "names the first launcher: {err}"
+    );
+    let mode = std::fs::metadata(&dir).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o700, "run folder mode {mode:o}");
+    drop(first);
+    // A lock left by a launcher that died is taken over.
+    std::fs::write(dir.join("oats.lock"), "999999999\n").unwrap();
+    let (code, _, err) = run(&["start", "--quiet", "--duration", "2", "--out", &d]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        !dir.join("oats.lock").exists(),
+        "the lock goes with its launcher"
+    );
+}
+
+#[test]
+fn values_out_of_range_are_refused_with_their_location() {
+    for (text, field) in [
+        (
+            "[launcher]\nrestart_delay_s = 1e20\n",
+            "launcher.restart_delay_s",
+        ),
+        ("[target]\nbehaviour = \"zigzag\"\n", "target.behaviour"),
+        ("[mission]\nname = \"../x\"\n", "mission.name"),
+        ("# only a comment\n", ""),
+    ] {
+        let file = scratch("range.toml");
+        std::fs::write(&file, text).unwrap();
+        let (code, _, err) = run(&["start", &file.to_string_lossy(), "--quiet"]);
+        assert_eq!(code, Some(2), "{text}: {err}");
+        assert!(err.contains(field), "{text}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let (code, _, err) = run(&["start", "--speed", "1e-300"]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+#[test]
+fn the_flight_log_holds_every_topic_at_every_tick() {
+    let dir = scratch("lossless");
+    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    let log = flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap()).unwrap();
+    assert!(!log.truncated);
+    let mut ticks: BTreeMap<LogTopic, BTreeSet<u64>> = BTreeMap::new();
+    for (topic, bytes) in &log.records {
+        // Every sample begins with its header, whose first field is the tick.
+        let tick = u64::from_le_bytes(bytes[..8].try_into().unwrap());
+        ticks.entry(*topic).or_default().insert(tick);
+    }
+    let last = summary(&dir)["ticks"].as_u64().unwrap() - 1;
+    for topic in [
+        LogTopic::VehicleState,
+        LogTopic::TargetObservation,
+        LogTopic::TargetTruth,
+        LogTopic::TargetEstimate,
+        LogTopic::PlannerSetpoint,
+        LogTopic::AfcsCommand,
+    ] {
+        let seen = ticks.get(&topic).cloned().unwrap_or_default();
+        let missing: Vec<u64> = (0..=last).filter(|k| !seen.contains(k)).collect();
+        assert!(missing.is_empty(), "{topic:?} lacks ticks {missing:?}");
+    }
+}
