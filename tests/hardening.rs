@@ -121,3 +121,36 @@ fn the_flight_log_holds_every_topic_at_every_tick() {
         assert!(missing.is_empty(), "{topic:?} lacks ticks {missing:?}");
     }
 }
+
+#[test]
+fn the_mesh_of_a_killed_launcher_is_removed_by_oats_clean() {
+    let dir = scratch("killed");
+    let d = dir.to_string_lossy().into_owned();
+    let mut launcher = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
+    launcher.wait_for("a progress line", Duration::from_secs(30), |l| {
+        l.contains("tick")
+    });
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let mesh = oats_shared::MeshId::new(id.trim()).unwrap();
+    // SAFETY: the PID of the launcher this test started and has not reaped.
+    unsafe { libc::kill(launcher.pid(), libc::SIGKILL) };
+    let _ = launcher.wait(Duration::from_secs(10));
+    // Its services follow it (they get SIGTERM when it dies); what the launcher itself held
+    // stays behind until someone cleans.
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    let mut cleaned = String::new();
+    while std::time::Instant::now() < until {
+        let (code, out, err) = run(&["clean"]);
+        assert_eq!(code, Some(0), "{err}");
+        if out.contains(mesh.as_str()) {
+            cleaned = out;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(
+        cleaned.contains(&format!("removed {}", mesh.as_str())),
+        "{cleaned}"
+    );
+    assert!(mesh.files().is_empty(), "left: {:?}", mesh.files());
+}

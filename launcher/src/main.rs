@@ -63,6 +63,8 @@ enum Command {
     /// Fly a batch of lockstep missions over many seeds (or random towns): a line per flight
     /// and an aggregate
     Sweep(sweep::SweepArgs),
+    /// Remove the meshes (shared memory, folders) of processes that died
+    Clean,
     /// Make worlds and missions
     #[command(subcommand)]
     World(world_cmd::WorldCommand),
@@ -101,6 +103,14 @@ fn main() {
         Command::Config(args) => config_cmd::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::World(cmd) => world_cmd::run(cmd),
+        Command::Clean => {
+            let removed = registry::clean_stale();
+            for id in &removed {
+                say!("removed {id}");
+            }
+            say!("{} stale mesh(es) removed", removed.len());
+            Ok(())
+        }
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),
         Command::Service(cmd) => service::run(cmd),

@@ -109,3 +109,62 @@ pub fn find(id: Option<&str>) -> Result<Registration, crate::exit::Failure> {
 pub fn uptime_s(r: &Registration) -> u64 {
     now_unix().saturating_sub(r.started_unix_s)
 }
+
+/// The pid a mesh id made by `MeshId::unique` carries (`stem-<pid base 36>-<time>`).
+fn pid_of_unique_id(id: &str) -> Option<u32> {
+    let mut parts = id.rsplit('-');
+    let (_time, pid) = (parts.next()?, parts.next()?);
+    u32::from_str_radix(pid, 36).ok()
+}
+
+/// Whether a running process was started for mesh `id` (a service outliving its launcher
+/// for a moment, or an inspector): its command line names the mesh.
+fn in_use(id: &str) -> bool {
+    std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .any(|e| {
+            std::fs::read(e.path().join("cmdline"))
+                .is_ok_and(|cmd| cmd.split(|b| *b == 0).any(|arg| arg == id.as_bytes()))
+        })
+}
+
+/// Meshes left by processes that died (a launcher killed with SIGKILL, a crashed test): those
+/// whose registered launcher is dead, or, unregistered, whose id's creator is dead. Their
+/// shared memory and folders are removed; returns the ids removed. A mesh of a live process is
+/// never touched.
+pub fn clean_stale() -> Vec<String> {
+    let root = MeshId::new("x")
+        .map(|id| id.root_dir())
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let Some(root) = root else { return Vec::new() };
+    let mut removed = Vec::new();
+    for e in std::fs::read_dir(&root).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Ok(id) = MeshId::new(&name) else { continue };
+        let owner = std::fs::read_to_string(e.path().join(FILE))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Registration>(&t).ok())
+            .map(|r| r.pid)
+            .or_else(|| pid_of_unique_id(&name));
+        if owner.is_some_and(|pid| !alive(pid)) && !in_use(&name) {
+            id.remove_files();
+            removed.push(name);
+        }
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_unique_id_names_its_creator() {
+        let id = MeshId::unique("town-block");
+        assert_eq!(pid_of_unique_id(id.as_str()), Some(std::process::id()));
+        assert_eq!(pid_of_unique_id("plain"), None);
+    }
+}

@@ -156,6 +156,14 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     let text = toml::to_string(&mission).map_err(Failure::runtime)?;
     std::fs::write(&mission_file, text)
         .map_err(|e| Failure::runtime(format!("{}: {e}", mission_file.display())))?;
+    let stale = crate::registry::clean_stale();
+    if !stale.is_empty() {
+        eprintln!(
+            "oats: removed {} mesh(es) left by processes that died: {}",
+            stale.len(),
+            stale.join(", ")
+        );
+    }
     let id = MeshId::unique(&name);
     if a.cpus == Cpus::One {
         pin_to_current_core()?;
