@@ -154,3 +154,75 @@ fn the_mesh_of_a_killed_launcher_is_removed_by_oats_clean() {
     );
     assert!(mesh.files().is_empty(), "left: {:?}", mesh.files());
 }
+
+/// Runs `script` with `sh -c` as the user `nobody` (uid 65534), through `setpriv`.
+fn as_nobody(script: &str) -> (Option<i32>, String) {
+    let out = std::process::Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .args(["/bin/sh", "-c", script])
+        .output()
+        .expect("setpriv (util-linux) runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code(), text)
+}
+
+#[test]
+fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
+    // SAFETY: getuid has no preconditions.
+    if unsafe { libc::getuid() } != 0 {
+        println!("NOT RUN: this test needs root to run a reader as another user");
+        return;
+    }
+    let dir = scratch("other-user");
+    let d = dir.to_string_lossy().into_owned();
+    let mut launcher = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
+    launcher.wait_for("a progress line", Duration::from_secs(30), |l| {
+        l.contains("tick")
+    });
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let mesh = oats_shared::MeshId::new(id.trim()).unwrap();
+    let files = mesh.files();
+    assert!(files.len() > 10, "a live mesh has files: {files:?}");
+    for f in &files {
+        let mode = std::fs::metadata(f).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode & 0o077, 0, "{} is mode {mode:o}", f.display());
+    }
+    // The binary where `nobody` may run it.
+    let bin_dir = scratch("bin");
+    std::fs::create_dir_all(&bin_dir).unwrap();
+    for p in [bin_dir.parent().unwrap(), &bin_dir] {
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let bin = bin_dir.join("oats");
+    std::fs::copy(env!("CARGO_BIN_EXE_oats"), &bin).unwrap();
+    let names: Vec<String> = files.iter().map(|f| format!("'{}'", f.display())).collect();
+    let (_, touched) = as_nobody(&format!(
+        "for f in {}; do cat \"$f\" >/dev/null 2>&1 && echo READ \"$f\"; \
+         (echo x >> \"$f\") 2>/dev/null && echo WROTE \"$f\"; done; true",
+        names.join(" ")
+    ));
+    assert!(
+        !touched.contains("READ") && !touched.contains("WROTE"),
+        "{touched}"
+    );
+    let root = oats_shared::mesh::mesh_root();
+    let (code, planted) = as_nobody(&format!("touch '{}/planted'", root.display()));
+    assert_ne!(code, Some(0), "planted a file in the mesh root: {planted}");
+    let (code, listed) = as_nobody(&format!("'{}' list --json", bin.display()));
+    assert_eq!(code, Some(0), "{listed}");
+    assert!(
+        !listed.contains(mesh.as_str()),
+        "another user sees the mesh: {listed}"
+    );
+    let (code, inspected) = as_nobody(&format!(
+        "'{}' inspect {} --once --json",
+        bin.display(),
+        mesh.as_str()
+    ));
+    assert_ne!(code, Some(0), "another user attached: {inspected}");
+    drop(launcher);
+}

@@ -35,22 +35,38 @@ pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registrati
         run_dir: std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()),
         restarts: Default::default(),
     };
-    std::fs::create_dir_all(id.root_dir()).map_err(|e| e.to_string())?;
+    id.ensure_dir().map_err(|e| e.to_string())?;
     write(id, &r)?;
     Ok(r)
 }
 
 /// Writes the registration whole to a temporary file and renames it over the old one, so a
 /// reader never sees half a file.
+///
+/// The temporary file is created new (O_CREAT|O_EXCL|O_NOFOLLOW, owner-only) in the mesh's
+/// own owner-only folder, so nothing planted there can be written through.
 pub fn write(id: &MeshId, r: &Registration) -> Result<(), String> {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
     let text = serde_json::to_string_pretty(r).map_err(|e| e.to_string())?;
     let (tmp, path) = (
-        id.root_dir().join("launcher.json.tmp"),
+        id.root_dir()
+            .join(format!("{FILE}.{}.tmp", std::process::id())),
         id.root_dir().join(FILE),
     );
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, &path))
-        .map_err(|e| format!("{}: {e}", path.display()))
+    let _ = std::fs::remove_file(&tmp);
+    let result = std::fs::File::options()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(&tmp)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .and_then(|_| std::fs::rename(&tmp, &path));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// The registration of mesh `id` as it is now, if its launcher still runs.

@@ -11,10 +11,11 @@ use iceoryx2::prelude::*;
 use std::fmt;
 use std::path::PathBuf;
 
-/// Environment variable that moves every mesh's root folder (default `/tmp/oats-mesh`).
+/// Environment variable that moves every mesh's root folder (default `/tmp/oats-mesh-<uid>`).
 pub const ROOT_ENV: &str = "OATS_MESH_ROOT";
 /// Folder under which each mesh instance keeps its iceoryx2 files, one sub-folder per id.
-pub const DEFAULT_ROOT: &str = "/tmp/oats-mesh";
+/// The mesh root is per user: `/tmp/oats-mesh-<uid>` (see [`mesh_root`]).
+pub const DEFAULT_ROOT_PREFIX: &str = "/tmp/oats-mesh-";
 /// Where iceoryx2 puts shared memory; files there carry the mesh prefix.
 pub const SHM_DIR: &str = "/dev/shm";
 
@@ -92,10 +93,14 @@ impl MeshId {
 
     /// The folder of this mesh's iceoryx2 files (not the shared memory).
     pub fn root_dir(&self) -> PathBuf {
-        let base = std::env::var_os(ROOT_ENV)
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(DEFAULT_ROOT));
-        base.join(&self.0)
+        mesh_root().join(&self.0)
+    }
+
+    /// Creates the mesh root and this mesh's folder owner-only, checking an existing one is
+    /// this user's and closed to others.
+    pub fn ensure_dir(&self) -> Result<(), MeshError> {
+        ensure_private_root()?;
+        private_dir(&self.root_dir())
     }
 
     /// The iceoryx2 configuration that isolates this mesh.
@@ -193,8 +198,7 @@ impl Mesh {
     pub fn open(id: &MeshId, node_name: &str) -> Result<Self, MeshError> {
         quiet_iceoryx_logs();
         let config = id.iceoryx_config()?;
-        std::fs::create_dir_all(id.root_dir())
-            .map_err(|e| MeshError::new(format!("create {}", id.root_dir().display()), e))?;
+        id.ensure_dir()?;
         let name = NodeName::new(node_name)
             .map_err(|e| MeshError::new(format!("node name {node_name:?}"), format!("{e:?}")))?;
         let node = NodeBuilder::new()
@@ -203,6 +207,7 @@ impl Mesh {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| MeshError::new(format!("join mesh {id} as {node_name}"), e))?;
+        tighten_global_mgmt(id);
         Ok(Mesh {
             id: id.clone(),
             config,
@@ -307,6 +312,67 @@ impl NodeInfo {
 }
 
 use iceoryx2::node::NodeView;
+
+/// The folder under which every mesh of this user lives: `$OATS_MESH_ROOT`, or
+/// `/tmp/oats-mesh-<uid>`. One per user, so no other user owns a folder a mesh writes into.
+pub fn mesh_root() -> PathBuf {
+    std::env::var_os(ROOT_ENV)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            // SAFETY: getuid has no preconditions and cannot fail.
+            let uid = unsafe { libc::getuid() };
+            PathBuf::from(format!("{DEFAULT_ROOT_PREFIX}{uid}"))
+        })
+}
+
+/// Creates `dir` owner-only (0700) if missing, and refuses one that another user owns or that
+/// others may write: a planted folder or link there could redirect what a mesh writes.
+fn private_dir(dir: &std::path::Path) -> Result<(), MeshError> {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+    let what = || format!("mesh folder {}", dir.display());
+    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(MeshError::new(what(), e)),
+    }
+    let meta = std::fs::symlink_metadata(dir).map_err(|e| MeshError::new(what(), e))?;
+    // SAFETY: getuid has no preconditions and cannot fail.
+    let me = unsafe { libc::getuid() };
+    if !meta.is_dir() || meta.uid() != me {
+        return Err(MeshError::new(
+            what(),
+            format!(
+                "is not a folder of this user (uid {me}); remove it or set {ROOT_ENV} to a \
+                 folder of your own"
+            ),
+        ));
+    }
+    if meta.permissions().mode() & 0o077 != 0 {
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| MeshError::new(what(), e))?;
+    }
+    Ok(())
+}
+
+/// The mesh root, owner-only.
+pub fn ensure_private_root() -> Result<(), MeshError> {
+    private_dir(&mesh_root())
+}
+
+/// iceoryx2 0.10 creates its global management segment world-writable (0666: it is meant to
+/// be shared between users), and another user who overwrote it would block every later node of
+/// the mesh. A mesh is one user's, so the file is made owner-only right after the node that
+/// created it exists; every process of the mesh does this, whichever came first.
+fn tighten_global_mgmt(id: &MeshId) {
+    use std::os::unix::fs::PermissionsExt;
+    let prefix = id.prefix();
+    for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
+            let _ = std::fs::set_permissions(e.path(), std::fs::Permissions::from_mode(0o600));
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {

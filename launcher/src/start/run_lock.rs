@@ -4,6 +4,7 @@
 
 use crate::exit::Failure;
 use std::io::Write;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 pub const LOCK_FILE: &str = "oats.lock";
@@ -25,6 +26,8 @@ impl RunLock {
             match std::fs::File::options()
                 .write(true)
                 .create_new(true)
+                .mode(0o600)
+                .custom_flags(libc::O_NOFOLLOW)
                 .open(&path)
             {
                 Ok(mut f) => {
