@@ -92,6 +92,27 @@ fn values_out_of_range_are_refused_with_their_location() {
     }
     let (code, _, err) = run(&["start", "--speed", "1e-300"]);
     assert_eq!(code, Some(2), "{err}");
+    // Inputs are read with a limit, and implausible values are refused with their line.
+    let (code, _, err) = run(&["config", "/dev/zero"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("/dev/zero") && err.contains("larger than"),
+        "{err}"
+    );
+    let csv = scratch("huge.csv");
+    std::fs::write(
+        &csv,
+        "t,x,y
+0,0,0
+0.05,1e300,0
+",
+    )
+    .unwrap();
+    let (code, _, err) = run(&["predict", "--track", &csv.to_string_lossy()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("huge.csv:3: field `x`"), "{err}");
+    let (code, _, err) = run(&["track", "--behaviour", "car", "--steps", "99999999999"]);
+    assert_eq!(code, Some(2), "{err}");
 }
 
 #[test]

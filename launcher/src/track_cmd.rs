@@ -41,8 +41,11 @@ pub fn run(a: TrackArgs) -> Result<(), Failure> {
             a.speed
         )));
     }
-    if a.steps == 0 {
-        return Err(Failure::usage("--steps: expected at least 1"));
+    if a.steps == 0 || a.steps > MAX_STEPS {
+        return Err(Failure::usage(format!(
+            "--steps {}: expected 1 to {MAX_STEPS}",
+            a.steps
+        )));
     }
     let mut b = Behaviour::new(a.behaviour, Point2::origin(), a.speed, a.dt, a.seed)
         .map_err(Failure::usage)?;
@@ -57,9 +60,14 @@ pub fn run(a: TrackArgs) -> Result<(), Failure> {
     }
 }
 
+/// Largest track file read, bytes (a day of 20 Hz samples is ~60 MB).
+const MAX_TRACK_BYTES: u64 = 256 << 20;
+/// Most steps `oats track` generates (a day at 20 Hz).
+const MAX_STEPS: usize = 2_000_000;
+
 /// Reads a track file; a bad line is a usage error naming file, line and field.
 pub fn load(path: &Path) -> Result<Track, Failure> {
-    let text = std::fs::read_to_string(path)
+    let text = oats_shared::config::read_limited(path, MAX_TRACK_BYTES)
         .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
     Track::from_csv(&text).map_err(|e| {
         Failure::usage(format!(

@@ -96,6 +96,16 @@ impl Track {
                 if !v[k].is_finite() {
                     return Err(err(n, name, format!("{} is not finite", cols[k])));
                 }
+                // Beyond a thousand kilometres (or a year) a value is a typo, and squared in
+                // the errors it would overflow to infinity.
+                let limit = if k == 0 { 3.2e7 } else { 1e6 };
+                if v[k].abs() > limit {
+                    return Err(err(
+                        n,
+                        name,
+                        format!("{} is beyond ±{limit:e}, not a plausible value", cols[k]),
+                    ));
+                }
             }
             if let Some(last) = samples.last() {
                 if v[0] <= last.t {

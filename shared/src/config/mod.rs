@@ -604,7 +604,26 @@ impl WorldFile {
 
 /// Reads a configuration file into a string, with a located error.
 pub fn read(file: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(file).map_err(|e| ConfigError::file(file, format!("cannot read: {e}")))
+    read_limited(file, MAX_CONFIG_BYTES)
+        .map_err(|why| ConfigError::file(file, format!("cannot read: {why}")))
+}
+
+/// Largest mission or world file read, bytes (a town of thousands of boxes is far smaller).
+pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
+
+/// Reads a text file of at most `limit` bytes (`/dev/zero` or a huge file is refused, not
+/// read until memory runs out); the error is a sentence.
+pub fn read_limited(file: &Path, limit: u64) -> Result<String, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(file).map_err(|e| e.to_string())?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > limit {
+        return Err(format!("larger than {limit} bytes, the most this reads"));
+    }
+    String::from_utf8(bytes).map_err(|_| "not UTF-8 text".to_string())
 }
 
 #[cfg(test)]
