@@ -247,3 +247,28 @@ fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
     assert_ne!(code, Some(0), "another user attached: {inspected}");
     drop(launcher);
 }
+
+#[test]
+fn a_flipped_byte_in_a_flight_log_is_found_and_its_record_named() {
+    let dir = scratch("flip");
+    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    let log = dir.join("flight.log");
+    let clean = std::fs::read(&log).unwrap();
+    // Twenty flips spread over the records (past the header).
+    for i in 1..=20 {
+        let mut bad = clean.clone();
+        let pos = 200 + (clean.len() - 400) * i / 21;
+        bad[pos] ^= 0x08;
+        std::fs::write(&log, &bad).unwrap();
+        for cmd in [
+            vec!["replay", &*log.to_string_lossy(), "--check"],
+            vec!["report", &*dir.to_string_lossy()],
+        ] {
+            let (code, _, err) = run(&cmd);
+            assert_ne!(code, Some(0), "flip at byte {pos} passed {cmd:?}");
+            assert!(err.contains("record") && err.contains("corrupt"), "{err}");
+        }
+    }
+    std::fs::write(&log, &clean).unwrap();
+}

@@ -13,8 +13,9 @@ use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
 pub const MAGIC: &str = "oats-flight-log";
-/// 2: the target estimate carries every prediction model's points.
-pub const VERSION: u32 = 2;
+/// 2: the target estimate carries every prediction model's points; 3: each record carries a
+/// CRC-32 of its topic and bytes.
+pub const VERSION: u32 = 3;
 
 /// The first thing in a flight log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,7 +136,8 @@ impl<W: Write> LogWriter<W> {
     }
 
     pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), String> {
-        bincode::serde::encode_into_std_write((topic as u8, bytes), &mut self.out, config())
+        let crc = checksum(topic as u8, bytes);
+        bincode::serde::encode_into_std_write((topic as u8, bytes, crc), &mut self.out, config())
             .map_err(|e| e.to_string())?;
         self.records += 1;
         Ok(())
@@ -155,7 +157,21 @@ pub struct LogContents {
     pub truncated: bool,
 }
 
-/// Reads a flight log up to its last whole record.
+/// CRC-32 of a record's topic code and bytes.
+fn checksum(topic: u8, bytes: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&[topic]);
+    h.update(bytes);
+    h.finalize()
+}
+
+/// Bytes of the longest record as written (payload, its length, topic and checksum).
+fn longest_record() -> usize {
+    LogTopic::ALL.iter().map(|t| t.size()).max().unwrap_or(0) + 16
+}
+
+/// Reads a flight log up to its last whole record; a record whose checksum does not match,
+/// or that cannot be decoded before the file's end, is an error naming it.
 pub fn read(mut input: impl Read) -> Result<LogContents, String> {
     let mut bytes = Vec::new();
     input.read_to_end(&mut bytes).map_err(|e| e.to_string())?;
@@ -173,10 +189,18 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
     let mut records = Vec::new();
     let mut truncated = false;
     while pos < bytes.len() {
-        match bincode::serde::decode_from_slice::<(u8, Vec<u8>), _>(&bytes[pos..], config()) {
-            Ok(((code, payload), used)) => {
-                let topic = LogTopic::from_code(code)
-                    .ok_or_else(|| format!("unknown topic code {code} at byte {pos}"))?;
+        let index = records.len();
+        match bincode::serde::decode_from_slice::<(u8, Vec<u8>, u32), _>(&bytes[pos..], config()) {
+            Ok(((code, payload, crc), used)) => {
+                let topic = LogTopic::from_code(code).ok_or_else(|| {
+                    format!("record {index} at byte {pos}: unknown topic code {code} (corrupt)")
+                })?;
+                if checksum(code, &payload) != crc {
+                    return Err(format!(
+                        "record {index} ({}) at byte {pos}: checksum mismatch, the log is corrupt",
+                        topic.name()
+                    ));
+                }
                 if payload.len() != topic.size() {
                     return Err(format!(
                         "record at byte {pos}: {} bytes for {}, expected {}",
@@ -188,9 +212,15 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
                 records.push((topic, payload));
                 pos += used;
             }
-            Err(_) => {
+            // Only the end of the file may hold half a record (a crash while writing).
+            Err(_) if bytes.len() - pos < longest_record() => {
                 truncated = true;
                 break;
+            }
+            Err(e) => {
+                return Err(format!(
+                    "record {index} at byte {pos}: cannot be decoded ({e}), the log is corrupt"
+                ))
             }
         }
     }
@@ -234,5 +264,34 @@ mod tests {
         assert!(cut.truncated);
         assert_eq!(cut.records.len(), 10);
         assert!(read(&b"garbage"[..]).is_err());
+    }
+
+    #[test]
+    fn every_flipped_byte_of_a_record_is_found_and_named() {
+        let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
+        for k in 0..20 {
+            let mut s = VehicleState::default();
+            s.header.tick = k;
+            s.true_position.x = k as f64 * 0.3;
+            w.record(&s).unwrap();
+        }
+        let clean = w.out.clone();
+        let start = clean.len() - 20 * (size_of::<VehicleState>() + 7);
+        let mut found = 0;
+        let mut flips = 0;
+        for pos in (start..clean.len()).step_by(37) {
+            flips += 1;
+            let mut bad = clean.clone();
+            bad[pos] ^= 0x10;
+            match read(&bad[..]) {
+                Err(e) => {
+                    assert!(e.contains("record"), "{e}");
+                    found += 1;
+                }
+                // A flip in the last record's length can only cut the file's tail short.
+                Ok(log) => assert!(log.truncated, "a flip at byte {pos} went unnoticed"),
+            }
+        }
+        assert!(found * 10 >= flips * 9, "{found} of {flips} flips found");
     }
 }
