@@ -113,6 +113,32 @@ fn values_out_of_range_are_refused_with_their_location() {
     assert!(err.contains("huge.csv:3: field `x`"), "{err}");
     let (code, _, err) = run(&["track", "--behaviour", "car", "--steps", "99999999999"]);
     assert_eq!(code, Some(2), "{err}");
+    // A weights file cut short reads as a sentence, not as a decoder's enum.
+    let track = scratch("eight.csv");
+    let t = track.to_string_lossy().into_owned();
+    let weights = scratch("w.bin");
+    let w = weights.to_string_lossy().into_owned();
+    let (code, _, err) = run(&[
+        "track",
+        "--behaviour",
+        "figure8",
+        "--steps",
+        "2600",
+        "--out",
+        &t,
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, _, err) = run(&["train", "--track", &t, "--out", &w]);
+    assert_eq!(code, Some(0), "{err}");
+    let bytes = std::fs::read(&weights).unwrap();
+    std::fs::write(&weights, &bytes[..bytes.len() / 2]).unwrap();
+    let (code, _, err) = run(&["predict", "--track", &t, "--weights", &w]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("w.bin: not a predictor weights file: the file ends"),
+        "{err}"
+    );
+    assert!(!err.contains("UnexpectedEnd"), "{err}");
 }
 
 #[test]

@@ -127,7 +127,7 @@ pub struct LogWriter<W: Write> {
 impl<W: Write> LogWriter<W> {
     pub fn new(mut out: W, header: &LogHeader) -> Result<Self, String> {
         bincode::serde::encode_into_std_write(header, &mut out, config())
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| encode_error(&e))?;
         Ok(LogWriter { out, records: 0 })
     }
 
@@ -138,7 +138,7 @@ impl<W: Write> LogWriter<W> {
     pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), String> {
         let crc = checksum(topic as u8, bytes);
         bincode::serde::encode_into_std_write((topic as u8, bytes, crc), &mut self.out, config())
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| encode_error(&e))?;
         self.records += 1;
         Ok(())
     }
@@ -155,6 +155,15 @@ pub struct LogContents {
     pub records: Vec<(LogTopic, Vec<u8>)>,
     /// True when the file ended inside a record (a crash while writing).
     pub truncated: bool,
+}
+
+/// A write failure as a sentence: the I/O error's own ("No space left on device"), not
+/// bincode's debug form of it.
+fn encode_error(e: &bincode::error::EncodeError) -> String {
+    match e {
+        bincode::error::EncodeError::Io { inner, .. } => inner.to_string(),
+        other => other.to_string(),
+    }
 }
 
 /// CRC-32 of a record's topic code and bytes.

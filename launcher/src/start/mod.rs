@@ -264,8 +264,9 @@ fn fly(
         seed: m.mission.seed,
         dt_s: dt,
     };
-    let mut rec = Recorder::create(&run_dir.join("flight.log"), &header, m.world.world())
-        .map_err(Failure::runtime)?;
+    let log_path = run_dir.join("flight.log");
+    let mut rec =
+        Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
 
     let mut sup = Supervisor::new(m.launcher);
     for (name, _) in SERVICES {
@@ -306,7 +307,7 @@ fn fly(
     // drains every topic in chain order; samples wait at most one tick in their buffers.
     let inputs = [Input::new(&commands)];
     let exit = service.run(&inputs, Some(Duration::from_millis(20)), |_, event| {
-        let e = |x: String| Failure::runtime(format!("flight log: {x}"));
+        let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
         while let Some(s) = states.take()? {
             rec.vehicle_state(&s).map_err(e)?;
             if !a.quiet && s.header.tick % per_second == 0 && s.header.tick > last_announced {
@@ -412,7 +413,7 @@ fn fly(
     let wall = flying_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
     // The last command can arrive before the other topics' last samples were read: record
     // whatever is still queued, so the log and the digest hold every sample.
-    let e = |x: String| Failure::runtime(format!("flight log: {x}"));
+    let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
     while let Some(s) = states.take()? {
         rec.vehicle_state(&s).map_err(e)?;
     }

@@ -213,7 +213,7 @@ impl Model {
     pub fn from_bytes(bytes: &[u8]) -> Result<Model, ModelError> {
         let (saved, _): (SavedModel, usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard())
-                .map_err(|e| ModelError::Corrupt(e.to_string()))?;
+                .map_err(|e| ModelError::Corrupt(decode_error(&e)))?;
         if saved.magic != MAGIC {
             return Err(ModelError::Corrupt(format!("tag {:?}", saved.magic)));
         }
@@ -247,4 +247,17 @@ fn covers(old: &Scaling, fresh: &Scaling) -> bool {
     // the data's largest magnitude.
     let need = |v: f64| v / 1.25;
     old.input >= need(fresh.input) && (0..OUTPUTS).all(|k| old.output[k] >= need(fresh.output[k]))
+}
+
+/// A decoding failure as a sentence (bincode's own text is its enum's debug form).
+fn decode_error(e: &bincode::error::DecodeError) -> String {
+    use bincode::error::DecodeError as E;
+    match e {
+        E::UnexpectedEnd { additional } => {
+            format!("the file ends {additional} byte(s) early (cut short?)")
+        }
+        E::Io { inner, .. } => inner.to_string(),
+        E::LimitExceeded => "a length in it is beyond any weights file".into(),
+        other => format!("its contents do not decode ({other})"),
+    }
 }
