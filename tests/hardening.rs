@@ -298,3 +298,60 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_its_record_named() {
     }
     std::fs::write(&log, &clean).unwrap();
 }
+
+#[test]
+fn a_service_busy_in_a_loop_that_never_returns_is_replaced() {
+    // The predictor trains in line for ever (no stopping rule can end it): its CPU time keeps
+    // growing, its heartbeat stops. After `busy_timeout_s` it is replaced; it does the same
+    // again, and the start limit ends the mission with the reason.
+    let mission = r#"
+[mission]
+name = "busy-predictor"
+duration_s = 600.0
+
+[plant]
+start = [0.0, 0.0, 14.0]
+
+[camera]
+fov_deg = 120.0
+
+[target]
+behaviour = "figure8"
+
+[planner]
+cruise_altitude = 14.0
+
+[predictor]
+delay = 1
+buffer = 2000
+
+[predictor.lm]
+epochs = 1000000
+goal = 0.0
+min_grad = 0.0
+max_fail = 1000000
+
+[launcher]
+health_check_timeout_s = 0.5
+busy_timeout_s = 2.0
+max_restarts = 1
+"#;
+    let file = scratch("busy.toml");
+    std::fs::write(&file, mission).unwrap();
+    let dir = scratch("busy");
+    let (code, _, err) = run(&[
+        "start",
+        &file.to_string_lossy(),
+        "--quiet",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    assert!(
+        err.contains("predictor silent for") && err.contains("while busy: replacing it"),
+        "{err}"
+    );
+    assert_eq!(code, Some(1), "{err}");
+    let s = summary(&dir);
+    assert_eq!(s["outcome"], "failed");
+    assert!(s["failure"].as_str().unwrap().contains("predictor"), "{s}");
+}

@@ -217,12 +217,12 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 
 fn print_summary(s: &serde_json::Value, run_dir: &Path) {
     crate::say!(
-        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {:.2} m (margin {:.2}); safety interventions {}; OOB ticks {}; digest {}",
+        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {} (margin {:.2} m); safety interventions {}; OOB ticks {}; digest {}",
         s["outcome"].as_str().unwrap_or("?"),
         s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
         100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
         s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
-        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().unwrap_or(f64::INFINITY),
+        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().map_or("- (no boxes)".to_string(), |c| format!("{c:.2} m")),
         s["safety_margin_m"].as_f64().unwrap_or(0.0),
         s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
         s["oob_ticks"], s["digest"].as_str().unwrap_or("")
@@ -373,9 +373,10 @@ fn fly(
                         eprintln!("oats: cannot update the registration: {why}");
                     }
                 }
-                Event::Silent { name, for_ms } => {
-                    eprintln!("oats: {name} silent for {for_ms} ms: replacing it")
-                }
+                Event::Silent { name, for_ms, busy } => eprintln!(
+                    "oats: {name} silent for {for_ms} ms{}: replacing it",
+                    if busy { " while busy" } else { "" }
+                ),
                 Event::GaveUp { name, why } => {
                     failure = Some(format!("{name}: {why}"));
                     return Ok(Flow::Stop);

@@ -49,6 +49,8 @@ pub enum Event {
     Silent {
         name: &'static str,
         for_ms: u128,
+        /// It was using CPU all along (a loop that does not return), not stopped.
+        busy: bool,
     },
     /// Out of restarts: the mission fails.
     GaveUp {
@@ -142,12 +144,14 @@ impl Supervisor {
         let mut events = Vec::new();
         let now = Instant::now();
         let timeout = Duration::from_secs_f64(self.cfg.health_check_timeout_s.0);
+        let busy_timeout = Duration::from_secs_f64(self.cfg.busy_timeout_s.0);
         let window = Duration::from_secs_f64(self.cfg.restart_window_s.0);
         let max_delay = Duration::from_secs_f64(self.cfg.max_restart_delay_s.0);
         for s in &mut self.services {
             // A silent service that has used no CPU either for half a second (stopped, or
             // stuck): SIGTERM, then SIGKILL if that does not end it. A silent service that
-            // computes (a long training on a loaded machine) is busy, not hung.
+            // computes (a long training on a loaded machine) is busy, not hung — until it has
+            // been silent for `busy_timeout_s`.
             if let (Some(child), Some(beat)) = (&s.child, s.last_heartbeat) {
                 let silent = now.duration_since(beat) > timeout;
                 match s.terminating {
@@ -163,11 +167,13 @@ impl Supervisor {
                             Some((since, before))
                                 if now.duration_since(since) >= Duration::from_millis(500) =>
                             {
-                                if cpu == Some(before) {
+                                let busy = now.duration_since(beat) > busy_timeout;
+                                if cpu == Some(before) || busy {
                                     s.deadline_misses += 1;
                                     events.push(Event::Silent {
                                         name: s.name,
                                         for_ms: now.duration_since(beat).as_millis(),
+                                        busy: cpu != Some(before),
                                     });
                                     // SAFETY: as above. A stopped process only acts on SIGTERM
                                     // once continued.

@@ -439,6 +439,10 @@ pub struct LauncherConfig {
     pub restart_window_s: Positive,
     /// A service whose heartbeat is older than this is replaced (systemd's `WatchdogSec`).
     pub health_check_timeout_s: Positive,
+    /// A silent service that keeps using CPU (busy, not stopped) is replaced after this long:
+    /// longer than `health_check_timeout_s`, to spare a slow training, but a loop that never
+    /// returns does not hold the mission for ever.
+    pub busy_timeout_s: Positive,
 }
 
 impl Default for LauncherConfig {
@@ -450,6 +454,7 @@ impl Default for LauncherConfig {
             max_restarts: 5,
             restart_window_s: Positive(60.0),
             health_check_timeout_s: Positive(1.0),
+            busy_timeout_s: Positive(10.0),
         }
     }
 }

@@ -69,6 +69,12 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         3_600.0,
     )?;
     within("launcher.max_restarts", l.max_restarts as f64, 0.0, 1_000.0)?;
+    within(
+        "launcher.busy_timeout_s",
+        l.busy_timeout_s.0,
+        l.health_check_timeout_s.0,
+        86_400.0,
+    )?;
     within("planner.samples", m.planner.samples as f64, 4.0, 1_024.0)?;
     within(
         "planner.max_steps",
