@@ -21,6 +21,18 @@ fn summary(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
+/// `oats start` flying the default mission in real time for a minute into `dir`, once its
+/// first progress line is out; and its mesh.
+fn flying(dir: &std::path::Path) -> (Proc, oats_shared::MeshId) {
+    let d = dir.to_string_lossy().into_owned();
+    let mut launcher = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
+    launcher.wait_for("a progress line", Duration::from_secs(30), |l| {
+        l.contains("tick")
+    });
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    (launcher, oats_shared::MeshId::new(id.trim()).unwrap())
+}
+
 #[test]
 fn a_closed_standard_output_ends_the_progress_lines_not_the_mission() {
     // As `oats start | head -2` does it: two lines read, then the pipe closed.
@@ -49,10 +61,7 @@ fn two_launchers_cannot_share_a_run_folder_and_it_is_the_users_alone() {
     let dir = scratch("shared-folder");
     let d = dir.to_string_lossy().into_owned();
     // The first flies in real time, long enough for the second to try.
-    let mut first = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
-    first.wait_for("a progress line", Duration::from_secs(30), |l| {
-        l.contains("tick")
-    });
+    let (first, _) = flying(&dir);
     let (code, _, err) = run(&["start", "--quiet", "--out", &d]);
     assert_eq!(code, Some(2), "{err}");
     assert!(
@@ -171,14 +180,7 @@ fn the_flight_log_holds_every_topic_at_every_tick() {
 
 #[test]
 fn the_mesh_of_a_killed_launcher_is_removed_by_oats_clean() {
-    let dir = scratch("killed");
-    let d = dir.to_string_lossy().into_owned();
-    let mut launcher = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
-    launcher.wait_for("a progress line", Duration::from_secs(30), |l| {
-        l.contains("tick")
-    });
-    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
-    let mesh = oats_shared::MeshId::new(id.trim()).unwrap();
+    let (launcher, mesh) = flying(&scratch("killed"));
     // SAFETY: the PID of the launcher this test started and has not reaped.
     unsafe { libc::kill(launcher.pid(), libc::SIGKILL) };
     let _ = launcher.wait(Duration::from_secs(10));
@@ -224,14 +226,7 @@ fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
         println!("NOT RUN: this test needs root to run a reader as another user");
         return;
     }
-    let dir = scratch("other-user");
-    let d = dir.to_string_lossy().into_owned();
-    let mut launcher = Proc::start(&["start", "--speed", "1", "--duration", "60", "--out", &d]);
-    launcher.wait_for("a progress line", Duration::from_secs(30), |l| {
-        l.contains("tick")
-    });
-    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
-    let mesh = oats_shared::MeshId::new(id.trim()).unwrap();
+    let (launcher, mesh) = flying(&scratch("other-user"));
     let files = mesh.files();
     assert!(files.len() > 10, "a live mesh has files: {files:?}");
     for f in &files {

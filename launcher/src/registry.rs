@@ -80,11 +80,7 @@ fn alive(pid: u32) -> bool {
 
 /// The registered meshes whose launcher still runs.
 pub fn running() -> Vec<Registration> {
-    let root = MeshId::new("x")
-        .map(|id| id.root_dir())
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf));
-    let Some(root) = root else { return Vec::new() };
+    let root = oats_shared::mesh::mesh_root();
     let mut out: Vec<Registration> = std::fs::read_dir(root)
         .into_iter()
         .flatten()
@@ -151,11 +147,7 @@ fn in_use(id: &str) -> bool {
 /// shared memory and folders are removed; returns the ids removed. A mesh of a live process is
 /// never touched.
 pub fn clean_stale() -> Vec<String> {
-    let root = MeshId::new("x")
-        .map(|id| id.root_dir())
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf));
-    let Some(root) = root else { return Vec::new() };
+    let root = oats_shared::mesh::mesh_root();
     let mut removed = Vec::new();
     for e in std::fs::read_dir(&root).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
