@@ -3,6 +3,7 @@
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
 mod record;
+mod restart_budget;
 mod run_lock;
 mod supervise;
 

@@ -3,7 +3,8 @@
 //! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a service
 //! silent past it that also uses no CPU gets SIGTERM, then SIGKILL, then the restart path).
 
-use oats_shared::config::{LauncherConfig, RestartPolicy};
+use super::restart_budget::{Decision, RestartBudget};
+use oats_shared::config::LauncherConfig;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
@@ -13,8 +14,7 @@ pub struct Supervised {
     args: Vec<String>,
     child: Option<Child>,
     pub restarts: u32,
-    recent: Vec<Instant>,
-    delay: Duration,
+    budget: RestartBudget,
     restart_at: Option<Instant>,
     pub last_heartbeat: Option<Instant>,
     pub pid: u32,
@@ -114,8 +114,7 @@ impl Supervisor {
             args,
             child: Some(child),
             restarts: 0,
-            recent: Vec::new(),
-            delay: Duration::from_secs_f64(self.cfg.restart_delay_s.0),
+            budget: RestartBudget::new(&self.cfg),
             restart_at: None,
             last_heartbeat: None,
             pid,
@@ -145,8 +144,6 @@ impl Supervisor {
         let now = Instant::now();
         let timeout = Duration::from_secs_f64(self.cfg.health_check_timeout_s.0);
         let busy_timeout = Duration::from_secs_f64(self.cfg.busy_timeout_s.0);
-        let window = Duration::from_secs_f64(self.cfg.restart_window_s.0);
-        let max_delay = Duration::from_secs_f64(self.cfg.max_restart_delay_s.0);
         for s in &mut self.services {
             // A silent service that has used no CPU either for half a second (stopped, or
             // stuck): SIGTERM, then SIGKILL if that does not end it. A silent service that
@@ -198,36 +195,31 @@ impl Supervisor {
                     s.child = None;
                     let failed = !status.success() || s.terminating.is_some();
                     s.terminating = None;
-                    let restart = match self.cfg.restart {
-                        RestartPolicy::Never => false,
-                        RestartPolicy::OnFailure => failed,
-                        RestartPolicy::Always => true,
-                    };
-                    s.recent.retain(|t| now.duration_since(*t) < window);
-                    if restart && s.recent.len() < self.cfg.max_restarts as usize {
-                        s.restart_at = Some(now + s.delay);
-                        events.push(Event::Exited {
+                    match s.budget.on_exit(failed, now) {
+                        Decision::Restart(after) => {
+                            s.restart_at = Some(now + after);
+                            events.push(Event::Exited {
+                                name: s.name,
+                                status: describe(&status),
+                                restarting_in: Some(after),
+                            });
+                        }
+                        Decision::Exhausted(n) => events.push(Event::GaveUp {
                             name: s.name,
-                            status: describe(&status),
-                            restarting_in: Some(s.delay),
-                        });
-                        s.delay = (s.delay * 2).min(max_delay);
-                    } else {
-                        let why = if restart {
-                            format!(
-                                "{}; {} restarts within {} s",
+                            why: format!(
+                                "{}; {n} restarts within {} s",
                                 describe(&status),
-                                s.recent.len(),
-                                window.as_secs()
-                            )
-                        } else {
-                            format!(
+                                s.budget.window().as_secs()
+                            ),
+                        }),
+                        Decision::NotByPolicy => events.push(Event::GaveUp {
+                            name: s.name,
+                            why: format!(
                                 "{} (restart policy: {:?})",
                                 describe(&status),
                                 self.cfg.restart
-                            )
-                        };
-                        events.push(Event::GaveUp { name: s.name, why });
+                            ),
+                        }),
                     }
                 }
             }
@@ -238,7 +230,7 @@ impl Supervisor {
                         s.pid = child.id();
                         s.child = Some(child);
                         s.restarts += 1;
-                        s.recent.push(now);
+                        s.budget.restarted(now);
                         s.last_heartbeat = Some(now);
                         events.push(Event::Restarted {
                             name: s.name,
