@@ -33,9 +33,21 @@ fn fly(mission: &Path, name: &str, extra: &[&str]) -> (Option<i32>, serde_json::
     (code, json(&stdout, &format!("{name}: {stderr}")))
 }
 
+/// The planner settings every scripted mission here flies with (the default mission's).
+const PLANNER: &str = "
+[planner]
+step = 0.4
+radius = 2.0
+influence = 3.0
+safety_margin = 1.5
+cruise_altitude = 10.0
+goal_tolerance = 0.5
+";
+
+/// Writes a scripted mission, with [`PLANNER`].
 fn write(name: &str, text: &str) -> PathBuf {
     let p = scratch(name);
-    std::fs::write(&p, text).unwrap();
+    std::fs::write(&p, format!("{text}{PLANNER}")).unwrap();
     p
 }
 
@@ -108,13 +120,6 @@ gps_noise_m = 0.15
 behaviour = "car"
 start = [0.0, -20.0]
 
-[planner]
-step = 0.4
-radius = 2.0
-influence = 3.0
-safety_margin = 1.5
-cruise_altitude = 10.0
-goal_tolerance = 0.5
 
 [[world.obstacle]]
 center = [20.0, 0.0]
@@ -155,13 +160,6 @@ behaviour = "car"
 speed_mps = 0.5
 area_radius_m = 8.0
 
-[planner]
-step = 0.4
-radius = 2.0
-influence = 3.0
-safety_margin = 1.5
-cruise_altitude = 10.0
-goal_tolerance = 0.5
 
 [[world.obstacle]]
 center = [60.0, 0.0]
@@ -210,13 +208,6 @@ speed_mps = 1.5
 [predictor]
 lost_after_s = 8.0
 
-[planner]
-step = 0.4
-radius = 2.0
-influence = 3.0
-safety_margin = 1.5
-cruise_altitude = 10.0
-goal_tolerance = 0.5
 
 [[world.obstacle]]
 center = [5.0, 0.0]

@@ -59,28 +59,22 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     }
     let world: World = m.world.world();
     let keep = m.planner.safety_margin.0 + 2.0 * buffer;
-    let start = Point3::from(p.start.0);
-    let at_start = world.clearance(&start);
-    if at_start < keep {
-        return Err((
-            "plant.start",
-            format!(
-                "the start is {at_start:.2} m from a box; it must keep planner.safety_margin \
-                 + 2 × afcs.guard_buffer_m = {keep:.2} m"
-            ),
-        ));
-    }
-    if let (MissionKind::Goto, Some(goal)) = (m.mission.kind, m.mission.goal) {
-        let at_goal = world.clearance(&Point3::from(goal.0));
-        if at_goal < keep {
+    let keeps = |at: &Point3<f64>, what: &str, field: &'static str| {
+        let clearance = world.clearance(at);
+        if clearance < keep {
             return Err((
-                "mission.goal",
+                field,
                 format!(
-                    "the goal is {at_goal:.2} m from a box; it must keep planner.safety_margin \
-                     + 2 × afcs.guard_buffer_m = {keep:.2} m"
+                    "the {what} is {clearance:.2} m from a box; it must keep \
+                     planner.safety_margin + 2 × afcs.guard_buffer_m = {keep:.2} m"
                 ),
             ));
         }
+        Ok(())
+    };
+    keeps(&Point3::from(p.start.0), "start", "plant.start")?;
+    if let (MissionKind::Goto, Some(goal)) = (m.mission.kind, m.mission.goal) {
+        keeps(&Point3::from(goal.0), "goal", "mission.goal")?;
     }
     Ok(())
 }
