@@ -209,7 +209,9 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
         assert_eq!(s["restarts"][victim], 1, "{victim}: {}", s["restarts"]);
         assert_eq!(s["ticks"], 6000);
         match victim {
-            "predictor" => assert!(stderr.contains("resumed with saved weights"), "{stderr}"),
+            "predictor" | "tracker" | "planner" | "afcs-bridge" => {
+                assert!(stderr.contains("replayed its journal"), "{stderr}")
+            }
             "plant" => assert!(stderr.contains("resumed from its checkpoint"), "{stderr}"),
             _ => {}
         }

@@ -6,12 +6,14 @@
 //! - [`topic`]: topic names bound to their payload types;
 //! - [`mesh`], [`pubsub`], [`service_loop`], [`shutdown`]: opening an isolated mesh
 //!   instance, typed publishers/subscribers that wake readers, and the blocking service loop;
+//! - [`journal`]: the per-service input journal a restarted service replays;
 //! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
 //!   and the world geometry it describes.
 
 pub mod clock;
 pub mod config;
 pub mod flight_log;
+pub mod journal;
 pub mod mesh;
 pub mod pubsub;
 pub mod service_loop;

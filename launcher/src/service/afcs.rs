@@ -2,13 +2,14 @@
 //! command checked by the safety guard (and the gust flown out), and a fail-safe hover when
 //! the setpoints or the state go stale.
 
-use super::{keep_newest, plant, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{keep_newest, plant, replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
 use oats_afcs_bridge::guard::{guard, GuardParams};
 use oats_afcs_bridge::gust::GustObserver;
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_afcs_bridge::{command, BridgeParams, Decision};
+use oats_shared::journal::Pair;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, PlannerSetpointTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -19,30 +20,99 @@ use oats_shared::ReaderKind;
 /// Longest guard prediction, seconds (a stop from full speed takes ~3 s here).
 const GUARD_HORIZON_S: f64 = 8.0;
 
+/// The bridge's state in flight: its navigation filter and gust observer.
+struct Bridge {
+    params: BridgeParams,
+    guard: Option<GuardParams>,
+    response: oats_plant::PlantParams,
+    world: oats_shared::world::World,
+    dt: f64,
+    nav: NavFilter,
+    gusts: GustObserver,
+}
+
+impl Bridge {
+    fn new(m: &oats_shared::config::MissionConfig) -> Self {
+        let response = plant::params(&m.plant);
+        let dt = m.timing.dt_s.0;
+        let lockstep = m.timing.speed.0 == 0.0;
+        Bridge {
+            params: BridgeParams {
+                max_speed: m.plant.max_speed_mps.0,
+                max_climb: m.plant.max_climb_mps.0,
+                arrival_radius: m.afcs.arrival_radius_m.0,
+                stale_after: m.afcs.stale_after_s.0,
+                gain: 1.5,
+                braking: 0.5 * m.plant.max_accel_mps2.0,
+            },
+            guard: m.afcs.guard.then_some(GuardParams {
+                response,
+                required: m.planner.safety_margin.0 + m.guard_buffer(),
+                // In real time a command may be flown one tick longer than meant (it arrives
+                // late).
+                reaction_s: if lockstep { dt } else { 2.0 * dt },
+                dt,
+                horizon_s: GUARD_HORIZON_S,
+            }),
+            response,
+            world: m.world.world(),
+            dt,
+            nav: NavFilter::new(DEFAULT_GAIN),
+            gusts: GustObserver::new(response),
+        }
+    }
+
+    /// The command of setpoint `sp`'s tick, flown from the state `s`.
+    fn step(&mut self, s: &VehicleState, sp: &PlannerSetpoint) -> AfcsCommand {
+        let ground_velocity = Vector3::from(s.gps_velocity);
+        let here = self.nav.update(
+            s.header.tick,
+            Point3::from(Vector3::from(s.gps_position)),
+            ground_velocity,
+            self.dt,
+        );
+        let gust = self.gusts.update(s.header.tick, ground_velocity, self.dt);
+        let waypoints: Vec<Point3<f64>> = sp
+            .waypoints()
+            .iter()
+            .map(|w| Point3::new(w.x, w.y, w.z))
+            .collect();
+        let age = s.header.sim_time_s - sp.header.sim_time_s;
+        let mut cmd = AfcsCommand {
+            header: Header::derived_from(&sp.header),
+            ..Default::default()
+        };
+        match command(&self.params, &here, &waypoints, age, 0.0) {
+            Decision::Track(wanted) => {
+                let (ground, intervention) = match &self.guard {
+                    Some(g) => {
+                        let v = guard(&self.world, g, &here, &ground_velocity, &wanted);
+                        (v.velocity, v.intervention)
+                    }
+                    None => (wanted, Intervention::None),
+                };
+                // Fly the gust out: the AFCS flies its command plus the air's motion.
+                let flown = self.response.limit(&(ground - gust));
+                cmd.mode = CommandMode::Track.code();
+                cmd.velocity = Vec3::from(flown);
+                cmd.intervention = intervention.code();
+                self.gusts.commanded(flown);
+            }
+            Decision::Hover(_) => {
+                cmd.mode = CommandMode::Hover.code();
+                self.gusts.commanded(Vector3::zeros());
+            }
+        }
+        cmd
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
-    let m = &ctx.mission;
-    let response = plant::params(&m.plant);
-    let dt = m.timing.dt_s.0;
-    let params = BridgeParams {
-        max_speed: m.plant.max_speed_mps.0,
-        max_climb: m.plant.max_climb_mps.0,
-        arrival_radius: m.afcs.arrival_radius_m.0,
-        stale_after: m.afcs.stale_after_s.0,
-        gain: 1.5,
-        braking: 0.5 * m.plant.max_accel_mps2.0,
-    };
-    let world = m.world.world();
-    let lockstep = m.timing.speed.0 == 0.0;
-    let guard_params = m.afcs.guard.then_some(GuardParams {
-        response,
-        required: m.planner.safety_margin.0 + m.guard_buffer(),
-        // In real time a command may be flown one tick longer than meant (it arrives late).
-        reaction_s: if lockstep { dt } else { 2.0 * dt },
-        dt,
-        horizon_s: GUARD_HORIZON_S,
-    });
-    let mut nav = NavFilter::new(DEFAULT_GAIN);
-    let mut gusts = GustObserver::new(response);
+    let mut bridge = Bridge::new(&ctx.mission);
+    let mut cache: TickCache<AfcsCommand> = TickCache::new();
+    let mut journal = replay_journal(&ctx, "afcs-bridge", &mut cache, |Pair(s, sp)| {
+        Ok(bridge.step(s, sp))
+    })?;
     let control = ctx.control()?;
     let states = ctx
         .mesh
@@ -52,7 +122,6 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         .subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
     let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
-    let mut cache: TickCache<AfcsCommand> = TickCache::new();
     let (mut state, mut setpoint): (Option<VehicleState>, Option<PlannerSetpoint>) = (None, None);
     let inputs = [
         Input::new(&control),
@@ -65,64 +134,24 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         let repeated = keep_newest(&states, &mut state, &cache)?
             | keep_newest(&setpoints, &mut setpoint, &cache)?;
-        let Some(s) = state else {
-            return Ok(Flow::Continue);
-        };
         // Keyed by the setpoint's tick, flown from the newest state (in real time it may be
         // newer than the setpoint: its age is what makes the bridge hover).
-        let Some(sp) = setpoint else {
+        let (Some(s), Some(sp)) = (state, setpoint) else {
             return Ok(Flow::Continue);
         };
         let k = sp.header.tick;
-        if s.header.tick < k {
+        if s.header.tick < k || cache.stale(k) {
             return Ok(Flow::Continue);
         }
-        if cache.done(k) {
+        if let Some(cmd) = cache.output_of(k) {
             if repeated {
-                commands.publish(cache.output.expect("cached"))?;
+                commands.publish(cmd)?;
             }
             return Ok(Flow::Continue);
         }
         svc.current = sp.header;
-        let ground_velocity = Vector3::from(s.gps_velocity);
-        let here = nav.update(
-            s.header.tick,
-            Point3::from(Vector3::from(s.gps_position)),
-            ground_velocity,
-            dt,
-        );
-        let gust = gusts.update(s.header.tick, ground_velocity, dt);
-        let waypoints: Vec<Point3<f64>> = sp
-            .waypoints()
-            .iter()
-            .map(|w| Point3::new(w.x, w.y, w.z))
-            .collect();
-        let age = s.header.sim_time_s - sp.header.sim_time_s;
-        let mut cmd = AfcsCommand {
-            header: Header::derived_from(&sp.header),
-            ..Default::default()
-        };
-        match command(&params, &here, &waypoints, age, 0.0) {
-            Decision::Track(wanted) => {
-                let (ground, intervention) = match &guard_params {
-                    Some(g) => {
-                        let v = guard(&world, g, &here, &ground_velocity, &wanted);
-                        (v.velocity, v.intervention)
-                    }
-                    None => (wanted, Intervention::None),
-                };
-                // Fly the gust out: the AFCS flies its command plus the air's motion.
-                let flown = response.limit(&(ground - gust));
-                cmd.mode = CommandMode::Track.code();
-                cmd.velocity = Vec3::from(flown);
-                cmd.intervention = intervention.code();
-                gusts.commanded(flown);
-            }
-            Decision::Hover(_) => {
-                cmd.mode = CommandMode::Hover.code();
-                gusts.commanded(Vector3::zeros());
-            }
-        }
+        journal.record(k, &Pair(s, sp))?;
+        let cmd = bridge.step(&s, &sp);
         let h = commands.publish(cmd)?;
         cache.store(k, AfcsCommand { header: h, ..cmd });
         Ok::<_, Failure>(Flow::Continue)

@@ -7,9 +7,12 @@
 //!
 //! Every service handles tick k once and answers a repeated input of tick k (the plant
 //! re-publishes state(k) when the chain stalls, e.g. after a service restarted) by publishing
-//! its cached output again, so a restart costs no tick and changes no result.
+//! its cached output again, so a restart costs no tick. A restarted service replays its input
+//! journal ([`replay_journal`]) and so resumes in the state it died in: a restart changes no
+//! result, to the digest.
 
 mod afcs;
+pub mod fault;
 mod planner;
 mod plant;
 mod predictor;
@@ -18,6 +21,7 @@ mod tracker;
 use crate::exit::Failure;
 use clap::{Args, Subcommand};
 use oats_shared::config::MissionConfig;
+use oats_shared::journal::{Entry, Journal};
 use oats_shared::topic::MissionControlTopic;
 use oats_shared::wire::{ControlCommand, MissionControl};
 use oats_shared::{Mesh, MeshId, MeshSubscriber, ReaderKind};
@@ -115,30 +119,92 @@ where
 }
 
 /// The output of the last tick handled, to publish again when that tick's input repeats.
+/// The tick and its output are set together, so there is never a tick without its output.
 pub struct TickCache<T> {
-    pub tick: Option<u64>,
-    pub output: Option<T>,
+    last: Option<(u64, T)>,
 }
 
 impl<T: Copy> TickCache<T> {
     pub fn new() -> Self {
-        TickCache {
-            tick: None,
-            output: None,
-        }
+        TickCache { last: None }
     }
     /// Whether tick `k` was handled already.
     pub fn done(&self, k: u64) -> bool {
-        self.tick == Some(k)
+        self.tick() == Some(k)
+    }
+    /// The tick handled last.
+    pub fn tick(&self) -> Option<u64> {
+        self.last.map(|(k, _)| k)
+    }
+    /// The output of tick `k`, when it is the one handled last.
+    pub fn output_of(&self, k: u64) -> Option<T> {
+        self.last.filter(|(t, _)| *t == k).map(|(_, o)| o)
     }
     /// Whether tick `k` is older than the last one handled: a late repeat, to be ignored
     /// (handling it again would advance the service's state twice).
     pub fn stale(&self, k: u64) -> bool {
-        self.tick.is_some_and(|t| k < t)
+        self.tick().is_some_and(|t| k < t)
     }
     pub fn store(&mut self, k: u64, out: T) {
-        self.tick = Some(k);
-        self.output = Some(out);
+        self.last = Some((k, out));
+    }
+}
+
+/// The folder of the run that holds what a restarted service resumes from (the plant's
+/// checkpoint, the other services' journals); the launcher empties it when a mission starts.
+pub const RESTART_DIR: &str = "restart";
+
+/// Where service `name` of this run keeps its restart state `file`.
+fn restart_file(ctx: &Context, file: &str) -> Result<PathBuf, Failure> {
+    let dir = ctx.args.run_dir.join(RESTART_DIR);
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display())))?;
+    Ok(dir.join(file))
+}
+
+/// Opens service `name`'s input journal and replays it through `step`, so a restarted service
+/// is in the state it was killed in, with the output of its last tick cached (the tick that
+/// was being handled is asked for again). Returns the journal, to record each new tick in.
+pub fn replay_journal<E: Entry, O: Copy>(
+    ctx: &Context,
+    name: &'static str,
+    cache: &mut TickCache<O>,
+    mut step: impl FnMut(&E) -> Result<O, Failure>,
+) -> Result<InputJournal<E>, Failure> {
+    let path = restart_file(ctx, &format!("{name}.journal"))?;
+    let (journal, past) = Journal::open(&path).map_err(Failure::runtime)?;
+    if let Some(&(last, _)) = past.last() {
+        let t0 = std::time::Instant::now();
+        for (k, inputs) in &past {
+            cache.store(*k, step(inputs)?);
+        }
+        eprintln!(
+            "{name}: replayed its journal, {} ticks up to tick {last}, in {:.0} ms",
+            past.len(),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
+    Ok(InputJournal {
+        journal,
+        fault: fault::Injection::from_env(ctx, name)?,
+    })
+}
+
+/// A service's journal as its loop uses it: each new tick's inputs recorded before they are
+/// handled.
+pub struct InputJournal<E: Entry> {
+    journal: Journal<E>,
+    fault: Option<fault::Injection>,
+}
+
+impl<E: Entry> InputJournal<E> {
+    /// Records tick `k`'s inputs (where a fault injection may kill the process, just before or
+    /// just after the write).
+    pub fn record(&mut self, k: u64, inputs: &E) -> Result<(), Failure> {
+        fault::at(&self.fault, k, fault::Moment::BeforeRecord);
+        self.journal.append(k, inputs).map_err(Failure::runtime)?;
+        fault::at(&self.fault, k, fault::Moment::AfterRecord);
+        Ok(())
     }
 }
 

@@ -1,7 +1,7 @@
 //! The planner process: the incremental planner towards the estimated target (track missions,
 //! at cruise altitude) or a fixed goal (go-to missions); the next waypoints every tick.
 
-use super::{keep_newest, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{keep_newest, replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
@@ -9,6 +9,7 @@ use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
 use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::{MissionKind, PlannerConfig};
+use oats_shared::journal::Pair;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -31,16 +32,162 @@ pub fn planning_config(m: &oats_shared::config::MissionConfig) -> PlannerConfig 
     c
 }
 
+/// The planner's state in flight: the incremental planner and the memory of the target.
+struct Flight {
+    inc: IncrementalPlanner,
+    fixed_goal: Option<Point3<f64>>,
+    goal: Option<Point3<f64>>,
+    cruise: f64,
+    tracking_offset: Vector2<f64>,
+    hidden_ticks: u64,
+    last_seen: LastSeen,
+    search: Option<(u64, SearchPoint)>,
+    search_params: SearchParams,
+    /// The predictor's fill-in is trusted for this many hidden ticks (6d, its farthest
+    /// control point).
+    trusted_ticks: u64,
+    dt: f64,
+    nav: NavFilter,
+}
+
+impl Flight {
+    fn new(ctx: &Context) -> Result<Self, Failure> {
+        let m = &ctx.mission;
+        let planner = Planner::new(m.world.world(), planning_config(m))
+            .map_err(|e| Failure::usage(format!("{}: {e}", ctx.args.mission.display())))?;
+        let cruise = m.planner.cruise_altitude.0;
+        let fixed_goal = match m.mission.kind {
+            MissionKind::Goto => m.mission.goal.map(|g| Point3::from(g.0)),
+            MissionKind::Track => None,
+        };
+        Ok(Flight {
+            inc: IncrementalPlanner::new(planner),
+            fixed_goal,
+            goal: fixed_goal,
+            cruise,
+            tracking_offset: Vector2::from(m.mission.tracking_offset.0),
+            hidden_ticks: 0,
+            last_seen: LastSeen::default(),
+            search: None,
+            search_params: SearchParams {
+                min_altitude: cruise,
+                max_altitude: m.mission.search_max_altitude_m.0.max(cruise),
+                fov: m.camera.fov_deg.0.to_radians(),
+                target_height: oats_tracker::camera::CAR_TOP_M,
+                target_speed: m.target.speed_mps.0,
+                initial_radius: SEARCH_R0,
+            },
+            trusted_ticks: 6 * m.predictor.delay as u64,
+            dt: m.timing.dt_s.0,
+            nav: NavFilter::new(DEFAULT_GAIN),
+        })
+    }
+
+    /// The setpoint of tick `e.header.tick`, planned from the state `s`.
+    fn step(&mut self, s: &VehicleState, e: &TargetEstimate) -> PlannerSetpoint {
+        let k = e.header.tick;
+        let here = self.nav.update(
+            s.header.tick,
+            Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z),
+            Vector3::from(s.gps_velocity),
+            self.dt,
+        );
+        if self.fixed_goal.is_none() {
+            self.choose_goal(k, e, &here);
+        }
+        let mut sp = PlannerSetpoint {
+            header: Header::derived_from(&e.header),
+            ..Default::default()
+        };
+        let Some(g) = self.goal else {
+            return sp;
+        };
+        sp.goal = Vec3::new(g.x, g.y, g.z);
+        match self.inc.update(here, g, MAX_WAYPOINTS) {
+            Ok(w) => {
+                sp.behaviour = w.behaviour.code();
+                sp.waypoint_count = w.points.len() as u32;
+                for (slot, p) in sp.waypoints.iter_mut().zip(&w.points) {
+                    *slot = Vec3::new(p.x, p.y, p.z);
+                }
+                if w.points.is_empty() {
+                    // At the goal: hold it; stuck: hold here.
+                    sp.waypoint_count = 1;
+                    sp.waypoints[0] = if w.at_goal {
+                        Vec3::new(g.x, g.y, g.z)
+                    } else {
+                        Vec3::new(here.x, here.y, here.z.max(self.cruise.min(here.z + 1.0)))
+                    };
+                }
+            }
+            Err(err) => {
+                eprintln!("planner: tick {k}: {err}; holding position");
+                sp.behaviour = Behaviour::Ppb.code();
+            }
+        }
+        sp
+    }
+
+    /// A track mission's goal: the viewpoint over the estimated target, or a search point
+    /// once it has been hidden longer than the prediction holds.
+    fn choose_goal(&mut self, k: u64, e: &TargetEstimate, here: &Point3<f64>) {
+        // An estimate is an observation exactly when its uncertainty is zero (a hidden
+        // target's estimate has some, in warm-up too).
+        let seen = matches!(
+            e.mode(),
+            Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
+        ) && e.uncertainty_m == 0.0;
+        self.hidden_ticks = if seen { 0 } else { self.hidden_ticks + 1 };
+        let target = Point2::new(e.position.x, e.position.y);
+        if seen {
+            self.last_seen.see(k, target, self.dt);
+        }
+        if self.hidden_ticks > self.trusted_ticks {
+            // Search the area it can have reached since it was last seen.
+            let unseen_s = self.hidden_ticks as f64 * self.dt;
+            let due = self.search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
+            if due {
+                let centre = self.last_seen.expected(unseen_s).unwrap_or(target);
+                if let Some(p) = search_point(
+                    self.inc.planner(),
+                    &self.search_params,
+                    centre,
+                    unseen_s,
+                    here,
+                ) {
+                    self.search = Some((k, p));
+                }
+            }
+            if let Some((_, p)) = self.search {
+                self.inc.set_cruise(Some(p.position.z));
+                self.goal = Some(p.position);
+            }
+        } else {
+            self.search = None;
+            self.inc.set_cruise(None);
+            // Watch from the tracking offset, turned round the target where that point is
+            // inside a building's envelope or has no line of sight; with no viewpoint that
+            // can be planned to at all, keep the last goal.
+            if let Some(v) = viewpoint(
+                self.inc.planner(),
+                target,
+                oats_tracker::camera::CAR_TOP_M,
+                self.tracking_offset,
+                self.cruise,
+                *here,
+            ) {
+                self.goal = Some(v.position);
+            }
+        }
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
-    let m = &ctx.mission;
-    let planner = Planner::new(m.world.world(), planning_config(m))
-        .map_err(|e| Failure::usage(format!("{}: {e}", ctx.args.mission.display())))?;
-    let cruise = m.planner.cruise_altitude.0;
-    let fixed_goal = match m.mission.kind {
-        MissionKind::Goto => m.mission.goal.map(|g| Point3::from(g.0)),
-        MissionKind::Track => None,
-    };
-    let mut inc = IncrementalPlanner::new(planner);
+    let mut flight = Flight::new(&ctx)?;
+    let mut cache: TickCache<PlannerSetpoint> = TickCache::new();
+    let mut journal = replay_journal(&ctx, "planner", &mut cache, |Pair(s, e)| {
+        Ok(flight.step(s, e))
+    })?;
     let control = ctx.control()?;
     let states = ctx
         .mesh
@@ -50,24 +197,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         .subscriber::<TargetEstimateTopic>(ReaderKind::Lossless)?;
     let setpoints = ctx.mesh.publisher::<PlannerSetpointTopic>()?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Planner)?;
-    let mut cache: TickCache<PlannerSetpoint> = TickCache::new();
     let (mut state, mut estimate): (Option<VehicleState>, Option<TargetEstimate>) = (None, None);
-    let mut goal: Option<Point3<f64>> = fixed_goal;
-    let mut hidden_ticks: u64 = 0;
-    let mut last_seen = LastSeen::default();
-    let mut search: Option<(u64, SearchPoint)> = None;
-    let search_params = SearchParams {
-        min_altitude: cruise,
-        max_altitude: m.mission.search_max_altitude_m.0.max(cruise),
-        fov: m.camera.fov_deg.0.to_radians(),
-        target_height: oats_tracker::camera::CAR_TOP_M,
-        target_speed: m.target.speed_mps.0,
-        initial_radius: SEARCH_R0,
-    };
-    // The predictor's fill-in is trusted for 6d ticks (its farthest control point).
-    let trusted_ticks = 6 * m.predictor.delay as u64;
-    let dt = m.timing.dt_s.0;
-    let mut nav = NavFilter::new(DEFAULT_GAIN);
     let inputs = [
         Input::new(&control),
         Input::new(&states),
@@ -85,98 +215,18 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         // Keyed by the estimate's tick, planned from the newest state: in lockstep that is the
         // state of the same tick; in real time the state may already be newer.
         let k = e.header.tick;
-        if s.header.tick < k {
+        if s.header.tick < k || cache.stale(k) {
             return Ok(Flow::Continue);
         }
-        if cache.done(k) {
+        if let Some(sp) = cache.output_of(k) {
             if repeated {
-                setpoints.publish(cache.output.expect("cached"))?;
+                setpoints.publish(sp)?;
             }
             return Ok(Flow::Continue);
         }
         svc.current = e.header;
-        let here = nav.update(
-            s.header.tick,
-            Point3::new(s.gps_position.x, s.gps_position.y, s.gps_position.z),
-            Vector3::from(s.gps_velocity),
-            dt,
-        );
-        if fixed_goal.is_none() {
-            // An estimate is an observation exactly when its uncertainty is zero (a hidden
-            // target's estimate has some, in warm-up too).
-            let seen = matches!(
-                e.mode(),
-                Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
-            ) && e.uncertainty_m == 0.0;
-            hidden_ticks = if seen { 0 } else { hidden_ticks + 1 };
-            let target = Point2::new(e.position.x, e.position.y);
-            if seen {
-                last_seen.see(k, target, dt);
-            }
-            if hidden_ticks > trusted_ticks {
-                // Hidden longer than the prediction holds: search the area it can have reached
-                // since it was last seen.
-                let unseen_s = hidden_ticks as f64 * dt;
-                let due = search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
-                if due {
-                    let centre = last_seen.expected(unseen_s).unwrap_or(target);
-                    if let Some(p) =
-                        search_point(inc.planner(), &search_params, centre, unseen_s, &here)
-                    {
-                        search = Some((k, p));
-                    }
-                }
-                if let Some((_, p)) = search {
-                    inc.set_cruise(Some(p.position.z));
-                    goal = Some(p.position);
-                }
-            } else {
-                search = None;
-                inc.set_cruise(None);
-                // Watch from the tracking offset, turned round the target where that point is
-                // inside a building's envelope or has no line of sight; with no viewpoint that
-                // can be planned to at all, keep the last goal.
-                if let Some(v) = viewpoint(
-                    inc.planner(),
-                    target,
-                    oats_tracker::camera::CAR_TOP_M,
-                    Vector2::from(m.mission.tracking_offset.0),
-                    cruise,
-                    here,
-                ) {
-                    goal = Some(v.position);
-                }
-            }
-        }
-        let mut sp = PlannerSetpoint {
-            header: Header::derived_from(&e.header),
-            ..Default::default()
-        };
-        if let Some(g) = goal {
-            sp.goal = Vec3::new(g.x, g.y, g.z);
-            match inc.update(here, g, MAX_WAYPOINTS) {
-                Ok(w) => {
-                    sp.behaviour = w.behaviour.code();
-                    sp.waypoint_count = w.points.len() as u32;
-                    for (slot, p) in sp.waypoints.iter_mut().zip(&w.points) {
-                        *slot = Vec3::new(p.x, p.y, p.z);
-                    }
-                    if w.points.is_empty() {
-                        // At the goal: hold it; stuck: hold here.
-                        sp.waypoint_count = 1;
-                        sp.waypoints[0] = if w.at_goal {
-                            Vec3::new(g.x, g.y, g.z)
-                        } else {
-                            Vec3::new(here.x, here.y, here.z.max(cruise.min(here.z + 1.0)))
-                        };
-                    }
-                }
-                Err(err) => {
-                    eprintln!("planner: tick {k}: {err}; holding position");
-                    sp.behaviour = Behaviour::Ppb.code();
-                }
-            }
-        }
+        journal.record(k, &Pair(s, e))?;
+        let sp = flight.step(&s, &e);
         let h = setpoints.publish(sp)?;
         cache.store(k, PlannerSetpoint { header: h, ..sp });
         Ok::<_, Failure>(Flow::Continue)

@@ -4,7 +4,7 @@
 //! downstream service restarted), and never runs more than `RECORDER_WINDOW` ticks ahead of
 //! what the launcher has recorded, so the flight recorder loses nothing.
 
-use super::{Context, IDLE_WAKE};
+use super::{fault, restart_file, Context, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
 use oats_plant::{Checkpoint, Command, Plant, PlantParams};
@@ -42,7 +42,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let dt = m.timing.dt_s.0;
     let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
     let start = Point3::from(p.start.0);
-    let ckpt_path = ctx.args.run_dir.join(CHECKPOINT_FILE);
+    let ckpt_path = restart_file(&ctx, CHECKPOINT_FILE)?;
     let (mut plant, mut k) = match read_checkpoint(&ckpt_path) {
         Some((tick, c)) => {
             eprintln!("plant: resumed from its checkpoint at tick {tick}");
@@ -56,6 +56,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         .truncate(false)
         .open(&ckpt_path)
         .map_err(|e| Failure::runtime(format!("{}: {e}", ckpt_path.display())))?;
+    let fault = fault::Injection::from_env(&ctx, "plant")?;
     let control = ctx.control()?;
     let commands = ctx
         .mesh
@@ -126,7 +127,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             }
         }
         if running && pending.is_none() && k < total && k <= recorded + RECORDER_WINDOW {
+            fault::at(&fault, k, fault::Moment::BeforeRecord);
             write_checkpoint(&ckpt, k, &plant.checkpoint())?;
+            fault::at(&fault, k, fault::Moment::AfterRecord);
             let now = monotonic_ns();
             let s = publish(k, &plant, now)?;
             svc.current = s.header;
@@ -137,7 +140,8 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The plant's checkpoint in the run folder: written at every tick, read by a restarted plant.
+/// The plant's checkpoint in the run's restart folder: written at every tick, read by a
+/// restarted plant.
 pub const CHECKPOINT_FILE: &str = "plant.ckpt";
 const SLOT: usize = 8 + Checkpoint::LEN + 8;
 

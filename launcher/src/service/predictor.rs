@@ -1,8 +1,9 @@
 //! The predictor process: the online predictor, trained in line (lockstep runs stay
-//! deterministic). Its weights are saved to the run folder after each training and loaded at
-//! start, so a restart costs no retraining.
+//! deterministic). Its weights are saved to the run folder after each training; a restarted
+//! predictor replays its journal instead of loading them, so that buffer, running errors,
+//! filters and the training's history are exactly those it died with.
 
-use super::{stop_requested, Context, TickCache, IDLE_WAKE};
+use super::{replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
@@ -12,7 +13,9 @@ use oats_predictor::online::{Mode, OnlineConfig, OnlinePredictor, RetrainPolicy,
 use oats_shared::config::PredictorModel;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
-use oats_shared::wire::{EstimateMode, Header, PredictionModel, ServiceId, TargetEstimate, Vec2};
+use oats_shared::wire::{
+    EstimateMode, Header, PredictionModel, ServiceId, TargetEstimate, TargetObservation, Vec2,
+};
 use oats_shared::ReaderKind;
 
 pub const WEIGHTS_FILE: &str = "weights.bin";
@@ -45,24 +48,20 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         PredictorModel::Ca => ModelChoice::Only(ModelKind::Ca),
     };
     let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
-    let saved = std::fs::read(&weights_path)
-        .ok()
-        .and_then(|b| Model::from_bytes(&b).ok());
-    let mut generation = saved.as_ref().map_or(0, |m| m.generation);
-    if let Some(m) = &saved {
-        eprintln!(
-            "predictor: resumed with saved weights, generation {}",
-            m.generation
-        );
-    }
-    let mut predictor = OnlinePredictor::new(cfg, saved);
+    let mut predictor = Predictor {
+        online: OnlinePredictor::new(cfg, None),
+        generation: 0,
+        weights_path,
+        delay_ticks: pc.delay as u64,
+    };
+    let mut cache: TickCache<TargetEstimate> = TickCache::new();
+    let mut journal = replay_journal(&ctx, "predictor", &mut cache, |o| predictor.step(o))?;
     let control = ctx.control()?;
     let observations = ctx
         .mesh
         .subscriber::<TargetObservationTopic>(ReaderKind::Lossless)?;
     let estimates = ctx.mesh.publisher::<TargetEstimateTopic>()?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Predictor)?;
-    let mut cache: TickCache<TargetEstimate> = TickCache::new();
     let inputs = [Input::new(&control), Input::new(&observations)];
     service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
         if event == LoopEvent::Input(0) && stop_requested(&control)? {
@@ -74,51 +73,66 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 continue;
             }
             svc.current = o.header;
-            if cache.done(k) {
-                estimates.publish(cache.output.expect("cached"))?;
+            if let Some(est) = cache.output_of(k) {
+                estimates.publish(est)?;
                 continue;
             }
-            let seen = o
-                .is_visible()
-                .then(|| Point2::new(o.position.x, o.position.y));
-            let e = predictor.step(seen);
-            if let Some(model) = predictor.model() {
-                if model.generation != generation {
-                    generation = model.generation;
-                    save(&weights_path, model)?;
-                }
-            }
-            let mode = match e.mode {
-                Mode::WarmingUp => EstimateMode::WarmingUp,
-                Mode::Observing => EstimateMode::Observing,
-                Mode::Predicting => EstimateMode::Predicting,
-                Mode::Lost => EstimateMode::Lost,
-            };
-            let est = TargetEstimate {
-                header: Header::derived_from(&o.header),
-                mode: mode.code(),
-                model_generation: e.generation,
-                position: Vec2::new(e.position.x, e.position.y),
-                control_points: e.control_points.map(|p| Vec2::new(p.x, p.y)),
-                delay_ticks: pc.delay as u64,
-                running_error: e.running_error,
-                uncertainty_m: e.uncertainty_m,
-                chosen: e.chosen.map(|c| wire_model(c).code()),
-                predicting: ModelKind::ALL
-                    .iter()
-                    .filter(|m| e.models[m.index()].is_some())
-                    .fold(0, |bits, m| bits | 1 << wire_model(Some(*m)).code()),
-                model_points: ModelKind::ALL.map(|m| {
-                    e.models[m.index()]
-                        .map_or([Vec2::default(); 3], |c| c.map(|p| Vec2::new(p.x, p.y)))
-                }),
-            };
+            journal.record(k, &o)?;
+            let est = predictor.step(&o)?;
             let h = estimates.publish(est)?;
             cache.store(k, TargetEstimate { header: h, ..est });
         }
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// The online predictor with the weights it last saved.
+struct Predictor {
+    online: OnlinePredictor,
+    generation: u32,
+    weights_path: std::path::PathBuf,
+    delay_ticks: u64,
+}
+
+impl Predictor {
+    /// The estimate at observation `o`; new weights are saved to the run folder.
+    fn step(&mut self, o: &TargetObservation) -> Result<TargetEstimate, Failure> {
+        let seen = o
+            .is_visible()
+            .then(|| Point2::new(o.position.x, o.position.y));
+        let e = self.online.step(seen);
+        if let Some(model) = self.online.model() {
+            if model.generation != self.generation {
+                self.generation = model.generation;
+                save(&self.weights_path, model)?;
+            }
+        }
+        let mode = match e.mode {
+            Mode::WarmingUp => EstimateMode::WarmingUp,
+            Mode::Observing => EstimateMode::Observing,
+            Mode::Predicting => EstimateMode::Predicting,
+            Mode::Lost => EstimateMode::Lost,
+        };
+        Ok(TargetEstimate {
+            header: Header::derived_from(&o.header),
+            mode: mode.code(),
+            model_generation: e.generation,
+            position: Vec2::new(e.position.x, e.position.y),
+            control_points: e.control_points.map(|p| Vec2::new(p.x, p.y)),
+            delay_ticks: self.delay_ticks,
+            running_error: e.running_error,
+            uncertainty_m: e.uncertainty_m,
+            chosen: e.chosen.map(|c| wire_model(c).code()),
+            predicting: ModelKind::ALL
+                .iter()
+                .filter(|m| e.models[m.index()].is_some())
+                .fold(0, |bits, m| bits | 1 << wire_model(Some(*m)).code()),
+            model_points: ModelKind::ALL.map(|m| {
+                e.models[m.index()].map_or([Vec2::default(); 3], |c| c.map(|p| Vec2::new(p.x, p.y)))
+            }),
+        })
+    }
 }
 
 /// The wire code of a prediction model.

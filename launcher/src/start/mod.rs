@@ -122,6 +122,7 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
 
 pub fn run(a: StartArgs) -> Result<(), Failure> {
     let mission = load(&a)?;
+    crate::service::fault::from_env()?;
     let name: String = mission
         .mission
         .name
@@ -153,6 +154,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
             .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
     }
     let _lock = run_lock::RunLock::take(&run_dir)?;
+    fresh_restart_dir(&run_dir)?;
     let mission_file = run_dir.join("mission.toml");
     let text = toml::to_string(&mission).map_err(Failure::runtime)?;
     std::fs::write(&mission_file, text)
@@ -216,6 +218,21 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     }
 }
 
+/// Empties the run folder's restart state: a run folder used before must not make this
+/// mission's services resume the last one's flight.
+fn fresh_restart_dir(run_dir: &Path) -> Result<(), Failure> {
+    let dir = run_dir.join(crate::service::RESTART_DIR);
+    let gone = match std::fs::remove_dir_all(&dir) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
+    };
+    gone.and_then(|_| {
+        use std::os::unix::fs::DirBuilderExt;
+        std::fs::DirBuilder::new().mode(0o700).create(&dir)
+    })
+    .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display())))
+}
+
 fn print_summary(s: &serde_json::Value, run_dir: &Path) {
     crate::say!(
         "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {} (margin {:.2} m); safety interventions {}; OOB ticks {}; digest {}",
@@ -231,7 +248,7 @@ fn print_summary(s: &serde_json::Value, run_dir: &Path) {
     crate::say!("run folder: {}", run_dir.display());
 }
 
-const SERVICES: [(&str, ServiceId); 5] = [
+pub const SERVICES: [(&str, ServiceId); 5] = [
     ("plant", ServiceId::Plant),
     ("tracker", ServiceId::Tracker),
     ("predictor", ServiceId::Predictor),
