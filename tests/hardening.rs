@@ -204,6 +204,87 @@ fn the_mesh_of_a_killed_launcher_is_removed_by_oats_clean() {
     assert!(mesh.files().is_empty(), "left: {:?}", mesh.files());
 }
 
+#[test]
+fn an_early_ctrl_c_leaves_nothing_behind() {
+    // A mesh root of this test's own, so that anything left in it is this test's (short: the
+    // mesh's socket paths must fit in 107 bytes).
+    let root = PathBuf::from(format!("/tmp/oats-es-{}", std::process::id()));
+    std::fs::create_dir_all(&root).unwrap();
+    std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700)).unwrap();
+    let mission = scratch("early-sigint.toml");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
+    )
+    .unwrap();
+    let stem = "esig";
+    let named = text.replacen("name = \"", &format!("name = \"{stem}"), 1);
+    std::fs::write(&mission, named).unwrap();
+    for (i, delay_ms) in [0u64, 2, 5, 10, 15, 20, 30, 40, 60, 100]
+        .into_iter()
+        .enumerate()
+    {
+        let dir = scratch(&format!("early-sigint-{i}"));
+        let child = oats()
+            .args(["start", "--quiet"])
+            .arg(&mission)
+            .arg("--out")
+            .arg(&dir)
+            .env(oats_shared::mesh::ROOT_ENV, &root)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        // SAFETY: the PID of the child this test started and has not reaped.
+        unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        // Before `main` runs there is no handler yet, and nothing to leave either.
+        use std::os::unix::process::ExitStatusExt;
+        let ended = out.status.code() == Some(130) || out.status.signal() == Some(libc::SIGINT);
+        assert!(ended, "after {delay_ms} ms: {:?} {stderr}", out.status);
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        let meshes: Vec<_> = std::fs::read_dir(&root).unwrap().flatten().collect();
+        assert!(
+            meshes.is_empty(),
+            "after {delay_ms} ms, mesh folders left: {meshes:?}"
+        );
+        let shm: Vec<_> = std::fs::read_dir(oats_shared::mesh::SHM_DIR)
+            .unwrap()
+            .flatten()
+            .filter(|e| {
+                e.file_name()
+                    .to_string_lossy()
+                    .starts_with(&format!("oats_{stem}"))
+            })
+            .collect();
+        assert!(
+            shm.is_empty(),
+            "after {delay_ms} ms, shared memory left: {shm:?}"
+        );
+    }
+    std::fs::remove_dir(&root).unwrap();
+}
+
+#[test]
+fn a_mesh_root_too_long_for_its_sockets_is_refused_naming_the_variable() {
+    let root = scratch("a-mesh-root-folder-whose-path-is-far-too-long-for-unix-sockets");
+    let out = oats()
+        .args(["start", "--quiet", "--out"])
+        .arg(scratch("long-root"))
+        .env(oats_shared::mesh::ROOT_ENV, &root)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("too long for the mesh's sockets"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("OATS_MESH_ROOT"), "{stderr}");
+    assert!(!root.exists());
+}
+
 /// Runs `script` with `sh -c` as the user `nobody` (uid 65534), through `setpriv`.
 fn as_nobody(script: &str) -> (Option<i32>, String) {
     let out = std::process::Command::new("setpriv")

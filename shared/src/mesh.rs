@@ -16,6 +16,14 @@ pub const ROOT_ENV: &str = "OATS_MESH_ROOT";
 /// Folder under which each mesh instance keeps its iceoryx2 files, one sub-folder per id.
 /// The mesh root is per user: `/tmp/oats-mesh-<uid>` (see [`mesh_root`]).
 pub const DEFAULT_ROOT_PREFIX: &str = "/tmp/oats-mesh-";
+/// Characters of the mission name a mesh id starts with (ids are short: they appear twice in
+/// every socket path, see [`MeshId::ensure_dir`]).
+const STEM_LEN: usize = 4;
+/// Longest unix socket path (`sun_path` less its terminating NUL).
+const SOCKET_PATH_MAX: usize = 107;
+/// Decimal digits of an iceoryx2 port id in a socket name: measured 30 here (the id packs pid,
+/// counter and time into a u128); two to spare.
+const PORT_ID_DIGITS: usize = 32;
 /// Where iceoryx2 puts shared memory; files there carry the mesh prefix.
 pub const SHM_DIR: &str = "/dev/shm";
 
@@ -72,7 +80,7 @@ impl MeshId {
         let stem: String = stem
             .chars()
             .filter(|c| c.is_ascii_alphanumeric() || *c == '-')
-            .take(8)
+            .take(STEM_LEN)
             .collect();
         let nanos = crate::clock::monotonic_ns() % 36u64.pow(7);
         MeshId(format!(
@@ -99,8 +107,32 @@ impl MeshId {
     /// Creates the mesh root and this mesh's folder owner-only, checking an existing one is
     /// this user's and closed to others.
     pub fn ensure_dir(&self) -> Result<(), MeshError> {
+        self.check_socket_paths_fit()?;
         ensure_private_root()?;
         private_dir(&self.root_dir())
+    }
+
+    /// iceoryx2 names each event socket `<root>/<id>/oats_<id>_<port id>.event`, and a unix
+    /// socket's path has at most [`SOCKET_PATH_MAX`] bytes: a longer mesh root makes every
+    /// listener fail ("SocketNameTooLong", deep inside iceoryx2), so it is refused here, named.
+    pub fn check_socket_paths_fit(&self) -> Result<(), MeshError> {
+        let longest = self.root_dir().as_os_str().len()
+            + 1
+            + self.prefix().len()
+            + PORT_ID_DIGITS
+            + ".event".len();
+        if longest > SOCKET_PATH_MAX {
+            let root = mesh_root();
+            return Err(MeshError::new(
+                format!("mesh root {}", root.display()),
+                format!(
+                    "is too long for the mesh's sockets ({longest} of at most {SOCKET_PATH_MAX} bytes); \
+                     set {ROOT_ENV} to a folder at most {} bytes long",
+                    root.as_os_str().len() - (longest - SOCKET_PATH_MAX)
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The iceoryx2 configuration that isolates this mesh.

@@ -42,12 +42,37 @@ pub fn install() -> Result<ShutdownSignal, String> {
             WRITE_END.store(fds[1], Ordering::SeqCst);
             ctrlc::set_handler(request)
                 .map_err(|e| format!("cannot install signal handler: {e}"))?;
+            restart_interrupted_calls()?;
             Ok(fds[0])
         })
         .clone()?;
     FileDescriptor::non_owning_new(read_end)
         .map(|fd| ShutdownSignal { fd })
         .ok_or_else(|| "shutdown pipe descriptor is invalid".to_string())
+}
+
+/// Adds SA_RESTART to the handlers `ctrlc` installed (it installs them without): a signal that
+/// comes while iceoryx2 creates a port must not fail the creation with EINTR (seen: a Ctrl-C
+/// 5 ms into a mission failed "create listener … ResourceCreationFailed").
+fn restart_interrupted_calls() -> Result<(), String> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: reading and writing back the process's own disposition of `sig`, with valid
+        // pointers to a zeroed then filled sigaction.
+        let ok = unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            libc::sigaction(sig, std::ptr::null(), &mut action) == 0 && {
+                action.sa_flags |= libc::SA_RESTART;
+                libc::sigaction(sig, &action, std::ptr::null_mut()) == 0
+            }
+        };
+        if !ok {
+            return Err(format!(
+                "cannot set SA_RESTART on signal {sig}: {}",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Asks the process to shut down, as a signal would.

@@ -209,6 +209,9 @@ impl<E: Entry> InputJournal<E> {
 }
 
 pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
+    // First of all: a SIGTERM or SIGINT while the service opens the mesh is then seen by its
+    // loop, which ends the process cleanly, instead of killing it with half a node created.
+    oats_shared::shutdown::install().map_err(Failure::runtime)?;
     match cmd {
         ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?),
         ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?),

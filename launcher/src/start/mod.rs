@@ -121,8 +121,17 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
 }
 
 pub fn run(a: StartArgs) -> Result<(), Failure> {
+    // Before anything is created: a Ctrl-C from here on ends the mission through its own
+    // clean-up, however early it comes, instead of killing the launcher half-way.
+    oats_shared::shutdown::install().map_err(Failure::runtime)?;
     let mission = load(&a)?;
     crate::service::fault::from_env()?;
+    if oats_shared::shutdown::requested() {
+        return Err(Failure::with_code(
+            INTERRUPTED,
+            "interrupted before the mission started",
+        ));
+    }
     let name: String = mission
         .mission
         .name
@@ -168,6 +177,8 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         );
     }
     let id = MeshId::unique(&name);
+    id.check_socket_paths_fit()
+        .map_err(|e| Failure::usage(e.to_string()))?;
     if a.cpus == Cpus::One {
         pin_to_current_core()?;
     }

@@ -247,36 +247,48 @@ impl Supervisor {
         events
     }
 
-    /// Ends every service, in the order they were started: they are asked (the caller has
-    /// published Stop), then SIGTERM, then SIGKILL.
+    /// Ends every service: they are asked (the caller has published Stop) and given `grace`
+    /// together, then the rest get SIGTERM and another `grace`, then SIGKILL. A service that
+    /// never sent a heartbeat has not reached its loop and cannot have read the Stop: it gets
+    /// SIGTERM at once (it handles the signal from its first instruction).
     pub fn stop_all(&mut self, grace: Duration) {
+        let mut children: Vec<(std::process::Child, bool)> = Vec::new();
         for s in &mut self.services {
             s.restart_at = None;
-            let Some(mut child) = s.child.take() else {
-                continue;
-            };
-            let until = Instant::now() + grace;
-            let mut termed = false;
-            loop {
-                if let Ok(Some(_)) = child.try_wait() {
-                    break;
-                }
-                let now = Instant::now();
-                if now > until + grace {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                    break;
-                }
-                if now > until && !termed {
-                    // SAFETY: signalling the PID of a child we own and have not reaped.
-                    unsafe {
-                        libc::kill(child.id() as i32, libc::SIGTERM);
-                        libc::kill(child.id() as i32, libc::SIGCONT);
-                    }
-                    termed = true;
-                }
-                std::thread::sleep(Duration::from_millis(2));
+            if let Some(child) = s.child.take() {
+                children.push((child, s.last_heartbeat.is_some()));
             }
+        }
+        let term = |child: &std::process::Child| {
+            // SAFETY: signalling the PID of a child we own and have not reaped.
+            unsafe {
+                libc::kill(child.id() as i32, libc::SIGTERM);
+                libc::kill(child.id() as i32, libc::SIGCONT);
+            }
+        };
+        for (child, _) in children.iter().filter(|(_, beating)| !beating) {
+            term(child);
+        }
+        let until = Instant::now() + grace;
+        let mut termed = false;
+        loop {
+            children.retain_mut(|(c, _)| !matches!(c.try_wait(), Ok(Some(_))));
+            if children.is_empty() {
+                return;
+            }
+            let now = Instant::now();
+            if now > until + grace {
+                for (c, _) in &mut children {
+                    let _ = c.kill();
+                    let _ = c.wait();
+                }
+                return;
+            }
+            if now > until && !termed {
+                children.iter().for_each(|(c, _)| term(c));
+                termed = true;
+            }
+            std::thread::sleep(Duration::from_millis(2));
         }
     }
 }
