@@ -3,7 +3,8 @@
 //! mission ends with the digest of the run nobody killed.
 //!
 //! The kills are real SIGKILLs, placed at exact ticks by the services' fault injection
-//! (`OATS_FAULT_KILL`), before a tick's inputs are recorded and after.
+//! (`OATS_FAULT_KILL`), before a tick's inputs are recorded and after; and `oats bench
+//! faults`, the whole fault campaign, runs here in small.
 
 mod common;
 
@@ -125,4 +126,25 @@ fn a_reused_run_folder_starts_a_fresh_flight() {
     assert!(!stderr.contains("replayed its journal"), "{stderr}");
     assert!(!stderr.contains("resumed from its checkpoint"), "{stderr}");
     assert_eq!(first["digest"], again["digest"]);
+}
+
+#[test]
+fn a_small_fault_campaign_passes_every_trial() {
+    let out = oats()
+        .args(["bench", "faults", "--kills", "5", "--interrupts", "3"])
+        .args(["--mutations", "60", "--flips", "5", "--seed", "9", "--json"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    for (campaign, trials) in [("kills", 5), ("interrupts", 3), ("flips", 5)] {
+        assert_eq!(v[campaign]["trials"], trials, "{campaign}");
+        assert_eq!(v[campaign]["failed"], 0, "{campaign}");
+    }
+    let m = &v["mutations"];
+    assert_eq!(m["tally"]["trials"], 60);
+    assert_eq!(m["tally"]["failed"], 0);
+    // Most edits make the file wrong; each of those must say where.
+    assert!(m["located"].as_u64().unwrap() >= 30, "{m}");
 }

@@ -32,6 +32,9 @@ pub enum BenchCommand {
     Inspect(crate::bench_inspect::InspectBenchArgs),
     /// The paper's Table I for a track: E2d/E4d/E6d per delay for ann, cv, ca and auto
     Accuracy(crate::bench_accuracy::AccuracyArgs),
+    /// The fault campaign: kill -9 at random ticks, Ctrl-C at random moments, mutated mission
+    /// files, flipped flight-log bytes; exit 1 if any trial failed
+    Faults(crate::bench_faults::FaultsArgs),
     /// The echoing side of `bench ipc` (started by it)
     #[command(hide = true)]
     IpcPeer(PeerArgs),
@@ -96,6 +99,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
         BenchCommand::Ipc(a) => bench(a),
         BenchCommand::Inspect(a) => crate::bench_inspect::run(a),
         BenchCommand::Accuracy(a) => crate::bench_accuracy::run(a),
+        BenchCommand::Faults(a) => crate::bench_faults::run(a),
         BenchCommand::IpcPeer(a) => peer(a),
     }
 }

@@ -6,6 +6,7 @@
 #![recursion_limit = "256"]
 
 mod bench_accuracy;
+mod bench_faults;
 mod bench_inspect;
 mod bench_ipc;
 mod child;
