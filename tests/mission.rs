@@ -389,3 +389,30 @@ fn a_killed_launcher_takes_its_services_with_it() {
     let (status, _, _) = launcher.wait(DONE);
     assert_eq!(status.code(), None, "killed by a signal");
 }
+
+/// The digests of the default mission and the Fig. 2 go-to missions, as flown before the
+/// launcher's consolidation: a refactoring of the mesh must fly the very same flights. (A
+/// change meant to alter the flights updates these, and says so.)
+const GOLDEN_DIGESTS: [(&str, &str); 4] = [
+    ("", "7c8649ed9889c9e0"),
+    ("goto-fig2a.toml", "f7a42d57513a9cd9"),
+    ("goto-fig2b.toml", "0334d2cfe583d018"),
+    ("goto-fig2c.toml", "5e9e9012b0f8bf00"),
+];
+
+#[test]
+fn the_default_and_fig2_missions_fly_their_golden_digests() {
+    for (file, digest) in GOLDEN_DIGESTS {
+        let dir = scratch(&format!("golden-{file}"));
+        let d = dir.to_string_lossy().into_owned();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(file);
+        let p = path.to_string_lossy().into_owned();
+        let mut args = vec!["start", "--quiet", "--out", &d];
+        if !file.is_empty() {
+            args.insert(1, &p);
+        }
+        let (code, _, stderr) = run(&args);
+        assert_eq!(code, Some(0), "{file}: {stderr}");
+        assert_eq!(summary(&dir)["digest"], digest, "{file}: the flight changed");
+    }
+}
