@@ -405,7 +405,9 @@ fn the_default_and_fig2_missions_fly_their_golden_digests() {
     for (file, digest) in GOLDEN_DIGESTS {
         let dir = scratch(&format!("golden-{file}"));
         let d = dir.to_string_lossy().into_owned();
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs").join(file);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../configs")
+            .join(file);
         let p = path.to_string_lossy().into_owned();
         let mut args = vec!["start", "--quiet", "--out", &d];
         if !file.is_empty() {
@@ -413,6 +415,10 @@ fn the_default_and_fig2_missions_fly_their_golden_digests() {
         }
         let (code, _, stderr) = run(&args);
         assert_eq!(code, Some(0), "{file}: {stderr}");
-        assert_eq!(summary(&dir)["digest"], digest, "{file}: the flight changed");
+        assert_eq!(
+            summary(&dir)["digest"],
+            digest,
+            "{file}: the flight changed"
+        );
     }
 }

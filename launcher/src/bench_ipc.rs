@@ -19,7 +19,7 @@ use iceoryx2::prelude::*;
 use oats_shared::clock::monotonic_ns;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::shutdown;
-use oats_shared::topic::Topic;
+use oats_shared::topic::{LogTopic, Record, Topic};
 use oats_shared::wire::{ServiceId, VehicleState};
 use oats_shared::{Mesh, MeshId, ReaderKind};
 use std::time::Duration;
@@ -79,11 +79,21 @@ struct PingTopic;
 impl Topic for PingTopic {
     type Payload = VehicleState;
     const NAME: &'static str = "bench/mesh/ping";
+    // Vehicle states on a topic of their own: recorded (if ever) as vehicle states.
+    const KIND: LogTopic = LogTopic::VehicleState;
+    fn record(s: VehicleState) -> Record {
+        Record::VehicleState(s)
+    }
 }
 struct PongTopic;
 impl Topic for PongTopic {
     type Payload = VehicleState;
     const NAME: &'static str = "bench/mesh/pong";
+    // Vehicle states on a topic of their own: recorded (if ever) as vehicle states.
+    const KIND: LogTopic = LogTopic::VehicleState;
+    fn record(s: VehicleState) -> Record {
+        Record::VehicleState(s)
+    }
 }
 const RAW_PING: &str = "bench/raw/ping";
 const RAW_PONG: &str = "bench/raw/pong";

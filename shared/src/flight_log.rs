@@ -5,10 +5,6 @@
 //! Records are written whole and flushed in batches, so after a crash the file is readable up
 //! to its last whole record; [`read`] says whether it ended cleanly.
 
-use crate::wire::{
-    AfcsCommand, Heartbeat, MissionControl, PlannerSetpoint, TargetEstimate, TargetObservation,
-    TargetTruth, VehicleState,
-};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
@@ -27,80 +23,22 @@ pub struct LogHeader {
     pub dt_s: f64,
 }
 
-/// The topics a log holds, by code.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum LogTopic {
-    VehicleState = 0,
-    TargetObservation = 1,
-    TargetTruth = 2,
-    TargetEstimate = 3,
-    PlannerSetpoint = 4,
-    AfcsCommand = 5,
-    Heartbeat = 6,
-    MissionControl = 7,
-}
+pub use crate::topic::{LogTopic, Record};
 
-impl LogTopic {
-    pub const ALL: [LogTopic; 8] = [
-        LogTopic::VehicleState,
-        LogTopic::TargetObservation,
-        LogTopic::TargetTruth,
-        LogTopic::TargetEstimate,
-        LogTopic::PlannerSetpoint,
-        LogTopic::AfcsCommand,
-        LogTopic::Heartbeat,
-        LogTopic::MissionControl,
-    ];
-
-    pub fn from_code(c: u8) -> Option<Self> {
-        Self::ALL.get(c as usize).copied()
-    }
-
-    pub fn name(self) -> &'static str {
-        [
-            "vehicle_state",
-            "target_observation",
-            "target_truth",
-            "target_estimate",
-            "planner_setpoint",
-            "afcs_command",
-            "heartbeat",
-            "mission_control",
-        ][self as usize]
-    }
-
-    /// Size of the payload of this topic, bytes.
-    pub fn size(self) -> usize {
-        use std::mem::size_of;
-        match self {
-            LogTopic::VehicleState => size_of::<VehicleState>(),
-            LogTopic::TargetObservation => size_of::<TargetObservation>(),
-            LogTopic::TargetTruth => size_of::<TargetTruth>(),
-            LogTopic::TargetEstimate => size_of::<TargetEstimate>(),
-            LogTopic::PlannerSetpoint => size_of::<PlannerSetpoint>(),
-            LogTopic::AfcsCommand => size_of::<AfcsCommand>(),
-            LogTopic::Heartbeat => size_of::<Heartbeat>(),
-            LogTopic::MissionControl => size_of::<MissionControl>(),
-        }
-    }
-}
-
-/// A payload type that has a log topic.
-pub trait Loggable: Copy {
+/// A sample type that has a row in the topic table; its bytes are what the log holds.
+///
+/// # Safety
+/// Implement only for `#[repr(C)]` types without padding whose every bit pattern is a valid
+/// value (floats and integers; enumerations as u32 codes): [`bytes_of`] reads all of a value's
+/// bytes and [`from_bytes`] makes values from any bytes. The topic table implements it.
+pub unsafe trait Loggable: Copy + crate::wire::Stamped {
     const TOPIC: LogTopic;
 }
 
-macro_rules! loggable {
-    ($($t:ty => $topic:ident),+) => {$(impl Loggable for $t { const TOPIC: LogTopic = LogTopic::$topic; })+};
-}
-loggable!(VehicleState => VehicleState, TargetObservation => TargetObservation, TargetTruth => TargetTruth,
-    TargetEstimate => TargetEstimate, PlannerSetpoint => PlannerSetpoint, AfcsCommand => AfcsCommand,
-    Heartbeat => Heartbeat, MissionControl => MissionControl);
-
 /// The raw bytes of a sample.
 pub fn bytes_of<T: Loggable>(v: &T) -> &[u8] {
-    // SAFETY: every wire type is #[repr(C)], made of f64/u64/u32 fields with no padding
-    // (asserted in wire.rs), so all its bytes are initialised.
+    // SAFETY: `Loggable` is implemented only for #[repr(C)] types without padding (its
+    // contract), so all the value's bytes are initialised.
     unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
 }
 
@@ -109,8 +47,7 @@ pub fn from_bytes<T: Loggable>(b: &[u8]) -> Option<T> {
     if b.len() != std::mem::size_of::<T>() {
         return None;
     }
-    // SAFETY: the size matches and every bit pattern is a valid value of these POD types
-    // (floats and integers only; enumerations travel as u32 codes).
+    // SAFETY: the size matches and every bit pattern is a valid value (`Loggable`'s contract).
     Some(unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
 }
 

@@ -10,6 +10,7 @@
 //! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
 //!   and the world geometry it describes.
 
+pub mod chain;
 pub mod clock;
 pub mod config;
 pub mod flight_log;

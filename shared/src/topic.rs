@@ -1,53 +1,276 @@
-//! Topic names bound to their payload types, so a publisher and a subscriber of one topic
-//! can never disagree on the type.
+//! The topic table: one declaration per topic of the mesh — its sample type, log code and
+//! name, place in the lockstep chain, the service that publishes it, and how the recorder
+//! reads it. Everything else follows from the table: the typed [`Topic`] markers publishers
+//! and subscribers are made from (so the two ends of a topic can never disagree on its type),
+//! the flight log's record kinds, sizes and names ([`LogTopic`]), the one decoded [`Record`],
+//! the `Stamped`/`Loggable` glue of the samples, and [`visit_all`], which lets the recorder,
+//! the replay, the inspector and the exporters handle every topic without listing them.
+//!
+//! Adding a topic: its sample in `wire.rs` (with its `Validate`), one line here.
 
+use crate::flight_log::Loggable;
+use crate::pubsub::ReaderKind;
 use crate::validate::Validate;
-use crate::wire::{self, Stamped};
+use crate::wire::{self, Header, Stamped};
 use iceoryx2::prelude::ZeroCopySend;
 use std::fmt::Debug;
 
-/// A topic of the mesh: its name and its payload type.
-pub trait Topic {
-    type Payload: ZeroCopySend + Stamped + Validate + Copy + Default + Debug + 'static;
+/// A topic of the mesh: its name, its payload type and its row of the table.
+pub trait Topic: 'static {
+    type Payload: ZeroCopySend + Stamped + Validate + Loggable + Copy + Default + Debug + 'static;
     /// Service name, below the mesh's own prefix.
     const NAME: &'static str;
     /// Whether publishing notifies the readers' event listeners. Heartbeats do not: their
     /// reader checks them on its own schedule, and a wake-up per heartbeat would cost the
     /// launcher a context switch per service per tick.
     const WAKES_READERS: bool = true;
+    /// The topic's row.
+    const KIND: LogTopic;
+    /// The sample as a [`Record`].
+    fn record(sample: Self::Payload) -> Record;
 }
 
-macro_rules! topics {
-    ($($(#[$doc:meta])* $topic:ident => $payload:ty, $name:literal $(, wakes_readers: $wakes:literal)?;)+) => {
+/// Does something for every topic of the table, with its types (see [`visit_all`]).
+pub trait TopicVisitor {
+    fn visit<T: Topic>(&mut self);
+}
+
+macro_rules! topic_table {
+    ($(
+        $(#[$doc:meta])*
+        $kind:ident = $code:literal, $marker:ident, $payload:ident, $name:literal,
+            chain: $chain:expr, publisher: $publisher:literal, recorder: $reader:ident,
+            digest: $digest:literal $(, wakes_readers: $wakes:literal)?;
+    )+) => {
+        /// A topic by its code in the flight log (the table's row).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum LogTopic {
+            $($kind = $code),+
+        }
+
+        impl LogTopic {
+            /// Every topic, in code order.
+            pub const ALL: &'static [LogTopic] = &[$(LogTopic::$kind),+];
+
+            pub fn from_code(c: u8) -> Option<Self> {
+                Self::ALL.get(c as usize).copied()
+            }
+
+            /// The short name (flight log, inspector, report, MCAP channel).
+            pub fn name(self) -> &'static str {
+                match self { $(LogTopic::$kind => $name),+ }
+            }
+
+            /// The full service name on the mesh.
+            pub fn service_name(self) -> &'static str {
+                match self { $(LogTopic::$kind => concat!("oats/", $name)),+ }
+            }
+
+            /// Bytes of a sample of this topic.
+            pub fn size(self) -> usize {
+                match self { $(LogTopic::$kind => std::mem::size_of::<wire::$payload>()),+ }
+            }
+
+            /// Place in the lockstep chain, upstream first; `None` off the chain.
+            pub fn chain_position(self) -> Option<usize> {
+                match self { $(LogTopic::$kind => $chain),+ }
+            }
+
+            /// The service that publishes this topic.
+            pub fn publisher(self) -> &'static str {
+                match self { $(LogTopic::$kind => $publisher),+ }
+            }
+
+            /// How the flight recorder reads this topic.
+            pub fn recorder_reader(self) -> ReaderKind {
+                match self { $(LogTopic::$kind => ReaderKind::$reader),+ }
+            }
+
+            /// Whether the run's digest covers this topic (the flight's content; not the
+            /// liveness and control chatter, which depends on wall time).
+            pub fn in_digest(self) -> bool {
+                match self { $(LogTopic::$kind => $digest),+ }
+            }
+        }
+
         $(
             $(#[$doc])*
-            pub struct $topic;
-            impl Topic for $topic {
-                type Payload = $payload;
-                const NAME: &'static str = $name;
+            pub struct $marker;
+            impl Topic for $marker {
+                type Payload = wire::$payload;
+                const NAME: &'static str = concat!("oats/", $name);
                 $(const WAKES_READERS: bool = $wakes;)?
+                const KIND: LogTopic = LogTopic::$kind;
+                fn record(sample: wire::$payload) -> Record {
+                    Record::$kind(sample)
+                }
+            }
+
+            // SAFETY: every wire type is #[repr(C)], made of f64/u64/u32 fields with no
+            // padding (asserted in wire.rs), and every bit pattern is a valid value.
+            unsafe impl Loggable for wire::$payload {
+                const TOPIC: LogTopic = LogTopic::$kind;
+            }
+
+            impl Stamped for wire::$payload {
+                fn header(&self) -> &Header { &self.header }
+                fn header_mut(&mut self) -> &mut Header { &mut self.header }
+            }
+
+            impl From<wire::$payload> for Record {
+                fn from(s: wire::$payload) -> Record {
+                    Record::$kind(s)
+                }
             }
         )+
-        /// Every topic name, for tools that list the mesh.
-        pub const ALL_NAMES: &[&str] = &[$($name),+];
+
+        /// Every topic name on the mesh, for tools that list it.
+        pub const ALL_NAMES: &[&str] = &[$(concat!("oats/", $name)),+];
+
+        /// One sample of any topic, decoded.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum Record {
+            $($kind(wire::$payload)),+
+        }
+
+        impl Record {
+            /// The sample in `bytes`, a record of `topic` (None if the size does not match).
+            pub fn decode(topic: LogTopic, bytes: &[u8]) -> Option<Record> {
+                match topic {
+                    $(LogTopic::$kind => crate::flight_log::from_bytes(bytes).map(Record::$kind)),+
+                }
+            }
+
+            pub fn topic(&self) -> LogTopic {
+                match self { $(Record::$kind(_) => LogTopic::$kind),+ }
+            }
+
+            pub fn header(&self) -> &Header {
+                match self { $(Record::$kind(s) => &s.header),+ }
+            }
+
+            /// The sample's bytes, as logged.
+            pub fn bytes(&self) -> &[u8] {
+                match self { $(Record::$kind(s) => crate::flight_log::bytes_of(s)),+ }
+            }
+
+            /// The sample checked against its own invariants.
+            pub fn validate(&self) -> Result<(), crate::validate::Invalid> {
+                match self { $(Record::$kind(s) => s.validate()),+ }
+            }
+        }
+
+        /// Calls `v` once per topic of the table, in code order.
+        pub fn visit_all(v: &mut impl TopicVisitor) {
+            $(v.visit::<$marker>();)+
+        }
     };
 }
 
-topics! {
+topic_table! {
     /// The plant's state, once per tick: the origin of the chain.
-    VehicleStateTopic => wire::VehicleState, "oats/vehicle_state";
+    VehicleState = 0, VehicleStateTopic, VehicleState, "vehicle_state",
+        chain: Some(0), publisher: "plant", recorder: Lossless, digest: true;
     /// What the camera sees of the target.
-    TargetObservationTopic => wire::TargetObservation, "oats/target_observation";
+    TargetObservation = 1, TargetObservationTopic, TargetObservation, "target_observation",
+        chain: Some(1), publisher: "tracker", recorder: Lossless, digest: true;
     /// Ground truth of the target: evaluation and inspector only.
-    TargetTruthTopic => wire::TargetTruth, "oats/target_truth";
+    TargetTruth = 2, TargetTruthTopic, TargetTruth, "target_truth",
+        chain: None, publisher: "tracker", recorder: Lossless, digest: true;
     /// The predictor's estimate and control points.
-    TargetEstimateTopic => wire::TargetEstimate, "oats/target_estimate";
+    TargetEstimate = 3, TargetEstimateTopic, TargetEstimate, "target_estimate",
+        chain: Some(2), publisher: "predictor", recorder: Lossless, digest: true;
     /// The planner's next waypoints.
-    PlannerSetpointTopic => wire::PlannerSetpoint, "oats/planner_setpoint";
-    /// The motion command the plant executes.
-    AfcsCommandTopic => wire::AfcsCommand, "oats/afcs_command";
+    PlannerSetpoint = 4, PlannerSetpointTopic, PlannerSetpoint, "planner_setpoint",
+        chain: Some(3), publisher: "planner", recorder: Lossless, digest: true;
+    /// The motion command the plant executes: the end of the chain.
+    AfcsCommand = 5, AfcsCommandTopic, AfcsCommand, "afcs_command",
+        chain: Some(4), publisher: "afcs-bridge", recorder: Lossless, digest: true;
     /// Every service's liveness and counters.
-    HeartbeatTopic => wire::Heartbeat, "oats/heartbeat", wakes_readers: false;
+    Heartbeat = 6, HeartbeatTopic, Heartbeat, "heartbeat",
+        chain: None, publisher: "every service", recorder: Lossless, digest: false,
+        wakes_readers: false;
     /// The launcher's commands to the mesh.
-    MissionControlTopic => wire::MissionControl, "oats/mission_control";
+    MissionControl = 7, MissionControlTopic, MissionControl, "mission_control",
+        chain: None, publisher: "launcher", recorder: Lossless, digest: false;
+}
+
+impl LogTopic {
+    /// The chain's topics, upstream first.
+    pub fn chain() -> impl Iterator<Item = LogTopic> {
+        let mut on: Vec<LogTopic> = Self::ALL
+            .iter()
+            .copied()
+            .filter(|t| t.chain_position().is_some())
+            .collect();
+        on.sort_by_key(|t| t.chain_position());
+        on.into_iter()
+    }
+
+    /// The chain topic just upstream of this one (whose publication sets this one off).
+    pub fn upstream(self) -> Option<LogTopic> {
+        let at = self.chain_position()?.checked_sub(1)?;
+        Self::chain().find(|t| t.chain_position() == Some(at))
+    }
+
+    /// Whether this topic ends the chain (its sample closes a tick).
+    pub fn ends_chain(self) -> bool {
+        self.chain_position().is_some() && Self::chain().last() == Some(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_are_the_rows_in_order() {
+        for (i, t) in LogTopic::ALL.iter().enumerate() {
+            assert_eq!(*t as usize, i, "{t:?}");
+            assert_eq!(LogTopic::from_code(i as u8), Some(*t));
+        }
+    }
+
+    #[test]
+    fn the_chain_runs_from_the_plant_to_the_afcs_bridge_without_gaps() {
+        let chain: Vec<LogTopic> = LogTopic::chain().collect();
+        for (i, t) in chain.iter().enumerate() {
+            assert_eq!(t.chain_position(), Some(i));
+        }
+        assert_eq!(chain.first(), Some(&LogTopic::VehicleState));
+        assert!(LogTopic::AfcsCommand.ends_chain());
+        assert_eq!(
+            LogTopic::TargetEstimate.upstream(),
+            Some(LogTopic::TargetObservation)
+        );
+        assert_eq!(LogTopic::VehicleState.upstream(), None);
+        assert_eq!(LogTopic::TargetTruth.upstream(), None);
+    }
+
+    /// What a consumer derives from the table by visiting it: a new row reaches the log's
+    /// names and sizes, the decoder and every visitor without another list to edit.
+    #[test]
+    fn every_row_reaches_the_log_the_decoder_and_the_visitors() {
+        struct Seen(Vec<(LogTopic, &'static str, usize)>);
+        impl TopicVisitor for Seen {
+            fn visit<T: Topic>(&mut self) {
+                self.0
+                    .push((T::KIND, T::NAME, std::mem::size_of::<T::Payload>()));
+                let sample = T::Payload::default();
+                let record = T::record(sample);
+                assert_eq!(record.topic(), T::KIND);
+                let back = Record::decode(T::KIND, record.bytes()).expect("decodes");
+                assert_eq!(back, record);
+            }
+        }
+        let mut seen = Seen(Vec::new());
+        visit_all(&mut seen);
+        assert_eq!(seen.0.len(), LogTopic::ALL.len());
+        for (kind, name, size) in seen.0 {
+            assert_eq!(kind.size(), size);
+            assert_eq!(kind.service_name(), name);
+            assert!(ALL_NAMES.contains(&name));
+            assert!(name.ends_with(kind.name()));
+        }
+    }
 }

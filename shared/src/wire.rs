@@ -397,24 +397,7 @@ pub trait Stamped {
     fn header_mut(&mut self) -> &mut Header;
 }
 
-macro_rules! stamped {
-    ($($t:ty),+) => {$(
-        impl Stamped for $t {
-            fn header(&self) -> &Header { &self.header }
-            fn header_mut(&mut self) -> &mut Header { &mut self.header }
-        }
-    )+};
-}
-stamped!(
-    VehicleState,
-    TargetObservation,
-    TargetTruth,
-    TargetEstimate,
-    PlannerSetpoint,
-    AfcsCommand,
-    Heartbeat,
-    MissionControl
-);
+// `Stamped` is implemented for every topic's sample by the topic table (topic.rs).
 
 impl Validate for Header {
     fn validate(&self) -> Result<(), Invalid> {

@@ -13,6 +13,7 @@
 
 mod afcs;
 pub mod fault;
+pub use plant::RECORDER_WINDOW;
 mod planner;
 mod plant;
 mod predictor;

@@ -2,6 +2,7 @@
 //! process, supervises them, records every topic to the flight log, prints progress and a
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
+mod readers;
 mod record;
 mod restart_budget;
 mod run_lock;
@@ -17,7 +18,7 @@ use oats_shared::topic::*;
 use oats_shared::wire::{
     ControlCommand, EstimateMode, Header, Intervention, MissionControl, PredictionModel, ServiceId,
 };
-use oats_shared::{Mesh, MeshId, ReaderKind};
+use oats_shared::{Mesh, MeshId};
 use record::{mean, quantile, Recorder};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -278,13 +279,7 @@ fn fly(
     let dt = m.timing.dt_s.0;
     let total = (m.mission.duration_s.0 / dt).round() as u64;
     let mesh = Mesh::open(id, "launcher")?;
-    let states = mesh.subscriber::<VehicleStateTopic>(ReaderKind::Lossless)?;
-    let observations = mesh.subscriber::<TargetObservationTopic>(ReaderKind::Lossless)?;
-    let truths = mesh.subscriber::<TargetTruthTopic>(ReaderKind::Lossless)?;
-    let estimates = mesh.subscriber::<TargetEstimateTopic>(ReaderKind::Lossless)?;
-    let setpoints = mesh.subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
-    let commands = mesh.subscriber::<AfcsCommandTopic>(ReaderKind::Lossless)?;
-    let heartbeats = mesh.subscriber::<HeartbeatTopic>(ReaderKind::Lossless)?;
+    let readers = readers::Readers::open(&mesh)?;
     let control = mesh.publisher::<MissionControlTopic>()?;
     let header = LogHeader {
         magic: MAGIC.into(),
@@ -334,32 +329,27 @@ fn fly(
     // Only the end of the chain wakes the recorder: one wake-up per tick instead of one per
     // sample (all six processes share a core by default). Each wake-up, and each interval,
     // drains every topic in chain order; samples wait at most one tick in their buffers.
-    let inputs = [Input::new(&commands)];
+    let inputs = [Input {
+        source: readers.chain_end(),
+        deadline: None,
+    }];
     let exit = service.run(&inputs, Some(Duration::from_millis(20)), |_, event| {
         let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
-        while let Some(s) = states.take()? {
-            rec.vehicle_state(&s).map_err(e)?;
-            if !a.quiet && s.header.tick % per_second == 0 && s.header.tick > last_announced {
-                last_announced = s.header.tick;
-                progress(&rec, s.header.tick, dt);
-            }
-        }
-        while let Some(o) = observations.take()? {
-            rec.observation(&o).map_err(e)?
-        }
-        while let Some(t) = truths.take()? {
-            rec.truth(&t).map_err(e)?
-        }
-        while let Some(x) = estimates.take()? {
-            rec.estimate(&x).map_err(e)?
-        }
-        while let Some(p) = setpoints.take()? {
-            rec.setpoint(&p).map_err(e)?
-        }
         let before = rec.last_command_tick;
-        while let Some(c) = commands.take()? {
-            rec.command(&c).map_err(e)?
-        }
+        readers.drain(
+            |t| t != LogTopic::Heartbeat,
+            |r| {
+                rec.record(&r).map_err(e)?;
+                if let Record::VehicleState(s) = r {
+                    let k = s.header.tick;
+                    if !a.quiet && k % per_second == 0 && k > last_announced {
+                        last_announced = k;
+                        progress(&rec, k, dt);
+                    }
+                }
+                Ok(())
+            },
+        )?;
         if rec.last_command_tick != before {
             last_progress = Instant::now();
             if let Some(k) = rec.last_command_tick {
@@ -381,10 +371,15 @@ fn fly(
         }
         // Interval: read the heartbeats (they wake no one), supervise, start the mission once
         // everyone is up, watch for stalls.
-        while let Some(h) = heartbeats.take()? {
-            rec.heartbeat(&h).map_err(e)?;
-            sup.heartbeat(h.pid);
-        }
+        readers.drain(
+            |t| t == LogTopic::Heartbeat,
+            |r| {
+                if let Record::Heartbeat(h) = r {
+                    sup.heartbeat(h.pid);
+                }
+                rec.record(&r).map_err(e)
+            },
+        )?;
         for ev in sup.check() {
             match ev {
                 Event::Exited {
@@ -444,27 +439,7 @@ fn fly(
     // The last command can arrive before the other topics' last samples were read: record
     // whatever is still queued, so the log and the digest hold every sample.
     let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
-    while let Some(s) = states.take()? {
-        rec.vehicle_state(&s).map_err(e)?;
-    }
-    while let Some(o) = observations.take()? {
-        rec.observation(&o).map_err(e)?;
-    }
-    while let Some(t) = truths.take()? {
-        rec.truth(&t).map_err(e)?;
-    }
-    while let Some(x) = estimates.take()? {
-        rec.estimate(&x).map_err(e)?;
-    }
-    while let Some(p) = setpoints.take()? {
-        rec.setpoint(&p).map_err(e)?;
-    }
-    while let Some(c) = commands.take()? {
-        rec.command(&c).map_err(e)?;
-    }
-    while let Some(h) = heartbeats.take()? {
-        rec.heartbeat(&h).map_err(e)?;
-    }
+    readers.drain(|_| true, |r| rec.record(&r).map_err(e))?;
     control.publish(MissionControl {
         command: ControlCommand::Stop.code(),
         ..Default::default()
@@ -509,6 +484,12 @@ fn fly(
     }
     let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
     let est = rec.last_estimate;
+    let hop = |publisher: &str| {
+        rec.hops
+            .by_publisher
+            .get(publisher)
+            .map_or(&[][..], Vec::as_slice)
+    };
     let lat =
         |v: &[f64]| serde_json::json!({ "p50_us": quantile(v, 0.5), "p99_us": quantile(v, 0.99) });
     let services: serde_json::Map<String, serde_json::Value> = sup
@@ -581,8 +562,8 @@ fn fly(
         "restarts": services.iter().map(|(k, v)| (k.clone(), v["restarts"].clone())).collect::<serde_json::Map<_, _>>(),
         "deadline_misses": services.iter().map(|(k, v)| (k.clone(), v["deadline_misses"].clone())).collect::<serde_json::Map<_, _>>(),
         "latency": {
-            "tracker": lat(&rec.hops.tracker), "predictor": lat(&rec.hops.predictor), "planner": lat(&rec.hops.planner),
-            "afcs_bridge": lat(&rec.hops.afcs), "end_to_end": lat(&rec.hops.end_to_end),
+            "tracker": lat(hop("tracker")), "predictor": lat(hop("predictor")), "planner": lat(hop("planner")),
+            "afcs_bridge": lat(hop("afcs-bridge")), "end_to_end": lat(&rec.hops.end_to_end),
         },
         "rejected": rec.heartbeats.values().filter_map(|h| {
             ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.rejected)))

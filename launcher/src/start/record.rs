@@ -2,29 +2,18 @@
 //! needs — coverage, estimate errors, clearance, latencies and the run's digest.
 
 use nalgebra::Point3;
-use oats_shared::flight_log::{bytes_of, LogHeader, LogTopic, LogWriter, Loggable};
+use oats_shared::chain::ChainTimes;
+use oats_shared::flight_log::{LogHeader, LogTopic, LogWriter, Record};
 use oats_shared::wire::*;
 use oats_shared::world::World;
 use std::collections::{BTreeMap, HashSet};
 use std::io::BufWriter;
 
-/// Publish times of one tick's samples along the chain, ns.
-#[derive(Debug, Clone, Copy, Default)]
-struct Chain {
-    origin: u64,
-    state: u64,
-    observation: u64,
-    estimate: u64,
-    setpoint: u64,
-}
-
-/// Latency samples of one hop, µs.
+/// Latency samples of the chain, µs: per chain topic its hop from the topic upstream (keyed
+/// by the topic's publisher: "tracker", "predictor", …), and end to end.
 #[derive(Debug, Default)]
 pub struct Hops {
-    pub tracker: Vec<f64>,
-    pub predictor: Vec<f64>,
-    pub planner: Vec<f64>,
-    pub afcs: Vec<f64>,
+    pub by_publisher: BTreeMap<&'static str, Vec<f64>>,
     pub end_to_end: Vec<f64>,
 }
 
@@ -44,6 +33,10 @@ impl Fnv {
     }
 }
 
+/// Ticks of publish times kept to pair a chain topic with its upstream (the plant runs at most
+/// `RECORDER_WINDOW` ticks ahead).
+const CHAIN_MEMORY: usize = 4 * crate::service::RECORDER_WINDOW as usize;
+
 pub struct Recorder {
     log: LogWriter<BufWriter<std::fs::File>>,
     world: World,
@@ -51,7 +44,7 @@ pub struct Recorder {
     /// counted once.
     seen: HashSet<(LogTopic, u64)>,
     digests: BTreeMap<LogTopic, Fnv>,
-    chains: BTreeMap<u64, Chain>,
+    chain: ChainTimes,
     pub hops: Hops,
     truth: BTreeMap<u64, Vec2>,
     /// Every tick's true target position, for scoring the predictions at the end.
@@ -116,7 +109,7 @@ impl Recorder {
             world,
             seen: HashSet::new(),
             digests: BTreeMap::new(),
-            chains: BTreeMap::new(),
+            chain: ChainTimes::new(CHAIN_MEMORY),
             hops: Hops::default(),
             truth: BTreeMap::new(),
             truth_track: BTreeMap::new(),
@@ -160,112 +153,119 @@ impl Recorder {
         self.log.flush()
     }
 
-    /// Logs a sample; returns true the first time its (topic, tick) is seen.
-    fn log<T: Loggable + Stamped>(&mut self, s: &T) -> Result<bool, String> {
-        self.log.record(s)?;
+    /// Logs a sample and takes it into the summary's figures (the first of its topic and
+    /// tick only: repeats after a restart are logged but counted once).
+    pub fn record(&mut self, r: &Record) -> Result<(), String> {
+        let topic = r.topic();
+        self.log.record_raw(topic, r.bytes())?;
         self.unflushed += 1;
-        let first = self.seen.insert((T::TOPIC, s.header().tick));
-        if first && T::TOPIC != LogTopic::Heartbeat && T::TOPIC != LogTopic::MissionControl {
+        if let Record::Heartbeat(h) = r {
+            // Every heartbeat is news (many services, many per tick).
+            self.heartbeats.insert(h.service, *h);
+            return Ok(());
+        }
+        if !self.seen.insert((topic, r.header().tick)) {
+            return Ok(());
+        }
+        if topic.in_digest() {
             self.digests
-                .entry(T::TOPIC)
+                .entry(topic)
                 .or_insert_with(Fnv::new)
-                .write(&deterministic(bytes_of(s)));
+                .write(&deterministic(r.bytes()));
         }
-        Ok(first)
-    }
-
-    pub fn vehicle_state(&mut self, s: &VehicleState) -> Result<(), String> {
-        if self.log(s)? {
-            let c = self.chains.entry(s.header.tick).or_default();
-            c.origin = s.header.origin_ns;
-            c.state = s.header.publish_ns;
-            let p = Point3::new(s.true_position.x, s.true_position.y, s.true_position.z);
-            let clearance = self.world.clearance(&p);
-            self.min_clearance = self.min_clearance.min(clearance);
-            if clearance <= 0.0 {
-                self.collisions += 1;
-            }
-            self.max_altitude = self.max_altitude.max(p.z);
-            self.last_state = Some(*s);
+        let noted = self.chain.note(topic, r.header());
+        if let Some(us) = noted.hop_us {
+            let by = self.hops.by_publisher.entry(topic.publisher());
+            by.or_default().push(us);
+        }
+        self.hops.end_to_end.extend(noted.end_to_end_us);
+        match r {
+            Record::VehicleState(s) => self.vehicle_state(s),
+            Record::TargetObservation(o) => self.observation(o),
+            Record::TargetTruth(t) => self.truth(t),
+            Record::TargetEstimate(e) => self.estimate(e),
+            Record::PlannerSetpoint(p) => self.setpoint(p),
+            Record::AfcsCommand(c) => self.command(c),
+            Record::Heartbeat(_) | Record::MissionControl(_) => {}
         }
         Ok(())
     }
 
-    pub fn truth(&mut self, t: &TargetTruth) -> Result<(), String> {
-        if self.log(t)? {
-            self.truth.insert(t.header.tick, t.position);
-            self.truth_track.insert(t.header.tick, t.position);
-            self.last_truth = Some(*t);
+    fn vehicle_state(&mut self, s: &VehicleState) {
+        let p = Point3::new(s.true_position.x, s.true_position.y, s.true_position.z);
+        let clearance = self.world.clearance(&p);
+        self.min_clearance = self.min_clearance.min(clearance);
+        if clearance <= 0.0 {
+            self.collisions += 1;
         }
-        Ok(())
+        self.max_altitude = self.max_altitude.max(p.z);
+        self.last_state = Some(*s);
     }
 
-    pub fn observation(&mut self, o: &TargetObservation) -> Result<(), String> {
-        if self.log(o)? {
-            self.chains.entry(o.header.tick).or_default().observation = o.header.publish_ns;
-            self.observed_ticks += 1;
-            if o.is_visible() {
-                self.visible_ticks += 1;
-                self.current_occlusion = 0;
-            } else {
-                if self.current_occlusion == 0 {
-                    self.occlusions += 1;
-                }
-                self.current_occlusion += 1;
-                self.longest_occlusion = self.longest_occlusion.max(self.current_occlusion);
-            }
-            self.last_observation = Some(*o);
-        }
-        Ok(())
+    fn truth(&mut self, t: &TargetTruth) {
+        self.truth.insert(t.header.tick, t.position);
+        self.truth_track.insert(t.header.tick, t.position);
+        self.last_truth = Some(*t);
     }
 
-    pub fn estimate(&mut self, e: &TargetEstimate) -> Result<(), String> {
-        if self.log(e)? {
-            self.chains.entry(e.header.tick).or_default().estimate = e.header.publish_ns;
-            if let Some(t) = self.truth.remove(&e.header.tick) {
-                let err = ((e.position.x - t.x).powi(2) + (e.position.y - t.y).powi(2)).sqrt();
-                match e.mode() {
-                    Some(EstimateMode::Observing) => self.error_visible.push(err),
-                    Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
-                        self.error_hidden.push(err)
-                    }
-                    _ => {}
-                }
+    fn observation(&mut self, o: &TargetObservation) {
+        self.observed_ticks += 1;
+        if o.is_visible() {
+            self.visible_ticks += 1;
+            self.current_occlusion = 0;
+        } else {
+            if self.current_occlusion == 0 {
+                self.occlusions += 1;
             }
-            // An estimate is an observation exactly when its uncertainty is zero.
-            let observed = e.uncertainty_m == 0.0 && e.mode() != Some(EstimateMode::Lost);
-            if e.mode() == Some(EstimateMode::Lost) {
-                self.current_search += 1;
-                self.longest_search = self.longest_search.max(self.current_search);
-            } else if observed {
-                if self.current_search > 0 {
-                    self.reacquisitions += 1;
+            self.current_occlusion += 1;
+            self.longest_occlusion = self.longest_occlusion.max(self.current_occlusion);
+        }
+        self.last_observation = Some(*o);
+    }
+
+    fn estimate(&mut self, e: &TargetEstimate) {
+        if let Some(t) = self.truth.remove(&e.header.tick) {
+            let err = ((e.position.x - t.x).powi(2) + (e.position.y - t.y).powi(2)).sqrt();
+            match e.mode() {
+                Some(EstimateMode::Observing) => self.error_visible.push(err),
+                Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
+                    self.error_hidden.push(err)
                 }
-                self.current_search = 0;
+                _ => {}
             }
-            // Control points are predictions only from a model that saw the target now.
-            let at = |k: usize| e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
-            if e.mode() == Some(EstimateMode::Observing) && e.predicting != 0 {
-                for (k, p) in e.control_points.iter().enumerate() {
-                    self.predictions.push((at(k), k, *p));
-                }
-                if e.predicting & 0b111 == 0b111 {
-                    self.common_ticks += 1;
-                    for (m, points) in e.model_points.iter().enumerate() {
-                        for (k, p) in points.iter().enumerate() {
-                            self.model_predictions[m].push((at(k), k, *p));
-                        }
-                    }
-                    for (k, c) in e.chosen.iter().enumerate() {
-                        if let Some(row) = self.chosen.get_mut(*c as usize) {
-                            row[k] += 1;
-                        }
+        }
+        // An estimate is an observation exactly when its uncertainty is zero.
+        let observed = e.uncertainty_m == 0.0 && e.mode() != Some(EstimateMode::Lost);
+        if e.mode() == Some(EstimateMode::Lost) {
+            self.current_search += 1;
+            self.longest_search = self.longest_search.max(self.current_search);
+        } else if observed {
+            if self.current_search > 0 {
+                self.reacquisitions += 1;
+            }
+            self.current_search = 0;
+        }
+        // Control points are predictions only from a model that saw the target now.
+        let at = |k: usize| e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
+        if e.mode() == Some(EstimateMode::Observing) && e.predicting != 0 {
+            for (k, p) in e.control_points.iter().enumerate() {
+                self.predictions.push((at(k), k, *p));
+            }
+            if e.predicting & 0b111 == 0b111 {
+                self.common_ticks += 1;
+                for (m, points) in e.model_points.iter().enumerate() {
+                    for (k, p) in points.iter().enumerate() {
+                        self.model_predictions[m].push((at(k), k, *p));
                     }
                 }
+                for (k, c) in e.chosen.iter().enumerate() {
+                    if let Some(row) = self.chosen.get_mut(*c as usize) {
+                        row[k] += 1;
+                    }
+                }
             }
-            self.last_estimate = Some(*e);
         }
-        Ok(())
+        self.last_estimate = Some(*e);
     }
 
     /// E_2d, E_4d, E_6d over the mission: the mean distance of each horizon's predictions
@@ -300,54 +300,22 @@ impl Recorder {
         )
     }
 
-    pub fn setpoint(&mut self, p: &PlannerSetpoint) -> Result<(), String> {
-        if self.log(p)? {
-            self.chains.entry(p.header.tick).or_default().setpoint = p.header.publish_ns;
-            if p.behaviour() == Some(Behaviour::Oob) {
-                self.oob_ticks += 1;
-                if self.last_setpoint.and_then(|l| l.behaviour()) != Some(Behaviour::Oob) {
-                    self.climbs += 1;
-                }
+    fn setpoint(&mut self, p: &PlannerSetpoint) {
+        if p.behaviour() == Some(Behaviour::Oob) {
+            self.oob_ticks += 1;
+            if self.last_setpoint.and_then(|l| l.behaviour()) != Some(Behaviour::Oob) {
+                self.climbs += 1;
             }
-            self.last_setpoint = Some(*p);
         }
-        Ok(())
+        self.last_setpoint = Some(*p);
     }
 
-    pub fn command(&mut self, c: &AfcsCommand) -> Result<(), String> {
-        if self.log(c)? {
-            let k = c.header.tick;
-            if let Some(i) = c.intervention().filter(|i| *i != Intervention::None) {
-                *self.interventions.entry(i.name()).or_default() += 1;
-            }
-            if let Some(ch) = self.chains.remove(&k) {
-                let us = |a: u64, b: u64| {
-                    if a >= b && b > 0 {
-                        Some((a - b) as f64 / 1e3)
-                    } else {
-                        None
-                    }
-                };
-                let h = &mut self.hops;
-                let push = |v: &mut Vec<f64>, x: Option<f64>| {
-                    if let Some(x) = x {
-                        v.push(x)
-                    }
-                };
-                push(&mut h.tracker, us(ch.observation, ch.state));
-                push(&mut h.predictor, us(ch.estimate, ch.observation));
-                push(&mut h.planner, us(ch.setpoint, ch.estimate));
-                push(&mut h.afcs, us(c.header.publish_ns, ch.setpoint));
-                push(&mut h.end_to_end, us(c.header.publish_ns, ch.origin));
-            }
-            self.last_command_tick = Some(self.last_command_tick.map_or(k, |t| t.max(k)));
+    fn command(&mut self, c: &AfcsCommand) {
+        let k = c.header.tick;
+        if let Some(i) = c.intervention().filter(|i| *i != Intervention::None) {
+            *self.interventions.entry(i.name()).or_default() += 1;
         }
-        Ok(())
-    }
-
-    pub fn heartbeat(&mut self, h: &Heartbeat) -> Result<(), String> {
-        self.heartbeats.insert(h.service, *h);
-        self.log(h).map(|_| ())
+        self.last_command_tick = Some(self.last_command_tick.map_or(k, |t| t.max(k)));
     }
 
     /// The run's digest: per topic (heartbeats and control excluded), the hash of its first
