@@ -158,10 +158,8 @@ fn the_flight_log_holds_every_topic_at_every_tick() {
     let log = flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap()).unwrap();
     assert!(!log.truncated);
     let mut ticks: BTreeMap<LogTopic, BTreeSet<u64>> = BTreeMap::new();
-    for (topic, bytes) in &log.records {
-        // Every sample begins with its header, whose first field is the tick.
-        let tick = u64::from_le_bytes(bytes[..8].try_into().unwrap());
-        ticks.entry(*topic).or_default().insert(tick);
+    for r in &log.records {
+        ticks.entry(r.topic()).or_default().insert(r.header().tick);
     }
     let last = summary(&dir)["ticks"].as_u64().unwrap() - 1;
     for topic in [

@@ -11,6 +11,7 @@
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
+use crate::stats::median;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -186,17 +187,6 @@ fn attach(dir: &Path, window: f64) -> Result<ChildGuard, Failure> {
     Ok(ChildGuard::new(cmd.spawn().map_err(Failure::runtime)?))
 }
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        (s[n / 2 - 1] + s[n / 2]) / 2.0
-    }
-}
-
 /// One figure of the runs alone and watched, side by side.
 struct Compared {
     alone: Vec<f64>,
@@ -360,11 +350,5 @@ mod tests {
         let noisy: Vec<Run> = [110.0, 108.0, 99.0, 99.0].map(run).into();
         let (mean, ci) = Compared::new(&alone, &noisy, |r| r.ticks_per_s).mean_difference();
         assert!(mean - ci < 0.0 && mean + ci > 0.0, "{mean} ± {ci}");
-    }
-
-    #[test]
-    fn medians_of_odd_and_even_counts() {
-        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
     }
 }

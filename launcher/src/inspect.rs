@@ -4,12 +4,14 @@
 
 use crate::exit::Failure;
 use crate::registry::{self, Registration};
+use crate::stats::quantile;
 use clap::{Args, Subcommand};
+use oats_shared::chain::{hop_us, ChainTimes};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{Heartbeat, PredictionModel, ServiceId, Stamped};
+use oats_shared::wire::{Heartbeat, PredictionModel, ServiceId};
 use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -82,8 +84,6 @@ struct Seen {
     dropped: u64,
     latest: Option<serde_json::Value>,
     latency_us: Vec<f64>,
-    /// Publish time of the recent ticks read, for the hop of the next topic in the chain.
-    published: BTreeMap<u64, u64>,
     /// This topic's publish time minus its upstream topic's, same tick.
     hop_us: Vec<f64>,
 }
@@ -91,74 +91,85 @@ struct Seen {
 /// Ticks of publish times kept per topic to pair with the next topic's samples.
 const HOP_MEMORY: usize = 64;
 
-/// The chain, upstream first: each topic's hop is measured from the one before it.
-const CHAIN: [&str; 5] = [
-    "vehicle_state",
-    "target_observation",
-    "target_estimate",
-    "planner_setpoint",
-    "afcs_command",
-];
+/// One topic's polled reader, type-erased, so the watch list is the topic table.
+trait Polled {
+    fn topic(&self) -> LogTopic;
+    fn take(&self) -> Result<Option<Record>, Failure>;
+    fn stats(&self) -> oats_shared::pubsub::ReaderStats;
+}
 
-/// Pairs the samples just read on `topic` with its upstream topic's of the same tick.
-fn pair_hops(seen: &mut BTreeMap<&'static str, Seen>, topic: &'static str, new: &[(u64, u64)]) {
-    let Some(i) = CHAIN.iter().position(|t| *t == topic) else {
-        return;
-    };
-    let upstream: Vec<Option<u64>> = match i.checked_sub(1).and_then(|u| seen.get(CHAIN[u])) {
-        Some(up) => new
-            .iter()
-            .map(|(k, _)| up.published.get(k).copied())
-            .collect(),
-        None => vec![None; new.len()],
-    };
-    let s = seen.entry(topic).or_default();
-    for ((tick, at), up) in new.iter().zip(upstream) {
-        if let Some(up) = up.filter(|up| at >= up) {
-            s.hop_us.push((at - up) as f64 / 1e3);
-        }
-        s.published.insert(*tick, *at);
+struct Poll<T: Topic>(PolledReader<T::Payload>);
+
+impl<T: Topic> Polled for Poll<T> {
+    fn topic(&self) -> LogTopic {
+        T::KIND
     }
-    while s.published.len() > HOP_MEMORY {
-        s.published.pop_first();
+    fn take(&self) -> Result<Option<Record>, Failure> {
+        Ok(self.0.take()?.map(T::record))
+    }
+    fn stats(&self) -> oats_shared::pubsub::ReaderStats {
+        self.0.stats()
     }
 }
 
-fn take_all<
-    T: Stamped
-        + oats_shared::Validate
-        + Copy
-        + std::fmt::Debug
-        + iceoryx2::prelude::ZeroCopySend
-        + 'static,
->(
-    sub: &PolledReader<T>,
-    seen: &mut Seen,
-    describe: impl Fn(&T) -> serde_json::Value,
-) -> Result<Vec<(u64, u64)>, Failure> {
-    let mut new = Vec::new();
-    while let Some(s) = sub.take()? {
-        let h = s.header();
-        if h.origin_ns > 0 && h.publish_ns >= h.origin_ns {
-            seen.latency_us
-                .push((h.publish_ns - h.origin_ns) as f64 / 1e3);
-        }
-        new.push((h.tick, h.publish_ns));
-        seen.latest = Some(describe(&s));
+/// Polled readers of every topic of the table but the launcher's control, in chain order.
+fn watch_list(mesh: &Mesh) -> Result<Vec<Box<dyn Polled>>, Failure> {
+    struct Open<'a> {
+        mesh: &'a Mesh,
+        readers: Vec<Box<dyn Polled>>,
+        error: Option<oats_shared::MeshError>,
     }
-    let st = sub.stats();
-    seen.received = st.received;
-    seen.dropped = st.dropped;
-    Ok(new)
+    impl TopicVisitor for Open<'_> {
+        fn visit<T: Topic>(&mut self) {
+            if T::KIND == LogTopic::MissionControl || self.error.is_some() {
+                return;
+            }
+            match self.mesh.polled_reader::<T>() {
+                Ok(r) => self.readers.push(Box::new(Poll::<T>(r))),
+                Err(e) => self.error = Some(e),
+            }
+        }
+    }
+    let mut open = Open {
+        mesh,
+        readers: Vec::new(),
+        error: None,
+    };
+    visit_all(&mut open);
+    if let Some(e) = open.error {
+        return Err(e.into());
+    }
+    open.readers
+        .sort_by_key(|r| (r.topic().chain_position().unwrap_or(usize::MAX), r.topic()));
+    Ok(open.readers)
 }
 
-fn quantile(v: &[f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
+/// The latest sample of a topic, as the inspector shows it.
+fn describe(r: &Record) -> serde_json::Value {
+    match r {
+        Record::VehicleState(s) => serde_json::json!({
+            "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
+            "position": [s.true_position.x, s.true_position.y, s.true_position.z],
+        }),
+        Record::TargetObservation(o) => serde_json::json!({
+            "tick": o.header.tick, "visible": o.is_visible(), "position": [o.position.x, o.position.y],
+        }),
+        Record::TargetTruth(t) => serde_json::json!({
+            "tick": t.header.tick, "position": [t.position.x, t.position.y],
+        }),
+        Record::TargetEstimate(e) => serde_json::json!({
+            "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
+            "generation": e.model_generation, "running_error": e.running_error,
+            "model": e.chosen.map(|c| PredictionModel::from_code(c).map_or("?", |m| m.name())),
+        }),
+        Record::PlannerSetpoint(p) => serde_json::json!({
+            "tick": p.header.tick, "behaviour": p.behaviour().map(|b| b.name()), "waypoints": p.waypoint_count,
+        }),
+        Record::AfcsCommand(c) => serde_json::json!({
+            "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
+        }),
+        other => serde_json::json!({ "tick": other.header().tick }),
     }
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    s[((s.len() - 1) as f64 * p).round() as usize]
 }
 
 /// Moves this process off the cores the mission is pinned to (when it is pinned and another
@@ -206,24 +217,17 @@ pub fn inspect(a: InspectArgs) -> Result<(), Failure> {
 
 /// The inspector's readers, kept across windows.
 struct Watch {
-    states: PolledReader<VehicleState>,
-    observations: PolledReader<oats_shared::wire::TargetObservation>,
-    estimates: PolledReader<oats_shared::wire::TargetEstimate>,
-    setpoints: PolledReader<oats_shared::wire::PlannerSetpoint>,
-    commands: PolledReader<oats_shared::wire::AfcsCommand>,
+    readers: Vec<Box<dyn Polled>>,
     heartbeats: PolledReader<Heartbeat>,
 }
 
-use oats_shared::wire::VehicleState;
-
 impl Watch {
     fn new(mesh: &Mesh) -> Result<Self, Failure> {
+        let mut readers = watch_list(mesh)?;
+        // Heartbeats are the services' table, not a topic row of the snapshot.
+        readers.retain(|r| r.topic() != LogTopic::Heartbeat);
         Ok(Watch {
-            states: mesh.polled_reader::<VehicleStateTopic>()?,
-            observations: mesh.polled_reader::<TargetObservationTopic>()?,
-            estimates: mesh.polled_reader::<TargetEstimateTopic>()?,
-            setpoints: mesh.polled_reader::<PlannerSetpointTopic>()?,
-            commands: mesh.polled_reader::<AfcsCommandTopic>()?,
+            readers,
             heartbeats: mesh.polled_reader::<HeartbeatTopic>()?,
         })
     }
@@ -235,71 +239,32 @@ impl Watch {
         window: f64,
     ) -> Result<Option<serde_json::Value>, Failure> {
         let counts = |r: oats_shared::pubsub::ReaderStats| r.received + r.dropped;
-        let base = [
-            counts(self.states.stats()),
-            counts(self.observations.stats()),
-            counts(self.estimates.stats()),
-            counts(self.setpoints.stats()),
-            counts(self.commands.stats()),
-        ];
-        let mut seen: BTreeMap<&str, Seen> = BTreeMap::new();
+        let base: BTreeMap<LogTopic, u64> = self
+            .readers
+            .iter()
+            .map(|r| (r.topic(), counts(r.stats())))
+            .collect();
+        let mut seen: BTreeMap<LogTopic, Seen> = BTreeMap::new();
         let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
+        let mut chain = ChainTimes::new(HOP_MEMORY);
         let start = monotonic_ns();
         let until = start + (window * 1e9) as u64;
         let mut mesh_gone = false;
-        let w = &*self;
+        let (readers, heartbeats) = (&self.readers, &self.heartbeats);
         // Polls on an interval: the inspector attaches no wake-up to the mesh's topics, so it
         // costs the loop nothing but the samples it copies.
-        let (states, observations, estimates, setpoints, commands, heartbeats) = (
-            &w.states,
-            &w.observations,
-            &w.estimates,
-            &w.setpoints,
-            &w.commands,
-            &w.heartbeats,
-        );
         let mut poll = || -> Result<bool, Failure> {
-            let new = take_all(states, seen.entry("vehicle_state").or_default(), |s| {
-                serde_json::json!({
-                    "tick": s.header.tick, "sim_time_s": s.header.sim_time_s,
-                    "position": [s.true_position.x, s.true_position.y, s.true_position.z],
-                })
-            })?;
-            pair_hops(&mut seen, "vehicle_state", &new);
-            let new = take_all(
-                observations,
-                seen.entry("target_observation").or_default(),
-                |o| {
-                    serde_json::json!({
-                        "tick": o.header.tick, "visible": o.is_visible(), "position": [o.position.x, o.position.y],
-                    })
-                },
-            )?;
-            pair_hops(&mut seen, "target_observation", &new);
-            let new = take_all(estimates, seen.entry("target_estimate").or_default(), |e| {
-                serde_json::json!({
-                    "tick": e.header.tick, "mode": e.mode().map(|m| m.name()), "position": [e.position.x, e.position.y],
-                    "generation": e.model_generation, "running_error": e.running_error,
-                    "model": e.chosen.map(|c| PredictionModel::from_code(c).map_or("?", |m| m.name())),
-                })
-            })?;
-            pair_hops(&mut seen, "target_estimate", &new);
-            let new = take_all(
-                setpoints,
-                seen.entry("planner_setpoint").or_default(),
-                |p| {
-                    serde_json::json!({
-                        "tick": p.header.tick, "behaviour": p.behaviour().map(|b| b.name()), "waypoints": p.waypoint_count,
-                    })
-                },
-            )?;
-            pair_hops(&mut seen, "planner_setpoint", &new);
-            let new = take_all(commands, seen.entry("afcs_command").or_default(), |c| {
-                serde_json::json!({
-                    "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
-                })
-            })?;
-            pair_hops(&mut seen, "afcs_command", &new);
+            for r in readers {
+                let s = seen.entry(r.topic()).or_default();
+                while let Some(rec) = r.take()? {
+                    let h = rec.header();
+                    s.latency_us.extend(hop_us(h.origin_ns, h.publish_ns));
+                    s.hop_us.extend(chain.note(rec.topic(), h).hop_us);
+                    s.latest = Some(describe(&rec));
+                }
+                let st = r.stats();
+                (s.received, s.dropped) = (st.received, st.dropped);
+            }
             while let Some(h) = heartbeats.take()? {
                 beats.insert(h.service, h);
             }
@@ -319,14 +284,14 @@ impl Watch {
         let now = monotonic_ns();
         let topics: serde_json::Map<String, serde_json::Value> = seen
             .iter()
-            .map(|(name, s)| {
-                let b = CHAIN.iter().position(|n| n == name).map_or(0, |i| base[i]);
-                (name.to_string(), serde_json::json!({
+            .map(|(topic, s)| {
+                let b = base.get(topic).copied().unwrap_or(0);
+                (topic.name().to_string(), serde_json::json!({
                     "rate_hz": (s.received + s.dropped).saturating_sub(b) as f64 / window_s,
                     "received": s.received,
                     "dropped": s.dropped,
                     "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
-                    "hop_from": CHAIN.iter().position(|t| t == name).and_then(|i| i.checked_sub(1)).map(|u| CHAIN[u]),
+                    "hop_from": topic.upstream().map(|u| u.name()),
                     "hop_us": (!s.hop_us.is_empty()).then(|| serde_json::json!({ "p50": quantile(&s.hop_us, 0.5), "p99": quantile(&s.hop_us, 0.99) })),
                     "latest": s.latest,
                 }))
@@ -361,7 +326,9 @@ impl Watch {
 /// A snapshot's topics in the chain's order, upstream first.
 fn chain_order(snap: &serde_json::Value) -> impl Iterator<Item = (&String, &serde_json::Value)> {
     let mut topics: Vec<_> = snap["topics"].as_object().into_iter().flatten().collect();
-    topics.sort_by_key(|(name, _)| CHAIN.iter().position(|t| t == name));
+    topics.sort_by_key(|(name, _)| {
+        LogTopic::from_name(name).map(|t| (t.chain_position().unwrap_or(usize::MAX), t))
+    });
     topics.into_iter()
 }
 
@@ -415,44 +382,57 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
 }
 
 fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
-    macro_rules! echo_topic {
-        ($t:ty) => {{
-            let sub = mesh.polled_reader::<$t>()?;
-            let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
-            let mut gone = false;
-            let mut out = std::io::stdout().lock();
-            service.run(&[], Some(Duration::from_millis(10)), |_, _| {
-                while let Some(s) = sub.take()? {
-                    // A closed pipe (`| head`) ends the echo quietly, as it ends `cat`.
-                    if writeln!(out, "{s:?}").and_then(|_| out.flush()).is_err() {
-                        return Ok(Flow::Stop);
-                    }
-                }
-                if !alive(reg.pid) {
-                    gone = true;
-                    return Ok(Flow::Stop);
-                }
-                Ok::<_, Failure>(Flow::Continue)
-            })?;
-            if gone {
-                return Err(Failure::with_code(1, format!("mesh {} ended", reg.mesh)));
+    struct Echo<'a> {
+        mesh: &'a Mesh,
+        reg: &'a Registration,
+        topic: &'a str,
+        result: Option<Result<(), Failure>>,
+    }
+    impl TopicVisitor for Echo<'_> {
+        fn visit<T: Topic>(&mut self) {
+            if T::KIND.name() == self.topic && T::KIND != LogTopic::MissionControl {
+                self.result = Some(echo_topic::<T>(self.mesh, self.reg));
             }
-            Ok(())
-        }};
+        }
     }
-    match topic {
-        "vehicle_state" => echo_topic!(VehicleStateTopic),
-        "target_observation" => echo_topic!(TargetObservationTopic),
-        "target_truth" => echo_topic!(TargetTruthTopic),
-        "target_estimate" => echo_topic!(TargetEstimateTopic),
-        "planner_setpoint" => echo_topic!(PlannerSetpointTopic),
-        "afcs_command" => echo_topic!(AfcsCommandTopic),
-        "heartbeat" => echo_topic!(HeartbeatTopic),
-        other => Err(Failure::usage(format!(
-            "unknown topic {other:?}: one of {}",
+    let mut e = Echo {
+        mesh,
+        reg,
+        topic,
+        result: None,
+    };
+    visit_all(&mut e);
+    e.result.unwrap_or_else(|| {
+        Err(Failure::usage(format!(
+            "unknown topic {topic:?}: one of {}",
             ALL_NAMES.join(", ").replace("oats/", "")
-        ))),
+        )))
+    })
+}
+
+/// Prints each sample of topic `T` as it arrives, until the mesh ends or stdout closes.
+fn echo_topic<T: Topic>(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
+    let sub = mesh.polled_reader::<T>()?;
+    let mut service = ServiceLoop::new(mesh, ServiceId::Probe)?;
+    let mut gone = false;
+    let mut out = std::io::stdout().lock();
+    service.run(&[], Some(Duration::from_millis(10)), |_, _| {
+        while let Some(s) = sub.take()? {
+            // A closed pipe (`| head`) ends the echo quietly, as it ends `cat`.
+            if writeln!(out, "{s:?}").and_then(|_| out.flush()).is_err() {
+                return Ok(Flow::Stop);
+            }
+        }
+        if !alive(reg.pid) {
+            gone = true;
+            return Ok(Flow::Stop);
+        }
+        Ok::<_, Failure>(Flow::Continue)
+    })?;
+    if gone {
+        return Err(Failure::with_code(1, format!("mesh {} ended", reg.mesh)));
     }
+    Ok(())
 }
 
 /// The interactive view: refreshes in place every quarter second.

@@ -23,6 +23,7 @@ mod replay;
 mod report;
 mod service;
 mod start;
+mod stats;
 mod sweep;
 mod track_cmd;
 mod world_cmd;

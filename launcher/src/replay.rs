@@ -5,7 +5,7 @@
 use crate::exit::Failure;
 use clap::Args;
 use oats_shared::clock::monotonic_ns;
-use oats_shared::flight_log::{from_bytes, read, LogContents, LogTopic};
+use oats_shared::flight_log::{read, LogContents, LogTopic};
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::*;
@@ -41,15 +41,14 @@ pub fn load(path: &Path) -> Result<LogContents, Failure> {
 
 fn check(path: &Path, log: &LogContents) {
     let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
-    for (t, _) in &log.records {
-        *counts.entry(t.name()).or_default() += 1;
+    for r in &log.records {
+        *counts.entry(r.topic().name()).or_default() += 1;
     }
     let ticks = log
         .records
         .iter()
-        .filter(|(t, _)| *t == LogTopic::VehicleState)
-        .filter_map(|(_, b)| from_bytes::<VehicleState>(b))
-        .map(|s| s.header.tick)
+        .filter(|r| r.topic() == LogTopic::VehicleState)
+        .map(|r| r.header().tick)
         .max();
     println!(
         "{}",
@@ -61,51 +60,69 @@ fn check(path: &Path, log: &LogContents) {
     );
 }
 
+/// A publisher per topic of the table, for the records of a log.
 struct Publishers {
-    state: MeshPublisher<VehicleState>,
-    observation: MeshPublisher<TargetObservation>,
-    truth: MeshPublisher<TargetTruth>,
-    estimate: MeshPublisher<TargetEstimate>,
-    setpoint: MeshPublisher<PlannerSetpoint>,
-    command: MeshPublisher<AfcsCommand>,
-    heartbeat: MeshPublisher<Heartbeat>,
+    by_topic: BTreeMap<LogTopic, Box<dyn Republish>>,
+}
+
+/// One topic's publisher, type-erased.
+trait Republish {
+    fn publish(&self, r: &Record) -> Result<(), Failure>;
+}
+
+struct Publisher<T: Topic>(MeshPublisher<T::Payload>);
+
+impl<T: Topic> Republish for Publisher<T> {
+    fn publish(&self, r: &Record) -> Result<(), Failure> {
+        let sample =
+            oats_shared::flight_log::from_bytes::<T::Payload>(r.bytes()).ok_or_else(|| {
+                Failure::runtime(format!("a {} record of the wrong kind", r.topic().name()))
+            })?;
+        self.0.publish(sample)?;
+        Ok(())
+    }
 }
 
 impl Publishers {
-    fn publish(&self, topic: LogTopic, bytes: &[u8]) -> Result<(), Failure> {
-        let bad = || Failure::runtime(format!("a {} record of the wrong size", topic.name()));
-        match topic {
-            LogTopic::VehicleState => self
-                .state
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::TargetObservation => self
-                .observation
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::TargetTruth => self
-                .truth
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::TargetEstimate => self
-                .estimate
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::PlannerSetpoint => self
-                .setpoint
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::AfcsCommand => self
-                .command
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::Heartbeat => self
-                .heartbeat
-                .publish(from_bytes(bytes).ok_or_else(bad)?)
-                .map(drop)?,
-            LogTopic::MissionControl => {}
+    /// Publishers of every topic but the launcher's control (a replay has no launcher).
+    fn open(mesh: &Mesh) -> Result<Self, Failure> {
+        struct Open<'a> {
+            mesh: &'a Mesh,
+            by_topic: BTreeMap<LogTopic, Box<dyn Republish>>,
+            error: Option<oats_shared::MeshError>,
         }
-        Ok(())
+        impl TopicVisitor for Open<'_> {
+            fn visit<T: Topic>(&mut self) {
+                if T::KIND == LogTopic::MissionControl || self.error.is_some() {
+                    return;
+                }
+                match self.mesh.publisher::<T>() {
+                    Ok(p) => {
+                        self.by_topic.insert(T::KIND, Box::new(Publisher::<T>(p)));
+                    }
+                    Err(e) => self.error = Some(e),
+                }
+            }
+        }
+        let mut open = Open {
+            mesh,
+            by_topic: BTreeMap::new(),
+            error: None,
+        };
+        visit_all(&mut open);
+        match open.error {
+            Some(e) => Err(e.into()),
+            None => Ok(Publishers {
+                by_topic: open.by_topic,
+            }),
+        }
+    }
+
+    fn publish(&self, r: &Record) -> Result<(), Failure> {
+        match self.by_topic.get(&r.topic()) {
+            Some(p) => p.publish(r),
+            None => Ok(()),
+        }
     }
 }
 
@@ -145,15 +162,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
 
 fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<(), Failure> {
     let mesh = Mesh::open(id, "replay")?;
-    let p = Publishers {
-        state: mesh.publisher::<VehicleStateTopic>()?,
-        observation: mesh.publisher::<TargetObservationTopic>()?,
-        truth: mesh.publisher::<TargetTruthTopic>()?,
-        estimate: mesh.publisher::<TargetEstimateTopic>()?,
-        setpoint: mesh.publisher::<PlannerSetpointTopic>()?,
-        command: mesh.publisher::<AfcsCommandTopic>()?,
-        heartbeat: mesh.publisher::<HeartbeatTopic>()?,
-    };
+    let p = Publishers::open(&mesh)?;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Probe)?;
     let mut next = 0usize;
     let mut started: Option<u64> = None;
@@ -166,16 +175,14 @@ fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<
             started = Some(monotonic_ns());
         }
         let elapsed_s = (monotonic_ns() - started.unwrap_or(0)) as f64 * 1e-9;
-        while let Some((topic, bytes)) = log.records.get(next) {
+        while let Some(r) = log.records.get(next) {
             // Pace by the simulated time of the states: a state is due at sim_time / speed.
-            if *topic == LogTopic::VehicleState && speed.is_finite() {
-                if let Some(s) = from_bytes::<VehicleState>(bytes) {
-                    if s.header.sim_time_s / speed > elapsed_s {
-                        return Ok(Flow::Continue);
-                    }
+            if let Record::VehicleState(s) = r {
+                if speed.is_finite() && s.header.sim_time_s / speed > elapsed_s {
+                    return Ok(Flow::Continue);
                 }
             }
-            p.publish(*topic, bytes)?;
+            p.publish(r)?;
             published += 1;
             next += 1;
         }

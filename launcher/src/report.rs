@@ -5,12 +5,17 @@
 use crate::exit::Failure;
 use crate::replay::load;
 use clap::Args;
+use oats_shared::chain::ChainTimes;
 use oats_shared::config::MissionConfig;
-use oats_shared::flight_log::{from_bytes, LogTopic};
+use oats_shared::flight_log::{LogTopic, Record};
 use oats_shared::wire::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// Ticks of publish times kept to pair chain topics (a log is in arrival order, a few ticks
+/// apart at most).
+const CHAIN_MEMORY: usize = 1000;
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -239,24 +244,27 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let mut retrains = Vec::new();
     let mut behaviour: BTreeMap<u64, Behaviour> = BTreeMap::new();
     let mut truth_at: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
-    let mut chain: BTreeMap<u64, [u64; 5]> = BTreeMap::new();
-    let mut hops: [Vec<f64>; 5] = Default::default();
+    let mut chain = ChainTimes::new(CHAIN_MEMORY);
+    let mut hops: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
+    let mut end_to_end: Vec<f64> = Vec::new();
     let mut generation = 0;
     let mut seen = std::collections::HashSet::new();
-    for (topic, bytes) in &log.records {
-        let tick = u64::from_le_bytes(bytes[..8].try_into().expect("a header"));
-        if !seen.insert((*topic, tick)) {
+    for r in &log.records {
+        let tick = r.header().tick;
+        if !seen.insert((r.topic(), tick)) {
             continue;
         }
         let t = tick as f64 * dt;
-        match topic {
-            LogTopic::PlannerSetpoint => {
-                let p: PlannerSetpoint = from_bytes(bytes).expect("sized");
+        let noted = chain.note(r.topic(), r.header());
+        if let Some(us) = noted.hop_us {
+            hops.entry(r.topic().publisher()).or_default().push(us);
+        }
+        end_to_end.extend(noted.end_to_end_us);
+        match r {
+            Record::PlannerSetpoint(p) => {
                 behaviour.insert(tick, p.behaviour().unwrap_or(Behaviour::Ppb));
-                chain.entry(tick).or_default()[3] = p.header.publish_ns;
             }
-            LogTopic::VehicleState => {
-                let s: VehicleState = from_bytes(bytes).expect("sized");
+            Record::VehicleState(s) => {
                 let b = behaviour
                     .range(..=tick)
                     .next_back()
@@ -269,21 +277,12 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                         ((s.true_position.x - x).powi(2) + (s.true_position.y - y).powi(2)).sqrt(),
                     ));
                 }
-                let c = chain.entry(tick).or_default();
-                c[0] = s.header.origin_ns;
-                c[1] = s.header.publish_ns;
             }
-            LogTopic::TargetTruth => {
-                let v: TargetTruth = from_bytes(bytes).expect("sized");
+            Record::TargetTruth(v) => {
                 truth.push((v.position.x, v.position.y));
                 truth_at.insert(tick, (v.position.x, v.position.y));
             }
-            LogTopic::TargetObservation => {
-                let o: TargetObservation = from_bytes(bytes).expect("sized");
-                chain.entry(tick).or_default()[2] = o.header.publish_ns;
-            }
-            LogTopic::TargetEstimate => {
-                let e: TargetEstimate = from_bytes(bytes).expect("sized");
+            Record::TargetEstimate(e) => {
                 let hidden = matches!(
                     e.mode(),
                     Some(EstimateMode::Predicting) | Some(EstimateMode::Lost)
@@ -297,24 +296,6 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                         retrains.push(t);
                     }
                     generation = e.model_generation;
-                }
-                chain.entry(tick).or_default()[4] = e.header.publish_ns;
-            }
-            LogTopic::AfcsCommand => {
-                let c: AfcsCommand = from_bytes(bytes).expect("sized");
-                if let Some(ch) = chain.remove(&tick) {
-                    let us = |a: u64, b: u64| (a > b && b > 0).then(|| (a - b) as f64 / 1e3);
-                    // origin, state, observation, setpoint, estimate
-                    let pairs = [
-                        (ch[2], ch[1]),
-                        (ch[4], ch[2]),
-                        (ch[3], ch[4]),
-                        (c.header.publish_ns, ch[3]),
-                        (c.header.publish_ns, ch[0]),
-                    ];
-                    for (v, (a, b)) in hops.iter_mut().zip(pairs) {
-                        v.extend(us(a, b));
-                    }
                 }
             }
             _ => {}
@@ -373,13 +354,11 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
             "latency.svg",
             histogram(
                 "Per-hop latency histograms",
-                &[
-                    ("tracker", hops[0].clone()),
-                    ("predictor", hops[1].clone()),
-                    ("planner", hops[2].clone()),
-                    ("afcs-bridge", hops[3].clone()),
-                    ("end to end", hops[4].clone()),
-                ],
+                &LogTopic::chain()
+                    .filter_map(|t| t.upstream().map(|_| t.publisher()))
+                    .map(|p| (p, hops.remove(p).unwrap_or_default()))
+                    .chain([("end to end", end_to_end)])
+                    .collect::<Vec<_>>(),
             ),
         ),
     ];

@@ -89,7 +89,8 @@ impl<W: Write> LogWriter<W> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogContents {
     pub header: LogHeader,
-    pub records: Vec<(LogTopic, Vec<u8>)>,
+    /// Every record, decoded, in the order written.
+    pub records: Vec<Record>,
     /// True when the file ended inside a record (a crash while writing).
     pub truncated: bool,
 }
@@ -147,15 +148,15 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
                         topic.name()
                     ));
                 }
-                if payload.len() != topic.size() {
-                    return Err(format!(
-                        "record at byte {pos}: {} bytes for {}, expected {}",
+                let record = Record::decode(topic, &payload).ok_or_else(|| {
+                    format!(
+                        "record {index} at byte {pos}: {} bytes for {}, expected {}",
                         payload.len(),
                         topic.name(),
                         topic.size()
-                    ));
-                }
-                records.push((topic, payload));
+                    )
+                })?;
+                records.push(record);
                 pos += used;
             }
             // Only the end of the file may hold half a record (a crash while writing).
@@ -199,13 +200,13 @@ mod tests {
             s.header.tick = k;
             w.record(&s).unwrap();
         }
+        s.header.tick = 9;
         w.record(&AfcsCommand::default()).unwrap();
         let bytes = w.out.clone();
         let log = read(&bytes[..]).unwrap();
         assert!(!log.truncated);
         assert_eq!(log.records.len(), 11);
-        let back: VehicleState = from_bytes(&log.records[9].1).unwrap();
-        assert_eq!(back.header.tick, 9);
+        assert_eq!(log.records[9], Record::VehicleState(s));
         let cut = read(&bytes[..bytes.len() - 5]).unwrap();
         assert!(cut.truncated);
         assert_eq!(cut.records.len(), 10);

@@ -56,6 +56,11 @@ macro_rules! topic_table {
                 Self::ALL.get(c as usize).copied()
             }
 
+            /// The topic of a short name (`vehicle_state`, …).
+            pub fn from_name(name: &str) -> Option<Self> {
+                Self::ALL.iter().copied().find(|t| t.name() == name)
+            }
+
             /// The short name (flight log, inspector, report, MCAP channel).
             pub fn name(self) -> &'static str {
                 match self { $(LogTopic::$kind => $name),+ }

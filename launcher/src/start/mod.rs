@@ -9,6 +9,7 @@ mod run_lock;
 mod supervise;
 
 use crate::exit::Failure;
+use crate::stats::{mean, quantile};
 use clap::Args;
 use nalgebra::Point3;
 use oats_shared::config::MissionConfig;
@@ -19,7 +20,7 @@ use oats_shared::wire::{
     ControlCommand, EstimateMode, Header, Intervention, MissionControl, PredictionModel, ServiceId,
 };
 use oats_shared::{Mesh, MeshId};
-use record::{mean, quantile, Recorder};
+use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use supervise::{Event, Supervisor};
