@@ -246,12 +246,12 @@ fn interrupt_campaign(exe: &Path, work: &Workspace, a: &FaultsArgs, rng: &mut Ch
     tally
 }
 
-/// One mission (long enough to be flying at `at`) sent SIGINT at `at`; then nothing of it
+/// One mission (an hour simulated: still flying at `at`) sent SIGINT at `at`; then nothing of it
 /// may remain: no process, no mesh folder, no shared memory.
 fn interrupt_once(exe: &Path, work: &Workspace, out: &Path, at: Duration) -> Result<(), String> {
     let what = format!("Ctrl-C at {:.3} s", at.as_secs_f64());
     let child = Command::new(exe)
-        .args(["start", "--quiet", "--duration", "600", "--out"])
+        .args(["start", "--quiet", "--duration", "3600", "--out"])
         .arg(out)
         .env(oats_shared::mesh::ROOT_ENV, &work.mesh_root)
         .stdin(Stdio::null())
