@@ -248,6 +248,12 @@ fn sigint_to_the_launcher_stops_everything_and_exits_130() {
     launcher.wait_for("tick 2000", DONE, |l| tick_of(l).is_some_and(|t| t >= 2000));
     let children = services(launcher.pid());
     assert_eq!(children.len(), 5, "{children:?}");
+    for (name, pid) in &children {
+        // Each process names itself, so `ps` and `top` tell them apart.
+        let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap();
+        let short = if name == "afcs-bridge" { "afcs" } else { name };
+        assert_eq!(comm.trim(), format!("oats-{short}"));
+    }
     launcher.signal(libc::SIGINT);
     let (status, _, stderr) = launcher.wait(Duration::from_secs(20));
     assert_eq!(status.code(), Some(130), "{stderr}");
@@ -421,4 +427,41 @@ fn the_default_and_fig2_missions_fly_their_golden_digests() {
             "{file}: the flight changed"
         );
     }
+}
+
+#[test]
+fn cpu_time_counts_the_mission_only_when_started_through_a_busy_parent() {
+    // `cargo run` execs the binary in a process whose reaped children (the compiler) already
+    // used CPU; a shell that runs a busy child for 2 s and then execs `oats` does the same.
+    let fly = |through_busy_parent: bool, name: &str| {
+        let dir = scratch(name);
+        let oats = env!("CARGO_BIN_EXE_oats");
+        let start = format!(
+            "exec {oats} start --quiet --duration 60 --out {}",
+            dir.display()
+        );
+        let script = if through_busy_parent {
+            format!("sh -c 'end=$(($(date +%s) + 2)); while [ $(date +%s) -lt $end ]; do :; done'; {start}")
+        } else {
+            start
+        };
+        let out = std::process::Command::new("sh")
+            .args(["-c", &script])
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        summary(&dir)["cpu_s"]["services"].as_f64().unwrap()
+    };
+    let direct = fly(false, "cpu-direct");
+    let busy = fly(true, "cpu-busy-parent");
+    assert!(direct > 0.0);
+    assert!(
+        busy < 2.0 * direct + 0.05,
+        "services' CPU {busy:.2} s through a busy parent, {direct:.2} s directly"
+    );
 }

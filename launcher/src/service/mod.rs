@@ -209,10 +209,23 @@ impl<E: Entry> InputJournal<E> {
     }
 }
 
+/// Names the process for `ps`, `top` and `pidof` (at most 15 bytes: the kernel's limit).
+fn name_this_process(name: &std::ffi::CStr) {
+    // SAFETY: PR_SET_NAME reads a NUL-terminated string of which it keeps 15 bytes.
+    unsafe { libc::prctl(libc::PR_SET_NAME, name.as_ptr()) };
+}
+
 pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
     // First of all: a SIGTERM or SIGINT while the service opens the mesh is then seen by its
     // loop, which ends the process cleanly, instead of killing it with half a node created.
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
+    name_this_process(match &cmd {
+        ServiceCommand::Plant(_) => c"oats-plant",
+        ServiceCommand::Tracker(_) => c"oats-tracker",
+        ServiceCommand::Predictor(_) => c"oats-predictor",
+        ServiceCommand::Planner(_) => c"oats-planner",
+        ServiceCommand::AfcsBridge(_) => c"oats-afcs",
+    });
     match cmd {
         ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?),
         ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?),

@@ -277,6 +277,12 @@ fn fly(
     mission_file: &Path,
     mut registration: crate::registry::Registration,
 ) -> Result<serde_json::Value, Failure> {
+    // What this process (and the children it reaped) had used before the mission: under
+    // `cargo run`, which execs the binary, the compiler's time is already there.
+    let cpu_at_start = CpuTimes {
+        services: cpu_seconds(libc::RUSAGE_CHILDREN),
+        launcher: cpu_seconds(libc::RUSAGE_SELF),
+    };
     let dt = m.timing.dt_s.0;
     let total = (m.mission.duration_s.0 / dt).round() as u64;
     let mesh = Mesh::open(id, "launcher")?;
@@ -505,8 +511,8 @@ fn fly(
         .collect();
     let (e_kd, scored) = rec.prediction_errors();
     let (cpu_services, cpu_launcher) = (
-        cpu_seconds(libc::RUSAGE_CHILDREN),
-        cpu_seconds(libc::RUSAGE_SELF),
+        cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
+        cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
     );
     let cpu_per_tick = |s: f64| {
         if ticks > 0 {
@@ -653,6 +659,12 @@ fn progress(rec: &Recorder, tick: u64, dt: f64) {
         mode.unwrap_or("-"),
         behaviour.unwrap_or("-")
     );
+}
+
+/// CPU seconds of the services (reaped children) and of the launcher.
+struct CpuTimes {
+    services: f64,
+    launcher: f64,
 }
 
 /// User + system CPU seconds of this process (`RUSAGE_SELF`) or of its children that have
