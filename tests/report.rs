@@ -116,3 +116,54 @@ fn a_replayed_log_gives_the_logged_sample_sequence() {
     mesh.remove_files();
     assert!(mesh.files().is_empty());
 }
+
+#[test]
+fn the_mcap_export_is_read_by_the_reference_python_reader() {
+    let dir = scratch("mcap");
+    let (code, _, stderr) = run(&[
+        "start",
+        "--quiet",
+        "--mcap",
+        "--out",
+        &dir.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let log = oats_shared::flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap())
+        .unwrap();
+    let mut counts: std::collections::BTreeMap<&str, u64> = Default::default();
+    let mut first: std::collections::BTreeMap<&str, oats_shared::flight_log::Record> =
+        Default::default();
+    for r in &log.records {
+        let name = r.topic().service_name();
+        *counts.entry(name).or_default() += 1;
+        first.entry(name).or_insert(*r);
+    }
+    let mcap = dir.join("flight.mcap");
+    let seen = common::python::run_peer("read_mcap.py", &[mcap.as_os_str()]);
+    for (topic, n) in &counts {
+        let channel = &seen[*topic];
+        assert_eq!(channel["count"], *n, "{topic}: {channel}");
+        assert_eq!(channel["message_encoding"], "json");
+        assert_eq!(channel["schema_encoding"], "jsonschema");
+        // One field per topic, as the other reader decoded it, equal to ours.
+        let ours = serde_json::to_value(first[topic]).unwrap();
+        assert_eq!(channel["first"]["header"], ours["header"], "{topic}");
+        let field = match *topic {
+            "oats/vehicle_state" => "gps_position",
+            "oats/target_observation" => "noise_std_m",
+            "oats/target_truth" => "position",
+            "oats/target_estimate" => "running_error",
+            "oats/planner_setpoint" => "goal",
+            "oats/afcs_command" => "velocity",
+            "oats/heartbeat" => "pid",
+            other => panic!("a topic this test does not know: {other}"),
+        };
+        assert_eq!(channel["first"][field], ours[field], "{topic}.{field}");
+        let sim_ns = (first[topic].header().sim_time_s * 1e9).round() as u64;
+        assert_eq!(
+            channel["first_log_time"], sim_ns,
+            "{topic}: log time is simulated time"
+        );
+    }
+    assert_eq!(seen["_statistics_messages"], log.records.len() as u64);
+}

@@ -12,6 +12,7 @@ mod bench_ipc;
 mod child;
 mod config_cmd;
 mod exit;
+mod export;
 mod inspect;
 mod out;
 mod plan_cmd;
@@ -52,6 +53,8 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Write plots and report.md for a run folder from its flight log
     Report(report::ReportArgs),
+    /// Write a run's flight log as MCAP (Foxglove and the mcap tools open it)
+    Export(export::ExportArgs),
     /// Republish a flight log onto a new mesh, or check its integrity
     Replay(replay::ReplayArgs),
     /// Plan a 3-D path through a world file (paper §III)
@@ -97,6 +100,7 @@ fn main() {
         Command::Plan(args) => plan_cmd::run(args),
         Command::List(args) => inspect::list(args),
         Command::Replay(args) => replay::run(args),
+        Command::Export(args) => export::run(args),
         Command::Report(args) => report::run(args),
         Command::Inspect(args) => inspect::inspect(args),
         Command::Track(args) => track_cmd::run(args),

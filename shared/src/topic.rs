@@ -17,7 +17,16 @@ use std::fmt::Debug;
 
 /// A topic of the mesh: its name, its payload type and its row of the table.
 pub trait Topic: 'static {
-    type Payload: ZeroCopySend + Stamped + Validate + Loggable + Copy + Default + Debug + 'static;
+    type Payload: ZeroCopySend
+        + Stamped
+        + Validate
+        + Loggable
+        + Copy
+        + Default
+        + Debug
+        + serde::Serialize
+        + schemars::JsonSchema
+        + 'static;
     /// Service name, below the mesh's own prefix.
     const NAME: &'static str;
     /// Whether publishing notifies the readers' event listeners. Heartbeats do not: their
@@ -132,8 +141,9 @@ macro_rules! topic_table {
         /// Every topic name on the mesh, for tools that list it.
         pub const ALL_NAMES: &[&str] = &[$(concat!("oats/", $name)),+];
 
-        /// One sample of any topic, decoded.
-        #[derive(Debug, Clone, Copy, PartialEq)]
+        /// One sample of any topic, decoded (serialised as the sample itself).
+        #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+        #[serde(untagged)]
         pub enum Record {
             $($kind(wire::$payload)),+
         }

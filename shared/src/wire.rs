@@ -13,10 +13,12 @@
 
 use crate::validate::{code, finite, Invalid, Validate};
 use iceoryx2::prelude::ZeroCopySend;
+use schemars::JsonSchema;
+use serde::Serialize;
 
 /// Common header of every sample.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Header")]
 pub struct Header {
     /// Simulation tick the sample belongs to (the plant's step counter).
@@ -44,7 +46,7 @@ impl Header {
 
 /// A point or vector in the plane, metres (x east, y north).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Vec2")]
 pub struct Vec2 {
     pub x: f64,
@@ -53,7 +55,7 @@ pub struct Vec2 {
 
 /// A point or vector in space, metres (x east, y north, z up).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Vec3")]
 pub struct Vec3 {
     pub x: f64,
@@ -217,31 +219,36 @@ wire_code!(
 
 /// The helicopter's state, published by the plant once per tick: the chain's origin.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::VehicleState")]
 pub struct VehicleState {
     pub header: Header,
-    /// True position (only evaluation should use it; services use `gps_position`).
+    /// True position, m (only evaluation should use it; services use `gps_position`).
     pub true_position: Vec3,
+    /// True velocity, m/s.
     pub true_velocity: Vec3,
-    /// Position as measured by GPS (with noise).
+    /// Position as measured by GPS (with noise), m.
     pub gps_position: Vec3,
+    /// Velocity as measured by GPS, m/s.
     pub gps_velocity: Vec3,
-    /// Roll, pitch, yaw in radians.
+    /// Roll, pitch, yaw, rad.
     pub attitude: Vec3,
+    /// Yaw rate, rad/s.
     pub yaw_rate: f64,
 }
 
 /// What the camera tracker reports about the target.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetObservation")]
 pub struct TargetObservation {
     pub header: Header,
     /// 1 when the target is inside the footprint with a clear line of sight.
     pub visible: u32,
+    #[serde(skip)]
+    #[schemars(skip)]
     pub _reserved: u32,
-    /// Measured ground position; meaningful only when `visible == 1`.
+    /// Measured ground position, m; meaningful only when `visible == 1`.
     pub position: Vec2,
     /// Standard deviation of the measurement noise, metres.
     pub noise_std_m: f64,
@@ -255,17 +262,19 @@ impl TargetObservation {
 
 /// Ground truth of the target, for evaluation and the inspector only.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetTruth")]
 pub struct TargetTruth {
     pub header: Header,
+    /// True ground position, m.
     pub position: Vec2,
+    /// True ground velocity, m/s.
     pub velocity: Vec2,
 }
 
 /// The predictor's estimate of the target (paper §IV).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetEstimate")]
 pub struct TargetEstimate {
     pub header: Header,
@@ -273,9 +282,9 @@ pub struct TargetEstimate {
     pub mode: u32,
     /// Generation of the networks in use (0 = none yet; +1 per training).
     pub model_generation: u32,
-    /// Estimated position now.
+    /// Estimated position now, m.
     pub position: Vec2,
-    /// Predicted positions at +2d, +4d, +6d ticks.
+    /// Predicted positions at +2d, +4d, +6d ticks, m.
     pub control_points: [Vec2; 3],
     /// The delay d, ticks.
     pub delay_ticks: u64,
@@ -289,7 +298,7 @@ pub struct TargetEstimate {
     /// Bit m set when model m (a [`PredictionModel`] code) predicts this tick.
     pub predicting: u32,
     /// Every model's +2d, +4d, +6d predictions, by [`PredictionModel`] code (zero where its
-    /// `predicting` bit is clear), so the models can be scored side by side.
+    /// `predicting` bit is clear), m, so the models can be scored side by side.
     pub model_points: [[Vec2; 3]; 3],
 }
 
@@ -304,7 +313,7 @@ pub const MAX_WAYPOINTS: usize = 8;
 
 /// The planner's output: the next waypoints (spacing λ) and the behaviour that made them.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::PlannerSetpoint")]
 pub struct PlannerSetpoint {
     pub header: Header,
@@ -312,7 +321,9 @@ pub struct PlannerSetpoint {
     pub behaviour: u32,
     /// How many entries of `waypoints` are valid.
     pub waypoint_count: u32,
+    /// The goal planned to, m.
     pub goal: Vec3,
+    /// The next waypoints, m (the first `waypoint_count` are valid).
     pub waypoints: [Vec3; MAX_WAYPOINTS],
 }
 
@@ -327,7 +338,7 @@ impl PlannerSetpoint {
 
 /// The low-level motion command the AFCS executes.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::AfcsCommand")]
 pub struct AfcsCommand {
     pub header: Header,
@@ -352,12 +363,13 @@ impl AfcsCommand {
 
 /// Liveness and counters of one service, published once per loop.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Heartbeat")]
 pub struct Heartbeat {
     pub header: Header,
     /// [`ServiceId`] code.
     pub service: u32,
+    /// The service's process id.
     pub pid: u32,
     /// Loop iterations so far.
     pub loops: u64,
@@ -373,16 +385,21 @@ pub struct Heartbeat {
 
 /// Commands from the launcher to every service.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::MissionControl")]
 pub struct MissionControl {
     pub header: Header,
     /// [`ControlCommand`] code.
     pub command: u32,
+    #[serde(skip)]
+    #[schemars(skip)]
     pub _reserved: u32,
+    /// The mission's seed.
     pub seed: u64,
     /// Ticks the mission runs for.
     pub total_ticks: u64,
+    /// Highest tick the launcher has recorded (the plant runs at most a window ahead of it).
+    pub recorded_tick: u64,
 }
 
 impl MissionControl {
@@ -509,7 +526,7 @@ const _: () = {
     assert!(size_of::<PlannerSetpoint>() == H + 8 + 24 + MAX_WAYPOINTS * 24);
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
     assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);
-    assert!(size_of::<MissionControl>() == H + 8 + 8 + 8);
+    assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
     assert!(align_of::<VehicleState>() == 8);
 };
 

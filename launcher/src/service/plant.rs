@@ -284,7 +284,7 @@ fn read_control(
         Some(ControlCommand::Run) if !matches!(out, Control::Stop) => {
             out = Control::Run {
                 total: c.total_ticks,
-                recorded: c.header.tick,
+                recorded: c.recorded_tick,
             }
         }
         Some(ControlCommand::Stop) => out = Control::Stop,

@@ -17,7 +17,7 @@ use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{
-    ControlCommand, EstimateMode, Header, Intervention, MissionControl, PredictionModel, ServiceId,
+    ControlCommand, EstimateMode, Intervention, MissionControl, PredictionModel, ServiceId,
 };
 use oats_shared::{Mesh, MeshId};
 use record::Recorder;
@@ -57,6 +57,9 @@ pub struct StartArgs {
     /// Print the summary as JSON
     #[arg(long)]
     json: bool,
+    /// Also write the flight log as MCAP (`flight.mcap`, as `oats export` does)
+    #[arg(long)]
+    mcap: bool,
     /// Where the processes run: `one` core (the lockstep chain runs one process at a time, and
     /// a wake-up on the same core is ~10x cheaper here) or `spread` over all cores
     #[arg(long, value_enum, default_value_t = Cpus::One)]
@@ -213,6 +216,10 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     if let Err(e) = crate::report::write_report(&run_dir) {
         eprintln!("oats: the report could not be written: {}", e.message);
     }
+    if a.mcap {
+        let log = crate::replay::load(&run_dir.join("flight.log"))?;
+        crate::export::write_mcap(&log, &run_dir.join(crate::export::MCAP_FILE))?;
+    }
     if a.json {
         crate::say!("{summary}");
     } else {
@@ -324,10 +331,7 @@ fn fly(
     let per_second = (1.0 / dt).round().max(1.0) as u64;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Launcher)?;
     let run_cmd = |recorded: u64| MissionControl {
-        header: Header {
-            tick: recorded,
-            ..Default::default()
-        },
+        recorded_tick: recorded,
         command: ControlCommand::Run.code(),
         seed: m.mission.seed,
         total_ticks: total,
