@@ -16,6 +16,7 @@ mod export;
 mod inspect;
 mod out;
 mod plan_cmd;
+mod plot;
 mod predict_cmd;
 mod probe;
 mod random_town;

@@ -3,6 +3,7 @@
 //! latency histograms — and `report.md` showing them with the summary. `oats start` calls it.
 
 use crate::exit::Failure;
+use crate::plot::{Frame, Scale};
 use crate::replay::load;
 use clap::Args;
 use oats_shared::chain::ChainTimes;
@@ -24,14 +25,22 @@ pub struct ReportArgs {
 }
 
 const W: f64 = 760.0;
-const H: f64 = 300.0;
-const PAD: f64 = 50.0;
+const H: f64 = 320.0;
+/// Margins round a chart's frame: left (tick labels and the y title), top (the title), right,
+/// bottom (tick labels and the x title).
+const MARGIN: (f64, f64, f64, f64) = (64.0, 34.0, 16.0, 48.0);
 
 /// One line of a chart: its name, its colour and its (x, y) points.
 type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
 
-/// A line chart: series of (x, y) points, vertical markers.
-fn chart(title: &str, xlabel: &str, series: &[Series<'_>], markers: &[f64]) -> String {
+/// A line chart: series of (x, y) points, vertical markers, axes with ticks and units.
+fn chart(
+    title: &str,
+    x_axis: (&str, Scale),
+    ylabel: &str,
+    series: &[Series<'_>],
+    markers: &[f64],
+) -> String {
     let pts = series.iter().flat_map(|s| s.2.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -45,61 +54,41 @@ fn chart(title: &str, xlabel: &str, series: &[Series<'_>], markers: &[f64]) -> S
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
-    y0 = y0.min(0.0);
-    let (sx, sy) = (
-        (W - 2.0 * PAD) / (x1 - x0).max(1e-9),
-        (H - 2.0 * PAD) / (y1 - y0).max(1e-9),
-    );
-    let px = |x: f64| PAD + (x - x0) * sx;
-    let py = |y: f64| H - PAD - (y - y0) * sy;
+    // From zero, with headroom for the legend.
+    (y0, y1) = (y0.min(0.0), y1 + 0.15 * (y1 - y0.min(0.0)).max(1e-9));
+    let f = Frame {
+        x: (x0, x1.max(x0 + 1e-9)),
+        y: (y0, y1),
+        px: (MARGIN.0, MARGIN.1, W - MARGIN.2, H - MARGIN.3),
+    };
     let mut s = format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="20" font-size="13">{title}</text>"##
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{}" y="20" font-size="13">{title}</text>"##,
+        MARGIN.0
     );
-    let _ = write!(
-        s,
-        r##"<line x1="{PAD}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#000"/><line x1="{PAD}" y1="{PAD}" x2="{PAD}" y2="{:.1}" stroke="#000"/>"##,
-        H - PAD,
-        W - PAD,
-        H - PAD,
-        H - PAD
-    );
-    let _ = write!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}">{xlabel}</text><text x="5" y="{:.1}">{y1:.2}</text><text x="5" y="{:.1}">{y0:.2}</text><text x="{PAD}" y="{:.1}">{x0:.1}</text><text x="{:.1}" y="{:.1}">{x1:.1}</text>"#,
-        W / 2.0,
-        H - 10.0,
-        PAD,
-        H - PAD,
-        H - PAD + 14.0,
-        W - PAD - 30.0,
-        H - PAD + 14.0
-    );
+    f.axes(&mut s, x_axis.0, ylabel, x_axis.1);
     for m in markers {
         let _ = write!(
             s,
-            r##"<line class="marker" x1="{0:.1}" y1="{PAD}" x2="{0:.1}" y2="{1:.1}" stroke="#999" stroke-dasharray="4 3"/>"##,
-            px(*m),
-            H - PAD
+            r##"<line class="marker" x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#999" stroke-dasharray="4 3"/>"##,
+            f.px(*m),
+            f.px.1,
+            f.px.3
         );
     }
-    for (i, (name, colour, p)) in series.iter().enumerate() {
+    for (name, colour, p) in series {
         let d: Vec<String> = p
             .iter()
             .filter(|q| q.0.is_finite() && q.1.is_finite())
-            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
+            .map(|(x, y)| format!("{:.1},{:.1}", f.px(*x), f.py(*y)))
             .collect();
         let _ = write!(
             s,
             r#"<polyline class="series" data-name="{name}" fill="none" stroke="{colour}" stroke-width="1.3" points="{}"/>"#,
             d.join(" ")
         );
-        let _ = write!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}" fill="{colour}">{name}</text>"#,
-            W - PAD - 150.0,
-            PAD + 14.0 * i as f64
-        );
     }
+    let legend: Vec<(&str, &str)> = series.iter().map(|(n, c, _)| (*n, *c)).collect();
+    f.legend(&mut s, &legend);
     s.push_str("</svg>\n");
     s
 }
@@ -132,13 +121,20 @@ fn map(
     let hi = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let (x0, y0) = (lo(&xs) - 2.0, lo(&ys) - 2.0);
     let span = (hi(&xs) - x0 + 2.0).max(hi(&ys) - y0 + 2.0).max(1.0);
-    let size = 640.0;
-    let k = (size - 2.0 * PAD) / span;
-    let px = |x: f64| PAD + (x - x0) * k;
-    let py = |y: f64| size - PAD - (y - y0) * k;
+    let size = 660.0;
+    // Square, so a metre is as long east as north.
+    let side = size - MARGIN.1 - MARGIN.3;
+    let f = Frame {
+        x: (x0, x0 + span),
+        y: (y0, y0 + span),
+        px: (MARGIN.0, MARGIN.1, MARGIN.0 + side, MARGIN.1 + side),
+    };
+    let (px, py) = (|x: f64| f.px(x), |y: f64| f.py(y));
     let mut s = format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{PAD}" y="18" font-size="13">Map: helicopter PPB (blue) / OOB (red), target truth (green),</text><text x="{PAD}" y="34" font-size="13">estimate (grey), estimate while hidden (orange)</text>"##
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{size}" height="{size}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{}" y="20" font-size="13">Map (boxes shaded by height, darker = taller)</text>"##,
+        MARGIN.0
     );
+    f.axes(&mut s, "x east (m)", "y north (m)", Scale::Linear);
     let hmax = world
         .obstacles
         .iter()
@@ -197,6 +193,17 @@ fn map(
             &format!("path {}", run[0].2.name()),
         );
     }
+    f.legend(
+        &mut s,
+        &[
+            ("helicopter, PPB", "#1f5fbf"),
+            ("helicopter, OOB", "#d62728"),
+            ("target (truth)", "#2ca02c"),
+            ("estimate", "#999999"),
+            ("estimate, hidden", "#ff7f0e"),
+        ],
+    );
+    f.scale_bar(&mut s);
     s.push_str("</svg>\n");
     s
 }
@@ -221,7 +228,13 @@ fn histogram(title: &str, hops: &[(&str, Vec<f64>)]) -> String {
             )
         })
         .collect();
-    chart(title, "log10(latency / µs)", &series, &[])
+    chart(
+        title,
+        ("latency (µs, log scale)", Scale::Log10),
+        "samples per bin",
+        &series,
+        &[],
+    )
 }
 
 pub fn run(a: ReportArgs) -> Result<(), Failure> {
@@ -319,8 +332,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         (
             "altitude.svg",
             chart(
-                "Altitude (m) over time, and the height of the boxes below",
-                "t (s)",
+                "Altitude over time, and the height of the boxes below",
+                ("t (s)", Scale::Linear),
+                "z (m)",
                 &[
                     ("altitude", "#1f5fbf", alt),
                     ("boxes below", "#777777", heights),
@@ -331,8 +345,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         (
             "tracking.svg",
             chart(
-                "Horizontal distance helicopter–target (m)",
-                "t (s)",
+                "Horizontal distance helicopter–target",
+                ("t (s)", Scale::Linear),
+                "distance (m)",
                 &[("distance", "#1f5fbf", dist)],
                 &[],
             ),
@@ -340,8 +355,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         (
             "errors.svg",
             chart(
-                "Running prediction errors E2d, E4d, E6d (m); dashed: retrains",
-                "t (s)",
+                "Running prediction errors E2d, E4d, E6d; dashed: retrains",
+                ("t (s)", Scale::Linear),
+                "error (m)",
                 &[
                     ("E2d", "#d62728", errors[0].clone()),
                     ("E4d", "#2ca02c", errors[1].clone()),
