@@ -181,6 +181,7 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::{AfcsCommand, VehicleState};
 
     fn header() -> LogHeader {
         LogHeader {

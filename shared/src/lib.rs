@@ -12,7 +12,6 @@
 
 pub mod chain;
 pub mod clock;
-pub mod config;
 pub mod flight_log;
 pub mod journal;
 pub mod mesh;
@@ -22,7 +21,8 @@ pub mod shutdown;
 pub mod topic;
 pub mod validate;
 pub mod wire;
-pub mod world;
+
+pub use oats_mission::{config, world};
 
 pub use mesh::{Mesh, MeshError, MeshId};
 pub use pubsub::{MeshPublisher, MeshSubscriber, ReaderKind};

@@ -5,7 +5,7 @@
 use super::{keep_newest, plant, replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
-use oats_afcs_bridge::guard::{guard, GuardParams};
+use oats_afcs_bridge::guard::{self, guard, GuardParams};
 use oats_afcs_bridge::gust::GustObserver;
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_afcs_bridge::{command, BridgeParams, Decision};
@@ -89,13 +89,13 @@ impl Bridge {
                         let v = guard(&self.world, g, &here, &ground_velocity, &wanted);
                         (v.velocity, v.intervention)
                     }
-                    None => (wanted, Intervention::None),
+                    None => (wanted, guard::Intervention::None),
                 };
                 // Fly the gust out: the AFCS flies its command plus the air's motion.
                 let flown = self.response.limit(&(ground - gust));
                 cmd.mode = CommandMode::Track.code();
                 cmd.velocity = Vec3::from(flown);
-                cmd.intervention = intervention.code();
+                cmd.intervention = wire_intervention(intervention).code();
                 self.gusts.commanded(flown);
             }
             Decision::Hover(_) => {
@@ -157,4 +157,15 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok::<_, Failure>(Flow::Continue)
     })?;
     Ok(())
+}
+
+/// The guard's reason on the wire.
+fn wire_intervention(i: guard::Intervention) -> Intervention {
+    match i {
+        guard::Intervention::None => Intervention::None,
+        guard::Intervention::Slow => Intervention::Slow,
+        guard::Intervention::Stop => Intervention::Stop,
+        guard::Intervention::Climb => Intervention::Climb,
+        guard::Intervention::Escape => Intervention::Escape,
+    }
 }

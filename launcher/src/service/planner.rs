@@ -105,7 +105,7 @@ impl Flight {
         sp.goal = Vec3::new(g.x, g.y, g.z);
         match self.inc.update(here, g, MAX_WAYPOINTS) {
             Ok(w) => {
-                sp.behaviour = w.behaviour.code();
+                sp.behaviour = wire_behaviour(w.behaviour).code();
                 sp.waypoint_count = w.points.len() as u32;
                 for (slot, p) in sp.waypoints.iter_mut().zip(&w.points) {
                     *slot = Vec3::new(p.x, p.y, p.z);
@@ -260,5 +260,13 @@ impl LastSeen {
     fn expected(&self, unseen_s: f64) -> Option<Point2<f64>> {
         self.at
             .map(|(_, p)| p + self.velocity * unseen_s.min(CARRY_S))
+    }
+}
+
+/// The planner's behaviour on the wire.
+fn wire_behaviour(b: oats_planner::Behaviour) -> Behaviour {
+    match b {
+        oats_planner::Behaviour::Ppb => Behaviour::Ppb,
+        oats_planner::Behaviour::Oob => Behaviour::Oob,
     }
 }

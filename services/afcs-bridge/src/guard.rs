@@ -25,8 +25,21 @@
 
 use nalgebra::{Point3, Vector2, Vector3};
 use oats_plant::PlantParams;
-pub use oats_shared::wire::Intervention;
-use oats_shared::world::World;
+/// Why the guard replaced the command the path asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Intervention {
+    /// The command is the path's.
+    None,
+    /// Less horizontal speed, to stop in time.
+    Slow,
+    /// No horizontal speed.
+    Stop,
+    /// A climb, to clear a box.
+    Climb,
+    /// Inside the required clearance already: the move that gets away fastest.
+    Escape,
+}
+use oats_mission::world::World;
 
 /// What the guard checks with.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -243,7 +256,7 @@ fn advance(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use oats_shared::world::BoxObstacle;
+    use oats_mission::world::BoxObstacle;
     use proptest::prelude::*;
 
     fn params() -> GuardParams {

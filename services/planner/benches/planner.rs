@@ -3,15 +3,15 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Point3;
+use oats_mission::config::WorldFile;
 use oats_planner::Planner;
-use oats_shared::config::WorldFile;
 use std::hint::black_box;
 use std::path::Path;
 
 fn fig2b() -> (Planner, Point3<f64>, Point3<f64>) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fig2b-grid64.toml");
     let f = WorldFile::load(&path).unwrap();
-    let p = |v: Option<oats_shared::config::Point<3>>| Point3::from(v.unwrap().0);
+    let p = |v: Option<oats_mission::config::Point<3>>| Point3::from(v.unwrap().0);
     (
         Planner::new(f.world(), f.planner).unwrap(),
         p(f.start),

@@ -11,6 +11,7 @@
 //! - [`viewpoint`]: where to fly to keep a ground target in view;
 //! - [`target_search`]: where to look for a target hidden longer than its prediction holds.
 
+pub mod behaviour;
 pub mod overfly;
 pub mod planner;
 pub mod plot;
@@ -20,4 +21,5 @@ pub mod search;
 pub mod target_search;
 pub mod viewpoint;
 
+pub use behaviour::Behaviour;
 pub use planner::{IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints};

@@ -15,7 +15,7 @@
 
 use crate::potential::PotentialField;
 use nalgebra::{Point2, Point3, Vector2};
-use oats_shared::world::World;
+use oats_mission::world::World;
 
 /// The overfly in progress.
 #[derive(Debug, Clone, Copy, PartialEq)]

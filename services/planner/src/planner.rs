@@ -7,10 +7,10 @@ use crate::overfly::{Overfly, OverflyRules};
 use crate::potential::PotentialField;
 use crate::progress::ProgressMonitor;
 use crate::search::{directions, segment_clear, Scratch, Search};
+use crate::Behaviour;
 use nalgebra::{Point2, Point3};
-use oats_shared::config::PlannerConfig;
-use oats_shared::wire::Behaviour;
-use oats_shared::world::World;
+use oats_mission::config::PlannerConfig;
+use oats_mission::world::World;
 use std::fmt;
 
 /// Tolerance for "at an altitude", metres.

@@ -4,8 +4,8 @@
 //! is the caller's business.
 
 use crate::planner::{Plan, Planner};
+use crate::Behaviour;
 use nalgebra::{Point2, Point3};
-use oats_shared::wire::Behaviour;
 use std::fmt::Write;
 
 const W: f64 = 640.0;

@@ -28,8 +28,8 @@
 //!   horizontal circle and altitude is the overfly behaviour's job.
 
 use nalgebra::{Point2, Point3};
-use oats_shared::config::PlannerConfig;
-use oats_shared::world::{BoxObstacle, World};
+use oats_mission::config::PlannerConfig;
+use oats_mission::world::{BoxObstacle, World};
 
 /// Share of the envelope budget given to the horizontal term (see the module docs).
 const HORIZONTAL_SHARE: f64 = 0.8;

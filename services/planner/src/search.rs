@@ -8,7 +8,7 @@
 
 use crate::potential::PotentialField;
 use nalgebra::{Point2, Point3};
-use oats_shared::world::World;
+use oats_mission::world::World;
 
 /// The sample directions: N_s unit vectors, equidistant on the circle.
 pub fn directions(samples: u32) -> Vec<(f64, f64)> {

@@ -177,8 +177,8 @@ fn spiral(spacing: f64, travelled: f64) -> Vector2<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use oats_shared::config::PlannerConfig;
-    use oats_shared::world::{BoxObstacle, World};
+    use oats_mission::config::PlannerConfig;
+    use oats_mission::world::{BoxObstacle, World};
 
     fn params() -> SearchParams {
         SearchParams {
@@ -193,10 +193,10 @@ mod tests {
 
     fn planner(world: World) -> Planner {
         let c = PlannerConfig {
-            safety_margin: oats_shared::config::Positive(1.5),
-            step: oats_shared::config::Positive(0.4),
-            radius: oats_shared::config::Positive(2.0),
-            cruise_altitude: oats_shared::config::Positive(10.0),
+            safety_margin: oats_mission::config::Positive(1.5),
+            step: oats_mission::config::Positive(0.4),
+            radius: oats_mission::config::Positive(2.0),
+            cruise_altitude: oats_mission::config::Positive(10.0),
             ..PlannerConfig::default()
         };
         Planner::new(world, c).unwrap()

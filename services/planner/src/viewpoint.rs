@@ -92,9 +92,9 @@ pub fn viewpoint(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use oats_shared::config::PlannerConfig;
-    use oats_shared::config::Positive;
-    use oats_shared::world::{BoxObstacle, World};
+    use oats_mission::config::PlannerConfig;
+    use oats_mission::config::Positive;
+    use oats_mission::world::{BoxObstacle, World};
     use proptest::prelude::*;
 
     fn planner(obstacles: Vec<BoxObstacle>) -> Planner {

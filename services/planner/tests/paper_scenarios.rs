@@ -1,10 +1,10 @@
 //! The paper's Fig. 2 scenarios, from the world files users run, plus property tests.
 
 use nalgebra::Point3;
+use oats_mission::config::{PlannerConfig, WorldFile};
+use oats_mission::world::{BoxObstacle, World};
+use oats_planner::Behaviour;
 use oats_planner::{Plan, Planner};
-use oats_shared::config::{PlannerConfig, WorldFile};
-use oats_shared::wire::Behaviour;
-use oats_shared::world::{BoxObstacle, World};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -13,7 +13,7 @@ fn load(name: &str) -> (Planner, Point3<f64>, Point3<f64>) {
         .join("../../configs")
         .join(name);
     let f = WorldFile::load(&path).unwrap();
-    let p = |v: Option<oats_shared::config::Point<3>>| Point3::from(v.unwrap().0);
+    let p = |v: Option<oats_mission::config::Point<3>>| Point3::from(v.unwrap().0);
     (
         Planner::new(f.world(), f.planner).unwrap(),
         p(f.start),

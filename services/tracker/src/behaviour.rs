@@ -130,7 +130,7 @@ impl Behaviour {
     }
 
     /// Advances `dt`, keeping the car-like behaviours out of the boxes of `world`.
-    pub fn advance_in(&mut self, world: &oats_shared::world::World, dt: f64) {
+    pub fn advance_in(&mut self, world: &oats_mission::world::World, dt: f64) {
         match self {
             Behaviour::Car(c) => c.avoid(world, 3.0 + 2.0 * c.speed),
             Behaviour::Aversive(a) => a.car.avoid(world, 3.0 + 2.0 * a.car.speed),

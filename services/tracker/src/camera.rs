@@ -4,7 +4,7 @@
 //! position with Gaussian noise.
 
 use nalgebra::{Point2, Point3};
-use oats_shared::world::World;
+use oats_mission::world::World;
 
 /// Height of a car's roof, the part of the target the camera must see, metres.
 pub const CAR_TOP_M: f64 = 0.3;
@@ -34,7 +34,7 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use oats_shared::world::BoxObstacle;
+    use oats_mission::world::BoxObstacle;
 
     #[test]
     fn footprint_and_line_of_sight() {

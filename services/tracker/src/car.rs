@@ -71,7 +71,7 @@ impl Car {
     /// Steers away from boxes of `world` within `lookahead` metres ahead (a driver does not
     /// drive into buildings): the car turns at its tightest radius towards the side with more
     /// room until the way ahead is clear.
-    pub fn avoid(&mut self, world: &oats_shared::world::World, lookahead: f64) {
+    pub fn avoid(&mut self, world: &oats_mission::world::World, lookahead: f64) {
         let clear = |heading: f64| {
             let ahead = self.position + lookahead * Vector2::new(heading.cos(), heading.sin());
             world.clearance(&nalgebra::Point3::new(ahead.x, ahead.y, 0.5)) > 1.0
