@@ -2,7 +2,8 @@
 //! command checked by the safety guard (and the gust flown out), and a fail-safe hover when
 //! the setpoints or the state go stale.
 
-use super::{keep_newest, plant, replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::driver::{drive, Keyed, Step};
+use super::{plant, Context};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
 use oats_afcs_bridge::guard::{self, guard, GuardParams};
@@ -10,12 +11,10 @@ use oats_afcs_bridge::gust::GustObserver;
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_afcs_bridge::{command, BridgeParams, Decision};
 use oats_shared::journal::Pair;
-use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, PlannerSetpointTopic, VehicleStateTopic};
 use oats_shared::wire::{
     AfcsCommand, CommandMode, Header, Intervention, PlannerSetpoint, ServiceId, Vec3, VehicleState,
 };
-use oats_shared::ReaderKind;
 
 /// Longest guard prediction, seconds (a stop from full speed takes ~3 s here).
 const GUARD_HORIZON_S: f64 = 8.0;
@@ -63,7 +62,7 @@ impl Bridge {
     }
 
     /// The command of setpoint `sp`'s tick, flown from the state `s`.
-    fn step(&mut self, s: &VehicleState, sp: &PlannerSetpoint) -> AfcsCommand {
+    fn command(&mut self, s: &VehicleState, sp: &PlannerSetpoint) -> AfcsCommand {
         let ground_velocity = Vector3::from(s.gps_velocity);
         let here = self.nav.update(
             s.header.tick,
@@ -107,56 +106,32 @@ impl Bridge {
     }
 }
 
+impl Step for Bridge {
+    type In = Pair<VehicleState, PlannerSetpoint>;
+    type Out = AfcsCommand;
+    /// Keyed by the setpoint's tick, flown from the newest state (in real time it may be
+    /// newer than the setpoint: its age is what makes the bridge hover).
+    fn step(&mut self, Pair(s, sp): &Self::In) -> Result<AfcsCommand, Failure> {
+        Ok(self.command(s, sp))
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
-    let mut bridge = Bridge::new(&ctx.mission);
-    let mut cache: TickCache<AfcsCommand> = TickCache::new();
-    let mut journal = replay_journal(&ctx, "afcs-bridge", &mut cache, |Pair(s, sp)| {
-        Ok(bridge.step(s, sp))
-    })?;
-    let control = ctx.control()?;
-    let states = ctx
-        .mesh
-        .subscriber::<VehicleStateTopic>(ReaderKind::Lossless)?;
-    let setpoints = ctx
-        .mesh
-        .subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
+    let bridge = Bridge::new(&ctx.mission);
+    let inputs = Keyed::<VehicleStateTopic, PlannerSetpointTopic>::open(&ctx.mesh)?;
     let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;
-    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
-    let (mut state, mut setpoint): (Option<VehicleState>, Option<PlannerSetpoint>) = (None, None);
-    let inputs = [
-        Input::new(&control),
-        Input::new(&states),
-        Input::new(&setpoints),
-    ];
-    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
-        if event == LoopEvent::Input(0) && stop_requested(&control)? {
-            return Ok(Flow::Stop);
-        }
-        let repeated = keep_newest(&states, &mut state, &cache)?
-            | keep_newest(&setpoints, &mut setpoint, &cache)?;
-        // Keyed by the setpoint's tick, flown from the newest state (in real time it may be
-        // newer than the setpoint: its age is what makes the bridge hover).
-        let (Some(s), Some(sp)) = (state, setpoint) else {
-            return Ok(Flow::Continue);
-        };
-        let k = sp.header.tick;
-        if s.header.tick < k || cache.stale(k) {
-            return Ok(Flow::Continue);
-        }
-        if let Some(cmd) = cache.output_of(k) {
-            if repeated {
-                commands.publish(cmd)?;
-            }
-            return Ok(Flow::Continue);
-        }
-        svc.current = sp.header;
-        journal.record(k, &Pair(s, sp))?;
-        let cmd = bridge.step(&s, &sp);
-        let h = commands.publish(cmd)?;
-        cache.store(k, AfcsCommand { header: h, ..cmd });
-        Ok::<_, Failure>(Flow::Continue)
-    })?;
-    Ok(())
+    let publish = |c: &AfcsCommand| {
+        let header = commands.publish(*c)?;
+        Ok(AfcsCommand { header, ..*c })
+    };
+    drive(
+        &ctx,
+        "afcs-bridge",
+        ServiceId::AfcsBridge,
+        bridge,
+        inputs,
+        publish,
+    )
 }
 
 /// The guard's reason on the wire.

@@ -12,6 +12,7 @@
 //! result, to the digest.
 
 mod afcs;
+mod driver;
 pub mod fault;
 pub use plant::RECORDER_WINDOW;
 mod planner;
@@ -92,33 +93,6 @@ fn stop_requested(control: &MeshSubscriber<MissionControl>) -> Result<bool, Fail
     Ok(stop)
 }
 
-/// Reads every waiting sample of `sub` into `slot`, keeping the newest tick; returns whether
-/// one of them repeats the tick `cache` handled last (a late repeat only asks for the cached
-/// output again).
-pub fn keep_newest<T, O: Copy>(
-    sub: &MeshSubscriber<T>,
-    slot: &mut Option<T>,
-    cache: &TickCache<O>,
-) -> Result<bool, Failure>
-where
-    T: oats_shared::wire::Stamped
-        + oats_shared::Validate
-        + Copy
-        + std::fmt::Debug
-        + iceoryx2::prelude::ZeroCopySend
-        + 'static,
-{
-    let mut repeated = false;
-    while let Some(s) = sub.take()? {
-        let tick = s.header().tick;
-        repeated |= cache.done(tick);
-        if slot.is_none_or(|old| tick >= old.header().tick) {
-            *slot = Some(s);
-        }
-    }
-    Ok(repeated)
-}
-
 /// The output of the last tick handled, to publish again when that tick's input repeats.
 /// The tick and its output are set together, so there is never a tick without its output.
 pub struct TickCache<T> {
@@ -128,10 +102,6 @@ pub struct TickCache<T> {
 impl<T: Copy> TickCache<T> {
     pub fn new() -> Self {
         TickCache { last: None }
-    }
-    /// Whether tick `k` was handled already.
-    pub fn done(&self, k: u64) -> bool {
-        self.tick() == Some(k)
     }
     /// The tick handled last.
     pub fn tick(&self) -> Option<u64> {

@@ -1,7 +1,8 @@
 //! The planner process: the incremental planner towards the estimated target (track missions,
 //! at cruise altitude) or a fixed goal (go-to missions); the next waypoints every tick.
 
-use super::{keep_newest, replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::driver::{drive, Keyed, Step};
+use super::Context;
 use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
@@ -10,13 +11,11 @@ use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::{MissionKind, PlannerConfig};
 use oats_shared::journal::Pair;
-use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
     Behaviour, EstimateMode, Header, PlannerSetpoint, ServiceId, TargetEstimate, Vec3,
     VehicleState, MAX_WAYPOINTS,
 };
-use oats_shared::ReaderKind;
 
 /// Radius of the searched disc when a search starts, metres.
 const SEARCH_R0: f64 = 3.0;
@@ -84,7 +83,7 @@ impl Flight {
     }
 
     /// The setpoint of tick `e.header.tick`, planned from the state `s`.
-    fn step(&mut self, s: &VehicleState, e: &TargetEstimate) -> PlannerSetpoint {
+    fn plan(&mut self, s: &VehicleState, e: &TargetEstimate) -> PlannerSetpoint {
         let k = e.header.tick;
         let here = self.nav.update(
             s.header.tick,
@@ -182,56 +181,25 @@ impl Flight {
     }
 }
 
+impl Step for Flight {
+    type In = Pair<VehicleState, TargetEstimate>;
+    type Out = PlannerSetpoint;
+    /// Keyed by the estimate's tick, planned from the newest state: in lockstep that is the
+    /// state of the same tick; in real time the state may already be newer.
+    fn step(&mut self, Pair(s, e): &Self::In) -> Result<PlannerSetpoint, Failure> {
+        Ok(self.plan(s, e))
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
-    let mut flight = Flight::new(&ctx)?;
-    let mut cache: TickCache<PlannerSetpoint> = TickCache::new();
-    let mut journal = replay_journal(&ctx, "planner", &mut cache, |Pair(s, e)| {
-        Ok(flight.step(s, e))
-    })?;
-    let control = ctx.control()?;
-    let states = ctx
-        .mesh
-        .subscriber::<VehicleStateTopic>(ReaderKind::Lossless)?;
-    let estimates = ctx
-        .mesh
-        .subscriber::<TargetEstimateTopic>(ReaderKind::Lossless)?;
+    let flight = Flight::new(&ctx)?;
+    let inputs = Keyed::<VehicleStateTopic, TargetEstimateTopic>::open(&ctx.mesh)?;
     let setpoints = ctx.mesh.publisher::<PlannerSetpointTopic>()?;
-    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Planner)?;
-    let (mut state, mut estimate): (Option<VehicleState>, Option<TargetEstimate>) = (None, None);
-    let inputs = [
-        Input::new(&control),
-        Input::new(&states),
-        Input::new(&estimates),
-    ];
-    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
-        if event == LoopEvent::Input(0) && stop_requested(&control)? {
-            return Ok(Flow::Stop);
-        }
-        let repeated = keep_newest(&states, &mut state, &cache)?
-            | keep_newest(&estimates, &mut estimate, &cache)?;
-        let (Some(s), Some(e)) = (state, estimate) else {
-            return Ok(Flow::Continue);
-        };
-        // Keyed by the estimate's tick, planned from the newest state: in lockstep that is the
-        // state of the same tick; in real time the state may already be newer.
-        let k = e.header.tick;
-        if s.header.tick < k || cache.stale(k) {
-            return Ok(Flow::Continue);
-        }
-        if let Some(sp) = cache.output_of(k) {
-            if repeated {
-                setpoints.publish(sp)?;
-            }
-            return Ok(Flow::Continue);
-        }
-        svc.current = e.header;
-        journal.record(k, &Pair(s, e))?;
-        let sp = flight.step(&s, &e);
-        let h = setpoints.publish(sp)?;
-        cache.store(k, PlannerSetpoint { header: h, ..sp });
-        Ok::<_, Failure>(Flow::Continue)
-    })?;
-    Ok(())
+    let publish = |sp: &PlannerSetpoint| {
+        let header = setpoints.publish(*sp)?;
+        Ok(PlannerSetpoint { header, ..*sp })
+    };
+    drive(&ctx, "planner", ServiceId::Planner, flight, inputs, publish)
 }
 
 /// Where the target was last seen and how it was moving then.

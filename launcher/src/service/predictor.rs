@@ -3,7 +3,8 @@
 //! predictor replays its journal instead of loading them, so that buffer, running errors,
 //! filters and the training's history are exactly those it died with.
 
-use super::{replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::driver::{drive, Single, Step};
+use super::Context;
 use crate::exit::Failure;
 use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
@@ -11,12 +12,10 @@ use oats_predictor::lm::LmParams;
 use oats_predictor::model::Model;
 use oats_predictor::online::{Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode};
 use oats_shared::config::PredictorModel;
-use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
 use oats_shared::wire::{
     EstimateMode, Header, PredictionModel, ServiceId, TargetEstimate, TargetObservation, Vec2,
 };
-use oats_shared::ReaderKind;
 
 pub const WEIGHTS_FILE: &str = "weights.bin";
 
@@ -48,43 +47,26 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         PredictorModel::Ca => ModelChoice::Only(ModelKind::Ca),
     };
     let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
-    let mut predictor = Predictor {
+    let predictor = Predictor {
         online: OnlinePredictor::new(cfg, None),
         generation: 0,
         weights_path,
         delay_ticks: pc.delay as u64,
     };
-    let mut cache: TickCache<TargetEstimate> = TickCache::new();
-    let mut journal = replay_journal(&ctx, "predictor", &mut cache, |o| predictor.step(o))?;
-    let control = ctx.control()?;
-    let observations = ctx
-        .mesh
-        .subscriber::<TargetObservationTopic>(ReaderKind::Lossless)?;
+    let observations = Single::<TargetObservationTopic>::open(&ctx.mesh)?;
     let estimates = ctx.mesh.publisher::<TargetEstimateTopic>()?;
-    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Predictor)?;
-    let inputs = [Input::new(&control), Input::new(&observations)];
-    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
-        if event == LoopEvent::Input(0) && stop_requested(&control)? {
-            return Ok(Flow::Stop);
-        }
-        while let Some(o) = observations.take()? {
-            let k = o.header.tick;
-            if cache.stale(k) {
-                continue;
-            }
-            svc.current = o.header;
-            if let Some(est) = cache.output_of(k) {
-                estimates.publish(est)?;
-                continue;
-            }
-            journal.record(k, &o)?;
-            let est = predictor.step(&o)?;
-            let h = estimates.publish(est)?;
-            cache.store(k, TargetEstimate { header: h, ..est });
-        }
-        Ok::<_, Failure>(Flow::Continue)
-    })?;
-    Ok(())
+    let publish = |e: &TargetEstimate| {
+        let header = estimates.publish(*e)?;
+        Ok(TargetEstimate { header, ..*e })
+    };
+    drive(
+        &ctx,
+        "predictor",
+        ServiceId::Predictor,
+        predictor,
+        observations,
+        publish,
+    )
 }
 
 /// The online predictor with the weights it last saved.
@@ -95,7 +77,10 @@ struct Predictor {
     delay_ticks: u64,
 }
 
-impl Predictor {
+impl Step for Predictor {
+    type In = TargetObservation;
+    type Out = TargetEstimate;
+
     /// The estimate at observation `o`; new weights are saved to the run folder.
     fn step(&mut self, o: &TargetObservation) -> Result<TargetEstimate, Failure> {
         let seen = o

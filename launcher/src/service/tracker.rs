@@ -1,14 +1,13 @@
 //! The tracker process: moves the target and reports what the camera sees of it. Ground truth
 //! goes on its own topic; the predictor and planner never subscribe to it.
 
-use super::{replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
+use super::driver::{drive, Single, Step};
+use super::Context;
 use crate::exit::Failure;
 use crate::track_cmd;
 use nalgebra::{Point2, Point3};
-use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{TargetObservationTopic, TargetTruthTopic, VehicleStateTopic};
 use oats_shared::wire::{Header, ServiceId, TargetObservation, TargetTruth, Vec2, VehicleState};
-use oats_shared::ReaderKind;
 use oats_tracker::camera::Camera;
 use oats_tracker::{Behaviour, BehaviourKind};
 use rand::SeedableRng;
@@ -65,7 +64,7 @@ impl Tracker {
     }
 
     /// What the camera reports at the vehicle state `s`, and the ground truth.
-    fn step(&mut self, s: &VehicleState) -> (TargetObservation, TargetTruth) {
+    fn observe(&mut self, s: &VehicleState) -> (TargetObservation, TargetTruth) {
         let k = s.header.tick;
         while self.at_tick < k {
             self.last = self.target.position();
@@ -101,52 +100,37 @@ impl Tracker {
     }
 }
 
+impl Step for Tracker {
+    type In = VehicleState;
+    type Out = (TargetObservation, TargetTruth);
+    fn step(&mut self, s: &VehicleState) -> Result<Self::Out, Failure> {
+        Ok(self.observe(s))
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
-    let mut tracker = Tracker::new(&ctx.mission)?;
-    let mut cache: TickCache<(TargetObservation, TargetTruth)> = TickCache::new();
-    let mut journal = replay_journal(&ctx, "tracker", &mut cache, |s: &VehicleState| {
-        Ok(tracker.step(s))
-    })?;
-    let control = ctx.control()?;
-    let states = ctx
-        .mesh
-        .subscriber::<VehicleStateTopic>(ReaderKind::Lossless)?;
+    let tracker = Tracker::new(&ctx.mission)?;
+    let states = Single::<VehicleStateTopic>::open(&ctx.mesh)?;
     let observations = ctx.mesh.publisher::<TargetObservationTopic>()?;
     let truths = ctx.mesh.publisher::<TargetTruthTopic>()?;
-    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Tracker)?;
-    let inputs = [Input::new(&control), Input::new(&states)];
-    service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
-        if event == LoopEvent::Input(0) && stop_requested(&control)? {
-            return Ok(Flow::Stop);
-        }
-        while let Some(s) = states.take()? {
-            let k = s.header.tick;
-            if cache.stale(k) {
-                continue;
-            }
-            svc.current = s.header;
-            if let Some((o, t)) = cache.output_of(k) {
-                truths.publish(t)?;
-                observations.publish(o)?;
-                continue;
-            }
-            journal.record(k, &s)?;
-            let (obs, truth) = tracker.step(&s);
-            // The truth first: the observation sets off the chain that ends in tick k's
-            // command, and the recorder stops on the last command, so everything of tick k
-            // must already be in the mesh by then (published after it, the last truth was
-            // lost when the tracker was preempted between the two).
-            let t = truths.publish(truth)?;
-            let o = observations.publish(obs)?;
-            cache.store(
-                k,
-                (
-                    TargetObservation { header: o, ..obs },
-                    TargetTruth { header: t, ..truth },
-                ),
-            );
-        }
-        Ok::<_, Failure>(Flow::Continue)
-    })?;
-    Ok(())
+    // The truth first: the observation sets off the chain that ends in tick k's command, and
+    // the recorder stops on the last command, so everything of tick k must already be in the
+    // mesh by then (published after it, the last truth was lost when the tracker was
+    // preempted between the two).
+    let publish = |(o, t): &(TargetObservation, TargetTruth)| {
+        let th = truths.publish(*t)?;
+        let oh = observations.publish(*o)?;
+        Ok((
+            TargetObservation { header: oh, ..*o },
+            TargetTruth { header: th, ..*t },
+        ))
+    };
+    drive(
+        &ctx,
+        "tracker",
+        ServiceId::Tracker,
+        tracker,
+        states,
+        publish,
+    )
 }
