@@ -11,6 +11,7 @@
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
+use crate::start::Summary;
 use crate::stats::median;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -120,7 +121,7 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
         None => None,
     };
     let out = launcher.finish().map_err(Failure::runtime)?;
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| {
+    let summary: Summary = serde_json::from_slice(&out.stdout).map_err(|e| {
         Failure::runtime(format!(
             "oats start printed no summary ({e}); exit {:?}",
             out.status.code()
@@ -145,15 +146,11 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
         }
         None => (None, false),
     };
-    let num = |k: &str| summary[k].as_f64().unwrap_or(f64::NAN);
     Ok(Run {
-        ticks_per_s: num("ticks_per_s"),
-        cpu_us_per_tick: ["services", "launcher"]
-            .iter()
-            .map(|k| summary["cpu_us_per_tick"][k].as_f64().unwrap_or(f64::NAN))
-            .sum(),
-        wall_s: num("wall_s"),
-        digest: summary["digest"].as_str().unwrap_or("").to_string(),
+        ticks_per_s: summary.ticks_per_s,
+        cpu_us_per_tick: summary.cpu_us_per_tick.services + summary.cpu_us_per_tick.launcher,
+        wall_s: summary.wall_s,
+        digest: summary.digest,
         seen_hz,
         attached,
     })

@@ -6,6 +6,7 @@
 use crate::child::ChildGuard;
 use crate::exit::Failure;
 use crate::random_town::{random_town, TownSpec, TownTarget};
+use crate::start::Summary;
 use clap::Args;
 use oats_shared::config::MissionConfig;
 use serde::Serialize;
@@ -250,7 +251,7 @@ fn fly(a: &SweepArgs, binary: &Path, out: &Path, seed: u64) -> Result<Flight, Fa
     let output = ChildGuard::new(child)
         .finish()
         .map_err(|e| Failure::runtime(format!("seed {seed}: {e}")))?;
-    let summary: serde_json::Value = serde_json::from_slice(&output.stdout).map_err(|e| {
+    let summary: Summary = serde_json::from_slice(&output.stdout).map_err(|e| {
         Failure::runtime(format!(
             "seed {seed}: no summary ({e}); exit {:?}; {}",
             output.status.code(),
@@ -273,41 +274,35 @@ fn fly(a: &SweepArgs, binary: &Path, out: &Path, seed: u64) -> Result<Flight, Fa
 /// A flight's row from its summary (fields an older build does not write read as 0).
 pub fn flight(
     seed: u64,
-    s: &serde_json::Value,
+    s: &Summary,
     margin: f64,
     exit_code: Option<i32>,
     run_dir: PathBuf,
 ) -> Flight {
-    let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
-    let u = |k: &str| s[k].as_u64().unwrap_or(0);
     // No box in the world: nothing to come close to (older builds wrote -1).
-    let min_clearance = match s["min_clearance_m"].as_f64() {
+    let min_clearance = match s.min_clearance_m {
         Some(c) if c >= 0.0 => c,
         _ => f64::INFINITY,
     };
-    let interventions = match &s["safety_interventions"] {
-        serde_json::Value::Object(m) => m.values().filter_map(|v| v.as_u64()).sum(),
-        v => v.as_u64().unwrap_or(0),
-    };
     Flight {
         seed,
-        mission: s["mission"].as_str().unwrap_or("?").into(),
-        outcome: s["outcome"].as_str().unwrap_or("?").into(),
-        failure: s["failure"].as_str().map(String::from),
+        mission: s.mission.clone(),
+        outcome: s.outcome.name().into(),
+        failure: s.failure.clone(),
         exit_code,
-        collisions: u("collisions"),
+        collisions: s.collisions,
         min_clearance_m: min_clearance,
         safety_margin_m: margin,
         margin_broken: min_clearance < margin,
-        visible_fraction: f("visible_fraction"),
-        e6d_m: s["E6d"].as_f64(),
-        safety_interventions: interventions,
-        oob_ticks: u("oob_ticks"),
-        climbs: u("climbs"),
-        max_altitude_m: s["max_altitude_m"].as_f64(),
-        reacquisitions: u("reacquisitions"),
-        longest_search_s: f("longest_search_s"),
-        ticks_per_s: f("ticks_per_s"),
+        visible_fraction: s.visible_fraction,
+        e6d_m: s.e6d,
+        safety_interventions: s.interventions(),
+        oob_ticks: s.oob_ticks,
+        climbs: s.climbs,
+        max_altitude_m: s.max_altitude_m,
+        reacquisitions: s.reacquisitions,
+        longest_search_s: s.longest_search_s,
+        ticks_per_s: s.ticks_per_s,
         run_dir,
     }
 }
@@ -401,10 +396,11 @@ mod tests {
 
     #[test]
     fn a_broken_margin_counts_whatever_the_outcome() {
-        let s = serde_json::json!({
+        let s: Summary = serde_json::from_value(serde_json::json!({
             "outcome": "completed", "collisions": 0, "min_clearance_m": 1.2,
             "safety_interventions": { "stop": 2, "climb": 3 },
-        });
+        }))
+        .unwrap();
         let f = flight(3, &s, 1.5, Some(0), PathBuf::new());
         assert!(f.margin_broken);
         assert_eq!(f.safety_interventions, 5);

@@ -6,6 +6,7 @@ mod readers;
 mod record;
 mod restart_budget;
 mod run_lock;
+mod summary;
 mod supervise;
 
 use crate::exit::Failure;
@@ -23,6 +24,7 @@ use oats_shared::{Mesh, MeshId};
 use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+pub use summary::{finite, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares, Summary};
 use supervise::{Event, Supervisor};
 
 /// The mission `oats start` runs without a file.
@@ -221,18 +223,21 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         crate::export::write_mcap(&log, &run_dir.join(crate::export::MCAP_FILE))?;
     }
     if a.json {
-        crate::say!("{summary}");
+        crate::say!(
+            "{}",
+            serde_json::to_string(&summary).map_err(Failure::runtime)?
+        );
     } else {
         print_summary(&summary, &run_dir);
     }
-    match summary["outcome"].as_str() {
-        Some("completed") => Ok(()),
-        Some("interrupted") => Err(Failure::with_code(INTERRUPTED, "")),
-        _ => Err(Failure::with_code(
+    match summary.outcome {
+        Outcome::Completed => Ok(()),
+        Outcome::Interrupted => Err(Failure::with_code(INTERRUPTED, "")),
+        Outcome::Failed => Err(Failure::with_code(
             1,
             format!(
                 "mission failed: {}",
-                summary["failure"].as_str().unwrap_or("see summary.json")
+                summary.failure.as_deref().unwrap_or("see summary.json")
             ),
         )),
     }
@@ -253,18 +258,8 @@ fn fresh_restart_dir(run_dir: &Path) -> Result<(), Failure> {
     .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display())))
 }
 
-fn print_summary(s: &serde_json::Value, run_dir: &Path) {
-    crate::say!(
-        "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {} (margin {:.2} m); safety interventions {}; OOB ticks {}; digest {}",
-        s["outcome"].as_str().unwrap_or("?"),
-        s["ticks"], s["sim_s"].as_f64().unwrap_or(0.0), s["wall_s"].as_f64().unwrap_or(0.0), s["ticks_per_s"].as_f64().unwrap_or(0.0),
-        100.0 * s["visible_fraction"].as_f64().unwrap_or(0.0), s["occlusions"], s["longest_occlusion_s"].as_f64().unwrap_or(0.0),
-        s["estimate_error_visible"]["mean"].as_f64().unwrap_or(0.0), s["estimate_error_occluded"]["mean"].as_f64().unwrap_or(0.0),
-        s["E6d"].as_f64().unwrap_or(f64::NAN), s["retrains"], s["collisions"], s["min_clearance_m"].as_f64().map_or("- (no boxes)".to_string(), |c| format!("{c:.2} m")),
-        s["safety_margin_m"].as_f64().unwrap_or(0.0),
-        s["safety_interventions"].as_object().map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum::<u64>()),
-        s["oob_ticks"], s["digest"].as_str().unwrap_or("")
-    );
+fn print_summary(s: &Summary, run_dir: &Path) {
+    crate::say!("{}", s.line());
     crate::say!("run folder: {}", run_dir.display());
 }
 
@@ -283,7 +278,7 @@ fn fly(
     run_dir: &Path,
     mission_file: &Path,
     mut registration: crate::registry::Registration,
-) -> Result<serde_json::Value, Failure> {
+) -> Result<Summary, Failure> {
     // What this process (and the children it reaped) had used before the mission: under
     // `cargo run`, which execs the binary, the compiler's time is already there.
     let cpu_at_start = CpuTimes {
@@ -478,19 +473,19 @@ fn fly(
         lost,
     };
     let outcome = if interrupted {
-        "interrupted"
+        Outcome::Interrupted
     } else if !completed {
-        "failed"
+        Outcome::Failed
     } else {
         match verdict.failure() {
-            None => "completed",
+            None => Outcome::Completed,
             Some(why) => {
                 failure = Some(why);
-                "failed"
+                Outcome::Failed
             }
         }
     };
-    if outcome == "failed" && failure.is_none() {
+    if outcome == Outcome::Failed && failure.is_none() {
         failure = verdict.failure();
     }
     let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
@@ -501,103 +496,140 @@ fn fly(
             .get(publisher)
             .map_or(&[][..], Vec::as_slice)
     };
-    let lat =
-        |v: &[f64]| serde_json::json!({ "p50_us": quantile(v, 0.5), "p99_us": quantile(v, 0.99) });
-    let services: serde_json::Map<String, serde_json::Value> = sup
-        .services
-        .iter()
-        .map(|s| {
-            (
-                s.name.to_string(),
-                serde_json::json!({ "restarts": s.restarts, "deadline_misses": s.deadline_misses }),
-            )
-        })
-        .collect();
+    let lat = |v: &[f64]| Latency {
+        p50_us: quantile(v, 0.5),
+        p99_us: quantile(v, 0.99),
+    };
     let (e_kd, scored) = rec.prediction_errors();
-    let (cpu_services, cpu_launcher) = (
-        cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
-        cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
-    );
-    let cpu_per_tick = |s: f64| {
+    let cpu_s = PerSide {
+        services: cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
+        launcher: cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
+    };
+    let per_tick = |s: f64| {
         if ticks > 0 {
             s * 1e6 / ticks as f64
         } else {
             0.0
         }
     };
-    let models: serde_json::Map<String, serde_json::Value> = PredictionModel::ALL
+    let share = |n: u64| {
+        if rec.common_ticks > 0 {
+            n as f64 / rec.common_ticks as f64
+        } else {
+            0.0
+        }
+    };
+    let models = PredictionModel::ALL
         .iter()
         .filter(|m| **m != PredictionModel::None)
         .map(|m| {
-            let (e, c) = (rec.model_errors()[m.code() as usize], rec.chosen[m.code() as usize]);
-            let share = |k: usize| {
-                if rec.common_ticks > 0 {
-                    c[k] as f64 / rec.common_ticks as f64
-                } else {
-                    0.0
-                }
+            let (e, c) = (
+                rec.model_errors()[m.code() as usize],
+                rec.chosen[m.code() as usize],
+            );
+            let figures = ModelFigures {
+                e2d: finite(e[0]),
+                e4d: finite(e[1]),
+                e6d: finite(e[2]),
+                chosen_share: Shares {
+                    d2: share(c[0]),
+                    d4: share(c[1]),
+                    d6: share(c[2]),
+                },
             };
-            let figures = serde_json::json!({
-                "E2d": finite_or_null(e[0]), "E4d": finite_or_null(e[1]), "E6d": finite_or_null(e[2]),
-                "chosen_share": { "2d": share(0), "4d": share(1), "6d": share(2) },
-            });
             (m.name().to_string(), figures)
         })
         .collect();
-    Ok(serde_json::json!({
-        "outcome": outcome,
-        "failure": failure,
-        "mission": m.mission.name,
-        "seed": m.mission.seed,
-        "ticks": ticks,
-        "sim_s": ticks as f64 * dt,
-        "wall_s": wall,
-        "ticks_per_s": if wall > 0.0 { ticks as f64 / wall } else { 0.0 },
-        "cpu_s": { "services": cpu_services, "launcher": cpu_launcher },
-        "cpu_us_per_tick": { "services": cpu_per_tick(cpu_services), "launcher": cpu_per_tick(cpu_launcher) },
-        "visible_fraction": if rec.observed_ticks > 0 { rec.visible_ticks as f64 / rec.observed_ticks as f64 } else { 0.0 },
-        "occlusions": rec.occlusions,
-        "longest_occlusion_s": rec.longest_occlusion as f64 * dt,
-        "estimate_error_visible": { "mean": mean(&rec.error_visible), "p95": quantile(&rec.error_visible, 0.95) },
-        "estimate_error_occluded": { "mean": mean(&rec.error_hidden), "p95": quantile(&rec.error_hidden, 0.95) },
-        "E2d": finite_or_null(e_kd[0]),
-        "E4d": finite_or_null(e_kd[1]),
-        "E6d": finite_or_null(e_kd[2]),
-        "predictions_scored": scored,
-        "models": models,
-        "running_E6d": est.map_or(0.0, |e| e.running_error[2]),
-        "retrains": est.map_or(0, |e| e.model_generation.saturating_sub(1)),
-        "collisions": rec.collisions,
-        // A world without boxes has no clearance to speak of: null.
-        "min_clearance_m": finite_or_null(rec.min_clearance),
-        "restarts": services.iter().map(|(k, v)| (k.clone(), v["restarts"].clone())).collect::<serde_json::Map<_, _>>(),
-        "deadline_misses": services.iter().map(|(k, v)| (k.clone(), v["deadline_misses"].clone())).collect::<serde_json::Map<_, _>>(),
-        "latency": {
-            "tracker": lat(hop("tracker")), "predictor": lat(hop("predictor")), "planner": lat(hop("planner")),
-            "afcs_bridge": lat(hop("afcs-bridge")), "end_to_end": lat(&rec.hops.end_to_end),
+    let per_heartbeat = |figure: fn(&oats_shared::wire::Heartbeat) -> u64| {
+        rec.heartbeats
+            .values()
+            .filter_map(|h| {
+                ServiceId::from_code(h.service).map(|s| (s.name().to_string(), figure(h)))
+            })
+            .collect()
+    };
+    let per_service = |figure: fn(&supervise::Supervised) -> u64| {
+        sup.services
+            .iter()
+            .map(|s| (s.name.to_string(), figure(s)))
+            .collect()
+    };
+    Ok(Summary {
+        outcome,
+        failure,
+        mission: m.mission.name.clone(),
+        seed: m.mission.seed,
+        ticks,
+        sim_s: ticks as f64 * dt,
+        wall_s: wall,
+        ticks_per_s: if wall > 0.0 { ticks as f64 / wall } else { 0.0 },
+        cpu_s,
+        cpu_us_per_tick: PerSide {
+            services: per_tick(cpu_s.services),
+            launcher: per_tick(cpu_s.launcher),
         },
-        "rejected": rec.heartbeats.values().filter_map(|h| {
-            ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.rejected)))
-        }).collect::<serde_json::Map<_, _>>(),
-        "dropped": rec.heartbeats.values().filter_map(|h| {
-            ServiceId::from_code(h.service).map(|s| (s.name().to_string(), serde_json::json!(h.dropped)))
-        }).collect::<serde_json::Map<_, _>>(),
-        "mesh": id.to_string(),
-        "final_position": rec.last_state.map(|s| [s.true_position.x, s.true_position.y, s.true_position.z]),
-        "goal_distance_m": goal_distance,
-        "safety_margin_m": margin,
-        "margin_broken": rec.min_clearance < margin,
-        "safety_interventions": Intervention::ALL.iter().filter(|i| **i != Intervention::None)
-            .map(|i| (i.name().to_string(), serde_json::json!(rec.interventions.get(i.name()).copied().unwrap_or(0))))
-            .collect::<serde_json::Map<_, _>>(),
-        "oob_ticks": rec.oob_ticks,
-        "climbs": rec.climbs,
-        "max_altitude_m": finite_or_null(rec.max_altitude),
-        "reacquisitions": rec.reacquisitions,
-        "longest_search_s": rec.longest_search as f64 * dt,
-        "flight_log_records": rec.records(),
-        "digest": rec.digest(),
-    }))
+        visible_fraction: if rec.observed_ticks > 0 {
+            rec.visible_ticks as f64 / rec.observed_ticks as f64
+        } else {
+            0.0
+        },
+        occlusions: rec.occlusions,
+        longest_occlusion_s: rec.longest_occlusion as f64 * dt,
+        estimate_error_visible: MeanP95 {
+            mean: mean(&rec.error_visible),
+            p95: quantile(&rec.error_visible, 0.95),
+        },
+        estimate_error_occluded: MeanP95 {
+            mean: mean(&rec.error_hidden),
+            p95: quantile(&rec.error_hidden, 0.95),
+        },
+        e2d: finite(e_kd[0]),
+        e4d: finite(e_kd[1]),
+        e6d: finite(e_kd[2]),
+        predictions_scored: scored,
+        models,
+        running_e6d: est.map_or(0.0, |e| e.running_error[2]),
+        retrains: est.map_or(0, |e| e.model_generation.saturating_sub(1)),
+        collisions: rec.collisions,
+        // A world without boxes has no clearance to speak of: null.
+        min_clearance_m: finite(rec.min_clearance),
+        restarts: per_service(|s| s.restarts as u64),
+        deadline_misses: per_service(|s| s.deadline_misses),
+        latency: [
+            ("tracker", lat(hop("tracker"))),
+            ("predictor", lat(hop("predictor"))),
+            ("planner", lat(hop("planner"))),
+            ("afcs_bridge", lat(hop("afcs-bridge"))),
+            ("end_to_end", lat(&rec.hops.end_to_end)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
+        rejected: per_heartbeat(|h| h.rejected),
+        dropped: per_heartbeat(|h| h.dropped),
+        mesh: id.to_string(),
+        final_position: rec
+            .last_state
+            .map(|s| [s.true_position.x, s.true_position.y, s.true_position.z]),
+        goal_distance_m: goal_distance,
+        safety_margin_m: margin,
+        margin_broken: rec.min_clearance < margin,
+        safety_interventions: Intervention::ALL
+            .iter()
+            .filter(|i| **i != Intervention::None)
+            .map(|i| {
+                let n = rec.interventions.get(i.name()).copied().unwrap_or(0);
+                (i.name().to_string(), n)
+            })
+            .collect(),
+        oob_ticks: rec.oob_ticks,
+        climbs: rec.climbs,
+        max_altitude_m: finite(rec.max_altitude),
+        reacquisitions: rec.reacquisitions,
+        longest_search_s: rec.longest_search as f64 * dt,
+        flight_log_records: rec.records(),
+        digest: rec.digest(),
+    })
 }
 
 /// What decides a finished flight's outcome, whatever else it did.
@@ -681,13 +713,4 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
-}
-
-/// JSON has no NaN: a figure with nothing to average is `null`.
-fn finite_or_null(v: f64) -> serde_json::Value {
-    if v.is_finite() {
-        serde_json::json!(v)
-    } else {
-        serde_json::Value::Null
-    }
 }

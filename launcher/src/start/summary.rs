@@ -1,0 +1,194 @@
+//! The mission summary (`summary.json`) as a type: what `oats start` writes and prints, and
+//! what `oats sweep` and `oats bench inspect` read back. Every field has a default, so a
+//! summary of an older build (fewer fields) still reads.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// How a mission ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    Completed,
+    #[default]
+    Failed,
+    Interrupted,
+}
+
+impl Outcome {
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::Failed => "failed",
+            Outcome::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// A figure of the services (the launcher's children) and of the launcher.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PerSide {
+    pub services: f64,
+    pub launcher: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MeanP95 {
+    pub mean: f64,
+    pub p95: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Latency {
+    pub p50_us: f64,
+    pub p99_us: f64,
+}
+
+/// Share of the ticks each horizon's control point came from a model.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Shares {
+    #[serde(rename = "2d")]
+    pub d2: f64,
+    #[serde(rename = "4d")]
+    pub d4: f64,
+    #[serde(rename = "6d")]
+    pub d6: f64,
+}
+
+/// One prediction model's errors on the ticks all models predicted, and how often it was
+/// chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ModelFigures {
+    #[serde(rename = "E2d")]
+    pub e2d: Option<f64>,
+    #[serde(rename = "E4d")]
+    pub e4d: Option<f64>,
+    #[serde(rename = "E6d")]
+    pub e6d: Option<f64>,
+    pub chosen_share: Shares,
+}
+
+/// Figures per service, by name.
+pub type PerService = BTreeMap<String, u64>;
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Summary {
+    pub outcome: Outcome,
+    pub failure: Option<String>,
+    pub mission: String,
+    pub seed: u64,
+    pub ticks: u64,
+    pub sim_s: f64,
+    pub wall_s: f64,
+    pub ticks_per_s: f64,
+    pub cpu_s: PerSide,
+    pub cpu_us_per_tick: PerSide,
+    pub visible_fraction: f64,
+    pub occlusions: u64,
+    pub longest_occlusion_s: f64,
+    pub estimate_error_visible: MeanP95,
+    pub estimate_error_occluded: MeanP95,
+    /// Mean error of the +2d, +4d, +6d predictions against the truth; null when none scored.
+    #[serde(rename = "E2d")]
+    pub e2d: Option<f64>,
+    #[serde(rename = "E4d")]
+    pub e4d: Option<f64>,
+    #[serde(rename = "E6d")]
+    pub e6d: Option<f64>,
+    pub predictions_scored: [usize; 3],
+    pub models: BTreeMap<String, ModelFigures>,
+    #[serde(rename = "running_E6d")]
+    pub running_e6d: f64,
+    pub retrains: u32,
+    pub collisions: u64,
+    /// Closest approach to a box, true position, every tick; null in a world without boxes.
+    pub min_clearance_m: Option<f64>,
+    pub restarts: PerService,
+    pub deadline_misses: PerService,
+    /// Per hop ("tracker", "predictor", "planner", "afcs_bridge") and "end_to_end".
+    pub latency: BTreeMap<String, Latency>,
+    pub rejected: PerService,
+    pub dropped: PerService,
+    pub mesh: String,
+    pub final_position: Option<[f64; 3]>,
+    pub goal_distance_m: Option<f64>,
+    pub safety_margin_m: f64,
+    pub margin_broken: bool,
+    /// Commands the AFCS guard replaced, by reason.
+    pub safety_interventions: BTreeMap<String, u64>,
+    pub oob_ticks: u64,
+    pub climbs: u64,
+    pub max_altitude_m: Option<f64>,
+    pub reacquisitions: u64,
+    pub longest_search_s: f64,
+    pub flight_log_records: u64,
+    pub digest: String,
+}
+
+impl Summary {
+    /// Guard interventions of every reason.
+    pub fn interventions(&self) -> u64 {
+        self.safety_interventions.values().sum()
+    }
+
+    /// The one line `oats start` prints at the end.
+    pub fn line(&self) -> String {
+        let clearance = self
+            .min_clearance_m
+            .map_or("- (no boxes)".to_string(), |c| format!("{c:.2} m"));
+        format!(
+            "{}: {} ticks ({:.1} s simulated) in {:.2} s wall = {:.0} ticks/s; visible {:.0} %, {} occlusions (longest {:.1} s); estimate error visible {:.2} m, hidden {:.2} m; E6d {:.2} m; retrains {}; collisions {}; min clearance {clearance} (margin {:.2} m); safety interventions {}; OOB ticks {}; digest {}",
+            self.outcome.name(),
+            self.ticks,
+            self.sim_s,
+            self.wall_s,
+            self.ticks_per_s,
+            100.0 * self.visible_fraction,
+            self.occlusions,
+            self.longest_occlusion_s,
+            self.estimate_error_visible.mean,
+            self.estimate_error_occluded.mean,
+            self.e6d.unwrap_or(f64::NAN),
+            self.retrains,
+            self.collisions,
+            self.safety_margin_m,
+            self.interventions(),
+            self.oob_ticks,
+            self.digest
+        )
+    }
+}
+
+/// A figure that may have nothing to average: JSON has no NaN, so it is `null`.
+pub fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_round_trips_and_an_older_one_reads() {
+        let mut s = Summary {
+            outcome: Outcome::Completed,
+            e6d: Some(1.25),
+            ..Default::default()
+        };
+        s.safety_interventions.insert("slow".into(), 3);
+        let text = serde_json::to_string(&s).unwrap();
+        assert!(text.contains(r#""outcome":"completed""#) && text.contains(r#""E6d":1.25"#));
+        assert_eq!(serde_json::from_str::<Summary>(&text).unwrap(), s);
+        let old: Summary = serde_json::from_str(r#"{"outcome":"failed","ticks":7}"#).unwrap();
+        assert_eq!(
+            (old.outcome, old.ticks, old.interventions()),
+            (Outcome::Failed, 7, 0)
+        );
+    }
+}
