@@ -8,6 +8,7 @@ mod restart_budget;
 mod run_lock;
 mod summary;
 mod supervise;
+mod watchdog;
 
 use crate::exit::Failure;
 use crate::stats::{mean, quantile};
@@ -26,15 +27,12 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 pub use summary::{finite, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares, Summary};
 use supervise::{Event, Supervisor};
+use watchdog::{Gate, Watchdog};
 
 /// The mission `oats start` runs without a file.
 pub const DEFAULT_MISSION: &str = include_str!("../../../configs/default-mission.toml");
 /// Exit code of an interrupted mission (128 + SIGINT).
 pub const INTERRUPTED: i32 = 130;
-/// How long the services may take to start.
-const START_TIMEOUT: Duration = Duration::from_secs(30);
-/// How long a mission may go without a new tick before it is declared stalled.
-const STALL_TIMEOUT: Duration = Duration::from_secs(20);
 
 #[derive(Args)]
 pub struct StartArgs {
@@ -271,6 +269,36 @@ pub const SERVICES: [(&str, ServiceId); 5] = [
     ("afcs-bridge", ServiceId::AfcsBridge),
 ];
 
+/// Records written between two flushes of the flight log (a crash loses at most these).
+const FLUSH_EVERY: u64 = 2000;
+/// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
+/// most `RECORDER_WINDOW` ahead); the interval's message covers a stalled recorder.
+const RECORDED_EVERY: u64 = 50;
+
+/// Starts every service of the mission under `sup`.
+fn spawn_services(
+    sup: &mut Supervisor,
+    id: &MeshId,
+    mission_file: &Path,
+    run_dir: &Path,
+) -> Result<(), Failure> {
+    for (name, _) in SERVICES {
+        let args = vec![
+            "service".to_string(),
+            name.to_string(),
+            "--mesh".into(),
+            id.to_string(),
+            "--mission".into(),
+            mission_file.display().to_string(),
+            "--run-dir".into(),
+            run_dir.display().to_string(),
+        ];
+        sup.start(name, args)
+            .map_err(|e| Failure::runtime(format!("cannot start {name}: {e}")))?;
+    }
+    Ok(())
+}
+
 fn fly(
     a: &StartArgs,
     m: &MissionConfig,
@@ -302,24 +330,8 @@ fn fly(
         Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
 
     let mut sup = Supervisor::new(m.launcher);
-    for (name, _) in SERVICES {
-        let args = vec![
-            "service".to_string(),
-            name.to_string(),
-            "--mesh".into(),
-            id.to_string(),
-            "--mission".into(),
-            mission_file.display().to_string(),
-            "--run-dir".into(),
-            run_dir.display().to_string(),
-        ];
-        sup.start(name, args)
-            .map_err(|e| Failure::runtime(format!("cannot start {name}: {e}")))?;
-    }
-    let started = Instant::now();
-    let mut flying_since: Option<Instant> = None;
-    let mut last_progress = Instant::now();
-    let mut last_tick_seen: Option<u64> = None;
+    spawn_services(&mut sup, id, mission_file, run_dir)?;
+    let mut watchdog = Watchdog::new(Instant::now());
     let mut failure: Option<String> = None;
     let mut completed = false;
     let mut last_announced = 0u64;
@@ -357,10 +369,9 @@ fn fly(
             },
         )?;
         if rec.last_command_tick != before {
-            last_progress = Instant::now();
             if let Some(k) = rec.last_command_tick {
-                last_tick_seen = Some(k);
-                if k % 50 == 0 {
+                watchdog.progressed(k, Instant::now());
+                if k % RECORDED_EVERY == 0 {
                     control.publish(run_cmd(k))?;
                 }
                 if k + 1 >= total {
@@ -369,7 +380,7 @@ fn fly(
                 }
             }
         }
-        if rec.unflushed > 2000 {
+        if rec.unflushed > FLUSH_EVERY {
             rec.flush().map_err(e)?;
         }
         if let LoopEvent::Input(_) = event {
@@ -413,35 +424,20 @@ fn fly(
                 }
             }
         }
-        match flying_since {
-            None if sup.all_alive_and_beating() => {
-                flying_since = Some(Instant::now());
-                last_progress = Instant::now();
-                control.publish(run_cmd(0))?;
-            }
-            None if started.elapsed() > START_TIMEOUT => {
-                failure = Some(format!(
-                    "services did not start within {} s",
-                    START_TIMEOUT.as_secs()
-                ));
+        match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
+            Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
+            Gate::Flying => control
+                .publish(run_cmd(watchdog.last_tick.unwrap_or(0)))
+                .map(drop)?,
+            Gate::Waiting => {}
+            Gate::Failed(why) => {
+                failure = Some(why);
                 return Ok(Flow::Stop);
             }
-            Some(_) => {
-                control.publish(run_cmd(last_tick_seen.unwrap_or(0)))?;
-                if last_progress.elapsed() > STALL_TIMEOUT {
-                    failure = Some(format!(
-                        "no tick for {} s (last tick {:?})",
-                        STALL_TIMEOUT.as_secs(),
-                        last_tick_seen
-                    ));
-                    return Ok(Flow::Stop);
-                }
-            }
-            None => {}
         }
         Ok::<_, Failure>(Flow::Continue)
     })?;
-    let wall = flying_since.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let wall = watchdog.flying_s(Instant::now());
     // The last command can arrive before the other topics' last samples were read: record
     // whatever is still queued, so the log and the digest hold every sample.
     let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
@@ -488,6 +484,48 @@ fn fly(
     if outcome == Outcome::Failed && failure.is_none() {
         failure = verdict.failure();
     }
+    let cpu_s = PerSide {
+        services: cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
+        launcher: cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
+    };
+    let end = End {
+        outcome,
+        failure,
+        wall,
+        cpu_s,
+        goal_distance,
+        margin,
+    };
+    Ok(summarize(&rec, &sup, m, id, end))
+}
+
+/// How a flight ended, as `fly` judged it.
+struct End {
+    outcome: Outcome,
+    failure: Option<String>,
+    wall: f64,
+    cpu_s: PerSide,
+    goal_distance: Option<f64>,
+    margin: f64,
+}
+
+/// The summary of a flight from its recorder and supervisor.
+fn summarize(
+    rec: &Recorder,
+    sup: &Supervisor,
+    m: &MissionConfig,
+    id: &MeshId,
+    end: End,
+) -> Summary {
+    let End {
+        outcome,
+        failure,
+        wall,
+        cpu_s,
+        goal_distance,
+        margin,
+    } = end;
+    let dt = m.timing.dt_s.0;
     let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
     let est = rec.last_estimate;
     let hop = |publisher: &str| {
@@ -501,10 +539,6 @@ fn fly(
         p99_us: quantile(v, 0.99),
     };
     let (e_kd, scored) = rec.prediction_errors();
-    let cpu_s = PerSide {
-        services: cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
-        launcher: cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
-    };
     let per_tick = |s: f64| {
         if ticks > 0 {
             s * 1e6 / ticks as f64
@@ -554,7 +588,7 @@ fn fly(
             .map(|s| (s.name.to_string(), figure(s)))
             .collect()
     };
-    Ok(Summary {
+    Summary {
         outcome,
         failure,
         mission: m.mission.name.clone(),
@@ -629,7 +663,7 @@ fn fly(
         longest_search_s: rec.longest_search as f64 * dt,
         flight_log_records: rec.records(),
         digest: rec.digest(),
-    })
+    }
 }
 
 /// What decides a finished flight's outcome, whatever else it did.
