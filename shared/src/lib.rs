@@ -12,6 +12,7 @@
 
 pub mod chain;
 pub mod clock;
+pub mod error;
 pub mod flight_log;
 pub mod journal;
 pub mod mesh;

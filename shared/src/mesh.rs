@@ -27,29 +27,7 @@ const PORT_ID_DIGITS: usize = 32;
 /// Where iceoryx2 puts shared memory; files there carry the mesh prefix.
 pub const SHM_DIR: &str = "/dev/shm";
 
-/// Anything that went wrong talking to the mesh, with what was being done.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MeshError {
-    pub context: String,
-    pub cause: String,
-}
-
-impl MeshError {
-    pub fn new(context: impl Into<String>, cause: impl fmt::Display) -> Self {
-        MeshError {
-            context: context.into(),
-            cause: cause.to_string(),
-        }
-    }
-}
-
-impl fmt::Display for MeshError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {}", self.context, self.cause)
-    }
-}
-
-impl std::error::Error for MeshError {}
+pub use crate::error::MeshError;
 
 /// Longest mesh id: iceoryx2's socket paths (root folder + prefix + service hash) must fit
 /// the 108 bytes of a Unix socket address; 25 characters is where they stop fitting here.

@@ -7,7 +7,7 @@
 //! (the flight recorder) takes the full buffer and is kept in step by the lockstep handshake.
 
 use crate::clock::monotonic_ns;
-use crate::mesh::MeshError;
+use crate::error::MeshError;
 use crate::validate::Validate;
 use crate::wire::Stamped;
 use iceoryx2::port::listener::Listener;

@@ -7,7 +7,7 @@
 use super::{fault, restart_file, Context, IDLE_WAKE};
 use crate::exit::Failure;
 use nalgebra::{Point3, Vector3};
-use oats_plant::{Checkpoint, Command, Plant, PlantParams};
+use oats_plant::{checkpoint_slots, Checkpoint, Command, Plant, PlantParams};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, VehicleStateTopic};
@@ -20,6 +20,9 @@ use std::path::Path;
 /// Ticks the plant may run ahead of the recorder.
 pub const RECORDER_WINDOW: u64 = 200;
 
+/// Correlation time of the simulated gusts, seconds (a gust lasts a few seconds).
+pub const GUST_TAU_S: f64 = 2.0;
+
 /// The plant's parameters as the mission gives them.
 pub fn params(p: &oats_shared::config::PlantConfig) -> PlantParams {
     PlantParams {
@@ -29,7 +32,7 @@ pub fn params(p: &oats_shared::config::PlantConfig) -> PlantParams {
         velocity_tau: p.velocity_tau_s.0,
         yaw_tau: p.yaw_tau_s.0,
         gust_std: p.gust_std_mps.0,
-        gust_tau: 2.0,
+        gust_tau: GUST_TAU_S,
         gps_noise: p.gps_noise_m.0,
         wind: p.wind_mps.0,
     }
@@ -143,37 +146,16 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
 /// The plant's checkpoint in the run's restart folder: written at every tick, read by a
 /// restarted plant.
 pub const CHECKPOINT_FILE: &str = "plant.ckpt";
-const SLOT: usize = 8 + Checkpoint::LEN + 8;
 
-fn fnv(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
-/// Two slots used in turn (tick parity), each `tick | checkpoint | checksum`: a plant killed
-/// mid-write leaves the other slot whole.
+/// Writes tick `tick`'s checkpoint into its slot (the format is the plant library's).
 fn write_checkpoint(file: &File, tick: u64, c: &Checkpoint) -> Result<(), Failure> {
-    let mut slot = Vec::with_capacity(SLOT);
-    slot.extend_from_slice(&tick.to_le_bytes());
-    slot.extend_from_slice(&c.to_bytes());
-    let sum = fnv(&slot);
-    slot.extend_from_slice(&sum.to_le_bytes());
-    file.write_all_at(&slot, (tick % 2) * SLOT as u64)
+    let (at, bytes) = checkpoint_slots::encode(tick, c);
+    file.write_all_at(&bytes, at)
         .map_err(|e| Failure::runtime(format!("plant checkpoint: {e}")))
 }
 
 fn read_checkpoint(path: &Path) -> Option<(u64, Checkpoint)> {
-    let bytes = std::fs::read(path).ok()?;
-    bytes
-        .chunks_exact(SLOT)
-        .filter_map(|slot| {
-            let (body, sum) = slot.split_at(SLOT - 8);
-            (fnv(body) == u64::from_le_bytes(sum.try_into().ok()?)).then_some(())?;
-            let tick = u64::from_le_bytes(body[..8].try_into().ok()?);
-            Some((tick, Checkpoint::from_bytes(&body[8..])?))
-        })
-        .max_by_key(|(tick, _)| *tick)
+    checkpoint_slots::newest(&std::fs::read(path).ok()?)
 }
 
 /// The real-time loop: a tick every dt/speed of wall time, the newest command applied.

@@ -7,6 +7,8 @@
 //! ground speed than it is asked for. GPS measures the position with white noise. Pure: no
 //! IPC, no clock — the caller steps it.
 
+pub mod checkpoint_slots;
+
 use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
