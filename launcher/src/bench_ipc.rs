@@ -115,18 +115,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
 }
 
 fn pin_to(cpu: usize) -> Result<(), Failure> {
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu, &mut set);
-        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            return Err(Failure::runtime(format!(
-                "cannot pin to CPU {cpu}: {}",
-                std::io::Error::last_os_error()
-            )));
-        }
-    }
-    Ok(())
+    crate::cpu::restrict_to(&[cpu])
 }
 
 /// Bare iceoryx2 ports for one direction each, as the examples build them.

@@ -175,29 +175,15 @@ fn describe(r: &Record) -> serde_json::Value {
 /// Moves this process off the cores the mission is pinned to (when it is pinned and another
 /// core is free), so watching takes no CPU time from the loop.
 fn stay_off_the_mission_cores(launcher: u32) {
-    // SAFETY: cpu_set_t values are zeroed before use; the calls only read or set affinities.
-    unsafe {
-        let mut theirs: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(
-            launcher as i32,
-            std::mem::size_of::<libc::cpu_set_t>(),
-            &mut theirs,
-        ) != 0
-        {
-            return;
-        }
-        let cpus = libc::sysconf(libc::_SC_NPROCESSORS_ONLN).max(1) as usize;
-        let mut mine: libc::cpu_set_t = std::mem::zeroed();
-        let mut any = false;
-        for c in 0..cpus {
-            if !libc::CPU_ISSET(c, &theirs) {
-                libc::CPU_SET(c, &mut mine);
-                any = true;
-            }
-        }
-        if any {
-            libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mine);
-        }
+    let Some(theirs) = crate::cpu::allowed(launcher as i32) else {
+        return;
+    };
+    let free: Vec<usize> = (0..crate::cpu::online())
+        .filter(|c| !theirs.contains(c))
+        .collect();
+    if !free.is_empty() {
+        // Best effort: watching from the mission's own core only costs it a little.
+        let _ = crate::cpu::restrict_to(&free);
     }
 }
 

@@ -11,6 +11,7 @@ mod bench_inspect;
 mod bench_ipc;
 mod child;
 mod config_cmd;
+mod cpu;
 mod exit;
 mod export;
 mod inspect;

@@ -74,24 +74,7 @@ pub enum Cpus {
 
 /// Pins this process (and so every child it starts) to the core it runs on now.
 fn pin_to_current_core() -> Result<(), Failure> {
-    // SAFETY: sched_getcpu has no preconditions; the cpu_set_t is zeroed before use.
-    unsafe {
-        let cpu = libc::sched_getcpu();
-        if cpu < 0 {
-            return Err(Failure::runtime(
-                "cannot tell which core this process runs on",
-            ));
-        }
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu as usize, &mut set);
-        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-            return Err(Failure::runtime(format!(
-                "cannot pin to core {cpu}: {}",
-                std::io::Error::last_os_error()
-            )));
-        }
-    }
-    Ok(())
+    crate::cpu::restrict_to(&[crate::cpu::current()?])
 }
 
 fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
