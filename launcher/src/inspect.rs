@@ -114,34 +114,21 @@ impl<T: Topic> Polled for Poll<T> {
 
 /// Polled readers of every topic of the table but the launcher's control, in chain order.
 fn watch_list(mesh: &Mesh) -> Result<Vec<Box<dyn Polled>>, Failure> {
-    struct Open<'a> {
-        mesh: &'a Mesh,
-        readers: Vec<Box<dyn Polled>>,
-        error: Option<oats_shared::MeshError>,
-    }
-    impl TopicVisitor for Open<'_> {
-        fn visit<T: Topic>(&mut self) {
-            if T::KIND == LogTopic::MissionControl || self.error.is_some() {
-                return;
+    struct Open<'a>(&'a Mesh);
+    impl PerTopic for Open<'_> {
+        type Item = Box<dyn Polled>;
+        type Error = oats_shared::MeshError;
+        fn make<T: Topic>(&mut self) -> Result<Option<Box<dyn Polled>>, Self::Error> {
+            if T::KIND == LogTopic::MissionControl {
+                return Ok(None);
             }
-            match self.mesh.polled_reader::<T>() {
-                Ok(r) => self.readers.push(Box::new(Poll::<T>(r))),
-                Err(e) => self.error = Some(e),
-            }
+            Ok(Some(Box::new(Poll::<T>(self.0.polled_reader::<T>()?))))
         }
     }
-    let mut open = Open {
-        mesh,
-        readers: Vec::new(),
-        error: None,
-    };
-    visit_all(&mut open);
-    if let Some(e) = open.error {
-        return Err(e.into());
-    }
-    open.readers
-        .sort_by_key(|r| (r.topic().chain_position().unwrap_or(usize::MAX), r.topic()));
-    Ok(open.readers)
+    Ok(per_topic(&mut Open(mesh))?
+        .into_iter()
+        .map(|(_, r)| r)
+        .collect())
 }
 
 /// The latest sample of a topic, as the inspector shows it.

@@ -86,36 +86,20 @@ impl<T: Topic> Republish for Publisher<T> {
 impl Publishers {
     /// Publishers of every topic but the launcher's control (a replay has no launcher).
     fn open(mesh: &Mesh) -> Result<Self, Failure> {
-        struct Open<'a> {
-            mesh: &'a Mesh,
-            by_topic: BTreeMap<LogTopic, Box<dyn Republish>>,
-            error: Option<oats_shared::MeshError>,
-        }
-        impl TopicVisitor for Open<'_> {
-            fn visit<T: Topic>(&mut self) {
-                if T::KIND == LogTopic::MissionControl || self.error.is_some() {
-                    return;
+        struct Open<'a>(&'a Mesh);
+        impl PerTopic for Open<'_> {
+            type Item = Box<dyn Republish>;
+            type Error = oats_shared::MeshError;
+            fn make<T: Topic>(&mut self) -> Result<Option<Box<dyn Republish>>, Self::Error> {
+                if T::KIND == LogTopic::MissionControl {
+                    return Ok(None);
                 }
-                match self.mesh.publisher::<T>() {
-                    Ok(p) => {
-                        self.by_topic.insert(T::KIND, Box::new(Publisher::<T>(p)));
-                    }
-                    Err(e) => self.error = Some(e),
-                }
+                Ok(Some(Box::new(Publisher::<T>(self.0.publisher::<T>()?))))
             }
         }
-        let mut open = Open {
-            mesh,
-            by_topic: BTreeMap::new(),
-            error: None,
-        };
-        visit_all(&mut open);
-        match open.error {
-            Some(e) => Err(e.into()),
-            None => Ok(Publishers {
-                by_topic: open.by_topic,
-            }),
-        }
+        Ok(Publishers {
+            by_topic: per_topic(&mut Open(mesh))?.into_iter().collect(),
+        })
     }
 
     fn publish(&self, r: &Record) -> Result<(), Failure> {

@@ -210,6 +210,48 @@ topic_table! {
         chain: None, publisher: "launcher", recorder: Lossless, digest: false;
 }
 
+/// Makes one item per row of the table — a reader, a publisher — for [`per_topic`].
+pub trait PerTopic {
+    type Item;
+    type Error;
+    /// The item of topic `T`, or `None` to leave the topic out.
+    fn make<T: Topic>(&mut self) -> Result<Option<Self::Item>, Self::Error>;
+}
+
+/// One item per row of the table that `p` makes one for, in chain order (upstream first), then
+/// the topics off the chain by code; the first error stops it.
+pub fn per_topic<P: PerTopic>(p: &mut P) -> Result<Vec<(LogTopic, P::Item)>, P::Error> {
+    struct Collect<'a, P: PerTopic> {
+        p: &'a mut P,
+        items: Vec<(LogTopic, P::Item)>,
+        error: Option<P::Error>,
+    }
+    impl<P: PerTopic> TopicVisitor for Collect<'_, P> {
+        fn visit<T: Topic>(&mut self) {
+            if self.error.is_some() {
+                return;
+            }
+            match self.p.make::<T>() {
+                Ok(Some(item)) => self.items.push((T::KIND, item)),
+                Ok(None) => {}
+                Err(e) => self.error = Some(e),
+            }
+        }
+    }
+    let mut c = Collect {
+        p,
+        items: Vec::new(),
+        error: None,
+    };
+    visit_all(&mut c);
+    if let Some(e) = c.error {
+        return Err(e);
+    }
+    c.items
+        .sort_by_key(|(t, _)| (t.chain_position().unwrap_or(usize::MAX), *t));
+    Ok(c.items)
+}
+
 impl LogTopic {
     /// The chain's topics, upstream first.
     pub fn chain() -> impl Iterator<Item = LogTopic> {

@@ -4,7 +4,7 @@
 use crate::exit::Failure;
 use oats_shared::flight_log::{LogTopic, Record};
 use oats_shared::service_loop::Waitable;
-use oats_shared::topic::{visit_all, Topic, TopicVisitor};
+use oats_shared::topic::{per_topic, PerTopic, Topic};
 use oats_shared::{Mesh, MeshError, MeshSubscriber};
 
 /// One topic's subscriber, type-erased.
@@ -38,36 +38,21 @@ pub struct Readers {
 
 impl Readers {
     pub fn open(mesh: &Mesh) -> Result<Self, MeshError> {
-        struct Open<'a> {
-            mesh: &'a Mesh,
-            readers: Vec<Box<dyn Drain>>,
-            error: Option<MeshError>,
-        }
-        impl TopicVisitor for Open<'_> {
-            fn visit<T: Topic>(&mut self) {
-                if T::KIND.publisher() == LAUNCHER || self.error.is_some() {
-                    return;
+        struct Open<'a>(&'a Mesh);
+        impl PerTopic for Open<'_> {
+            type Item = Box<dyn Drain>;
+            type Error = MeshError;
+            fn make<T: Topic>(&mut self) -> Result<Option<Box<dyn Drain>>, MeshError> {
+                if T::KIND.publisher() == LAUNCHER {
+                    return Ok(None);
                 }
-                match self.mesh.subscriber::<T>(T::KIND.recorder_reader()) {
-                    Ok(s) => self.readers.push(Box::new(Reader::<T>(s))),
-                    Err(e) => self.error = Some(e),
-                }
+                let sub = self.0.subscriber::<T>(T::KIND.recorder_reader())?;
+                Ok(Some(Box::new(Reader::<T>(sub))))
             }
         }
-        let mut open = Open {
-            mesh,
-            readers: Vec::new(),
-            error: None,
-        };
-        visit_all(&mut open);
-        if let Some(e) = open.error {
-            return Err(e);
-        }
-        // Chain order first (upstream first), then the topics off the chain.
-        open.readers
-            .sort_by_key(|r| (r.topic().chain_position().unwrap_or(usize::MAX), r.topic()));
+        let readers = per_topic(&mut Open(mesh))?;
         Ok(Readers {
-            readers: open.readers,
+            readers: readers.into_iter().map(|(_, r)| r).collect(),
         })
     }
 
