@@ -7,8 +7,12 @@
 //! - [`navigation`]: the position the bridge and the planner fly from (GPS smoothed by the
 //!   measured velocity);
 //! - [`gust`]: the gust the AFCS does not fly out, observed so the bridge can;
-//! - [`guard`]: the last-line check that no command's next seconds enter the safety margin.
+//! - [`guard`]: the last-line check that no command's next seconds enter the safety margin;
+//! - [`frames`], [`engage`]: for a real autopilot over MAVLink, the ENU ↔ NED conversion and
+//!   the engage sequence (stream, mode, arm) as a pure state machine.
 
+pub mod engage;
+pub mod frames;
 pub mod guard;
 pub mod gust;
 pub mod navigation;

@@ -1,0 +1,372 @@
+//! The engage sequence with a real autopilot, as a pure state machine (the caller passes the
+//! time and what the autopilot said; it says what to send): wait for the autopilot's
+//! heartbeat, stream setpoints for a while (PX4 refuses OFFBOARD before), ask for the mode
+//! (PX4: OFFBOARD; ArduPilot: GUIDED), arm, and on ArduPilot take off. Each request waits for
+//! its COMMAND_ACK and for the state in a following heartbeat; a refusal is kept with the
+//! autopilot's reason and the request retried a bounded number of times, then the sequence
+//! fails with that reason. A vehicle found already in the mode and armed (a bridge restarted in
+//! flight) is engaged at once, never disarmed.
+
+/// The autopilot on the other end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Autopilot {
+    Px4,
+    ArduPilot,
+}
+
+/// A request the bridge makes of the autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Request {
+    /// PX4: MAV_CMD_DO_SET_MODE to OFFBOARD; ArduPilot: to GUIDED.
+    SetMode,
+    /// MAV_CMD_COMPONENT_ARM_DISARM, arm.
+    Arm,
+    /// MAV_CMD_NAV_TAKEOFF (ArduPilot only; PX4 offboard climbs on the setpoints).
+    Takeoff,
+}
+
+impl Request {
+    pub fn name(self) -> &'static str {
+        match self {
+            Request::SetMode => "set mode",
+            Request::Arm => "arm",
+            Request::Takeoff => "takeoff",
+        }
+    }
+}
+
+/// What the autopilot said.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A HEARTBEAT: whether it is in the mode the bridge flies in, and armed.
+    Heartbeat { in_mode: bool, armed: bool },
+    /// A COMMAND_ACK of `request`: accepted, or refused with the autopilot's reason.
+    Ack {
+        request: Request,
+        accepted: bool,
+        reason: String,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngageParams {
+    pub autopilot: Autopilot,
+    /// Setpoints streamed before the mode is asked for, s (PX4 wants more than 1 s).
+    pub stream_before_s: f64,
+    /// How long a request waits for its answer before it is sent again, s.
+    pub answer_timeout_s: f64,
+    /// Times a request is sent before the sequence gives up.
+    pub attempts: u32,
+    /// Silence after which the autopilot counts as lost, s.
+    pub heartbeat_timeout_s: f64,
+}
+
+impl EngageParams {
+    pub fn new(autopilot: Autopilot) -> Self {
+        EngageParams {
+            autopilot,
+            stream_before_s: 1.2,
+            answer_timeout_s: 1.0,
+            attempts: 3,
+            heartbeat_timeout_s: 1.5,
+        }
+    }
+
+    fn sequence(&self) -> &'static [Request] {
+        match self.autopilot {
+            Autopilot::Px4 => &[Request::SetMode, Request::Arm],
+            Autopilot::ArduPilot => &[Request::SetMode, Request::Arm, Request::Takeoff],
+        }
+    }
+}
+
+/// Where the sequence is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    WaitHeartbeat,
+    /// Streaming setpoints since `since`.
+    Streaming {
+        since: f64,
+    },
+    /// Step `step` of the sequence sent `attempt` times, last at `sent_at`.
+    Requesting {
+        step: usize,
+        attempt: u32,
+        sent_at: f64,
+        acked: bool,
+    },
+    Engaged,
+    Failed(String),
+}
+
+#[derive(Debug, Clone)]
+pub struct Engage {
+    params: EngageParams,
+    phase: Phase,
+    last_heartbeat: Option<f64>,
+    in_mode: bool,
+    armed: bool,
+    /// The autopilot's reason for the last refusal.
+    refused: Option<String>,
+}
+
+impl Engage {
+    pub fn new(params: EngageParams) -> Self {
+        Engage {
+            params,
+            phase: Phase::WaitHeartbeat,
+            last_heartbeat: None,
+            in_mode: false,
+            armed: false,
+            refused: None,
+        }
+    }
+
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    pub fn engaged(&self) -> bool {
+        self.phase == Phase::Engaged
+    }
+
+    /// Whether the autopilot was heard within the heartbeat timeout.
+    pub fn link_alive(&self, now: f64) -> bool {
+        self.last_heartbeat
+            .is_some_and(|t| now - t <= self.params.heartbeat_timeout_s)
+    }
+
+    /// Takes what the autopilot said at time `now` (s).
+    pub fn on_event(&mut self, e: &Event, now: f64) {
+        if matches!(self.phase, Phase::Failed(_)) {
+            return;
+        }
+        match e {
+            Event::Heartbeat { in_mode, armed } => {
+                self.last_heartbeat = Some(now);
+                (self.in_mode, self.armed) = (*in_mode, *armed);
+                self.on_state(now);
+            }
+            Event::Ack {
+                request,
+                accepted,
+                reason,
+            } => self.on_ack(*request, *accepted, reason),
+        }
+    }
+
+    fn on_state(&mut self, now: f64) {
+        let flying = self.in_mode && self.armed;
+        match self.phase.clone() {
+            // Already in the mode and armed (a restarted bridge): engaged, nothing to send.
+            Phase::WaitHeartbeat | Phase::Streaming { .. } if flying => self.phase = Phase::Engaged,
+            Phase::WaitHeartbeat => self.phase = Phase::Streaming { since: now },
+            Phase::Requesting { step, .. } if self.satisfied(step) => self.next(step + 1),
+            // The autopilot left the mode or disarmed: engage again.
+            Phase::Engaged if !flying => self.phase = Phase::Streaming { since: now },
+            _ => {}
+        }
+    }
+
+    /// Whether the state shows step `step` done (a takeoff shows only in its ACK).
+    fn satisfied(&self, step: usize) -> bool {
+        match self.params.sequence()[step] {
+            Request::SetMode => self.in_mode,
+            Request::Arm => self.in_mode && self.armed,
+            Request::Takeoff => matches!(self.phase, Phase::Requesting { acked: true, .. }),
+        }
+    }
+
+    fn on_ack(&mut self, request: Request, accepted: bool, reason: &str) {
+        let Phase::Requesting {
+            step,
+            attempt,
+            sent_at,
+            ..
+        } = self.phase
+        else {
+            return;
+        };
+        if self.params.sequence()[step] != request {
+            return;
+        }
+        if accepted {
+            self.phase = Phase::Requesting {
+                step,
+                attempt,
+                sent_at,
+                acked: true,
+            };
+            if request == Request::Takeoff {
+                self.next(step + 1);
+            }
+        } else {
+            self.refused = Some(reason.to_string());
+            // Sent again at the next poll.
+            self.phase = Phase::Requesting {
+                step,
+                attempt,
+                sent_at: f64::NEG_INFINITY,
+                acked: false,
+            };
+        }
+    }
+
+    fn next(&mut self, step: usize) {
+        self.refused = None;
+        self.phase = if step >= self.params.sequence().len() {
+            Phase::Engaged
+        } else {
+            Phase::Requesting {
+                step,
+                attempt: 0,
+                sent_at: f64::NEG_INFINITY,
+                acked: false,
+            }
+        };
+    }
+
+    /// What to send at time `now`, if anything; advances the streaming wait and the retries.
+    pub fn poll(&mut self, now: f64) -> Option<Request> {
+        match self.phase.clone() {
+            Phase::Streaming { since } if now - since >= self.params.stream_before_s => {
+                self.next(0);
+                self.poll(now)
+            }
+            Phase::Requesting {
+                step,
+                attempt,
+                sent_at,
+                acked,
+            } if now - sent_at >= self.params.answer_timeout_s => {
+                let request = self.params.sequence()[step];
+                if attempt >= self.params.attempts {
+                    let why = match &self.refused {
+                        Some(reason) => format!("refused: {reason}"),
+                        None if acked => "accepted, but the state never showed it".to_string(),
+                        None => "no answer".to_string(),
+                    };
+                    self.phase = Phase::Failed(format!(
+                        "autopilot: {} {why} ({attempt} attempts)",
+                        request.name()
+                    ));
+                    return None;
+                }
+                self.phase = Phase::Requesting {
+                    step,
+                    attempt: attempt + 1,
+                    sent_at: now,
+                    acked,
+                };
+                Some(request)
+            }
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn beat(in_mode: bool, armed: bool) -> Event {
+        Event::Heartbeat { in_mode, armed }
+    }
+
+    fn ack(request: Request, accepted: bool) -> Event {
+        Event::Ack {
+            request,
+            accepted,
+            reason: if accepted { "" } else { "denied: no setpoints" }.into(),
+        }
+    }
+
+    #[test]
+    fn px4_streams_then_switches_to_offboard_then_arms() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        assert_eq!(e.poll(0.0), None);
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.0), None, "streams for more than a second first");
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&ack(Request::SetMode, true), 1.35);
+        assert_eq!(e.poll(1.4), None, "waits for the mode in a heartbeat");
+        e.on_event(&beat(true, false), 1.5);
+        assert_eq!(e.poll(1.5), Some(Request::Arm));
+        e.on_event(&ack(Request::Arm, true), 1.55);
+        e.on_event(&beat(true, true), 1.6);
+        assert!(e.engaged());
+        assert_eq!(e.poll(5.0), None);
+    }
+
+    #[test]
+    fn ardupilot_also_takes_off() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::ArduPilot));
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(2.0), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 2.1);
+        assert_eq!(e.poll(2.1), Some(Request::Arm));
+        e.on_event(&beat(true, true), 2.2);
+        assert_eq!(e.poll(2.2), Some(Request::Takeoff));
+        e.on_event(&ack(Request::Takeoff, true), 2.3);
+        assert!(e.engaged());
+    }
+
+    #[test]
+    fn a_refusal_is_retried_then_fails_with_the_autopilots_reason() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        let mut sent = 0;
+        for k in 0..50 {
+            let t = 1.5 + k as f64 * 0.5;
+            if e.poll(t) == Some(Request::SetMode) {
+                sent += 1;
+                e.on_event(&ack(Request::SetMode, false), t + 0.01);
+            }
+        }
+        assert_eq!(sent, 3);
+        match e.phase() {
+            Phase::Failed(why) => {
+                assert!(
+                    why.contains("set mode refused: denied: no setpoints"),
+                    "{why}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn silence_is_retried_after_the_timeout_and_then_fails() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.2), Some(Request::SetMode));
+        assert_eq!(e.poll(1.7), None, "not before the answer timeout");
+        assert_eq!(e.poll(2.2), Some(Request::SetMode));
+        assert_eq!(e.poll(3.2), Some(Request::SetMode));
+        assert_eq!(e.poll(4.2), None);
+        assert!(matches!(e.phase(), Phase::Failed(why) if why.contains("no answer")));
+    }
+
+    #[test]
+    fn a_vehicle_already_flying_is_engaged_without_a_request() {
+        // A bridge restarted mid-flight: the autopilot is in offboard and armed.
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(true, true), 10.0);
+        assert!(e.engaged());
+        assert_eq!(
+            e.poll(11.0),
+            None,
+            "nothing sent: never a disarm, never a mode change"
+        );
+    }
+
+    #[test]
+    fn leaving_the_mode_starts_the_sequence_again_and_silence_is_a_lost_link() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(true, true), 0.0);
+        assert!(e.link_alive(1.0) && !e.link_alive(1.6));
+        e.on_event(&beat(false, true), 2.0);
+        assert_eq!(e.phase(), &Phase::Streaming { since: 2.0 });
+        assert_eq!(e.poll(3.3), Some(Request::SetMode));
+    }
+}
