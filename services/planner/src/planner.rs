@@ -105,11 +105,27 @@ pub struct PlanState {
     /// The altitude the path-planning behaviour flies at (the configured cruise altitude,
     /// unless the incremental planner is told otherwise: a search flies higher).
     pub cruise: f64,
-    pub behaviour: Behaviour,
+    mode: Mode,
     pub overflights: u32,
-    overfly: Option<Overfly>,
     progress: ProgressMonitor,
     scratch: Scratch,
+}
+
+/// Which behaviour a planning run is in, with what that behaviour carries: the overfly its
+/// obstacle and whether the vehicle is over it yet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    Ppb,
+    Oob(Overfly),
+}
+
+impl PlanState {
+    pub fn behaviour(&self) -> Behaviour {
+        match self.mode {
+            Mode::Ppb => Behaviour::Ppb,
+            Mode::Oob(_) => Behaviour::Oob,
+        }
+    }
 }
 
 /// What one step did.
@@ -229,9 +245,8 @@ impl Planner {
         Ok(PlanState {
             position: start,
             cruise: self.cruise(),
-            behaviour: Behaviour::Ppb,
+            mode: Mode::Ppb,
             overflights: 0,
-            overfly: None,
             progress: ProgressMonitor::new(
                 self.config.progress_window as usize,
                 self.step_len(),
@@ -259,8 +274,8 @@ impl Planner {
         let p = s.position;
         let to_goal = ((goal.x - p.x).powi(2) + (goal.y - p.y).powi(2)).sqrt();
         let at_goal_xy = to_goal <= self.config.goal_tolerance.0;
-        let next = match s.behaviour {
-            Behaviour::Ppb => {
+        let next = match s.mode {
+            Mode::Ppb => {
                 let on_goal_xy = to_goal <= 1e-9;
                 let snap = Point3::new(goal.x, goal.y, p.z);
                 if !on_goal_xy && to_goal <= self.step_len() && self.clear(&p, &snap) {
@@ -281,13 +296,13 @@ impl Planner {
                     search.next(&p, &goal2, &mut s.scratch)
                 }
             }
-            Behaviour::Oob => self.overfly_step(s, &goal2),
+            Mode::Oob(_) => self.overfly_step(s, &goal2),
         };
         let Some(q) = next else {
             if at_goal_xy && (p.z - goal.z).abs() <= ALT_EPS {
                 return Step::AtGoal;
             }
-            if s.behaviour == Behaviour::Ppb {
+            if s.mode == Mode::Ppb {
                 // Blocked on every side: that is the trap the overfly exists for.
                 self.enter_overfly(s);
                 return match self.overfly_step(s, &goal2) {
@@ -301,19 +316,17 @@ impl Planner {
             return Step::Stuck;
         };
         s.position = q;
-        match s.behaviour {
-            Behaviour::Ppb => {
+        match s.mode {
+            Mode::Ppb => {
                 s.progress.record(q, goal2);
                 if s.progress.trapped() && !at_goal_xy && self.blocked(&q, goal) {
                     self.enter_overfly(s);
                 }
             }
-            Behaviour::Oob => {
+            Mode::Oob(o) => {
                 let rules = self.rules(s.cruise);
-                let o = s.overfly.expect("OOB has an overfly");
                 if rules.passed(&o, &q, &goal2) && (q.z - s.cruise).abs() <= ALT_EPS {
-                    s.behaviour = Behaviour::Ppb;
-                    s.overfly = None;
+                    s.mode = Mode::Ppb;
                     s.progress.reset();
                 }
             }
@@ -331,8 +344,7 @@ impl Planner {
 
     fn enter_overfly(&self, s: &mut PlanState) {
         if let Some(o) = Overfly::nearest(&self.world, &s.position) {
-            s.behaviour = Behaviour::Oob;
-            s.overfly = Some(o);
+            s.mode = Mode::Oob(o);
             s.overflights += 1;
             s.progress.reset();
         }
@@ -351,7 +363,9 @@ impl Planner {
     fn overfly_step(&self, s: &mut PlanState, goal: &Point2<f64>) -> Option<Point3<f64>> {
         let rules = self.rules(s.cruise);
         let p = s.position;
-        let o = s.overfly.as_mut()?;
+        let Mode::Oob(o) = &mut s.mode else {
+            return None;
+        };
         let dx = goal.x - p.x;
         let dy = goal.y - p.y;
         let d = dx.hypot(dy);
@@ -399,11 +413,11 @@ impl Planner {
         }];
         let mut unreached = Some(Unreached::StepLimit(self.config.max_steps));
         for _ in 0..self.config.max_steps {
-            let behaviour = s.behaviour;
+            let behaviour = s.behaviour();
             match self.step(&mut s, &goal) {
                 Step::Moved => points.push(PathPoint {
                     position: s.position,
-                    behaviour: if s.behaviour == Behaviour::Oob {
+                    behaviour: if s.behaviour() == Behaviour::Oob {
                         Behaviour::Oob
                     } else {
                         behaviour
@@ -458,7 +472,9 @@ impl IncrementalPlanner {
     }
 
     pub fn behaviour(&self) -> Behaviour {
-        self.state.as_ref().map_or(Behaviour::Ppb, |s| s.behaviour)
+        self.state
+            .as_ref()
+            .map_or(Behaviour::Ppb, PlanState::behaviour)
     }
 
     pub fn overflights(&self) -> u32 {
@@ -513,7 +529,9 @@ impl IncrementalPlanner {
                 Step::Stuck => break,
             }
         }
-        let behaviour = committed.as_ref().map_or(state.behaviour, |c| c.behaviour);
+        let behaviour = committed
+            .as_ref()
+            .map_or(state.behaviour(), PlanState::behaviour);
         self.state = Some(committed.unwrap_or(state));
         Ok(Waypoints {
             behaviour,
