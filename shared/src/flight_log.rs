@@ -62,17 +62,17 @@ pub struct LogWriter<W: Write> {
 }
 
 impl<W: Write> LogWriter<W> {
-    pub fn new(mut out: W, header: &LogHeader) -> Result<Self, String> {
+    pub fn new(mut out: W, header: &LogHeader) -> Result<Self, LogError> {
         bincode::serde::encode_into_std_write(header, &mut out, config())
             .map_err(|e| encode_error(&e))?;
         Ok(LogWriter { out, records: 0 })
     }
 
-    pub fn record<T: Loggable>(&mut self, sample: &T) -> Result<(), String> {
+    pub fn record<T: Loggable>(&mut self, sample: &T) -> Result<(), LogError> {
         self.record_raw(T::TOPIC, bytes_of(sample))
     }
 
-    pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), String> {
+    pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), LogError> {
         let crc = checksum(topic as u8, bytes);
         bincode::serde::encode_into_std_write((topic as u8, bytes, crc), &mut self.out, config())
             .map_err(|e| encode_error(&e))?;
@@ -80,8 +80,8 @@ impl<W: Write> LogWriter<W> {
         Ok(())
     }
 
-    pub fn flush(&mut self) -> Result<(), String> {
-        self.out.flush().map_err(|e| e.to_string())
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.out.flush().map_err(|e| LogError::Write(e.to_string()))
     }
 }
 
@@ -95,13 +95,49 @@ pub struct LogContents {
     pub truncated: bool,
 }
 
-/// A write failure as a sentence: the I/O error's own ("No space left on device"), not
-/// bincode's debug form of it.
-fn encode_error(e: &bincode::error::EncodeError) -> String {
-    match e {
+/// What can go wrong with a flight log; each reads as a sentence.
+#[derive(Debug)]
+pub enum LogError {
+    /// Writing failed: the I/O error's own words ("No space left on device"), not bincode's
+    /// debug form of them.
+    Write(String),
+    /// The file could not be read.
+    Read(std::io::Error),
+    /// The file is not a flight log (its header does not decode, or its tag is another).
+    NotALog(String),
+    /// A log of another format version.
+    Version(u32),
+    /// Record `record`, at byte `at`, is damaged.
+    Corrupt {
+        record: usize,
+        at: usize,
+        why: String,
+    },
+}
+
+impl std::fmt::Display for LogError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LogError::Write(why) => f.write_str(why),
+            LogError::Read(e) => write!(f, "cannot read: {e}"),
+            LogError::NotALog(why) => write!(f, "not a flight log ({why})"),
+            LogError::Version(v) => {
+                write!(f, "flight log version {v} (this build reads {VERSION})")
+            }
+            LogError::Corrupt { record, at, why } => {
+                write!(f, "record {record} at byte {at}: {why}, the log is corrupt")
+            }
+        }
+    }
+}
+
+impl std::error::Error for LogError {}
+
+fn encode_error(e: &bincode::error::EncodeError) -> LogError {
+    LogError::Write(match e {
         bincode::error::EncodeError::Io { inner, .. } => inner.to_string(),
         other => other.to_string(),
-    }
+    })
 }
 
 /// CRC-32 of a record's topic code and bytes.
@@ -119,19 +155,16 @@ fn longest_record() -> usize {
 
 /// Reads a flight log up to its last whole record; a record whose checksum does not match,
 /// or that cannot be decoded before the file's end, is an error naming it.
-pub fn read(mut input: impl Read) -> Result<LogContents, String> {
+pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
     let mut bytes = Vec::new();
-    input.read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    input.read_to_end(&mut bytes).map_err(LogError::Read)?;
     let (header, mut pos): (LogHeader, usize) = bincode::serde::decode_from_slice(&bytes, config())
-        .map_err(|e| format!("not a flight log (header: {e})"))?;
+        .map_err(|e| LogError::NotALog(format!("header: {e}")))?;
     if header.magic != MAGIC {
-        return Err(format!("not a flight log (tag {:?})", header.magic));
+        return Err(LogError::NotALog(format!("tag {:?}", header.magic)));
     }
     if header.version != VERSION {
-        return Err(format!(
-            "flight log version {} (this build reads {VERSION})",
-            header.version
-        ));
+        return Err(LogError::Version(header.version));
     }
     let mut records = Vec::new();
     let mut truncated = false;
@@ -139,22 +172,23 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
         let index = records.len();
         match bincode::serde::decode_from_slice::<(u8, Vec<u8>, u32), _>(&bytes[pos..], config()) {
             Ok(((code, payload, crc), used)) => {
-                let topic = LogTopic::from_code(code).ok_or_else(|| {
-                    format!("record {index} at byte {pos}: unknown topic code {code} (corrupt)")
-                })?;
+                let corrupt = |why: String| LogError::Corrupt {
+                    record: index,
+                    at: pos,
+                    why,
+                };
+                let topic = LogTopic::from_code(code)
+                    .ok_or_else(|| corrupt(format!("unknown topic code {code}")))?;
                 if checksum(code, &payload) != crc {
-                    return Err(format!(
-                        "record {index} ({}) at byte {pos}: checksum mismatch, the log is corrupt",
-                        topic.name()
-                    ));
+                    return Err(corrupt(format!("{} checksum mismatch", topic.name())));
                 }
                 let record = Record::decode(topic, &payload).ok_or_else(|| {
-                    format!(
-                        "record {index} at byte {pos}: {} bytes for {}, expected {}",
+                    corrupt(format!(
+                        "{} bytes for {}, expected {}",
                         payload.len(),
                         topic.name(),
                         topic.size()
-                    )
+                    ))
                 })?;
                 records.push(record);
                 pos += used;
@@ -165,9 +199,11 @@ pub fn read(mut input: impl Read) -> Result<LogContents, String> {
                 break;
             }
             Err(e) => {
-                return Err(format!(
-                    "record {index} at byte {pos}: cannot be decoded ({e}), the log is corrupt"
-                ))
+                return Err(LogError::Corrupt {
+                    record: index,
+                    at: pos,
+                    why: format!("cannot be decoded ({e})"),
+                })
             }
         }
     }
@@ -233,7 +269,8 @@ mod tests {
             bad[pos] ^= 0x10;
             match read(&bad[..]) {
                 Err(e) => {
-                    assert!(e.contains("record"), "{e}");
+                    assert!(matches!(e, LogError::Corrupt { .. }), "{e}");
+                    assert!(e.to_string().contains("record"), "{e}");
                     found += 1;
                 }
                 // A flip in the last record's length can only cut the file's tail short.

@@ -15,7 +15,7 @@ use crate::stats::{mean, quantile};
 use clap::Args;
 use nalgebra::Point3;
 use oats_shared::config::MissionConfig;
-use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
+use oats_shared::flight_log::{LogError, LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{
@@ -335,7 +335,7 @@ fn fly(
         deadline: None,
     }];
     let exit = service.run(&inputs, Some(Duration::from_millis(20)), |_, event| {
-        let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
+        let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
         let before = rec.last_command_tick;
         readers.drain(
             |t| t != LogTopic::Heartbeat,
@@ -423,7 +423,7 @@ fn fly(
     let wall = watchdog.flying_s(Instant::now());
     // The last command can arrive before the other topics' last samples were read: record
     // whatever is still queued, so the log and the digest hold every sample.
-    let e = |x: String| Failure::runtime(format!("{}: {x}", log_path.display()));
+    let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
     readers.drain(|_| true, |r| rec.record(&r).map_err(e))?;
     control.publish(MissionControl {
         command: ControlCommand::Stop.code(),

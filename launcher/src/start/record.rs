@@ -3,7 +3,7 @@
 
 use nalgebra::Point3;
 use oats_shared::chain::ChainTimes;
-use oats_shared::flight_log::{LogHeader, LogTopic, LogWriter, Record};
+use oats_shared::flight_log::{LogError, LogHeader, LogTopic, LogWriter, Record};
 use oats_shared::wire::*;
 use oats_shared::world::World;
 use std::collections::{BTreeMap, HashSet};
@@ -102,8 +102,9 @@ impl Recorder {
         path: &std::path::Path,
         header: &LogHeader,
         world: World,
-    ) -> Result<Self, String> {
-        let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    ) -> Result<Self, LogError> {
+        let file = std::fs::File::create(path)
+            .map_err(|e| LogError::Write(format!("{}: {e}", path.display())))?;
         Ok(Recorder {
             log: LogWriter::new(BufWriter::new(file), header)?,
             world,
@@ -148,14 +149,14 @@ impl Recorder {
         self.log.records
     }
 
-    pub fn flush(&mut self) -> Result<(), String> {
+    pub fn flush(&mut self) -> Result<(), LogError> {
         self.unflushed = 0;
         self.log.flush()
     }
 
     /// Logs a sample and takes it into the summary's figures (the first of its topic and
     /// tick only: repeats after a restart are logged but counted once).
-    pub fn record(&mut self, r: &Record) -> Result<(), String> {
+    pub fn record(&mut self, r: &Record) -> Result<(), LogError> {
         let topic = r.topic();
         self.log.record_raw(topic, r.bytes())?;
         self.unflushed += 1;
