@@ -8,13 +8,15 @@
 //!   measured velocity);
 //! - [`gust`]: the gust the AFCS does not fly out, observed so the bridge can;
 //! - [`guard`]: the last-line check that no command's next seconds enter the safety margin;
-//! - [`frames`], [`engage`]: for a real autopilot over MAVLink, the ENU ↔ NED conversion and
+//! - [`frames`], [`engage`], [`mavlink_codec`]: for a real autopilot over MAVLink, the ENU ↔ NED
+//!   conversion, the messages as bytes, and
 //!   the engage sequence (stream, mode, arm) as a pure state machine.
 
 pub mod engage;
 pub mod frames;
 pub mod guard;
 pub mod gust;
+pub mod mavlink_codec;
 pub mod navigation;
 
 use nalgebra::{Point3, Vector3};

@@ -1,0 +1,442 @@
+//! The MAVLink 2 messages the bridge exchanges with an autopilot (the `mavlink` crate, common
+//! dialect), as bytes in and out: no socket here. Outbound: HEARTBEAT as an onboard
+//! controller, SET_POSITION_TARGET_LOCAL_NED (position + velocity + yaw, the frame converted
+//! in [`crate::frames`]), the engage commands. Inbound: the autopilot's HEARTBEAT (mode and
+//! armed state), COMMAND_ACK, LOCAL_POSITION_NED and ATTITUDE, in the mesh's ENU frame;
+//! anything else is ignored, and a datagram that holds no valid frame is counted malformed.
+
+use crate::engage::{Autopilot, Event, Request};
+use crate::frames::{enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu, yaw_rate_swap};
+use mavlink::dialects::common::{
+    MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavState, MavType,
+    PositionTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
+use mavlink::{MavHeader, MavlinkVersion};
+use nalgebra::Vector3;
+
+/// MAV_COMP_ID_ONBOARD_COMPUTER.
+pub const ONBOARD_COMPUTER: u8 = 191;
+/// PX4's custom main mode OFFBOARD (in bits 16..24 of `custom_mode`).
+const PX4_MAIN_MODE_OFFBOARD: u32 = 6;
+/// ArduCopter's custom mode GUIDED.
+const ARDUCOPTER_GUIDED: u32 = 4;
+
+/// Who is speaking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ids {
+    pub system: u8,
+    pub component: u8,
+}
+
+/// The encoder of the bridge's side: it numbers the frames.
+#[derive(Debug, Clone)]
+pub struct Outbound {
+    pub ids: Ids,
+    /// The autopilot addressed (its system and component).
+    pub target: Ids,
+    pub autopilot: Autopilot,
+    sequence: u8,
+}
+
+impl Outbound {
+    pub fn new(ids: Ids, target: Ids, autopilot: Autopilot) -> Self {
+        Outbound {
+            ids,
+            target,
+            autopilot,
+            sequence: 0,
+        }
+    }
+
+    fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
+        let header = MavHeader {
+            system_id: self.ids.system as u32,
+            component_id: self.ids.component,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        let mut out = Vec::with_capacity(64);
+        mavlink::write_v2_msg(&mut out, header, msg).expect("writing to a Vec cannot fail");
+        out
+    }
+
+    /// HEARTBEAT of an onboard controller.
+    pub fn heartbeat(&mut self) -> Vec<u8> {
+        self.frame(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }))
+    }
+
+    /// SET_POSITION_TARGET_LOCAL_NED: go to `position` (ENU, m) with `velocity` (ENU, m/s),
+    /// facing `yaw` (ENU, rad); accelerations and yaw rate ignored.
+    pub fn setpoint(
+        &mut self,
+        time_boot_ms: u32,
+        position: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        yaw: f64,
+    ) -> Vec<u8> {
+        let (p, v) = (enu_to_ned(position), enu_to_ned(velocity));
+        let target = self.target;
+        self.frame(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            SET_POSITION_TARGET_LOCAL_NED_DATA {
+                time_boot_ms,
+                x: p.x as f32,
+                y: p.y as f32,
+                z: p.z as f32,
+                vx: v.x as f32,
+                vy: v.y as f32,
+                vz: v.z as f32,
+                yaw: yaw_enu_to_ned(yaw) as f32,
+                type_mask: SETPOINT_TYPE_MASK,
+                target_system: target.system,
+                target_component: target.component,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            },
+        ))
+    }
+
+    /// The COMMAND_LONG of an engage request (`takeoff_m`: the altitude of a takeoff).
+    pub fn command(&mut self, request: Request, attempt: u32, takeoff_m: f64) -> Vec<u8> {
+        let mode = match self.autopilot {
+            Autopilot::Px4 => PX4_MAIN_MODE_OFFBOARD,
+            Autopilot::ArduPilot => ARDUCOPTER_GUIDED,
+        };
+        let (command, params) = match request {
+            Request::SetMode => (
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [
+                    MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32,
+                    mode as f32,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                ],
+            ),
+            Request::Arm => (
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ),
+            Request::Takeoff => (
+                MavCmd::MAV_CMD_NAV_TAKEOFF,
+                [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, takeoff_m as f32],
+            ),
+        };
+        let target = self.target;
+        self.frame(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command,
+            target_system: target.system,
+            target_component: target.component,
+            // Each retry says it is one (MAVLink's confirmation counter).
+            confirmation: attempt.saturating_sub(1).min(255) as u8,
+        }))
+    }
+}
+
+/// Position, velocity and yaw used; accelerations and yaw rate ignored.
+pub const SETPOINT_TYPE_MASK: PositionTargetTypemask = PositionTargetTypemask::from_bits_truncate(
+    PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE.bits(),
+);
+
+/// What one inbound frame says, in the mesh's terms.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inbound {
+    /// For the engage sequence.
+    Engage(Event),
+    /// LOCAL_POSITION_NED: position (m) and velocity (m/s), ENU.
+    Position {
+        position: Vector3<f64>,
+        velocity: Vector3<f64>,
+    },
+    /// ATTITUDE: roll, pitch, yaw (rad) and yaw rate (rad/s), ENU.
+    Attitude { rpy: Vector3<f64>, yaw_rate: f64 },
+    /// A message the bridge has no use for.
+    Ignored,
+}
+
+/// Why a datagram was not taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejected {
+    /// No valid MAVLink 2 frame in it (bad CRC, cut short, unknown id, garbage).
+    Malformed,
+    /// A valid frame from another system than the autopilot's.
+    Foreign,
+}
+
+/// The frames of one datagram from `autopilot` (its system id when known: frames of others
+/// are rejected as foreign).
+pub fn decode(
+    datagram: &[u8],
+    autopilot: Autopilot,
+    system: Option<u8>,
+) -> Vec<Result<(Ids, Inbound), Rejected>> {
+    let mut reader = mavlink::MavlinkReader::new(datagram);
+    let mut out = Vec::new();
+    loop {
+        match reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+            Ok((h, msg)) => {
+                let from = Ids {
+                    system: h.system_id.min(255) as u8,
+                    component: h.component_id,
+                };
+                if system.is_some_and(|s| s as u32 != h.system_id) {
+                    out.push(Err(Rejected::Foreign));
+                } else {
+                    out.push(Ok((from, inbound(&msg, autopilot))));
+                }
+            }
+            // The datagram is used up: whatever did not make a frame is malformed.
+            Err(_) => {
+                if out.is_empty() {
+                    out.push(Err(Rejected::Malformed));
+                }
+                return out;
+            }
+        }
+    }
+}
+
+fn inbound(msg: &MavMessage, autopilot: Autopilot) -> Inbound {
+    match msg {
+        MavMessage::HEARTBEAT(h) if h.mavtype != MavType::MAV_TYPE_GCS => {
+            let custom = h
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED);
+            let in_mode = custom
+                && match autopilot {
+                    Autopilot::Px4 => (h.custom_mode >> 16) & 0xff == PX4_MAIN_MODE_OFFBOARD,
+                    Autopilot::ArduPilot => h.custom_mode == ARDUCOPTER_GUIDED,
+                };
+            let armed = h
+                .base_mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+            Inbound::Engage(Event::Heartbeat { in_mode, armed })
+        }
+        MavMessage::COMMAND_ACK(a) => {
+            let request = match a.command {
+                MavCmd::MAV_CMD_DO_SET_MODE => Request::SetMode,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => Request::Arm,
+                MavCmd::MAV_CMD_NAV_TAKEOFF => Request::Takeoff,
+                _ => return Inbound::Ignored,
+            };
+            let accepted = a.result == MavResult::MAV_RESULT_ACCEPTED;
+            Inbound::Engage(Event::Ack {
+                request,
+                accepted,
+                reason: format!("{:?}", a.result),
+            })
+        }
+        MavMessage::LOCAL_POSITION_NED(p) => Inbound::Position {
+            position: ned_to_enu(&Vector3::new(p.x as f64, p.y as f64, p.z as f64)),
+            velocity: ned_to_enu(&Vector3::new(p.vx as f64, p.vy as f64, p.vz as f64)),
+        },
+        MavMessage::ATTITUDE(a) => Inbound::Attitude {
+            // Roll about north and pitch about east in NED are pitch and roll in ENU's
+            // body convention only for a level vehicle; the mesh uses the yaw alone.
+            rpy: Vector3::new(a.roll as f64, a.pitch as f64, yaw_ned_to_enu(a.yaw as f64)),
+            yaw_rate: yaw_rate_swap(a.yawspeed as f64),
+        },
+        _ => Inbound::Ignored,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{ATTITUDE_DATA, COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA};
+
+    const US: Ids = Ids {
+        system: 1,
+        component: ONBOARD_COMPUTER,
+    };
+    const PX4: Ids = Ids {
+        system: 1,
+        component: 1,
+    };
+
+    fn from_autopilot(msg: &MavMessage, system: u8) -> Vec<u8> {
+        let mut out = Vec::new();
+        let header = MavHeader {
+            system_id: system as u32,
+            component_id: 1,
+            sequence: 7,
+        };
+        mavlink::write_v2_msg(&mut out, header, msg).unwrap();
+        out
+    }
+
+    fn read_back(bytes: &[u8]) -> (MavHeader, MavMessage) {
+        mavlink::MavlinkReader::new(bytes)
+            .read_message::<MavMessage>(MavlinkVersion::V2)
+            .unwrap()
+    }
+
+    #[test]
+    fn a_setpoint_goes_out_in_ned_with_position_velocity_and_yaw() {
+        let mut out = Outbound::new(US, PX4, Autopilot::Px4);
+        let bytes = out.setpoint(
+            1234,
+            &Vector3::new(3.0, 4.0, 10.0),
+            &Vector3::new(1.0, 0.0, 0.5),
+            0.0,
+        );
+        let (h, msg) = read_back(&bytes);
+        assert_eq!((h.system_id, h.component_id), (1, ONBOARD_COMPUTER));
+        let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = msg else {
+            panic!("{msg:?}")
+        };
+        assert_eq!((s.x, s.y, s.z), (4.0, 3.0, -10.0));
+        assert_eq!((s.vx, s.vy, s.vz), (0.0, 1.0, -0.5));
+        assert!(
+            (s.yaw - std::f32::consts::FRAC_PI_2).abs() < 1e-6,
+            "east is heading 90°"
+        );
+        assert_eq!(s.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED);
+        assert_eq!(s.type_mask, SETPOINT_TYPE_MASK);
+        assert!(!s
+            .type_mask
+            .contains(PositionTargetTypemask::POSITION_TARGET_TYPEMASK_X_IGNORE));
+        assert_eq!((s.target_system, s.target_component), (1, 1));
+        // Frames are numbered.
+        let (h2, _) = read_back(&out.heartbeat());
+        assert_eq!(h2.sequence, h.sequence.wrapping_add(1));
+    }
+
+    #[test]
+    fn the_engage_commands_ask_px4_for_offboard_and_to_arm() {
+        let mut out = Outbound::new(US, PX4, Autopilot::Px4);
+        let MavMessage::COMMAND_LONG(c) = read_back(&out.command(Request::SetMode, 1, 0.0)).1
+        else {
+            panic!()
+        };
+        assert_eq!(c.command, MavCmd::MAV_CMD_DO_SET_MODE);
+        assert_eq!((c.param1, c.param2, c.confirmation), (1.0, 6.0, 0));
+        let MavMessage::COMMAND_LONG(c) = read_back(&out.command(Request::Arm, 2, 0.0)).1 else {
+            panic!()
+        };
+        assert_eq!(
+            (c.command, c.param1, c.confirmation),
+            (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 1)
+        );
+    }
+
+    #[test]
+    fn the_autopilots_words_come_in_as_engage_events_and_enu_state() {
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: PX4_MAIN_MODE_OFFBOARD << 16,
+            mavtype: MavType::MAV_TYPE_HELICOPTER,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        let got = decode(&from_autopilot(&hb, 1), Autopilot::Px4, Some(1));
+        assert_eq!(
+            got,
+            [Ok((
+                PX4,
+                Inbound::Engage(Event::Heartbeat {
+                    in_mode: true,
+                    armed: true
+                })
+            ))]
+        );
+        let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            result: MavResult::MAV_RESULT_DENIED,
+        });
+        let got = decode(&from_autopilot(&ack, 1), Autopilot::Px4, Some(1));
+        assert!(matches!(
+            &got[0],
+            Ok((_, Inbound::Engage(Event::Ack { request: Request::SetMode, accepted: false, reason }))) if reason.contains("DENIED")
+        ));
+        let pos = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: 4.0,
+            y: 3.0,
+            z: -10.0,
+            vx: 1.0,
+            ..Default::default()
+        });
+        let got = decode(&from_autopilot(&pos, 1), Autopilot::Px4, Some(1));
+        assert_eq!(
+            got,
+            [Ok((
+                PX4,
+                Inbound::Position {
+                    position: Vector3::new(3.0, 4.0, 10.0),
+                    velocity: Vector3::new(0.0, 1.0, 0.0),
+                }
+            ))]
+        );
+        let att = MavMessage::ATTITUDE(ATTITUDE_DATA {
+            yaw: 0.0,
+            yawspeed: 0.5,
+            ..Default::default()
+        });
+        let Ok((_, Inbound::Attitude { rpy, yaw_rate })) =
+            &decode(&from_autopilot(&att, 1), Autopilot::Px4, Some(1))[0]
+        else {
+            panic!()
+        };
+        assert!(
+            (rpy.z - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+            "heading north is ENU yaw 90°"
+        );
+        assert_eq!(*yaw_rate, -0.5);
+    }
+
+    #[test]
+    fn garbage_bad_crcs_and_other_systems_are_rejected_not_fatal() {
+        assert_eq!(
+            decode(b"", Autopilot::Px4, None),
+            [Err(Rejected::Malformed)]
+        );
+        assert_eq!(
+            decode(&[0xfd; 40], Autopilot::Px4, None),
+            [Err(Rejected::Malformed)]
+        );
+        let mut out = Outbound::new(PX4, US, Autopilot::Px4);
+        let mut bytes = out.heartbeat();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 0xff;
+        assert_eq!(
+            decode(&bytes, Autopilot::Px4, None),
+            [Err(Rejected::Malformed)]
+        );
+        let other = out.heartbeat();
+        assert_eq!(
+            decode(&other, Autopilot::Px4, Some(42)),
+            [Err(Rejected::Foreign)]
+        );
+        // Every byte string decodes to something, never a panic.
+        let mut x: u32 = 12345;
+        for len in 0..300 {
+            let junk: Vec<u8> = (0..len)
+                .map(|_| {
+                    x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                    (x >> 16) as u8
+                })
+                .collect();
+            let _ = decode(&junk, Autopilot::ArduPilot, Some(1));
+        }
+    }
+}
