@@ -20,7 +20,7 @@ use oats_shared::wire::{
 const GUARD_HORIZON_S: f64 = 8.0;
 
 /// The bridge's state in flight: its navigation filter and gust observer.
-struct Bridge {
+pub struct Bridge {
     params: BridgeParams,
     guard: Option<GuardParams>,
     response: oats_plant::PlantParams,
@@ -31,7 +31,7 @@ struct Bridge {
 }
 
 impl Bridge {
-    fn new(m: &oats_shared::config::MissionConfig) -> Self {
+    pub fn new(m: &oats_shared::config::MissionConfig) -> Self {
         let response = plant::params(&m.plant);
         let dt = m.timing.dt_s.0;
         let lockstep = m.timing.speed.0 == 0.0;
@@ -62,7 +62,7 @@ impl Bridge {
     }
 
     /// The command of setpoint `sp`'s tick, flown from the state `s`.
-    fn command(&mut self, s: &VehicleState, sp: &PlannerSetpoint) -> AfcsCommand {
+    pub fn command(&mut self, s: &VehicleState, sp: &PlannerSetpoint) -> AfcsCommand {
         let ground_velocity = Vector3::from(s.gps_velocity);
         let here = self.nav.update(
             s.header.tick,
@@ -117,6 +117,10 @@ impl Step for Bridge {
 }
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
+    if ctx.mission.afcs.link == oats_shared::config::AfcsLink::Mavlink {
+        let bridge = Bridge::new(&ctx.mission);
+        return super::afcs_mavlink::run(ctx, bridge);
+    }
     let bridge = Bridge::new(&ctx.mission);
     let inputs = Keyed::<VehicleStateTopic, PlannerSetpointTopic>::open(&ctx.mesh)?;
     let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;

@@ -12,6 +12,7 @@
 //! result, to the digest.
 
 mod afcs;
+mod afcs_mavlink;
 mod driver;
 pub mod fault;
 pub use plant::RECORDER_WINDOW;

@@ -39,9 +39,10 @@ pub struct StartArgs {
     /// Mission file (TOML); the embedded default mission when omitted
     mission: Option<PathBuf>,
     /// `max`: lockstep, as fast as the chain allows (deterministic); N: real time × N, the
-    /// plant stepping on the wall clock with the latest command
-    #[arg(long, default_value = "max")]
-    speed: String,
+    /// plant stepping on the wall clock with the latest command (default: the mission's
+    /// `timing.speed`, lockstep unless it says otherwise)
+    #[arg(long)]
+    speed: Option<String>,
     /// Override the mission's seed
     #[arg(long)]
     seed: Option<u64>,
@@ -94,17 +95,24 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
         }
         m.mission.duration_s.0 = d;
     }
-    m.timing.speed.0 = match a.speed.as_str() {
-        "max" => 0.0,
-        n => match n.parse::<f64>() {
-            Ok(v) if (0.01..=1_000.0).contains(&v) => v,
-            _ => {
-                return Err(Failure::usage(format!(
-                    "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
-                )))
-            }
-        },
-    };
+    if let Some(speed) = &a.speed {
+        m.timing.speed.0 = match speed.as_str() {
+            "max" => 0.0,
+            n => match n.parse::<f64>() {
+                Ok(v) if (0.01..=1_000.0).contains(&v) => v,
+                _ => {
+                    return Err(Failure::usage(format!(
+                        "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
+                    )))
+                }
+            },
+        };
+        if m.afcs.link == oats_shared::config::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
+            return Err(Failure::usage(format!(
+                "--speed {speed}: the mission flies a real autopilot (afcs.link = \"mavlink\"), in real time only"
+            )));
+        }
+    }
     Ok(m)
 }
 
@@ -261,11 +269,17 @@ const RECORDED_EVERY: u64 = 50;
 /// Starts every service of the mission under `sup`.
 fn spawn_services(
     sup: &mut Supervisor,
+    m: &MissionConfig,
     id: &MeshId,
     mission_file: &Path,
     run_dir: &Path,
 ) -> Result<(), Failure> {
+    // Over MAVLink the vehicle is real: the AFCS bridge publishes its state, no plant runs.
+    let real_vehicle = m.afcs.link == oats_shared::config::AfcsLink::Mavlink;
     for (name, _) in SERVICES {
+        if real_vehicle && name == "plant" {
+            continue;
+        }
         let args = vec![
             "service".to_string(),
             name.to_string(),
@@ -313,7 +327,7 @@ fn fly(
         Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
 
     let mut sup = Supervisor::new(m.launcher);
-    spawn_services(&mut sup, id, mission_file, run_dir)?;
+    spawn_services(&mut sup, m, id, mission_file, run_dir)?;
     let mut watchdog = Watchdog::new(Instant::now());
     let mut failure: Option<String> = None;
     let mut completed = false;

@@ -226,6 +226,29 @@ impl Engage {
         };
     }
 
+    /// How long a request waits before it is sent again: for its ACK, or, once acknowledged,
+    /// for a heartbeat to show its effect (heartbeats come only once a second).
+    fn answer_timeout(&self, acked: bool) -> f64 {
+        if acked {
+            self.params.heartbeat_timeout_s
+        } else {
+            self.params.answer_timeout_s
+        }
+    }
+
+    /// What the sequence is doing, in words.
+    pub fn describe(&self) -> String {
+        match &self.phase {
+            Phase::WaitHeartbeat => "waiting for the autopilot's heartbeat".into(),
+            Phase::Streaming { .. } => "streaming setpoints".into(),
+            Phase::Requesting { step, .. } => {
+                format!("asking to {}", self.params.sequence()[*step].name())
+            }
+            Phase::Engaged => "engaged".into(),
+            Phase::Failed(why) => format!("failed: {why}"),
+        }
+    }
+
     /// What to send at time `now`, if anything; advances the streaming wait and the retries.
     pub fn poll(&mut self, now: f64) -> Option<Request> {
         match self.phase.clone() {
@@ -238,7 +261,7 @@ impl Engage {
                 attempt,
                 sent_at,
                 acked,
-            } if now - sent_at >= self.params.answer_timeout_s => {
+            } if now - sent_at >= self.answer_timeout(acked) => {
                 let request = self.params.sequence()[step];
                 if attempt >= self.params.attempts {
                     let why = match &self.refused {
@@ -290,10 +313,16 @@ mod tests {
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&ack(Request::SetMode, true), 1.35);
         assert_eq!(e.poll(1.4), None, "waits for the mode in a heartbeat");
-        e.on_event(&beat(true, false), 1.5);
-        assert_eq!(e.poll(1.5), Some(Request::Arm));
-        e.on_event(&ack(Request::Arm, true), 1.55);
-        e.on_event(&beat(true, true), 1.6);
+        assert_eq!(
+            e.poll(2.4),
+            None,
+            "an acknowledged request waits a heartbeat period longer"
+        );
+        assert_eq!(e.describe(), "asking to set mode");
+        e.on_event(&beat(true, false), 2.5);
+        assert_eq!(e.poll(2.5), Some(Request::Arm));
+        e.on_event(&ack(Request::Arm, true), 2.55);
+        e.on_event(&beat(true, true), 2.6);
         assert!(e.engaged());
         assert_eq!(e.poll(5.0), None);
     }

@@ -404,6 +404,17 @@ pub struct AfcsConfig {
     /// (navigation error, the gusts to come), metres. Unset: 1.25 × what the plant's GPS noise
     /// and gusts need (see [`flyable`]); the planner keeps twice it beyond the margin.
     pub guard_buffer_m: Option<NonNegative>,
+    /// What the bridge flies: `sim` (the simulated plant) or `mavlink` (a real autopilot;
+    /// real time only, and no plant process is started).
+    pub link: AfcsLink,
+    /// With `link = "mavlink"`: where the bridge listens, `udpin:IP:PORT` (the companion
+    /// computer's port the autopilot sends to; the bridge answers whoever sends heartbeats).
+    pub address: UdpIn,
+    /// With `link = "mavlink"`: `px4` (OFFBOARD) or `ardupilot` (GUIDED, then takeoff).
+    pub autopilot: AutopilotKind,
+    /// Our MAVLink ids: system, and component (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
+    pub system_id: u8,
+    pub component_id: u8,
 }
 
 impl Default for AfcsConfig {
@@ -413,7 +424,55 @@ impl Default for AfcsConfig {
             stale_after_s: Positive(0.5),
             guard: true,
             guard_buffer_m: None,
+            link: AfcsLink::Sim,
+            address: UdpIn(std::net::SocketAddrV4::new(
+                std::net::Ipv4Addr::LOCALHOST,
+                14540,
+            )),
+            autopilot: AutopilotKind::Px4,
+            system_id: 1,
+            component_id: 191,
         }
+    }
+}
+
+/// What the AFCS bridge drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AfcsLink {
+    Sim,
+    Mavlink,
+}
+
+/// The autopilot on a MAVLink link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AutopilotKind {
+    Px4,
+    Ardupilot,
+}
+
+/// A UDP address to listen on, written `udpin:IP:PORT` as MAVLink tools write it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UdpIn(pub std::net::SocketAddrV4);
+
+impl Serialize for UdpIn {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("udpin:{}", self.0))
+    }
+}
+
+impl<'de> Deserialize<'de> for UdpIn {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        text.strip_prefix("udpin:")
+            .and_then(|a| a.parse().ok())
+            .map(UdpIn)
+            .ok_or_else(|| {
+                serde::de::Error::custom(format!(
+                    "expected udpin:IP:PORT (e.g. udpin:127.0.0.1:14540), got {text:?}"
+                ))
+            })
     }
 }
 

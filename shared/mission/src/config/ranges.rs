@@ -24,6 +24,15 @@ fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'sta
 /// The first value out of its range: (field, why).
 pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     check_name(&m.mission.name)?;
+    if m.afcs.link == super::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
+        return Err((
+            "afcs.link",
+            format!(
+                "\"mavlink\" flies a real autopilot in real time: timing.speed must be 1, not {} (lockstep and faster-than-real-time runs need the simulated plant)",
+                m.timing.speed.0
+            ),
+        ));
+    }
     within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
     within(
         "timing.input_deadline_s",

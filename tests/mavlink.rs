@@ -1,0 +1,155 @@
+//! The AFCS bridge flying an autopilot over MAVLink 2, real UDP on 127.0.0.1: the autopilot is
+//! a PX4-like peer written with pymavlink (`tests/peers/px4_peer.py`, pinned in
+//! `tests/peers/requirements.txt`), which checks every frame the bridge sends.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("mavlink-test", name)
+}
+
+/// A UDP port free now on 127.0.0.1 (each test its own, so parallel tests never collide).
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The default mission in real time, its AFCS bridge on MAVLink at `port`.
+fn mavlink_mission(name: &str, port: u16) -> PathBuf {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
+    )
+    .unwrap();
+    assert!(text.contains("[timing]\n") && text.contains("[afcs]\n"));
+    let text = text
+        .replace("[timing]\n", "[timing]\nspeed = 1.0\n")
+        .replace(
+            "[afcs]\n",
+            &format!("[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\n"),
+        );
+    let path = scratch(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The peer, killed by PID if the test ends before it does.
+struct Peer(Option<Child>);
+
+impl Peer {
+    fn start(port: u16) -> Peer {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/px4_peer.py");
+        let child = Command::new(common::python::python())
+            .arg(script)
+            .args([
+                "--port",
+                &port.to_string(),
+                "--start",
+                "0,-6,10",
+                "--duration",
+                "120",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        Peer(Some(child))
+    }
+
+    fn verdict(mut self) -> serde_json::Value {
+        let out = self.0.take().unwrap().wait_with_output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "peer: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_str(stdout.lines().last().unwrap_or(""))
+            .unwrap_or_else(|e| panic!("{e}: {stdout}"))
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn a_track_mission_flies_a_px4_like_autopilot_over_mavlink() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4.toml", port);
+    let peer = Peer::start(port);
+    let dir = scratch("px4-run");
+    let out = common::oats()
+        .args(["start", "--quiet", "--duration", "20", "--out"])
+        .arg(&dir)
+        .arg(&mission)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let verdict = peer.verdict();
+    assert_eq!(out.status.code(), Some(0), "{stderr}\npeer: {verdict}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(s["ticks"], 400);
+    assert_eq!(
+        s["restarts"].get("plant"),
+        None,
+        "no plant over MAVLink: {}",
+        s["restarts"]
+    );
+    // What the autopilot saw.
+    assert_eq!(verdict["bad_frames"], 0, "{verdict}");
+    assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+    assert!(verdict["armed"].as_bool().unwrap(), "{verdict}");
+    let engaged = verdict["engaged_after_s"]
+        .as_f64()
+        .expect("engaged in offboard");
+    assert!(engaged < 10.0, "{verdict}");
+    let p50 = verdict["setpoint_interval_ms"]["p50"].as_f64().unwrap();
+    assert!(
+        p50 <= 100.0,
+        "setpoints at {p50} ms, below 10 Hz: {verdict}"
+    );
+    assert!(stderr.contains("autopilot: engaged"), "{stderr}");
+}
+
+#[test]
+fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/px4-offboard.toml");
+    let (code, _, stderr) = common::run(&["config", &shipped.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, _, stderr) = common::run(&["start", &shipped.to_string_lossy(), "--speed", "max"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("real time only"), "{stderr}");
+    let file = scratch("lockstep.toml");
+    let text = std::fs::read_to_string(&shipped)
+        .unwrap()
+        .replace("speed = 1.0", "speed = 0.0");
+    std::fs::write(&file, text).unwrap();
+    let (code, _, stderr) = common::run(&["config", &file.to_string_lossy()]);
+    assert_eq!(code, Some(2));
+    assert!(
+        stderr.contains("afcs.link") && stderr.contains("lockstep.toml:"),
+        "{stderr}"
+    );
+    let bad = scratch("bad-address.toml");
+    let text = std::fs::read_to_string(&shipped)
+        .unwrap()
+        .replace("udpin:127.0.0.1:14540", "tcp:somewhere");
+    std::fs::write(&bad, text).unwrap();
+    let (code, _, stderr) = common::run(&["config", &bad.to_string_lossy()]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("udpin:IP:PORT"), "{stderr}");
+}
