@@ -153,3 +153,60 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
     assert_eq!(code, Some(2));
     assert!(stderr.contains("udpin:IP:PORT"), "{stderr}");
 }
+
+/// The PID of the launcher's child running `oats service <name>`.
+fn service_pid(launcher: u32, name: &str) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+        let ppid: u32 = stat[stat.rfind(')')? + 2..]
+            .split(' ')
+            .nth(1)?
+            .parse()
+            .ok()?;
+        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        let is = args
+            .windows(2)
+            .any(|w| w[0] == b"service" && w[1] == name.as_bytes());
+        (ppid == launcher && is).then_some(pid)
+    })
+}
+
+#[test]
+fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-kill.toml", port);
+    let peer = Peer::start(port);
+    let dir = scratch("px4-kill-run");
+    let mut launcher = common::oats()
+        .args(["start", "--quiet", "--duration", "20", "--out"])
+        .arg(&dir)
+        .arg(&mission)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let pid = service_pid(launcher.id(), "afcs-bridge").expect("the bridge runs");
+    // SAFETY: the PID of a process our child (the launcher) started and still runs.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let status = launcher.wait().unwrap();
+    let mut stderr = String::new();
+    use std::io::Read;
+    launcher
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    let verdict = peer.verdict();
+    assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(s["restarts"]["afcs-bridge"], 1, "{}", s["restarts"]);
+    assert!(stderr.contains("resuming the mission's clock"), "{stderr}");
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+    assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+}

@@ -72,6 +72,17 @@ pub fn run(ctx: Context, mut bridge: Bridge) -> Result<(), Failure> {
     let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
     let t0 = Instant::now();
+    // The mission's tick clock outlives this process: a restarted bridge goes on at the tick
+    // the wall clock has reached, instead of starting again at 0.
+    let clock_path = super::restart_file(&ctx, "afcs-bridge.clock")?;
+    let mut origin_ns: Option<u64> = std::fs::read(&clock_path)
+        .ok()
+        .and_then(|b| Some(u64::from_le_bytes(b.get(..8)?.try_into().ok()?)));
+    let resumed = origin_ns.is_some();
+    if resumed {
+        eprintln!("afcs-bridge: resuming the mission's clock");
+    }
+    let mut k_known = !resumed;
     let mut link = Link {
         socket,
         peer: None,
@@ -155,7 +166,22 @@ pub fn run(ctx: Context, mut bridge: Bridge) -> Result<(), Failure> {
             link.send(&out.command(request, attempt, m.planner.cruise_altitude.0));
         }
         // A tick: the vehicle's state on the mesh, and the stream the autopilot needs.
-        let due = (now / dt).floor() as u64;
+        let now_ns = monotonic_ns();
+        let origin = match origin_ns {
+            Some(o) => o,
+            None if running => {
+                std::fs::write(&clock_path, now_ns.to_le_bytes())
+                    .map_err(|e| Failure::runtime(format!("{}: {e}", clock_path.display())))?;
+                origin_ns = Some(now_ns);
+                now_ns
+            }
+            None => return Ok(Flow::Continue),
+        };
+        let due = ((now_ns.saturating_sub(origin)) as f64 * 1e-9 / dt).floor() as u64;
+        if !k_known {
+            k = due;
+            k_known = true;
+        }
         if running && k < total && k <= due {
             let s = vehicle_state(k, dt, position, &reported);
             states.publish(s)?;
