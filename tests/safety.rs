@@ -243,6 +243,12 @@ fn every_mission_in_configs_meets_its_outcome_margin_and_goal() {
             let text = std::fs::read_to_string(p).unwrap();
             text.contains("[mission]")
         })
+        // A mission that flies a real autopilot needs one: tests/mavlink.rs flies it with the
+        // PX4-like peer.
+        .filter(|p| {
+            let m = oats_shared::config::MissionConfig::load(p).unwrap();
+            m.afcs.link == oats_shared::config::AfcsLink::Sim
+        })
         .collect();
     missions.sort();
     assert!(missions.len() >= 6, "{missions:?}");

@@ -45,6 +45,10 @@ pub fn run(ctx: Context, mut bridge: Bridge) -> Result<(), Failure> {
     let socket = UdpSocket::bind(a.address.0)
         .and_then(|s| s.set_nonblocking(true).map(|_| s))
         .map_err(|e| Failure::runtime(format!("afcs.address udpin:{}: {e}", a.address.0)))?;
+    eprintln!(
+        "afcs-bridge: waiting for the autopilot on udpin:{} (no vehicle state until it is heard)",
+        a.address.0
+    );
     let autopilot = match a.autopilot {
         AutopilotKind::Px4 => Autopilot::Px4,
         AutopilotKind::Ardupilot => Autopilot::ArduPilot,
