@@ -1,7 +1,7 @@
 //! Which meshes run on this machine: each launcher registers its mesh in the mesh's own folder
 //! (`<mesh root>/<id>/launcher.json`), which is removed with the mesh's files when it ends.
 
-use oats_shared::MeshId;
+use oats_shared::{MeshError, MeshId};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -26,7 +26,7 @@ fn now_unix() -> u64 {
         .map_or(0, |d| d.as_secs())
 }
 
-pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registration, String> {
+pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registration, MeshError> {
     let r = Registration {
         mesh: id.to_string(),
         mission: mission.to_string(),
@@ -35,7 +35,7 @@ pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registrati
         run_dir: std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()),
         restarts: Default::default(),
     };
-    id.ensure_dir().map_err(|e| e.to_string())?;
+    id.ensure_dir()?;
     write(id, &r)?;
     Ok(r)
 }
@@ -45,10 +45,11 @@ pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registrati
 ///
 /// The temporary file is created new (O_CREAT|O_EXCL|O_NOFOLLOW, owner-only) in the mesh's
 /// own owner-only folder, so nothing planted there can be written through.
-pub fn write(id: &MeshId, r: &Registration) -> Result<(), String> {
+pub fn write(id: &MeshId, r: &Registration) -> Result<(), MeshError> {
     use std::io::Write;
     use std::os::unix::fs::OpenOptionsExt;
-    let text = serde_json::to_string_pretty(r).map_err(|e| e.to_string())?;
+    let text = serde_json::to_string_pretty(r)
+        .map_err(|e| MeshError::new("encode the registration", e))?;
     let (tmp, path) = (
         id.root_dir()
             .join(format!("{FILE}.{}.tmp", std::process::id())),
@@ -66,7 +67,7 @@ pub fn write(id: &MeshId, r: &Registration) -> Result<(), String> {
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    result.map_err(|e| format!("{}: {e}", path.display()))
+    result.map_err(|e| MeshError::new(path.display().to_string(), e))
 }
 
 /// The registration of mesh `id` as it is now, if its launcher still runs.
