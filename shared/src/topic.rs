@@ -168,11 +168,6 @@ macro_rules! topic_table {
             pub fn bytes(&self) -> &[u8] {
                 match self { $(Record::$kind(s) => crate::flight_log::bytes_of(s)),+ }
             }
-
-            /// The sample checked against its own invariants.
-            pub fn validate(&self) -> Result<(), crate::validate::Invalid> {
-                match self { $(Record::$kind(s) => s.validate()),+ }
-            }
         }
 
         /// Calls `v` once per topic of the table, in code order.
