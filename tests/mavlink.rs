@@ -22,6 +22,11 @@ fn free_udp_port() -> u16 {
 
 /// The default mission in real time, its AFCS bridge on MAVLink at `port`.
 fn mavlink_mission(name: &str, port: u16) -> PathBuf {
+    mavlink_mission_to(name, port, "px4")
+}
+
+/// The default mission in real time, its AFCS bridge on MAVLink at `port` to `autopilot`.
+fn mavlink_mission_to(name: &str, port: u16, autopilot: &str) -> PathBuf {
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
     )
@@ -31,7 +36,9 @@ fn mavlink_mission(name: &str, port: u16) -> PathBuf {
         .replace("[timing]\n", "[timing]\nspeed = 1.0\n")
         .replace(
             "[afcs]\n",
-            &format!("[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\n"),
+            &format!(
+                "[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\nautopilot = \"{autopilot}\"\n"
+            ),
         );
     let path = scratch(name);
     std::fs::write(&path, text).unwrap();
@@ -42,7 +49,8 @@ fn mavlink_mission(name: &str, port: u16) -> PathBuf {
 struct Peer(Option<Child>);
 
 impl Peer {
-    fn start(port: u16) -> Peer {
+    /// The peer on `port`, with the peer's own options (`--drop`, `--autopilot`, …).
+    fn start(port: u16, options: &[&str]) -> Peer {
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/px4_peer.py");
         let child = Command::new(common::python::python())
             .arg(script)
@@ -54,6 +62,7 @@ impl Peer {
                 "--duration",
                 "120",
             ])
+            .args(options)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -83,24 +92,75 @@ impl Drop for Peer {
     }
 }
 
+/// What one flight against the peer gave: the launcher's stderr, the summary, the peer's
+/// verdict.
+struct Flight {
+    stderr: String,
+    summary: serde_json::Value,
+    verdict: serde_json::Value,
+}
+
+/// Flies `mission` for `seconds` against a peer started with `options`; asserts it completed.
+fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) -> Flight {
+    let peer = Peer::start(port, options);
+    let dir = scratch(name);
+    let out = common::oats()
+        .args([
+            "start",
+            "--quiet",
+            "--duration",
+            &seconds.to_string(),
+            "--out",
+        ])
+        .arg(&dir)
+        .arg(mission)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let verdict = peer.verdict();
+    assert_eq!(out.status.code(), Some(0), "{stderr}\npeer: {verdict}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["outcome"], "completed", "{summary}");
+    assert_eq!(summary["ticks"], seconds as u64 * 20, "{summary}");
+    // Whatever the link did, the autopilot saw only good frames and never a disarm.
+    assert_eq!(verdict["bad_frames"], 0, "{verdict}");
+    assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+    assert!(verdict["armed"].as_bool().unwrap(), "{verdict}");
+    Flight {
+        stderr,
+        summary,
+        verdict,
+    }
+}
+
 #[test]
 fn a_track_mission_flies_a_px4_like_autopilot_over_mavlink() {
     let port = free_udp_port();
     let mission = mavlink_mission("px4.toml", port);
-    let peer = Peer::start(port);
-    let dir = scratch("px4-run");
-    let out = common::oats()
-        .args(["start", "--quiet", "--duration", "20", "--out"])
-        .arg(&dir)
-        .arg(&mission)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let verdict = peer.verdict();
-    assert_eq!(out.status.code(), Some(0), "{stderr}\npeer: {verdict}");
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["outcome"], "completed", "{s}");
+    let Flight {
+        stderr,
+        summary: s,
+        verdict,
+    } = fly("px4-run", &mission, port, 20, &[]);
+    let link = &s["autopilot"];
+    assert_eq!(link["phase"], "engaged", "{link}");
+    assert_eq!(
+        (&link["engagements"], &link["losses"]),
+        (&1.into(), &0.into()),
+        "{link}"
+    );
+    assert_eq!(
+        (&link["malformed"], &link["foreign"]),
+        (&0.into(), &0.into()),
+        "{link}"
+    );
+    assert!(
+        link["frames"].as_u64().unwrap() > 1000,
+        "50 Hz of state: {link}"
+    );
+    assert!(link["engaged_after_s"].as_f64().unwrap() < 10.0, "{link}");
     assert_eq!(s["ticks"], 400);
     assert_eq!(
         s["restarts"].get("plant"),
@@ -109,10 +169,7 @@ fn a_track_mission_flies_a_px4_like_autopilot_over_mavlink() {
         s["restarts"]
     );
     // What the autopilot saw.
-    assert_eq!(verdict["bad_frames"], 0, "{verdict}");
-    assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
-    assert_eq!(verdict["disarms"], 0, "{verdict}");
-    assert!(verdict["armed"].as_bool().unwrap(), "{verdict}");
+    assert_eq!(verdict["mode_entries"], 1, "{verdict}");
     let engaged = verdict["engaged_after_s"]
         .as_f64()
         .expect("engaged in offboard");
@@ -177,7 +234,7 @@ fn service_pid(launcher: u32, name: &str) -> Option<i32> {
 fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
     let port = free_udp_port();
     let mission = mavlink_mission("px4-kill.toml", port);
-    let peer = Peer::start(port);
+    let peer = Peer::start(port, &[]);
     let dir = scratch("px4-kill-run");
     let mut launcher = common::oats()
         .args(["start", "--quiet", "--duration", "20", "--out"])
@@ -209,4 +266,69 @@ fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
     assert!(stderr.contains("resuming the mission's clock"), "{stderr}");
     assert_eq!(verdict["disarms"], 0, "{verdict}");
     assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+}
+
+#[test]
+fn a_lossy_link_then_three_silent_seconds_hold_the_mission_and_it_re_engages() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-lossy.toml", port);
+    let f = fly(
+        "px4-lossy-run",
+        &mission,
+        port,
+        20,
+        &["--drop", "0.1", "--silent-at", "9", "--silent-for", "3"],
+    );
+    let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
+    assert!(verdict["dropped"].as_u64().unwrap() > 100, "{verdict}");
+    // The silence: lost once, the clock stood still, engaged again (the peer had left
+    // OFFBOARD, as PX4 does without setpoints).
+    assert_eq!(link["losses"], 1, "{link}");
+    assert_eq!(link["engagements"], 2, "{link}");
+    assert_eq!(link["phase"], "engaged", "{link}");
+    let paused = link["paused_s"].as_f64().unwrap();
+    assert!((0.5..3.5).contains(&paused), "paused {paused} s: {link}");
+    assert_eq!(verdict["mode_entries"], 2, "{verdict}");
+    assert!(
+        verdict["offboard_exits"].as_u64().unwrap() >= 1,
+        "{verdict}"
+    );
+    assert!(
+        f.stderr.contains("autopilot silent") && f.stderr.contains("heard again"),
+        "{}",
+        f.stderr
+    );
+}
+
+#[test]
+fn garbage_and_another_systems_frames_at_the_bridges_port_are_counted_and_ignored() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-fuzz.toml", port);
+    let f = fly("px4-fuzz-run", &mission, port, 12, &["--fuzz"]);
+    let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
+    assert!(verdict["fuzzed"].as_u64().unwrap() > 100, "{verdict}");
+    assert!(link["malformed"].as_u64().unwrap() > 30, "{link}");
+    assert!(link["foreign"].as_u64().unwrap() > 10, "{link}");
+    // The other system's "disarmed, out of OFFBOARD" heartbeats fooled no one.
+    assert_eq!(link["engagements"], 1, "{link}");
+    assert_eq!(link["losses"], 0, "{link}");
+    assert_eq!(verdict["mode_entries"], 1, "{verdict}");
+}
+
+#[test]
+fn an_ardupilot_like_autopilot_is_put_in_guided_armed_and_taken_off() {
+    let port = free_udp_port();
+    let mission = mavlink_mission_to("ardupilot.toml", port, "ardupilot");
+    let f = fly(
+        "ardupilot-run",
+        &mission,
+        port,
+        12,
+        &["--autopilot", "ardupilot"],
+    );
+    let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
+    assert_eq!(verdict["mode_entries"], 1, "{verdict}");
+    assert_eq!(verdict["takeoffs"], 1, "{verdict}");
+    assert_eq!(link["engagements"], 1, "{link}");
+    assert!(f.stderr.contains("asking to takeoff"), "{}", f.stderr);
 }

@@ -203,6 +203,9 @@ topic_table! {
     /// The launcher's commands to the mesh.
     MissionControl = 7, MissionControlTopic, MissionControl, "mission_control",
         chain: None, publisher: "launcher", recorder: Lossless, digest: false;
+    /// The AFCS bridge's link to a real autopilot: engage steps and link health (MAVLink).
+    AutopilotLink = 8, AutopilotLinkTopic, AutopilotLink, "autopilot_link",
+        chain: None, publisher: "afcs-bridge", recorder: Lossless, digest: false;
 }
 
 /// Makes one item per row of the table — a reader, a publisher — for [`per_topic`].

@@ -217,6 +217,52 @@ wire_code!(
     }
 );
 
+wire_code!(
+    /// Where the AFCS bridge is with a real autopilot (MAVLink): the engage sequence and the
+    /// link's health.
+    LinkPhase {
+        /// No frame of the autopilot heard yet.
+        WaitHeartbeat = 0 => "waiting for the autopilot",
+        /// Streaming setpoints before asking for the mode (PX4 wants a stream first).
+        Streaming = 1 => "streaming",
+        /// A request of the sequence sent, its answer awaited.
+        Requesting = 2 => "requesting",
+        /// In the mode and armed: the mesh flies the vehicle.
+        Engaged = 3 => "engaged",
+        /// The autopilot went silent: the mission's clock stops, the bridge streams a hold.
+        Lost = 4 => "lost",
+        /// The sequence gave up (the autopilot refused too often, or never answered).
+        Failed = 5 => "failed",
+    }
+);
+
+wire_code!(
+    /// A request the AFCS bridge makes of the autopilot.
+    LinkRequest {
+        None = 0 => "none",
+        /// MAV_CMD_DO_SET_MODE (PX4: OFFBOARD; ArduPilot: GUIDED).
+        SetMode = 1 => "set mode",
+        /// MAV_CMD_COMPONENT_ARM_DISARM, arm.
+        Arm = 2 => "arm",
+        /// MAV_CMD_NAV_TAKEOFF (ArduPilot).
+        Takeoff = 3 => "takeoff",
+    }
+);
+
+wire_code!(
+    /// How the autopilot refused a request: MAVLink's MAV_RESULT, with the same numbers
+    /// (0, MAV_RESULT_ACCEPTED, is no refusal).
+    Refusal {
+        None = 0 => "none",
+        TemporarilyRejected = 1 => "temporarily rejected",
+        Denied = 2 => "denied",
+        Unsupported = 3 => "unsupported",
+        Failed = 4 => "failed",
+        InProgress = 5 => "in progress",
+        Cancelled = 6 => "cancelled",
+    }
+);
+
 /// The helicopter's state, published by the plant once per tick: the chain's origin.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
@@ -408,6 +454,52 @@ impl MissionControl {
     }
 }
 
+/// The AFCS bridge's link to a real autopilot (MAVLink only): published when its phase
+/// changes and once a second, so the flight log and the inspector show every engage step and
+/// every loss of the link.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("oats::AutopilotLink")]
+pub struct AutopilotLink {
+    /// The tick the mission's clock is at (it stops while the link is lost).
+    pub header: Header,
+    /// [`LinkPhase`] code.
+    pub phase: u32,
+    /// [`LinkRequest`] code: the request being made (`none` outside `requesting`).
+    pub request: u32,
+    /// Times the current request was sent.
+    pub attempt: u32,
+    /// [`Refusal`] code: how the autopilot last refused the current step.
+    pub refusal: u32,
+    /// Whether the autopilot's last heartbeat showed the mode the bridge flies in, and armed.
+    pub in_mode: u32,
+    pub armed: u32,
+    /// Seconds since the autopilot's last frame (0 before it was ever heard).
+    pub silent_s: f64,
+    /// Frames taken from the autopilot; datagrams with no valid frame; valid frames from other
+    /// systems (all counted and ignored).
+    pub frames: u64,
+    pub malformed: u64,
+    pub foreign: u64,
+    /// Times the link was lost, and times the vehicle was engaged (re-engagements included).
+    pub losses: u64,
+    pub engagements: u64,
+    /// Seconds the mission's clock stood still while the link was lost.
+    pub paused_s: f64,
+}
+
+impl AutopilotLink {
+    pub fn phase(&self) -> Option<LinkPhase> {
+        LinkPhase::from_code(self.phase)
+    }
+    pub fn request(&self) -> Option<LinkRequest> {
+        LinkRequest::from_code(self.request)
+    }
+    pub fn refusal(&self) -> Option<Refusal> {
+        Refusal::from_code(self.refusal)
+    }
+}
+
 /// A payload with the common header.
 pub trait Stamped {
     fn header(&self) -> &Header;
@@ -513,6 +605,18 @@ impl Validate for MissionControl {
     }
 }
 
+impl Validate for AutopilotLink {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("phase", self.phase, LinkPhase::COUNT)?;
+        code("request", self.request, LinkRequest::COUNT)?;
+        code("refusal", self.refusal, Refusal::COUNT)?;
+        code("in_mode", self.in_mode, 2)?;
+        code("armed", self.armed, 2)?;
+        finite("silent_s", &[self.silent_s, self.paused_s])
+    }
+}
+
 // Layout checks: the documented sizes, no hidden padding.
 const _: () = {
     use core::mem::{align_of, size_of};
@@ -527,6 +631,7 @@ const _: () = {
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
     assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);
     assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
+    assert!(size_of::<AutopilotLink>() == H + 3 * 8 + 7 * 8);
     assert!(align_of::<VehicleState>() == 8);
 };
 

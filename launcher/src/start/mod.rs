@@ -19,13 +19,16 @@ use oats_shared::flight_log::{LogError, LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{
-    ControlCommand, EstimateMode, Intervention, MissionControl, PredictionModel, ServiceId,
+    AutopilotLink, ControlCommand, EstimateMode, Intervention, MissionControl, PredictionModel,
+    ServiceId,
 };
 use oats_shared::{Mesh, MeshId};
 use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-pub use summary::{finite, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares, Summary};
+pub use summary::{
+    finite, AutopilotFigures, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares, Summary,
+};
 use supervise::{Event, Supervisor};
 use watchdog::{Gate, Watchdog};
 
@@ -428,7 +431,7 @@ fn fly(
                 .map(drop)?,
             Gate::Waiting => {}
             Gate::Failed(why) => {
-                failure = Some(why);
+                failure = Some(with_the_link(why, rec.link.as_ref(), m));
                 return Ok(Flow::Stop);
             }
         }
@@ -494,6 +497,24 @@ fn fly(
         margin,
     };
     Ok(summarize(&rec, &sup, m, id, end))
+}
+
+/// A stall's reason, with what the autopilot link says of it on a MAVLink mission (the clock
+/// stops while the autopilot is silent).
+fn with_the_link(why: String, link: Option<&AutopilotLink>, m: &MissionConfig) -> String {
+    use oats_shared::wire::LinkPhase;
+    let address = m.afcs.address.0;
+    match (m.afcs.link, link.and_then(|l| l.phase().map(|p| (p, l)))) {
+        (oats_shared::config::AfcsLink::Sim, _) => why,
+        (_, None) | (_, Some((LinkPhase::WaitHeartbeat, _))) => {
+            format!("{why}: the autopilot was never heard on udpin:{address} (afcs.address)")
+        }
+        (_, Some((LinkPhase::Lost, l))) => format!(
+            "{why}: the autopilot has been silent for {:.1} s (udpin:{address})",
+            l.silent_s
+        ),
+        (_, Some((p, _))) => format!("{why} (autopilot link: {})", p.name()),
+    }
 }
 
 /// How a flight ended, as `fly` judged it.
@@ -659,6 +680,19 @@ fn summarize(
         reacquisitions: rec.reacquisitions,
         longest_search_s: rec.longest_search as f64 * dt,
         flight_log_records: rec.records(),
+        autopilot: rec.link.map(|l| AutopilotFigures {
+            phase: l.phase().map_or("?", |p| p.name()).to_string(),
+            engaged_after_s: rec
+                .link_heard_ns
+                .zip(rec.link_engaged_ns)
+                .map(|(heard, engaged)| engaged.saturating_sub(heard) as f64 * 1e-9),
+            engagements: l.engagements,
+            losses: l.losses,
+            paused_s: l.paused_s,
+            frames: l.frames,
+            malformed: l.malformed,
+            foreign: l.foreign,
+        }),
         digest: rec.digest(),
     }
 }

@@ -76,6 +76,11 @@ pub struct Recorder {
     pub unflushed: u64,
     /// The newest heartbeat of each service (by service code).
     pub heartbeats: BTreeMap<u32, Heartbeat>,
+    /// The newest report of the AFCS bridge's autopilot link (MAVLink missions only), and when
+    /// the autopilot was first heard and first engaged (monotonic ns).
+    pub link: Option<AutopilotLink>,
+    pub link_heard_ns: Option<u64>,
+    pub link_engaged_ns: Option<u64>,
     /// Commands the AFCS bridge's safety guard replaced, by reason.
     pub interventions: BTreeMap<&'static str, u64>,
     /// Ticks the planner flew the obstacle-overfly behaviour, and how often it entered it.
@@ -135,6 +140,9 @@ impl Recorder {
             last_command_tick: None,
             unflushed: 0,
             heartbeats: BTreeMap::new(),
+            link: None,
+            link_heard_ns: None,
+            link_engaged_ns: None,
             interventions: BTreeMap::new(),
             oob_ticks: 0,
             climbs: 0,
@@ -165,6 +173,11 @@ impl Recorder {
             self.heartbeats.insert(h.service, *h);
             return Ok(());
         }
+        if let Record::AutopilotLink(l) = r {
+            // Every report is news (the tick stands still while the link is lost).
+            self.autopilot_link(l);
+            return Ok(());
+        }
         if !self.seen.insert((topic, r.header().tick)) {
             return Ok(());
         }
@@ -187,7 +200,7 @@ impl Recorder {
             Record::TargetEstimate(e) => self.estimate(e),
             Record::PlannerSetpoint(p) => self.setpoint(p),
             Record::AfcsCommand(c) => self.command(c),
-            Record::Heartbeat(_) | Record::MissionControl(_) => {}
+            Record::Heartbeat(_) | Record::MissionControl(_) | Record::AutopilotLink(_) => {}
         }
         Ok(())
     }
@@ -201,6 +214,17 @@ impl Recorder {
         }
         self.max_altitude = self.max_altitude.max(p.z);
         self.last_state = Some(*s);
+    }
+
+    fn autopilot_link(&mut self, l: &AutopilotLink) {
+        let at = l.header.publish_ns;
+        if l.phase() != Some(LinkPhase::WaitHeartbeat) {
+            self.link_heard_ns.get_or_insert(at);
+        }
+        if l.phase() == Some(LinkPhase::Engaged) {
+            self.link_engaged_ns.get_or_insert(at);
+        }
+        self.link = Some(*l);
     }
 
     fn truth(&mut self, t: &TargetTruth) {

@@ -73,6 +73,25 @@ pub struct ModelFigures {
     pub chosen_share: Shares,
 }
 
+/// The link to a real autopilot (MAVLink missions only).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AutopilotFigures {
+    /// The link's phase at the end ("engaged", "lost", …).
+    pub phase: String,
+    /// From the autopilot's first frame to the vehicle in the mode and armed, s.
+    pub engaged_after_s: Option<f64>,
+    /// Times engaged (re-engagements included), and times the link was lost.
+    pub engagements: u64,
+    pub losses: u64,
+    /// Seconds the mission's clock stood still while the link was lost.
+    pub paused_s: f64,
+    /// Frames taken from the autopilot; datagrams with no valid frame; frames of other systems.
+    pub frames: u64,
+    pub malformed: u64,
+    pub foreign: u64,
+}
+
 /// Figures per service, by name.
 pub type PerService = BTreeMap<String, u64>;
 
@@ -128,6 +147,9 @@ pub struct Summary {
     pub reacquisitions: u64,
     pub longest_search_s: f64,
     pub flight_log_records: u64,
+    /// The autopilot link, on a MAVLink mission.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub autopilot: Option<AutopilotFigures>,
     pub digest: String,
 }
 

@@ -40,13 +40,17 @@ impl Request {
 pub enum Event {
     /// A HEARTBEAT: whether it is in the mode the bridge flies in, and armed.
     Heartbeat { in_mode: bool, armed: bool },
-    /// A COMMAND_ACK of `request`: accepted, or refused with the autopilot's reason.
+    /// A COMMAND_ACK of `request`: its MAV_RESULT (0 accepted, anything else a refusal) and
+    /// the autopilot's reason in words.
     Ack {
         request: Request,
-        accepted: bool,
+        result: u8,
         reason: String,
     },
 }
+
+/// MAV_RESULT_ACCEPTED.
+pub const ACCEPTED: u8 = 0;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EngageParams {
@@ -57,8 +61,10 @@ pub struct EngageParams {
     pub answer_timeout_s: f64,
     /// Times a request is sent before the sequence gives up.
     pub attempts: u32,
-    /// Silence after which the autopilot counts as lost, s.
+    /// Time a heartbeat may take to show a request's effect, s (heartbeats come at 1 Hz).
     pub heartbeat_timeout_s: f64,
+    /// Silence (no frame at all) after which the autopilot counts as lost, s.
+    pub silence_timeout_s: f64,
 }
 
 impl EngageParams {
@@ -69,6 +75,7 @@ impl EngageParams {
             answer_timeout_s: 1.0,
             attempts: 3,
             heartbeat_timeout_s: 1.5,
+            silence_timeout_s: 1.5,
         }
     }
 
@@ -103,11 +110,16 @@ pub enum Phase {
 pub struct Engage {
     params: EngageParams,
     phase: Phase,
-    last_heartbeat: Option<f64>,
+    /// When the autopilot's last frame (of any kind) arrived.
+    last_heard: Option<f64>,
     in_mode: bool,
     armed: bool,
-    /// The autopilot's reason for the last refusal.
-    refused: Option<String>,
+    /// The autopilot's MAV_RESULT and reason for the last refusal of the current step.
+    refused: Option<(u8, String)>,
+    engagements: u64,
+    /// Whether the vehicle was armed when the sequence began: it is flying, so it needs no
+    /// arm and no takeoff (a re-engagement after the link or the mode was lost).
+    flying_at_start: bool,
 }
 
 impl Engage {
@@ -115,10 +127,12 @@ impl Engage {
         Engage {
             params,
             phase: Phase::WaitHeartbeat,
-            last_heartbeat: None,
+            last_heard: None,
             in_mode: false,
             armed: false,
             refused: None,
+            engagements: 0,
+            flying_at_start: false,
         }
     }
 
@@ -130,10 +144,56 @@ impl Engage {
         self.phase == Phase::Engaged
     }
 
-    /// Whether the autopilot was heard within the heartbeat timeout.
+    /// Whether the autopilot was heard (any frame) within the silence timeout.
     pub fn link_alive(&self, now: f64) -> bool {
-        self.last_heartbeat
-            .is_some_and(|t| now - t <= self.params.heartbeat_timeout_s)
+        self.silent_s(now)
+            .is_some_and(|s| s <= self.params.silence_timeout_s)
+    }
+
+    /// Seconds since the autopilot's last frame; `None` if it was never heard.
+    pub fn silent_s(&self, now: f64) -> Option<f64> {
+        self.last_heard.map(|t| (now - t).max(0.0))
+    }
+
+    /// A frame of the autopilot arrived at `now` (whatever it said).
+    pub fn heard(&mut self, now: f64) {
+        self.last_heard = Some(now);
+    }
+
+    /// The request of the current step, while one is being made.
+    pub fn request(&self) -> Option<Request> {
+        match self.phase {
+            Phase::Requesting { step, .. } => Some(self.params.sequence()[step]),
+            _ => None,
+        }
+    }
+
+    /// Times the current request was sent (0 outside a request).
+    pub fn attempt(&self) -> u32 {
+        match self.phase {
+            Phase::Requesting { attempt, .. } => attempt,
+            _ => 0,
+        }
+    }
+
+    /// The MAV_RESULT of the last refusal of the current step.
+    pub fn refusal(&self) -> Option<u8> {
+        self.refused.as_ref().map(|(r, _)| *r)
+    }
+
+    /// What the autopilot's last heartbeat showed: in the mode, armed.
+    pub fn vehicle(&self) -> (bool, bool) {
+        (self.in_mode, self.armed)
+    }
+
+    /// Times the vehicle was engaged (each re-engagement counts).
+    pub fn engagements(&self) -> u64 {
+        self.engagements
+    }
+
+    fn engaged_now(&mut self) {
+        self.phase = Phase::Engaged;
+        self.engagements += 1;
     }
 
     /// Takes what the autopilot said at time `now` (s).
@@ -143,15 +203,18 @@ impl Engage {
         }
         match e {
             Event::Heartbeat { in_mode, armed } => {
-                self.last_heartbeat = Some(now);
+                self.heard(now);
                 (self.in_mode, self.armed) = (*in_mode, *armed);
                 self.on_state(now);
             }
             Event::Ack {
                 request,
-                accepted,
+                result,
                 reason,
-            } => self.on_ack(*request, *accepted, reason),
+            } => {
+                self.heard(now);
+                self.on_ack(*request, *result, reason)
+            }
         }
     }
 
@@ -159,12 +222,22 @@ impl Engage {
         let flying = self.in_mode && self.armed;
         match self.phase.clone() {
             // Already in the mode and armed (a restarted bridge): engaged, nothing to send.
-            Phase::WaitHeartbeat | Phase::Streaming { .. } if flying => self.phase = Phase::Engaged,
+            Phase::WaitHeartbeat | Phase::Streaming { .. } if flying => self.engaged_now(),
             Phase::WaitHeartbeat => self.phase = Phase::Streaming { since: now },
             Phase::Requesting { step, .. } if self.satisfied(step) => self.next(step + 1),
             // The autopilot left the mode or disarmed: engage again.
             Phase::Engaged if !flying => self.phase = Phase::Streaming { since: now },
             _ => {}
+        }
+    }
+
+    /// Whether a step has nothing to do: an armed vehicle needs no arm, a flying one no
+    /// takeoff.
+    fn needless(&self, r: Request) -> bool {
+        match r {
+            Request::SetMode => false,
+            Request::Arm => self.in_mode && self.armed,
+            Request::Takeoff => self.flying_at_start,
         }
     }
 
@@ -177,7 +250,7 @@ impl Engage {
         }
     }
 
-    fn on_ack(&mut self, request: Request, accepted: bool, reason: &str) {
+    fn on_ack(&mut self, request: Request, result: u8, reason: &str) {
         let Phase::Requesting {
             step,
             attempt,
@@ -190,7 +263,7 @@ impl Engage {
         if self.params.sequence()[step] != request {
             return;
         }
-        if accepted {
+        if result == ACCEPTED {
             self.phase = Phase::Requesting {
                 step,
                 attempt,
@@ -201,7 +274,7 @@ impl Engage {
                 self.next(step + 1);
             }
         } else {
-            self.refused = Some(reason.to_string());
+            self.refused = Some((result, reason.to_string()));
             // Sent again at the next poll.
             self.phase = Phase::Requesting {
                 step,
@@ -212,18 +285,25 @@ impl Engage {
         }
     }
 
-    fn next(&mut self, step: usize) {
+    fn next(&mut self, mut step: usize) {
         self.refused = None;
-        self.phase = if step >= self.params.sequence().len() {
-            Phase::Engaged
+        if step == 0 {
+            self.flying_at_start = self.armed;
+        }
+        let sequence = self.params.sequence();
+        while step < sequence.len() && self.needless(sequence[step]) {
+            step += 1;
+        }
+        if step >= sequence.len() {
+            self.engaged_now();
         } else {
-            Phase::Requesting {
+            self.phase = Phase::Requesting {
                 step,
                 attempt: 0,
                 sent_at: f64::NEG_INFINITY,
                 acked: false,
-            }
-        };
+            };
+        }
     }
 
     /// How long a request waits before it is sent again: for its ACK, or, once acknowledged,
@@ -265,7 +345,7 @@ impl Engage {
                 let request = self.params.sequence()[step];
                 if attempt >= self.params.attempts {
                     let why = match &self.refused {
-                        Some(reason) => format!("refused: {reason}"),
+                        Some((_, reason)) => format!("refused: {reason}"),
                         None if acked => "accepted, but the state never showed it".to_string(),
                         None => "no answer".to_string(),
                     };
@@ -299,7 +379,7 @@ mod tests {
     fn ack(request: Request, accepted: bool) -> Event {
         Event::Ack {
             request,
-            accepted,
+            result: if accepted { ACCEPTED } else { 2 },
             reason: if accepted { "" } else { "denied: no setpoints" }.into(),
         }
     }
@@ -324,6 +404,7 @@ mod tests {
         e.on_event(&ack(Request::Arm, true), 2.55);
         e.on_event(&beat(true, true), 2.6);
         assert!(e.engaged());
+        assert_eq!(e.engagements(), 1);
         assert_eq!(e.poll(5.0), None);
     }
 
@@ -338,6 +419,12 @@ mod tests {
         assert_eq!(e.poll(2.2), Some(Request::Takeoff));
         e.on_event(&ack(Request::Takeoff, true), 2.3);
         assert!(e.engaged());
+        // Out of GUIDED in flight, then back: the mode again, no arm, no second takeoff.
+        e.on_event(&beat(false, true), 5.0);
+        assert_eq!(e.poll(6.3), Some(Request::SetMode));
+        e.on_event(&beat(true, true), 6.4);
+        assert!(e.engaged());
+        assert_eq!(e.poll(7.0), None);
     }
 
     #[test]
@@ -392,10 +479,32 @@ mod tests {
     #[test]
     fn leaving_the_mode_starts_the_sequence_again_and_silence_is_a_lost_link() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        assert_eq!(e.silent_s(0.0), None);
         e.on_event(&beat(true, true), 0.0);
         assert!(e.link_alive(1.0) && !e.link_alive(1.6));
+        // Any frame keeps the link alive: heartbeats come only once a second.
+        e.heard(1.4);
+        assert!(e.link_alive(2.8));
+        assert_eq!(e.silent_s(2.0), Some(0.6000000000000001));
         e.on_event(&beat(false, true), 2.0);
         assert_eq!(e.phase(), &Phase::Streaming { since: 2.0 });
         assert_eq!(e.poll(3.3), Some(Request::SetMode));
+        assert_eq!((e.request(), e.attempt()), (Some(Request::SetMode), 1));
+        e.on_event(&beat(true, true), 3.4);
+        assert!(e.engaged(), "still armed: no arm request");
+        assert_eq!(e.engagements(), 2, "a re-engagement counts");
+    }
+
+    #[test]
+    fn a_refusal_keeps_the_autopilots_result_until_the_step_is_done() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&ack(Request::SetMode, false), 1.4);
+        assert_eq!(e.refusal(), Some(2));
+        assert_eq!(e.poll(1.5), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 1.6);
+        assert_eq!(e.refusal(), None);
+        assert_eq!(e.request(), Some(Request::Arm));
     }
 }

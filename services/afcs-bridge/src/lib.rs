@@ -8,9 +8,10 @@
 //!   measured velocity);
 //! - [`gust`]: the gust the AFCS does not fly out, observed so the bridge can;
 //! - [`guard`]: the last-line check that no command's next seconds enter the safety margin;
-//! - [`frames`], [`engage`], [`mavlink_codec`]: for a real autopilot over MAVLink, the ENU ↔ NED
-//!   conversion, the messages as bytes, and
-//!   the engage sequence (stream, mode, arm) as a pure state machine.
+//! - [`frames`], [`engage`], [`mavlink_codec`], [`offboard`], [`tick_clock`]: for a real
+//!   autopilot over MAVLink, the ENU ↔ NED conversion, the engage sequence (stream, mode, arm)
+//!   as a pure state machine, the messages as bytes, what to stream each period (the command
+//!   or a hold), and the mission's clock that stops while the autopilot is silent.
 
 pub mod engage;
 pub mod frames;
@@ -18,6 +19,8 @@ pub mod guard;
 pub mod gust;
 pub mod mavlink_codec;
 pub mod navigation;
+pub mod offboard;
+pub mod tick_clock;
 
 use nalgebra::{Point3, Vector3};
 

@@ -8,7 +8,7 @@
 use crate::engage::{Autopilot, Event, Request};
 use crate::frames::{enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu, yaw_rate_swap};
 use mavlink::dialects::common::{
-    MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavState, MavType,
+    MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
     PositionTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion};
@@ -179,10 +179,14 @@ pub enum Rejected {
     Malformed,
     /// A valid frame from another system than the autopilot's.
     Foreign,
+    /// A valid frame while no autopilot is known yet, other than an autopilot's HEARTBEAT
+    /// (only that makes a system the autopilot, so a ground station or another companion
+    /// heard first is never taken for it).
+    Unbound,
 }
 
 /// The frames of one datagram from `autopilot` (its system id when known: frames of others
-/// are rejected as foreign).
+/// are rejected as foreign; when not, only a HEARTBEAT of an autopilot of that kind is taken).
 pub fn decode(
     datagram: &[u8],
     autopilot: Autopilot,
@@ -199,6 +203,8 @@ pub fn decode(
                 };
                 if system.is_some_and(|s| s as u32 != h.system_id) {
                     out.push(Err(Rejected::Foreign));
+                } else if system.is_none() && !is_autopilot_heartbeat(&msg, autopilot) {
+                    out.push(Err(Rejected::Unbound));
                 } else {
                     out.push(Ok((from, inbound(&msg, autopilot))));
                 }
@@ -212,6 +218,22 @@ pub fn decode(
             }
         }
     }
+}
+
+/// Whether `msg` is the HEARTBEAT of a vehicle flown by an autopilot of this kind.
+fn is_autopilot_heartbeat(msg: &MavMessage, autopilot: Autopilot) -> bool {
+    let MavMessage::HEARTBEAT(h) = msg else {
+        return false;
+    };
+    let kind = match autopilot {
+        Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
+        Autopilot::ArduPilot => MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+    };
+    h.autopilot == kind
+        && !matches!(
+            h.mavtype,
+            MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
+        )
 }
 
 fn inbound(msg: &MavMessage, autopilot: Autopilot) -> Inbound {
@@ -237,10 +259,9 @@ fn inbound(msg: &MavMessage, autopilot: Autopilot) -> Inbound {
                 MavCmd::MAV_CMD_NAV_TAKEOFF => Request::Takeoff,
                 _ => return Inbound::Ignored,
             };
-            let accepted = a.result == MavResult::MAV_RESULT_ACCEPTED;
             Inbound::Engage(Event::Ack {
                 request,
-                accepted,
+                result: a.result as u8,
                 reason: format!("{:?}", a.result),
             })
         }
@@ -261,7 +282,9 @@ fn inbound(msg: &MavMessage, autopilot: Autopilot) -> Inbound {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::common::{ATTITUDE_DATA, COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA};
+    use mavlink::dialects::common::{
+        MavResult, ATTITUDE_DATA, COMMAND_ACK_DATA, LOCAL_POSITION_NED_DATA,
+    };
 
     const US: Ids = Ids {
         system: 1,
@@ -360,6 +383,16 @@ mod tests {
                 })
             ))]
         );
+        assert_eq!(
+            decode(&from_autopilot(&hb, 1), Autopilot::Px4, None),
+            got,
+            "the autopilot's heartbeat makes it the autopilot"
+        );
+        assert_eq!(
+            decode(&from_autopilot(&hb, 1), Autopilot::ArduPilot, None),
+            [Err(Rejected::Unbound)],
+            "a PX4 is not the ArduPilot the mission flies"
+        );
         let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command: MavCmd::MAV_CMD_DO_SET_MODE,
             result: MavResult::MAV_RESULT_DENIED,
@@ -367,7 +400,7 @@ mod tests {
         let got = decode(&from_autopilot(&ack, 1), Autopilot::Px4, Some(1));
         assert!(matches!(
             &got[0],
-            Ok((_, Inbound::Engage(Event::Ack { request: Request::SetMode, accepted: false, reason }))) if reason.contains("DENIED")
+            Ok((_, Inbound::Engage(Event::Ack { request: Request::SetMode, result: 2, reason }))) if reason.contains("DENIED")
         ));
         let pos = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             x: 4.0,
@@ -426,6 +459,11 @@ mod tests {
         assert_eq!(
             decode(&other, Autopilot::Px4, Some(42)),
             [Err(Rejected::Foreign)]
+        );
+        // Before an autopilot is known, a companion's heartbeat (ours is one) binds nothing.
+        assert_eq!(
+            decode(&other, Autopilot::Px4, None),
+            [Err(Rejected::Unbound)]
         );
         // Every byte string decodes to something, never a panic.
         let mut x: u32 = 12345;
