@@ -11,7 +11,7 @@ use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{Heartbeat, PredictionModel, ServiceId};
+use oats_shared::wire::{Heartbeat, LinkRequest, PredictionModel, Refusal, ServiceId};
 use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -155,6 +155,14 @@ fn describe(r: &Record) -> serde_json::Value {
         Record::AfcsCommand(c) => serde_json::json!({
             "tick": c.header.tick, "mode": c.mode().map(|m| m.name()), "velocity": [c.velocity.x, c.velocity.y, c.velocity.z],
         }),
+        Record::AutopilotLink(l) => serde_json::json!({
+            "tick": l.header.tick, "phase": l.phase().map(|p| p.name()),
+            "request": l.request().filter(|r| *r != LinkRequest::None).map(|r| r.name()),
+            "attempt": l.attempt, "refusal": l.refusal().filter(|r| *r != Refusal::None).map(|r| r.name()),
+            "in_mode": l.in_mode == 1, "armed": l.armed == 1, "silent_s": l.silent_s,
+            "frames": l.frames, "malformed": l.malformed, "foreign": l.foreign,
+            "losses": l.losses, "engagements": l.engagements, "clock_paused_s": l.paused_s,
+        }),
         other => serde_json::json!({ "tick": other.header().tick }),
     }
 }
@@ -192,6 +200,9 @@ pub fn inspect(a: InspectArgs) -> Result<(), Failure> {
 struct Watch {
     readers: Vec<Box<dyn Polled>>,
     heartbeats: PolledReader<Heartbeat>,
+    /// Each topic's newest sample, across windows: a topic slower than the window (the
+    /// autopilot link reports once a second) still shows its last sample.
+    latest: BTreeMap<LogTopic, serde_json::Value>,
 }
 
 impl Watch {
@@ -202,6 +213,7 @@ impl Watch {
         Ok(Watch {
             readers,
             heartbeats: mesh.polled_reader::<HeartbeatTopic>()?,
+            latest: BTreeMap::new(),
         })
     }
 
@@ -253,6 +265,11 @@ impl Watch {
         if mesh_gone {
             return Ok(None);
         }
+        for (topic, s) in &seen {
+            if let Some(l) = &s.latest {
+                self.latest.insert(*topic, l.clone());
+            }
+        }
         let window_s = (monotonic_ns() - start) as f64 * 1e-9;
         let now = monotonic_ns();
         let topics: serde_json::Map<String, serde_json::Value> = seen
@@ -266,7 +283,7 @@ impl Watch {
                     "latency_from_origin_us": { "p50": quantile(&s.latency_us, 0.5), "p99": quantile(&s.latency_us, 0.99) },
                     "hop_from": topic.upstream().map(|u| u.name()),
                     "hop_us": (!s.hop_us.is_empty()).then(|| serde_json::json!({ "p50": quantile(&s.hop_us, 0.5), "p99": quantile(&s.hop_us, 0.99) })),
-                    "latest": s.latest,
+                    "latest": self.latest.get(topic),
                 }))
             })
             .collect();

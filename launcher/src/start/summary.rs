@@ -183,7 +183,18 @@ impl Summary {
             self.interventions(),
             self.oob_ticks,
             self.digest
-        )
+        ) + &self.autopilot.as_ref().map_or(String::new(), |a| {
+            format!(
+                "; autopilot {} (engaged after {}, {} engagements, {} losses, clock stopped {:.1} s, {} malformed and {} foreign frames ignored)",
+                a.phase,
+                a.engaged_after_s.map_or("-".to_string(), |s| format!("{s:.1} s")),
+                a.engagements,
+                a.losses,
+                a.paused_s,
+                a.malformed,
+                a.foreign
+            )
+        })
     }
 }
 
