@@ -332,3 +332,63 @@ fn an_ardupilot_like_autopilot_is_put_in_guided_armed_and_taken_off() {
     assert_eq!(link["engagements"], 1, "{link}");
     assert!(f.stderr.contains("asking to takeoff"), "{}", f.stderr);
 }
+
+#[test]
+fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-stale.toml", port);
+    let peer = Peer::start(port, &[]);
+    let dir = scratch("px4-stale-run");
+    let mut launcher = common::oats()
+        .args(["start", "--quiet", "--duration", "20", "--out"])
+        .arg(&dir)
+        .arg(&mission)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let pid = service_pid(launcher.id(), "planner").expect("the planner runs");
+    // SAFETY: the PID of a process our child (the launcher) started and still runs.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    // The launcher may have replaced it meanwhile; continue it only if it is still its child.
+    if service_pid(launcher.id(), "planner") == Some(pid) {
+        // SAFETY: as above, checked again just now.
+        unsafe { libc::kill(pid, libc::SIGCONT) };
+    }
+    let status = launcher.wait().unwrap();
+    let mut stderr = String::new();
+    use std::io::Read;
+    launcher
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    let verdict = peer.verdict();
+    assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "completed", "{s}");
+    let holds = verdict["holds"].as_array().unwrap();
+    eprintln!("holds seen by the autopilot: {holds:?}");
+    let long: Vec<_> = holds
+        .iter()
+        .filter(|h| h["duration_s"].as_f64().unwrap() >= 0.5)
+        .collect();
+    assert!(
+        !long.is_empty(),
+        "no hold while the planner was frozen: {verdict}"
+    );
+    for h in holds {
+        // A hold holds where the vehicle was when it began, and stays there.
+        assert!(h["offset_m"].as_f64().unwrap() < 1.0, "{h}");
+        assert!(h["moved_m"].as_f64().unwrap() < 1e-3, "{h}");
+    }
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+    assert_eq!(
+        verdict["mode_entries"], 1,
+        "never out of OFFBOARD: {verdict}"
+    );
+}

@@ -78,6 +78,10 @@ def main():
     t0 = time.monotonic()
     first_setpoint = last_setpoint = None
     stream_since = None
+    # Runs of hold setpoints (zero velocity) once engaged: where each began relative to the
+    # vehicle, how long it lasted, and whether its position stayed put.
+    holds = []
+    hold = None
     setpoint_times = []
     target = None
     errors = []
@@ -141,6 +145,20 @@ def main():
                 last_setpoint = now
                 setpoint_times.append(now)
                 target = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.yaw)
+                still = msg.vx == 0.0 and msg.vy == 0.0 and msg.vz == 0.0
+                if still and engaged_at is not None:
+                    if hold is None:
+                        hold = {
+                            "start_s": now,
+                            "at": (msg.x, msg.y, msg.z),
+                            "offset_m": math.dist((msg.x, msg.y, msg.z), pos),
+                            "moved_m": 0.0,
+                        }
+                    hold["moved_m"] = max(hold["moved_m"], math.dist(hold["at"], (msg.x, msg.y, msg.z)))
+                    hold["duration_s"] = now - hold["start_s"]
+                elif hold is not None:
+                    holds.append(hold)
+                    hold = None
             elif kind == "COMMAND_LONG":
                 result = M.MAV_RESULT_DENIED
                 if msg.command == M.MAV_CMD_DO_SET_MODE:
@@ -219,6 +237,10 @@ def main():
                 "takeoffs": takeoffs,
                 "dropped": dropped,
                 "fuzzed": fuzzer.sent if fuzzer else 0,
+                "holds": [
+                    {k: h[k] for k in ("start_s", "duration_s", "offset_m", "moved_m")}
+                    for h in holds + ([hold] if hold else [])
+                ],
                 "acks": acks,
                 "received": counts,
                 "final_position_enu": [pos[1], pos[0], -pos[2]],
