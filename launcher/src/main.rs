@@ -14,6 +14,7 @@ mod config_cmd;
 mod cpu;
 mod exit;
 mod export;
+mod ground_cmd;
 mod inspect;
 mod out;
 mod plan_cmd;
@@ -30,6 +31,7 @@ mod stats;
 mod sweep;
 mod track_cmd;
 mod world_cmd;
+mod zenoh_link;
 
 use clap::{Parser, Subcommand};
 use exit::Failure;
@@ -77,6 +79,8 @@ enum Command {
     World(world_cmd::WorldCommand),
     /// Check a mission or world file and print it with every default filled in
     Config(config_cmd::ConfigArgs),
+    /// The ground station: the vehicles on a Zenoh network, live, and commands to them
+    Ground(ground_cmd::GroundArgs),
     /// Benchmarks of the mesh
     #[command(subcommand)]
     Bench(bench_ipc::BenchCommand),
@@ -119,6 +123,7 @@ fn main() {
             say!("{} stale mesh(es) removed", removed.len());
             Ok(())
         }
+        Command::Ground(args) => ground_cmd::run(args),
         Command::Bench(cmd) => bench_ipc::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),
         Command::Service(cmd) => service::run(cmd),

@@ -52,6 +52,23 @@ impl<A: Loggable, B: Loggable> Entry for Pair<A, B> {
     }
 }
 
+/// A tick's inputs `E` and the sample `C` that came with them, if any (the planner: its pair,
+/// and the ground command applied at that tick, zero when none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct With<E, C>(pub E, pub C);
+
+impl<E: Entry, C: Loggable> Entry for With<E, C> {
+    const LEN: usize = E::LEN + std::mem::size_of::<C>();
+    fn write_to(&self, out: &mut Vec<u8>) {
+        self.0.write_to(out);
+        out.extend_from_slice(bytes_of(&self.1));
+    }
+    fn read_from(bytes: &[u8]) -> Option<Self> {
+        let (e, c) = bytes.split_at_checked(E::LEN)?;
+        Some(With(E::read_from(e)?, from_bytes(c)?))
+    }
+}
+
 /// Why a journal could not be used; the message names the file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JournalError(pub String);

@@ -206,6 +206,9 @@ topic_table! {
     /// The AFCS bridge's link to a real autopilot: engage steps and link health (MAVLink).
     AutopilotLink = 8, AutopilotLinkTopic, AutopilotLink, "autopilot_link",
         chain: None, publisher: "afcs-bridge", recorder: Lossless, digest: false;
+    /// The ground's commands, validated by the ground link, for the planner.
+    GroundCommand = 9, GroundCommandTopic, GroundCommand, "ground_command",
+        chain: None, publisher: "ground-link", recorder: Lossless, digest: true;
 }
 
 /// Makes one item per row of the table — a reader, a publisher — for [`per_topic`].

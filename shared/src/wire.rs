@@ -206,6 +206,7 @@ wire_code!(
         AfcsBridge = 4 => "afcs-bridge",
         Launcher = 5 => "launcher",
         Probe = 6 => "probe",
+        GroundLink = 7 => "ground-link",
     }
 );
 
@@ -260,6 +261,22 @@ wire_code!(
         Failed = 4 => "failed",
         InProgress = 5 => "in progress",
         Cancelled = 6 => "cancelled",
+    }
+);
+
+wire_code!(
+    /// What the ground asks of the vehicle (over the ground link).
+    GroundVerb {
+        /// Fly to `point` and hold there (a go-to leg, planned around the world's boxes).
+        Goto = 0 => "goto",
+        /// Track the target nearest to `point` (x, y).
+        Track = 1 => "track",
+        /// Hold where the vehicle is.
+        Hold = 2 => "hold",
+        /// Back to the mission's own task.
+        Resume = 3 => "resume",
+        /// Fly to the start point and hold.
+        Abort = 4 => "abort",
     }
 );
 
@@ -500,6 +517,36 @@ impl AutopilotLink {
     }
 }
 
+/// A ground command, validated by the ground link, for the planner: applied before the planner
+/// plans tick `header.tick` (or its first tick after, if it arrives late), and recorded, so a
+/// run with the same commands at the same ticks flies the same.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
+#[type_name("oats::GroundCommand")]
+pub struct GroundCommand {
+    pub header: Header,
+    /// The ground link's number for it, from 1 (0: no command, in a planner's journal).
+    pub id: u64,
+    /// [`GroundVerb`] code.
+    pub verb: u32,
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub _reserved: u32,
+    /// Goto: the goal; track: the ground point (z unused); otherwise unused.
+    pub point: Vec3,
+}
+
+impl GroundCommand {
+    pub fn verb(&self) -> Option<GroundVerb> {
+        GroundVerb::from_code(self.verb)
+    }
+    /// Whether this is a command at all (a planner's journal holds a zero one for ticks
+    /// without).
+    pub fn is_some(&self) -> bool {
+        self.id != 0
+    }
+}
+
 /// A payload with the common header.
 pub trait Stamped {
     fn header(&self) -> &Header;
@@ -617,6 +664,14 @@ impl Validate for AutopilotLink {
     }
 }
 
+impl Validate for GroundCommand {
+    fn validate(&self) -> Result<(), Invalid> {
+        self.header.validate()?;
+        code("verb", self.verb, GroundVerb::COUNT)?;
+        finite("point", &self.point.floats())
+    }
+}
+
 // Layout checks: the documented sizes, no hidden padding.
 const _: () = {
     use core::mem::{align_of, size_of};
@@ -632,6 +687,7 @@ const _: () = {
     assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);
     assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
     assert!(size_of::<AutopilotLink>() == H + 3 * 8 + 7 * 8);
+    assert!(size_of::<GroundCommand>() == H + 8 + 8 + 24);
     assert!(align_of::<VehicleState>() == 8);
 };
 

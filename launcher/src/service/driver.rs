@@ -8,10 +8,10 @@
 
 use super::{replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
-use oats_shared::journal::{Entry, Pair};
+use oats_shared::journal::{Entry, Pair, With};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop, Waitable};
-use oats_shared::topic::Topic;
-use oats_shared::wire::{Header, ServiceId, Stamped};
+use oats_shared::topic::{GroundCommandTopic, Topic};
+use oats_shared::wire::{GroundCommand, Header, ServiceId, Stamped};
 use oats_shared::{Mesh, MeshSubscriber, ReaderKind};
 use std::cell::RefCell;
 
@@ -143,6 +143,59 @@ impl<N: Topic, K: Topic> Inputs for Keyed<N, K> {
             inputs: Pair(n, k),
             repeat,
         }])
+    }
+}
+
+/// Inputs `I` and the ground's commands: each new tick's inputs come with the first command
+/// due at or before it (a zero command when none; one per tick, later ones wait for the next
+/// ticks), so the command is in the tick's journal record and a restart replays it.
+pub struct Commanded<I: Inputs> {
+    inner: I,
+    commands: MeshSubscriber<GroundCommand>,
+    pending: RefCell<std::collections::VecDeque<GroundCommand>>,
+}
+
+impl<I: Inputs> Commanded<I> {
+    pub fn open(mesh: &Mesh, inner: I) -> Result<Self, Failure> {
+        Ok(Commanded {
+            inner,
+            commands: mesh.subscriber::<GroundCommandTopic>(ReaderKind::Lossless)?,
+            pending: RefCell::new(Default::default()),
+        })
+    }
+}
+
+impl<I: Inputs> Inputs for Commanded<I> {
+    type In = With<I::In, GroundCommand>;
+    fn waitables(&self) -> Vec<&dyn Waitable> {
+        // Commands wake no one: they wait for the next tick's inputs.
+        self.inner.waitables()
+    }
+    fn take(&self, handled: Option<u64>) -> Result<Vec<Ready<Self::In>>, Failure> {
+        let mut pending = self.pending.borrow_mut();
+        while let Some(c) = self.commands.take()? {
+            pending.push_back(c);
+        }
+        let ready = self.inner.take(handled)?;
+        Ok(ready
+            .into_iter()
+            .map(|r| {
+                let new = handled.is_none_or(|h| r.header.tick > h);
+                let due = pending
+                    .front()
+                    .is_some_and(|c| c.header.tick <= r.header.tick);
+                let command = if new && due {
+                    pending.pop_front().unwrap_or_default()
+                } else {
+                    GroundCommand::default()
+                };
+                Ready {
+                    header: r.header,
+                    inputs: With(r.inputs, command),
+                    repeat: r.repeat,
+                }
+            })
+            .collect())
     }
 }
 

@@ -15,6 +15,7 @@ mod afcs;
 mod afcs_mavlink;
 mod driver;
 pub mod fault;
+mod ground_link;
 pub use plant::RECORDER_WINDOW;
 mod planner;
 mod plant;
@@ -46,6 +47,8 @@ pub enum ServiceCommand {
     Planner(ServiceArgs),
     /// Waypoints to motion commands
     AfcsBridge(ServiceArgs),
+    /// Telemetry to the ground and commands from it, over Zenoh
+    GroundLink(ServiceArgs),
 }
 
 #[derive(Args, Clone)]
@@ -196,6 +199,7 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
         ServiceCommand::Predictor(_) => c"oats-predictor",
         ServiceCommand::Planner(_) => c"oats-planner",
         ServiceCommand::AfcsBridge(_) => c"oats-afcs",
+        ServiceCommand::GroundLink(_) => c"oats-ground",
     });
     match cmd {
         ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?),
@@ -203,5 +207,6 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
         ServiceCommand::Predictor(a) => predictor::run(Context::open(a, "predictor")?),
         ServiceCommand::Planner(a) => planner::run(Context::open(a, "planner")?),
         ServiceCommand::AfcsBridge(a) => afcs::run(Context::open(a, "afcs-bridge")?),
+        ServiceCommand::GroundLink(a) => ground_link::run(Context::open(a, "ground-link")?),
     }
 }

@@ -1,7 +1,7 @@
 //! The planner process: the incremental planner towards the estimated target (track missions,
 //! at cruise altitude) or a fixed goal (go-to missions); the next waypoints every tick.
 
-use super::driver::{drive, Keyed, Step};
+use super::driver::{drive, Commanded, Keyed, Step};
 use super::Context;
 use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
@@ -10,11 +10,11 @@ use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
 use oats_planner::viewpoint::viewpoint;
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::{MissionKind, PlannerConfig};
-use oats_shared::journal::Pair;
+use oats_shared::journal::{Pair, With};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
-    Behaviour, EstimateMode, Header, PlannerSetpoint, ServiceId, TargetEstimate, Vec3,
-    VehicleState, MAX_WAYPOINTS,
+    Behaviour, EstimateMode, GroundCommand, GroundVerb, Header, PlannerSetpoint, ServiceId,
+    TargetEstimate, Vec3, VehicleState, MAX_WAYPOINTS,
 };
 
 /// Radius of the searched disc when a search starts, metres.
@@ -31,9 +31,24 @@ pub fn planning_config(m: &oats_shared::config::MissionConfig) -> PlannerConfig 
     c
 }
 
+/// What the planner flies for: the mission's own task, or what the ground asked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Directive {
+    /// The mission's task: track the target, or fly to the mission's goal.
+    Mission,
+    /// Track the target (asked for by the ground, in any mission).
+    Track,
+    /// Fly to a point and hold there (a ground `goto`, or `abort` to the start point).
+    Goto(Point3<f64>),
+    /// Hold where the vehicle was when the ground asked (set at the first tick planned after).
+    Hold(Option<Point3<f64>>),
+}
+
 /// The planner's state in flight: the incremental planner and the memory of the target.
 struct Flight {
     inc: IncrementalPlanner,
+    directive: Directive,
+    start: Point3<f64>,
     fixed_goal: Option<Point3<f64>>,
     goal: Option<Point3<f64>>,
     cruise: f64,
@@ -61,6 +76,8 @@ impl Flight {
         };
         Ok(Flight {
             inc: IncrementalPlanner::new(planner),
+            directive: Directive::Mission,
+            start: Point3::from(m.plant.start.0),
             fixed_goal,
             goal: fixed_goal,
             cruise,
@@ -82,6 +99,25 @@ impl Flight {
         })
     }
 
+    /// Takes a ground command (validated by the ground link) before planning its tick.
+    fn command(&mut self, c: &GroundCommand) {
+        let Some(verb) = c.verb() else { return };
+        let p = Point3::new(c.point.x, c.point.y, c.point.z);
+        self.directive = match verb {
+            GroundVerb::Goto => Directive::Goto(p),
+            // One target per mission today: the nearest to any ground point is that one.
+            GroundVerb::Track => Directive::Track,
+            GroundVerb::Hold => Directive::Hold(None),
+            GroundVerb::Resume => Directive::Mission,
+            GroundVerb::Abort => Directive::Goto(self.start),
+        };
+        if !matches!(self.directive, Directive::Track | Directive::Mission) {
+            // A ground goal leaves the search's altitude behind.
+            self.search = None;
+            self.inc.set_cruise(None);
+        }
+    }
+
     /// The setpoint of tick `e.header.tick`, planned from the state `s`.
     fn plan(&mut self, s: &VehicleState, e: &TargetEstimate) -> PlannerSetpoint {
         let k = e.header.tick;
@@ -91,8 +127,15 @@ impl Flight {
             Vector3::from(s.gps_velocity),
             self.dt,
         );
-        if self.fixed_goal.is_none() {
-            self.choose_goal(k, e, &here);
+        match self.directive {
+            Directive::Mission if self.fixed_goal.is_some() => self.goal = self.fixed_goal,
+            Directive::Mission | Directive::Track => self.choose_goal(k, e, &here),
+            Directive::Goto(p) => self.goal = Some(p),
+            Directive::Hold(at) => {
+                let at = at.unwrap_or(here);
+                self.directive = Directive::Hold(Some(at));
+                self.goal = Some(at);
+            }
         }
         let mut sp = PlannerSetpoint {
             header: Header::derived_from(&e.header),
@@ -182,18 +225,25 @@ impl Flight {
 }
 
 impl Step for Flight {
-    type In = Pair<VehicleState, TargetEstimate>;
+    type In = With<Pair<VehicleState, TargetEstimate>, GroundCommand>;
     type Out = PlannerSetpoint;
     /// Keyed by the estimate's tick, planned from the newest state: in lockstep that is the
-    /// state of the same tick; in real time the state may already be newer.
-    fn step(&mut self, Pair(s, e): &Self::In) -> Result<PlannerSetpoint, Failure> {
+    /// state of the same tick; in real time the state may already be newer. The ground's
+    /// command due at this tick, if any, is taken first.
+    fn step(&mut self, With(Pair(s, e), c): &Self::In) -> Result<PlannerSetpoint, Failure> {
+        if c.is_some() {
+            self.command(c);
+        }
         Ok(self.plan(s, e))
     }
 }
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let flight = Flight::new(&ctx)?;
-    let inputs = Keyed::<VehicleStateTopic, TargetEstimateTopic>::open(&ctx.mesh)?;
+    let inputs = Commanded::open(
+        &ctx.mesh,
+        Keyed::<VehicleStateTopic, TargetEstimateTopic>::open(&ctx.mesh)?,
+    )?;
     let setpoints = ctx.mesh.publisher::<PlannerSetpointTopic>()?;
     let publish = |sp: &PlannerSetpoint| {
         let header = setpoints.publish(*sp)?;

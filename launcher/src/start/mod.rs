@@ -263,6 +263,9 @@ pub const SERVICES: [(&str, ServiceId); 5] = [
     ("afcs-bridge", ServiceId::AfcsBridge),
 ];
 
+/// The ground link, a sixth service when the mission turns it on.
+pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink);
+
 /// Records written between two flushes of the flight log (a crash loses at most these).
 const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
@@ -279,7 +282,8 @@ fn spawn_services(
 ) -> Result<(), Failure> {
     // Over MAVLink the vehicle is real: the AFCS bridge publishes its state, no plant runs.
     let real_vehicle = m.afcs.link == oats_shared::config::AfcsLink::Mavlink;
-    for (name, _) in SERVICES {
+    let ground = m.ground.enabled.then_some(GROUND_LINK);
+    for (name, _) in SERVICES.into_iter().chain(ground) {
         if real_vehicle && name == "plant" {
             continue;
         }
@@ -680,6 +684,7 @@ fn summarize(
         reacquisitions: rec.reacquisitions,
         longest_search_s: rec.longest_search as f64 * dt,
         flight_log_records: rec.records(),
+        ground_commands: rec.ground_commands.len() as u64,
         autopilot: rec.link.map(|l| AutopilotFigures {
             phase: l.phase().map_or("?", |p| p.name()).to_string(),
             engaged_after_s: rec

@@ -79,6 +79,8 @@ pub struct Recorder {
     /// The newest report of the AFCS bridge's autopilot link (MAVLink missions only), and when
     /// the autopilot was first heard and first engaged (monotonic ns).
     pub link: Option<AutopilotLink>,
+    /// The ground's commands, as the ground link passed them to the planner.
+    pub ground_commands: Vec<GroundCommand>,
     pub link_heard_ns: Option<u64>,
     pub link_engaged_ns: Option<u64>,
     /// Commands the AFCS bridge's safety guard replaced, by reason.
@@ -141,6 +143,7 @@ impl Recorder {
             unflushed: 0,
             heartbeats: BTreeMap::new(),
             link: None,
+            ground_commands: Vec::new(),
             link_heard_ns: None,
             link_engaged_ns: None,
             interventions: BTreeMap::new(),
@@ -200,6 +203,7 @@ impl Recorder {
             Record::TargetEstimate(e) => self.estimate(e),
             Record::PlannerSetpoint(p) => self.setpoint(p),
             Record::AfcsCommand(c) => self.command(c),
+            Record::GroundCommand(c) => self.ground_commands.push(*c),
             Record::Heartbeat(_) | Record::MissionControl(_) | Record::AutopilotLink(_) => {}
         }
         Ok(())

@@ -147,6 +147,8 @@ pub struct Summary {
     pub reacquisitions: u64,
     pub longest_search_s: f64,
     pub flight_log_records: u64,
+    /// Ground commands the ground link passed to the planner (recorded in the flight log).
+    pub ground_commands: u64,
     /// The autopilot link, on a MAVLink mission.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub autopilot: Option<AutopilotFigures>,

@@ -1,0 +1,20 @@
+//! `oats-ground-link`: what crosses between the vehicle and the ground, and the decisions the
+//! ground link makes, without the network (the process shell owns the Zenoh session).
+//!
+//! - [`messages`]: the versioned JSON messages (`schema = "oats.ground/1"`), one type for all,
+//!   with its JSON Schema for ground stations in any language;
+//! - [`command`]: a command from the ground, parsed and validated against the world, with the
+//!   reason when it is refused;
+//! - [`events`]: the mission's events (start, retrain, occlusion, lost, reacquired) from the
+//!   stream of estimates;
+//! - [`rate`]: at most so many messages a second.
+
+pub mod command;
+pub mod events;
+pub mod messages;
+pub mod rate;
+
+/// Every key of a vehicle: `oats/<vehicle>/<topic>`.
+pub fn key(vehicle: &str, topic: &str) -> String {
+    format!("oats/{vehicle}/{topic}")
+}
