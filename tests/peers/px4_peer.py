@@ -124,6 +124,9 @@ def main():
                 continue
             if msg.get_srcSystem() != 1 or msg.get_srcComponent() != 191:
                 errors.append(f"{kind} from {msg.get_srcSystem()}/{msg.get_srcComponent()}")
+            # Any frame shows the bridge is there (a lossy link may lose heartbeats in a row).
+            if bridge_last is not None:
+                bridge_last = now
             if kind == "HEARTBEAT":
                 bridge_last = now
                 if bridge_first is None:

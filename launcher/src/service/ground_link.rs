@@ -90,6 +90,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let mut state_rate = RateLimit::new(g.state_rate_hz.0);
     let mut health_rate = RateLimit::new(1.0);
     let mut directive = "mission";
+    let mut answered = Answered::default();
     let (mut next_id, mut accepted, mut refused) = (1u64, 0u64, 0u64);
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::GroundLink)?;
     let inputs = [Input::new(&control)];
@@ -144,6 +145,12 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             ground.put(&say(health(&seen.beats)));
         }
         for bytes in ground.commands() {
+            // A station that did not hear the reply sends again: the same id gets the same
+            // answer, and the command is applied once.
+            if let Some(done) = answered.again(&bytes) {
+                ground.put(&say(done));
+                continue;
+            }
             let reply = match command::parse(&bytes, &limits) {
                 Ok((id, c)) => {
                     let due = tick + COMMAND_LEAD_TICKS;
@@ -176,6 +183,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                     }
                 }
             };
+            answered.remember(&reply);
             ground.put(&say(reply));
         }
         Ok::<_, Failure>(Flow::Continue)
@@ -245,6 +253,35 @@ impl Ground {
             out.push(s.payload().to_bytes().into_owned());
         }
         out
+    }
+}
+
+/// The replies of the last commands, by id, so a repeated command is answered, not re-applied.
+#[derive(Default)]
+struct Answered(std::collections::VecDeque<(String, Body)>);
+
+impl Answered {
+    const KEPT: usize = 64;
+
+    /// The reply already given to the command in `bytes`, if its id was answered.
+    fn again(&self, bytes: &[u8]) -> Option<Body> {
+        let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
+        let id = v.get("id").filter(|id| !id.is_null())?.to_string();
+        self.0
+            .iter()
+            .find(|(k, _)| *k == id)
+            .map(|(_, b)| b.clone())
+    }
+
+    fn remember(&mut self, reply: &Body) {
+        if let Body::Reply { id, .. } = reply {
+            if !id.is_null() {
+                self.0.push_back((id.to_string(), reply.clone()));
+                if self.0.len() > Self::KEPT {
+                    self.0.pop_front();
+                }
+            }
+        }
     }
 }
 

@@ -89,6 +89,7 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     if let Some(seed) = a.seed {
         m.mission.seed = seed;
     }
+    check_ground_link(&mut m, a.mission.as_deref())?;
     if let Some(d) = a.duration {
         if !(d.is_finite() && d >= m.timing.dt_s.0 && d <= 86_400.0) {
             return Err(Failure::usage(format!(
@@ -117,6 +118,31 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
         }
     }
     Ok(m)
+}
+
+/// The ground link's Zenoh settings, checked before anything starts (exit 2 naming the
+/// setting), its configuration file resolved against the mission file's folder (the services
+/// read a copy of the mission in the run folder).
+fn check_ground_link(m: &mut MissionConfig, mission_file: Option<&Path>) -> Result<(), Failure> {
+    let g = &mut m.ground;
+    if let Some(file) = g.zenoh_config.as_mut() {
+        if file.is_relative() {
+            let dir = mission_file
+                .and_then(Path::parent)
+                .unwrap_or(Path::new("."));
+            *file = dir.join(&*file);
+        }
+    }
+    if !g.enabled {
+        return Ok(());
+    }
+    crate::zenoh_link::config(&crate::zenoh_link::LinkConfig {
+        listen: &g.listen,
+        connect: &g.connect,
+        multicast_scouting: g.multicast_scouting,
+        zenoh_config: g.zenoh_config.as_deref(),
+    })
+    .map(drop)
 }
 
 pub fn run(a: StartArgs) -> Result<(), Failure> {

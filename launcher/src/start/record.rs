@@ -176,6 +176,10 @@ impl Recorder {
             self.heartbeats.insert(h.service, *h);
             return Ok(());
         }
+        if let Record::GroundCommand(c) = r {
+            // Two commands may be due at one tick; each counts.
+            self.ground_commands.push(*c);
+        }
         if let Record::AutopilotLink(l) = r {
             // Every report is news (the tick stands still while the link is lost).
             self.autopilot_link(l);
@@ -203,7 +207,7 @@ impl Recorder {
             Record::TargetEstimate(e) => self.estimate(e),
             Record::PlannerSetpoint(p) => self.setpoint(p),
             Record::AfcsCommand(c) => self.command(c),
-            Record::GroundCommand(c) => self.ground_commands.push(*c),
+            Record::GroundCommand(_) => {}
             Record::Heartbeat(_) | Record::MissionControl(_) | Record::AutopilotLink(_) => {}
         }
         Ok(())

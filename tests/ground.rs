@@ -1,0 +1,371 @@
+//! The ground link over Zenoh, real processes, TCP on 127.0.0.1 (a port per test, multicast
+//! scouting off): a ground station written with the eclipse-zenoh Python package
+//! (`tests/peers/ground_client.py`, pinned in `tests/peers/requirements.txt`), `oats ground`,
+//! a ground side that leaves and comes back, and two vehicles on one network.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("ground-test", name)
+}
+
+/// A TCP port free now on 127.0.0.1 (each test its own, so parallel tests never collide).
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// The default mission with the ground link on: `[ground]` lines `ground`, at `speed`
+/// (0: lockstep).
+fn ground_mission(name: &str, speed: f64, ground: &str) -> PathBuf {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
+    )
+    .unwrap();
+    assert!(text.contains("[timing]\n") && !text.contains("[ground]"));
+    let text = text.replace("[timing]\n", &format!("[timing]\nspeed = {speed:?}\n"))
+        + &format!("\n[ground]\nenabled = true\n{ground}\n");
+    let path = scratch(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn listen_on(port: u16) -> String {
+    format!("listen = [\"tcp/127.0.0.1:{port}\"]")
+}
+
+/// The link's JSON Schema, as `oats ground schema` prints it, in a file.
+fn schema_file() -> PathBuf {
+    let (code, stdout, stderr) = common::run(&["ground", "schema"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let path = scratch("schema.json");
+    std::fs::write(&path, stdout).unwrap();
+    path
+}
+
+/// A process started here, killed by PID if the test ends first.
+struct Started(Option<Child>);
+
+impl Started {
+    fn oats(args: &[&str]) -> Started {
+        Started(Some(
+            common::oats()
+                .args(args)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ))
+    }
+
+    fn client(args: &[&str]) -> Started {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/ground_client.py");
+        Started(Some(
+            Command::new(common::python::python())
+                .arg(script)
+                .args(args)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ))
+    }
+
+    fn pid(&self) -> u32 {
+        self.0.as_ref().unwrap().id()
+    }
+
+    /// Waits for the end: (exit code, stdout, stderr).
+    fn finish(mut self) -> (Option<i32>, String, String) {
+        let out = self.0.take().unwrap().wait_with_output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    }
+
+    /// The JSON object its stdout ends with, after a clean exit.
+    fn verdict(self) -> serde_json::Value {
+        let (code, stdout, stderr) = self.finish();
+        assert_eq!(code, Some(0), "{stderr}");
+        serde_json::from_str(stdout.lines().last().unwrap_or(""))
+            .unwrap_or_else(|e| panic!("{e}: {stdout}"))
+    }
+}
+
+impl Drop for Started {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Runs `oats ground ARGS` until it ends: (exit code, stdout, stderr).
+fn ground(port: u16, args: &[&str]) -> (Option<i32>, String, String) {
+    let connect = format!("tcp/127.0.0.1:{port}");
+    let mut all = vec!["ground", "--connect", &connect];
+    all.extend_from_slice(args);
+    common::run(&all)
+}
+
+#[test]
+fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
+    let port = free_tcp_port();
+    let mission = ground_mission("python.toml", 1.0, &listen_on(port));
+    let schema = schema_file();
+    let dir = scratch("python-run");
+    let launcher = Started::oats(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "20",
+        "--out",
+        dir.to_str().unwrap(),
+        mission.to_str().unwrap(),
+    ]);
+    let client = Started::client(&[
+        "--connect",
+        &format!("tcp/127.0.0.1:{port}"),
+        "--schema",
+        schema.to_str().unwrap(),
+        "--duration",
+        "14",
+        "--bad-at",
+        "2",
+        "--goto",
+        "10,5,12",
+        "--goto-at",
+        "3",
+    ]);
+    let v = client.verdict();
+    let (code, _, stderr) = launcher.finish();
+    assert_eq!(code, Some(0), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(s["outcome"], "completed", "{s}");
+    // Every message read against the published schema.
+    assert_eq!(v["invalid_count"], 0, "{v}");
+    assert_eq!(v["vehicles"], serde_json::json!(["heli1"]), "{v}");
+    for kind in ["state", "target", "planner", "health"] {
+        assert!(v["counts"][kind].as_u64().unwrap_or(0) > 5, "{kind}: {v}");
+    }
+    let rate = v["state_rate_hz"].as_f64().unwrap();
+    assert!(
+        (8.0..=11.0).contains(&rate),
+        "state at {rate} Hz (10 configured): {v}"
+    );
+    // The malformed commands: each refused with its reason.
+    let replies = v["replies"].as_array().unwrap();
+    let reason = |id: serde_json::Value| {
+        let r = replies
+            .iter()
+            .find(|r| r["id"] == id)
+            .unwrap_or_else(|| panic!("no reply to {id}: {v}"));
+        assert_eq!(r["accepted"], false, "{r}");
+        r["reason"].as_str().unwrap().to_string()
+    };
+    assert!(reason(serde_json::Value::Null).starts_with("not JSON"));
+    assert!(reason("bad-verb".into()).contains("unknown verb"));
+    assert!(reason("inside".into()).contains("max_altitude_m"));
+    assert!(reason("far".into()).contains("outside the area"));
+    // The goto: accepted, recorded, and flown to.
+    let goto = replies
+        .iter()
+        .find(|r| r["id"] == 42)
+        .expect("a reply to the goto");
+    assert_eq!(goto["accepted"], true, "{goto}");
+    assert!(goto["applies_at_tick"].as_u64().is_some(), "{goto}");
+    assert!(
+        v["goto_reached_after_s"].as_f64().is_some(),
+        "never reached 10,5,12: {v}"
+    );
+    assert_eq!(s["ground_commands"], 1, "{s}");
+    assert!(
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e == "command"),
+        "{v}"
+    );
+    eprintln!("telemetry latency (ms): {}", v["latency_ms"]);
+}
+
+#[test]
+fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() {
+    let port = free_tcp_port();
+    let mission = ground_mission("cli.toml", 1.0, &listen_on(port));
+    let dir = scratch("cli-run");
+    let launcher = Started::oats(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "15",
+        "--out",
+        dir.to_str().unwrap(),
+        mission.to_str().unwrap(),
+    ]);
+    std::thread::sleep(Duration::from_secs(3));
+    let snapshot = || {
+        let (code, stdout, stderr) =
+            ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
+        assert_eq!(code, Some(0), "{stderr}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        v["heli1"]["state"]["tick"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("heli1 not heard: {v}"))
+    };
+    let first = snapshot();
+    let second = snapshot();
+    assert!(second > first, "tick {first} then {second}");
+    let (code, stdout, stderr) = ground(port, &["hold", "heli1"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("heli1: accepted hold"), "{stdout}");
+    let (code, _, stderr) = ground(port, &["goto", "heli1", "0,0,-5"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        stderr.contains("refused") && stderr.contains("max_altitude_m"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = ground(port, &["resume", "heli1"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    // A vehicle no one flies: no reply, a clear message.
+    let (code, _, stderr) = ground(port, &["hold", "nobody"]);
+    assert_eq!(code, Some(1));
+    assert!(stderr.contains("no reply from nobody"), "{stderr}");
+    let (code, _, _) = launcher.finish();
+    assert_eq!(code, Some(0));
+    assert_eq!(summary(&dir)["ground_commands"], 2);
+    // Bad arguments are usage errors.
+    let (code, _, stderr) = ground(port, &["goto", "heli1", "1,2"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("3 comma-separated numbers"), "{stderr}");
+    let (code, _, stderr) = common::run(&["ground", "--connect", "tcp/nowhere", "watch"]);
+    assert_eq!(code, Some(2));
+    assert!(stderr.contains("PROTOCOL/HOST:PORT"), "{stderr}");
+}
+
+#[test]
+fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
+    // Lockstep, long enough for a ground station to come and go while it flies.
+    let port = free_tcp_port();
+    let plain = ground_mission("plain.toml", 0.0, "");
+    let plain_text = std::fs::read_to_string(&plain)
+        .unwrap()
+        .replace("[ground]\nenabled = true\n", "");
+    std::fs::write(&plain, plain_text).unwrap();
+    let linked = ground_mission("linked.toml", 0.0, &listen_on(port));
+    let fly = |mission: &Path, name: &str, with_ground: bool| {
+        let dir = scratch(name);
+        let launcher = Started::oats(&[
+            "start",
+            "--quiet",
+            "--duration",
+            "600",
+            "--out",
+            dir.to_str().unwrap(),
+            mission.to_str().unwrap(),
+        ]);
+        if with_ground {
+            // A station that watches, is killed mid-mission, and another that comes back.
+            std::thread::sleep(Duration::from_millis(700));
+            let connect = format!("tcp/127.0.0.1:{port}");
+            let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
+            std::thread::sleep(Duration::from_millis(800));
+            // SAFETY: the PID of a process this test started and still owns.
+            unsafe { libc::kill(first.pid() as i32, libc::SIGKILL) };
+            drop(first);
+            std::thread::sleep(Duration::from_millis(300));
+            let (code, _, stderr) = common::run(&[
+                "ground",
+                "--connect",
+                &connect,
+                "watch",
+                "--once",
+                "--seconds",
+                "0.5",
+            ]);
+            assert_eq!(code, Some(0), "{stderr}");
+        }
+        let (code, _, stderr) = launcher.finish();
+        assert_eq!(code, Some(0), "{stderr}");
+        summary(&dir)
+    };
+    let without = fly(&plain, "plain-run", false);
+    let with = fly(&linked, "linked-run", true);
+    assert_eq!(without["outcome"], "completed");
+    assert_eq!(with["outcome"], "completed");
+    assert_eq!(with["ticks"], without["ticks"]);
+    assert_eq!(
+        with["digest"], without["digest"],
+        "the link changed the flight"
+    );
+    assert_eq!(with["restarts"]["ground-link"], 0, "{}", with["restarts"]);
+    eprintln!(
+        "ticks/s without the link {}, with it {} (one run each; see `oats bench` for figures)",
+        without["ticks_per_s"], with["ticks_per_s"]
+    );
+}
+
+#[test]
+fn two_vehicles_on_one_network_answer_only_their_own_commands() {
+    // heli2 joins through heli1; the ground station, connected to heli1 only, learns heli2's
+    // own locator by Zenoh's gossip (peers do not relay for each other).
+    let (port, port2) = (free_tcp_port(), free_tcp_port());
+    let one = ground_mission("heli1.toml", 1.0, &listen_on(port));
+    let two = ground_mission(
+        "heli2.toml",
+        1.0,
+        &format!(
+            "vehicle = \"heli2\"\n{}\nconnect = [\"tcp/127.0.0.1:{port}\"]",
+            listen_on(port2)
+        ),
+    );
+    let (dir1, dir2) = (scratch("heli1-run"), scratch("heli2-run"));
+    let start = |m: &Path, d: &Path| {
+        Started::oats(&[
+            "start",
+            "--quiet",
+            "--duration",
+            "12",
+            "--out",
+            d.to_str().unwrap(),
+            m.to_str().unwrap(),
+        ])
+    };
+    let first = start(&one, &dir1);
+    std::thread::sleep(Duration::from_millis(500));
+    let second = start(&two, &dir2);
+    std::thread::sleep(Duration::from_secs(4));
+    let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert!(
+        v["heli1"]["state"].is_object() && v["heli2"]["state"].is_object(),
+        "both vehicles heard through heli1's locator: {v}"
+    );
+    let (code, stdout, stderr) = ground(port, &["hold", "heli2"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("heli2: accepted hold"), "{stdout}");
+    let (code, _, stderr) = ground(port, &["abort", "heli1"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (c1, _, e1) = first.finish();
+    let (c2, _, e2) = second.finish();
+    assert_eq!((c1, c2), (Some(0), Some(0)), "{e1}\n{e2}");
+    // Each took its own command only.
+    assert_eq!(summary(&dir1)["ground_commands"], 1);
+    assert_eq!(summary(&dir2)["ground_commands"], 1);
+}
