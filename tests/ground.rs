@@ -37,6 +37,18 @@ fn ground_mission(name: &str, speed: f64, ground: &str) -> PathBuf {
     path
 }
 
+/// Waits until the vehicle's ground link listens on `port` (its services start first).
+fn wait_listening(port: u16) {
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            std::time::Instant::now() < until,
+            "nothing listens on {port} after 30 s"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn listen_on(port: u16) -> String {
     format!("listen = [\"tcp/127.0.0.1:{port}\"]")
 }
@@ -137,6 +149,7 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
+    wait_listening(port);
     let client = Started::client(&[
         "--connect",
         &format!("tcp/127.0.0.1:{port}"),
@@ -218,7 +231,8 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
-    std::thread::sleep(Duration::from_secs(3));
+    wait_listening(port);
+    std::thread::sleep(Duration::from_secs(1));
     let snapshot = || {
         let (code, stdout, stderr) =
             ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
@@ -274,14 +288,14 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
             "start",
             "--quiet",
             "--duration",
-            "600",
+            "1200",
             "--out",
             dir.to_str().unwrap(),
             mission.to_str().unwrap(),
         ]);
         if with_ground {
             // A station that watches, is killed mid-mission, and another that comes back.
-            std::thread::sleep(Duration::from_millis(700));
+            wait_listening(port);
             let connect = format!("tcp/127.0.0.1:{port}");
             let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
             std::thread::sleep(Duration::from_millis(800));
@@ -347,9 +361,11 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
         ])
     };
     let first = start(&one, &dir1);
-    std::thread::sleep(Duration::from_millis(500));
+    wait_listening(port);
     let second = start(&two, &dir2);
-    std::thread::sleep(Duration::from_secs(4));
+    wait_listening(port2);
+    // Gossip: the ground station learns heli2's locator through heli1.
+    std::thread::sleep(Duration::from_secs(2));
     let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
     assert_eq!(code, Some(0), "{stderr}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
@@ -368,4 +384,46 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
     // Each took its own command only.
     assert_eq!(summary(&dir1)["ground_commands"], 1);
     assert_eq!(summary(&dir2)["ground_commands"], 1);
+}
+
+#[test]
+fn track_selects_the_target_nearest_to_a_ground_point() {
+    // Two targets: the default car near the origin, and a second one far off in the open.
+    let port = free_tcp_port();
+    let mission = ground_mission("two-targets.toml", 1.0, &listen_on(port));
+    let text = std::fs::read_to_string(&mission).unwrap();
+    assert!(text.contains("[target]\n"));
+    let text = text.replace("[target]\n", "[[target]]\n").replace(
+        "\n[ground]\n",
+        "\n[[target]]\nbehaviour = \"figure8\"\nstart = [36.0, 26.0]\nspeed_mps = 0.5\n\n[ground]\n",
+    );
+    std::fs::write(&mission, text).unwrap();
+    let (code, _, stderr) = common::run(&["config", mission.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let dir = scratch("two-targets-run");
+    let launcher = Started::oats(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "25",
+        "--out",
+        dir.to_str().unwrap(),
+        mission.to_str().unwrap(),
+    ]);
+    wait_listening(port);
+    std::thread::sleep(Duration::from_secs(2));
+    let (code, stdout, stderr) = ground(port, &["track", "heli1", "35,25"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("accepted track"), "{stdout}");
+    let (code, _, stderr) = launcher.finish();
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("following target 2"), "{stderr}");
+    let s = summary(&dir);
+    let p = s["final_position"].as_array().unwrap();
+    let (x, y) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+    let off = ((x - 36.0).powi(2) + (y - 26.0).powi(2)).sqrt();
+    assert!(
+        off < 15.0,
+        "the vehicle ended at ({x:.1}, {y:.1}), {off:.1} m from the second target: {s}"
+    );
 }

@@ -34,6 +34,11 @@ pub fn config(c: &LinkConfig) -> Result<zenoh::Config, Failure> {
         ),
         ("listen/endpoints", list(c.listen)),
         ("connect/endpoints", list(c.connect)),
+        // A peer not up yet is tried again within a second (Zenoh's default backs off to 4 s).
+        (
+            "connect/retry",
+            "{period_init_ms: 200, period_max_ms: 1000, period_increase_factor: 2}".to_string(),
+        ),
     ];
     let from_file = c.zenoh_config.is_some();
     for (key, value) in settings {
@@ -42,7 +47,7 @@ pub fn config(c: &LinkConfig) -> Result<zenoh::Config, Failure> {
         let unset = match key {
             "listen/endpoints" => c.listen.is_empty(),
             "connect/endpoints" => c.connect.is_empty(),
-            "mode" => true,
+            "mode" | "connect/retry" => true,
             _ => false,
         };
         if from_file && unset {

@@ -38,6 +38,9 @@ enum Directive {
     Mission,
     /// Track the target (asked for by the ground, in any mission).
     Track,
+    /// Look for the target the ground selected near this ground point: fly over it until the
+    /// camera sees a target, then track.
+    LookAt(Point2<f64>),
     /// Fly to a point and hold there (a ground `goto`, or `abort` to the start point).
     Goto(Point3<f64>),
     /// Hold where the vehicle was when the ground asked (set at the first tick planned after).
@@ -105,13 +108,23 @@ impl Flight {
         let p = Point3::new(c.point.x, c.point.y, c.point.z);
         self.directive = match verb {
             GroundVerb::Goto => Directive::Goto(p),
-            // One target per mission today: the nearest to any ground point is that one.
-            GroundVerb::Track => Directive::Track,
+            // The tracker follows the target nearest to the point from this tick on; what was
+            // seen of the one before says nothing of it.
+            GroundVerb::Track => {
+                self.hidden_ticks = 0;
+                self.last_seen = LastSeen::default();
+                self.search = None;
+                self.inc.set_cruise(None);
+                Directive::LookAt(Point2::new(p.x, p.y))
+            }
             GroundVerb::Hold => Directive::Hold(None),
             GroundVerb::Resume => Directive::Mission,
             GroundVerb::Abort => Directive::Goto(self.start),
         };
-        if !matches!(self.directive, Directive::Track | Directive::Mission) {
+        if !matches!(
+            self.directive,
+            Directive::Track | Directive::Mission | Directive::LookAt(_)
+        ) {
             // A ground goal leaves the search's altitude behind.
             self.search = None;
             self.inc.set_cruise(None);
@@ -130,6 +143,22 @@ impl Flight {
         match self.directive {
             Directive::Mission if self.fixed_goal.is_some() => self.goal = self.fixed_goal,
             Directive::Mission | Directive::Track => self.choose_goal(k, e, &here),
+            Directive::LookAt(_) if observed(e) => {
+                self.directive = Directive::Track;
+                self.choose_goal(k, e, &here);
+            }
+            Directive::LookAt(point) => {
+                if let Some(v) = viewpoint(
+                    self.inc.planner(),
+                    point,
+                    oats_tracker::camera::CAR_TOP_M,
+                    self.tracking_offset,
+                    self.cruise,
+                    here,
+                ) {
+                    self.goal = Some(v.position);
+                }
+            }
             Directive::Goto(p) => self.goal = Some(p),
             Directive::Hold(at) => {
                 let at = at.unwrap_or(here);
@@ -173,12 +202,7 @@ impl Flight {
     /// A track mission's goal: the viewpoint over the estimated target, or a search point
     /// once it has been hidden longer than the prediction holds.
     fn choose_goal(&mut self, k: u64, e: &TargetEstimate, here: &Point3<f64>) {
-        // An estimate is an observation exactly when its uncertainty is zero (a hidden
-        // target's estimate has some, in warm-up too).
-        let seen = matches!(
-            e.mode(),
-            Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
-        ) && e.uncertainty_m == 0.0;
+        let seen = observed(e);
         self.hidden_ticks = if seen { 0 } else { self.hidden_ticks + 1 };
         let target = Point2::new(e.position.x, e.position.y);
         if seen {
@@ -250,6 +274,15 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok(PlannerSetpoint { header, ..*sp })
     };
     drive(&ctx, "planner", ServiceId::Planner, flight, inputs, publish)
+}
+
+/// Whether an estimate is an observation: exactly when its uncertainty is zero (a hidden
+/// target's estimate has some, in warm-up too).
+fn observed(e: &TargetEstimate) -> bool {
+    matches!(
+        e.mode(),
+        Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
+    ) && e.uncertainty_m == 0.0
 }
 
 /// Where the target was last seen and how it was moving then.

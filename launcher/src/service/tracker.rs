@@ -1,28 +1,35 @@
-//! The tracker process: moves the target and reports what the camera sees of it. Ground truth
-//! goes on its own topic; the predictor and planner never subscribe to it.
+//! The tracker process: moves the targets and reports what the camera sees of the one it
+//! follows (the first, until a ground `track` command selects the one nearest to a ground
+//! point). Ground truth goes on its own topic; the predictor and planner never subscribe to it.
 
-use super::driver::{drive, Single, Step};
+use super::driver::{drive, Commanded, Single, Step};
 use super::Context;
 use crate::exit::Failure;
 use crate::track_cmd;
 use nalgebra::{Point2, Point3};
+use oats_shared::journal::With;
 use oats_shared::topic::{TargetObservationTopic, TargetTruthTopic, VehicleStateTopic};
-use oats_shared::wire::{Header, ServiceId, TargetObservation, TargetTruth, Vec2, VehicleState};
+use oats_shared::wire::{
+    GroundCommand, GroundVerb, Header, ServiceId, TargetObservation, TargetTruth, Vec2,
+    VehicleState,
+};
 use oats_tracker::camera::Camera;
 use oats_tracker::{Behaviour, BehaviourKind};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
-/// The tracker's state: the target's motion and the camera's noise, advanced tick by tick.
+/// The tracker's state: the targets' motion and the camera's noise, advanced tick by tick.
 struct Tracker {
-    target: Behaviour,
+    /// Every target with its position a tick ago (for its velocity).
+    targets: Vec<(Behaviour, Point2<f64>)>,
+    /// The one the camera follows.
+    followed: usize,
     world: oats_shared::world::World,
     camera: Camera,
     noise: Normal<f64>,
     rng: rand_chacha::ChaCha8Rng,
     dt: f64,
     at_tick: u64,
-    last: Point2<f64>,
 }
 
 /// Salt of the camera noise's random stream, so it differs from the target's own.
@@ -31,48 +38,76 @@ const NOISE_SEED_SALT: u64 = 0x0074_7261_636b_6572; // "tracker"
 impl Tracker {
     fn new(m: &oats_shared::config::MissionConfig) -> Result<Self, Failure> {
         let dt = m.timing.dt_s.0;
-        let kind: BehaviourKind = m.target.behaviour.parse().map_err(Failure::usage)?;
-        let start = Point2::from(m.target.start.0);
-        let target = match kind {
-            BehaviourKind::Replay => {
-                let file = m.target.track_file.as_ref().ok_or_else(|| {
-                    Failure::usage("target.behaviour = \"replay\" needs target.track_file")
-                })?;
-                Behaviour::replay(track_cmd::load(std::path::Path::new(file))?)
-                    .map_err(Failure::usage)?
-            }
-            k => Behaviour::new(k, start, m.target.speed_mps.0, dt, m.mission.seed)
-                .map_err(Failure::usage)?,
-        };
+        let targets = m
+            .target
+            .all()
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                // The first target's stream is the mission seed's, as with one target.
+                let seed = m.mission.seed ^ (i as u64).wrapping_mul(OTHER_TARGET_SALT);
+                let b = behaviour(t, dt, seed)?;
+                let at = b.position();
+                Ok((b, at))
+            })
+            .collect::<Result<Vec<_>, Failure>>()?;
         let camera = Camera {
             fov_rad: m.camera.fov_deg.0.to_radians(),
             noise_m: m.camera.noise_m.0,
             target_height: oats_tracker::camera::CAR_TOP_M,
         };
         let noise = Normal::new(0.0, camera.noise_m.max(1e-12)).map_err(Failure::runtime)?;
-        let last = target.position();
         Ok(Tracker {
-            target,
+            targets,
+            followed: 0,
             world: m.world.world(),
             camera,
             noise,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(m.mission.seed ^ NOISE_SEED_SALT),
             dt,
             at_tick: 0,
-            last,
         })
+    }
+
+    /// A ground `track` command: follow the target nearest to its ground point from now on.
+    fn command(&mut self, c: &GroundCommand) {
+        if c.verb() != Some(GroundVerb::Track) {
+            return;
+        }
+        let point = Point2::new(c.point.x, c.point.y);
+        let nearest = self
+            .targets
+            .iter()
+            .map(|(b, _)| (b.position() - point).norm())
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, d)) = nearest {
+            if i != self.followed {
+                eprintln!(
+                    "tracker: tick {}: following target {} ({d:.1} m from ({:.1}, {:.1}))",
+                    c.header.tick,
+                    i + 1,
+                    point.x,
+                    point.y
+                );
+            }
+            self.followed = i;
+        }
     }
 
     /// What the camera reports at the vehicle state `s`, and the ground truth.
     fn observe(&mut self, s: &VehicleState) -> (TargetObservation, TargetTruth) {
         let k = s.header.tick;
         while self.at_tick < k {
-            self.last = self.target.position();
-            self.target.advance_in(&self.world, self.dt);
+            for (target, last) in &mut self.targets {
+                *last = target.position();
+                target.advance_in(&self.world, self.dt);
+            }
             self.at_tick += 1;
         }
-        let p = self.target.position();
-        let v = (p - self.last) / self.dt;
+        let (target, last) = &self.targets[self.followed];
+        let p = target.position();
+        let v = (p - last) / self.dt;
         let heli = Point3::new(s.true_position.x, s.true_position.y, s.true_position.z);
         let visible = self.camera.sees(&self.world, &heli, &p);
         let header = Header::derived_from(&s.header);
@@ -101,16 +136,41 @@ impl Tracker {
 }
 
 impl Step for Tracker {
-    type In = VehicleState;
+    type In = With<VehicleState, GroundCommand>;
     type Out = (TargetObservation, TargetTruth);
-    fn step(&mut self, s: &VehicleState) -> Result<Self::Out, Failure> {
+    fn step(&mut self, With(s, c): &Self::In) -> Result<Self::Out, Failure> {
+        if c.is_some() {
+            self.command(c);
+        }
         Ok(self.observe(s))
+    }
+}
+
+/// Salt of the random streams of the second and later targets.
+const OTHER_TARGET_SALT: u64 = 0x9e37_79b9_7f4a_7c15;
+
+/// A target's motion, from its table.
+fn behaviour(
+    t: &oats_shared::config::TargetConfig,
+    dt: f64,
+    seed: u64,
+) -> Result<Behaviour, Failure> {
+    let kind: BehaviourKind = t.behaviour.parse().map_err(Failure::usage)?;
+    match kind {
+        BehaviourKind::Replay => {
+            let file = t.track_file.as_ref().ok_or_else(|| {
+                Failure::usage("target.behaviour = \"replay\" needs target.track_file")
+            })?;
+            Behaviour::replay(track_cmd::load(std::path::Path::new(file))?).map_err(Failure::usage)
+        }
+        k => Behaviour::new(k, Point2::from(t.start.0), t.speed_mps.0, dt, seed)
+            .map_err(Failure::usage),
     }
 }
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let tracker = Tracker::new(&ctx.mission)?;
-    let states = Single::<VehicleStateTopic>::open(&ctx.mesh)?;
+    let states = Commanded::open(&ctx.mesh, Single::<VehicleStateTopic>::open(&ctx.mesh)?)?;
     let observations = ctx.mesh.publisher::<TargetObservationTopic>()?;
     let truths = ctx.mesh.publisher::<TargetTruthTopic>()?;
     // The truth first: the observation sets off the chain that ends in tick k's command, and

@@ -311,6 +311,74 @@ impl Default for TargetConfig {
     }
 }
 
+/// `[target]`, or several `[[target]]`: the targets on the ground. The camera follows the
+/// first from the start; a ground `track` command selects another. Never empty; reading
+/// `m.target.field` reads the first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Targets(Vec<TargetConfig>);
+
+impl Default for Targets {
+    fn default() -> Self {
+        Targets(vec![TargetConfig::default()])
+    }
+}
+
+impl Targets {
+    /// Every target, the first first.
+    pub fn all(&self) -> &[TargetConfig] {
+        &self.0
+    }
+}
+
+impl std::ops::Deref for Targets {
+    type Target = TargetConfig;
+    fn deref(&self) -> &TargetConfig {
+        &self.0[0]
+    }
+}
+
+impl std::ops::DerefMut for Targets {
+    fn deref_mut(&mut self) -> &mut TargetConfig {
+        &mut self.0[0]
+    }
+}
+
+impl Serialize for Targets {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.0.as_slice() {
+            [one] => one.serialize(s),
+            many => many.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Targets {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct OneOrMany;
+        impl<'de> serde::de::Visitor<'de> for OneOrMany {
+            type Value = Targets;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a [target] table or [[target]] tables")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, a: A) -> Result<Targets, A::Error> {
+                let one =
+                    TargetConfig::deserialize(serde::de::value::MapAccessDeserializer::new(a))?;
+                Ok(Targets(vec![one]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, a: A) -> Result<Targets, A::Error> {
+                let many = Vec::<TargetConfig>::deserialize(
+                    serde::de::value::SeqAccessDeserializer::new(a),
+                )?;
+                if many.is_empty() {
+                    return Err(serde::de::Error::custom("expected at least one [[target]]"));
+                }
+                Ok(Targets(many))
+            }
+        }
+        d.deserialize_any(OneOrMany)
+    }
+}
+
 /// `[predictor.lm]`: Levenberg-Marquardt training, with MATLAB `trainlm`'s names and defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -634,7 +702,7 @@ pub struct MissionConfig {
     pub world: WorldConfig,
     pub plant: PlantConfig,
     pub camera: CameraConfig,
-    pub target: TargetConfig,
+    pub target: Targets,
     pub predictor: PredictorConfig,
     pub planner: PlannerConfig,
     pub afcs: AfcsConfig,

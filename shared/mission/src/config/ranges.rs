@@ -2,7 +2,7 @@
 //! count has a plausible span, so that a typo (`restart_delay_s = 1e20`, `samples = 50000000`)
 //! is refused with its field instead of panicking a service or running for hours.
 
-use super::MissionConfig;
+use super::{MissionConfig, TargetConfig};
 use crate::world::World;
 use nalgebra::Vector2;
 
@@ -120,27 +120,45 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         1.0,
         1_000_000.0,
     )?;
-    if !TARGET_BEHAVIOURS.contains(&m.target.behaviour.as_str()) {
+    let world: World = m.world.world();
+    for (i, target) in m.target.all().iter().enumerate() {
+        check_target(target, i, &world)?;
+    }
+    Ok(())
+}
+
+/// One target (`[target]`, or the `i`-th `[[target]]`): a known behaviour, a file to replay,
+/// a start outside the buildings.
+fn check_target(
+    target: &TargetConfig,
+    i: usize,
+    world: &World,
+) -> Result<(), (&'static str, String)> {
+    let which = if i == 0 {
+        String::new()
+    } else {
+        format!("target {} of the [[target]] tables: ", i + 1)
+    };
+    if !TARGET_BEHAVIOURS.contains(&target.behaviour.as_str()) {
         return Err((
             "target.behaviour",
             format!(
-                "unknown behaviour {:?}: expected one of {}",
-                m.target.behaviour,
+                "{which}unknown behaviour {:?}: expected one of {}",
+                target.behaviour,
                 TARGET_BEHAVIOURS.join(", ")
             ),
         ));
     }
-    if m.target.behaviour == "replay" && m.target.track_file.is_none() {
+    if target.behaviour == "replay" && target.track_file.is_none() {
         return Err((
             "target.behaviour",
-            "\"replay\" needs target.track_file = \"track.csv\"".into(),
+            format!("{which}\"replay\" needs target.track_file = \"track.csv\""),
         ));
     }
-    let world: World = m.world.world();
-    let t = Vector2::from(m.target.start.0);
+    let t = Vector2::from(target.start.0);
     // (A replayed track starts where its file says.)
-    let generated = m.target.behaviour != "replay";
-    if let Some(i) = generated
+    let generated = target.behaviour != "replay";
+    if let Some(k) = generated
         .then(|| {
             world
                 .obstacles
@@ -151,7 +169,7 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     {
         return Err((
             "target.start",
-            format!("the target starts inside obstacle {i} (world.obstacle[{i}])"),
+            format!("{which}the target starts inside obstacle {k} (world.obstacle[{k}])"),
         ));
     }
     Ok(())
