@@ -191,6 +191,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let (tick, sim) = seen
         .state
         .map_or((0, 0.0), |s| (s.header.tick, s.header.sim_time_s));
+    let count = |name: &str| events.counts.get(name).copied().unwrap_or(0);
     let at = seen.state.map_or("-".to_string(), |s| {
         let p = s.true_position;
         format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
@@ -203,7 +204,11 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Body::Event {
             event: "end".into(),
             detail: format!(
-                "mission ended at tick {tick} ({sim:.1} s), the vehicle at {at}; {accepted} commands accepted, {refused} refused"
+                "mission ended at tick {tick} ({sim:.1} s), the vehicle at {at}; {} occlusions, {} losses, {} reacquisitions, {} retrains; {accepted} commands accepted, {refused} refused",
+                count("occlusion"),
+                count("lost"),
+                count("reacquired"),
+                count("retrain"),
             ),
         },
     ));

@@ -23,13 +23,19 @@ pub struct Events {
     sight: Option<Sight>,
     generation: u32,
     hidden_since: Option<u64>,
+    /// Every event so far, by name (for the end's summary).
+    pub counts: std::collections::BTreeMap<&'static str, u64>,
 }
 
 impl Events {
     /// The events of tick `tick`'s estimate.
     pub fn estimate(&mut self, tick: u64, sight: Sight, generation: u32) -> Vec<Event> {
         let mut out = Vec::new();
-        let mut say = |name, detail: String| out.push(Event { name, detail });
+        let counts = &mut self.counts;
+        let mut say = |name, detail: String| {
+            *counts.entry(name).or_default() += 1;
+            out.push(Event { name, detail })
+        };
         if !self.started {
             self.started = true;
             say("start", format!("first estimate at tick {tick}"));
@@ -92,5 +98,6 @@ mod tests {
             names,
             ["start", "occlusion", "lost", "retrain", "reacquired"]
         );
+        assert_eq!(e.counts["occlusion"], 1);
     }
 }
