@@ -37,15 +37,21 @@ fn ground_mission(name: &str, speed: f64, ground: &str) -> PathBuf {
     path
 }
 
-/// Waits until the vehicle's ground link listens on `port` (its services start first).
-fn wait_listening(port: u16) {
-    let until = std::time::Instant::now() + Duration::from_secs(30);
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+/// Waits until `oats ground` connected to `port` hears `vehicle` (its services start first).
+/// (Not a bare TCP probe: Zenoh's listener would hold a connection that never speaks for its
+/// whole open timeout, and the next peers wait behind it.)
+fn wait_heard(port: u16, vehicle: &str) {
+    let until = std::time::Instant::now() + Duration::from_secs(40);
+    loop {
+        let (_, stdout, _) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
+        if v[vehicle]["state"].is_object() {
+            return;
+        }
         assert!(
             std::time::Instant::now() < until,
-            "nothing listens on {port} after 30 s"
+            "{vehicle} not heard on {port} after 40 s"
         );
-        std::thread::sleep(Duration::from_millis(50));
     }
 }
 
@@ -144,12 +150,11 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
         "start",
         "--quiet",
         "--duration",
-        "20",
+        "30",
         "--out",
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
-    wait_listening(port);
     let client = Started::client(&[
         "--connect",
         &format!("tcp/127.0.0.1:{port}"),
@@ -231,7 +236,7 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
-    wait_listening(port);
+    wait_heard(port, "heli1");
     std::thread::sleep(Duration::from_secs(1));
     let snapshot = || {
         let (code, stdout, stderr) =
@@ -288,14 +293,14 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
             "start",
             "--quiet",
             "--duration",
-            "1200",
+            "2400",
             "--out",
             dir.to_str().unwrap(),
             mission.to_str().unwrap(),
         ]);
         if with_ground {
             // A station that watches, is killed mid-mission, and another that comes back.
-            wait_listening(port);
+            wait_heard(port, "heli1");
             let connect = format!("tcp/127.0.0.1:{port}");
             let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
             std::thread::sleep(Duration::from_millis(800));
@@ -361,9 +366,9 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
         ])
     };
     let first = start(&one, &dir1);
-    wait_listening(port);
+    wait_heard(port, "heli1");
     let second = start(&two, &dir2);
-    wait_listening(port2);
+    wait_heard(port, "heli2");
     // Gossip: the ground station learns heli2's locator through heli1.
     std::thread::sleep(Duration::from_secs(2));
     let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
@@ -410,7 +415,7 @@ fn track_selects_the_target_nearest_to_a_ground_point() {
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
-    wait_listening(port);
+    wait_heard(port, "heli1");
     std::thread::sleep(Duration::from_secs(2));
     let (code, stdout, stderr) = ground(port, &["track", "heli1", "35,25"]);
     assert_eq!(code, Some(0), "{stderr}");

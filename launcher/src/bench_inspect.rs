@@ -11,8 +11,8 @@
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
+use crate::paired::{join, Paired};
 use crate::start::Summary;
-use crate::stats::median;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -185,91 +185,17 @@ fn attach(dir: &Path, window: f64) -> Result<ChildGuard, Failure> {
 }
 
 /// One figure of the runs alone and watched, side by side.
-struct Compared {
-    alone: Vec<f64>,
-    watched: Vec<f64>,
-    /// Per pair: watched relative to alone, per cent.
-    diffs: Vec<f64>,
-}
-
-impl Compared {
-    fn new(alone: &[Run], watched: &[Run], f: impl Fn(&Run) -> f64) -> Self {
-        let (alone, watched): (Vec<f64>, Vec<f64>) = (
-            alone.iter().map(&f).collect(),
-            watched.iter().map(&f).collect(),
-        );
-        let diffs = alone
-            .iter()
-            .zip(&watched)
-            .map(|(a, w)| 100.0 * (w - a) / a)
-            .collect();
-        Compared {
-            alone,
-            watched,
-            diffs,
-        }
-    }
-
-    /// The mean per-pair difference and the half-width of its 95 % interval (Student's t),
-    /// per cent: a loss is measured when the interval lies below zero.
-    fn mean_difference(&self) -> (f64, f64) {
-        let n = self.diffs.len() as f64;
-        let mean = self.diffs.iter().sum::<f64>() / n;
-        if self.diffs.len() < 2 {
-            return (mean, f64::INFINITY);
-        }
-        let var = self.diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        (mean, t95(self.diffs.len() - 1) * (var / n).sqrt())
-    }
-
-    /// Spread (max − min) of the runs alone relative to their median, per cent: the noise.
-    fn spread(&self) -> f64 {
-        let lo = self.alone.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = self.alone.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        100.0 * (hi - lo) / median(&self.alone)
-    }
-
-    fn json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "alone": self.alone, "watched": self.watched,
-            "alone_median": median(&self.alone), "watched_median": median(&self.watched),
-            "pair_difference_pct": self.diffs, "median_pair_difference_pct": median(&self.diffs),
-            "alone_spread_pct": self.spread(),
-            "mean_pair_difference_pct": self.mean_difference().0,
-            "mean_pair_difference_ci95_pct": self.mean_difference().1,
-        })
-    }
-
-    fn print(&self, what: &str, unit: &str) {
-        println!("{what}:");
-        println!(
-            "  alone    median {:8.1} {unit}  (runs {})",
-            median(&self.alone),
-            join(&self.alone)
-        );
-        println!(
-            "  watched  median {:8.1} {unit}  (runs {})",
-            median(&self.watched),
-            join(&self.watched)
-        );
-        println!(
-            "  watched vs alone, per pair: median {:+.1} %  ({}); spread of the runs alone {:.1} %",
-            median(&self.diffs),
-            self.diffs
-                .iter()
-                .map(|d| format!("{d:+.1}"))
-                .collect::<Vec<_>>()
-                .join(", "),
-            self.spread()
-        );
-        let (mean, ci) = self.mean_difference();
-        println!("  mean of the pairs {mean:+.1} % ± {ci:.1} % (95 %)");
-    }
+fn compared(alone: &[Run], watched: &[Run], f: impl Fn(&Run) -> f64) -> Paired {
+    Paired::new(
+        ("alone", "watched"),
+        alone.iter().map(&f).collect(),
+        watched.iter().map(&f).collect(),
+    )
 }
 
 fn report(a: &InspectBenchArgs, alone: &[Run], watched: &[Run]) -> Result<(), Failure> {
-    let rate = Compared::new(alone, watched, |r| r.ticks_per_s);
-    let cpu = Compared::new(alone, watched, |r| r.cpu_us_per_tick);
+    let rate = compared(alone, watched, |r| r.ticks_per_s);
+    let cpu = compared(alone, watched, |r| r.cpu_us_per_tick);
     let digests_equal = alone
         .iter()
         .chain(watched)
@@ -300,52 +226,4 @@ fn report(a: &InspectBenchArgs, alone: &[Run], watched: &[Run]) -> Result<(), Fa
         ));
     }
     Ok(())
-}
-
-fn join(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.0}"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Two-sided 95 % quantile of Student's t with `dof` degrees of freedom.
-fn t95(dof: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    match dof {
-        0 => f64::INFINITY,
-        d if d <= TABLE.len() => TABLE[d - 1],
-        _ => 1.96,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn run(ticks_per_s: f64) -> Run {
-        Run {
-            ticks_per_s,
-            cpu_us_per_tick: 0.0,
-            wall_s: 1.0,
-            digest: String::new(),
-            seen_hz: None,
-            attached: false,
-        }
-    }
-
-    #[test]
-    fn a_steady_loss_is_measured_and_noise_is_not() {
-        let alone: Vec<Run> = [100.0, 120.0, 90.0, 110.0].map(run).into();
-        let lossy: Vec<Run> = [90.0, 108.0, 81.0, 99.0].map(run).into();
-        let (mean, ci) = Compared::new(&alone, &lossy, |r| r.ticks_per_s).mean_difference();
-        assert!((mean + 10.0).abs() < 1e-9 && ci < 1e-6);
-        let noisy: Vec<Run> = [110.0, 108.0, 99.0, 99.0].map(run).into();
-        let (mean, ci) = Compared::new(&alone, &noisy, |r| r.ticks_per_s).mean_difference();
-        assert!(mean - ci < 0.0 && mean + ci > 0.0, "{mean} ± {ci}");
-    }
 }

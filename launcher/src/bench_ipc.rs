@@ -30,6 +30,9 @@ pub enum BenchCommand {
     Ipc(IpcArgs),
     /// Ticks/s of a lockstep mission alone and with an inspector attached, side by side
     Inspect(crate::bench_inspect::InspectBenchArgs),
+    /// This build against a baseline binary, in alternating pairs: lockstep ticks/s, real-time
+    /// latency, CPU per tick, digests equal
+    Mission(crate::bench_mission::MissionBenchArgs),
     /// The paper's Table I for a track: E2d/E4d/E6d per delay for ann, cv, ca and auto
     Accuracy(crate::bench_accuracy::AccuracyArgs),
     /// The fault campaign: kill -9 at random ticks, Ctrl-C at random moments, mutated mission
@@ -108,6 +111,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => bench(a),
         BenchCommand::Inspect(a) => crate::bench_inspect::run(a),
+        BenchCommand::Mission(a) => crate::bench_mission::run(a),
         BenchCommand::Accuracy(a) => crate::bench_accuracy::run(a),
         BenchCommand::Faults(a) => crate::bench_faults::run(a),
         BenchCommand::IpcPeer(a) => peer(a),

@@ -26,7 +26,8 @@ def main():
     ap.add_argument("--connect", required=True)
     ap.add_argument("--vehicle", default="heli1")
     ap.add_argument("--schema", required=True, help="the JSON Schema file")
-    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds after the first state")
+    ap.add_argument("--connect-timeout", type=float, default=30.0)
     ap.add_argument("--bad-at", type=float, default=None, help="send malformed commands at")
     ap.add_argument("--goto", default=None, help="x,y,z")
     ap.add_argument("--goto-at", type=float, default=3.0)
@@ -83,6 +84,14 @@ def main():
                 events.append(msg["event"])
 
     sub = session.declare_subscriber("oats/**", on_sample)
+    # The clock starts with the vehicle's first state (connecting may take a while on a
+    # loaded machine); --connect-timeout bounds the wait.
+    until = time.monotonic() + a.connect_timeout
+    while not state_times and time.monotonic() < until:
+        time.sleep(0.02)
+    if not state_times:
+        print(json.dumps({"error": f"no state from {a.vehicle} within {a.connect_timeout} s"}))
+        raise SystemExit(1)
     t0 = time.monotonic()
     sent_bad = sent_goto = False
     goal = [float(x) for x in a.goto.split(",")] if a.goto else None

@@ -1,0 +1,216 @@
+//! `oats bench mission`: whether a build is faster, shown on a noisy machine. The same mission
+//! is flown by a baseline binary (the build before a change) and by this one, in alternating
+//! pairs (baseline first, then this first, …): lockstep ticks/s and CPU time per tick, and in
+//! real time (`--speed 1`, the onboard case) the end-to-end latency p50/p99 and CPU per tick.
+//! Reported per figure: both sides' runs and medians, the per-pair differences with their mean
+//! and 95 % interval; and whether every lockstep digest is equal (a faster build that flies
+//! another flight is not faster, it is wrong: exit 1).
+
+use crate::child::ChildGuard;
+use crate::exit::Failure;
+use crate::paired::Paired;
+use crate::start::Summary;
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+#[derive(Args)]
+pub struct MissionBenchArgs {
+    /// Mission file (TOML); the embedded default mission when omitted
+    mission: Option<PathBuf>,
+    /// Pairs of runs (one per binary)
+    #[arg(long, default_value_t = 6)]
+    pairs: usize,
+    /// The binary to compare with; without it, this binary against itself (the noise floor)
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    /// Simulated seconds of each lockstep run
+    #[arg(long, default_value_t = 1200.0)]
+    duration: f64,
+    /// Seconds of each real-time run (0: lockstep only)
+    #[arg(long, default_value_t = 5.0)]
+    realtime: f64,
+    /// Print one JSON object
+    #[arg(long)]
+    json: bool,
+}
+
+/// One side's figures of one pair.
+struct Run {
+    ticks_per_s: f64,
+    lockstep_cpu_us: f64,
+    digest: String,
+    /// Real time: end-to-end latency p50 and p99, µs, and CPU per tick, µs.
+    realtime: Option<(f64, f64, f64)>,
+}
+
+pub fn run(a: MissionBenchArgs) -> Result<(), Failure> {
+    if a.pairs == 0 {
+        return Err(Failure::usage("--pairs: expected at least 1"));
+    }
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        return Err(Failure::usage(format!(
+            "--duration {}: expected a number of seconds > 0",
+            a.duration
+        )));
+    }
+    if !(a.realtime.is_finite() && a.realtime >= 0.0) {
+        return Err(Failure::usage(format!(
+            "--realtime {}: expected a number of seconds >= 0",
+            a.realtime
+        )));
+    }
+    let this = std::env::current_exe().map_err(Failure::runtime)?;
+    let baseline = match &a.baseline {
+        Some(b) if !b.is_file() => {
+            return Err(Failure::usage(format!(
+                "--baseline {}: no such file",
+                b.display()
+            )))
+        }
+        Some(b) => b.clone(),
+        None => this.clone(),
+    };
+    let scratch = std::env::temp_dir().join(format!("oats-bench-mission-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", scratch.display())))?;
+    let result = pairs(&a, &baseline, &this, &scratch);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let (base, new) = result?;
+    report(&a, &baseline, &base, &new)
+}
+
+fn pairs(
+    a: &MissionBenchArgs,
+    baseline: &Path,
+    this: &Path,
+    scratch: &Path,
+) -> Result<(Vec<Run>, Vec<Run>), Failure> {
+    let (mut base, mut new) = (Vec::new(), Vec::new());
+    for pair in 0..a.pairs {
+        let dir = |what: &str| scratch.join(format!("{what}-{pair}"));
+        if pair % 2 == 0 {
+            base.push(flights(a, baseline, &dir("baseline"))?);
+            new.push(flights(a, this, &dir("this"))?);
+        } else {
+            new.push(flights(a, this, &dir("this"))?);
+            base.push(flights(a, baseline, &dir("baseline"))?);
+        }
+        if !a.json {
+            eprintln!(
+                "pair {}: baseline {:.0} ticks/s, this {:.0} ticks/s",
+                pair + 1,
+                base[pair].ticks_per_s,
+                new[pair].ticks_per_s
+            );
+        }
+    }
+    Ok((base, new))
+}
+
+/// The lockstep flight and the real-time one of binary `exe`.
+fn flights(a: &MissionBenchArgs, exe: &Path, dir: &Path) -> Result<Run, Failure> {
+    let lockstep = fly(a, exe, &dir.join("lockstep"), "max", a.duration)?;
+    let realtime = if a.realtime > 0.0 {
+        let s = fly(a, exe, &dir.join("realtime"), "1", a.realtime)?;
+        let e2e = s.latency.get("end_to_end").copied().unwrap_or_default();
+        Some((e2e.p50_us, e2e.p99_us, cpu_per_tick(&s)))
+    } else {
+        None
+    };
+    Ok(Run {
+        ticks_per_s: lockstep.ticks_per_s,
+        lockstep_cpu_us: cpu_per_tick(&lockstep),
+        digest: lockstep.digest,
+        realtime,
+    })
+}
+
+fn cpu_per_tick(s: &Summary) -> f64 {
+    s.cpu_us_per_tick.services + s.cpu_us_per_tick.launcher
+}
+
+/// `exe start --quiet --json --speed SPEED --duration SECONDS --out DIR [MISSION]`.
+fn fly(
+    a: &MissionBenchArgs,
+    exe: &Path,
+    dir: &Path,
+    speed: &str,
+    seconds: f64,
+) -> Result<Summary, Failure> {
+    let mut cmd = Command::new(exe);
+    cmd.args(["start", "--quiet", "--json", "--speed", speed, "--duration"])
+        .arg(seconds.to_string())
+        .arg("--out")
+        .arg(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    if let Some(m) = &a.mission {
+        cmd.arg(m);
+    }
+    let out = ChildGuard::new(
+        cmd.spawn()
+            .map_err(|e| Failure::runtime(format!("cannot run {}: {e}", exe.display())))?,
+    )
+    .finish()
+    .map_err(Failure::runtime)?;
+    serde_json::from_slice(&out.stdout).map_err(|e| {
+        Failure::runtime(format!(
+            "{} start printed no summary ({e}); exit {:?}: {}",
+            exe.display(),
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    })
+}
+
+fn report(a: &MissionBenchArgs, baseline: &Path, base: &[Run], new: &[Run]) -> Result<(), Failure> {
+    let side = |f: &dyn Fn(&Run) -> Option<f64>| {
+        Paired::new(
+            ("baseline", "this"),
+            base.iter().filter_map(f).collect(),
+            new.iter().filter_map(f).collect(),
+        )
+    };
+    let rate = side(&|r| Some(r.ticks_per_s));
+    let cpu = side(&|r| Some(r.lockstep_cpu_us));
+    let p50 = side(&|r| r.realtime.map(|t| t.0));
+    let p99 = side(&|r| r.realtime.map(|t| t.1));
+    let rt_cpu = side(&|r| r.realtime.map(|t| t.2));
+    let digests_equal = base.iter().chain(new).all(|r| r.digest == base[0].digest);
+    if a.json {
+        let mut v = serde_json::json!({
+            "pairs": a.pairs, "duration_s": a.duration, "baseline": baseline.display().to_string(),
+            "lockstep_ticks_per_s": rate.json(), "lockstep_cpu_us_per_tick": cpu.json(),
+            "digests_equal": digests_equal, "digest": base[0].digest,
+        });
+        if a.realtime > 0.0 {
+            v["realtime_s"] = a.realtime.into();
+            v["realtime_end_to_end_p50_us"] = p50.json();
+            v["realtime_end_to_end_p99_us"] = p99.json();
+            v["realtime_cpu_us_per_tick"] = rt_cpu.json();
+        }
+        println!("{v}");
+    } else {
+        println!("baseline: {}", baseline.display());
+        rate.print("lockstep ticks/s", "");
+        cpu.print("lockstep CPU time per tick (services + launcher)", "µs");
+        if a.realtime > 0.0 {
+            p50.print("real-time end-to-end latency p50", "µs");
+            p99.print("real-time end-to-end latency p99", "µs");
+            rt_cpu.print("real-time CPU time per tick", "µs");
+        }
+        println!(
+            "digests {}",
+            if digests_equal { "all equal" } else { "DIFFER" }
+        );
+    }
+    if !digests_equal {
+        return Err(Failure::with_code(
+            1,
+            "the two binaries flew different flights (digests differ)",
+        ));
+    }
+    Ok(())
+}
