@@ -316,6 +316,44 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
     assert_eq!(code, Some(2), "{err}");
 }
 
+#[test]
+fn the_mission_bench_compares_a_baseline_binary_with_this_one() {
+    // This very binary as its own baseline: the figures are there, the digests equal.
+    let exe = env!("CARGO_BIN_EXE_oats");
+    let v = common::run_json(&[
+        "bench",
+        "mission",
+        "--baseline",
+        exe,
+        "--pairs",
+        "2",
+        "--duration",
+        "120",
+        "--realtime",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(v["digests_equal"], true, "{v}");
+    for figure in [
+        "lockstep_ticks_per_s",
+        "lockstep_cpu_us_per_tick",
+        "realtime_end_to_end_p50_us",
+        "realtime_end_to_end_p99_us",
+    ] {
+        let f = &v[figure];
+        assert!(
+            f["baseline_median"].as_f64().unwrap() > 0.0,
+            "{figure}: {v}"
+        );
+        assert!(f["this_median"].as_f64().unwrap() > 0.0, "{figure}: {v}");
+        assert_eq!(f["pair_difference_pct"].as_array().unwrap().len(), 2, "{v}");
+        assert!(f["mean_pair_difference_ci95_pct"].as_f64().is_some(), "{v}");
+    }
+    let (code, _, err) = run(&["bench", "mission", "--baseline", "/no/such/oats"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--baseline /no/such/oats"), "{err}");
+}
+
 /// A service that dies is shown restarting, then running again under a new pid with its
 /// restart counted.
 #[test]

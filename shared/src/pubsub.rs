@@ -27,6 +27,8 @@ pub const MAX_READERS: usize = 8;
 pub const MAX_WRITERS: usize = 12;
 /// Processes that may open one topic.
 pub const MAX_NODES: usize = 24;
+/// The largest event id of a topic's wake-up event: the mesh uses one, 0.
+pub const WAKE_EVENT_ID_MAX: usize = 0;
 
 /// How much a reader keeps when it falls behind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -95,6 +97,10 @@ fn open_event(
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, MeshError> {
     node.service_builder(&service_name(topic)?)
         .event()
+        // The mesh wakes readers with one event id (`notify()`'s default, 0). iceoryx2's
+        // listener resets a counter per possible id on every wait: sized to the one used, not
+        // to the default 256 (the largest single cost in a profile of the mission).
+        .event_id_max_value(WAKE_EVENT_ID_MAX)
         .max_nodes(MAX_NODES)
         .max_listeners(MAX_READERS)
         .max_notifiers(MAX_WRITERS)
