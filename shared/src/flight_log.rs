@@ -74,8 +74,18 @@ impl<W: Write> LogWriter<W> {
 
     pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), LogError> {
         let crc = checksum(topic as u8, bytes);
-        bincode::serde::encode_into_std_write((topic as u8, bytes, crc), &mut self.out, config())
-            .map_err(|e| encode_error(&e))?;
+        // What bincode's standard configuration writes for `(topic, bytes, crc)`, without its
+        // serde pass (the recorder writes every sample of the mesh): the code, the length and
+        // the checksum as varints, the bytes as they are. `read` decodes it with bincode.
+        let mut head = [0u8; 1 + MAX_VARINT];
+        head[0] = topic as u8;
+        let n = 1 + varint(bytes.len() as u64, &mut head[1..]);
+        let mut tail = [0u8; MAX_VARINT];
+        let m = varint(crc as u64, &mut tail);
+        let io = |e: std::io::Error| LogError::Write(e.to_string());
+        self.out.write_all(&head[..n]).map_err(io)?;
+        self.out.write_all(bytes).map_err(io)?;
+        self.out.write_all(&tail[..m]).map_err(io)?;
         self.records += 1;
         Ok(())
     }
@@ -138,6 +148,35 @@ fn encode_error(e: &bincode::error::EncodeError) -> LogError {
         bincode::error::EncodeError::Io { inner, .. } => inner.to_string(),
         other => other.to_string(),
     })
+}
+
+/// Bytes of the longest varint.
+const MAX_VARINT: usize = 9;
+
+/// `v` as bincode's standard configuration writes an integer (little endian): below 251 one
+/// byte; else a marker (251: u16, 252: u32, 253: u64) and the value. Returns the length.
+fn varint(v: u64, out: &mut [u8]) -> usize {
+    match v {
+        0..=250 => {
+            out[0] = v as u8;
+            1
+        }
+        251..=0xffff => {
+            out[0] = 251;
+            out[1..3].copy_from_slice(&(v as u16).to_le_bytes());
+            3
+        }
+        0x1_0000..=0xffff_ffff => {
+            out[0] = 252;
+            out[1..5].copy_from_slice(&(v as u32).to_le_bytes());
+            5
+        }
+        _ => {
+            out[0] = 253;
+            out[1..9].copy_from_slice(&v.to_le_bytes());
+            9
+        }
+    }
 }
 
 /// CRC-32 of a record's topic code and bytes.
@@ -217,6 +256,24 @@ pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_record_is_written_as_bincode_writes_it() {
+        for len in [0usize, 1, 250, 251, 300, 65_535, 65_536, 70_000] {
+            for crc in [0u32, 250, 251, 65_535, 65_536, u32::MAX] {
+                let bytes: Vec<u8> = (0..len).map(|i| (i * 7) as u8).collect();
+                let mut want = Vec::new();
+                bincode::serde::encode_into_std_write((3u8, &bytes[..], crc), &mut want, config())
+                    .unwrap();
+                let mut head = [0u8; MAX_VARINT];
+                let mut tail = [0u8; MAX_VARINT];
+                let n = varint(len as u64, &mut head);
+                let m = varint(crc as u64, &mut tail);
+                let got = [&[3u8][..], &head[..n], &bytes, &tail[..m]].concat();
+                assert_eq!(got, want, "len {len}, crc {crc}");
+            }
+        }
+    }
     use crate::wire::{AfcsCommand, VehicleState};
 
     fn header() -> LogHeader {

@@ -96,12 +96,18 @@ pub struct Recorder {
     pub current_search: u64,
 }
 
-/// A copy of `bytes` with the wall-clock and per-process header fields zeroed (origin,
-/// publish time, sequence): what is left is equal for equal seeds.
-fn deterministic(bytes: &[u8]) -> Vec<u8> {
-    let mut b = bytes.to_vec();
-    b[16..40].fill(0);
-    b
+/// The header's wall-clock and per-process fields (origin, publish time, sequence): hashed as
+/// zeros, so what is hashed is equal for equal seeds.
+const WALL_CLOCK_BYTES: std::ops::Range<usize> = 16..40;
+
+impl Fnv {
+    /// `bytes`, its wall-clock header fields as zeros (no copy: the recorder hashes every
+    /// sample).
+    fn write_deterministic(&mut self, bytes: &[u8]) {
+        self.write(&bytes[..WALL_CLOCK_BYTES.start]);
+        self.write(&[0u8; WALL_CLOCK_BYTES.end - WALL_CLOCK_BYTES.start]);
+        self.write(&bytes[WALL_CLOCK_BYTES.end..]);
+    }
 }
 
 impl Recorder {
@@ -192,7 +198,7 @@ impl Recorder {
             self.digests
                 .entry(topic)
                 .or_insert_with(Fnv::new)
-                .write(&deterministic(r.bytes()));
+                .write_deterministic(r.bytes());
         }
         let noted = self.chain.note(topic, r.header());
         if let Some(us) = noted.hop_us {
