@@ -254,7 +254,17 @@ impl Mesh {
     pub fn polled_reader<T: Topic>(
         &self,
     ) -> Result<crate::pubsub::PolledReader<T::Payload>, MeshError> {
-        crate::pubsub::PolledReader::open(&self.node, T::NAME)
+        crate::pubsub::PolledReader::open(&self.node, T::NAME, ReaderKind::Lossy)
+    }
+
+    /// A reader of topic `T` with `kind`'s buffer that no write wakes: for an input read only
+    /// when another one arrives (the state a planner plans from when its estimate comes), so
+    /// the writer notifies one reader less and the reader wakes once per tick, not twice.
+    pub fn unwoken_reader<T: Topic>(
+        &self,
+        kind: ReaderKind,
+    ) -> Result<crate::pubsub::PolledReader<T::Payload>, MeshError> {
+        crate::pubsub::PolledReader::open(&self.node, T::NAME, kind)
     }
 
     /// Names of the nodes that read topic `T` now (one entry per subscriber).

@@ -318,10 +318,14 @@ struct MeshSubscriberCore<T: ZeroCopySend + Debug + 'static> {
 }
 
 impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> PolledReader<T> {
-    pub(crate) fn open(node: &Node<ipc::Service>, topic: &'static str) -> Result<Self, MeshError> {
+    pub(crate) fn open(
+        node: &Node<ipc::Service>,
+        topic: &'static str,
+        kind: ReaderKind,
+    ) -> Result<Self, MeshError> {
         let subscriber = open_pubsub::<T>(node, topic)?
             .subscriber_builder()
-            .buffer_size(ReaderKind::Lossy.buffer())
+            .buffer_size(kind.buffer())
             .create()
             .map_err(|e| MeshError::new(format!("create subscriber on {topic}"), e))?;
         Ok(PolledReader {

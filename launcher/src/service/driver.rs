@@ -9,6 +9,7 @@
 use super::{replay_journal, stop_requested, Context, TickCache, IDLE_WAKE};
 use crate::exit::Failure;
 use oats_shared::journal::{Entry, Pair, With};
+use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop, Waitable};
 use oats_shared::topic::{GroundCommandTopic, Topic};
 use oats_shared::wire::{GroundCommand, Header, ServiceId, Stamped};
@@ -76,9 +77,12 @@ impl<T: Topic> Inputs for Single<T> {
 
 /// Two topics: a tick is keyed by `K`'s sample and handled with the newest `N` of at least
 /// the same tick (planner: the estimate and the state; AFCS bridge: the setpoint and the
-/// state). In lockstep both are of the same tick; in real time the state may be newer.
+/// state). In lockstep both are of the same tick; in real time the state may be newer. Only
+/// `K` wakes the service: `N` is published before the chain that leads to `K` (the state
+/// starts every tick), so it is there when `K` comes, and a wake-up for it would find nothing
+/// to do.
 pub struct Keyed<N: Topic, K: Topic> {
-    newest: MeshSubscriber<N::Payload>,
+    newest: PolledReader<N::Payload>,
     key: MeshSubscriber<K::Payload>,
     /// The newest sample of each.
     slots: RefCell<Slots<N, K>>,
@@ -92,7 +96,7 @@ struct Slots<N: Topic, K: Topic> {
 impl<N: Topic, K: Topic> Keyed<N, K> {
     pub fn open(mesh: &Mesh) -> Result<Self, Failure> {
         Ok(Keyed {
-            newest: mesh.subscriber::<N>(ReaderKind::Lossless)?,
+            newest: mesh.unwoken_reader::<N>(ReaderKind::Lossless)?,
             key: mesh.subscriber::<K>(ReaderKind::Lossless)?,
             slots: RefCell::new(Slots {
                 newest: None,
@@ -102,17 +106,15 @@ impl<N: Topic, K: Topic> Keyed<N, K> {
     }
 }
 
-/// Keeps the newest tick's sample of `sub` in `slot`; whether one of them was of tick
+/// Keeps the newest tick's sample that `take` gives in `slot`; whether one of them was of tick
 /// `handled` (asking for that tick's output again).
-fn keep_newest<
-    T: Stamped + Copy + oats_shared::Validate + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend,
->(
-    sub: &MeshSubscriber<T>,
+fn keep_newest<T: Stamped + Copy>(
+    take: impl Fn() -> Result<Option<T>, oats_shared::MeshError>,
     slot: &mut Option<T>,
     handled: Option<u64>,
 ) -> Result<bool, Failure> {
     let mut repeated = false;
-    while let Some(s) = sub.take()? {
+    while let Some(s) = take()? {
         let tick = s.header().tick;
         repeated |= handled == Some(tick);
         if slot.is_none_or(|old| tick >= old.header().tick) {
@@ -125,13 +127,13 @@ fn keep_newest<
 impl<N: Topic, K: Topic> Inputs for Keyed<N, K> {
     type In = Pair<N::Payload, K::Payload>;
     fn waitables(&self) -> Vec<&dyn Waitable> {
-        vec![&self.newest, &self.key]
+        vec![&self.key]
     }
     fn take(&self, handled: Option<u64>) -> Result<Vec<Ready<Self::In>>, Failure> {
         let mut slots = self.slots.borrow_mut();
         let slots = &mut *slots;
-        let repeat = keep_newest(&self.newest, &mut slots.newest, handled)?
-            | keep_newest(&self.key, &mut slots.key, handled)?;
+        let repeat = keep_newest(|| self.newest.take(), &mut slots.newest, handled)?
+            | keep_newest(|| self.key.take(), &mut slots.key, handled)?;
         let (Some(n), Some(k)) = (slots.newest, slots.key) else {
             return Ok(Vec::new());
         };
