@@ -51,17 +51,54 @@ pub fn install() -> Result<ShutdownSignal, String> {
         .ok_or_else(|| "shutdown pipe descriptor is invalid".to_string())
 }
 
-/// Adds SA_RESTART to the handlers `ctrlc` installed (it installs them without): a signal that
-/// comes while iceoryx2 creates a port must not fail the creation with EINTR (seen: a Ctrl-C
-/// 5 ms into a mission failed "create listener … ResourceCreationFailed").
+/// `ctrlc`'s own handler (it wakes ctrlc's thread, which calls [`request`]).
+static CTRLC_HANDLER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+static CTRLC_SIGINFO: AtomicBool = AtomicBool::new(false);
+
+/// The signal handler: the request is set in the handler itself — `ctrlc` sets it from its
+/// own thread, which a loaded machine may run only after a short mission has ended (seen: a
+/// Ctrl-C at 0 ms lost, the mission flown to its end) — then `ctrlc`'s handler runs as before.
+/// Only async-signal-safe work: an atomic store and write(2).
+extern "C" fn on_signal(sig: libc::c_int, info: *mut libc::siginfo_t, ctx: *mut libc::c_void) {
+    REQUESTED.store(true, Ordering::SeqCst);
+    let fd = WRITE_END.load(Ordering::SeqCst);
+    if fd >= 0 {
+        let byte = 1u8;
+        // SAFETY: one byte from a valid buffer; a full pipe already wakes the readers.
+        unsafe { libc::write(fd, (&byte as *const u8).cast(), 1) };
+    }
+    let h = CTRLC_HANDLER.load(Ordering::SeqCst);
+    if h == libc::SIG_DFL || h == libc::SIG_IGN {
+        return;
+    }
+    // SAFETY: `h` is the handler ctrlc installed for this signal, of the kind its flags say.
+    unsafe {
+        if CTRLC_SIGINFO.load(Ordering::SeqCst) {
+            let f: extern "C" fn(libc::c_int, *mut libc::siginfo_t, *mut libc::c_void) =
+                std::mem::transmute(h);
+            f(sig, info, ctx);
+        } else {
+            let f: extern "C" fn(libc::c_int) = std::mem::transmute(h);
+            f(sig);
+        }
+    }
+}
+
+/// Puts [`on_signal`] in front of the handlers `ctrlc` installed, with SA_RESTART (ctrlc
+/// installs them without): a signal that comes while iceoryx2 creates a port must not fail the
+/// creation with EINTR (seen: a Ctrl-C 5 ms into a mission failed "create listener …
+/// ResourceCreationFailed").
 fn restart_interrupted_calls() -> Result<(), String> {
     for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: reading and writing back the process's own disposition of `sig`, with valid
-        // pointers to a zeroed then filled sigaction.
+        // SAFETY: reading the process's own disposition of `sig` and installing ours with the
+        // same mask, with valid pointers to a zeroed then filled sigaction.
         let ok = unsafe {
             let mut action: libc::sigaction = std::mem::zeroed();
             libc::sigaction(sig, std::ptr::null(), &mut action) == 0 && {
-                action.sa_flags |= libc::SA_RESTART;
+                CTRLC_HANDLER.store(action.sa_sigaction, Ordering::SeqCst);
+                CTRLC_SIGINFO.store(action.sa_flags & libc::SA_SIGINFO != 0, Ordering::SeqCst);
+                action.sa_sigaction = on_signal as *const () as usize;
+                action.sa_flags |= libc::SA_RESTART | libc::SA_SIGINFO;
                 libc::sigaction(sig, &action, std::ptr::null_mut()) == 0
             }
         };
