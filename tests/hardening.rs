@@ -222,16 +222,26 @@ fn an_early_ctrl_c_leaves_nothing_behind() {
         .enumerate()
     {
         let dir = scratch(&format!("early-sigint-{i}"));
-        let child = oats()
-            .args(["start", "--quiet"])
+        let mut cmd = oats();
+        cmd.args(["start", "--quiet"])
             .arg(&mission)
             .arg("--out")
             .arg(&dir)
             .env(oats_shared::mesh::ROOT_ENV, &root)
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+            .stderr(Stdio::piped());
+        // SIGINT's default disposition, as from a terminal: run in the background of a
+        // non-interactive shell, the suite inherits SIGINT ignored, and a Ctrl-C before the
+        // launcher's handler is in place would be lost (the mission then flies to its end).
+        use std::os::unix::process::CommandExt;
+        // SAFETY: signal(2) is async-signal-safe, as pre_exec requires.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                Ok(())
+            });
+        }
+        let child = cmd.spawn().unwrap();
         std::thread::sleep(Duration::from_millis(delay_ms));
         // SAFETY: the PID of the child this test started and has not reaped.
         unsafe { libc::kill(child.id() as i32, libc::SIGINT) };

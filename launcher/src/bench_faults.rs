@@ -248,15 +248,31 @@ fn interrupt_campaign(exe: &Path, work: &Workspace, a: &FaultsArgs, rng: &mut Ch
 
 /// One mission (an hour simulated: still flying at `at`) sent SIGINT at `at`; then nothing of it
 /// may remain: no process, no mesh folder, no shared memory.
+/// The mission gets SIGINT's default disposition, as from a terminal: a campaign started in
+/// the background of a non-interactive shell inherits SIGINT ignored, and a Ctrl-C before the
+/// launcher's handler is in place would then be lost instead of ending it.
+fn with_default_sigint(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: signal(2) is async-signal-safe, as pre_exec requires.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+}
+
 fn interrupt_once(exe: &Path, work: &Workspace, out: &Path, at: Duration) -> Result<(), String> {
     let what = format!("Ctrl-C at {:.3} s", at.as_secs_f64());
-    let child = Command::new(exe)
-        .args(["start", "--quiet", "--duration", "3600", "--out"])
+    let mut cmd = Command::new(exe);
+    cmd.args(["start", "--quiet", "--duration", "3600", "--out"])
         .arg(out)
         .env(oats_shared::mesh::ROOT_ENV, &work.mesh_root)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .stderr(Stdio::piped());
+    with_default_sigint(&mut cmd);
+    let child = cmd
         .spawn()
         .map_err(|e| format!("cannot run {}: {e}", exe.display()))?;
     std::thread::sleep(at);
