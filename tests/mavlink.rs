@@ -230,12 +230,14 @@ fn service_pid(launcher: u32, name: &str) -> Option<i32> {
     })
 }
 
-#[test]
-fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
+/// Flies the default mission over MAVLink for 20 s against a clean peer, doing `fault` to the
+/// running launcher (by its PID) at 8 s; asserts it completed. The launcher's stderr, the
+/// summary and the peer's verdict.
+fn fly_with_fault(name: &str, fault: impl FnOnce(u32)) -> Flight {
     let port = free_udp_port();
-    let mission = mavlink_mission("px4-kill.toml", port);
+    let mission = mavlink_mission(&format!("{name}.toml"), port);
     let peer = Peer::start(port, &[]);
-    let dir = scratch("px4-kill-run");
+    let dir = scratch(&format!("{name}-run"));
     let mut launcher = common::oats()
         .args(["start", "--quiet", "--duration", "20", "--out"])
         .arg(&dir)
@@ -245,9 +247,7 @@ fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
         .spawn()
         .unwrap();
     std::thread::sleep(std::time::Duration::from_secs(8));
-    let pid = service_pid(launcher.id(), "afcs-bridge").expect("the bridge runs");
-    // SAFETY: the PID of a process our child (the launcher) started and still runs.
-    unsafe { libc::kill(pid, libc::SIGKILL) };
+    fault(launcher.id());
     let status = launcher.wait().unwrap();
     let mut stderr = String::new();
     use std::io::Read;
@@ -259,9 +259,24 @@ fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
         .unwrap();
     let verdict = peer.verdict();
     assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
-    let s: serde_json::Value =
+    let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(summary["outcome"], "completed", "{summary}");
+    Flight {
+        stderr,
+        summary,
+        verdict,
+    }
+}
+
+#[test]
+fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
+    let f = fly_with_fault("px4-kill", |launcher| {
+        let pid = service_pid(launcher, "afcs-bridge").expect("the bridge runs");
+        // SAFETY: the PID of a process our child (the launcher) started and still runs.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    });
+    let (s, verdict, stderr) = (&f.summary, &f.verdict, &f.stderr);
     assert_eq!(s["restarts"]["afcs-bridge"], 1, "{}", s["restarts"]);
     assert!(stderr.contains("resuming the mission's clock"), "{stderr}");
     assert_eq!(verdict["disarms"], 0, "{verdict}");
@@ -335,42 +350,18 @@ fn an_ardupilot_like_autopilot_is_put_in_guided_armed_and_taken_off() {
 
 #[test]
 fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
-    let port = free_udp_port();
-    let mission = mavlink_mission("px4-stale.toml", port);
-    let peer = Peer::start(port, &[]);
-    let dir = scratch("px4-stale-run");
-    let mut launcher = common::oats()
-        .args(["start", "--quiet", "--duration", "20", "--out"])
-        .arg(&dir)
-        .arg(&mission)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(8));
-    let pid = service_pid(launcher.id(), "planner").expect("the planner runs");
-    // SAFETY: the PID of a process our child (the launcher) started and still runs.
-    unsafe { libc::kill(pid, libc::SIGSTOP) };
-    std::thread::sleep(std::time::Duration::from_secs(2));
-    // The launcher may have replaced it meanwhile; continue it only if it is still its child.
-    if service_pid(launcher.id(), "planner") == Some(pid) {
-        // SAFETY: as above, checked again just now.
-        unsafe { libc::kill(pid, libc::SIGCONT) };
-    }
-    let status = launcher.wait().unwrap();
-    let mut stderr = String::new();
-    use std::io::Read;
-    launcher
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
-    let verdict = peer.verdict();
-    assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["outcome"], "completed", "{s}");
+    let f = fly_with_fault("px4-stale", |launcher| {
+        let pid = service_pid(launcher, "planner").expect("the planner runs");
+        // SAFETY: the PID of a process our child (the launcher) started and still runs.
+        unsafe { libc::kill(pid, libc::SIGSTOP) };
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        // The launcher may have replaced it meanwhile; continue it only if it is still its child.
+        if service_pid(launcher, "planner") == Some(pid) {
+            // SAFETY: as above, checked again just now.
+            unsafe { libc::kill(pid, libc::SIGCONT) };
+        }
+    });
+    let verdict = &f.verdict;
     let holds = verdict["holds"].as_array().unwrap();
     eprintln!("holds seen by the autopilot: {holds:?}");
     let long: Vec<_> = holds
