@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{run, tick_of, Proc};
+use common::{run, services, tick_of, Proc};
 use oats_shared::MeshId;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -65,37 +65,6 @@ fn assert_clean(dir: &Path) {
     let log = oats_shared::flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap())
         .unwrap();
     assert!(!log.records.is_empty());
-}
-
-/// The PIDs of the launcher's service processes, by name (children of `launcher`).
-fn services(launcher: i32) -> Vec<(String, i32)> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
-        let after = &stat[stat.rfind(')').map_or(0, |i| i + 2)..];
-        let ppid: i32 = after
-            .split(' ')
-            .nth(1)
-            .and_then(|p| p.parse().ok())
-            .unwrap_or(0);
-        if ppid != launcher {
-            continue;
-        }
-        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
-        let args: Vec<String> = cmd
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        if let Some(i) = args.iter().position(|a| a == "service") {
-            out.push((args[i + 1].clone(), pid));
-        }
-    }
-    out
 }
 
 fn alive(pid: i32) -> bool {

@@ -24,6 +24,7 @@ mod plot;
 mod predict_cmd;
 mod probe;
 mod random_town;
+mod realtime;
 mod registry;
 mod replay;
 mod report;

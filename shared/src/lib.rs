@@ -10,12 +10,14 @@
 //! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
 //!   and the world geometry it describes.
 
+pub mod cadence;
 pub mod chain;
 pub mod clock;
 pub mod error;
 pub mod flight_log;
 pub mod journal;
 pub mod mesh;
+pub mod park_timer;
 pub mod pubsub;
 pub mod service_loop;
 pub mod shutdown;

@@ -300,6 +300,12 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
     pub fn stats(&self) -> ReaderStats {
         self.stats.get()
     }
+
+    /// Whether samples wait in the buffer: a look into shared memory, no system call. An
+    /// error counts as waiting, so that [`MeshSubscriber::take`] reports it.
+    pub fn has_samples(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(true)
+    }
 }
 
 /// A reader that is never woken: no event listener, so writers notify it nothing and it costs

@@ -1,11 +1,15 @@
 //! The loop every service process runs: block on a WaitSet until an input arrives, an input's
-//! deadline passes, an interval elapses or a shutdown signal comes; never spin.
+//! deadline passes, an interval elapses or a shutdown signal comes. A loop whose input is
+//! periodic (real time) may instead poll a short window around the time it is due
+//! ([`ServiceLoop::poll_ahead`], [`crate::cadence`]); it never spins longer.
 //!
 //! Each pass publishes the service's heartbeat (at most [`HEARTBEAT_MIN_PERIOD`] apart, so a
 //! loop at thousands of ticks per second does not flood the heartbeat topic).
 
-use crate::clock::monotonic_ns;
+use crate::cadence::{Cadence, Plan, PollWindow};
+use crate::clock::{monotonic_ns, process_cpu_ns};
 use crate::mesh::{Mesh, MeshError};
+use crate::park_timer::ParkTimer;
 use crate::pubsub::{MeshPublisher, MeshSubscriber, ReaderStats};
 use crate::shutdown;
 use crate::topic::HeartbeatTopic;
@@ -24,11 +28,18 @@ pub trait Waitable: SynchronousMultiplexing + Debug {
     fn reader_stats(&self) -> ReaderStats {
         ReaderStats::default()
     }
+    /// Whether samples are waiting, seen without a system call (for polling).
+    fn has_pending(&self) -> bool {
+        false
+    }
 }
 
 impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> Waitable for MeshSubscriber<T> {
     fn reader_stats(&self) -> ReaderStats {
         self.stats()
+    }
+    fn has_pending(&self) -> bool {
+        self.has_samples()
     }
 }
 
@@ -89,6 +100,8 @@ pub struct ServiceLoop {
     last_beat_ns: u64,
     /// Header of the newest input sample, so the heartbeat says which tick the service is at.
     pub current: Header,
+    /// When the periodic input is due, if the loop polls for it.
+    cadence: Option<Cadence>,
 }
 
 impl ServiceLoop {
@@ -106,7 +119,19 @@ impl ServiceLoop {
             },
             last_beat_ns: 0,
             current: Header::default(),
+            cadence: None,
         })
+    }
+
+    /// The inputs come every `period` (real time): poll for them in `poll`'s window around
+    /// the time the next is due instead of blocking until it comes. The due time is learned
+    /// from the `publish_ns` of the samples the handler puts in [`ServiceLoop::current`].
+    pub fn poll_ahead(&mut self, period: Duration, poll: PollWindow) {
+        // A parked loop must wake when asked: the default timer slack (50 µs) would spend a
+        // third of the lead.
+        // SAFETY: PR_SET_TIMERSLACK takes one integer argument and changes only this thread.
+        unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1_000 as libc::c_ulong) };
+        self.cadence = Some(Cadence::new(period, poll));
     }
 
     pub fn service(&self) -> ServiceId {
@@ -142,20 +167,56 @@ impl ServiceLoop {
             .map_err(attach_err)?;
             guards.push(guard);
         }
-        let interval_guard = match interval {
-            Some(i) => Some(waitset.attach_interval(i).map_err(attach_err)?),
+        // Where the loop polls ahead, it parks on an exact timer beside its inputs.
+        let park = match &self.cadence {
+            Some(_) => Some(ParkTimer::new().map_err(|e| MeshError::new("park timer", e))?),
+            None => None,
+        };
+        let park_guard = match &park {
+            Some(t) => Some(waitset.attach_notification(t).map_err(attach_err)?),
+            None => None,
+        };
+        // The interval on a timer of its own, not the WaitSet's: that one rounds each wait up
+        // to a whole millisecond, and the plant's ticks would jitter by as much.
+        let ticker = match interval {
+            Some(i) => Some(Ticker::start(i).map_err(|e| MeshError::new("interval timer", e))?),
+            None => None,
+        };
+        let interval_guard = match &ticker {
+            Some(t) => Some(waitset.attach_notification(&t.timer).map_err(attach_err)?),
             None => None,
         };
 
         let mut events: Vec<LoopEvent> = Vec::with_capacity(inputs.len() + 1);
         while !shutdown::requested() {
             events.clear();
-            let woke = waitset.wait_and_process_once(|id| {
+            let plan = match &self.cadence {
+                Some(c) => c.plan(monotonic_ns()),
+                None => Plan::Block,
+            };
+            if let Plan::PollUntil(until) = plan {
+                self.beat.poll_windows += 1;
+                if poll(inputs, until, &mut events) {
+                    self.beat.poll_hits += 1;
+                } else {
+                    if let Some(c) = &mut self.cadence {
+                        c.window_passed();
+                    }
+                    continue;
+                }
+            }
+            let collect = |id: WaitSetAttachmentId<ipc::Service>| {
                 if id.has_event_from(&signal_guard) {
                     return CallbackProgression::Continue;
                 }
-                if let Some(g) = &interval_guard {
+                if let (Some(g), Some(timer)) = (&park_guard, &park) {
                     if id.has_event_from(g) {
+                        timer.consume();
+                        return CallbackProgression::Continue;
+                    }
+                }
+                if let (Some(g), Some(t)) = (&interval_guard, &ticker) {
+                    if id.has_event_from(g) && t.elapsed() {
                         events.push(LoopEvent::Interval);
                     }
                 }
@@ -167,7 +228,20 @@ impl ServiceLoop {
                     }
                 }
                 CallbackProgression::Continue
-            });
+            };
+            let woke = match (plan, &park) {
+                (Plan::ParkUntil(t), Some(timer)) => {
+                    timer
+                        .fire_at(t)
+                        .map_err(|e| MeshError::new("park timer", e))?;
+                    waitset.wait_and_process_once(collect)
+                }
+                // Polling found the inputs: `events` holds them.
+                (Plan::PollUntil(_), _) => {
+                    Ok(iceoryx2::waitset::WaitSetRunResult::AllEventsHandled)
+                }
+                _ => waitset.wait_and_process_once(collect),
+            };
             if let Err(e) = woke {
                 return Err(MeshError::new("wait for inputs", format!("{e:?}")).into());
             }
@@ -189,12 +263,22 @@ impl ServiceLoop {
         Ok(LoopExit::Shutdown)
     }
 
+    /// Tells the cadence when the newest input was published.
+    fn note_arrival(&mut self) {
+        if let Some(c) = &mut self.cadence {
+            if self.current.publish_ns > 0 {
+                c.arrived(self.current.publish_ns);
+            }
+        }
+    }
+
     fn finish_pass(
         &mut self,
         inputs: &[Input<'_>],
         started: u64,
         force: bool,
     ) -> Result<(), MeshError> {
+        self.note_arrival();
         let now = monotonic_ns();
         self.beat.loops += 1;
         self.beat.loop_time_ns = now - started;
@@ -206,6 +290,7 @@ impl ServiceLoop {
             self.beat.received = total.received;
             self.beat.rejected = total.rejected;
             self.beat.dropped = total.dropped;
+            self.beat.cpu_ns = process_cpu_ns();
             self.beat.header = Header {
                 origin_ns: self.current.origin_ns,
                 tick: self.current.tick,
@@ -216,5 +301,70 @@ impl ServiceLoop {
             self.last_beat_ns = now;
         }
         Ok(())
+    }
+}
+
+/// Polls `inputs` until one has samples (its [`LoopEvent::Input`] in `events`, true) or
+/// `until` passes (false). Yields the core between looks, so that the process that will
+/// publish the input can run on it.
+fn poll(inputs: &[Input<'_>], until: u64, events: &mut Vec<LoopEvent>) -> bool {
+    loop {
+        events.extend(
+            inputs
+                .iter()
+                .enumerate()
+                .filter(|(_, i)| i.source.has_pending())
+                .map(|(i, _)| LoopEvent::Input(i)),
+        );
+        if !events.is_empty() {
+            return true;
+        }
+        if shutdown::requested() || monotonic_ns() >= until {
+            return false;
+        }
+        // SAFETY: sched_yield has no preconditions.
+        unsafe { libc::sched_yield() };
+    }
+}
+
+/// A loop's interval: a timer that fires every `period` on a fixed schedule from its start
+/// (a late pass does not shift the ones after it; passes missed altogether are skipped).
+struct Ticker {
+    timer: ParkTimer,
+    period_ns: u64,
+    next_ns: std::cell::Cell<u64>,
+}
+
+impl Ticker {
+    fn start(period: Duration) -> Result<Self, String> {
+        let period_ns = period.as_nanos().max(1) as u64;
+        let next = monotonic_ns() + period_ns;
+        let timer = ParkTimer::new()?;
+        timer.fire_at(next)?;
+        Ok(Ticker {
+            timer,
+            period_ns,
+            next_ns: std::cell::Cell::new(next),
+        })
+    }
+
+    /// Whether the interval elapsed (the timer's descriptor may be readable a moment early
+    /// only if set so, never); sets it for the next.
+    fn elapsed(&self) -> bool {
+        let now = monotonic_ns();
+        if now < self.next_ns.get() {
+            return false;
+        }
+        let mut next = self.next_ns.get() + self.period_ns;
+        if next <= now {
+            next += (now - next).div_ceil(self.period_ns).max(1) * self.period_ns;
+        }
+        self.next_ns.set(next);
+        // Setting it consumes the expiry. A failure here leaves the timer unset: the next
+        // pass would never come, so fall back to firing at once (and trying again then).
+        if self.timer.fire_at(next).is_err() {
+            self.timer.consume();
+        }
+        true
     }
 }

@@ -444,6 +444,12 @@ pub struct Heartbeat {
     pub dropped: u64,
     /// Input deadlines missed.
     pub deadline_misses: u64,
+    /// CPU time of the process so far (every thread, user and system), ns.
+    pub cpu_ns: u64,
+    /// Poll windows opened for a periodic input (`timing.poll_ahead_us`), and those in which
+    /// the input came.
+    pub poll_windows: u64,
+    pub poll_hits: u64,
 }
 
 /// Commands from the launcher to every service.
@@ -684,7 +690,7 @@ const _: () = {
     assert!(size_of::<TargetEstimate>() == H + 8 + 16 + 3 * 16 + 8 + 3 * 8 + 8 + 16 + 9 * 16);
     assert!(size_of::<PlannerSetpoint>() == H + 8 + 24 + MAX_WAYPOINTS * 24);
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
-    assert!(size_of::<Heartbeat>() == H + 8 + 6 * 8);
+    assert!(size_of::<Heartbeat>() == H + 8 + 9 * 8);
     assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
     assert!(size_of::<AutopilotLink>() == H + 3 * 8 + 7 * 8);
     assert!(size_of::<GroundCommand>() == H + 8 + 8 + 24);

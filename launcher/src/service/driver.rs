@@ -214,6 +214,7 @@ pub fn drive<S: Step, I: Inputs<In = S::In>>(
     let mut journal = replay_journal(ctx, name, &mut cache, |i| work.step(i))?;
     let control = ctx.control()?;
     let mut service = ServiceLoop::new(&ctx.mesh, id)?;
+    ctx.poll_ahead(&mut service);
     let mut waits = vec![Input::new(&control)];
     waits.extend(inputs.waitables().into_iter().map(Input::new));
     service.run(&waits, Some(IDLE_WAKE), |svc, event| {

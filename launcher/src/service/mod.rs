@@ -83,6 +83,30 @@ impl Context {
         })
     }
 
+    /// A process of the chain (plant to AFCS bridge): under SCHED_FIFO when the mission asks.
+    fn in_chain(self) -> Result<Self, Failure> {
+        if let Some(priority) = crate::realtime::fifo_priority(&self.mission) {
+            crate::realtime::enter_fifo(priority).map_err(Failure::runtime)?;
+        }
+        Ok(self)
+    }
+
+    /// Makes `service` poll for its periodic input around the time it is due, when the
+    /// mission runs in real time with `timing.poll_ahead_us` set.
+    fn poll_ahead(&self, service: &mut oats_shared::ServiceLoop) {
+        let t = &self.mission.timing;
+        if t.speed.0 > 0.0 && t.poll_ahead_us > 0 {
+            let each = Duration::from_micros(u64::from(t.poll_ahead_us));
+            service.poll_ahead(
+                Duration::from_secs_f64(t.dt_s.0 / t.speed.0),
+                oats_shared::cadence::PollWindow {
+                    lead: each,
+                    window: each,
+                },
+            );
+        }
+    }
+
     fn control(&self) -> Result<MeshSubscriber<MissionControl>, Failure> {
         Ok(self
             .mesh
@@ -202,11 +226,11 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
         ServiceCommand::GroundLink(_) => c"oats-ground",
     });
     match cmd {
-        ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?),
-        ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?),
-        ServiceCommand::Predictor(a) => predictor::run(Context::open(a, "predictor")?),
-        ServiceCommand::Planner(a) => planner::run(Context::open(a, "planner")?),
-        ServiceCommand::AfcsBridge(a) => afcs::run(Context::open(a, "afcs-bridge")?),
+        ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?.in_chain()?),
+        ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?.in_chain()?),
+        ServiceCommand::Predictor(a) => predictor::run(Context::open(a, "predictor")?.in_chain()?),
+        ServiceCommand::Planner(a) => planner::run(Context::open(a, "planner")?.in_chain()?),
+        ServiceCommand::AfcsBridge(a) => afcs::run(Context::open(a, "afcs-bridge")?.in_chain()?),
         ServiceCommand::GroundLink(a) => ground_link::run(Context::open(a, "ground-link")?),
     }
 }

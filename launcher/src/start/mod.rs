@@ -81,6 +81,22 @@ fn pin_to_current_core() -> Result<(), Failure> {
     crate::cpu::restrict_to(&[crate::cpu::current()?])
 }
 
+/// Refuses a SCHED_FIFO mission this machine would not schedule so, before anything starts;
+/// says how the chain will be scheduled.
+fn check_scheduler(m: &MissionConfig) -> Result<(), Failure> {
+    match crate::realtime::fifo_priority(m) {
+        Some(p) => {
+            crate::realtime::check_fifo_allowed(p).map_err(Failure::runtime)?;
+            eprintln!("oats: the chain runs under SCHED_FIFO at priority {p}");
+        }
+        None if m.timing.scheduler == oats_shared::config::Scheduler::Fifo => eprintln!(
+            "oats: timing.scheduler = \"fifo\" applies in real time only: this lockstep run uses the default scheduler"
+        ),
+        None => {}
+    }
+    Ok(())
+}
+
 fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     let mut m = match &a.mission {
         Some(p) => MissionConfig::load(p)?,
@@ -150,6 +166,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // clean-up, however early it comes, instead of killing the launcher half-way.
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
     let mission = load(&a)?;
+    check_scheduler(&mission)?;
     crate::service::fault::from_env()?;
     if oats_shared::shutdown::requested() {
         return Err(Failure::with_code(
@@ -689,6 +706,9 @@ fn summarize(
         .collect(),
         rejected: per_heartbeat(|h| h.rejected),
         dropped: per_heartbeat(|h| h.dropped),
+        core_percent: core_percent(&rec.process_cpu_ns, wall),
+        poll_windows: per_heartbeat(|h| h.poll_windows),
+        poll_hits: per_heartbeat(|h| h.poll_hits),
         mesh: id.to_string(),
         final_position: rec
             .last_state
@@ -809,4 +829,29 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// Per service, the CPU time of its processes (`(service code, pid)` → ns) over `wall_s`, in
+/// % of one core.
+fn core_percent(
+    cpu_ns: &std::collections::BTreeMap<(u32, u32), u64>,
+    wall_s: f64,
+) -> std::collections::BTreeMap<String, f64> {
+    let mut total: std::collections::BTreeMap<String, u64> = Default::default();
+    for (&(code, _pid), &ns) in cpu_ns {
+        if let Some(s) = ServiceId::from_code(code) {
+            *total.entry(s.name().to_string()).or_default() += ns;
+        }
+    }
+    total
+        .into_iter()
+        .map(|(name, ns)| {
+            let share = if wall_s > 0.0 {
+                ns as f64 / 1e9 / wall_s * 100.0
+            } else {
+                0.0
+            };
+            (name, share)
+        })
+        .collect()
 }

@@ -76,6 +76,9 @@ pub struct Recorder {
     pub unflushed: u64,
     /// The newest heartbeat of each service (by service code).
     pub heartbeats: BTreeMap<u32, Heartbeat>,
+    /// CPU time of each process, by (service code, pid), from its newest heartbeat: a
+    /// restarted service's processes add up.
+    pub process_cpu_ns: BTreeMap<(u32, u32), u64>,
     /// The newest report of the AFCS bridge's autopilot link (MAVLink missions only), and when
     /// the autopilot was first heard and first engaged (monotonic ns).
     pub link: Option<AutopilotLink>,
@@ -148,6 +151,7 @@ impl Recorder {
             last_command_tick: None,
             unflushed: 0,
             heartbeats: BTreeMap::new(),
+            process_cpu_ns: BTreeMap::new(),
             link: None,
             ground_commands: Vec::new(),
             link_heard_ns: None,
@@ -180,6 +184,7 @@ impl Recorder {
         if let Record::Heartbeat(h) = r {
             // Every heartbeat is news (many services, many per tick).
             self.heartbeats.insert(h.service, *h);
+            self.process_cpu_ns.insert((h.service, h.pid), h.cpu_ns);
             return Ok(());
         }
         if let Record::GroundCommand(c) = r {

@@ -134,6 +134,12 @@ pub struct Summary {
     pub latency: BTreeMap<String, Latency>,
     pub rejected: PerService,
     pub dropped: PerService,
+    /// Per service, its processes' CPU time over the run's wall time, in % of one core.
+    pub core_percent: BTreeMap<String, f64>,
+    /// Per service, the poll windows it opened for its input (`timing.poll_ahead_us`) and
+    /// those in which the input came.
+    pub poll_windows: PerService,
+    pub poll_hits: PerService,
     pub mesh: String,
     pub final_position: Option<[f64; 3]>,
     pub goal_distance_m: Option<f64>,

@@ -217,6 +217,14 @@ pub struct TimingConfig {
     /// 0: lockstep (the plant waits for each tick's command, as fast as the chain allows);
     /// N > 0: real time × N (the plant steps on the wall clock with the latest command).
     pub speed: NonNegative,
+    /// How the chain's processes (plant, tracker, predictor, planner, AFCS bridge) are
+    /// scheduled in real time: the kernel's default, or SCHED_FIFO at `fifo_priority`.
+    pub scheduler: Scheduler,
+    /// SCHED_FIFO priority of the chain's processes (1–99) when `scheduler = "fifo"`.
+    pub fifo_priority: u8,
+    /// In real time, each service polls for its input from this long before it is due to as
+    /// long after, instead of sleeping until it comes; 0 (the default) sleeps. Microseconds.
+    pub poll_ahead_us: u32,
 }
 
 impl Default for TimingConfig {
@@ -225,8 +233,22 @@ impl Default for TimingConfig {
             dt_s: Positive(0.05),
             input_deadline_s: Positive(0.5),
             speed: NonNegative(0.0),
+            scheduler: Scheduler::Normal,
+            fifo_priority: 50,
+            poll_ahead_us: 0,
         }
     }
+}
+
+/// How the chain's processes are scheduled in real time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scheduler {
+    /// The kernel's default policy (SCHED_OTHER).
+    Normal,
+    /// SCHED_FIFO: a chain process runs as soon as its input wakes it, ahead of every normal
+    /// process (needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least the priority).
+    Fifo,
 }
 
 /// `[plant]`: the helicopter's dynamics, wind and GPS.
@@ -920,6 +942,10 @@ mod tests {
                 "launcher.restart_delay_s",
             ),
             ("[timing]\ndt_s = 5.0\n", "timing.dt_s"),
+            ("[timing]\nfifo_priority = 0\n", "timing.fifo_priority"),
+            ("[timing]\nfifo_priority = 120\n", "timing.fifo_priority"),
+            ("[timing]\npoll_ahead_us = 20000\n", "timing.poll_ahead_us"),
+            ("[timing]\nscheduler = \"rr\"\n", "timing.scheduler"),
             ("[mission]\nduration_s = 1e9\n", "mission.duration_s"),
             ("[planner]\nsamples = 50000000\n", "planner.samples"),
             ("[camera]\nfov_deg = 200\n", "camera.fov_deg"),

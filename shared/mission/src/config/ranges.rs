@@ -35,6 +35,19 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     }
     within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
     within(
+        "timing.fifo_priority",
+        m.timing.fifo_priority as f64,
+        1.0,
+        99.0,
+    )?;
+    // A window of more than a quarter of the tick would poll most of the time.
+    within(
+        "timing.poll_ahead_us",
+        m.timing.poll_ahead_us as f64,
+        0.0,
+        (m.timing.dt_s.0 * 1e6 / 4.0).min(10_000.0).floor(),
+    )?;
+    within(
         "timing.input_deadline_s",
         m.timing.input_deadline_s.0,
         0.001,
