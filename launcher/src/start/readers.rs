@@ -1,22 +1,32 @@
 //! The recorder's readers: one subscriber per topic of the table (all but the launcher's own),
 //! drained in chain order into [`Record`]s.
+//!
+//! Only the chain's last topic wakes the recorder; every other reader is unwoken (no event
+//! listener): a listener would cost each publish of its topic a notification (a datagram)
+//! and each drain of the recorder a read of it, for a wake-up the recorder never waits for.
 
 use crate::exit::Failure;
 use oats_shared::flight_log::{LogTopic, Record};
 use oats_shared::service_loop::Waitable;
 use oats_shared::topic::{per_topic, PerTopic, Topic};
+use oats_shared::pubsub::PolledReader;
 use oats_shared::{Mesh, MeshError, MeshSubscriber};
 
 /// One topic's subscriber, type-erased.
 trait Drain {
     fn topic(&self) -> LogTopic;
     fn drain(&self, f: &mut dyn FnMut(Record) -> Result<(), Failure>) -> Result<(), Failure>;
-    fn waitable(&self) -> &dyn Waitable;
+    /// The reader to block on, for the one topic that wakes the recorder.
+    fn waitable(&self) -> Option<&dyn Waitable>;
 }
 
-struct Reader<T: Topic>(MeshSubscriber<T::Payload>);
+/// The chain end's reader: woken by each sample.
+struct Woken<T: Topic>(MeshSubscriber<T::Payload>);
 
-impl<T: Topic> Drain for Reader<T> {
+/// Every other topic's: read when the chain end wakes the recorder, and on its interval.
+struct Unwoken<T: Topic>(PolledReader<T::Payload>);
+
+impl<T: Topic> Drain for Woken<T> {
     fn topic(&self) -> LogTopic {
         T::KIND
     }
@@ -26,8 +36,23 @@ impl<T: Topic> Drain for Reader<T> {
         }
         Ok(())
     }
-    fn waitable(&self) -> &dyn Waitable {
-        &self.0
+    fn waitable(&self) -> Option<&dyn Waitable> {
+        Some(&self.0)
+    }
+}
+
+impl<T: Topic> Drain for Unwoken<T> {
+    fn topic(&self) -> LogTopic {
+        T::KIND
+    }
+    fn drain(&self, f: &mut dyn FnMut(Record) -> Result<(), Failure>) -> Result<(), Failure> {
+        while let Some(s) = self.0.take()? {
+            f(T::record(s))?;
+        }
+        Ok(())
+    }
+    fn waitable(&self) -> Option<&dyn Waitable> {
+        None
     }
 }
 
@@ -46,8 +71,12 @@ impl Readers {
                 if T::KIND.publisher() == LAUNCHER {
                     return Ok(None);
                 }
-                let sub = self.0.subscriber::<T>(T::KIND.recorder_reader())?;
-                Ok(Some(Box::new(Reader::<T>(sub))))
+                let kind = T::KIND.recorder_reader();
+                Ok(Some(if T::KIND.ends_chain() {
+                    Box::new(Woken::<T>(self.0.subscriber::<T>(kind)?))
+                } else {
+                    Box::new(Unwoken::<T>(self.0.unwoken_reader::<T>(kind)?))
+                }))
             }
         }
         let readers = per_topic(&mut Open(mesh))?;
@@ -61,9 +90,8 @@ impl Readers {
     pub fn chain_end(&self) -> &dyn Waitable {
         self.readers
             .iter()
-            .find(|r| r.topic().ends_chain())
+            .find_map(|r| r.waitable())
             .expect("the topic table has a chain")
-            .waitable()
     }
 
     /// Hands every waiting sample of the topics `wanted` to `f`, topic by topic in chain order.
