@@ -7,9 +7,9 @@
 
 use crate::exit::Failure;
 use oats_shared::flight_log::{LogTopic, Record};
+use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::Waitable;
 use oats_shared::topic::{per_topic, PerTopic, Topic};
-use oats_shared::pubsub::PolledReader;
 use oats_shared::{Mesh, MeshError, MeshSubscriber};
 
 /// One topic's subscriber, type-erased.
