@@ -153,7 +153,9 @@ impl<N: Topic, K: Topic> Inputs for Keyed<N, K> {
 /// ticks), so the command is in the tick's journal record and a restart replays it.
 pub struct Commanded<I: Inputs> {
     inner: I,
-    commands: MeshSubscriber<GroundCommand>,
+    /// Unwoken: commands wait for the next tick's inputs, and a woken reader would cost every
+    /// tick a read of its (empty) wake-ups.
+    commands: PolledReader<GroundCommand>,
     pending: RefCell<std::collections::VecDeque<GroundCommand>>,
 }
 
@@ -161,7 +163,7 @@ impl<I: Inputs> Commanded<I> {
     pub fn open(mesh: &Mesh, inner: I) -> Result<Self, Failure> {
         Ok(Commanded {
             inner,
-            commands: mesh.subscriber::<GroundCommandTopic>(ReaderKind::Lossless)?,
+            commands: mesh.unwoken_reader::<GroundCommandTopic>(ReaderKind::Lossless)?,
             pending: RefCell::new(Default::default()),
         })
     }
