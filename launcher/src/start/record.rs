@@ -6,7 +6,7 @@ use oats_shared::chain::ChainTimes;
 use oats_shared::flight_log::{LogError, LogHeader, LogTopic, LogWriter, Record};
 use oats_shared::wire::*;
 use oats_shared::world::World;
-use std::collections::{BTreeMap, HashSet};
+use std::collections::BTreeMap;
 use std::io::BufWriter;
 
 /// Latency samples of the chain, µs: per chain topic its hop from the topic upstream (keyed
@@ -40,9 +40,11 @@ const CHAIN_MEMORY: usize = 4 * crate::service::RECORDER_WINDOW as usize;
 pub struct Recorder {
     log: LogWriter<BufWriter<std::fs::File>>,
     world: World,
-    /// First sample of each (topic, tick) only: repeats after a restart are logged but
-    /// counted once.
-    seen: HashSet<(LogTopic, u64)>,
+    /// The newest tick counted of each topic. A topic's writer publishes its ticks in order
+    /// (a restarted one repeats the newest, then goes on), so a sample of this tick or an
+    /// older one is a repeat: logged, counted once. (A set of every (topic, tick) seen grew
+    /// with the mission, rehashing as it went.)
+    newest: BTreeMap<LogTopic, u64>,
     digests: BTreeMap<LogTopic, Fnv>,
     chain: ChainTimes,
     pub hops: Hops,
@@ -124,7 +126,7 @@ impl Recorder {
         Ok(Recorder {
             log: LogWriter::new(BufWriter::new(file), header)?,
             world,
-            seen: HashSet::new(),
+            newest: BTreeMap::new(),
             digests: BTreeMap::new(),
             chain: ChainTimes::new(CHAIN_MEMORY),
             hops: Hops::default(),
@@ -196,9 +198,11 @@ impl Recorder {
             self.autopilot_link(l);
             return Ok(());
         }
-        if !self.seen.insert((topic, r.header().tick)) {
+        let tick = r.header().tick;
+        if self.newest.get(&topic).is_some_and(|&n| tick <= n) {
             return Ok(());
         }
+        self.newest.insert(topic, tick);
         if topic.in_digest() {
             self.digests
                 .entry(topic)
