@@ -309,6 +309,14 @@ pub const SERVICES: [(&str, ServiceId); 5] = [
 /// The ground link, a sixth service when the mission turns it on.
 pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink);
 
+/// How often the launcher reads the heartbeats and supervises when the chain's end does not
+/// wake it: a fifth of the heartbeat deadline (`health_check_timeout_s`, 1 s by default), at
+/// most 50 ms — each pass costs the launcher's core a wake-up (at 20 ms, half of the
+/// launcher's CPU at `--speed 1`) — and at least 10 ms.
+fn supervision_period(l: &oats_shared::config::LauncherConfig) -> Duration {
+    Duration::from_secs_f64(l.health_check_timeout_s.0 / 5.0)
+        .clamp(Duration::from_millis(10), Duration::from_millis(50))
+}
 /// Records written between two flushes of the flight log (a crash loses at most these).
 const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
@@ -398,92 +406,96 @@ fn fly(
         source: readers.chain_end(),
         deadline: None,
     }];
-    let exit = service.run(&inputs, Some(Duration::from_millis(20)), |_, event| {
-        let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
-        let before = rec.last_command_tick;
-        readers.drain(
-            |t| t != LogTopic::Heartbeat,
-            |r| {
-                rec.record(&r).map_err(e)?;
-                if let Record::VehicleState(s) = r {
-                    let k = s.header.tick;
-                    if !a.quiet && k % per_second == 0 && k > last_announced {
-                        last_announced = k;
-                        progress(&rec, k, dt);
+    let exit = service.run(
+        &inputs,
+        Some(supervision_period(&m.launcher)),
+        |_, event| {
+            let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
+            let before = rec.last_command_tick;
+            readers.drain(
+                |t| t != LogTopic::Heartbeat,
+                |r| {
+                    rec.record(&r).map_err(e)?;
+                    if let Record::VehicleState(s) = r {
+                        let k = s.header.tick;
+                        if !a.quiet && k % per_second == 0 && k > last_announced {
+                            last_announced = k;
+                            progress(&rec, k, dt);
+                        }
+                    }
+                    Ok(())
+                },
+            )?;
+            if rec.last_command_tick != before {
+                if let Some(k) = rec.last_command_tick {
+                    watchdog.progressed(k, Instant::now());
+                    if k % RECORDED_EVERY == 0 {
+                        control.publish(run_cmd(k))?;
+                    }
+                    if k + 1 >= total {
+                        completed = true;
+                        return Ok(Flow::Stop);
                     }
                 }
-                Ok(())
-            },
-        )?;
-        if rec.last_command_tick != before {
-            if let Some(k) = rec.last_command_tick {
-                watchdog.progressed(k, Instant::now());
-                if k % RECORDED_EVERY == 0 {
-                    control.publish(run_cmd(k))?;
+            }
+            if rec.unflushed > FLUSH_EVERY {
+                rec.flush().map_err(e)?;
+            }
+            if let LoopEvent::Input(_) = event {
+                return Ok(Flow::Continue);
+            }
+            // Interval: read the heartbeats (they wake no one), supervise, start the mission once
+            // everyone is up, watch for stalls.
+            readers.drain(
+                |t| t == LogTopic::Heartbeat,
+                |r| {
+                    if let Record::Heartbeat(h) = r {
+                        sup.heartbeat(h.pid);
+                    }
+                    rec.record(&r).map_err(e)
+                },
+            )?;
+            for ev in sup.check() {
+                match ev {
+                    Event::Exited {
+                        name,
+                        status,
+                        restarting_in,
+                    } => eprintln!(
+                        "oats: {name} ended ({status}); restarting in {:?}",
+                        restarting_in.unwrap_or_default()
+                    ),
+                    Event::Restarted { name, pid } => {
+                        eprintln!("oats: {name} restarted as pid {pid}");
+                        *registration.restarts.entry(name.to_string()).or_default() += 1;
+                        if let Err(why) = crate::registry::write(id, &registration) {
+                            eprintln!("oats: cannot update the registration: {why}");
+                        }
+                    }
+                    Event::Silent { name, for_ms, busy } => eprintln!(
+                        "oats: {name} silent for {for_ms} ms{}: replacing it",
+                        if busy { " while busy" } else { "" }
+                    ),
+                    Event::GaveUp { name, why } => {
+                        failure = Some(format!("{name}: {why}"));
+                        return Ok(Flow::Stop);
+                    }
                 }
-                if k + 1 >= total {
-                    completed = true;
+            }
+            match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
+                Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
+                Gate::Flying => control
+                    .publish(run_cmd(watchdog.last_tick.unwrap_or(0)))
+                    .map(drop)?,
+                Gate::Waiting => {}
+                Gate::Failed(why) => {
+                    failure = Some(with_the_link(why, rec.link.as_ref(), m));
                     return Ok(Flow::Stop);
                 }
             }
-        }
-        if rec.unflushed > FLUSH_EVERY {
-            rec.flush().map_err(e)?;
-        }
-        if let LoopEvent::Input(_) = event {
-            return Ok(Flow::Continue);
-        }
-        // Interval: read the heartbeats (they wake no one), supervise, start the mission once
-        // everyone is up, watch for stalls.
-        readers.drain(
-            |t| t == LogTopic::Heartbeat,
-            |r| {
-                if let Record::Heartbeat(h) = r {
-                    sup.heartbeat(h.pid);
-                }
-                rec.record(&r).map_err(e)
-            },
-        )?;
-        for ev in sup.check() {
-            match ev {
-                Event::Exited {
-                    name,
-                    status,
-                    restarting_in,
-                } => eprintln!(
-                    "oats: {name} ended ({status}); restarting in {:?}",
-                    restarting_in.unwrap_or_default()
-                ),
-                Event::Restarted { name, pid } => {
-                    eprintln!("oats: {name} restarted as pid {pid}");
-                    *registration.restarts.entry(name.to_string()).or_default() += 1;
-                    if let Err(why) = crate::registry::write(id, &registration) {
-                        eprintln!("oats: cannot update the registration: {why}");
-                    }
-                }
-                Event::Silent { name, for_ms, busy } => eprintln!(
-                    "oats: {name} silent for {for_ms} ms{}: replacing it",
-                    if busy { " while busy" } else { "" }
-                ),
-                Event::GaveUp { name, why } => {
-                    failure = Some(format!("{name}: {why}"));
-                    return Ok(Flow::Stop);
-                }
-            }
-        }
-        match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
-            Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
-            Gate::Flying => control
-                .publish(run_cmd(watchdog.last_tick.unwrap_or(0)))
-                .map(drop)?,
-            Gate::Waiting => {}
-            Gate::Failed(why) => {
-                failure = Some(with_the_link(why, rec.link.as_ref(), m));
-                return Ok(Flow::Stop);
-            }
-        }
-        Ok::<_, Failure>(Flow::Continue)
-    })?;
+            Ok::<_, Failure>(Flow::Continue)
+        },
+    )?;
     let wall = watchdog.flying_s(Instant::now());
     // The last command can arrive before the other topics' last samples were read: record
     // whatever is still queued, so the log and the digest hold every sample.
