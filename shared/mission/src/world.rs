@@ -48,6 +48,17 @@ impl BoxObstacle {
         self.yaw_deg.to_radians()
     }
 
+    /// (sin, cos) of the yaw. Most boxes stand square to the axes, and the guard asks for the
+    /// distance to each box several hundred times a tick: a box at yaw 0 skips the sin_cos
+    /// (whose (0, 1) it would return exactly, so nothing changes but the time).
+    pub fn rotation(&self) -> (f64, f64) {
+        if self.yaw_deg == 0.0 {
+            (0.0, 1.0)
+        } else {
+            self.yaw().sin_cos()
+        }
+    }
+
     /// Half sizes along the box's own axes (x, y, and z measured from the ground).
     pub fn half_extents(&self) -> Vector3<f64> {
         Vector3::new(self.size[0] / 2.0, self.size[1] / 2.0, self.height / 2.0)
@@ -55,7 +66,7 @@ impl BoxObstacle {
 
     /// `p` in the box's frame: origin at the centre of the box (half height), axes along its sides.
     pub fn to_local(&self, p: &Point3<f64>) -> Vector3<f64> {
-        let (s, c) = self.yaw().sin_cos();
+        let (s, c) = self.rotation();
         let dx = p.x - self.center[0];
         let dy = p.y - self.center[1];
         Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z - self.height / 2.0)
@@ -143,7 +154,7 @@ impl BoxObstacle {
 
     /// Corners of the footprint, counter-clockwise.
     pub fn footprint_corners(&self) -> [Vector2<f64>; 4] {
-        let (s, c) = self.yaw().sin_cos();
+        let (s, c) = self.rotation();
         let (hx, hy) = (self.size[0] / 2.0, self.size[1] / 2.0);
         [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)].map(|(x, y)| {
             Vector2::new(
@@ -200,6 +211,13 @@ mod tests {
 
     fn unit_box() -> BoxObstacle {
         BoxObstacle::new([0.0, 0.0], [2.0, 2.0], 3.0, 0.0)
+    }
+
+    #[test]
+    fn the_rotation_of_a_square_box_is_sin_cos_of_zero_exactly() {
+        assert_eq!(unit_box().rotation(), 0.0f64.sin_cos());
+        let turned = BoxObstacle::new([0.0, 0.0], [2.0, 2.0], 3.0, 20.0);
+        assert_eq!(turned.rotation(), 20f64.to_radians().sin_cos());
     }
 
     #[test]
