@@ -214,7 +214,7 @@ mod tests {
             c.arrived(last);
             let now = last + after_us * US;
             let due = c.next_due(now).unwrap();
-            prop_assert!(due > last && (due - last) % (period_us * US) == 0);
+            prop_assert!(due > last && (due - last).is_multiple_of(period_us * US));
             match c.plan(now) {
                 Plan::ParkUntil(t) => prop_assert!(t > now && t == due - c.lead_ns),
                 Plan::PollUntil(t) => {
