@@ -164,8 +164,14 @@ fn polling_ahead_finds_the_inputs_in_their_windows_and_costs_under_a_percent() {
             "{name}: {hits} of {windows} windows hit"
         );
     }
-    // The plant is driven by its timer, not by an input: it never polls.
+    // The plant is driven by its timer, not by an input: it never polls. Its timer keeps the
+    // period (a WaitSet's would round each wait up to a whole millisecond).
     assert_eq!(s["poll_windows"]["plant"], 0);
+    let p50 = s["tick_interval"]["p50_us"].as_f64().unwrap();
+    assert!(
+        (45_000.0..=55_000.0).contains(&p50),
+        "tick interval p50 {p50} µs"
+    );
     for name in CHAIN {
         let pct = s["core_percent"][name].as_f64().unwrap();
         assert!(pct > 0.0 && pct < 5.0, "{name}: {pct} % of a core");

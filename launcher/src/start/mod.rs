@@ -27,7 +27,8 @@ use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 pub use summary::{
-    finite, AutopilotFigures, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares, Summary,
+    finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
+    Summary,
 };
 use supervise::{Event, Supervisor};
 use watchdog::{Gate, Watchdog};
@@ -716,6 +717,12 @@ fn summarize(
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect(),
+        tick_interval: Interval {
+            p1_us: quantile(&rec.tick_intervals_us, 0.01),
+            p50_us: quantile(&rec.tick_intervals_us, 0.5),
+            p99_us: quantile(&rec.tick_intervals_us, 0.99),
+            max_us: rec.tick_intervals_us.iter().copied().fold(0.0, f64::max),
+        },
         rejected: per_heartbeat(|h| h.rejected),
         dropped: per_heartbeat(|h| h.dropped),
         core_percent: core_percent(&rec.process_cpu_ns, wall),

@@ -81,6 +81,9 @@ pub struct Recorder {
     /// CPU time of each process, by (service code, pid), from its newest heartbeat: a
     /// restarted service's processes add up.
     pub process_cpu_ns: BTreeMap<(u32, u32), u64>,
+    /// Wall time between the states of consecutive ticks, µs: in real time, how evenly the
+    /// plant keeps the period.
+    pub tick_intervals_us: Vec<f64>,
     /// The newest report of the AFCS bridge's autopilot link (MAVLink missions only), and when
     /// the autopilot was first heard and first engaged (monotonic ns).
     pub link: Option<AutopilotLink>,
@@ -154,6 +157,7 @@ impl Recorder {
             unflushed: 0,
             heartbeats: BTreeMap::new(),
             process_cpu_ns: BTreeMap::new(),
+            tick_intervals_us: Vec::new(),
             link: None,
             ground_commands: Vec::new(),
             link_heard_ns: None,
@@ -236,6 +240,12 @@ impl Recorder {
             self.collisions += 1;
         }
         self.max_altitude = self.max_altitude.max(p.z);
+        if let Some(last) = self.last_state {
+            if s.header.tick == last.header.tick + 1 {
+                let ns = s.header.publish_ns.saturating_sub(last.header.publish_ns);
+                self.tick_intervals_us.push(ns as f64 / 1e3);
+            }
+        }
         self.last_state = Some(*s);
     }
 

@@ -47,6 +47,16 @@ pub struct Latency {
     pub p99_us: f64,
 }
 
+/// A spread of wall-time intervals.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Interval {
+    pub p1_us: f64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+}
+
 /// Share of the ticks each horizon's control point came from a model.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
@@ -132,6 +142,9 @@ pub struct Summary {
     pub deadline_misses: PerService,
     /// Per hop ("tracker", "predictor", "planner", "afcs_bridge") and "end_to_end".
     pub latency: BTreeMap<String, Latency>,
+    /// Wall time from one tick's state to the next's (in real time: the period, and how
+    /// evenly the plant keeps it).
+    pub tick_interval: Interval,
     pub rejected: PerService,
     pub dropped: PerService,
     /// Per service, its processes' CPU time over the run's wall time, in % of one core.
