@@ -312,11 +312,12 @@ pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink
 
 /// How often the launcher reads the heartbeats and supervises when the chain's end does not
 /// wake it: a fifth of the heartbeat deadline (`health_check_timeout_s`, 1 s by default), at
-/// most 50 ms — each pass costs the launcher's core a wake-up (at 20 ms, half of the
-/// launcher's CPU at `--speed 1`) — and at least 10 ms.
+/// least 10 ms and at most 20 ms. (50 ms saves the launcher 0.4 % of a core at `--speed 1`
+/// but made the real-time end-to-end latency p50 18 % ± 4 % worse, 10 pairs: on this VM a
+/// core that wakes more often stays warmer for the chain.)
 fn supervision_period(l: &oats_shared::config::LauncherConfig) -> Duration {
     Duration::from_secs_f64(l.health_check_timeout_s.0 / 5.0)
-        .clamp(Duration::from_millis(10), Duration::from_millis(50))
+        .clamp(Duration::from_millis(10), Duration::from_millis(20))
 }
 /// Records written between two flushes of the flight log (a crash loses at most these).
 const FLUSH_EVERY: u64 = 2000;
