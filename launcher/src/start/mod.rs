@@ -312,13 +312,18 @@ pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink
 
 /// How often the launcher reads the heartbeats and supervises when the chain's end does not
 /// wake it: a fifth of the heartbeat deadline (`health_check_timeout_s`, 1 s by default), at
-/// least 10 ms and at most 20 ms. (50 ms saves the launcher 0.4 % of a core at `--speed 1`
-/// but made the real-time end-to-end latency p50 18 % ± 4 % worse, 10 pairs: on this VM a
-/// core that wakes more often stays warmer for the chain.)
+/// least 10 ms and at most 20 ms. (50 ms saved the launcher 0.4 % of a core at `--speed 1`
+/// but made the real-time end-to-end latency p50 18 % ± 4 % worse, 10 pairs, when each pass
+/// also woke every service: on this VM a core that wakes more often stays warmer.)
 fn supervision_period(l: &oats_shared::config::LauncherConfig) -> Duration {
     Duration::from_secs_f64(l.health_check_timeout_s.0 / 5.0)
         .clamp(Duration::from_millis(10), Duration::from_millis(20))
 }
+/// How often the launcher repeats the Run command while the mission flies, for a restarted
+/// plant and the plant's view of what is recorded (the chain's end also sends it every
+/// [`RECORDED_EVERY`] ticks). Every Run wakes every service: once per supervision pass it was
+/// 50 wake-ups a second of each, for nothing.
+const RUN_REPEAT: Duration = Duration::from_millis(250);
 /// Records written between two flushes of the flight log (a crash loses at most these).
 const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
@@ -393,6 +398,8 @@ fn fly(
     let mut completed = false;
     let mut last_announced = 0u64;
     let per_second = (1.0 / dt).round().max(1.0) as u64;
+    // When the Run command was last repeated on the interval (see RUN_REPEAT).
+    let mut run_repeated: Option<Instant> = None;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Launcher)?;
     let run_cmd = |recorded: u64| MissionControl {
         recorded_tick: recorded,
@@ -469,6 +476,8 @@ fn fly(
                     ),
                     Event::Restarted { name, pid } => {
                         eprintln!("oats: {name} restarted as pid {pid}");
+                        // A restarted plant waits for a Run: at once, not at the next repeat.
+                        run_repeated = None;
                         *registration.restarts.entry(name.to_string()).or_default() += 1;
                         if let Err(why) = crate::registry::write(id, &registration) {
                             eprintln!("oats: cannot update the registration: {why}");
@@ -486,9 +495,13 @@ fn fly(
             }
             match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
                 Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
-                Gate::Flying => control
-                    .publish(run_cmd(watchdog.last_tick.unwrap_or(0)))
-                    .map(drop)?,
+                Gate::Flying => {
+                    let now = Instant::now();
+                    if run_repeated.is_none_or(|t| now.duration_since(t) >= RUN_REPEAT) {
+                        control.publish(run_cmd(watchdog.last_tick.unwrap_or(0)))?;
+                        run_repeated = Some(now);
+                    }
+                }
                 Gate::Waiting => {}
                 Gate::Failed(why) => {
                     failure = Some(with_the_link(why, rec.link.as_ref(), m));
