@@ -354,6 +354,53 @@ fn the_mission_bench_compares_a_baseline_binary_with_this_one() {
     assert!(err.contains("--baseline /no/such/oats"), "{err}");
 }
 
+#[test]
+fn the_mission_bench_compares_two_settings_flown_by_one_binary() {
+    // Polling ahead is a real-time setting: the lockstep flights of both missions are the
+    // same flight, so their digests are equal.
+    let default =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
+    let text = std::fs::read_to_string(&default).unwrap();
+    let polled = common::scratch("inspect-test", "poll-ahead.toml");
+    std::fs::write(
+        &polled,
+        text.replace("[timing]\n", "[timing]\npoll_ahead_us = 200\n"),
+    )
+    .unwrap();
+    let v = common::run_json(&[
+        "bench",
+        "mission",
+        &polled.to_string_lossy(),
+        "--baseline-mission",
+        &default.to_string_lossy(),
+        "--pairs",
+        "1",
+        "--duration",
+        "60",
+        "--realtime",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(v["digests_equal"], true, "{v}");
+    assert!(
+        v["baseline_mission"]
+            .as_str()
+            .unwrap()
+            .ends_with("default-mission.toml"),
+        "{v}"
+    );
+    assert!(
+        v["realtime_end_to_end_p50_us"]["this_median"]
+            .as_f64()
+            .unwrap()
+            > 0.0,
+        "{v}"
+    );
+    let (code, _, err) = run(&["bench", "mission", "--baseline-mission", "/no/such.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--baseline-mission /no/such.toml"), "{err}");
+}
+
 /// A service that dies is shown restarting, then running again under a new pid with its
 /// restart counted.
 #[test]

@@ -5,6 +5,10 @@
 //! Reported per figure: both sides' runs and medians, the per-pair differences with their mean
 //! and 95 % interval; and whether every lockstep digest is equal (a faster build that flies
 //! another flight is not faster, it is wrong: exit 1).
+//!
+//! With `--baseline-mission`, the baseline side flies another mission file: two settings
+//! (`timing.poll_ahead_us`, `timing.scheduler`, …) compared by one binary the same way. Their
+//! digests are reported; differing ones are then the settings' doing, not an error.
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
@@ -24,6 +28,9 @@ pub struct MissionBenchArgs {
     /// The binary to compare with; without it, this binary against itself (the noise floor)
     #[arg(long)]
     baseline: Option<PathBuf>,
+    /// The mission the baseline side flies (default: MISSION): compares two settings
+    #[arg(long)]
+    baseline_mission: Option<PathBuf>,
     /// Simulated seconds of each lockstep run
     #[arg(long, default_value_t = 1200.0)]
     duration: f64,
@@ -33,6 +40,21 @@ pub struct MissionBenchArgs {
     /// Print one JSON object
     #[arg(long)]
     json: bool,
+}
+
+/// What one side runs: a binary and its mission (None: the embedded default).
+struct Side {
+    exe: PathBuf,
+    mission: Option<PathBuf>,
+}
+
+impl Side {
+    fn describe(&self) -> String {
+        match &self.mission {
+            Some(m) => format!("{} {}", self.exe.display(), m.display()),
+            None => format!("{} (the default mission)", self.exe.display()),
+        }
+    }
 }
 
 /// One side's figures of one pair.
@@ -71,6 +93,22 @@ pub fn run(a: MissionBenchArgs) -> Result<(), Failure> {
         Some(b) => b.clone(),
         None => this.clone(),
     };
+    if let Some(m) = &a.baseline_mission {
+        if !m.is_file() {
+            return Err(Failure::usage(format!(
+                "--baseline-mission {}: no such file",
+                m.display()
+            )));
+        }
+    }
+    let baseline = Side {
+        exe: baseline,
+        mission: a.baseline_mission.clone().or_else(|| a.mission.clone()),
+    };
+    let this = Side {
+        exe: this,
+        mission: a.mission.clone(),
+    };
     let scratch = std::env::temp_dir().join(format!("oats-bench-mission-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)
         .map_err(|e| Failure::runtime(format!("{}: {e}", scratch.display())))?;
@@ -82,8 +120,8 @@ pub fn run(a: MissionBenchArgs) -> Result<(), Failure> {
 
 fn pairs(
     a: &MissionBenchArgs,
-    baseline: &Path,
-    this: &Path,
+    baseline: &Side,
+    this: &Side,
     scratch: &Path,
 ) -> Result<(Vec<Run>, Vec<Run>), Failure> {
     let (mut base, mut new) = (Vec::new(), Vec::new());
@@ -108,11 +146,11 @@ fn pairs(
     Ok((base, new))
 }
 
-/// The lockstep flight and the real-time one of binary `exe`.
-fn flights(a: &MissionBenchArgs, exe: &Path, dir: &Path) -> Result<Run, Failure> {
-    let lockstep = fly(a, exe, &dir.join("lockstep"), "max", a.duration)?;
+/// The lockstep flight and the real-time one of one side.
+fn flights(a: &MissionBenchArgs, side: &Side, dir: &Path) -> Result<Run, Failure> {
+    let lockstep = fly(side, &dir.join("lockstep"), "max", a.duration)?;
     let realtime = if a.realtime > 0.0 {
-        let s = fly(a, exe, &dir.join("realtime"), "1", a.realtime)?;
+        let s = fly(side, &dir.join("realtime"), "1", a.realtime)?;
         let e2e = s.latency.get("end_to_end").copied().unwrap_or_default();
         Some((e2e.p50_us, e2e.p99_us, cpu_per_tick(&s)))
     } else {
@@ -131,13 +169,8 @@ fn cpu_per_tick(s: &Summary) -> f64 {
 }
 
 /// `exe start --quiet --json --speed SPEED --duration SECONDS --out DIR [MISSION]`.
-fn fly(
-    a: &MissionBenchArgs,
-    exe: &Path,
-    dir: &Path,
-    speed: &str,
-    seconds: f64,
-) -> Result<Summary, Failure> {
+fn fly(side: &Side, dir: &Path, speed: &str, seconds: f64) -> Result<Summary, Failure> {
+    let exe = &side.exe;
     let mut cmd = Command::new(exe);
     cmd.args(["start", "--quiet", "--json", "--speed", speed, "--duration"])
         .arg(seconds.to_string())
@@ -146,7 +179,7 @@ fn fly(
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    if let Some(m) = &a.mission {
+    if let Some(m) = &side.mission {
         cmd.arg(m);
     }
     let out = ChildGuard::new(
@@ -165,7 +198,7 @@ fn fly(
     })
 }
 
-fn report(a: &MissionBenchArgs, baseline: &Path, base: &[Run], new: &[Run]) -> Result<(), Failure> {
+fn report(a: &MissionBenchArgs, baseline: &Side, base: &[Run], new: &[Run]) -> Result<(), Failure> {
     let side = |f: &dyn Fn(&Run) -> Option<f64>| {
         Paired::new(
             ("baseline", "this"),
@@ -181,7 +214,8 @@ fn report(a: &MissionBenchArgs, baseline: &Path, base: &[Run], new: &[Run]) -> R
     let digests_equal = base.iter().chain(new).all(|r| r.digest == base[0].digest);
     if a.json {
         let mut v = serde_json::json!({
-            "pairs": a.pairs, "duration_s": a.duration, "baseline": baseline.display().to_string(),
+            "pairs": a.pairs, "duration_s": a.duration, "baseline": baseline.exe.display().to_string(),
+            "baseline_mission": baseline.mission.as_ref().map(|m| m.display().to_string()),
             "lockstep_ticks_per_s": rate.json(), "lockstep_cpu_us_per_tick": cpu.json(),
             "digests_equal": digests_equal, "digest": base[0].digest,
         });
@@ -193,7 +227,7 @@ fn report(a: &MissionBenchArgs, baseline: &Path, base: &[Run], new: &[Run]) -> R
         }
         println!("{v}");
     } else {
-        println!("baseline: {}", baseline.display());
+        println!("baseline: {}", baseline.describe());
         rate.print("lockstep ticks/s", "");
         cpu.print("lockstep CPU time per tick (services + launcher)", "µs");
         if a.realtime > 0.0 {
@@ -206,7 +240,11 @@ fn report(a: &MissionBenchArgs, baseline: &Path, base: &[Run], new: &[Run]) -> R
             if digests_equal { "all equal" } else { "DIFFER" }
         );
     }
-    if !digests_equal {
+    if !digests_equal && a.baseline_mission.is_some() {
+        eprintln!(
+            "oats: the two missions fly different flights (digests differ): their settings' doing"
+        );
+    } else if !digests_equal {
         return Err(Failure::with_code(
             1,
             "the two binaries flew different flights (digests differ)",
