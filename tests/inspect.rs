@@ -48,9 +48,9 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 #[test]
 fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
-    // Long enough (~30,000 ticks, seconds of wall time) for the inspector and the echo to
-    // attach one after the other while it flies.
-    let mission = long_mission(1500);
+    // Long enough (~80,000 ticks, seconds of wall time even at 15,000 ticks/s) for the
+    // inspector and the echo to attach one after the other while it flies.
+    let mission = long_mission(4000);
     let (plain, watched) = (scratch("plain"), scratch("watched"));
     let (code, _, err) = run(&[
         "start",
@@ -135,11 +135,12 @@ fn inspecting_nothing_or_a_dying_mesh_says_so() {
     );
     let (code, _, stderr) = run(&["inspect", "no-such-mesh", "echo", "vehicle_state"]);
     assert_eq!(code, Some(1), "{stderr}");
-    // A mesh that ends while the echo is attached.
+    // A mesh that ends while the echo is attached (interrupted: long enough that it cannot end
+    // by itself before a slow echo attaches).
     let dir = scratch("dying");
     let mut launcher = Proc::start(&[
         "start",
-        &long_mission(3000),
+        &long_mission(30000),
         "--out",
         &dir.to_string_lossy(),
     ]);

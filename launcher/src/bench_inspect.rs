@@ -53,15 +53,7 @@ const WATCH_SHARE: f64 = 0.8;
 const ATTACH_TIMEOUT: Duration = Duration::from_secs(10);
 
 pub fn run(a: InspectBenchArgs) -> Result<(), Failure> {
-    if a.pairs == 0 {
-        return Err(Failure::usage("--pairs: expected at least 1"));
-    }
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(Failure::usage(format!(
-            "--duration {}: expected a number of seconds > 0",
-            a.duration
-        )));
-    }
+    crate::paired::check_runs(a.pairs, a.duration)?;
     let scratch = std::env::temp_dir().join(format!("oats-bench-inspect-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)
         .map_err(|e| Failure::runtime(format!("{}: {e}", scratch.display())))?;

@@ -67,15 +67,7 @@ struct Run {
 }
 
 pub fn run(a: MissionBenchArgs) -> Result<(), Failure> {
-    if a.pairs == 0 {
-        return Err(Failure::usage("--pairs: expected at least 1"));
-    }
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(Failure::usage(format!(
-            "--duration {}: expected a number of seconds > 0",
-            a.duration
-        )));
-    }
+    crate::paired::check_runs(a.pairs, a.duration)?;
     if !(a.realtime.is_finite() && a.realtime >= 0.0) {
         return Err(Failure::usage(format!(
             "--realtime {}: expected a number of seconds >= 0",

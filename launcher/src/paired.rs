@@ -4,7 +4,22 @@
 //! mean and its 95 % interval (Student's t), and the spread of A's runs — the noise a
 //! difference must exceed to count.
 
+use crate::exit::Failure;
 use crate::stats::median;
+
+/// The two settings every paired benchmark takes: at least one pair, runs of a positive
+/// number of simulated seconds.
+pub fn check_runs(pairs: usize, duration_s: f64) -> Result<(), Failure> {
+    if pairs == 0 {
+        return Err(Failure::usage("--pairs: expected at least 1"));
+    }
+    if !(duration_s.is_finite() && duration_s > 0.0) {
+        return Err(Failure::usage(format!(
+            "--duration {duration_s}: expected a number of seconds > 0"
+        )));
+    }
+    Ok(())
+}
 
 pub struct Paired {
     /// The sides' names, as printed and as JSON keys ("alone"/"watched", "baseline"/"this").

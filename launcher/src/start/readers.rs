@@ -20,39 +20,37 @@ trait Drain {
     fn waitable(&self) -> Option<&dyn Waitable>;
 }
 
-/// The chain end's reader: woken by each sample.
-struct Woken<T: Topic>(MeshSubscriber<T::Payload>);
-
-/// Every other topic's: read when the chain end wakes the recorder, and on its interval.
-struct Unwoken<T: Topic>(PolledReader<T::Payload>);
-
-impl<T: Topic> Drain for Woken<T> {
-    fn topic(&self) -> LogTopic {
-        T::KIND
-    }
-    fn drain(&self, f: &mut dyn FnMut(Record) -> Result<(), Failure>) -> Result<(), Failure> {
-        while let Some(s) = self.0.take()? {
-            f(T::record(s))?;
-        }
-        Ok(())
-    }
-    fn waitable(&self) -> Option<&dyn Waitable> {
-        Some(&self.0)
-    }
+/// A topic's reader: the chain end's is woken by each sample, every other one is read when
+/// the chain end wakes the recorder, and on its interval.
+enum Source<T: Topic> {
+    // Boxed: a woken reader carries its listener, ten times the size of an unwoken one.
+    Woken(Box<MeshSubscriber<T::Payload>>),
+    Unwoken(PolledReader<T::Payload>),
 }
 
-impl<T: Topic> Drain for Unwoken<T> {
+struct Reader<T: Topic>(Source<T>);
+
+impl<T: Topic> Drain for Reader<T> {
     fn topic(&self) -> LogTopic {
         T::KIND
     }
     fn drain(&self, f: &mut dyn FnMut(Record) -> Result<(), Failure>) -> Result<(), Failure> {
-        while let Some(s) = self.0.take()? {
-            f(T::record(s))?;
+        loop {
+            let sample = match &self.0 {
+                Source::Woken(r) => r.take()?,
+                Source::Unwoken(r) => r.take()?,
+            };
+            match sample {
+                Some(s) => f(T::record(s))?,
+                None => return Ok(()),
+            }
         }
-        Ok(())
     }
     fn waitable(&self) -> Option<&dyn Waitable> {
-        None
+        match &self.0 {
+            Source::Woken(r) => Some(r.as_ref()),
+            Source::Unwoken(_) => None,
+        }
     }
 }
 
@@ -72,11 +70,12 @@ impl Readers {
                     return Ok(None);
                 }
                 let kind = T::KIND.recorder_reader();
-                Ok(Some(if T::KIND.ends_chain() {
-                    Box::new(Woken::<T>(self.0.subscriber::<T>(kind)?))
+                let source = if T::KIND.ends_chain() {
+                    Source::Woken(Box::new(self.0.subscriber::<T>(kind)?))
                 } else {
-                    Box::new(Unwoken::<T>(self.0.unwoken_reader::<T>(kind)?))
-                }))
+                    Source::Unwoken(self.0.unwoken_reader::<T>(kind)?)
+                };
+                Ok(Some(Box::new(Reader::<T>(source))))
             }
         }
         let readers = per_topic(&mut Open(mesh))?;
