@@ -138,7 +138,7 @@ fn fifo_in_lockstep_says_it_applies_in_real_time_only() {
 }
 
 #[test]
-fn polling_ahead_finds_the_inputs_in_their_windows_and_costs_under_a_percent() {
+fn polling_ahead_finds_the_inputs_in_their_windows_and_stays_cheap() {
     let dir = scratch("poll");
     let m = mission("poll", 6, "poll_ahead_us = 200");
     let (code, _, stderr) = run(&[
