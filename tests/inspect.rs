@@ -297,7 +297,9 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
         "--pairs",
         "1",
         "--duration",
-        "240",
+        // 48,000 ticks: seconds of wall time even at 15,000 ticks/s, so the inspector's window
+        // sees the mission fly (at 240 s it once closed on a mission already over: 0 Hz).
+        "2400",
         "--json",
     ]);
     assert_eq!(v["digests_equal"], true, "{v}");
