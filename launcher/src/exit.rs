@@ -8,6 +8,10 @@ pub const NOT_REACHED: i32 = 1;
 pub const USAGE: i32 = 2;
 /// Something outside the input went wrong (the mesh, a child process, the file system).
 pub const RUNTIME: i32 = 3;
+/// A service ended the mission on purpose (the AFCS bridge gave a real vehicle back: disarmed
+/// in flight, a mode someone else chose, a refusal): the launcher does not restart it, and the
+/// mission ends failed with the service's reason.
+pub const ENDS_MISSION: i32 = 4;
 
 /// Why a subcommand failed, and with which exit code.
 #[derive(Debug)]

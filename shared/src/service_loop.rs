@@ -43,6 +43,9 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> Waitable for
     }
 }
 
+/// A timer as an input: the loop wakes when it fires (the caller sets and consumes it).
+impl Waitable for crate::park_timer::ParkTimer {}
+
 /// One input of the loop and how long it may stay silent.
 pub struct Input<'a> {
     pub source: &'a dyn Waitable,

@@ -232,8 +232,25 @@ wire_code!(
         Engaged = 3 => "engaged",
         /// The autopilot went silent: the mission's clock stops, the bridge streams a hold.
         Lost = 4 => "lost",
-        /// The sequence gave up (the autopilot refused too often, or never answered).
+        /// The bridge gave the vehicle back for good: see [`LinkEnd`].
         Failed = 5 => "failed",
+    }
+);
+
+wire_code!(
+    /// Why the AFCS bridge gave the vehicle back (final: the mission ends, failed).
+    LinkEnd {
+        None = 0 => "none",
+        /// Seen disarmed after it was engaged: never armed again.
+        Disarmed = 1 => "disarmed in flight",
+        /// Out of the mode while the link was fine: someone else chose another mode.
+        ModeTaken = 2 => "mode taken over",
+        /// Out of the mode after a link loss, with `afcs.reengage_max` spent.
+        ReengageSpent = 3 => "re-engagements spent",
+        /// The autopilot refused a request (the refusal field says how).
+        Refused = 4 => "refused",
+        /// A request was never answered, or accepted and never shown.
+        Unanswered = 5 => "unanswered",
     }
 );
 
@@ -497,10 +514,15 @@ pub struct AutopilotLink {
     /// Whether the autopilot's last heartbeat showed the mode the bridge flies in, and armed.
     pub in_mode: u32,
     pub armed: u32,
+    /// [`LinkEnd`] code: why the bridge gave the vehicle back (`none` while it has it).
+    pub end: u32,
+    /// The MAVLink version spoken with the autopilot (1 or 2; 0 before it was heard).
+    pub mavlink_version: u32,
     /// Seconds since the autopilot's last frame (0 before it was ever heard).
     pub silent_s: f64,
-    /// Frames taken from the autopilot; datagrams with no valid frame; valid frames from other
-    /// systems (all counted and ignored).
+    /// Frames taken from the autopilot; datagrams from the autopilot's address with no valid
+    /// frame; datagrams and frames not from the autopilot (`foreign_address` +
+    /// `foreign_system`; all counted and ignored, never answered).
     pub frames: u64,
     pub malformed: u64,
     pub foreign: u64,
@@ -509,6 +531,21 @@ pub struct AutopilotLink {
     pub engagements: u64,
     /// Seconds the mission's clock stood still while the link was lost.
     pub paused_s: f64,
+    /// Mission time at which the bridge gave the vehicle back, s (0 while it has it).
+    pub end_s: f64,
+    /// Datagrams from another socket address than the autopilot's; valid frames from another
+    /// system or component, or before any autopilot was heard.
+    pub foreign_address: u64,
+    pub foreign_system: u64,
+    /// Frames refused for want of a valid signature (with `afcs.signing_key`).
+    pub unsigned: u64,
+    /// Position fixes rejected before anything was made of them: non-finite, outside the
+    /// area (or a velocity no vehicle flies), farther than the vehicle can have flown.
+    pub implausible_nonfinite: u64,
+    pub implausible_area: u64,
+    pub implausible_jump: u64,
+    /// Setpoints the last-line check replaced by a hold (non-finite or outside the area).
+    pub unsafe_setpoints: u64,
 }
 
 impl AutopilotLink {
@@ -520,6 +557,13 @@ impl AutopilotLink {
     }
     pub fn refusal(&self) -> Option<Refusal> {
         Refusal::from_code(self.refusal)
+    }
+    pub fn end(&self) -> Option<LinkEnd> {
+        LinkEnd::from_code(self.end)
+    }
+    /// Position fixes rejected as implausible, every reason together.
+    pub fn implausible(&self) -> u64 {
+        self.implausible_nonfinite + self.implausible_area + self.implausible_jump
     }
 }
 
@@ -666,7 +710,9 @@ impl Validate for AutopilotLink {
         code("refusal", self.refusal, Refusal::COUNT)?;
         code("in_mode", self.in_mode, 2)?;
         code("armed", self.armed, 2)?;
-        finite("silent_s", &[self.silent_s, self.paused_s])
+        code("end", self.end, LinkEnd::COUNT)?;
+        code("mavlink_version", self.mavlink_version, 3)?;
+        finite("silent_s", &[self.silent_s, self.paused_s, self.end_s])
     }
 }
 
@@ -692,7 +738,7 @@ const _: () = {
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
     assert!(size_of::<Heartbeat>() == H + 8 + 9 * 8);
     assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
-    assert!(size_of::<AutopilotLink>() == H + 3 * 8 + 7 * 8);
+    assert!(size_of::<AutopilotLink>() == H + 4 * 8 + 15 * 8);
     assert!(size_of::<GroundCommand>() == H + 8 + 8 + 24);
     assert!(align_of::<VehicleState>() == 8);
 };

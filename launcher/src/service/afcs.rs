@@ -119,7 +119,7 @@ impl Step for Bridge {
 pub fn run(ctx: Context) -> Result<(), Failure> {
     if ctx.mission.afcs.link == oats_shared::config::AfcsLink::Mavlink {
         let bridge = Bridge::new(&ctx.mission);
-        return super::afcs_mavlink::run(ctx, bridge);
+        return super::mavlink::run(ctx, bridge);
     }
     let bridge = Bridge::new(&ctx.mission);
     let inputs = Keyed::<VehicleStateTopic, PlannerSetpointTopic>::open(&ctx.mesh)?;

@@ -12,10 +12,10 @@
 //! result, to the digest.
 
 mod afcs;
-mod afcs_mavlink;
 mod driver;
 pub mod fault;
 mod ground_link;
+mod mavlink;
 pub use plant::RECORDER_WINDOW;
 mod planner;
 mod plant;

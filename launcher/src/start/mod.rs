@@ -395,6 +395,7 @@ fn fly(
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
     let mut watchdog = Watchdog::new(Instant::now());
     let mut failure: Option<String> = None;
+    let mut ended_by: Option<&'static str> = None;
     let mut completed = false;
     let mut last_announced = 0u64;
     let per_second = (1.0 / dt).round().max(1.0) as u64;
@@ -491,6 +492,11 @@ fn fly(
                         failure = Some(format!("{name}: {why}"));
                         return Ok(Flow::Stop);
                     }
+                    // Its reason is on its topic: read once everything is drained.
+                    Event::Ended { name } => {
+                        ended_by = Some(name);
+                        return Ok(Flow::Stop);
+                    }
                 }
             }
             match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
@@ -516,6 +522,9 @@ fn fly(
     // whatever is still queued, so the log and the digest hold every sample.
     let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
     readers.drain(|_| true, |r| rec.record(&r).map_err(e))?;
+    if let Some(name) = ended_by {
+        failure = Some(format!("{name}: {}", ended_reason(rec.link.as_ref(), m)));
+    }
     control.publish(MissionControl {
         command: ControlCommand::Stop.code(),
         ..Default::default()
@@ -588,6 +597,42 @@ fn with_the_link(why: String, link: Option<&AutopilotLink>, m: &MissionConfig) -
             l.silent_s
         ),
         (_, Some((p, _))) => format!("{why} (autopilot link: {})", p.name()),
+    }
+}
+
+/// Why a service ended the mission, from what it last said on its topic (today only the AFCS
+/// bridge does: the autopilot took the vehicle back, or refused it).
+fn ended_reason(link: Option<&AutopilotLink>, m: &MissionConfig) -> String {
+    use oats_shared::wire::{LinkEnd, LinkRequest};
+    let Some(l) = link else {
+        return "ended the mission (its reason is on its stderr)".to_string();
+    };
+    let mode = match m.afcs.autopilot {
+        oats_shared::config::AutopilotKind::Px4 => "OFFBOARD",
+        oats_shared::config::AutopilotKind::Ardupilot => "GUIDED",
+    };
+    let at = l.end_s;
+    let request = l.request().unwrap_or(LinkRequest::None).name();
+    match l.end().unwrap_or(LinkEnd::None) {
+        LinkEnd::Disarmed => format!("autopilot disarmed in flight at {at:.1} s (never armed again)"),
+        LinkEnd::ModeTaken => format!(
+            "the vehicle left {mode} at {at:.1} s while the link was fine (a pilot or the autopilot's failsafe chose another mode; not asked back)"
+        ),
+        LinkEnd::ReengageSpent => format!(
+            "the vehicle left {mode} at {at:.1} s after a link loss, with afcs.reengage_max = {} spent",
+            m.afcs.reengage_max
+        ),
+        LinkEnd::Refused => format!(
+            "autopilot refused {request} with MAV_RESULT {} ({}) after {} request(s)",
+            l.refusal,
+            l.refusal().map_or("?", |r| r.name()),
+            l.attempt
+        ),
+        LinkEnd::Unanswered => format!(
+            "autopilot never showed {request} done after {} request(s)",
+            l.attempt
+        ),
+        LinkEnd::None => "ended the mission (its reason is on its stderr)".to_string(),
     }
 }
 
@@ -776,6 +821,25 @@ fn summarize(
             frames: l.frames,
             malformed: l.malformed,
             foreign: l.foreign,
+            foreign_by_reason: [
+                ("address".to_string(), l.foreign_address),
+                ("system".to_string(), l.foreign_system),
+            ]
+            .into(),
+            unsigned: l.unsigned,
+            implausible_state: [
+                ("non-finite".to_string(), l.implausible_nonfinite),
+                ("outside the area".to_string(), l.implausible_area),
+                ("jump".to_string(), l.implausible_jump),
+            ]
+            .into(),
+            unsafe_setpoints: l.unsafe_setpoints,
+            mavlink_version: l.mavlink_version,
+            end: l
+                .end()
+                .filter(|e| *e != oats_shared::wire::LinkEnd::None)
+                .map(|e| e.name().to_string()),
+            end_s: (l.end != 0).then_some(l.end_s),
         }),
         digest: rec.digest(),
     }

@@ -96,10 +96,26 @@ pub struct AutopilotFigures {
     pub losses: u64,
     /// Seconds the mission's clock stood still while the link was lost.
     pub paused_s: f64,
-    /// Frames taken from the autopilot; datagrams with no valid frame; frames of other systems.
+    /// Frames taken from the autopilot; datagrams from its address with no valid frame;
+    /// datagrams and frames not from the autopilot (never answered), by reason
+    /// (`address`: another socket; `system`: another system or component).
     pub frames: u64,
     pub malformed: u64,
     pub foreign: u64,
+    pub foreign_by_reason: BTreeMap<String, u64>,
+    /// Frames refused for want of a valid MAVLink 2 signature (with `afcs.signing_key`).
+    pub unsigned: u64,
+    /// Position fixes rejected before anything was made of them, by reason (`non-finite`,
+    /// `outside the area`, `jump`).
+    pub implausible_state: BTreeMap<String, u64>,
+    /// Setpoints the last-line check replaced by a hold (0 unless something upstream broke).
+    pub unsafe_setpoints: u64,
+    /// The MAVLink version spoken with the autopilot (1 or 2).
+    pub mavlink_version: u32,
+    /// Why the bridge gave the vehicle back ("disarmed in flight", "refused", …), and when
+    /// (mission time, s); null while it had it to the end.
+    pub end: Option<String>,
+    pub end_s: Option<f64>,
 }
 
 /// Figures per service, by name.

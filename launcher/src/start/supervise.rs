@@ -52,6 +52,11 @@ pub enum Event {
         /// It was using CPU all along (a loop that does not return), not stopped.
         busy: bool,
     },
+    /// The service ended the mission on purpose ([`crate::exit::ENDS_MISSION`]): not
+    /// restarted; the mission fails with the service's reason.
+    Ended {
+        name: &'static str,
+    },
     /// Out of restarts: the mission fails.
     GaveUp {
         name: &'static str,
@@ -193,6 +198,11 @@ impl Supervisor {
             if let Some(child) = &mut s.child {
                 if let Ok(Some(status)) = child.try_wait() {
                     s.child = None;
+                    if status.code() == Some(crate::exit::ENDS_MISSION) {
+                        s.terminating = None;
+                        events.push(Event::Ended { name: s.name });
+                        continue;
+                    }
                     let failed = !status.success() || s.terminating.is_some();
                     s.terminating = None;
                     match s.budget.on_exit(failed, now) {

@@ -1,11 +1,23 @@
-//! The engage sequence with a real autopilot, as a pure state machine (the caller passes the
-//! time and what the autopilot said; it says what to send): wait for the autopilot's
-//! heartbeat, stream setpoints for a while (PX4 refuses OFFBOARD before), ask for the mode
-//! (PX4: OFFBOARD; ArduPilot: GUIDED), arm, and on ArduPilot take off. Each request waits for
-//! its COMMAND_ACK and for the state in a following heartbeat; a refusal is kept with the
-//! autopilot's reason and the request retried a bounded number of times, then the sequence
-//! fails with that reason. A vehicle found already in the mode and armed (a bridge restarted in
-//! flight) is engaged at once, never disarmed.
+//! The engage sequence with a real autopilot, and who has authority over the vehicle, as a
+//! pure state machine (the caller passes the time and what the autopilot said; it says what to
+//! send): wait for the autopilot's heartbeat, stream setpoints for a while (PX4 refuses
+//! OFFBOARD before), ask for the mode (PX4: OFFBOARD; ArduPilot: GUIDED), arm, and on
+//! ArduPilot take off. Each request waits for its COMMAND_ACK and for the state in a following
+//! heartbeat.
+//!
+//! Once engaged, the vehicle's word is final, as MAVSDK and mavros treat it:
+//! - seen disarmed (a kill switch, a crash detector, a pilot): never armed again — the
+//!   sequence [`End`]s, and the mission with it;
+//! - out of the mode while the link was fine (a pilot on the RC, the autopilot's own
+//!   failsafe): never asked back — it ends;
+//! - out of the mode after the link itself was interrupted (the autopilot silent, or this
+//!   process restarted: our setpoints stopped, so the autopilot left the mode because of us):
+//!   the mode is asked for again, at most `reengage_max` times over the mission.
+//!
+//! A refusal is an answer: a temporary one (MAV_RESULT_TEMPORARILY_REJECTED, e.g. PX4 before
+//! the stream is long enough) is retried a bounded number of times; any other ends the sequence
+//! at once with the autopilot's result. A vehicle found already in the mode and armed (a
+//! bridge restarted in flight) is engaged at once, never disarmed.
 
 /// The autopilot on the other end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,6 +63,10 @@ pub enum Event {
 
 /// MAV_RESULT_ACCEPTED.
 pub const ACCEPTED: u8 = 0;
+/// MAV_RESULT_TEMPORARILY_REJECTED: try again later.
+pub const TEMPORARILY_REJECTED: u8 = 1;
+/// MAV_RESULT_IN_PROGRESS: accepted, the result comes later.
+pub const IN_PROGRESS: u8 = 5;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EngageParams {
@@ -65,6 +81,11 @@ pub struct EngageParams {
     pub heartbeat_timeout_s: f64,
     /// Silence (no frame at all) after which the autopilot counts as lost, s.
     pub silence_timeout_s: f64,
+    /// Times the mode may be asked for again after a link interruption, over the mission.
+    pub reengage_max: u32,
+    /// A gap in our own setpoint stream longer than this interrupts the link (PX4 leaves
+    /// OFFBOARD when the stream stops, COM_OF_LOSS_T: 0.5-1 s), s.
+    pub stream_gap_s: f64,
 }
 
 impl EngageParams {
@@ -76,6 +97,8 @@ impl EngageParams {
             attempts: 3,
             heartbeat_timeout_s: 1.5,
             silence_timeout_s: 1.5,
+            reengage_max: 1,
+            stream_gap_s: 0.3,
         }
     }
 
@@ -83,6 +106,77 @@ impl EngageParams {
         match self.autopilot {
             Autopilot::Px4 => &[Request::SetMode, Request::Arm],
             Autopilot::ArduPilot => &[Request::SetMode, Request::Arm, Request::Takeoff],
+        }
+    }
+}
+
+/// Why the bridge gave the vehicle back. Final: the mission ends, failed, and the bridge is
+/// not restarted for it. Times are the caller's clock.
+#[derive(Debug, Clone, PartialEq)]
+pub enum End {
+    /// Seen disarmed after it was engaged.
+    Disarmed { at: f64 },
+    /// Out of the mode while the link was fine: someone else chose another mode.
+    ModeTaken { at: f64 },
+    /// Out of the mode after a link interruption once more than `reengage_max` allows.
+    ReengageSpent { at: f64, max: u32 },
+    /// The autopilot refused a request: its MAV_RESULT and words, after `attempts` requests.
+    Refused {
+        request: Request,
+        result: u8,
+        reason: String,
+        attempts: u32,
+    },
+    /// No answer after `attempts` requests, or (`acked`) accepted but no heartbeat showed it.
+    Unanswered {
+        request: Request,
+        attempts: u32,
+        acked: bool,
+    },
+}
+
+impl End {
+    /// The reason in words, `at` being the time to name (the mission's, say).
+    pub fn describe(&self, at: f64) -> String {
+        match self {
+            End::Disarmed { .. } => format!("autopilot disarmed in flight at {at:.1} s: never armed again by the bridge"),
+            End::ModeTaken { .. } => format!(
+                "the vehicle left the bridge's mode at {at:.1} s while the link was fine (a pilot or the autopilot's failsafe): not asked back"
+            ),
+            End::ReengageSpent { max, .. } => format!(
+                "the vehicle left the bridge's mode at {at:.1} s after a link loss, and afcs.reengage_max = {max} re-engagements are spent"
+            ),
+            End::Refused {
+                request,
+                result,
+                reason,
+                attempts,
+            } => format!(
+                "autopilot refused {} with MAV_RESULT {result} ({reason}) after {attempts} request(s)",
+                request.name()
+            ),
+            End::Unanswered {
+                request,
+                attempts,
+                acked: true,
+            } => format!(
+                "autopilot accepted {} but its heartbeat never showed it ({attempts} request(s))",
+                request.name()
+            ),
+            End::Unanswered {
+                request, attempts, ..
+            } => format!(
+                "autopilot never answered {} ({attempts} request(s))",
+                request.name()
+            ),
+        }
+    }
+
+    /// The MAV_RESULT of a refusal.
+    pub fn refusal(&self) -> Option<u8> {
+        match self {
+            End::Refused { result, .. } => Some(*result),
+            _ => None,
         }
     }
 }
@@ -103,7 +197,16 @@ pub enum Phase {
         acked: bool,
     },
     Engaged,
-    Failed(String),
+    Ended(End),
+}
+
+/// What outlives a bridge process (the caller keeps it in the run's restart folder): whether
+/// this mission had engaged the vehicle, and the re-engagements and engagements spent.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Authority {
+    pub engaged_before: bool,
+    pub reengagements: u32,
+    pub engagements: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -114,16 +217,28 @@ pub struct Engage {
     last_heard: Option<f64>,
     in_mode: bool,
     armed: bool,
-    /// The autopilot's MAV_RESULT and reason for the last refusal of the current step.
+    /// The autopilot's MAV_RESULT and reason for the last temporary refusal of the step.
     refused: Option<(u8, String)>,
-    engagements: u64,
+    authority: Authority,
     /// Whether the vehicle was armed when the sequence began: it is flying, so it needs no
-    /// arm and no takeoff (a re-engagement after the link or the mode was lost).
+    /// arm and no takeoff (a re-engagement after the link was interrupted).
     flying_at_start: bool,
+    /// The link was interrupted (the autopilot silent, our stream stopped, or this process
+    /// new) since a heartbeat last showed the vehicle engaged: a mode left now was left because
+    /// of us.
+    interrupted: bool,
+    /// When our last setpoint went out.
+    last_streamed: Option<f64>,
 }
 
 impl Engage {
     pub fn new(params: EngageParams) -> Self {
+        Self::resumed(params, Authority::default())
+    }
+
+    /// A sequence that goes on from `prior` (a restarted bridge): if the mission had engaged
+    /// the vehicle, our setpoints stopped while this process was away.
+    pub fn resumed(params: EngageParams, prior: Authority) -> Self {
         Engage {
             params,
             phase: Phase::WaitHeartbeat,
@@ -131,8 +246,10 @@ impl Engage {
             in_mode: false,
             armed: false,
             refused: None,
-            engagements: 0,
+            authority: prior,
             flying_at_start: false,
+            interrupted: prior.engaged_before,
+            last_streamed: None,
         }
     }
 
@@ -142,6 +259,19 @@ impl Engage {
 
     pub fn engaged(&self) -> bool {
         self.phase == Phase::Engaged
+    }
+
+    /// Why the sequence ended, once it has.
+    pub fn end(&self) -> Option<&End> {
+        match &self.phase {
+            Phase::Ended(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// What to keep for a restarted bridge.
+    pub fn authority(&self) -> Authority {
+        self.authority
     }
 
     /// Whether the autopilot was heard (any frame) within the silence timeout.
@@ -155,9 +285,28 @@ impl Engage {
         self.last_heard.map(|t| (now - t).max(0.0))
     }
 
-    /// A frame of the autopilot arrived at `now` (whatever it said).
+    /// A frame of the autopilot arrived at `now` (whatever it said). After a silence longer
+    /// than the timeout the link counts as interrupted.
     pub fn heard(&mut self, now: f64) {
+        if self
+            .last_heard
+            .is_some_and(|t| now - t > self.params.silence_timeout_s)
+        {
+            self.interrupted = true;
+        }
         self.last_heard = Some(now);
+    }
+
+    /// A setpoint went out at `now`. After a gap in the stream longer than `stream_gap_s` the
+    /// link counts as interrupted: the autopilot may have left the mode because of us.
+    pub fn streamed(&mut self, now: f64) {
+        if self
+            .last_streamed
+            .is_some_and(|t| now - t > self.params.stream_gap_s)
+        {
+            self.interrupted = true;
+        }
+        self.last_streamed = Some(now);
     }
 
     /// The request of the current step, while one is being made.
@@ -176,9 +325,12 @@ impl Engage {
         }
     }
 
-    /// The MAV_RESULT of the last refusal of the current step.
+    /// The MAV_RESULT of the last refusal of the current step, or of the one that ended it.
     pub fn refusal(&self) -> Option<u8> {
-        self.refused.as_ref().map(|(r, _)| *r)
+        match &self.phase {
+            Phase::Ended(e) => e.refusal(),
+            _ => self.refused.as_ref().map(|(r, _)| *r),
+        }
     }
 
     /// What the autopilot's last heartbeat showed: in the mode, armed.
@@ -186,19 +338,27 @@ impl Engage {
         (self.in_mode, self.armed)
     }
 
-    /// Times the vehicle was engaged (each re-engagement counts).
+    /// Times the vehicle was engaged over the mission (each re-engagement counts).
     pub fn engagements(&self) -> u64 {
-        self.engagements
+        self.authority.engagements
     }
 
-    fn engaged_now(&mut self) {
+    fn engaged_now(&mut self, counted: bool) {
         self.phase = Phase::Engaged;
-        self.engagements += 1;
+        self.interrupted = false;
+        self.authority.engaged_before = true;
+        if counted {
+            self.authority.engagements += 1;
+        }
+    }
+
+    fn finish(&mut self, end: End) {
+        self.phase = Phase::Ended(end);
     }
 
     /// Takes what the autopilot said at time `now` (s).
     pub fn on_event(&mut self, e: &Event, now: f64) {
-        if matches!(self.phase, Phase::Failed(_)) {
+        if matches!(self.phase, Phase::Ended(_)) {
             return;
         }
         match e {
@@ -220,15 +380,42 @@ impl Engage {
 
     fn on_state(&mut self, now: f64) {
         let flying = self.in_mode && self.armed;
+        let before = self.authority.engaged_before;
         match self.phase.clone() {
-            // Already in the mode and armed (a restarted bridge): engaged, nothing to send.
-            Phase::WaitHeartbeat | Phase::Streaming { .. } if flying => self.engaged_now(),
+            // Already in the mode and armed (a restarted bridge): engaged, nothing to send. A
+            // vehicle that never left the mode is not engaged anew.
+            Phase::WaitHeartbeat if flying => self.engaged_now(!before),
+            Phase::Streaming { .. } if flying => self.engaged_now(true),
+            // Disarmed after this mission engaged it: final, whatever the sequence was doing.
+            _ if before && !self.armed => self.finish(End::Disarmed { at: now }),
+            Phase::WaitHeartbeat if before => self.reengage(now),
             Phase::WaitHeartbeat => self.phase = Phase::Streaming { since: now },
             Phase::Requesting { step, .. } if self.satisfied(step) => self.next(step + 1),
-            // The autopilot left the mode or disarmed: engage again.
-            Phase::Engaged if !flying => self.phase = Phase::Streaming { since: now },
+            // Out of the mode again while arming or taking off: someone else chose it.
+            Phase::Requesting { step, .. }
+                if !self.in_mode && self.params.sequence()[step] != Request::SetMode =>
+            {
+                self.finish(End::ModeTaken { at: now })
+            }
+            Phase::Engaged if !self.in_mode && self.interrupted => self.reengage(now),
+            Phase::Engaged if !self.in_mode => self.finish(End::ModeTaken { at: now }),
+            // The heartbeat shows the vehicle engaged: the link is whole again.
+            Phase::Engaged => self.interrupted = false,
             _ => {}
         }
+    }
+
+    /// The vehicle left the mode because the link was interrupted: ask for it again if the
+    /// mission has re-engagements left.
+    fn reengage(&mut self, now: f64) {
+        if self.authority.reengagements >= self.params.reengage_max {
+            return self.finish(End::ReengageSpent {
+                at: now,
+                max: self.params.reengage_max,
+            });
+        }
+        self.authority.reengagements += 1;
+        self.phase = Phase::Streaming { since: now };
     }
 
     /// Whether a step has nothing to do: an armed vehicle needs no arm, a flying one no
@@ -236,7 +423,7 @@ impl Engage {
     fn needless(&self, r: Request) -> bool {
         match r {
             Request::SetMode => false,
-            Request::Arm => self.in_mode && self.armed,
+            Request::Arm => self.armed,
             Request::Takeoff => self.flying_at_start,
         }
     }
@@ -263,25 +450,34 @@ impl Engage {
         if self.params.sequence()[step] != request {
             return;
         }
-        if result == ACCEPTED {
-            self.phase = Phase::Requesting {
-                step,
-                attempt,
-                sent_at,
-                acked: true,
-            };
-            if request == Request::Takeoff {
-                self.next(step + 1);
+        match result {
+            ACCEPTED | IN_PROGRESS => {
+                self.phase = Phase::Requesting {
+                    step,
+                    attempt,
+                    sent_at,
+                    acked: true,
+                };
+                if request == Request::Takeoff && result == ACCEPTED {
+                    self.next(step + 1);
+                }
             }
-        } else {
-            self.refused = Some((result, reason.to_string()));
-            // Sent again at the next poll.
-            self.phase = Phase::Requesting {
-                step,
-                attempt,
-                sent_at: f64::NEG_INFINITY,
-                acked: false,
-            };
+            TEMPORARILY_REJECTED => {
+                self.refused = Some((result, reason.to_string()));
+                // Sent again at the next poll, within the attempts.
+                self.phase = Phase::Requesting {
+                    step,
+                    attempt,
+                    sent_at: f64::NEG_INFINITY,
+                    acked: false,
+                };
+            }
+            _ => self.finish(End::Refused {
+                request,
+                result,
+                reason: reason.to_string(),
+                attempts: attempt,
+            }),
         }
     }
 
@@ -295,7 +491,7 @@ impl Engage {
             step += 1;
         }
         if step >= sequence.len() {
-            self.engaged_now();
+            self.engaged_now(true);
         } else {
             self.phase = Phase::Requesting {
                 step,
@@ -325,7 +521,16 @@ impl Engage {
                 format!("asking to {}", self.params.sequence()[*step].name())
             }
             Phase::Engaged => "engaged".into(),
-            Phase::Failed(why) => format!("failed: {why}"),
+            Phase::Ended(end) => format!("ended: {}", end.describe(self.end_time())),
+        }
+    }
+
+    fn end_time(&self) -> f64 {
+        match &self.phase {
+            Phase::Ended(
+                End::Disarmed { at } | End::ModeTaken { at } | End::ReengageSpent { at, .. },
+            ) => *at,
+            _ => self.last_heard.unwrap_or(0.0),
         }
     }
 
@@ -343,16 +548,27 @@ impl Engage {
                 acked,
             } if now - sent_at >= self.answer_timeout(acked) => {
                 let request = self.params.sequence()[step];
+                if request == Request::Arm && self.authority.engaged_before {
+                    // Unreachable by the rules above (a disarmed vehicle ends the sequence
+                    // first); kept as the one place that would otherwise arm it again.
+                    self.finish(End::Disarmed { at: now });
+                    return None;
+                }
                 if attempt >= self.params.attempts {
-                    let why = match &self.refused {
-                        Some((_, reason)) => format!("refused: {reason}"),
-                        None if acked => "accepted, but the state never showed it".to_string(),
-                        None => "no answer".to_string(),
-                    };
-                    self.phase = Phase::Failed(format!(
-                        "autopilot: {} {why} ({attempt} attempts)",
-                        request.name()
-                    ));
+                    let refused = self.refused.take();
+                    self.finish(match refused {
+                        Some((result, reason)) => End::Refused {
+                            request,
+                            result,
+                            reason,
+                            attempts: attempt,
+                        },
+                        None => End::Unanswered {
+                            request,
+                            attempts: attempt,
+                            acked,
+                        },
+                    });
                     return None;
                 }
                 self.phase = Phase::Requesting {
@@ -371,17 +587,41 @@ impl Engage {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn beat(in_mode: bool, armed: bool) -> Event {
         Event::Heartbeat { in_mode, armed }
     }
 
-    fn ack(request: Request, accepted: bool) -> Event {
+    fn answer(request: Request, result: u8) -> Event {
         Event::Ack {
             request,
-            result: if accepted { ACCEPTED } else { 2 },
-            reason: if accepted { "" } else { "denied: no setpoints" }.into(),
+            result,
+            reason: format!("MAV_RESULT {result}"),
         }
+    }
+
+    fn ack(request: Request, accepted: bool) -> Event {
+        answer(
+            request,
+            if accepted {
+                ACCEPTED
+            } else {
+                TEMPORARILY_REJECTED
+            },
+        )
+    }
+
+    /// A PX4 sequence engaged at 2.6 s.
+    fn engaged_px4() -> Engage {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 2.5);
+        assert_eq!(e.poll(2.5), Some(Request::Arm));
+        e.on_event(&beat(true, true), 2.6);
+        assert!(e.engaged());
+        e
     }
 
     #[test]
@@ -409,7 +649,7 @@ mod tests {
     }
 
     #[test]
-    fn ardupilot_also_takes_off() {
+    fn ardupilot_also_takes_off_and_after_a_silence_gets_guided_back_without_a_second_takeoff() {
         let mut e = Engage::new(EngageParams::new(Autopilot::ArduPilot));
         e.on_event(&beat(false, false), 0.0);
         assert_eq!(e.poll(2.0), Some(Request::SetMode));
@@ -419,16 +659,18 @@ mod tests {
         assert_eq!(e.poll(2.2), Some(Request::Takeoff));
         e.on_event(&ack(Request::Takeoff, true), 2.3);
         assert!(e.engaged());
-        // Out of GUIDED in flight, then back: the mode again, no arm, no second takeoff.
+        // Silent for 2.7 s, then out of GUIDED: the link's doing, so the mode again, once; no
+        // arm, no second takeoff.
         e.on_event(&beat(false, true), 5.0);
         assert_eq!(e.poll(6.3), Some(Request::SetMode));
         e.on_event(&beat(true, true), 6.4);
         assert!(e.engaged());
         assert_eq!(e.poll(7.0), None);
+        assert_eq!(e.authority().reengagements, 1);
     }
 
     #[test]
-    fn a_refusal_is_retried_then_fails_with_the_autopilots_reason() {
+    fn a_temporary_refusal_is_retried_then_ends_with_the_autopilots_result() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
         let mut sent = 0;
@@ -440,19 +682,40 @@ mod tests {
             }
         }
         assert_eq!(sent, 3);
-        match e.phase() {
-            Phase::Failed(why) => {
-                assert!(
-                    why.contains("set mode refused: denied: no setpoints"),
-                    "{why}"
-                )
-            }
-            other => panic!("{other:?}"),
+        let end = e.end().expect("ended");
+        assert_eq!(end.refusal(), Some(TEMPORARILY_REJECTED));
+        assert!(
+            end.describe(1.0)
+                .contains("refused set mode with MAV_RESULT 1"),
+            "{end:?}"
+        );
+    }
+
+    #[test]
+    fn a_denial_is_an_answer_ending_the_sequence_at_the_first_request() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 1.4);
+        assert_eq!(e.poll(1.4), Some(Request::Arm));
+        e.on_event(&answer(Request::Arm, 2), 1.45);
+        assert_eq!(
+            e.end(),
+            Some(&End::Refused {
+                request: Request::Arm,
+                result: 2,
+                reason: "MAV_RESULT 2".into(),
+                attempts: 1
+            })
+        );
+        assert_eq!(e.refusal(), Some(2));
+        for k in 0..20 {
+            assert_eq!(e.poll(2.0 + k as f64), None, "one request, never again");
         }
     }
 
     #[test]
-    fn silence_is_retried_after_the_timeout_and_then_fails() {
+    fn silence_is_retried_after_the_timeout_and_then_ends_unanswered() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
         assert_eq!(e.poll(1.2), Some(Request::SetMode));
@@ -460,15 +723,30 @@ mod tests {
         assert_eq!(e.poll(2.2), Some(Request::SetMode));
         assert_eq!(e.poll(3.2), Some(Request::SetMode));
         assert_eq!(e.poll(4.2), None);
-        assert!(matches!(e.phase(), Phase::Failed(why) if why.contains("no answer")));
+        assert!(matches!(
+            e.end(),
+            Some(End::Unanswered {
+                request: Request::SetMode,
+                attempts: 3,
+                acked: false
+            })
+        ));
     }
 
     #[test]
     fn a_vehicle_already_flying_is_engaged_without_a_request() {
         // A bridge restarted mid-flight: the autopilot is in offboard and armed.
-        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        let mut e = Engage::resumed(
+            EngageParams::new(Autopilot::Px4),
+            Authority {
+                engaged_before: true,
+                reengagements: 0,
+                engagements: 1,
+            },
+        );
         e.on_event(&beat(true, true), 10.0);
         assert!(e.engaged());
+        assert_eq!(e.engagements(), 1, "it never left: not engaged anew");
         assert_eq!(
             e.poll(11.0),
             None,
@@ -477,22 +755,83 @@ mod tests {
     }
 
     #[test]
-    fn leaving_the_mode_starts_the_sequence_again_and_silence_is_a_lost_link() {
+    fn a_disarm_in_flight_is_final() {
+        let mut e = engaged_px4();
+        e.on_event(&beat(true, false), 10.0);
+        assert_eq!(e.end(), Some(&End::Disarmed { at: 10.0 }));
+        // Whatever the autopilot says or does next, nothing is ever asked of it.
+        e.on_event(&beat(false, false), 11.0);
+        e.on_event(&beat(true, true), 12.0);
+        for k in 0..30 {
+            assert_eq!(e.poll(12.0 + k as f64 * 0.5), None);
+        }
+        assert!(e.describe().contains("disarmed in flight at 10.0 s"));
+    }
+
+    #[test]
+    fn a_disarm_during_a_link_loss_is_final_too() {
+        let mut e = engaged_px4();
+        e.on_event(&beat(false, false), 8.0);
+        assert!(matches!(e.end(), Some(End::Disarmed { .. })));
+    }
+
+    #[test]
+    fn a_mode_chosen_by_someone_else_while_the_link_was_fine_is_respected() {
+        let mut e = engaged_px4();
+        for k in 0..10 {
+            let t = 3.0 + k as f64 * 0.05;
+            e.heard(t);
+            e.streamed(t);
+        }
+        e.on_event(&beat(false, true), 3.5);
+        assert_eq!(e.end(), Some(&End::ModeTaken { at: 3.5 }));
+        assert_eq!(e.poll(10.0), None, "never asked back");
+    }
+
+    #[test]
+    fn a_gap_in_our_own_stream_lets_the_mode_be_asked_back_once() {
+        let mut e = engaged_px4();
+        e.heard(3.0);
+        e.streamed(3.0);
+        e.heard(3.4);
+        e.streamed(3.8); // 0.8 s without a setpoint: PX4 may have left OFFBOARD for it
+        e.on_event(&beat(false, true), 3.9);
+        assert!(matches!(e.phase(), Phase::Streaming { .. }));
+        assert_eq!(e.poll(5.2), Some(Request::SetMode));
+        e.on_event(&beat(true, true), 5.3);
+        assert!(e.engaged());
+        assert_eq!(e.engagements(), 2);
+        // The budget (1) is spent: the next loss that costs the mode ends it.
+        e.on_event(&beat(false, true), 8.0);
+        assert_eq!(e.end(), Some(&End::ReengageSpent { at: 8.0, max: 1 }));
+    }
+
+    #[test]
+    fn a_restarted_bridge_asks_for_the_mode_only_and_never_arms() {
+        let prior = Authority {
+            engaged_before: true,
+            reengagements: 0,
+            engagements: 1,
+        };
+        let mut e = Engage::resumed(EngageParams::new(Autopilot::Px4), prior);
+        e.on_event(&beat(false, true), 20.0);
+        assert_eq!(e.poll(21.3), Some(Request::SetMode));
+        e.on_event(&beat(true, true), 21.4);
+        assert!(e.engaged());
+        let mut e = Engage::resumed(EngageParams::new(Autopilot::Px4), prior);
+        e.on_event(&beat(false, false), 20.0);
+        assert!(matches!(e.end(), Some(End::Disarmed { .. })), "{e:?}");
+    }
+
+    #[test]
+    fn leaving_the_mode_during_arming_is_someone_elses_choice() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
-        assert_eq!(e.silent_s(0.0), None);
-        e.on_event(&beat(true, true), 0.0);
-        assert!(e.link_alive(1.0) && !e.link_alive(1.6));
-        // Any frame keeps the link alive: heartbeats come only once a second.
-        e.heard(1.4);
-        assert!(e.link_alive(2.8));
-        assert_eq!(e.silent_s(2.0), Some(0.6000000000000001));
-        e.on_event(&beat(false, true), 2.0);
-        assert_eq!(e.phase(), &Phase::Streaming { since: 2.0 });
-        assert_eq!(e.poll(3.3), Some(Request::SetMode));
-        assert_eq!((e.request(), e.attempt()), (Some(Request::SetMode), 1));
-        e.on_event(&beat(true, true), 3.4);
-        assert!(e.engaged(), "still armed: no arm request");
-        assert_eq!(e.engagements(), 2, "a re-engagement counts");
+        e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 1.4);
+        assert_eq!(e.poll(1.4), Some(Request::Arm));
+        e.on_event(&beat(false, false), 1.9);
+        assert!(matches!(e.end(), Some(End::ModeTaken { .. })));
     }
 
     #[test]
@@ -501,10 +840,60 @@ mod tests {
         e.on_event(&beat(false, false), 0.0);
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&ack(Request::SetMode, false), 1.4);
-        assert_eq!(e.refusal(), Some(2));
+        assert_eq!(e.refusal(), Some(TEMPORARILY_REJECTED));
         assert_eq!(e.poll(1.5), Some(Request::SetMode));
         e.on_event(&beat(true, false), 1.6);
         assert_eq!(e.refusal(), None);
         assert_eq!(e.request(), Some(Request::Arm));
+    }
+
+    #[test]
+    fn silence_is_a_lost_link() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        assert_eq!(e.silent_s(0.0), None);
+        e.on_event(&beat(true, true), 0.0);
+        assert!(e.link_alive(1.0) && !e.link_alive(1.6));
+        // Any frame keeps the link alive: heartbeats come only once a second.
+        e.heard(1.4);
+        assert!(e.link_alive(2.8));
+        assert_eq!(e.silent_s(2.0), Some(0.6000000000000001));
+    }
+
+    /// What the autopilot may say, at random.
+    fn any_event() -> impl Strategy<Value = (u8, f64)> {
+        (0u8..8, 0.0f64..2.0)
+    }
+
+    proptest! {
+        /// Whatever the autopilot says after the first engagement, in whatever order and with
+        /// whatever silences, the bridge never asks to arm again, and once it has seen the
+        /// vehicle disarmed it asks nothing at all.
+        #[test]
+        fn never_armed_again(events in proptest::collection::vec(any_event(), 1..80)) {
+            let mut e = engaged_px4();
+            let mut t = 3.0;
+            let mut disarmed = false;
+            for (kind, wait) in events {
+                t += wait;
+                match kind {
+                    0 => e.on_event(&beat(true, true), t),
+                    1 => e.on_event(&beat(false, true), t),
+                    2 => { e.on_event(&beat(true, false), t); disarmed = true; }
+                    3 => { e.on_event(&beat(false, false), t); disarmed = true; }
+                    4 => e.on_event(&ack(Request::SetMode, true), t),
+                    5 => e.on_event(&ack(Request::Arm, true), t),
+                    6 => e.streamed(t),
+                    _ => e.heard(t),
+                }
+                let asked = e.poll(t);
+                prop_assert_ne!(asked, Some(Request::Arm));
+                if disarmed {
+                    // Ended: for the disarm, or for what came before it.
+                    prop_assert!(e.end().is_some(), "{:?}", e);
+                    prop_assert_eq!(asked, None);
+                }
+                prop_assert!(e.authority().reengagements <= 1);
+            }
+        }
     }
 }

@@ -20,6 +20,7 @@ pub mod gust;
 pub mod mavlink_codec;
 pub mod navigation;
 pub mod offboard;
+pub mod plausibility;
 pub mod tick_clock;
 
 use nalgebra::{Point3, Vector3};

@@ -1,9 +1,14 @@
-//! The MAVLink 2 messages the bridge exchanges with an autopilot (the `mavlink` crate, common
+//! The MAVLink messages the bridge exchanges with an autopilot (the `mavlink` crate, common
 //! dialect), as bytes in and out: no socket here. Outbound: HEARTBEAT as an onboard
 //! controller, SET_POSITION_TARGET_LOCAL_NED (position + velocity + yaw, the frame converted
 //! in [`crate::frames`]), the engage commands. Inbound: the autopilot's HEARTBEAT (mode and
 //! armed state), COMMAND_ACK, LOCAL_POSITION_NED and ATTITUDE, in the mesh's ENU frame;
 //! anything else is ignored, and a datagram that holds no valid frame is counted malformed.
+//!
+//! Both protocol versions are read. The bridge answers in the version the autopilot speaks and
+//! moves to MAVLink 2 as soon as the autopilot does (what the MAVLink spec asks of a v2
+//! system), never back. With a signing key, every frame sent is signed and every frame taken
+//! must carry a valid signature with that key (MAVLink 1 frames cannot, and are refused).
 
 use crate::engage::{Autopilot, Event, Request};
 use crate::frames::{enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu, yaw_rate_swap};
@@ -11,7 +16,7 @@ use mavlink::dialects::common::{
     MavAutopilot, MavCmd, MavFrame, MavMessage, MavModeFlag, MavState, MavType,
     PositionTargetTypemask, COMMAND_LONG_DATA, HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
-use mavlink::{MavHeader, MavlinkVersion};
+use mavlink::{MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message, SigningConfig, SigningData};
 use nalgebra::Vector3;
 
 /// MAV_COMP_ID_ONBOARD_COMPUTER.
@@ -28,13 +33,36 @@ pub struct Ids {
     pub component: u8,
 }
 
-/// The encoder of the bridge's side: it numbers the frames.
-#[derive(Debug, Clone)]
+/// A MAVLink 2 signing key (32 bytes), with the link id our frames carry.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct SigningKey {
+    pub secret: [u8; 32],
+    pub link_id: u8,
+}
+
+impl std::fmt::Debug for SigningKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // A secret never goes into a log.
+        write!(f, "SigningKey {{ link_id: {}, .. }}", self.link_id)
+    }
+}
+
+impl SigningKey {
+    /// The signing state of one side of a link: signs what it sends, takes signed frames only.
+    pub fn data(&self) -> SigningData {
+        SigningData::from_config(SigningConfig::new(self.secret, self.link_id, true, false))
+    }
+}
+
+/// The encoder of the bridge's side: it numbers the frames, speaks the autopilot's version,
+/// and signs when it has a key.
 pub struct Outbound {
     pub ids: Ids,
     /// The autopilot addressed (its system and component).
     pub target: Ids,
     pub autopilot: Autopilot,
+    version: MavlinkVersion,
+    signing: Option<SigningData>,
     sequence: u8,
 }
 
@@ -44,8 +72,35 @@ impl Outbound {
             ids,
             target,
             autopilot,
+            version: MavlinkVersion::V2,
+            signing: None,
             sequence: 0,
         }
+    }
+
+    /// Signs every frame with `key` (MAVLink 2 only, then).
+    pub fn signed(mut self, key: &SigningKey) -> Self {
+        self.signing = Some(key.data());
+        self
+    }
+
+    /// The version the autopilot spoke in a frame: the bridge answers in it, and once the
+    /// autopilot speaks MAVLink 2, in 2 for good. Signing keeps 2.
+    pub fn heard_version(&mut self, heard: MavlinkVersion) {
+        if self.signing.is_none() && self.version == MavlinkVersion::V1 {
+            self.version = heard;
+        }
+    }
+
+    /// Speaks `version` from now on (the first frame of a newly bound autopilot).
+    pub fn speak(&mut self, version: MavlinkVersion) {
+        if self.signing.is_none() {
+            self.version = version;
+        }
+    }
+
+    pub fn version(&self) -> MavlinkVersion {
+        self.version
     }
 
     fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
@@ -56,7 +111,14 @@ impl Outbound {
         };
         self.sequence = self.sequence.wrapping_add(1);
         let mut out = Vec::with_capacity(64);
-        mavlink::write_v2_msg(&mut out, header, msg).expect("writing to a Vec cannot fail");
+        let written = match (self.version, &self.signing) {
+            (MavlinkVersion::V1, _) => mavlink::write_v1_msg(&mut out, header, msg),
+            (MavlinkVersion::V2, None) => mavlink::write_v2_msg(&mut out, header, msg),
+            (MavlinkVersion::V2, Some(s)) => {
+                mavlink::write_v2_msg_signed(&mut out, header, msg, Some(s))
+            }
+        };
+        written.expect("writing to a Vec cannot fail");
         out
     }
 
@@ -172,51 +234,78 @@ pub enum Inbound {
     Ignored,
 }
 
-/// Why a datagram was not taken.
+/// A frame taken: who sent it, in which version, and what it says.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub ids: Ids,
+    pub version: MavlinkVersion,
+    pub inbound: Inbound,
+}
+
+/// Why a datagram or a frame was not taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rejected {
-    /// No valid MAVLink 2 frame in it (bad CRC, cut short, unknown id, garbage).
+    /// No valid MAVLink frame in it (bad CRC, cut short, unknown id, garbage).
     Malformed,
-    /// A valid frame from another system than the autopilot's.
-    Foreign,
+    /// A valid frame from another system or component than the autopilot's.
+    OtherSystem,
     /// A valid frame while no autopilot is known yet, other than an autopilot's HEARTBEAT
     /// (only that makes a system the autopilot, so a ground station or another companion
     /// heard first is never taken for it).
     Unbound,
+    /// Signing is on and the frame carries no valid signature with our key (unsigned,
+    /// MAVLink 1, signed with another key, or replayed).
+    Unsigned,
 }
 
-/// The frames of one datagram from `autopilot` (its system id when known: frames of others
-/// are rejected as foreign; when not, only a HEARTBEAT of an autopilot of that kind is taken).
+/// The frames of one datagram from `autopilot` (its ids when known: frames of others are
+/// rejected; when not, only a HEARTBEAT of an autopilot of that kind is taken). With
+/// `signing`, only frames signed with its key are taken.
 pub fn decode(
     datagram: &[u8],
     autopilot: Autopilot,
-    system: Option<u8>,
-) -> Vec<Result<(Ids, Inbound), Rejected>> {
+    bound: Option<Ids>,
+    signing: Option<&SigningData>,
+) -> Vec<Result<Frame, Rejected>> {
     let mut reader = mavlink::MavlinkReader::new(datagram);
     let mut out = Vec::new();
-    loop {
-        match reader.read_message::<MavMessage>(MavlinkVersion::V2) {
-            Ok((h, msg)) => {
-                let from = Ids {
-                    system: h.system_id.min(255) as u8,
-                    component: h.component_id,
-                };
-                if system.is_some_and(|s| s as u32 != h.system_id) {
-                    out.push(Err(Rejected::Foreign));
-                } else if system.is_none() && !is_autopilot_heartbeat(&msg, autopilot) {
-                    out.push(Err(Rejected::Unbound));
-                } else {
-                    out.push(Ok((from, inbound(&msg, autopilot))));
-                }
-            }
-            // The datagram is used up: whatever did not make a frame is malformed.
-            Err(_) => {
-                if out.is_empty() {
-                    out.push(Err(Rejected::Malformed));
-                }
-                return out;
-            }
+    // Each read skips what is not a CRC-valid frame; the datagram (at most a UDP payload)
+    // bounds the work.
+    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+        out.push(take(&raw, autopilot, bound, signing));
+    }
+    if out.is_empty() {
+        out.push(Err(Rejected::Malformed));
+    }
+    out
+}
+
+fn take(
+    raw: &MAVLinkMessageRaw,
+    autopilot: Autopilot,
+    bound: Option<Ids>,
+    signing: Option<&SigningData>,
+) -> Result<Frame, Rejected> {
+    if let Some(s) = signing {
+        match raw {
+            MAVLinkMessageRaw::V2(v2) if s.verify_signature(v2) => {}
+            _ => return Err(Rejected::Unsigned),
         }
+    }
+    let ids = Ids {
+        system: raw.system_id().min(255) as u8,
+        component: raw.component_id(),
+    };
+    let msg = MavMessage::parse(raw.version(), raw.message_id(), raw.payload())
+        .map_err(|_| Rejected::Malformed)?;
+    match bound {
+        Some(b) if b != ids => Err(Rejected::OtherSystem),
+        None if !is_autopilot_heartbeat(&msg, autopilot) => Err(Rejected::Unbound),
+        _ => Ok(Frame {
+            ids,
+            version: raw.version(),
+            inbound: inbound(&msg, autopilot),
+        }),
     }
 }
 
@@ -361,9 +450,16 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_autopilots_words_come_in_as_engage_events_and_enu_state() {
-        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+    fn take1(
+        bytes: &[u8],
+        autopilot: Autopilot,
+        bound: Option<Ids>,
+    ) -> Vec<Result<Frame, Rejected>> {
+        decode(bytes, autopilot, bound, None)
+    }
+
+    fn px4_heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: PX4_MAIN_MODE_OFFBOARD << 16,
             mavtype: MavType::MAV_TYPE_HELICOPTER,
             autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
@@ -371,25 +467,35 @@ mod tests {
                 | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
             system_status: MavState::MAV_STATE_ACTIVE,
             mavlink_version: 3,
-        });
-        let got = decode(&from_autopilot(&hb, 1), Autopilot::Px4, Some(1));
+        })
+    }
+
+    fn frame(inbound: Inbound) -> Result<Frame, Rejected> {
+        Ok(Frame {
+            ids: PX4,
+            version: MavlinkVersion::V2,
+            inbound,
+        })
+    }
+
+    #[test]
+    fn the_autopilots_words_come_in_as_engage_events_and_enu_state() {
+        let hb = px4_heartbeat();
+        let got = take1(&from_autopilot(&hb, 1), Autopilot::Px4, Some(PX4));
         assert_eq!(
             got,
-            [Ok((
-                PX4,
-                Inbound::Engage(Event::Heartbeat {
-                    in_mode: true,
-                    armed: true
-                })
-            ))]
+            [frame(Inbound::Engage(Event::Heartbeat {
+                in_mode: true,
+                armed: true
+            }))]
         );
         assert_eq!(
-            decode(&from_autopilot(&hb, 1), Autopilot::Px4, None),
+            take1(&from_autopilot(&hb, 1), Autopilot::Px4, None),
             got,
             "the autopilot's heartbeat makes it the autopilot"
         );
         assert_eq!(
-            decode(&from_autopilot(&hb, 1), Autopilot::ArduPilot, None),
+            take1(&from_autopilot(&hb, 1), Autopilot::ArduPilot, None),
             [Err(Rejected::Unbound)],
             "a PX4 is not the ArduPilot the mission flies"
         );
@@ -397,10 +503,10 @@ mod tests {
             command: MavCmd::MAV_CMD_DO_SET_MODE,
             result: MavResult::MAV_RESULT_DENIED,
         });
-        let got = decode(&from_autopilot(&ack, 1), Autopilot::Px4, Some(1));
+        let got = take1(&from_autopilot(&ack, 1), Autopilot::Px4, Some(PX4));
         assert!(matches!(
             &got[0],
-            Ok((_, Inbound::Engage(Event::Ack { request: Request::SetMode, result: 2, reason }))) if reason.contains("DENIED")
+            Ok(Frame { inbound: Inbound::Engage(Event::Ack { request: Request::SetMode, result: 2, reason }), .. }) if reason.contains("DENIED")
         ));
         let pos = MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             x: 4.0,
@@ -409,24 +515,23 @@ mod tests {
             vx: 1.0,
             ..Default::default()
         });
-        let got = decode(&from_autopilot(&pos, 1), Autopilot::Px4, Some(1));
+        let got = take1(&from_autopilot(&pos, 1), Autopilot::Px4, Some(PX4));
         assert_eq!(
             got,
-            [Ok((
-                PX4,
-                Inbound::Position {
-                    position: Vector3::new(3.0, 4.0, 10.0),
-                    velocity: Vector3::new(0.0, 1.0, 0.0),
-                }
-            ))]
+            [frame(Inbound::Position {
+                position: Vector3::new(3.0, 4.0, 10.0),
+                velocity: Vector3::new(0.0, 1.0, 0.0),
+            })]
         );
         let att = MavMessage::ATTITUDE(ATTITUDE_DATA {
             yaw: 0.0,
             yawspeed: 0.5,
             ..Default::default()
         });
-        let Ok((_, Inbound::Attitude { rpy, yaw_rate })) =
-            &decode(&from_autopilot(&att, 1), Autopilot::Px4, Some(1))[0]
+        let Ok(Frame {
+            inbound: Inbound::Attitude { rpy, yaw_rate },
+            ..
+        }) = &take1(&from_autopilot(&att, 1), Autopilot::Px4, Some(PX4))[0]
         else {
             panic!()
         };
@@ -439,12 +544,9 @@ mod tests {
 
     #[test]
     fn garbage_bad_crcs_and_other_systems_are_rejected_not_fatal() {
+        assert_eq!(take1(b"", Autopilot::Px4, None), [Err(Rejected::Malformed)]);
         assert_eq!(
-            decode(b"", Autopilot::Px4, None),
-            [Err(Rejected::Malformed)]
-        );
-        assert_eq!(
-            decode(&[0xfd; 40], Autopilot::Px4, None),
+            take1(&[0xfd; 40], Autopilot::Px4, None),
             [Err(Rejected::Malformed)]
         );
         let mut out = Outbound::new(PX4, US, Autopilot::Px4);
@@ -452,17 +554,34 @@ mod tests {
         let last = bytes.len() - 1;
         bytes[last] ^= 0xff;
         assert_eq!(
-            decode(&bytes, Autopilot::Px4, None),
+            take1(&bytes, Autopilot::Px4, None),
             [Err(Rejected::Malformed)]
         );
         let other = out.heartbeat();
+        let other_system = Ids {
+            system: 42,
+            component: 1,
+        };
         assert_eq!(
-            decode(&other, Autopilot::Px4, Some(42)),
-            [Err(Rejected::Foreign)]
+            take1(&other, Autopilot::Px4, Some(other_system)),
+            [Err(Rejected::OtherSystem)]
+        );
+        let camera = Ids {
+            system: 1,
+            component: 100,
+        };
+        assert_eq!(
+            take1(
+                &from_autopilot(&px4_heartbeat(), 1),
+                Autopilot::Px4,
+                Some(camera)
+            ),
+            [Err(Rejected::OtherSystem)],
+            "another component of the same system is not the autopilot"
         );
         // Before an autopilot is known, a companion's heartbeat (ours is one) binds nothing.
         assert_eq!(
-            decode(&other, Autopilot::Px4, None),
+            take1(&other, Autopilot::Px4, None),
             [Err(Rejected::Unbound)]
         );
         // Every byte string decodes to something, never a panic.
@@ -474,7 +593,85 @@ mod tests {
                     (x >> 16) as u8
                 })
                 .collect();
-            let _ = decode(&junk, Autopilot::ArduPilot, Some(1));
+            let _ = take1(&junk, Autopilot::ArduPilot, Some(PX4));
         }
+    }
+
+    #[test]
+    fn a_mavlink_1_autopilot_is_read_and_answered_in_1_until_it_speaks_2() {
+        let mut v1 = Vec::new();
+        let header = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        mavlink::write_v1_msg(&mut v1, header, &px4_heartbeat()).unwrap();
+        assert_eq!(v1[0], 0xfe);
+        let got = take1(&v1, Autopilot::Px4, None);
+        let Ok(f) = &got[0] else { panic!("{got:?}") };
+        assert_eq!(f.version, MavlinkVersion::V1);
+        let mut out = Outbound::new(US, PX4, Autopilot::Px4);
+        out.speak(f.version);
+        assert_eq!(out.heartbeat()[0], 0xfe, "answered in MAVLink 1");
+        let sp = out.setpoint(1, &Vector3::new(1.0, 2.0, 3.0), &Vector3::zeros(), 0.0);
+        assert_eq!(sp[0], 0xfe);
+        let (_, msg) = mavlink::MavlinkReader::new(&sp[..])
+            .read_message::<MavMessage>(MavlinkVersion::V1)
+            .unwrap();
+        assert!(matches!(msg, MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) if s.x == 2.0));
+        out.heard_version(MavlinkVersion::V1);
+        assert_eq!(out.version(), MavlinkVersion::V1);
+        out.heard_version(MavlinkVersion::V2);
+        assert_eq!(out.heartbeat()[0], 0xfd, "the autopilot spoke 2: so do we");
+        out.heard_version(MavlinkVersion::V1);
+        assert_eq!(out.version(), MavlinkVersion::V2, "and never back");
+    }
+
+    #[test]
+    fn a_signed_link_takes_only_frames_signed_with_its_key() {
+        let key = SigningKey {
+            secret: [7; 32],
+            link_id: 3,
+        };
+        let other_key = SigningKey {
+            secret: [8; 32],
+            link_id: 3,
+        };
+        let mut autopilot = Outbound::new(PX4, US, Autopilot::Px4).signed(&key);
+        let signed = autopilot.heartbeat();
+        assert_eq!(signed[2] & 0x01, 0x01, "the signed flag");
+        let ours = key.data();
+        let got = decode(&signed, Autopilot::Px4, Some(PX4), Some(&ours));
+        assert!(got[0].is_ok(), "{got:?}");
+        // The same frame again is a replay (its timestamp is not newer).
+        assert_eq!(
+            decode(&signed, Autopilot::Px4, Some(PX4), Some(&ours)),
+            [Err(Rejected::Unsigned)]
+        );
+        let unsigned = from_autopilot(&px4_heartbeat(), 1);
+        assert_eq!(
+            decode(&unsigned, Autopilot::Px4, Some(PX4), Some(&ours)),
+            [Err(Rejected::Unsigned)]
+        );
+        let mut forger = Outbound::new(PX4, US, Autopilot::Px4).signed(&other_key);
+        assert_eq!(
+            decode(&forger.heartbeat(), Autopilot::Px4, Some(PX4), Some(&ours)),
+            [Err(Rejected::Unsigned)]
+        );
+        let mut v1 = Vec::new();
+        let header = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        mavlink::write_v1_msg(&mut v1, header, &px4_heartbeat()).unwrap();
+        assert_eq!(
+            decode(&v1, Autopilot::Px4, Some(PX4), Some(&ours)),
+            [Err(Rejected::Unsigned)]
+        );
+        // A signed side never speaks MAVLink 1.
+        autopilot.speak(MavlinkVersion::V1);
+        assert_eq!(autopilot.heartbeat()[0], 0xfd);
+        assert_eq!(format!("{key:?}"), "SigningKey { link_id: 3, .. }");
     }
 }

@@ -39,6 +39,14 @@ impl TickClock {
         now.saturating_sub(self.origin_ns) / self.dt_ns
     }
 
+    /// When tick `k` is (or was) due; `None` while paused (no tick is due then).
+    pub fn due_at_ns(&self, k: u64) -> Option<u64> {
+        match self.paused_at {
+            Some(_) => None,
+            None => Some(self.origin_ns.saturating_add(k.saturating_mul(self.dt_ns))),
+        }
+    }
+
     /// Stops the clock at `now_ns` (no-op if stopped).
     pub fn pause(&mut self, now_ns: u64) {
         self.paused_at.get_or_insert(now_ns);
@@ -77,6 +85,18 @@ mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    #[test]
+    fn each_tick_is_due_at_its_own_time_and_none_while_paused() {
+        let mut c = TickClock::new(1_000 * MS, 0.05);
+        assert_eq!(c.due_at_ns(3), Some(1_150 * MS));
+        assert_eq!(c.due(1_150 * MS), 3);
+        assert_eq!(c.due(1_150 * MS - 1), 2);
+        c.pause(1_160 * MS);
+        assert_eq!(c.due_at_ns(4), None);
+        c.resume(1_260 * MS);
+        assert_eq!(c.due_at_ns(4), Some(1_300 * MS));
+    }
 
     #[test]
     fn ticks_stand_still_while_paused_and_go_on_from_there() {

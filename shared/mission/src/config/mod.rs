@@ -498,13 +498,79 @@ pub struct AfcsConfig {
     /// real time only, and no plant process is started).
     pub link: AfcsLink,
     /// With `link = "mavlink"`: where the bridge listens, `udpin:IP:PORT` (the companion
-    /// computer's port the autopilot sends to; the bridge answers whoever sends heartbeats).
+    /// computer's port the autopilot sends to).
     pub address: UdpIn,
     /// With `link = "mavlink"`: `px4` (OFFBOARD) or `ardupilot` (GUIDED, then takeoff).
     pub autopilot: AutopilotKind,
     /// Our MAVLink ids: system, and component (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
     pub system_id: u8,
     pub component_id: u8,
+    /// With `link = "mavlink"`: the autopilot's own address, `IP:PORT`. Unset, the bridge
+    /// binds to the socket address of the first autopilot HEARTBEAT it hears; either way it
+    /// takes frames from that one address only.
+    pub autopilot_address: Option<std::net::SocketAddrV4>,
+    /// Times the bridge may ask for the mode again after the vehicle left it because the link
+    /// failed (the autopilot silent, our setpoints stopped), over the mission. A vehicle that
+    /// left the mode while the link was fine, or disarmed, is never asked again.
+    pub reengage_max: u32,
+    /// MAVLink 2 signing: 64 hex digits (32 bytes), shared with the autopilot. With it every
+    /// frame sent is signed and unsigned frames are refused (MAVLink 1 too). Keep the mission
+    /// file private: it holds the key.
+    pub signing_key: Option<SigningKeyHex>,
+    /// Where a position fix or a setpoint can be: |x|, |y| at most `area_half_width_m` from
+    /// the local frame's origin, z from 2 m below it to `ceiling_m`. Fixes beyond, non-finite
+    /// ones and jumps beyond the vehicle's reach are rejected, never flown from.
+    pub area_half_width_m: Positive,
+    pub ceiling_m: Positive,
+}
+
+/// A MAVLink 2 signing key, written as 64 hex digits; never shown in full.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct SigningKeyHex(pub [u8; 32]);
+
+impl std::fmt::Debug for SigningKeyHex {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SigningKeyHex(..)")
+    }
+}
+
+impl SigningKeyHex {
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let bytes = text.as_bytes();
+        let digit = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
+        if bytes.len() != 64 {
+            return Err(format!(
+                "expected 64 hex digits (a 32-byte MAVLink 2 signing key), got {} characters",
+                bytes.len()
+            ));
+        }
+        let mut key = [0u8; 32];
+        for (i, pair) in bytes.chunks(2).enumerate() {
+            match (digit(pair[0]), digit(pair[1])) {
+                (Some(h), Some(l)) => key[i] = h << 4 | l,
+                _ => {
+                    return Err(format!(
+                        "expected 64 hex digits (a 32-byte MAVLink 2 signing key), got a non-hex character at {}",
+                        2 * i + 1
+                    ))
+                }
+            }
+        }
+        Ok(SigningKeyHex(key))
+    }
+}
+
+impl Serialize for SigningKeyHex {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let hex: String = self.0.iter().map(|b| format!("{b:02x}")).collect();
+        s.serialize_str(&hex)
+    }
+}
+
+impl<'de> Deserialize<'de> for SigningKeyHex {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        SigningKeyHex::parse(&String::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
 }
 
 impl Default for AfcsConfig {
@@ -522,6 +588,11 @@ impl Default for AfcsConfig {
             autopilot: AutopilotKind::Px4,
             system_id: 1,
             component_id: 191,
+            autopilot_address: None,
+            reengage_max: 1,
+            signing_key: None,
+            area_half_width_m: Positive(500.0),
+            ceiling_m: Positive(120.0),
         }
     }
 }

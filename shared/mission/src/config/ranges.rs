@@ -34,6 +34,14 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         ));
     }
     within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
+    within("afcs.reengage_max", m.afcs.reengage_max as f64, 0.0, 10.0)?;
+    within(
+        "afcs.area_half_width_m",
+        m.afcs.area_half_width_m.0,
+        10.0,
+        100_000.0,
+    )?;
+    within("afcs.ceiling_m", m.afcs.ceiling_m.0, 1.0, 10_000.0)?;
     within(
         "timing.fifo_priority",
         m.timing.fifo_priority as f64,
