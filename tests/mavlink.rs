@@ -27,6 +27,12 @@ fn mavlink_mission(name: &str, port: u16) -> PathBuf {
 
 /// The default mission in real time, its AFCS bridge on MAVLink at `port` to `autopilot`.
 fn mavlink_mission_to(name: &str, port: u16, autopilot: &str) -> PathBuf {
+    mavlink_mission_with(name, port, autopilot, "")
+}
+
+/// The default mission in real time, its AFCS bridge on MAVLink at `port` to `autopilot`,
+/// with `afcs` (more lines of the `[afcs]` table).
+fn mavlink_mission_with(name: &str, port: u16, autopilot: &str, afcs: &str) -> PathBuf {
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
     )
@@ -37,7 +43,7 @@ fn mavlink_mission_to(name: &str, port: u16, autopilot: &str) -> PathBuf {
         .replace(
             "[afcs]\n",
             &format!(
-                "[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\nautopilot = \"{autopilot}\"\n"
+                "[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\nautopilot = \"{autopilot}\"\n{afcs}\n"
             ),
         );
     let path = scratch(name);
@@ -100,8 +106,15 @@ struct Flight {
     verdict: serde_json::Value,
 }
 
-/// Flies `mission` for `seconds` against a peer started with `options`; asserts it completed.
-fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) -> Flight {
+/// Flies `mission` for `seconds` against a peer started with `options`, whatever the end: the
+/// launcher's exit code, its stderr, the summary and the peer's verdict.
+fn fly_any(
+    name: &str,
+    mission: &Path,
+    port: u16,
+    seconds: u32,
+    options: &[&str],
+) -> (Option<i32>, Flight) {
     let peer = Peer::start(port, options);
     let dir = scratch(name);
     let out = common::oats()
@@ -118,9 +131,30 @@ fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) ->
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).to_string();
     let verdict = peer.verdict();
-    assert_eq!(out.status.code(), Some(0), "{stderr}\npeer: {verdict}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("summary.json"))
+            .unwrap_or_else(|e| panic!("no summary ({e}): {stderr}\npeer: {verdict}")),
+    )
+    .unwrap();
+    // Whatever the link did, every setpoint the autopilot was sent was one it may fly.
+    assert_eq!(verdict["setpoints_nonfinite"], 0, "{verdict}");
+    assert_eq!(verdict["setpoints_outside"], 0, "{verdict}");
+    assert_eq!(verdict["spoofer_received"], 0, "{verdict}");
+    (
+        out.status.code(),
+        Flight {
+            stderr,
+            summary,
+            verdict,
+        },
+    )
+}
+
+/// Flies `mission` for `seconds` against a peer started with `options`; asserts it completed.
+fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) -> Flight {
+    let (code, f) = fly_any(name, mission, port, seconds, options);
+    let (stderr, summary, verdict) = (f.stderr, f.summary, f.verdict);
+    assert_eq!(code, Some(0), "{stderr}\npeer: {verdict}");
     assert_eq!(summary["outcome"], "completed", "{summary}");
     assert_eq!(summary["ticks"], seconds as u64 * 20, "{summary}");
     // Whatever the link did, the autopilot saw only good frames and never a disarm.
@@ -209,6 +243,44 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
     let (code, _, stderr) = common::run(&["config", &bad.to_string_lossy()]);
     assert_eq!(code, Some(2));
     assert!(stderr.contains("udpin:IP:PORT"), "{stderr}");
+    // The link's new settings are checked too, each named with its value.
+    for (line, field, says) in [
+        ("signing_key = \"abc\"", "afcs.signing_key", "64 hex digits"),
+        (
+            "signing_key = \"zz00000000000000000000000000000000000000000000000000000000000000\"",
+            "afcs.signing_key",
+            "non-hex",
+        ),
+        (
+            "reengage_max = 50",
+            "afcs.reengage_max",
+            "50 is out of range",
+        ),
+        (
+            "autopilot_address = \"somewhere\"",
+            "afcs.autopilot_address",
+            "somewhere",
+        ),
+        (
+            "area_half_width_m = 1.0",
+            "afcs.area_half_width_m",
+            "out of range",
+        ),
+    ] {
+        let file = scratch("bad-link.toml");
+        let text = std::fs::read_to_string(&shipped)
+            .unwrap()
+            .replace("[afcs]\n", &format!("[afcs]\n{line}\n"));
+        std::fs::write(&file, text).unwrap();
+        let (code, _, stderr) = common::run(&["config", &file.to_string_lossy()]);
+        assert_eq!(code, Some(2), "{line}: {stderr}");
+        assert!(
+            stderr.contains(field) && stderr.contains(says) && stderr.contains("bad-link.toml:"),
+            "{line}: {stderr}"
+        );
+        // A key never shows in an error.
+        assert!(!stderr.contains("zz0000000000"), "{stderr}");
+    }
 }
 
 /// The PID of the launcher's child running `oats service <name>`.
@@ -309,25 +381,50 @@ fn a_lossy_link_then_three_silent_seconds_hold_the_mission_and_it_re_engages() {
         "{verdict}"
     );
     assert!(
-        f.stderr.contains("autopilot silent") && f.stderr.contains("heard again"),
+        f.stderr.contains("autopilot silent") && f.stderr.contains("the link is whole again"),
         "{}",
         f.stderr
     );
 }
 
 #[test]
-fn garbage_and_another_systems_frames_at_the_bridges_port_are_counted_and_ignored() {
-    let port = free_udp_port();
-    let mission = mavlink_mission("px4-fuzz.toml", port);
-    let f = fly("px4-fuzz-run", &mission, port, 12, &["--fuzz"]);
+fn with_the_autopilots_address_pinned_garbage_and_another_systems_frames_from_elsewhere_are_counted_and_never_taken(
+) {
+    // The fuzzer sends from t = 0, before the autopilot's first heartbeat: its heartbeats of
+    // another PX4 (system 42, "disarmed, out of OFFBOARD") cannot bind the link to it.
+    let (port, autopilot_port) = (free_udp_port(), free_udp_port());
+    let mission = mavlink_mission_with(
+        "px4-fuzz.toml",
+        port,
+        "px4",
+        &format!("autopilot_address = \"127.0.0.1:{autopilot_port}\""),
+    );
+    let source = autopilot_port.to_string();
+    let f = fly(
+        "px4-fuzz-run",
+        &mission,
+        port,
+        12,
+        &["--fuzz", "--source-port", &source],
+    );
     let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
     assert!(verdict["fuzzed"].as_u64().unwrap() > 100, "{verdict}");
-    assert!(link["malformed"].as_u64().unwrap() > 30, "{link}");
-    assert!(link["foreign"].as_u64().unwrap() > 10, "{link}");
-    // The other system's "disarmed, out of OFFBOARD" heartbeats fooled no one.
+    assert!(
+        link["foreign_by_reason"]["address"].as_u64().unwrap() > 100,
+        "{link}"
+    );
+    // Nothing from elsewhere is even decoded: nothing malformed, nothing of another system.
+    assert_eq!(link["malformed"], 0, "{link}");
+    assert_eq!(link["foreign_by_reason"]["system"], 0, "{link}");
     assert_eq!(link["engagements"], 1, "{link}");
     assert_eq!(link["losses"], 0, "{link}");
     assert_eq!(verdict["mode_entries"], 1, "{verdict}");
+    assert!(
+        f.stderr
+            .contains(&format!("the autopilot is 127.0.0.1:{autopilot_port}")),
+        "{}",
+        f.stderr
+    );
 }
 
 #[test]
@@ -382,4 +479,237 @@ fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
         verdict["mode_entries"], 1,
         "never out of OFFBOARD: {verdict}"
     );
+}
+
+/// Flies the default mission over MAVLink against a peer with `options`, expecting the bridge
+/// to give the vehicle back: the launcher exits 1, the mission failed with a reason that holds
+/// `reason`, the bridge was not restarted for it.
+fn fly_to_an_end(name: &str, seconds: u32, options: &[&str], reason: &str) -> Flight {
+    let port = free_udp_port();
+    let mission = mavlink_mission(&format!("{name}.toml"), port);
+    let (code, f) = fly_any(&format!("{name}-run"), &mission, port, seconds, options);
+    assert_eq!(code, Some(1), "{}\npeer: {}", f.stderr, f.verdict);
+    let s = &f.summary;
+    assert_eq!(s["outcome"], "failed", "{s}");
+    let failure = s["failure"].as_str().expect("a failure names its reason");
+    assert!(failure.contains(reason), "{failure}");
+    assert!(f.stderr.contains(reason), "{}", f.stderr);
+    assert_eq!(s["restarts"]["afcs-bridge"], 0, "{}", s["restarts"]);
+    assert_eq!(s["autopilot"]["phase"], "failed", "{s}");
+    assert_eq!(f.verdict["disarms"], 0, "{}", f.verdict);
+    f
+}
+
+#[test]
+fn a_vehicle_that_disarms_itself_in_flight_is_never_armed_again_and_the_mission_fails() {
+    let f = fly_to_an_end(
+        "px4-disarm",
+        20,
+        &["--disarm-at", "8"],
+        "autopilot disarmed in flight at",
+    );
+    let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
+    assert_eq!(link["end"], "disarmed in flight", "{link}");
+    let at = link["end_s"].as_f64().unwrap();
+    assert!((2.0..12.0).contains(&at), "{link}");
+    assert!(verdict["disarmed_at_s"].as_f64().is_some(), "{verdict}");
+    assert_eq!(verdict["arm_requests_after_disarm"], 0, "{verdict}");
+    assert_eq!(verdict["arm_requests"], 1, "{verdict}");
+    assert_eq!(link["engagements"], 1, "{link}");
+}
+
+#[test]
+fn a_mode_a_pilot_chose_while_the_link_was_fine_is_never_asked_back() {
+    let f = fly_to_an_end(
+        "px4-pilot",
+        20,
+        &["--mode-change-at", "8"],
+        "left OFFBOARD at",
+    );
+    let verdict = &f.verdict;
+    assert_eq!(verdict["mode_requests_after_change"], 0, "{verdict}");
+    assert_eq!(verdict["mode_requests"], 1, "{verdict}");
+    assert_eq!(verdict["mode_entries"], 1, "{verdict}");
+    assert!(verdict["armed"].as_bool().unwrap(), "{verdict}");
+    assert_eq!(f.summary["autopilot"]["end"], "mode taken over");
+}
+
+#[test]
+fn a_denied_arm_is_an_answer_one_request_no_restart() {
+    let f = fly_to_an_end(
+        "px4-deny",
+        15,
+        &["--deny-arm", "2"],
+        "refused arm with MAV_RESULT 2",
+    );
+    assert_eq!(f.verdict["arm_requests"], 1, "{}", f.verdict);
+    assert_eq!(f.summary["autopilot"]["end"], "refused");
+    assert_eq!(f.summary["autopilot"]["engagements"], 0);
+}
+
+#[test]
+fn a_temporary_refusal_is_asked_again_three_times_then_the_mission_fails() {
+    let f = fly_to_an_end(
+        "px4-busy",
+        15,
+        &["--deny-arm", "1"],
+        "refused arm with MAV_RESULT 1",
+    );
+    assert_eq!(f.verdict["arm_requests"], 3, "{}", f.verdict);
+}
+
+/// Flies 16 s with the autopilot's position `kind` garbage from 6 s for 3 s: the bridge
+/// rejects every such fix (counted under `reason`), stops the clock and holds at the last good
+/// one, and flies on when the truth comes back; the autopilot saw no setpoint it could not fly.
+fn garbage_is_never_flown(kind: &str, reason: &str) {
+    let port = free_udp_port();
+    let mission = mavlink_mission(&format!("px4-{kind}.toml"), port);
+    let f = fly(
+        &format!("px4-{kind}-run"),
+        &mission,
+        port,
+        16,
+        &["--garbage", kind, "--garbage-at", "6", "--garbage-for", "3"],
+    );
+    let (s, link, verdict) = (&f.summary, &f.summary["autopilot"], &f.verdict);
+    assert!(
+        link["implausible_state"][reason].as_u64().unwrap() > 50,
+        "{link}"
+    );
+    assert_eq!(
+        link["losses"], 1,
+        "a 3-s run of bad fixes is a lost link: {link}"
+    );
+    assert_eq!(link["unsafe_setpoints"], 0, "{link}");
+    // The hold was at the last good fix, never at the garbage.
+    let offset = verdict["max_setpoint_offset_m"].as_f64().unwrap();
+    assert!(
+        offset < 5.0,
+        "a setpoint {offset} m from the vehicle: {verdict}"
+    );
+    assert_eq!(verdict["mode_entries"], 1, "{verdict}");
+    // The summary saw only plausible state.
+    let top = s["max_altitude_m"].as_f64().unwrap();
+    assert!(top < 15.0, "max altitude {top}: {s}");
+    assert!(
+        f.stderr.contains("implausible position from the autopilot"),
+        "{}",
+        f.stderr
+    );
+}
+
+#[test]
+fn a_position_of_1e30_is_never_flown() {
+    garbage_is_never_flown("huge", "outside the area");
+}
+
+#[test]
+fn a_position_of_nan_is_never_flown() {
+    garbage_is_never_flown("nan", "non-finite");
+}
+
+#[test]
+fn a_1_km_jump_in_position_is_never_flown() {
+    garbage_is_never_flown("jump", "outside the area");
+}
+
+#[test]
+fn a_spoofer_and_a_50k_datagram_flood_from_other_sockets_neither_take_the_link_nor_break_the_stream(
+) {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-hostile.toml", port);
+    let f = fly(
+        "px4-hostile-run",
+        &mission,
+        port,
+        18,
+        &[
+            "--spoof-at",
+            "6",
+            "--flood-at",
+            "8",
+            "--flood-for",
+            "5",
+            "--flood-rate",
+            "50000",
+        ],
+    );
+    let (s, link, verdict) = (&f.summary, &f.summary["autopilot"], &f.verdict);
+    assert!(verdict["flooded"].as_u64().unwrap() > 100_000, "{verdict}");
+    assert!(verdict["spoof_sent"].as_u64().unwrap() > 100, "{verdict}");
+    let gap = verdict["setpoint_gap_max_ms"].as_f64().unwrap();
+    assert!(gap < 300.0, "the stream stopped for {gap} ms: {verdict}");
+    assert_eq!(
+        verdict["mode_entries"], 1,
+        "never out of OFFBOARD: {verdict}"
+    );
+    assert_eq!(link["losses"], 0, "{link}");
+    assert_eq!(link["engagements"], 1, "{link}");
+    assert!(
+        link["foreign_by_reason"]["address"].as_u64().unwrap() > 1000,
+        "{link}"
+    );
+    // The spoofer's 40 m never reached the mesh.
+    let top = s["max_altitude_m"].as_f64().unwrap();
+    assert!(top < 15.0, "max altitude {top}: {s}");
+}
+
+#[test]
+fn a_mavlink_1_autopilot_is_answered_in_1_and_in_2_once_it_speaks_2() {
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-v1.toml", port);
+    let f = fly(
+        "px4-v1-run",
+        &mission,
+        port,
+        15,
+        &["--mavlink1", "--mavlink2-at", "9"],
+    );
+    let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
+    assert_eq!(link["engagements"], 1, "{link}");
+    assert_eq!(link["malformed"], 0, "{link}");
+    assert!(verdict["frames_v1"].as_u64().unwrap() > 50, "{verdict}");
+    assert_eq!(verdict["v2_while_peer_v1"], 0, "{verdict}");
+    assert!(verdict["frames_v2"].as_u64().unwrap() > 20, "{verdict}");
+    let late = verdict["v1_after_switch_s"].as_f64().unwrap_or(0.0);
+    assert!(
+        late < 1.0,
+        "MAVLink 1 for {late} s after the switch: {verdict}"
+    );
+    assert_eq!(link["mavlink_version"], 2, "{link}");
+}
+
+#[test]
+fn on_a_signed_link_unsigned_frames_are_refused() {
+    let key = "5a".repeat(32);
+    let port = free_udp_port();
+    let mission = mavlink_mission_with(
+        "px4-signed.toml",
+        port,
+        "px4",
+        &format!("signing_key = \"{key}\""),
+    );
+    // The peer signs its frames and refuses ours unsigned; from its own socket it also sends
+    // unsigned heartbeats of a disarmed PX4 and positions at 40 m, which must fool no one.
+    let f = fly(
+        "px4-signed-run",
+        &mission,
+        port,
+        14,
+        &["--sign", &key, "--inject-unsigned"],
+    );
+    let (s, link, verdict) = (&f.summary, &f.summary["autopilot"], &f.verdict);
+    assert!(link["unsigned"].as_u64().unwrap() > 50, "{link}");
+    assert!(
+        verdict["injected_unsigned"].as_u64().unwrap() > 50,
+        "{verdict}"
+    );
+    assert!(
+        verdict["signing"]["good"].as_u64().unwrap() > 100,
+        "{verdict}"
+    );
+    assert_eq!(verdict["signing"]["rejected"], 0, "{verdict}");
+    assert_eq!(link["engagements"], 1, "{link}");
+    let top = s["max_altitude_m"].as_f64().unwrap();
+    assert!(top < 15.0, "max altitude {top}: {s}");
 }

@@ -11,7 +11,7 @@ use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{Heartbeat, LinkRequest, PredictionModel, Refusal, ServiceId};
+use oats_shared::wire::{Heartbeat, LinkEnd, LinkRequest, PredictionModel, Refusal, ServiceId};
 use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -161,7 +161,9 @@ fn describe(r: &Record) -> serde_json::Value {
             "attempt": l.attempt, "refusal": l.refusal().filter(|r| *r != Refusal::None).map(|r| r.name()),
             "in_mode": l.in_mode == 1, "armed": l.armed == 1, "silent_s": l.silent_s,
             "frames": l.frames, "malformed": l.malformed, "foreign": l.foreign,
+            "unsigned": l.unsigned, "implausible": l.implausible(), "mavlink": l.mavlink_version,
             "losses": l.losses, "engagements": l.engagements, "clock_paused_s": l.paused_s,
+            "end": l.end().filter(|e| *e != LinkEnd::None).map(|e| e.name()),
         }),
         other => serde_json::json!({ "tick": other.header().tick }),
     }

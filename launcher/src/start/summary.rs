@@ -222,14 +222,18 @@ impl Summary {
             self.digest
         ) + &self.autopilot.as_ref().map_or(String::new(), |a| {
             format!(
-                "; autopilot {} (engaged after {}, {} engagements, {} losses, clock stopped {:.1} s, {} malformed and {} foreign frames ignored)",
+                "; autopilot {}{} (MAVLink {}, engaged after {}, {} engagements, {} losses, clock stopped {:.1} s, {} malformed, {} foreign and {} unsigned frames ignored, {} implausible positions rejected)",
                 a.phase,
+                a.end.as_ref().map_or(String::new(), |e| format!(": {e}")),
+                a.mavlink_version,
                 a.engaged_after_s.map_or("-".to_string(), |s| format!("{s:.1} s")),
                 a.engagements,
                 a.losses,
                 a.paused_s,
                 a.malformed,
-                a.foreign
+                a.foreign,
+                a.unsigned,
+                a.implausible_state.values().sum::<u64>()
             )
         })
     }

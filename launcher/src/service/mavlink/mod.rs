@@ -48,7 +48,7 @@ use oats_shared::wire::{
 use oats_shared::{MeshPublisher, MeshSubscriber, ReaderKind};
 use persist::{AuthorityFile, ClockFile};
 use report::LinkReport;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// The autopilot's component we address until it is heard (MAV_COMP_ID_AUTOPILOT1).
 const AUTOPILOT_COMPONENT: u8 = 1;
@@ -166,7 +166,7 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
         losses: 0,
         unsafe_setpoints: 0,
         implausible_run: false,
-        t0: Instant::now(),
+        t0_ns: monotonic_ns(),
     };
     let inputs = [
         Input::new(&control),
@@ -225,7 +225,8 @@ struct Session<'a> {
     unsafe_setpoints: u64,
     /// Whether the current run of implausible fixes was told on stderr.
     implausible_run: bool,
-    t0: Instant,
+    /// The bridge's time 0 (its clock: seconds since, on the monotonic clock).
+    t0_ns: u64,
 }
 
 impl Session<'_> {
@@ -245,8 +246,8 @@ impl Session<'_> {
         control: &MeshSubscriber<oats_shared::wire::MissionControl>,
         setpoints: &MeshSubscriber<PlannerSetpoint>,
     ) -> Result<Flow, Failure> {
-        let now = self.t0.elapsed().as_secs_f64();
         let now_ns = monotonic_ns();
+        let now = now_ns.saturating_sub(self.t0_ns) as f64 * 1e-9;
         match event {
             LoopEvent::Input(0) => {
                 if self.on_control(control)? {
@@ -291,7 +292,8 @@ impl Session<'_> {
         if !self.publish_due_tick(svc, now_ns)? {
             return Ok(Flow::Continue);
         }
-        self.stream_period(now, position);
+        self.stream_between_commands(now, position);
+        self.wake_next()?;
         Ok(Flow::Continue)
     }
 
@@ -498,19 +500,45 @@ impl Session<'_> {
             self.last_state = Some(s);
             self.k = Some(next + 1);
         }
-        if let Some(at) = self.k.and_then(|k| c.due_at_ns(k)) {
-            self.tick_timer.fire_at(at).map_err(Failure::runtime)?;
-        }
         Ok(true)
+    }
+
+    /// Seconds between two setpoints of the stream's own: while the mesh flies the vehicle a
+    /// command comes each tick and the stream fills gaps only (a period and a half); before
+    /// engagement and during a hold, each period.
+    fn stream_period(&self) -> f64 {
+        let flying = self.engage.engaged() && self.clock.is_some_and(|c| !c.paused());
+        (if flying { 1.5 } else { 1.0 }) * self.dt()
+    }
+
+    /// Sets the timer for what comes first: the next tick, or the stream's next setpoint. So
+    /// ticks keep their period and the stream its own, whatever else wakes the loop.
+    fn wake_next(&self) -> Result<(), Failure> {
+        let stream_at = match self.last_stream.is_finite() {
+            true => self.t0_ns as f64 + (self.last_stream + self.stream_period()) * 1e9,
+            false => f64::INFINITY,
+        };
+        let tick_at = self
+            .clock
+            .zip(self.k)
+            .and_then(|(c, k)| c.due_at_ns(k))
+            .map_or(f64::INFINITY, |t| t as f64);
+        let at = stream_at.min(tick_at);
+        if !at.is_finite() {
+            return Ok(());
+        }
+        self.tick_timer
+            .fire_at(at.max(0.0) as u64)
+            .map_err(Failure::runtime)
     }
 
     /// The stream the autopilot needs between the mesh's commands: a hold (or the command
     /// again) when none came for a period and a half (while the mesh flies the vehicle a
     /// command comes each tick, so this fills gaps only), or each period before engagement.
-    fn stream_period(&mut self, now: f64, position: Vector3<f64>) {
+    fn stream_between_commands(&mut self, now: f64, position: Vector3<f64>) {
         let flying = self.engage.engaged() && self.clock.is_some_and(|c| !c.paused());
-        let period = if flying { 1.5 } else { 0.9 } * self.dt();
-        if now - self.last_stream < period {
+        // A timer wakes the loop at the period; a little slack for its own latency.
+        if now - self.last_stream < self.stream_period() - 0.002 {
             return;
         }
         let track = match self.last_state {

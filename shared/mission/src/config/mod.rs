@@ -508,6 +508,7 @@ pub struct AfcsConfig {
     /// With `link = "mavlink"`: the autopilot's own address, `IP:PORT`. Unset, the bridge
     /// binds to the socket address of the first autopilot HEARTBEAT it hears; either way it
     /// takes frames from that one address only.
+    #[serde(deserialize_with = "ip_port")]
     pub autopilot_address: Option<std::net::SocketAddrV4>,
     /// Times the bridge may ask for the mode again after the vehicle left it because the link
     /// failed (the autopilot silent, our setpoints stopped), over the mission. A vehicle that
@@ -522,6 +523,18 @@ pub struct AfcsConfig {
     /// ones and jumps beyond the vehicle's reach are rejected, never flown from.
     pub area_half_width_m: Positive,
     pub ceiling_m: Positive,
+}
+
+/// `IP:PORT`, the autopilot's own address.
+fn ip_port<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Option<std::net::SocketAddrV4>, D::Error> {
+    let text = String::deserialize(d)?;
+    text.parse().map(Some).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected IP:PORT, the autopilot's own address (e.g. 127.0.0.1:14580), got {text:?}"
+        ))
+    })
 }
 
 /// A MAVLink 2 signing key, written as 64 hex digits; never shown in full.
