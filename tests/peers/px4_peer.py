@@ -77,7 +77,8 @@ arm_requests and mode_requests (all, and after --disarm-at / --mode-change-at), 
 checks (setpoints_nonfinite, setpoints_outside, max_setpoint_offset_m from the vehicle's true
 position, max_setpoint_speed_mps), setpoint_gap_max_ms (the largest gap between consecutive
 setpoints while in OFFBOARD and armed, by the kernel's receive timestamps, so the peer's own
-scheduling does not count), and what the fault makers sent (fuzzed, injected_unsigned,
+scheduling does not count), setpoint_rx_interval_ms (p1/p50/p99/max of every interval between
+setpoints, by the same timestamps), and what the fault makers sent (fuzzed, injected_unsigned,
 spoof_sent, spoofer_received, flooded, flood_rate)."""
 
 import argparse
@@ -301,6 +302,8 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
     holds = []
     hold = None
     setpoint_times = []
+    # The same, by the kernel's receive timestamps (not quantised by the peer's 20-ms loop).
+    setpoint_rx = []
     target = None
     errors = []
     bad = 0
@@ -393,6 +396,7 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
                     stream_since = now
                 last_setpoint = now
                 setpoint_times.append(now)
+                setpoint_rx.append(rx)
                 at, v = (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz)
                 if not finite(at + v):
                     sp_nonfinite += 1
@@ -513,9 +517,16 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
             injector.tick(now)
         time.sleep(dt)
     gaps = [1000 * (b - a_) for a_, b in zip(setpoint_times, setpoint_times[1:])]
+    rx_gaps = [1000 * (b - a_) for a_, b in zip(setpoint_rx, setpoint_rx[1:])]
     signing = conn.mav.signing
     return {
         "setpoints": len(setpoint_times),
+        "setpoint_rx_interval_ms": {
+            "p1": quantile(rx_gaps, 0.01),
+            "p50": quantile(rx_gaps, 0.5),
+            "p99": quantile(rx_gaps, 0.99),
+            "max": max(rx_gaps) if rx_gaps else None,
+        },
         "setpoint_interval_ms": {
             "p50": quantile(gaps, 0.5),
             "p99": quantile(gaps, 0.99),
