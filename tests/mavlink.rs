@@ -353,6 +353,8 @@ fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
     assert!(stderr.contains("resuming the mission's clock"), "{stderr}");
     assert_eq!(verdict["disarms"], 0, "{verdict}");
     assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+    // The restarted bridge took over the authority: no second arm.
+    assert_eq!(verdict["arm_requests"], 1, "{verdict}");
 }
 
 #[test]
@@ -405,7 +407,17 @@ fn with_the_autopilots_address_pinned_garbage_and_another_systems_frames_from_el
         &mission,
         port,
         12,
-        &["--fuzz", "--source-port", &source],
+        // A 50k/s flood before the first heartbeat too: the pinned autopilot's own socket
+        // is there from the start.
+        &[
+            "--fuzz",
+            "--source-port",
+            &source,
+            "--flood-at",
+            "0",
+            "--flood-for",
+            "3",
+        ],
     );
     let (link, verdict) = (&f.summary["autopilot"], &f.verdict);
     assert!(verdict["fuzzed"].as_u64().unwrap() > 100, "{verdict}");
@@ -416,6 +428,7 @@ fn with_the_autopilots_address_pinned_garbage_and_another_systems_frames_from_el
     // Nothing from elsewhere is even decoded: nothing malformed, nothing of another system.
     assert_eq!(link["malformed"], 0, "{link}");
     assert_eq!(link["foreign_by_reason"]["system"], 0, "{link}");
+    assert!(verdict["flooded"].as_u64().unwrap() > 50_000, "{verdict}");
     assert_eq!(link["engagements"], 1, "{link}");
     assert_eq!(link["losses"], 0, "{link}");
     assert_eq!(verdict["mode_entries"], 1, "{verdict}");
@@ -558,18 +571,23 @@ fn a_temporary_refusal_is_asked_again_three_times_then_the_mission_fails() {
     assert_eq!(f.verdict["arm_requests"], 3, "{}", f.verdict);
 }
 
-/// Flies 16 s with the autopilot's position `kind` garbage from 6 s for 3 s: the bridge
-/// rejects every such fix (counted under `reason`), stops the clock and holds at the last good
-/// one, and flies on when the truth comes back; the autopilot saw no setpoint it could not fly.
-fn garbage_is_never_flown(kind: &str, reason: &str) {
+/// Flies 16 s with the autopilot's position `kind` garbage from 6 s for 3 s (`more`: more of
+/// the peer's options): the bridge rejects every such fix (counted under `reason`), stops the
+/// clock and holds still (velocity only: the frame may have moved), and flies on when the
+/// truth comes back; the autopilot saw no setpoint it could not fly.
+fn garbage_is_never_flown(name: &str, kind: &str, reason: &str, more: &[&str]) {
     let port = free_udp_port();
-    let mission = mavlink_mission(&format!("px4-{kind}.toml"), port);
+    let mission = mavlink_mission(&format!("{name}.toml"), port);
     let f = fly(
-        &format!("px4-{kind}-run"),
+        &format!("{name}-run"),
         &mission,
         port,
         16,
-        &["--garbage", kind, "--garbage-at", "6", "--garbage-for", "3"],
+        &[
+            &["--garbage", kind, "--garbage-at", "6", "--garbage-for", "3"],
+            more,
+        ]
+        .concat(),
     );
     let (s, link, verdict) = (&f.summary, &f.summary["autopilot"], &f.verdict);
     assert!(
@@ -581,6 +599,10 @@ fn garbage_is_never_flown(kind: &str, reason: &str) {
         "a 3-s run of bad fixes is a lost link: {link}"
     );
     assert_eq!(link["unsafe_setpoints"], 0, "{link}");
+    assert!(
+        verdict["velocity_holds"].as_u64().unwrap() > 20,
+        "no velocity-only hold while the position was in doubt: {verdict}"
+    );
     // The hold was at the last good fix, never at the garbage.
     let offset = verdict["max_setpoint_offset_m"].as_f64().unwrap();
     assert!(
@@ -600,17 +622,22 @@ fn garbage_is_never_flown(kind: &str, reason: &str) {
 
 #[test]
 fn a_position_of_1e30_is_never_flown() {
-    garbage_is_never_flown("huge", "outside the area");
+    garbage_is_never_flown("px4-huge", "huge", "outside the area", &[]);
 }
 
 #[test]
 fn a_position_of_nan_is_never_flown() {
-    garbage_is_never_flown("nan", "non-finite");
+    garbage_is_never_flown("px4-nan", "nan", "non-finite", &[]);
 }
 
 #[test]
 fn a_1_km_jump_in_position_is_never_flown() {
-    garbage_is_never_flown("jump", "outside the area");
+    garbage_is_never_flown("px4-jump-1km", "jump", "outside the area", &[]);
+}
+
+#[test]
+fn a_100_m_jump_inside_the_area_is_never_flown() {
+    garbage_is_never_flown("px4-jump-100m", "jump", "jump", &["--jump-m", "100"]);
 }
 
 #[test]

@@ -365,14 +365,16 @@ fn a_killed_launcher_takes_its_services_with_it() {
     assert_eq!(status.code(), None, "killed by a signal");
 }
 
-/// The digests of the default mission and the Fig. 2 go-to missions, as flown before the
-/// launcher's consolidation: a refactoring of the mesh must fly the very same flights. (A
-/// change meant to alter the flights updates these, and says so.)
+/// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
+/// must fly the very same flights. (A change meant to alter the flights updates these, and
+/// says so. Last: the bounded fill-in, `predictor.fill_in = "bounded"`; with `"paper"` these
+/// missions fly their earlier digests 7c8649ed9889c9e0, f7a42d57513a9cd9, 0334d2cfe583d018,
+/// 5e9e9012b0f8bf00.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "7c8649ed9889c9e0"),
-    ("goto-fig2a.toml", "f7a42d57513a9cd9"),
-    ("goto-fig2b.toml", "0334d2cfe583d018"),
-    ("goto-fig2c.toml", "5e9e9012b0f8bf00"),
+    ("", "1c59df34882932d0"),
+    ("goto-fig2a.toml", "d74dc9a0eec8e701"),
+    ("goto-fig2b.toml", "acdaed39f2eaee34"),
+    ("goto-fig2c.toml", "e1de773eaa1dcb0e"),
 ];
 
 #[test]

@@ -348,6 +348,87 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
 }
 
 #[test]
+fn a_sweep_flown_in_shards_and_merged_is_the_sweep_flown_whole() {
+    let dir = |name: &str| scratch(&format!("shards-{name}"));
+    let fly = |name: &str, extra: &[&str]| {
+        let out = dir(name);
+        let o = out.to_string_lossy().into_owned();
+        let mut args = vec!["sweep", "--seeds", "1..5", "--duration", "40", "--out", &o];
+        args.extend_from_slice(extra);
+        let (code, stdout, stderr) = run(&args);
+        assert_eq!(code, Some(0), "{name}: {stdout}{stderr}");
+        json(
+            &std::fs::read_to_string(out.join("sweep.json")).unwrap(),
+            "sweep.json",
+        )
+    };
+    let whole = fly("whole", &[]);
+    let first = fly("a", &["--shard", "1/2"]);
+    let second = fly("b", &["--shard", "2/2"]);
+    let seeds = |r: &serde_json::Value| -> Vec<u64> {
+        r["flights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["seed"].as_u64().unwrap())
+            .collect()
+    };
+    assert_eq!(seeds(&first), [1, 3, 5]);
+    assert_eq!(seeds(&second), [2, 4]);
+    assert_eq!(first["shard"]["k"], 1);
+    let merged_dir = dir("merged");
+    let (code, stdout, stderr) = run(&[
+        "sweep",
+        "merge",
+        &dir("a").to_string_lossy(),
+        &dir("b").to_string_lossy(),
+        "--out",
+        &merged_dir.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    assert!(stdout.contains("5 flights:"), "{stdout}");
+    let merged = json(
+        &std::fs::read_to_string(merged_dir.join("sweep.json")).unwrap(),
+        "merged sweep.json",
+    );
+    assert_eq!(seeds(&merged), [1, 2, 3, 4, 5]);
+    // The same flights (lockstep: the same figures; only where and how fast they ran differ).
+    let strip = |r: &serde_json::Value| -> Vec<serde_json::Value> {
+        r["flights"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| {
+                let mut f = f.clone();
+                let o = f.as_object_mut().unwrap();
+                o.remove("run_dir");
+                o.remove("ticks_per_s");
+                f
+            })
+            .collect()
+    };
+    assert_eq!(strip(&merged), strip(&whole));
+    let mut a = merged["aggregate"].clone();
+    let mut b = whole["aggregate"].clone();
+    for g in [&mut a, &mut b] {
+        g.as_object_mut().unwrap().remove("median_ticks_per_s");
+    }
+    assert_eq!(a, b);
+    // Shards of different sweeps, or overlapping ones, are refused.
+    let (code, _, stderr) = run(&[
+        "sweep",
+        "merge",
+        &dir("a").to_string_lossy(),
+        &dir("whole").to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("more than one shard"), "{stderr}");
+    let (code, _, stderr) = run(&["sweep", "--shard", "3/2"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("K/N"), "{stderr}");
+}
+
+#[test]
 fn a_random_town_is_a_mission_oats_config_accepts() {
     let file = scratch("town.toml");
     let f = file.to_string_lossy();

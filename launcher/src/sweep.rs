@@ -2,23 +2,34 @@
 //! as many random layouts), one line per flight and an aggregate; `sweep.json` holds both.
 //! Exit 1 when any flight collided or came closer to a box than its safety margin: this is how
 //! a change of mission or code is judged over hundreds of flights, never one.
+//!
+//! A sweep too big for one machine is flown in shards (`--shard K/N`: every N-th seed from
+//! the K-th, one shard per array task of a Slurm or Kubernetes Indexed Job) and put together
+//! with `oats sweep merge DIR...`: the same flights and aggregate as one sweep.
 
 use crate::child::ChildGuard;
 use crate::exit::Failure;
 use crate::random_town::{random_town, TownSpec, TownTarget};
 use crate::start::Summary;
-use clap::Args;
+use clap::{Args, Subcommand};
 use oats_shared::config::MissionConfig;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
     /// Mission file (TOML); the embedded default mission when omitted
     mission: Option<PathBuf>,
+    /// Fly only shard K of N: the seeds at positions K, K+N, K+2N, … of the range (1-based),
+    /// so N machines fly one sweep; `oats sweep merge` puts the shards together
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<Shard>,
     /// Seeds to fly, `A..B` (both included) or one number
     #[arg(long, default_value = "1..20")]
     seeds: String,
@@ -47,10 +58,75 @@ pub struct SweepArgs {
     /// comparison); this one by default
     #[arg(long, hide = true)]
     binary: Option<PathBuf>,
+    /// With --random-towns: the predictor's fill-in of every town (`bounded`, `paper`), to
+    /// compare the two over the same towns
+    #[arg(long, hide = true, requires = "random_towns")]
+    fill_in: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Puts the shards of one sweep together: one sweep.json and aggregate from theirs
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The shards' folders (each holding its sweep.json)
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Folder for the merged sweep.json (default: the current folder)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the merged sweep.json on standard output instead of the aggregate
+    #[arg(long)]
+    json: bool,
+}
+
+fn null_is_infinite<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
+/// What `merge` reads of a shard's sweep.json (its aggregate is made anew).
+#[derive(Deserialize)]
+struct ShardReport {
+    mission: String,
+    seeds: [u64; 2],
+    flights: Vec<Flight>,
+}
+
+/// Shard K of N (1-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub k: u64,
+    pub n: u64,
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let bad = || format!("expected K/N with 1 <= K <= N <= 100000 (e.g. 3/8), got {s:?}");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || k > n || n > 100_000 {
+        return Err(bad());
+    }
+    Ok(Shard { k, n })
+}
+
+impl Shard {
+    /// The seeds of `first..=last` this shard flies.
+    pub fn seeds(&self, first: u64, last: u64) -> Vec<u64> {
+        (first..=last)
+            .skip((self.k - 1) as usize)
+            .step_by(self.n as usize)
+            .collect()
+    }
 }
 
 /// One flight of the sweep, from its summary.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Flight {
     pub seed: u64,
     pub mission: String,
@@ -58,10 +134,21 @@ pub struct Flight {
     pub failure: Option<String>,
     pub exit_code: Option<i32>,
     pub collisions: u64,
+    /// Infinite (no box in the world) is written `null`, and read back so.
+    #[serde(deserialize_with = "null_is_infinite")]
     pub min_clearance_m: f64,
     pub safety_margin_m: f64,
     pub margin_broken: bool,
     pub visible_fraction: f64,
+    /// Truth against estimate on the hidden ticks, m: p95 and the largest.
+    pub hidden_error_p95_m: Option<f64>,
+    pub hidden_error_max_m: Option<f64>,
+    pub outside_reachable_ticks: u64,
+    pub truth_outside_reachable_ticks: u64,
+    pub uncertainty_coverage: Option<f64>,
+    pub target_distance_p95_m: Option<f64>,
+    pub mean_altitude_m: Option<f64>,
+    pub longest_occlusion_s: f64,
     pub e6d_m: Option<f64>,
     pub safety_interventions: u64,
     pub oob_ticks: u64,
@@ -89,6 +176,22 @@ pub struct Aggregate {
     pub interventions_per_flight: f64,
     pub oob_ticks_per_flight: f64,
     pub mean_visible_fraction: f64,
+    /// The least visible flight, and how many flights saw the target less than 95 % of the
+    /// time.
+    pub worst_visible_fraction: f64,
+    pub worst_visible_seed: Option<u64>,
+    pub below_95_visible: usize,
+    /// The median flight's hidden-error p95 and the worst flight's largest hidden error, m.
+    pub median_hidden_error_p95_m: Option<f64>,
+    pub worst_hidden_error_m: Option<f64>,
+    pub worst_hidden_error_seed: Option<u64>,
+    pub outside_reachable_ticks: u64,
+    pub truth_outside_reachable_ticks: u64,
+    /// Over the flights that had hidden ticks: the mean and the lowest coverage.
+    pub mean_uncertainty_coverage: Option<f64>,
+    pub worst_uncertainty_coverage: Option<f64>,
+    pub median_target_distance_p95_m: Option<f64>,
+    pub mean_altitude_m: Option<f64>,
     pub median_ticks_per_s: f64,
 }
 
@@ -96,6 +199,8 @@ pub struct Aggregate {
 pub struct SweepReport {
     pub mission: String,
     pub seeds: [u64; 2],
+    /// The shard flown (`null`: every seed, or a merge of shards).
+    pub shard: Option<Shard>,
     pub flights: Vec<Flight>,
     pub aggregate: Aggregate,
 }
@@ -119,6 +224,9 @@ pub fn parse_seeds(s: &str) -> Result<(u64, u64), String> {
 }
 
 pub fn run(a: SweepArgs) -> Result<(), Failure> {
+    if let Some(SweepCommand::Merge(m)) = &a.command {
+        return merge(m);
+    }
     let (first, last) = parse_seeds(&a.seeds).map_err(Failure::usage)?;
     if a.jobs == 0 || a.jobs > 64 {
         return Err(Failure::usage(format!(
@@ -148,7 +256,10 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     });
     std::fs::create_dir_all(&out)
         .map_err(|e| Failure::runtime(format!("{}: {e}", out.display())))?;
-    let seeds: Vec<u64> = (first..=last).collect();
+    let seeds: Vec<u64> = match a.shard {
+        Some(s) => s.seeds(first, last),
+        None => (first..=last).collect(),
+    };
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<Result<Flight, Failure>>();
     let mut flights = Vec::with_capacity(seeds.len());
@@ -194,15 +305,22 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
                 .map_or("<default mission>".into(), |p| p.display().to_string())
         },
         seeds: [first, last],
+        shard: a.shard,
         aggregate: aggregate(&flights),
         flights,
     };
-    let json = serde_json::to_string_pretty(&report).map_err(Failure::runtime)?;
+    finish(&report, &out, a.json)
+}
+
+/// Writes `report` as `out/sweep.json`, prints it or its aggregate, and judges it: exit 1 when
+/// any flight collided or broke its margin.
+fn finish(report: &SweepReport, out: &Path, json: bool) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(report).map_err(Failure::runtime)?;
     let file = out.join("sweep.json");
-    std::fs::write(&file, &json)
+    std::fs::write(&file, &text)
         .map_err(|e| Failure::runtime(format!("{}: {e}", file.display())))?;
-    if a.json {
-        crate::say!("{json}");
+    if json {
+        crate::say!("{text}");
     } else {
         print_aggregate(&report.aggregate, &file);
     }
@@ -226,11 +344,21 @@ fn fly(a: &SweepArgs, binary: &Path, out: &Path, seed: u64) -> Result<Flight, Fa
     cmd.arg("start");
     if a.random_towns {
         let town = out.join(format!("town-{seed}.toml"));
-        let m = random_town(&TownSpec {
+        let mut m = random_town(&TownSpec {
             seed,
             buildings: a.buildings,
             target: a.target,
         });
+        match a.fill_in.as_deref() {
+            None => {}
+            Some("paper") => m.predictor.fill_in = oats_shared::config::FillInRule::Paper,
+            Some("bounded") => m.predictor.fill_in = oats_shared::config::FillInRule::Bounded,
+            Some(other) => {
+                return Err(Failure::usage(format!(
+                    "--fill-in {other:?}: expected bounded or paper"
+                )))
+            }
+        }
         std::fs::write(&town, toml::to_string(&m).map_err(Failure::runtime)?)
             .map_err(|e| Failure::runtime(format!("{}: {e}", town.display())))?;
         cmd.arg(&town);
@@ -295,6 +423,14 @@ pub fn flight(
         safety_margin_m: margin,
         margin_broken: min_clearance < margin,
         visible_fraction: s.visible_fraction,
+        hidden_error_p95_m: s.hidden_error_m.map(|h| h.p95),
+        hidden_error_max_m: s.hidden_error_m.map(|h| h.max),
+        outside_reachable_ticks: s.outside_reachable_ticks,
+        truth_outside_reachable_ticks: s.truth_outside_reachable_ticks,
+        uncertainty_coverage: s.uncertainty_coverage,
+        target_distance_p95_m: s.target_distance_m.map(|d| d.p95),
+        mean_altitude_m: s.mean_altitude_m,
+        longest_occlusion_s: s.longest_occlusion_s,
         e6d_m: s.e6d,
         safety_interventions: s.interventions(),
         oob_ticks: s.oob_ticks,
@@ -309,7 +445,7 @@ pub fn flight(
 
 fn line(f: &Flight) -> String {
     format!(
-        "seed {:5}  {:10}  collisions {:3}  min clearance {:>6} m (margin {:.2}){}  visible {:3.0} %  E6d {}  interventions {:4}  oob {:5}  {:5.0} ticks/s{}",
+        "seed {:5}  {:10}  collisions {:3}  min clearance {:>6} m (margin {:.2}){}  visible {:5.1} %  hidden error p95 {} max {}  outside reach {:3}  covered {}  distance p95 {}  E6d {}  interventions {:4}  oob {:5}  {:5.0} ticks/s{}",
         f.seed,
         f.outcome,
         f.collisions,
@@ -321,12 +457,96 @@ fn line(f: &Flight) -> String {
         f.safety_margin_m,
         if f.margin_broken { " BROKEN" } else { "" },
         100.0 * f.visible_fraction,
+        metres(f.hidden_error_p95_m),
+        metres(f.hidden_error_max_m),
+        f.outside_reachable_ticks,
+        f.uncertainty_coverage
+            .map_or("  -  ".into(), |c| format!("{:3.0} %", 100.0 * c)),
+        metres(f.target_distance_p95_m),
         f.e6d_m.map_or("   -   ".into(), |e| format!("{e:5.2} m")),
         f.safety_interventions,
         f.oob_ticks,
         f.ticks_per_s,
         f.failure.as_ref().map_or(String::new(), |w| format!("  ({w})")),
     )
+}
+
+/// `oats sweep merge`: the shards' flights in one report, aggregated anew. The shards must be
+/// of one sweep (the same mission and seed range) and must not overlap.
+fn merge(m: &MergeArgs) -> Result<(), Failure> {
+    let mut reports = Vec::with_capacity(m.dirs.len());
+    for dir in &m.dirs {
+        let file = dir.join("sweep.json");
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| Failure::usage(format!("{}: {e}", file.display())))?;
+        let r: ShardReport = serde_json::from_str(&text).map_err(|e| {
+            Failure::usage(format!(
+                "{}: not a sweep.json of this build ({e})",
+                file.display()
+            ))
+        })?;
+        reports.push((file, r));
+    }
+    let (first_file, first) = &reports[0];
+    let mut flights: Vec<Flight> = Vec::new();
+    for (file, r) in &reports {
+        if r.mission != first.mission || r.seeds != first.seeds {
+            return Err(Failure::usage(format!(
+                "{} is a sweep of {} seeds {:?}, {} one of {} seeds {:?}: not shards of one sweep",
+                file.display(),
+                r.mission,
+                r.seeds,
+                first_file.display(),
+                first.mission,
+                first.seeds
+            )));
+        }
+        flights.extend(r.flights.iter().cloned());
+    }
+    flights.sort_by_key(|f| f.seed);
+    if let Some(w) = flights.windows(2).find(|w| w[0].seed == w[1].seed) {
+        return Err(Failure::usage(format!(
+            "seed {} is in more than one shard",
+            w[0].seed
+        )));
+    }
+    let out = m.out.clone().unwrap_or_else(|| PathBuf::from("."));
+    std::fs::create_dir_all(&out)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", out.display())))?;
+    let expected = first.seeds[1] - first.seeds[0] + 1;
+    if flights.len() as u64 != expected {
+        eprintln!(
+            "oats: sweep merge: {} of the {expected} seeds {}..{} are in these shards",
+            flights.len(),
+            first.seeds[0],
+            first.seeds[1]
+        );
+    }
+    let report = SweepReport {
+        mission: first.mission.clone(),
+        seeds: first.seeds,
+        shard: None,
+        aggregate: aggregate(&flights),
+        flights,
+    };
+    finish(&report, &out, m.json)
+}
+
+/// A length for the table, `-` when there is none.
+fn metres(v: Option<f64>) -> String {
+    v.map_or("   -   ".into(), |m| format!("{m:5.2} m"))
+}
+
+/// The median of the figures the flights have.
+fn median_of(v: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let mut v: Vec<f64> = v.flatten().collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied()
+}
+
+fn mean_of(v: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = v.flatten().collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 pub fn aggregate(flights: &[Flight]) -> Aggregate {
@@ -340,6 +560,17 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
         .map(|f| f.min_clearance_m - f.safety_margin_m)
         .fold(f64::INFINITY, f64::min);
     let completed = flights.iter().filter(|f| f.outcome == "completed").count();
+    let least_visible = flights
+        .iter()
+        .min_by(|a, b| a.visible_fraction.total_cmp(&b.visible_fraction));
+    let worst_hidden = flights
+        .iter()
+        .filter(|f| f.hidden_error_max_m.is_some())
+        .max_by(|a, b| {
+            a.hidden_error_max_m
+                .unwrap_or(0.0)
+                .total_cmp(&b.hidden_error_max_m.unwrap_or(0.0))
+        });
     let mut rates: Vec<f64> = flights.iter().map(|f| f.ticks_per_s).collect();
     rates.sort_by(f64::total_cmp);
     Aggregate {
@@ -357,6 +588,24 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
         ),
         oob_ticks_per_flight: per(flights.iter().map(|f| f.oob_ticks).sum::<u64>() as f64),
         mean_visible_fraction: per(flights.iter().map(|f| f.visible_fraction).sum()),
+        worst_visible_fraction: least_visible.map_or(f64::NAN, |f| f.visible_fraction),
+        worst_visible_seed: least_visible.map(|f| f.seed),
+        below_95_visible: flights.iter().filter(|f| f.visible_fraction < 0.95).count(),
+        median_hidden_error_p95_m: median_of(flights.iter().map(|f| f.hidden_error_p95_m)),
+        worst_hidden_error_m: worst_hidden.and_then(|f| f.hidden_error_max_m),
+        worst_hidden_error_seed: worst_hidden.map(|f| f.seed),
+        outside_reachable_ticks: flights.iter().map(|f| f.outside_reachable_ticks).sum(),
+        truth_outside_reachable_ticks: flights
+            .iter()
+            .map(|f| f.truth_outside_reachable_ticks)
+            .sum(),
+        mean_uncertainty_coverage: mean_of(flights.iter().map(|f| f.uncertainty_coverage)),
+        worst_uncertainty_coverage: flights
+            .iter()
+            .filter_map(|f| f.uncertainty_coverage)
+            .min_by(f64::total_cmp),
+        median_target_distance_p95_m: median_of(flights.iter().map(|f| f.target_distance_p95_m)),
+        mean_altitude_m: mean_of(flights.iter().map(|f| f.mean_altitude_m)),
         median_ticks_per_s: rates.get(n / 2).copied().unwrap_or(0.0),
     }
 }
@@ -377,6 +626,24 @@ fn print_aggregate(g: &Aggregate, file: &Path) {
         g.oob_ticks_per_flight,
         100.0 * g.mean_visible_fraction,
         g.median_ticks_per_s,
+    );
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |m| format!("{m:.2}"));
+    let seed = |s: Option<u64>| s.map_or("-".to_string(), |s| s.to_string());
+    crate::say!(
+        "tracking: visible mean {:.1} %, worst {:.1} % (seed {}), {} flights below 95 %; hidden error p95 {} m (median flight), max {} m (seed {}); outside the reachable disc {} ticks (truth: {}); uncertainty covered {} (mean), {} (worst flight); distance p95 {} m (median flight); mean altitude {} m",
+        100.0 * g.mean_visible_fraction,
+        100.0 * g.worst_visible_fraction,
+        seed(g.worst_visible_seed),
+        g.below_95_visible,
+        opt(g.median_hidden_error_p95_m),
+        opt(g.worst_hidden_error_m),
+        seed(g.worst_hidden_error_seed),
+        g.outside_reachable_ticks,
+        g.truth_outside_reachable_ticks,
+        opt(g.mean_uncertainty_coverage),
+        opt(g.worst_uncertainty_coverage),
+        opt(g.median_target_distance_p95_m),
+        opt(g.mean_altitude_m),
     );
     crate::say!("sweep: {}", file.display());
 }

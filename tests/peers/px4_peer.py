@@ -50,7 +50,7 @@ What the vehicle does on its own:
   --garbage huge|nan|jump --garbage-at T --garbage-for S
                       during [T, T+S) (default: from 0 to the end) the LOCAL_POSITION_NED it
                       reports is garbage while the true position evolves normally: huge
-                      (every field 1e30), nan (every field NaN) or jump (the truth plus 1000 m
+                      (every field 1e30), nan (every field NaN) or jump (the truth plus --jump-m, 1000 m by default,
                       north, velocity true).
   --deny-arm RESULT   every arm request is answered with this MAV_RESULT (2 = DENIED,
                       1 = TEMPORARILY_REJECTED, ...) and the vehicle stays disarmed.
@@ -106,6 +106,13 @@ EXPECTED_MASK = (
     | M.POSITION_TARGET_TYPEMASK_AY_IGNORE
     | M.POSITION_TARGET_TYPEMASK_AZ_IGNORE
     | M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+# The bridge's hold while the vehicle's position is in doubt: velocity (zero) and yaw only.
+VELOCITY_MASK = (
+    EXPECTED_MASK
+    | M.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_Z_IGNORE
 )
 V1_MAGIC = 0xFE  # MAVLink 2 frames begin with 0xFD
 # MAVLink 1 payload lengths of what the peer sends that has MAVLink 2 extension fields
@@ -220,6 +227,7 @@ def main():
     ap.add_argument("--disarm-at", type=float, default=None)
     ap.add_argument("--mode-change-at", type=float, default=None)
     ap.add_argument("--garbage", choices=["huge", "nan", "jump"], default=None)
+    ap.add_argument("--jump-m", type=float, default=1000.0, help="the jump of --garbage jump, m north")
     ap.add_argument("--garbage-at", type=float, default=0.0)
     ap.add_argument("--garbage-for", type=float, default=math.inf)
     ap.add_argument("--spoof-at", type=float, default=None)
@@ -304,6 +312,8 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
     setpoint_times = []
     # The same, by the kernel's receive timestamps (not quantised by the peer's 20-ms loop).
     setpoint_rx = []
+    # Velocity-only holds received (position ignored).
+    velocity_holds = 0
     target = None
     errors = []
     bad = 0
@@ -385,8 +395,11 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
             elif kind == "SET_POSITION_TARGET_LOCAL_NED":
                 if msg.coordinate_frame != M.MAV_FRAME_LOCAL_NED:
                     errors.append(f"frame {msg.coordinate_frame}")
-                if msg.type_mask != EXPECTED_MASK:
+                velocity_only = msg.type_mask == VELOCITY_MASK
+                if msg.type_mask not in (EXPECTED_MASK, VELOCITY_MASK):
                     errors.append(f"type_mask {msg.type_mask}")
+                elif velocity_only:
+                    velocity_holds += 1
                 if msg.target_system != 1 or msg.target_component != 1:
                     errors.append(f"target {msg.target_system}/{msg.target_component}")
                 if first_setpoint is None:
@@ -402,7 +415,7 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
                     sp_nonfinite += 1
                 if abs(msg.x) > a.area or abs(msg.y) > a.area or msg.z < -a.max_alt or msg.z > 5.0:
                     sp_outside += 1
-                if finite(at):
+                if finite(at) and not velocity_only:
                     offset = math.dist(at, pos)
                     max_offset = offset if max_offset is None else max(max_offset, offset)
                 if finite(v):
@@ -414,7 +427,7 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
                         gap_max = gap if gap_max is None else max(gap_max, gap)
                     engaged_rx = rx
                 if finite(at + v):  # PX4 ignores a setpoint it cannot use
-                    target = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.yaw)
+                    target = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.yaw, velocity_only)
                 still = msg.vx == 0.0 and msg.vy == 0.0 and msg.vz == 0.0
                 if still and engaged_at is not None:
                     if hold is None:
@@ -475,7 +488,9 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
             engaged_at = now - bridge_first
         # The point mass: towards the setpoint's velocity plus a pull to its position.
         if offboard and armed and flying and target is not None:
-            want = [target[3 + i] + 1.0 * (target[i] - pos[i]) for i in range(3)]
+            # A velocity-only setpoint has no position to pull to.
+            pull = 0.0 if target[7] else 1.0
+            want = [target[3 + i] + pull * (target[i] - pos[i]) for i in range(3)]
             h = math.hypot(want[0], want[1])
             if h > a.max_speed:
                 want[0] *= a.max_speed / h
@@ -498,7 +513,7 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
                 elif a.garbage == "nan":
                     shown_pos = shown_vel = [math.nan] * 3
                 else:
-                    shown_pos = [pos[0] + 1000.0, pos[1], pos[2]]
+                    shown_pos = [pos[0] + a.jump_m, pos[1], pos[2]]
             send(conn.mav.local_position_ned_encode(boot_ms, *shown_pos, *shown_vel))
             send(conn.mav.attitude_encode(boot_ms, 0.0, 0.0, yaw, 0.0, 0.0, 0.0))
             next_state = now + dt
@@ -521,6 +536,7 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
     signing = conn.mav.signing
     return {
         "setpoints": len(setpoint_times),
+        "velocity_holds": velocity_holds,
         "setpoint_rx_interval_ms": {
             "p1": quantile(rx_gaps, 0.01),
             "p50": quantile(rx_gaps, 0.5),

@@ -10,7 +10,9 @@ use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
 use oats_predictor::lm::LmParams;
 use oats_predictor::model::Model;
-use oats_predictor::online::{Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode};
+use oats_predictor::online::{
+    FillInRule, Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode,
+};
 use oats_shared::config::PredictorModel;
 use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
 use oats_shared::wire::{
@@ -46,6 +48,19 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         PredictorModel::Cv => ModelChoice::Only(ModelKind::Cv),
         PredictorModel::Ca => ModelChoice::Only(ModelKind::Ca),
     };
+    cfg.fill_in = match pc.fill_in {
+        oats_shared::config::FillInRule::Bounded => FillInRule::Bounded,
+        oats_shared::config::FillInRule::Paper => FillInRule::Paper,
+    };
+    // Any of the targets may be the followed one: the fastest bounds them all.
+    let reach = m
+        .target
+        .all()
+        .iter()
+        .map(|t| t.reach_speed_mps())
+        .fold(0.0, f64::max);
+    cfg.reach_per_tick_m = reach * m.timing.dt_s.0;
+    cfg.fix_m = 3.0 * m.camera.noise_m.0;
     let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
     let predictor = Predictor {
         online: OnlinePredictor::new(cfg, None),

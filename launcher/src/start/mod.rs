@@ -8,6 +8,7 @@ mod restart_budget;
 mod run_lock;
 mod summary;
 mod supervise;
+mod tracking;
 mod watchdog;
 
 use crate::exit::Failure;
@@ -28,7 +29,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 pub use summary::{
     finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
-    Summary,
+    Spread, Summary,
 };
 use supervise::{Event, Supervisor};
 use watchdog::{Gate, Watchdog};
@@ -209,7 +210,8 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     fresh_restart_dir(&run_dir)?;
     let mission_file = run_dir.join("mission.toml");
     let text = toml::to_string(&mission).map_err(Failure::runtime)?;
-    std::fs::write(&mission_file, text)
+    // The mission may hold a secret (afcs.signing_key): the user's alone, in any folder.
+    write_private(&mission_file, text.as_bytes())
         .map_err(|e| Failure::runtime(format!("{}: {e}", mission_file.display())))?;
     let stale = crate::registry::clean_stale();
     if !stale.is_empty() {
@@ -277,6 +279,21 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
             ),
         )),
     }
+}
+
+/// Writes `bytes` to a file of mode 0600 (made so, not tightened after).
+fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)?;
+    // A file that was there before keeps its mode through open: set it.
+    f.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+    f.write_all(bytes)
 }
 
 /// Empties the run folder's restart state: a run folder used before must not make this
@@ -390,6 +407,14 @@ fn fly(
     let log_path = run_dir.join("flight.log");
     let mut rec =
         Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
+    // The fastest target bounds where any of them can be while hidden.
+    let reach = m
+        .target
+        .all()
+        .iter()
+        .map(|t| t.reach_speed_mps())
+        .fold(0.0, f64::max);
+    rec.tracking = tracking::Tracking::new(reach * dt, 3.0 * m.camera.noise_m.0);
 
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
@@ -754,6 +779,12 @@ fn summarize(
             mean: mean(&rec.error_hidden),
             p95: quantile(&rec.error_hidden, 0.95),
         },
+        hidden_error_m: Spread::of(&rec.tracking.hidden_errors),
+        outside_reachable_ticks: rec.tracking.outside_reachable,
+        truth_outside_reachable_ticks: rec.tracking.truth_outside_reachable,
+        uncertainty_coverage: rec.tracking.coverage(),
+        target_distance_m: Spread::of(&rec.tracking.distances),
+        mean_altitude_m: (rec.states > 0).then(|| rec.altitude_sum / rec.states as f64),
         e2d: finite(e_kd[0]),
         e4d: finite(e_kd[1]),
         e6d: finite(e_kd[2]),

@@ -102,6 +102,11 @@ pub struct Recorder {
     pub longest_search: u64,
     /// Ticks of the search going on now (0 when the target is in view).
     pub current_search: u64,
+    /// The tracking figures (hidden-tick error, reachable disc, coverage, distance).
+    pub tracking: super::tracking::Tracking,
+    /// Sum of the vehicle's altitude over its states, m (for the mean).
+    pub altitude_sum: f64,
+    pub states: u64,
 }
 
 /// The header's wall-clock and per-process fields (origin, publish time, sequence): hashed as
@@ -169,6 +174,9 @@ impl Recorder {
             reacquisitions: 0,
             longest_search: 0,
             current_search: 0,
+            tracking: Default::default(),
+            altitude_sum: 0.0,
+            states: 0,
         })
     }
 
@@ -240,6 +248,8 @@ impl Recorder {
             self.collisions += 1;
         }
         self.max_altitude = self.max_altitude.max(p.z);
+        self.altitude_sum += p.z;
+        self.states += 1;
         if let Some(last) = self.last_state {
             if s.header.tick == last.header.tick + 1 {
                 let ns = s.header.publish_ns.saturating_sub(last.header.publish_ns);
@@ -261,6 +271,10 @@ impl Recorder {
     }
 
     fn truth(&mut self, t: &TargetTruth) {
+        // The state of the same tick comes before it (chain order).
+        if let Some(s) = self.last_state.filter(|s| s.header.tick == t.header.tick) {
+            self.tracking.distance(s.true_position, t.position);
+        }
         self.truth.insert(t.header.tick, t.position);
         self.truth_track.insert(t.header.tick, t.position);
         self.last_truth = Some(*t);
@@ -278,6 +292,7 @@ impl Recorder {
             self.current_occlusion += 1;
             self.longest_occlusion = self.longest_occlusion.max(self.current_occlusion);
         }
+        self.tracking.observed(o);
         self.last_observation = Some(*o);
     }
 
@@ -287,7 +302,9 @@ impl Recorder {
             match e.mode() {
                 Some(EstimateMode::Observing) => self.error_visible.push(err),
                 Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
-                    self.error_hidden.push(err)
+                    self.error_hidden.push(err);
+                    self.tracking
+                        .hidden(e.header.tick, e.position, e.uncertainty_m, t);
                 }
                 _ => {}
             }

@@ -40,6 +40,26 @@ pub struct MeanP95 {
     pub p95: f64,
 }
 
+/// p50, p95 and the largest of a figure.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Spread {
+    pub p50: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    /// The spread of `v` (`None` when empty).
+    pub fn of(v: &[f64]) -> Option<Spread> {
+        (!v.is_empty()).then(|| Spread {
+            p50: crate::stats::quantile(v, 0.5),
+            p95: crate::stats::quantile(v, 0.95),
+            max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Latency {
@@ -139,6 +159,20 @@ pub struct Summary {
     pub longest_occlusion_s: f64,
     pub estimate_error_visible: MeanP95,
     pub estimate_error_occluded: MeanP95,
+    /// Truth against estimate on the hidden ticks, m (null: never hidden).
+    pub hidden_error_m: Option<Spread>,
+    /// Hidden ticks whose estimate lay outside the disc the target can have reached since it
+    /// was last seen (at `target.speed_mps` × `TargetConfig::REACH_FACTOR`, plus 3 × the
+    /// camera's noise); and whose truth did (the disc's speed bound broken: should be 0).
+    pub outside_reachable_ticks: u64,
+    pub truth_outside_reachable_ticks: u64,
+    /// The share of hidden ticks whose error was within the published uncertainty (null:
+    /// never hidden).
+    pub uncertainty_coverage: Option<f64>,
+    /// The horizontal distance from the helicopter to the target, m.
+    pub target_distance_m: Option<Spread>,
+    /// The vehicle's mean altitude, m.
+    pub mean_altitude_m: Option<f64>,
     /// Mean error of the +2d, +4d, +6d predictions against the truth; null when none scored.
     #[serde(rename = "E2d")]
     pub e2d: Option<f64>,

@@ -84,7 +84,8 @@ pub struct EngageParams {
     /// Times the mode may be asked for again after a link interruption, over the mission.
     pub reengage_max: u32,
     /// A gap in our own setpoint stream longer than this interrupts the link (PX4 leaves
-    /// OFFBOARD when the stream stops, COM_OF_LOSS_T: 0.5-1 s), s.
+    /// OFFBOARD when the stream stops for COM_OF_LOSS_T, 0.5-1 s: a shorter gap of ours cannot
+    /// have cost the mode), s. It also breaks the stream PX4 wants before OFFBOARD.
     pub stream_gap_s: f64,
 }
 
@@ -98,7 +99,7 @@ impl EngageParams {
             heartbeat_timeout_s: 1.5,
             silence_timeout_s: 1.5,
             reengage_max: 1,
-            stream_gap_s: 0.3,
+            stream_gap_s: 0.5,
         }
     }
 
@@ -227,8 +228,9 @@ pub struct Engage {
     /// new) since a heartbeat last showed the vehicle engaged: a mode left now was left because
     /// of us.
     interrupted: bool,
-    /// When our last setpoint went out.
+    /// When our last setpoint went out, and when the unbroken stream it ends began.
     last_streamed: Option<f64>,
+    stream_began: Option<f64>,
 }
 
 impl Engage {
@@ -250,6 +252,7 @@ impl Engage {
             flying_at_start: false,
             interrupted: prior.engaged_before,
             last_streamed: None,
+            stream_began: None,
         }
     }
 
@@ -300,13 +303,24 @@ impl Engage {
     /// A setpoint went out at `now`. After a gap in the stream longer than `stream_gap_s` the
     /// link counts as interrupted: the autopilot may have left the mode because of us.
     pub fn streamed(&mut self, now: f64) {
-        if self
+        let broken = self
             .last_streamed
-            .is_some_and(|t| now - t > self.params.stream_gap_s)
-        {
+            .is_none_or(|t| now - t > self.params.stream_gap_s);
+        if broken && self.last_streamed.is_some() {
             self.interrupted = true;
         }
+        if broken {
+            self.stream_began = Some(now);
+        }
         self.last_streamed = Some(now);
+    }
+
+    /// Seconds our setpoints have streamed without a gap, at `now` (0 if not streaming).
+    pub fn streamed_for(&self, now: f64) -> f64 {
+        match (self.stream_began, self.last_streamed) {
+            (Some(b), Some(l)) if now - l <= self.params.stream_gap_s => now - b,
+            _ => 0.0,
+        }
     }
 
     /// The request of the current step, while one is being made.
@@ -464,11 +478,12 @@ impl Engage {
             }
             TEMPORARILY_REJECTED => {
                 self.refused = Some((result, reason.to_string()));
-                // Sent again at the next poll, within the attempts.
+                // Sent again an answer timeout after the last request ("not yet" needs time),
+                // within the attempts.
                 self.phase = Phase::Requesting {
                     step,
                     attempt,
-                    sent_at: f64::NEG_INFINITY,
+                    sent_at,
                     acked: false,
                 };
             }
@@ -537,7 +552,11 @@ impl Engage {
     /// What to send at time `now`, if anything; advances the streaming wait and the retries.
     pub fn poll(&mut self, now: f64) -> Option<Request> {
         match self.phase.clone() {
-            Phase::Streaming { since } if now - since >= self.params.stream_before_s => {
+            // PX4 takes OFFBOARD only after a stream of setpoints: ours, measured, not assumed.
+            Phase::Streaming { since }
+                if now - since >= self.params.stream_before_s
+                    && self.streamed_for(now) >= self.params.stream_before_s =>
+            {
                 self.next(0);
                 self.poll(now)
             }
@@ -548,6 +567,17 @@ impl Engage {
                 acked,
             } if now - sent_at >= self.answer_timeout(acked) => {
                 let request = self.params.sequence()[step];
+                // An accepted arm or takeoff is never sent again: a vehicle that does not show
+                // it (a pilot's kill switch between the ACK and the heartbeat) is not armed or
+                // launched a second time.
+                if acked && request != Request::SetMode {
+                    self.finish(End::Unanswered {
+                        request,
+                        attempts: attempt,
+                        acked,
+                    });
+                    return None;
+                }
                 if request == Request::Arm && self.authority.engaged_before {
                     // Unreachable by the rules above (a disarmed vehicle ends the sequence
                     // first); kept as the one place that would otherwise arm it again.
@@ -612,10 +642,20 @@ mod tests {
         )
     }
 
+    /// Our setpoints streamed every 50 ms over [from, to].
+    fn stream(e: &mut Engage, from: f64, to: f64) {
+        let mut t = from;
+        while t <= to + 1e-9 {
+            e.streamed(t);
+            t += 0.05;
+        }
+    }
+
     /// A PX4 sequence engaged at 2.6 s.
     fn engaged_px4() -> Engage {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 2.6);
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&beat(true, false), 2.5);
         assert_eq!(e.poll(2.5), Some(Request::Arm));
@@ -629,8 +669,16 @@ mod tests {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         assert_eq!(e.poll(0.0), None);
         e.on_event(&beat(false, false), 0.0);
+        assert_eq!(e.poll(1.3), None, "nothing streamed yet: no request");
+        stream(&mut e, 0.1, 1.0);
         assert_eq!(e.poll(1.0), None, "streams for more than a second first");
-        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        stream(&mut e, 1.05, 3.0);
+        assert_eq!(
+            e.poll(1.25),
+            None,
+            "1.2 s of our own stream (from 0.1 s), not of the heartbeat's age"
+        );
+        assert_eq!(e.poll(1.35), Some(Request::SetMode));
         e.on_event(&ack(Request::SetMode, true), 1.35);
         assert_eq!(e.poll(1.4), None, "waits for the mode in a heartbeat");
         assert_eq!(
@@ -652,6 +700,7 @@ mod tests {
     fn ardupilot_also_takes_off_and_after_a_silence_gets_guided_back_without_a_second_takeoff() {
         let mut e = Engage::new(EngageParams::new(Autopilot::ArduPilot));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 2.3);
         assert_eq!(e.poll(2.0), Some(Request::SetMode));
         e.on_event(&beat(true, false), 2.1);
         assert_eq!(e.poll(2.1), Some(Request::Arm));
@@ -662,6 +711,7 @@ mod tests {
         // Silent for 2.7 s, then out of GUIDED: the link's doing, so the mode again, once; no
         // arm, no second takeoff.
         e.on_event(&beat(false, true), 5.0);
+        stream(&mut e, 5.0, 6.4);
         assert_eq!(e.poll(6.3), Some(Request::SetMode));
         e.on_event(&beat(true, true), 6.4);
         assert!(e.engaged());
@@ -673,15 +723,21 @@ mod tests {
     fn a_temporary_refusal_is_retried_then_ends_with_the_autopilots_result() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
-        let mut sent = 0;
-        for k in 0..50 {
-            let t = 1.5 + k as f64 * 0.5;
+        let mut sent = Vec::new();
+        for k in 0..200 {
+            let t = k as f64 * 0.05;
+            e.streamed(t);
             if e.poll(t) == Some(Request::SetMode) {
-                sent += 1;
+                sent.push(t);
                 e.on_event(&ack(Request::SetMode, false), t + 0.01);
             }
         }
-        assert_eq!(sent, 3);
+        assert_eq!(sent.len(), 3, "{sent:?}");
+        // "Not yet" is given time: each request an answer timeout after the last.
+        assert!(
+            sent.windows(2).all(|w| w[1] - w[0] >= 1.0 - 1e-9),
+            "{sent:?}"
+        );
         let end = e.end().expect("ended");
         assert_eq!(end.refusal(), Some(TEMPORARILY_REJECTED));
         assert!(
@@ -695,6 +751,7 @@ mod tests {
     fn a_denial_is_an_answer_ending_the_sequence_at_the_first_request() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 1.4);
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&beat(true, false), 1.4);
         assert_eq!(e.poll(1.4), Some(Request::Arm));
@@ -718,6 +775,7 @@ mod tests {
     fn silence_is_retried_after_the_timeout_and_then_ends_unanswered() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 4.2);
         assert_eq!(e.poll(1.2), Some(Request::SetMode));
         assert_eq!(e.poll(1.7), None, "not before the answer timeout");
         assert_eq!(e.poll(2.2), Some(Request::SetMode));
@@ -797,6 +855,7 @@ mod tests {
         e.streamed(3.8); // 0.8 s without a setpoint: PX4 may have left OFFBOARD for it
         e.on_event(&beat(false, true), 3.9);
         assert!(matches!(e.phase(), Phase::Streaming { .. }));
+        stream(&mut e, 3.85, 5.3);
         assert_eq!(e.poll(5.2), Some(Request::SetMode));
         e.on_event(&beat(true, true), 5.3);
         assert!(e.engaged());
@@ -815,6 +874,7 @@ mod tests {
         };
         let mut e = Engage::resumed(EngageParams::new(Autopilot::Px4), prior);
         e.on_event(&beat(false, true), 20.0);
+        stream(&mut e, 20.0, 21.4);
         assert_eq!(e.poll(21.3), Some(Request::SetMode));
         e.on_event(&beat(true, true), 21.4);
         assert!(e.engaged());
@@ -827,6 +887,7 @@ mod tests {
     fn leaving_the_mode_during_arming_is_someone_elses_choice() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 1.9);
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&beat(true, false), 1.4);
         assert_eq!(e.poll(1.4), Some(Request::Arm));
@@ -838,13 +899,39 @@ mod tests {
     fn a_refusal_keeps_the_autopilots_result_until_the_step_is_done() {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 2.4);
         assert_eq!(e.poll(1.3), Some(Request::SetMode));
         e.on_event(&ack(Request::SetMode, false), 1.4);
         assert_eq!(e.refusal(), Some(TEMPORARILY_REJECTED));
-        assert_eq!(e.poll(1.5), Some(Request::SetMode));
-        e.on_event(&beat(true, false), 1.6);
+        assert_eq!(e.poll(1.5), None, "not at once: a second later");
+        assert_eq!(e.poll(2.35), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 2.4);
         assert_eq!(e.refusal(), None);
         assert_eq!(e.request(), Some(Request::Arm));
+    }
+
+    #[test]
+    fn an_accepted_arm_the_vehicle_never_shows_is_not_sent_again() {
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 6.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 1.4);
+        assert_eq!(e.poll(1.4), Some(Request::Arm));
+        e.on_event(&ack(Request::Arm, true), 1.45);
+        // A pilot's kill switch between the ACK and the heartbeat: still disarmed.
+        e.on_event(&beat(true, false), 2.4);
+        for k in 0..40 {
+            assert_ne!(e.poll(1.5 + k as f64 * 0.1), Some(Request::Arm));
+        }
+        assert!(matches!(
+            e.end(),
+            Some(End::Unanswered {
+                request: Request::Arm,
+                acked: true,
+                ..
+            })
+        ));
     }
 
     #[test]

@@ -164,6 +164,36 @@ impl Outbound {
         ))
     }
 
+    /// SET_POSITION_TARGET_LOCAL_NED of a velocity only (position ignored): the hold while
+    /// the vehicle's position is in doubt, which a shifted local frame cannot turn into a
+    /// flight to old coordinates. `position` is sent for the record only.
+    pub fn velocity_setpoint(
+        &mut self,
+        time_boot_ms: u32,
+        position: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        yaw: f64,
+    ) -> Vec<u8> {
+        let (p, v) = (enu_to_ned(position), enu_to_ned(velocity));
+        let target = self.target;
+        let msg = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+            time_boot_ms,
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            vx: v.x as f32,
+            vy: v.y as f32,
+            vz: v.z as f32,
+            yaw: yaw_enu_to_ned(yaw) as f32,
+            type_mask: VELOCITY_TYPE_MASK,
+            target_system: target.system,
+            target_component: target.component,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        });
+        self.frame(&msg)
+    }
+
     /// The COMMAND_LONG of an engage request (`takeoff_m`: the altitude of a takeoff).
     pub fn command(&mut self, request: Request, attempt: u32, takeoff_m: f64) -> Vec<u8> {
         let mode = match self.autopilot {
@@ -216,6 +246,14 @@ pub const SETPOINT_TYPE_MASK: PositionTargetTypemask = PositionTargetTypemask::f
         | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE.bits()
         | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE.bits()
         | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE.bits(),
+);
+
+/// Velocity and yaw used; position, accelerations and yaw rate ignored.
+pub const VELOCITY_TYPE_MASK: PositionTargetTypemask = PositionTargetTypemask::from_bits_truncate(
+    SETPOINT_TYPE_MASK.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_X_IGNORE.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Y_IGNORE.bits()
+        | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Z_IGNORE.bits(),
 );
 
 /// What one inbound frame says, in the mesh's terms.

@@ -43,7 +43,8 @@ impl Implausible {
 pub struct Limits {
     /// The flight area: |x| and |y| at most this, m (the local frame's origin at its centre).
     pub half_width_m: f64,
-    /// Lowest and highest z, m (a little below 0: a vehicle on the ground, with noise).
+    /// Lowest and highest z, m (below 0: a vehicle on the ground, with baro drift, or landed
+    /// lower than the navigation filter's origin).
     pub floor_m: f64,
     pub ceiling_m: f64,
     /// The vehicle's horizontal and vertical speed limits, m/s.
@@ -60,7 +61,7 @@ impl Limits {
     pub fn new(half_width_m: f64, ceiling_m: f64, max_speed: f64, max_climb: f64) -> Self {
         Limits {
             half_width_m,
-            floor_m: -2.0,
+            floor_m: -5.0,
             ceiling_m,
             max_speed,
             max_climb,
@@ -157,6 +158,12 @@ impl Plausibility {
         self.good.map(|(_, p)| p)
     }
 
+    /// Seconds since the last good fix, at `now` (`None` before the first): fixes that stop
+    /// coming (a navigation filter without a position) age as rejected ones do.
+    pub fn age(&self, now: f64) -> Option<f64> {
+        self.good.map(|(t, _)| (now - t).max(0.0))
+    }
+
     /// Seconds the current run of rejected fixes has lasted at `now` (0 outside one).
     pub fn bad_for(&self, now: f64) -> f64 {
         self.bad_since.map_or(0.0, |t| (now - t).max(0.0))
@@ -218,6 +225,10 @@ mod tests {
             p.check(0.10, &v(0.0, -6.0, -30.0), &still),
             Err(Implausible::OutsideArea),
             "below ground"
+        );
+        assert!(
+            (p.age(0.5).unwrap() - 0.5).abs() < 1e-12,
+            "rejected fixes do not refresh it"
         );
         assert_eq!(
             p.check(0.12, &v(0.0, -6.0, 10.0), &v(0.0, 1e4, 0.0)),

@@ -25,4 +25,5 @@ pub mod net;
 pub mod normal_equations;
 pub mod online;
 pub mod plot;
+pub mod reach;
 pub mod spline;

@@ -16,6 +16,7 @@ use crate::arbiter::{Arbiter, ModelChoice, ModelKind, Standing};
 use crate::kalman::{Kalman, KalmanParams, MotionModel};
 use crate::lm::LmParams;
 use crate::model::{Model, ModelError, TrainRequest, TrainSummary};
+use crate::reach::{Coast, Reach};
 use crate::spline::CubicSpline;
 use nalgebra::Point2;
 use std::collections::VecDeque;
@@ -29,6 +30,19 @@ pub enum RetrainPolicy {
     Auto,
     /// Train once, when the buffer first fills.
     Never,
+}
+
+/// How a hidden target's positions are filled in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FillInRule {
+    /// The paper's: a cubic spline through the last observation and the published control
+    /// points (per horizon the arbiter's model), and past +6d the same again, predicted from
+    /// the filled-in history.
+    Paper,
+    /// One model's control points per occlusion (the one the arbiter trusts at +6d), past +6d
+    /// a coast along the spline's last heading, slowing; never outside the disc the target can
+    /// have reached since it was last seen ([`crate::reach`]).
+    Bounded,
 }
 
 /// Where training runs.
@@ -61,6 +75,11 @@ pub struct OnlineConfig {
     /// Whose predictions are published: the networks', a Kalman filter's, or per horizon the
     /// best (`Auto`, see [`crate::arbiter`]). All three run and are scored in any case.
     pub model: ModelChoice,
+    pub fill_in: FillInRule,
+    /// With [`FillInRule::Bounded`]: how far the target can move in a tick (its top speed ×
+    /// dt) and the uncertainty of a fix, m.
+    pub reach_per_tick_m: f64,
+    pub fix_m: f64,
 }
 
 impl OnlineConfig {
@@ -81,6 +100,9 @@ impl OnlineConfig {
             mode: TrainMode::Inline,
             seed: 1,
             model: ModelChoice::Only(ModelKind::Ann),
+            fill_in: FillInRule::Paper,
+            reach_per_tick_m: f64::INFINITY,
+            fix_m: 0.0,
         }
     }
 }
@@ -175,7 +197,28 @@ struct FillIn {
     anchor: u64,
     x: CubicSpline,
     y: CubicSpline,
+    /// Past `end_s` ticks from the anchor, the path coasts on (bounded fill-in only).
+    coast: Option<(f64, Coast)>,
 }
+
+impl FillIn {
+    /// The filled-in position `s` ticks after the anchor.
+    fn at(&self, s: f64) -> Point2<f64> {
+        match self.coast {
+            Some((end_s, c)) if s > end_s => c.at(s - end_s),
+            _ => Point2::new(self.x.at(s), self.y.at(s)),
+        }
+    }
+}
+
+/// The share of the reachable disc (the estimate's distance from the last fix plus the disc's
+/// radius, the error's bound) that a bounded fill-in reports as its uncertainty.
+const REACH_SHARE: f64 = 0.5;
+
+/// The coast past the last control point slows with this time constant, in delays d: long
+/// enough that a car driving on is followed, short enough that one that stopped or turned is
+/// not overshot by far (the reachable disc bounds it in any case).
+const COAST_TAU_TICKS_PER_D: f64 = 16.0;
 
 /// A finished training: its result, the tick it started at, its wall time in ms.
 struct TrainOutcome {
@@ -218,6 +261,9 @@ pub struct OnlinePredictor {
     /// networks, whichever generation made the prediction).
     ann_record: [RunningMean; 3],
     arbiter: Arbiter,
+    /// Every model's predictions at the last observed tick, and where that fix was.
+    last_models: [Option<[Point2<f64>; 3]>; 3],
+    reach: Option<Reach>,
 }
 
 /// Observations a Kalman filter needs before it predicts.
@@ -277,6 +323,8 @@ impl OnlinePredictor {
             published: Default::default(),
             ann_record: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
             arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1)),
+            last_models: [None; 3],
+            reach: None,
         }
     }
 
@@ -404,6 +452,12 @@ impl OnlinePredictor {
                 }
                 self.push_history(z, true);
                 self.maybe_train();
+                self.reach = Some(Reach {
+                    centre: z,
+                    seen_at: self.tick,
+                    per_tick_m: self.cfg.reach_per_tick_m,
+                    fix_m: self.cfg.fix_m,
+                });
                 z
             }
             None if self.lost() => {
@@ -429,6 +483,9 @@ impl OnlinePredictor {
             }
         };
         let models = self.model_predictions();
+        if observation.is_some() {
+            self.last_models = models;
+        }
         let standings: [[Standing; 3]; 3] = {
             let errors = [
                 &self.ann_record,
@@ -496,10 +553,16 @@ impl OnlinePredictor {
             }),
         };
         let e6 = running_error[2].max(0.05);
-        let uncertainty_m = if observation.is_some() {
-            0.0
-        } else {
-            e6 * (hidden_for as f64 / (6 * d) as f64).max(0.1)
+        let grown = e6 * (hidden_for as f64 / (6 * d) as f64).max(0.1);
+        let uncertainty_m = match (observation, self.cfg.fill_in, self.reach) {
+            (Some(_), _, _) => 0.0,
+            // The error's bound is the estimate's distance from the last fix plus the disc's
+            // radius: a share of it, never less than the models' own growth.
+            (None, FillInRule::Bounded, Some(r)) if r.radius(self.tick).is_finite() => {
+                let bound = (position - r.centre).norm() + r.radius(self.tick);
+                grown.max(REACH_SHARE * bound)
+            }
+            _ => grown,
         };
         Estimate {
             mode,
@@ -528,10 +591,13 @@ impl OnlinePredictor {
     fn reconcile_fill_in(&mut self, f: &FillIn, z: Point2<f64>) {
         let s = (self.tick - f.anchor) as f64;
         // Where the estimate would be now: the spline, or the held position once lost.
-        let expected = if (self.tick - f.started) as usize > self.cfg.lost_after_ticks {
+        let expected = if (self.tick - f.started) as usize > self.cfg.lost_after_ticks
+            || self.cfg.fill_in == FillInRule::Bounded
+        {
+            // Held (lost), or bounded: the last filled-in position is where it would be.
             self.history.back().copied().unwrap_or(z)
         } else {
-            Point2::new(f.x.at(s), f.y.at(s))
+            f.at(s)
         };
         let gap = z - expected;
         let hidden = self.observed.iter().rev().take_while(|o| !**o).count();
@@ -545,6 +611,9 @@ impl OnlinePredictor {
 
     /// The fill-in position for this hidden tick (the last one without a model).
     fn fill_in(&mut self) -> Point2<f64> {
+        if self.cfg.fill_in == FillInRule::Bounded {
+            return self.fill_in_bounded();
+        }
         let last = self.history.back().copied().unwrap_or_else(Point2::origin);
         let d6 = 6 * self.d() as u64;
         let needs_segment = match &self.fill {
@@ -596,11 +665,88 @@ impl OnlinePredictor {
                 anchor: self.tick - 1,
                 x,
                 y,
+                coast: None,
             });
         }
         let f = self.fill.as_ref().expect("a fill-in segment exists");
         let s = (self.tick - f.anchor) as f64;
-        Point2::new(f.x.at(s), f.y.at(s))
+        f.at(s)
+    }
+
+    /// The model a bounded fill-in follows: the one trusted at the longest horizon.
+    fn fill_model(&self) -> Option<ModelKind> {
+        match self.cfg.model {
+            ModelChoice::Only(m) => Some(m),
+            ModelChoice::Auto => self.arbiter.chosen()[2],
+        }
+    }
+
+    /// The bounded fill-in: one spline per occlusion through the last observation and one
+    /// model's predictions (+d … +6d), then a slowing coast along its last heading, always
+    /// inside the reachable disc.
+    fn fill_in_bounded(&mut self) -> Point2<f64> {
+        let last = self.history.back().copied().unwrap_or_else(Point2::origin);
+        let tick = self.tick;
+        if self.fill.is_none() {
+            let chosen = self
+                .fill_model()
+                .filter(|m| self.last_models[m.index()].is_some())
+                .or_else(|| {
+                    ModelKind::ALL
+                        .iter()
+                        .copied()
+                        .find(|m| self.last_models[m.index()].is_some())
+                });
+            let Some(m) = chosen else {
+                return self.bounded(last);
+            };
+            let c = self.last_models[m.index()].expect("chosen among those that predict");
+            let d = self.d() as u64;
+            let anchor = tick - 1;
+            let mut knots: Vec<(u64, Point2<f64>)> = vec![(0, last)];
+            knots.extend(
+                c.iter()
+                    .enumerate()
+                    .map(|(k, p)| (2 * (k as u64 + 1) * d, *p)),
+            );
+            // Only this prediction's points: the half-way knots the paper's fill-in takes from
+            // the prediction a delay older disagree with it by the model's own error, and the
+            // spline zig-zags between the two (seen with the Kalman filters: a swing of 1.7 m
+            // where the target drove straight on).
+            let t: Vec<f64> = knots.iter().map(|(t, _)| *t as f64).collect();
+            let xs: Vec<f64> = knots.iter().map(|(_, p)| p.x).collect();
+            let ys: Vec<f64> = knots.iter().map(|(_, p)| p.y).collect();
+            let (Some(x), Some(y)) = (CubicSpline::natural(&t, &xs), CubicSpline::natural(&t, &ys))
+            else {
+                return self.bounded(last);
+            };
+            let end_s = (6 * d) as f64;
+            let end = Point2::new(x.at(end_s), y.at(end_s));
+            let before = Point2::new(x.at(end_s - 1.0), y.at(end_s - 1.0));
+            let coast = Coast {
+                from: end,
+                velocity: end - before,
+                tau: COAST_TAU_TICKS_PER_D * self.d() as f64,
+            };
+            self.fill = Some(FillIn {
+                started: tick,
+                anchor,
+                x,
+                y,
+                coast: Some((end_s, coast)),
+            });
+        }
+        let f = self.fill.as_ref().expect("a fill-in segment exists");
+        let p = f.at((tick - f.anchor) as f64);
+        self.bounded(p)
+    }
+
+    /// `p`, kept inside the disc the target can have reached.
+    fn bounded(&self, p: Point2<f64>) -> Point2<f64> {
+        match self.reach {
+            Some(r) => r.clamp(p, self.tick),
+            None => p,
+        }
     }
 
     /// Scores new networks on the newest stretch of observed history, so the arbiter can

@@ -1,8 +1,9 @@
 //! The UDP link to the autopilot: one socket address, one system and component.
 //!
 //! Until the autopilot is known the bridge listens on `afcs.address` and takes the first
-//! HEARTBEAT of an autopilot of the mission's kind (from `afcs.autopilot_address` only, when
-//! that is set). From then on the autopilot has a socket of its own: a second socket on the
+//! HEARTBEAT of an autopilot of the mission's kind. With `afcs.autopilot_address` set, the
+//! autopilot's socket (below) is there from the start, so not even a flood before the first
+//! heartbeat can crowd it out. From then on the autopilot has a socket of its own: a second socket on the
 //! same port (SO_REUSEPORT, so only this user's processes can share it), connected to the
 //! autopilot's address. The kernel gives a connected socket every datagram of its peer and no
 //! other, so a flood from elsewhere fills the listener's buffer, not the autopilot's: the
@@ -51,6 +52,8 @@ pub struct Link {
     listener: UdpSocket,
     autopilot: Option<(UdpSocket, Binding)>,
     pinned: Option<SocketAddrV4>,
+    /// With a pinned address, before its first heartbeat: the socket connected to it.
+    pinned_socket: Option<UdpSocket>,
     kind: Autopilot,
     out: Outbound,
     signing: Option<SigningData>,
@@ -88,6 +91,7 @@ impl Link {
             listener: listener.into(),
             autopilot: None,
             pinned,
+            pinned_socket: None,
             kind,
             out,
             signing: key.map(SigningKey::data),
@@ -95,6 +99,8 @@ impl Link {
         };
         if let Some(b) = resumed.filter(|b| pinned.is_none_or(|p| p == b.address)) {
             link.bind(b)?;
+        } else if let Some(p) = pinned {
+            link.pinned_socket = Some(link.connected_to(p)?);
         }
         Ok(link)
     }
@@ -108,18 +114,27 @@ impl Link {
         &mut self.out
     }
 
-    fn bind(&mut self, b: Binding) -> Result<(), Failure> {
+    /// A socket on our port that hears `peer` only.
+    fn connected_to(&self, peer: SocketAddrV4) -> Result<UdpSocket, Failure> {
         let socket = shared_socket(self.listen_at)
-            .and_then(|s| s.connect(&SocketAddr::V4(b.address).into()).map(|_| s))
+            .and_then(|s| s.connect(&SocketAddr::V4(peer).into()).map(|_| s))
             .map_err(|e| {
                 Failure::runtime(format!(
-                    "afcs.address udpin:{}: a socket for the autopilot at {}: {e}",
-                    self.listen_at, b.address
+                    "afcs.address udpin:{}: a socket for the autopilot at {peer}: {e}",
+                    self.listen_at
                 ))
             })?;
+        Ok(socket.into())
+    }
+
+    fn bind(&mut self, b: Binding) -> Result<(), Failure> {
+        let socket = match self.pinned_socket.take() {
+            Some(s) => s,
+            None => self.connected_to(b.address)?,
+        };
         self.out.target = b.ids;
         self.out.speak(b.version);
-        self.autopilot = Some((socket.into(), b));
+        self.autopilot = Some((socket, b));
         Ok(())
     }
 
@@ -159,8 +174,18 @@ impl Link {
         buf: &mut [u8; 2048],
         take: &mut impl FnMut(Frame),
     ) -> Result<Option<Binding>, Failure> {
-        for _ in 0..LISTENER_PER_PASS {
-            let (n, from) = match self.listener.recv_from(buf) {
+        if let Some(p) = self.pinned {
+            self.count_the_others(buf, p);
+        }
+        let (source, reads) = match &self.pinned_socket {
+            Some(s) => (s, AUTOPILOT_PER_PASS),
+            None => (&self.listener, LISTENER_PER_PASS),
+        };
+        let source = source
+            .try_clone()
+            .map_err(|e| Failure::runtime(format!("the autopilot's socket: {e}")))?;
+        for _ in 0..reads {
+            let (n, from) = match source.recv_from(buf) {
                 Ok((n, SocketAddr::V4(from))) => (n, from),
                 Ok(_) => {
                     self.counts.foreign_address += 1;

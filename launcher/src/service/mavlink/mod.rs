@@ -86,8 +86,10 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
         AutopilotKind::Px4 => Autopilot::Px4,
         AutopilotKind::Ardupilot => Autopilot::ArduPilot,
     };
+    let clock_file = ClockFile(super::restart_file(&ctx, "afcs-bridge.clock")?);
+    let clock = clock_file.read(m.timing.dt_s.0);
     let mut authority_file = AuthorityFile::new(super::restart_file(&ctx, "afcs-bridge.link")?);
-    let (prior, binding) = authority_file.read();
+    let (prior, binding) = authority_file.read(clock_file.exists(), m.afcs.reengage_max);
     let key = m.afcs.signing_key.map(|k| SigningKey {
         secret: k.0,
         link_id: 0,
@@ -132,8 +134,6 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
     let reports = ctx.mesh.publisher::<AutopilotLinkTopic>()?;
     let tick_timer = ParkTimer::new().map_err(Failure::runtime)?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
-    let clock_file = ClockFile(super::restart_file(&ctx, "afcs-bridge.clock")?);
-    let clock = clock_file.read(m.timing.dt_s.0);
     if clock.is_some() {
         eprintln!("afcs-bridge: resuming the mission's clock");
     }
@@ -405,7 +405,21 @@ impl Session<'_> {
     /// Whether the link carries a vehicle the mission can fly from: the autopilot heard, and
     /// its fixes plausible within the setpoint timeout.
     fn link_alive(&self, now: f64) -> bool {
-        self.engage.link_alive(now) && self.plausibility.bad_for(now) <= self.m.afcs.stale_after_s.0
+        self.engage.link_alive(now) && !self.position_stale(now)
+    }
+
+    /// Whether the last plausible fix is older than `afcs.stale_after_s`: fixes rejected, or
+    /// no longer sent (a navigation filter without a position still sends heartbeats).
+    fn position_stale(&self, now: f64) -> bool {
+        self.plausibility
+            .age(now)
+            .is_some_and(|a| a > self.m.afcs.stale_after_s.0)
+    }
+
+    /// Whether the vehicle's position is in doubt now (a fix rejected since the last good
+    /// one, or none for the setpoint timeout): holds are then velocity-only.
+    fn position_in_doubt(&self, now: f64) -> bool {
+        self.plausibility.bad_for(now) > 0.0 || self.position_stale(now)
     }
 
     /// A loss stops the mission's clock; the link whole again starts it.
@@ -418,18 +432,19 @@ impl Session<'_> {
             c.pause(now_ns);
             self.losses += 1;
             self.clock_file.write(c)?;
-            let why = match self.engage.link_alive(now) {
-                true => format!(
-                    "positions implausible for {:.1} s",
-                    self.plausibility.bad_for(now)
-                ),
-                false => format!(
-                    "autopilot silent for {:.1} s",
-                    self.engage.silent_s(now).unwrap_or(0.0)
-                ),
+            let silent = self.engage.silent_s(now).unwrap_or(0.0);
+            let age = self.plausibility.age(now).unwrap_or(0.0);
+            let bad = self.plausibility.bad_for(now);
+            let why = if silent + 0.1 >= age {
+                // Nothing at all since the last fix: the radio, not the navigation.
+                format!("autopilot silent for {silent:.1} s")
+            } else if bad > 0.0 {
+                format!("positions implausible for {bad:.1} s (no good fix for {age:.1} s)")
+            } else {
+                format!("no position for {age:.1} s while the autopilot's other messages come")
             };
             eprintln!(
-                "afcs-bridge: {why}: holding at the last good fix, the mission's clock stops at tick {}",
+                "afcs-bridge: {why}: holding (zero velocity), the mission's clock stops at tick {}",
                 self.k.unwrap_or(0)
             );
         } else if alive && c.paused() {
@@ -518,9 +533,12 @@ impl Session<'_> {
             true => self.t0_ns as f64 + (self.last_stream + self.stream_period()) * 1e9,
             false => f64::INFINITY,
         };
+        // A tick to come: the mission runs and has ticks left (else the timer would be set in
+        // the past, again and again).
         let tick_at = self
             .clock
             .zip(self.k)
+            .filter(|(_, k)| self.running && *k < self.total)
             .and_then(|(c, k)| c.due_at_ns(k))
             .map_or(f64::INFINITY, |t| t as f64);
         let at = stream_at.min(tick_at);
@@ -566,10 +584,18 @@ impl Session<'_> {
             };
         }
         let yaw = if yaw.is_finite() { yaw } else { 0.0 };
-        let bytes = self
-            .link
-            .out()
-            .setpoint(ms(now), &t.position, &t.velocity, yaw);
+        let bytes = if self.position_in_doubt(now) {
+            // The frame may have shifted (a navigation reset): no position to fly to, only
+            // a standstill.
+            let here = self.plausibility.last_good().unwrap_or(t.position);
+            self.link
+                .out()
+                .velocity_setpoint(ms(now), &here, &Vector3::zeros(), yaw)
+        } else {
+            self.link
+                .out()
+                .setpoint(ms(now), &t.position, &t.velocity, yaw)
+        };
         self.link.send(&bytes);
         self.engage.streamed(now);
         self.last_stream = now;

@@ -18,6 +18,11 @@ use std::path::{Path, PathBuf};
 pub struct ClockFile(pub PathBuf);
 
 impl ClockFile {
+    /// Whether the mission's clock was started (by this bridge or one before it).
+    pub fn exists(&self) -> bool {
+        self.0.exists()
+    }
+
     pub fn read(&self, dt: f64) -> Option<TickClock> {
         let b = std::fs::read(&self.0).ok()?;
         let word = |i: usize| Some(u64::from_le_bytes(b.get(i..i + 8)?.try_into().ok()?));
@@ -58,12 +63,38 @@ impl AuthorityFile {
         AuthorityFile { path, saved: None }
     }
 
-    /// What the bridge before this one left (nothing for the mission's first).
-    pub fn read(&mut self) -> (Authority, Option<Binding>) {
-        let saved: Saved = std::fs::read(&self.path)
-            .ok()
-            .and_then(|b| serde_json::from_slice(&b).ok())
-            .unwrap_or_default();
+    /// What the bridge before this one left: nothing for the mission's first bridge (no file,
+    /// and the mission's clock not started). A file that cannot be read, or none although the
+    /// mission had started, is a restart with unknown authority: it fails closed, as if the
+    /// mission had engaged the vehicle and spent its `reengage_max` re-engagements, so the
+    /// vehicle is never armed and the mode never asked for by this bridge.
+    pub fn read(
+        &mut self,
+        mission_started: bool,
+        reengage_max: u32,
+    ) -> (Authority, Option<Binding>) {
+        let closed = Saved {
+            engaged_before: true,
+            reengagements: reengage_max,
+            ..Default::default()
+        };
+        let saved: Saved = match std::fs::read(&self.path) {
+            Ok(b) => serde_json::from_slice(&b).unwrap_or_else(|e| {
+                eprintln!(
+                    "afcs-bridge: {}: unreadable ({e}): the vehicle will not be armed or asked for its mode by this bridge",
+                    self.path.display()
+                );
+                closed
+            }),
+            Err(_) if mission_started => {
+                eprintln!(
+                    "afcs-bridge: {} is missing although the mission started: the vehicle will not be armed or asked for its mode by this bridge",
+                    self.path.display()
+                );
+                closed
+            }
+            Err(_) => Saved::default(),
+        };
         let authority = Authority {
             engaged_before: saved.engaged_before,
             reengagements: saved.reengagements,
@@ -109,10 +140,73 @@ impl AuthorityFile {
     }
 }
 
-/// Writes `bytes` to `path` whole or not at all (a bridge killed mid-write leaves the old).
+/// Writes `bytes` to `path` whole or not at all (a bridge killed mid-write, or a machine that
+/// loses power, leaves the old): a file of its own beside it, synced, then renamed over it.
 fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes)
+    use std::io::Write;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| Failure::runtime(format!("{}: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("oats-persist-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn the_authority_outlives_the_bridge_and_fails_closed_when_unknown() {
+        let dir = scratch("authority");
+        let path = dir.join("afcs-bridge.link");
+        let mut first = AuthorityFile::new(path.clone());
+        assert_eq!(
+            first.read(false, 1).0,
+            Authority::default(),
+            "a fresh mission"
+        );
+        let engaged = Authority {
+            engaged_before: true,
+            reengagements: 0,
+            engagements: 1,
+        };
+        let b = Binding {
+            address: "127.0.0.1:14580".parse().unwrap(),
+            ids: Ids {
+                system: 1,
+                component: 1,
+            },
+            version: MavlinkVersion::V1,
+        };
+        first.keep(engaged, Some(b)).unwrap();
+        assert_eq!(
+            AuthorityFile::new(path.clone()).read(true, 1),
+            (engaged, Some(b))
+        );
+        // Damaged, or gone after the mission started: as if engaged, re-engagements spent.
+        std::fs::write(&path, b"{\"engaged_bef").unwrap();
+        let (a, binding) = AuthorityFile::new(path.clone()).read(true, 1);
+        assert!(
+            a.engaged_before && a.reengagements == 1 && binding.is_none(),
+            "{a:?}"
+        );
+        std::fs::remove_file(&path).unwrap();
+        assert!(
+            AuthorityFile::new(path.clone())
+                .read(true, 1)
+                .0
+                .engaged_before
+        );
+        assert!(!AuthorityFile::new(path).read(false, 1).0.engaged_before);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

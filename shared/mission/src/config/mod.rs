@@ -321,6 +321,17 @@ pub struct TargetConfig {
     pub area_radius_m: Positive,
 }
 
+impl TargetConfig {
+    /// A target moves at most this many times its typical speed (the car drives between 0.3×
+    /// and 1.6× of it; the sweeps check the truth against it: `truth_outside_reachable_ticks`).
+    pub const REACH_FACTOR: f64 = 2.0;
+
+    /// The fastest the target can move, m/s: where it can be after hiding for a while.
+    pub fn reach_speed_mps(&self) -> f64 {
+        Self::REACH_FACTOR * self.speed_mps.0
+    }
+}
+
 impl Default for TargetConfig {
     fn default() -> Self {
         TargetConfig {
@@ -451,7 +462,20 @@ pub struct PredictorConfig {
     /// Whose predictions the predictor publishes: `auto` (per horizon the model with the
     /// lowest running error), or always `ann`, `cv` or `ca`.
     pub model: PredictorModel,
+    /// How a hidden target is filled in: `bounded` (one model per occlusion, then a slowing
+    /// coast; never outside the disc the target can have reached since it was last seen, at
+    /// [`TargetConfig::REACH_FACTOR`] × its typical speed) or the paper's (`paper`: a spline
+    /// through the published control points, predicted again from itself past +6d).
+    pub fill_in: FillInRule,
     pub lm: LmConfig,
+}
+
+/// `predictor.fill_in`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FillInRule {
+    Bounded,
+    Paper,
 }
 
 /// `predictor.model`.
@@ -473,6 +497,7 @@ impl Default for PredictorConfig {
             lost_after_s: Positive(20.0),
             retrain_max_epochs: 70,
             model: PredictorModel::Auto,
+            fill_in: FillInRule::Bounded,
             lm: LmConfig::default(),
         }
     }
