@@ -270,3 +270,58 @@ fn bench_accuracy_tabulates_every_model_per_delay() {
     let (code, _, err) = run(&["bench", "accuracy", "--behaviour", "car", "--delays", "0"]);
     assert_eq!(code, Some(2), "{err}");
 }
+
+/// `track` moved by (dx, dy), scaled by `s` and turned by `deg` about the origin, as a new CSV.
+fn transformed(track: &str, name: &str, s: f64, deg: f64, dx: f64, dy: f64) -> String {
+    let text = std::fs::read_to_string(track).unwrap();
+    let (sin, cos) = deg.to_radians().sin_cos();
+    let mut out = String::from("t,x,y\n");
+    for line in text.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let (x, y) = (v[1] * s, v[2] * s);
+        out += &format!(
+            "{},{},{}\n",
+            v[0],
+            cos * x - sin * y + dx,
+            sin * x + cos * y + dy
+        );
+    }
+    let path = scratch(name);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn auto_costs_no_accuracy_at_any_offset_scale_or_rotation_of_a_track() {
+    for (behaviour, seed) in [("figure8", "1"), ("car", "12")] {
+        let base = track(behaviour, "5000", seed, &format!("auto-{behaviour}.csv"));
+        for (tag, s, deg, dx, dy) in [
+            ("as-is", 1.0, 0.0, 0.0, 0.0),
+            ("far", 1.0, 0.0, 500.0, -300.0),
+            ("larger", 3.0, 0.0, 0.0, 0.0),
+            ("turned", 1.0, 40.0, 0.0, 0.0),
+            ("all", 3.0, 40.0, 500.0, -300.0),
+        ] {
+            let file = transformed(
+                &base,
+                &format!("auto-{behaviour}-{tag}.csv"),
+                s,
+                deg,
+                dx,
+                dy,
+            );
+            let v = run_json(&["predict", "--track", &file, "--model", "auto", "--json"]);
+            for horizon in ["E2d", "E4d", "E6d"] {
+                let auto = v[horizon].as_f64().unwrap();
+                let best = ["ann", "cv", "ca"]
+                    .iter()
+                    .map(|m| v["models"][m][horizon].as_f64().unwrap())
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    auto <= 1.05 * best,
+                    "{behaviour} {tag} {horizon}: auto {auto:.4} m, the best single model {best:.4} m"
+                );
+            }
+        }
+    }
+}

@@ -83,6 +83,9 @@ fn random_towns_keep_the_margin_in_every_flight() {
     assert_eq!(flights.len(), 20);
     for f in flights {
         assert_eq!(f["collisions"], 0, "{f}");
+        // The hidden estimate never claims the target drove faster than it can.
+        assert_eq!(f["outside_reachable_ticks"], 0, "{f}");
+        assert!(f["visible_fraction"].as_f64().unwrap() > 0.0, "{f}");
         let (c, margin) = (
             f["min_clearance_m"].as_f64().unwrap(),
             f["safety_margin_m"].as_f64().unwrap(),
@@ -349,7 +352,12 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
 
 #[test]
 fn a_sweep_flown_in_shards_and_merged_is_the_sweep_flown_whole() {
-    let dir = |name: &str| scratch(&format!("shards-{name}"));
+    // Each folder made once (scratch empties it).
+    let dirs: std::collections::BTreeMap<&str, PathBuf> = ["whole", "a", "b", "merged"]
+        .into_iter()
+        .map(|n| (n, scratch(&format!("shards-{n}"))))
+        .collect();
+    let dir = |name: &str| dirs[name].clone();
     let fly = |name: &str, extra: &[&str]| {
         let out = dir(name);
         let o = out.to_string_lossy().into_owned();

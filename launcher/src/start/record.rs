@@ -250,6 +250,7 @@ impl Recorder {
         self.max_altitude = self.max_altitude.max(p.z);
         self.altitude_sum += p.z;
         self.states += 1;
+        self.tracking.state(s.header.tick, s.true_position);
         if let Some(last) = self.last_state {
             if s.header.tick == last.header.tick + 1 {
                 let ns = s.header.publish_ns.saturating_sub(last.header.publish_ns);
@@ -271,10 +272,7 @@ impl Recorder {
     }
 
     fn truth(&mut self, t: &TargetTruth) {
-        // The state of the same tick comes before it (chain order).
-        if let Some(s) = self.last_state.filter(|s| s.header.tick == t.header.tick) {
-            self.tracking.distance(s.true_position, t.position);
-        }
+        self.tracking.truth(t.header.tick, t.position);
         self.truth.insert(t.header.tick, t.position);
         self.truth_track.insert(t.header.tick, t.position);
         self.last_truth = Some(*t);

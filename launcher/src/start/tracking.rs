@@ -27,6 +27,9 @@ pub struct Tracking {
     pub truth_outside_reachable: u64,
     /// Horizontal distance from the helicopter to the target, m, every tick.
     pub distances: Vec<f64>,
+    /// The newest states' positions, by tick, to meet their tick's truth (which may be read
+    /// after the next tick's state).
+    states: VecDeque<(u64, Vec3)>,
 }
 
 fn dist(a: Vec2, b: Vec2) -> f64 {
@@ -73,15 +76,19 @@ impl Tracking {
         }
     }
 
-    /// Where the helicopter and the target were at one tick.
-    pub fn distance(&mut self, helicopter: Vec3, target: Vec2) {
-        self.distances.push(dist(
-            Vec2 {
-                x: helicopter.x,
-                y: helicopter.y,
-            },
-            target,
-        ));
+    /// The helicopter's position at a tick.
+    pub fn state(&mut self, tick: u64, helicopter: Vec3) {
+        if self.states.len() == FIXES_KEPT {
+            self.states.pop_front();
+        }
+        self.states.push_back((tick, helicopter));
+    }
+
+    /// Where the target was at a tick: its distance from the helicopter at that tick.
+    pub fn truth(&mut self, tick: u64, target: Vec2) {
+        if let Some(&(_, h)) = self.states.iter().rev().find(|(t, _)| *t == tick) {
+            self.distances.push(dist(Vec2 { x: h.x, y: h.y }, target));
+        }
     }
 
     /// The share of hidden ticks whose error the uncertainty covered (`None` without any).
@@ -130,14 +137,24 @@ mod tests {
         assert_eq!(t.outside_reachable, 1);
         assert_eq!(t.truth_outside_reachable, 1);
         assert_eq!(t.coverage(), Some(0.5));
-        t.distance(
+        t.state(
+            40,
             Vec3 {
                 x: 3.0,
                 y: 4.0,
                 z: 10.0,
             },
-            Vec2 { x: 0.0, y: 0.0 },
         );
+        t.state(
+            41,
+            Vec3 {
+                x: 9.0,
+                y: 9.0,
+                z: 10.0,
+            },
+        );
+        // Tick 40's truth read after tick 41's state: still met with its own.
+        t.truth(40, Vec2 { x: 0.0, y: 0.0 });
         assert_eq!(t.distances, [5.0]);
         assert_eq!(Tracking::new(0.1, 0.5).coverage(), None);
     }
