@@ -48,6 +48,23 @@ fn start_writes_the_report_and_each_plot_shows_the_flight() {
         "the six buildings and the power line"
     );
     assert!(map.contains(r#"class="path PPB""#) && map.contains(r#"class="target""#));
+    // The default mission hides its target a few times: the tracking chart shades each span,
+    // under its distance line, and says what the shade is.
+    let tracking = std::fs::read_to_string(dir.join("tracking.svg")).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let occlusions = summary["occlusions"].as_u64().unwrap();
+    assert!(occlusions > 0, "{summary}");
+    assert_eq!(
+        tracking.matches(r#"class="band""#).count() as u64,
+        occlusions,
+        "a band per occlusion"
+    );
+    assert!(tracking.find(r#"class="band""#) < tracking.find(r#"class="series""#));
+    assert!(
+        tracking.contains(">target hidden<"),
+        "the legend names the bands"
+    );
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
         md.contains("![map.svg](map.svg)") && md.contains("| outcome | completed |"),

@@ -30,16 +30,21 @@ const H: f64 = 320.0;
 /// bottom (tick labels and the x title).
 const MARGIN: (f64, f64, f64, f64) = (64.0, 34.0, 16.0, 48.0);
 
+/// The shade of a chart's bands (the target hidden).
+const BAND: &str = "#f6d2cc";
+
 /// One line of a chart: its name, its colour and its (x, y) points.
 type Series<'a> = (&'a str, &'a str, Vec<(f64, f64)>);
 
-/// A line chart: series of (x, y) points, vertical markers, axes with ticks and units.
+/// A line chart: series of (x, y) points, vertical markers, shaded spans of x (`bands`:
+/// their legend name and (from, to) each), axes with ticks and units.
 fn chart(
     title: &str,
     x_axis: (&str, Scale),
     ylabel: &str,
     series: &[Series<'_>],
     markers: &[f64],
+    bands: (&str, &[(f64, f64)]),
 ) -> String {
     let pts = series.iter().flat_map(|s| s.2.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
@@ -66,6 +71,16 @@ fn chart(
         MARGIN.0
     );
     f.axes(&mut s, x_axis.0, ylabel, x_axis.1);
+    for (from, to) in bands.1 {
+        let (a, b) = (f.px(from.max(f.x.0)), f.px(to.min(f.x.1)));
+        let _ = write!(
+            s,
+            r##"<rect class="band" x="{a:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{BAND}"/>"##,
+            f.px.1,
+            (b - a).max(0.5),
+            f.px.3 - f.px.1
+        );
+    }
     for m in markers {
         let _ = write!(
             s,
@@ -87,7 +102,10 @@ fn chart(
             d.join(" ")
         );
     }
-    let legend: Vec<(&str, &str)> = series.iter().map(|(n, c, _)| (*n, *c)).collect();
+    let mut legend: Vec<(&str, &str)> = series.iter().map(|(n, c, _)| (*n, *c)).collect();
+    if !bands.1.is_empty() {
+        legend.push((bands.0, BAND));
+    }
     f.legend(&mut s, &legend);
     s.push_str("</svg>\n");
     s
@@ -234,6 +252,7 @@ fn histogram(title: &str, hops: &[(&str, Vec<f64>)]) -> String {
         "samples per bin",
         &series,
         &[],
+        ("", &[]),
     )
 }
 
@@ -261,6 +280,8 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let mut hops: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
     let mut end_to_end: Vec<f64> = Vec::new();
     let mut generation = 0;
+    // The spans of time the camera did not see the target: (from, to), s.
+    let mut hidden: Vec<(f64, f64)> = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for r in &log.records {
         let tick = r.header().tick;
@@ -291,6 +312,11 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                     ));
                 }
             }
+            Record::TargetObservation(o) if !o.is_visible() => match hidden.last_mut() {
+                // One more tick of the same occlusion.
+                Some((_, to)) if (*to - t).abs() < 0.5 * dt => *to = t + dt,
+                _ => hidden.push((t, t + dt)),
+            },
             Record::TargetTruth(v) => {
                 truth.push((v.position.x, v.position.y));
                 truth_at.insert(tick, (v.position.x, v.position.y));
@@ -340,16 +366,18 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                     ("boxes below", "#777777", heights),
                 ],
                 &[],
+                ("", &[]),
             ),
         ),
         (
             "tracking.svg",
             chart(
-                "Horizontal distance helicopter–target",
+                "Horizontal distance helicopter–target; shaded: the target hidden",
                 ("t (s)", Scale::Linear),
                 "distance (m)",
                 &[("distance", "#1f5fbf", dist)],
                 &[],
+                ("target hidden", &hidden),
             ),
         ),
         (
@@ -364,6 +392,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                     ("E6d", "#111111", errors[2].clone()),
                 ],
                 &retrains,
+                ("", &[]),
             ),
         ),
         (

@@ -52,15 +52,8 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         oats_shared::config::FillInRule::Bounded => FillInRule::Bounded,
         oats_shared::config::FillInRule::Paper => FillInRule::Paper,
     };
-    // Any of the targets may be the followed one: the fastest bounds them all.
-    let reach = m
-        .target
-        .all()
-        .iter()
-        .map(|t| t.reach_speed_mps())
-        .fold(0.0, f64::max);
-    cfg.reach_per_tick_m = reach * m.timing.dt_s.0;
-    cfg.fix_m = 3.0 * m.camera.noise_m.0;
+    cfg.reach_per_tick_m = m.reach_speed_mps() * m.timing.dt_s.0;
+    cfg.fix_m = m.fix_uncertainty_m();
     let weights_path = ctx.args.run_dir.join(WEIGHTS_FILE);
     let predictor = Predictor {
         online: OnlinePredictor::new(cfg, None),

@@ -407,14 +407,7 @@ fn fly(
     let log_path = run_dir.join("flight.log");
     let mut rec =
         Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
-    // The fastest target bounds where any of them can be while hidden.
-    let reach = m
-        .target
-        .all()
-        .iter()
-        .map(|t| t.reach_speed_mps())
-        .fold(0.0, f64::max);
-    rec.tracking = tracking::Tracking::new(reach * dt, 3.0 * m.camera.noise_m.0);
+    rec.tracking = tracking::Tracking::new(m.reach_speed_mps() * dt, m.fix_uncertainty_m());
 
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;

@@ -143,25 +143,7 @@ impl Outbound {
         velocity: &Vector3<f64>,
         yaw: f64,
     ) -> Vec<u8> {
-        let (p, v) = (enu_to_ned(position), enu_to_ned(velocity));
-        let target = self.target;
-        self.frame(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
-            SET_POSITION_TARGET_LOCAL_NED_DATA {
-                time_boot_ms,
-                x: p.x as f32,
-                y: p.y as f32,
-                z: p.z as f32,
-                vx: v.x as f32,
-                vy: v.y as f32,
-                vz: v.z as f32,
-                yaw: yaw_enu_to_ned(yaw) as f32,
-                type_mask: SETPOINT_TYPE_MASK,
-                target_system: target.system,
-                target_component: target.component,
-                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-                ..Default::default()
-            },
-        ))
+        self.position_target(time_boot_ms, position, velocity, yaw, SETPOINT_TYPE_MASK)
     }
 
     /// SET_POSITION_TARGET_LOCAL_NED of a velocity only (position ignored): the hold while
@@ -174,24 +156,36 @@ impl Outbound {
         velocity: &Vector3<f64>,
         yaw: f64,
     ) -> Vec<u8> {
+        self.position_target(time_boot_ms, position, velocity, yaw, VELOCITY_TYPE_MASK)
+    }
+
+    fn position_target(
+        &mut self,
+        time_boot_ms: u32,
+        position: &Vector3<f64>,
+        velocity: &Vector3<f64>,
+        yaw: f64,
+        type_mask: PositionTargetTypemask,
+    ) -> Vec<u8> {
         let (p, v) = (enu_to_ned(position), enu_to_ned(velocity));
         let target = self.target;
-        let msg = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-            time_boot_ms,
-            x: p.x as f32,
-            y: p.y as f32,
-            z: p.z as f32,
-            vx: v.x as f32,
-            vy: v.y as f32,
-            vz: v.z as f32,
-            yaw: yaw_enu_to_ned(yaw) as f32,
-            type_mask: VELOCITY_TYPE_MASK,
-            target_system: target.system,
-            target_component: target.component,
-            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-            ..Default::default()
-        });
-        self.frame(&msg)
+        self.frame(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            SET_POSITION_TARGET_LOCAL_NED_DATA {
+                time_boot_ms,
+                x: p.x as f32,
+                y: p.y as f32,
+                z: p.z as f32,
+                vx: v.x as f32,
+                vy: v.y as f32,
+                vz: v.z as f32,
+                yaw: yaw_enu_to_ned(yaw) as f32,
+                type_mask,
+                target_system: target.system,
+                target_component: target.component,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                ..Default::default()
+            },
+        ))
     }
 
     /// The COMMAND_LONG of an engage request (`takeoff_m`: the altitude of a takeoff).

@@ -91,9 +91,17 @@ fn past_its_horizon_the_fill_in_coasts_on_and_never_turns_back() {
         }
     }
     assert!(xs.windows(2).all(|w| w[1] >= w[0] - 1e-9), "it turned back");
+    // At most the model's horizon (6 d) at its speed plus the coast's |v|·tau (tau = 16 d):
+    // 11 m, where the target drove 40 m on; then it stands still.
     let travelled = xs.last().unwrap() - truth[199].x;
+    let most = (6.0 + 16.0) * D as f64 * SPEED;
     assert!(
-        travelled > 0.5 && travelled < 40.0 * SPEED * 2.0,
-        "{travelled} m past the last fix"
+        travelled > 0.5 && travelled < most + 1.0,
+        "{travelled} m past the last fix (at most {most} m)"
+    );
+    let last_second = xs[xs.len() - 1] - xs[xs.len() - 21];
+    assert!(
+        last_second < 0.05,
+        "still moving {last_second} m/s after 20 s"
     );
 }

@@ -842,6 +842,21 @@ pub struct MissionConfig {
 }
 
 impl MissionConfig {
+    /// The fastest any target can move, m/s (a ground `track` command may follow any of
+    /// them): where a hidden one can have got to.
+    pub fn reach_speed_mps(&self) -> f64 {
+        self.target
+            .all()
+            .iter()
+            .map(|t| t.reach_speed_mps())
+            .fold(0.0, f64::max)
+    }
+
+    /// How far from a camera fix the target can be, m (3 × the camera's noise).
+    pub fn fix_uncertainty_m(&self) -> f64 {
+        3.0 * self.camera.noise_m.0
+    }
+
     /// The AFCS guard's buffer beyond the safety margin, metres (`afcs.guard_buffer_m`, or
     /// derived from the plant's noise when unset).
     pub fn guard_buffer(&self) -> f64 {
