@@ -196,8 +196,7 @@ fn a_nan_sample_is_rejected_and_counted() {
 }
 
 fn config_error(content: &str) -> (i32, String) {
-    let dir = std::env::temp_dir().join(format!("oats-config-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::scratch_dir("config-test");
     let file = dir.join(format!("m{}.toml", content.len()));
     std::fs::write(&file, content).unwrap();
     let out = oats().arg("config").arg(&file).output().unwrap();

@@ -6,9 +6,10 @@ use common::{run, run_json};
 use std::path::PathBuf;
 
 fn scratch(name: &str) -> String {
-    let dir = std::env::temp_dir().join(format!("oats-predict-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name).to_string_lossy().into_owned()
+    common::scratch_dir("predict-test")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
 }
 
 fn track(behaviour: &str, steps: &str, seed: &str, name: &str) -> String {

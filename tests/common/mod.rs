@@ -7,14 +7,45 @@ pub mod python;
 
 use oats_shared::MeshId;
 use std::io::{BufRead, BufReader, Read};
+use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::mpsc;
+use std::sync::{mpsc, Mutex};
 use std::time::{Duration, Instant};
+
+/// This test binary's scratch folders: removed when it exits, whatever the tests did (a suite
+/// that left its run folders filled CI's disk, 1.5 GB a run). `OATS_KEEP_TEST_DIRS=1` keeps
+/// them, to look at a failure.
+static SCRATCH: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+extern "C" fn remove_scratch() {
+    if std::env::var_os("OATS_KEEP_TEST_DIRS").is_some() {
+        return;
+    }
+    if let Ok(dirs) = SCRATCH.lock() {
+        for d in dirs.iter() {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// This test binary's scratch folder `<tmp>/oats-<group>-<pid>/`, made once and removed at exit.
+pub fn scratch_dir(group: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("oats-{group}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut dirs = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    if !dirs.contains(&dir) {
+        if dirs.is_empty() {
+            // SAFETY: registers a function without arguments that only removes folders.
+            unsafe { libc::atexit(remove_scratch) };
+        }
+        dirs.push(dir.clone());
+    }
+    dir
+}
 
 /// A fresh path `name` in this test binary's scratch folder `<tmp>/oats-<group>-<pid>/`.
 pub fn scratch(group: &str, name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("oats-{group}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch_dir(group);
     let p = dir.join(name);
     let _ = std::fs::remove_dir_all(&p);
     p
