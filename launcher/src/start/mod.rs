@@ -2,6 +2,7 @@
 //! process, supervises them, records every topic to the flight log, prints progress and a
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
+mod meet;
 mod readers;
 mod record;
 mod restart_budget;
@@ -405,9 +406,13 @@ fn fly(
         dt_s: dt,
     };
     let log_path = run_dir.join("flight.log");
-    let mut rec =
-        Recorder::create(&log_path, &header, m.world.world()).map_err(Failure::runtime)?;
-    rec.tracking = tracking::Tracking::new(m.reach_speed_mps() * dt, m.fix_uncertainty_m());
+    let tracking = tracking::Tracking::new(
+        m.reach_speed_mps() * dt,
+        m.fix_uncertainty_m(),
+        record::PAIRING_WINDOW,
+    );
+    let mut rec = Recorder::create(&log_path, &header, m.world.world(), tracking)
+        .map_err(Failure::runtime)?;
 
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;

@@ -1,6 +1,8 @@
 //! The flight recorder: writes every sample to the flight log and keeps what the summary
 //! needs — coverage, estimate errors, clearance, latencies and the run's digest.
 
+use super::meet::Meet;
+use super::tracking::Tracking;
 use nalgebra::Point3;
 use oats_shared::chain::ChainTimes;
 use oats_shared::flight_log::{LogError, LogHeader, LogTopic, LogWriter, Record};
@@ -37,6 +39,9 @@ impl Fnv {
 /// `RECORDER_WINDOW` ticks ahead).
 const CHAIN_MEMORY: usize = 4 * crate::service::RECORDER_WINDOW as usize;
 
+/// Ticks a sample waits for its partner of the same tick from another topic (see `Meet`).
+pub const PAIRING_WINDOW: u64 = CHAIN_MEMORY as u64;
+
 pub struct Recorder {
     log: LogWriter<BufWriter<std::fs::File>>,
     world: World,
@@ -48,7 +53,8 @@ pub struct Recorder {
     digests: BTreeMap<LogTopic, Fnv>,
     chain: ChainTimes,
     pub hops: Hops,
-    truth: BTreeMap<u64, Vec2>,
+    /// A tick's estimate meets that tick's truth, whichever is read first.
+    estimate_meets_truth: Meet<TargetEstimate, Vec2>,
     /// Every tick's true target position, for scoring the predictions at the end.
     truth_track: BTreeMap<u64, Vec2>,
     /// The predictor's +2d, +4d, +6d control points made while it observed: (target tick,
@@ -103,7 +109,7 @@ pub struct Recorder {
     /// Ticks of the search going on now (0 when the target is in view).
     pub current_search: u64,
     /// The tracking figures (hidden-tick error, reachable disc, coverage, distance).
-    pub tracking: super::tracking::Tracking,
+    pub tracking: Tracking,
     /// Sum of the vehicle's altitude over its states, m (for the mean).
     pub altitude_sum: f64,
     pub states: u64,
@@ -128,6 +134,7 @@ impl Recorder {
         path: &std::path::Path,
         header: &LogHeader,
         world: World,
+        tracking: Tracking,
     ) -> Result<Self, LogError> {
         let file = std::fs::File::create(path)
             .map_err(|e| LogError::Write(format!("{}: {e}", path.display())))?;
@@ -138,7 +145,7 @@ impl Recorder {
             digests: BTreeMap::new(),
             chain: ChainTimes::new(CHAIN_MEMORY),
             hops: Hops::default(),
-            truth: BTreeMap::new(),
+            estimate_meets_truth: Meet::new(PAIRING_WINDOW),
             truth_track: BTreeMap::new(),
             predictions: Vec::new(),
             model_predictions: Default::default(),
@@ -174,7 +181,7 @@ impl Recorder {
             reacquisitions: 0,
             longest_search: 0,
             current_search: 0,
-            tracking: Default::default(),
+            tracking,
             altitude_sum: 0.0,
             states: 0,
         })
@@ -273,7 +280,9 @@ impl Recorder {
 
     fn truth(&mut self, t: &TargetTruth) {
         self.tracking.truth(t.header.tick, t.position);
-        self.truth.insert(t.header.tick, t.position);
+        if let Some((e, t)) = self.estimate_meets_truth.right(t.header.tick, t.position) {
+            self.judge_estimate(&e, t);
+        }
         self.truth_track.insert(t.header.tick, t.position);
         self.last_truth = Some(*t);
     }
@@ -295,17 +304,8 @@ impl Recorder {
     }
 
     fn estimate(&mut self, e: &TargetEstimate) {
-        if let Some(t) = self.truth.remove(&e.header.tick) {
-            let err = ((e.position.x - t.x).powi(2) + (e.position.y - t.y).powi(2)).sqrt();
-            match e.mode() {
-                Some(EstimateMode::Observing) => self.error_visible.push(err),
-                Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
-                    self.error_hidden.push(err);
-                    self.tracking
-                        .hidden(e.header.tick, e.position, e.uncertainty_m, t);
-                }
-                _ => {}
-            }
+        if let Some((e, t)) = self.estimate_meets_truth.left(e.header.tick, *e) {
+            self.judge_estimate(&e, t);
         }
         // An estimate is an observation exactly when its uncertainty is zero.
         let observed = e.uncertainty_m == 0.0 && e.mode() != Some(EstimateMode::Lost);
@@ -339,6 +339,20 @@ impl Recorder {
             }
         }
         self.last_estimate = Some(*e);
+    }
+
+    /// An estimate against the truth of its tick.
+    fn judge_estimate(&mut self, e: &TargetEstimate, truth: Vec2) {
+        let err = ((e.position.x - truth.x).powi(2) + (e.position.y - truth.y).powi(2)).sqrt();
+        match e.mode() {
+            Some(EstimateMode::Observing) => self.error_visible.push(err),
+            Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
+                self.error_hidden.push(err);
+                self.tracking
+                    .hidden(e.header.tick, e.position, e.uncertainty_m, truth);
+            }
+            _ => {}
+        }
     }
 
     /// E_2d, E_4d, E_6d over the mission: the mean distance of each horizon's predictions

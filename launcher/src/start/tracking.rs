@@ -3,20 +3,33 @@
 //! last seen, whether its uncertainty covered its error, and how far the helicopter was from
 //! the target. Fed by the recorder, sample by sample; pure.
 
+use super::meet::Meet;
 use oats_shared::wire::{TargetObservation, Vec2, Vec3};
-use std::collections::VecDeque;
 
-/// Fixes kept to judge the estimates still to come: the recorder reads the topics in chain
-/// order a pass at a time, so a tick's estimate may come after the next tick's observation.
-const FIXES_KEPT: usize = 64;
+/// A hidden tick's estimate, its uncertainty and the truth of that tick.
+#[derive(Debug, Clone, Copy)]
+struct HiddenEstimate {
+    estimate: Vec2,
+    uncertainty_m: f64,
+    truth: Vec2,
+}
 
-#[derive(Debug, Clone, Default)]
+/// The fix before a hidden tick: its tick and where it put the target (none before the
+/// target was first seen).
+type LastFix = Option<(u64, Vec2)>;
+
+#[derive(Debug, Clone)]
 pub struct Tracking {
     /// How far the target can move in a tick, m, and the uncertainty of a fix, m.
     reach_per_tick_m: f64,
     fix_m: f64,
-    /// The newest fixes: their tick and where they put the target.
-    fixes: VecDeque<(u64, Vec2)>,
+    /// The newest fix read: the observations come in tick order, so when a hidden tick's
+    /// observation is read this is the last fix before it.
+    last_fix: LastFix,
+    /// A hidden tick's estimate meets the last fix before it (read with the tick's own
+    /// observation); a tick's state meets its truth.
+    hidden_meets_fix: Meet<HiddenEstimate, LastFix>,
+    state_meets_truth: Meet<Vec3, Vec2>,
     /// Truth against estimate, m, on every hidden tick.
     pub hidden_errors: Vec<f64>,
     /// Hidden ticks whose error was within the estimate's uncertainty.
@@ -27,9 +40,6 @@ pub struct Tracking {
     pub truth_outside_reachable: u64,
     /// Horizontal distance from the helicopter to the target, m, every tick.
     pub distances: Vec<f64>,
-    /// The newest states' positions, by tick, to meet their tick's truth (which may be read
-    /// after the next tick's state).
-    states: VecDeque<(u64, Vec3)>,
 }
 
 fn dist(a: Vec2, b: Vec2) -> f64 {
@@ -37,40 +47,56 @@ fn dist(a: Vec2, b: Vec2) -> f64 {
 }
 
 impl Tracking {
-    pub fn new(reach_per_tick_m: f64, fix_m: f64) -> Self {
+    /// `window`: ticks a sample waits for its partner (see `Meet`).
+    pub fn new(reach_per_tick_m: f64, fix_m: f64, window: u64) -> Self {
         Tracking {
             reach_per_tick_m,
             fix_m,
-            ..Default::default()
+            last_fix: None,
+            hidden_meets_fix: Meet::new(window),
+            state_meets_truth: Meet::new(window),
+            hidden_errors: Vec::new(),
+            covered: 0,
+            outside_reachable: 0,
+            truth_outside_reachable: 0,
+            distances: Vec::new(),
         }
     }
 
     /// The camera's observation of a tick.
     pub fn observed(&mut self, o: &TargetObservation) {
         if o.is_visible() {
-            if self.fixes.len() == FIXES_KEPT {
-                self.fixes.pop_front();
-            }
-            self.fixes.push_back((o.header.tick, o.position));
+            self.last_fix = Some((o.header.tick, o.position));
+        } else if let Some((h, fix)) = self.hidden_meets_fix.right(o.header.tick, self.last_fix) {
+            self.judge(o.header.tick, h, fix);
         }
     }
 
     /// The estimate of a hidden tick, with its uncertainty, against the truth of that tick.
     pub fn hidden(&mut self, tick: u64, estimate: Vec2, uncertainty_m: f64, truth: Vec2) {
-        let error = dist(estimate, truth);
+        let h = HiddenEstimate {
+            estimate,
+            uncertainty_m,
+            truth,
+        };
+        if let Some((h, fix)) = self.hidden_meets_fix.left(tick, h) {
+            self.judge(tick, h, fix);
+        }
+    }
+
+    fn judge(&mut self, tick: u64, h: HiddenEstimate, fix: LastFix) {
+        let error = dist(h.estimate, h.truth);
         self.hidden_errors.push(error);
-        if error <= uncertainty_m {
+        if error <= h.uncertainty_m {
             self.covered += 1;
         }
-        // The last fix before this tick (a hidden tick has none of its own).
-        let last = self.fixes.iter().rev().find(|(t, _)| *t < tick).copied();
-        if let Some((seen, at)) = last {
+        if let Some((seen, at)) = fix {
             let radius = self.fix_m + self.reach_per_tick_m * tick.saturating_sub(seen) as f64;
             // A millimetre for rounding.
-            if dist(estimate, at) > radius + 1e-3 {
+            if dist(h.estimate, at) > radius + 1e-3 {
                 self.outside_reachable += 1;
             }
-            if dist(truth, at) > radius + 1e-3 {
+            if dist(h.truth, at) > radius + 1e-3 {
                 self.truth_outside_reachable += 1;
             }
         }
@@ -78,15 +104,14 @@ impl Tracking {
 
     /// The helicopter's position at a tick.
     pub fn state(&mut self, tick: u64, helicopter: Vec3) {
-        if self.states.len() == FIXES_KEPT {
-            self.states.pop_front();
+        if let Some((h, target)) = self.state_meets_truth.left(tick, helicopter) {
+            self.distances.push(dist(Vec2 { x: h.x, y: h.y }, target));
         }
-        self.states.push_back((tick, helicopter));
     }
 
     /// Where the target was at a tick: its distance from the helicopter at that tick.
     pub fn truth(&mut self, tick: u64, target: Vec2) {
-        if let Some(&(_, h)) = self.states.iter().rev().find(|(t, _)| *t == tick) {
+        if let Some((h, target)) = self.state_meets_truth.right(tick, target) {
             self.distances.push(dist(Vec2 { x: h.x, y: h.y }, target));
         }
     }
@@ -103,6 +128,16 @@ mod tests {
     use super::*;
     use oats_shared::wire::Header;
 
+    fn hidden(tick: u64) -> TargetObservation {
+        TargetObservation {
+            header: Header {
+                tick,
+                ..Default::default()
+            },
+            ..Default::default()
+        }
+    }
+
     fn seen(tick: u64, x: f64) -> TargetObservation {
         TargetObservation {
             header: Header {
@@ -117,21 +152,21 @@ mod tests {
 
     #[test]
     fn hidden_ticks_are_judged_against_the_disc_since_the_last_fix() {
-        let mut t = Tracking::new(0.1, 0.5);
+        let mut t = Tracking::new(0.1, 0.5, 200);
         t.observed(&seen(10, 0.0));
-        let hidden = TargetObservation {
-            header: Header {
-                tick: 11,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
-        t.observed(&hidden);
-        // The fix after the hidden ticks, read before their estimates: not theirs.
-        t.observed(&seen(31, 9.0));
-        // 20 ticks on: the disc is 0.5 + 2 m.
+        // Tick 30's estimate read before its observation, tick 31's after.
         t.hidden(30, Vec2 { x: 2.4, y: 0.0 }, 1.0, Vec2 { x: 2.0, y: 0.0 });
-        t.hidden(30, Vec2 { x: 2.6, y: 0.0 }, 0.1, Vec2 { x: 3.0, y: 0.0 });
+        assert!(
+            t.hidden_errors.is_empty(),
+            "judged before its fix was known"
+        );
+        for tick in 11..=31 {
+            t.observed(&hidden(tick));
+        }
+        // The fix after the hidden ticks, read before tick 31's estimate: not its fix.
+        t.observed(&seen(32, 9.0));
+        // 20 (21) ticks on: the disc is 0.5 + 2 (2.1) m.
+        t.hidden(31, Vec2 { x: 2.65, y: 0.0 }, 0.1, Vec2 { x: 3.0, y: 0.0 });
         assert_eq!(t.hidden_errors.len(), 2);
         assert_eq!(t.covered, 1);
         assert_eq!(t.outside_reachable, 1);
@@ -153,9 +188,19 @@ mod tests {
                 z: 10.0,
             },
         );
-        // Tick 40's truth read after tick 41's state: still met with its own.
+        // Tick 40's truth read after tick 41's state: still met with its own; tick 42's
+        // truth read before its state.
         t.truth(40, Vec2 { x: 0.0, y: 0.0 });
-        assert_eq!(t.distances, [5.0]);
-        assert_eq!(Tracking::new(0.1, 0.5).coverage(), None);
+        t.truth(42, Vec2 { x: 0.0, y: 0.0 });
+        t.state(
+            42,
+            Vec3 {
+                x: 6.0,
+                y: 8.0,
+                z: 10.0,
+            },
+        );
+        assert_eq!(t.distances, [5.0, 10.0]);
+        assert_eq!(Tracking::new(0.1, 0.5, 200).coverage(), None);
     }
 }
