@@ -367,14 +367,15 @@ fn a_killed_launcher_takes_its_services_with_it() {
 
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the bounded fill-in, `predictor.fill_in = "bounded"`; with `"paper"` these
-/// missions fly their earlier digests 7c8649ed9889c9e0, f7a42d57513a9cd9, 0334d2cfe583d018,
-/// 5e9e9012b0f8bf00.)
+/// says so. Last: the camera honest about range (noise ∝ slant range, detection within
+/// `camera.min_target_px`) and the viewpoints scored by the share of the predicted path they
+/// see; before it, with the bounded fill-in, these missions flew 1c59df34882932d0,
+/// d74dc9a0eec8e701, acdaed39f2eaee34, e1de773eaa1dcb0e.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "1c59df34882932d0"),
-    ("goto-fig2a.toml", "d74dc9a0eec8e701"),
-    ("goto-fig2b.toml", "acdaed39f2eaee34"),
-    ("goto-fig2c.toml", "e1de773eaa1dcb0e"),
+    ("", "4f915d1574ffaf06"),
+    ("goto-fig2a.toml", "158627ff3e0ba11c"),
+    ("goto-fig2b.toml", "caf9908a247b4ac7"),
+    ("goto-fig2c.toml", "e80d383060da1475"),
 ];
 
 #[test]

@@ -7,7 +7,7 @@ use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
-use oats_planner::viewpoint::viewpoint;
+use oats_planner::viewpoint::{viewpoint, ViewSettings, Viewpoint};
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::{MissionKind, PlannerConfig};
 use oats_shared::journal::{Pair, With};
@@ -16,11 +16,18 @@ use oats_shared::wire::{
     Behaviour, EstimateMode, GroundCommand, GroundVerb, Header, PlannerSetpoint, ServiceId,
     TargetEstimate, Vec3, VehicleState, MAX_WAYPOINTS,
 };
+use oats_tracker::camera::Camera;
 
 /// Radius of the searched disc when a search starts, metres.
 const SEARCH_R0: f64 = 3.0;
 /// Ticks between two choices of the search point (it is held in between).
 const SEARCH_EVERY: u64 = 10;
+/// Ticks between two choices of the viewpoint: in between its offset is held, moving with the
+/// target (scoring every candidate against the path costs more than the rest of a tick).
+const VIEW_EVERY: u64 = 5;
+/// How far the predicted path is carried on past the predictor's last control point (6d), in
+/// steps of 2d: the viewpoint looks 3 s ahead at the default delay.
+const PATH_EXTENSION_STEPS: usize = 3;
 
 /// The planner's settings in flight: the path keeps the safety margin plus twice the AFCS
 /// guard's buffer — one buffer is the guard's own reserve, the other keeps ordinary tracking
@@ -55,9 +62,10 @@ struct Flight {
     fixed_goal: Option<Point3<f64>>,
     goal: Option<Point3<f64>>,
     cruise: f64,
-    tracking_offset: Vector2<f64>,
+    view: ViewSettings,
+    /// The viewpoint chosen last, and at which tick.
+    viewpoint: Option<(u64, Viewpoint)>,
     hidden_ticks: u64,
-    last_seen: LastSeen,
     search: Option<(u64, SearchPoint)>,
     search_params: SearchParams,
     /// The predictor's fill-in is trusted for this many hidden ticks (6d, its farthest
@@ -73,6 +81,8 @@ impl Flight {
         let planner = Planner::new(m.world.world(), planning_config(m))
             .map_err(|e| Failure::usage(format!("{}: {e}", ctx.args.mission.display())))?;
         let cruise = m.planner.cruise_altitude.0;
+        let camera = Camera::new(&m.camera, m.target.size_m.0);
+        let search_max = m.mission.search_max_altitude_m.0.max(cruise);
         let fixed_goal = match m.mission.kind {
             MissionKind::Goto => m.mission.goal.map(|g| Point3::from(g.0)),
             MissionKind::Track => None,
@@ -84,15 +94,19 @@ impl Flight {
             fixed_goal,
             goal: fixed_goal,
             cruise,
-            tracking_offset: Vector2::from(m.mission.tracking_offset.0),
+            view: ViewSettings {
+                camera,
+                offset: Vector2::from(m.mission.tracking_offset.0),
+                cruise,
+                max_altitude: search_max,
+            },
+            viewpoint: None,
             hidden_ticks: 0,
-            last_seen: LastSeen::default(),
             search: None,
             search_params: SearchParams {
                 min_altitude: cruise,
-                max_altitude: m.mission.search_max_altitude_m.0.max(cruise),
-                fov: m.camera.fov_deg.0.to_radians(),
-                target_height: oats_tracker::camera::CAR_TOP_M,
+                max_altitude: search_max,
+                camera,
                 target_speed: m.target.speed_mps.0,
                 initial_radius: SEARCH_R0,
             },
@@ -112,7 +126,6 @@ impl Flight {
             // seen of the one before says nothing of it.
             GroundVerb::Track => {
                 self.hidden_ticks = 0;
-                self.last_seen = LastSeen::default();
                 self.search = None;
                 self.inc.set_cruise(None);
                 Directive::LookAt(Point2::new(p.x, p.y))
@@ -147,18 +160,7 @@ impl Flight {
                 self.directive = Directive::Track;
                 self.choose_goal(k, e, &here);
             }
-            Directive::LookAt(point) => {
-                if let Some(v) = viewpoint(
-                    self.inc.planner(),
-                    point,
-                    oats_tracker::camera::CAR_TOP_M,
-                    self.tracking_offset,
-                    self.cruise,
-                    here,
-                ) {
-                    self.goal = Some(v.position);
-                }
-            }
+            Directive::LookAt(point) => self.watch(k, &[point], &here),
             Directive::Goto(p) => self.goal = Some(p),
             Directive::Hold(at) => {
                 let at = at.unwrap_or(here);
@@ -205,20 +207,23 @@ impl Flight {
         let seen = observed(e);
         self.hidden_ticks = if seen { 0 } else { self.hidden_ticks + 1 };
         let target = Point2::new(e.position.x, e.position.y);
-        if seen {
-            self.last_seen.see(k, target, self.dt);
-        }
         if self.hidden_ticks > self.trusted_ticks {
-            // Search the area it can have reached since it was last seen.
-            let unseen_s = self.hidden_ticks as f64 * self.dt;
+            // Search the disc the predictor says it is in: its estimate while hidden and the
+            // uncertainty of it (which grows with the time hidden, bounded by the reachable
+            // area).
             let due = self.search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
             if due {
-                let centre = self.last_seen.expected(unseen_s).unwrap_or(target);
+                let unseen_s = self.hidden_ticks as f64 * self.dt;
+                let radius = if e.uncertainty_m > 0.0 {
+                    e.uncertainty_m
+                } else {
+                    oats_planner::target_search::radius(&self.search_params, unseen_s)
+                };
                 if let Some(p) = search_point(
                     self.inc.planner(),
                     &self.search_params,
-                    centre,
-                    unseen_s,
+                    target,
+                    radius,
                     here,
                 ) {
                     self.search = Some((k, p));
@@ -228,24 +233,59 @@ impl Flight {
                 self.inc.set_cruise(Some(p.position.z));
                 self.goal = Some(p.position);
             }
+            self.viewpoint = None;
         } else {
             self.search = None;
-            self.inc.set_cruise(None);
-            // Watch from the tracking offset, turned round the target where that point is
-            // inside a building's envelope or has no line of sight; with no viewpoint that
-            // can be planned to at all, keep the last goal.
-            if let Some(v) = viewpoint(
-                self.inc.planner(),
-                target,
-                oats_tracker::camera::CAR_TOP_M,
-                self.tracking_offset,
-                self.cruise,
-                *here,
-            ) {
-                self.goal = Some(v.position);
-            }
+            let path = predicted_path(e);
+            self.watch(k, &path, here);
         }
     }
+
+    /// Flies to the viewpoint that keeps most of `path` (the target now, then where it is
+    /// predicted) in view: chosen every `VIEW_EVERY` ticks, its offset held in between as the
+    /// target moves (or chosen again at once when the held point has become unusable). With
+    /// no viewpoint that can be planned to at all, the last goal is kept.
+    fn watch(&mut self, k: u64, path: &[Point2<f64>], here: &Point3<f64>) {
+        let Some(&target) = path.first() else { return };
+        let held = self.viewpoint.and_then(|(at, v)| {
+            let p = Point3::new(target.x + v.offset.x, target.y + v.offset.y, v.position.z);
+            let fresh = k < at + VIEW_EVERY;
+            (fresh && self.inc.planner().check_goal(&p).is_ok()).then_some(p)
+        });
+        let goal = match held {
+            Some(p) => Some(p),
+            None => {
+                let last = self.viewpoint.map(|(_, v)| v);
+                let v = viewpoint(self.inc.planner(), &self.view, path, *here, last.as_ref());
+                self.viewpoint = v.map(|v| (k, v));
+                v.map(|v| v.position)
+            }
+        };
+        if let Some(g) = goal {
+            // A viewpoint above cruise is flown at its altitude, not climbed to at the end.
+            self.inc.set_cruise((g.z > self.cruise).then_some(g.z));
+            self.goal = Some(g);
+        }
+    }
+}
+
+/// Where the target is predicted to be: now, at the predictor's control points (+2d, +4d,
+/// +6d), then carried on along the last of them for `PATH_EXTENSION_STEPS` more steps of 2d.
+fn predicted_path(e: &TargetEstimate) -> Vec<Point2<f64>> {
+    let now = Point2::new(e.position.x, e.position.y);
+    let points: Vec<Point2<f64>> = e
+        .control_points
+        .iter()
+        .map(|c| Point2::new(c.x, c.y))
+        .filter(|c| c.x.is_finite() && c.y.is_finite())
+        .collect();
+    let mut path = vec![now];
+    path.extend(&points);
+    if let [.., a, b] = points[..] {
+        let step = b - a;
+        path.extend((1..=PATH_EXTENSION_STEPS).map(|j| b + step * j as f64));
+    }
+    path
 }
 
 impl Step for Flight {
@@ -283,35 +323,6 @@ fn observed(e: &TargetEstimate) -> bool {
         e.mode(),
         Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
     ) && e.uncertainty_m == 0.0
-}
-
-/// Where the target was last seen and how it was moving then.
-#[derive(Default)]
-struct LastSeen {
-    at: Option<(u64, Point2<f64>)>,
-    velocity: Vector2<f64>,
-}
-
-/// How long the last velocity is followed before the search centre stops moving, seconds.
-const CARRY_S: f64 = 2.0;
-
-impl LastSeen {
-    fn see(&mut self, tick: u64, p: Point2<f64>, dt: f64) {
-        if let Some((k, q)) = self.at {
-            if tick > k {
-                let v = (p - q) / ((tick - k) as f64 * dt);
-                // Smoothed over ~10 ticks: the observations are noisy.
-                self.velocity += (v - self.velocity) * 0.1;
-            }
-        }
-        self.at = Some((tick, p));
-    }
-
-    /// The centre of the reachable area `unseen_s` seconds after the last sighting.
-    fn expected(&self, unseen_s: f64) -> Option<Point2<f64>> {
-        self.at
-            .map(|(_, p)| p + self.velocity * unseen_s.min(CARRY_S))
-    }
 }
 
 /// The planner's behaviour on the wire.

@@ -25,7 +25,9 @@ struct Tracker {
     /// The one the camera follows.
     followed: usize,
     world: oats_shared::world::World,
-    camera: Camera,
+    /// The camera looking for each target (its size sets how far it is detected).
+    cameras: Vec<Camera>,
+    /// A standard normal: the camera noise is this times the noise at the slant range.
     noise: Normal<f64>,
     rng: rand_chacha::ChaCha8Rng,
     dt: f64,
@@ -51,17 +53,18 @@ impl Tracker {
                 Ok((b, at))
             })
             .collect::<Result<Vec<_>, Failure>>()?;
-        let camera = Camera {
-            fov_rad: m.camera.fov_deg.0.to_radians(),
-            noise_m: m.camera.noise_m.0,
-            target_height: oats_tracker::camera::CAR_TOP_M,
-        };
-        let noise = Normal::new(0.0, camera.noise_m.max(1e-12)).map_err(Failure::runtime)?;
+        let cameras = m
+            .target
+            .all()
+            .iter()
+            .map(|t| Camera::new(&m.camera, t.size_m.0))
+            .collect();
+        let noise = Normal::new(0.0, 1.0).map_err(Failure::runtime)?;
         Ok(Tracker {
             targets,
             followed: 0,
             world: m.world.world(),
-            camera,
+            cameras,
             noise,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(m.mission.seed ^ NOISE_SEED_SALT),
             dt,
@@ -109,11 +112,14 @@ impl Tracker {
         let p = target.position();
         let v = (p - last) / self.dt;
         let heli = Point3::new(s.true_position.x, s.true_position.y, s.true_position.z);
-        let visible = self.camera.sees(&self.world, &heli, &p);
+        let camera = &self.cameras[self.followed];
+        let visible = camera.sees(&self.world, &heli, &p);
         let header = Header::derived_from(&s.header);
+        let noise_m = camera.noise_at(camera.slant(&heli, &p));
+        // Both draws every tick, seen or not: the stream stays the same whatever is seen.
         let measured = Point2::new(
-            p.x + self.noise.sample(&mut self.rng),
-            p.y + self.noise.sample(&mut self.rng),
+            p.x + noise_m * self.noise.sample(&mut self.rng),
+            p.y + noise_m * self.noise.sample(&mut self.rng),
         );
         let obs = TargetObservation {
             header,
@@ -124,7 +130,7 @@ impl Tracker {
             } else {
                 Vec2::default()
             },
-            noise_std_m: self.camera.noise_m,
+            noise_std_m: noise_m,
         };
         let truth = TargetTruth {
             header,

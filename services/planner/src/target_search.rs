@@ -1,12 +1,14 @@
 //! Where to look for a target that has been hidden longer than its prediction can be trusted.
 //!
-//! The target is somewhere in a disc round where it was last seen, carried a little along
-//! its last velocity (the caller's `centre`); the disc widens at the target's speed with the
-//! time it has been unseen: the reachable area.
+//! The target is somewhere in a disc: the predictor's estimate while hidden and its
+//! uncertainty (the caller's `centre` and `radius`), which widens with the time the target has
+//! been unseen, bounded by the area it can have reached.
 //! The search flies to the point from which the camera sees most of that disc:
-//! - **altitude**: the camera's footprint (altitude · tan(fov/2)) should cover the disc, so the
-//!   search climbs as the disc grows, up to `max_altitude`; from higher up, the line of sight
-//!   also clears more buildings;
+//! - **altitude**: the ground the camera sees (its footprint, altitude · tan(fov/2), within the
+//!   slant range at which the target is still detected) should cover the disc, so the search
+//!   climbs as the disc grows, up to `max_altitude` and never above the altitude from which the
+//!   camera sees widest (higher up, the target is too small to detect); from higher up, the
+//!   line of sight also clears more buildings;
 //! - **position**: candidate points over the disc are scored by the share of ground points of
 //!   the disc they see (inside the footprint, no building in the line of sight — the camera's
 //!   own model), so the helicopter moves round the buildings that could hide the target;
@@ -18,6 +20,7 @@
 
 use crate::planner::Planner;
 use nalgebra::{Point2, Point3, Vector2};
+use oats_tracker::camera::Camera;
 
 /// Search settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,10 +29,8 @@ pub struct SearchParams {
     pub min_altitude: f64,
     /// Highest altitude the search climbs to, metres.
     pub max_altitude: f64,
-    /// The camera's full field of view, radians.
-    pub fov: f64,
-    /// Height of the target's visible top, metres.
-    pub target_height: f64,
+    /// The tracker's camera, as the tracker simulates it.
+    pub camera: Camera,
     /// How fast the target may drive away while unseen, m/s.
     pub target_speed: f64,
     /// Radius of the disc when the search starts, metres.
@@ -57,44 +58,50 @@ const CLIMB_LEAD_S: f64 = 4.0;
 /// Speed of the scored area's centre along the sweep spiral, m/s.
 const SWEEP_SPEED: f64 = 4.0;
 
-/// The footprint radius at `altitude`.
+/// How far from under the camera the target is seen at `altitude` (footprint and detection
+/// range).
 pub fn footprint(params: &SearchParams, altitude: f64) -> f64 {
-    altitude.max(0.0) * (params.fov / 2.0).tan()
+    params.camera.ground_reach(altitude)
 }
 
-/// Radius of the disc the target may be in, `unseen_s` seconds after the prediction ran out.
+/// Radius of the disc the target may be in, `unseen_s` seconds after the prediction ran out,
+/// when there is no uncertainty to go by.
 pub fn radius(params: &SearchParams, unseen_s: f64) -> f64 {
     params.initial_radius + params.target_speed * unseen_s.max(0.0)
 }
 
-/// Whether a camera at `camera` sees ground point `target` (footprint and line of sight).
+/// Whether a camera at `camera` sees ground point `target`: the tracker's own camera model.
 fn sees(
     planner: &Planner,
     params: &SearchParams,
     camera: &Point3<f64>,
     target: &Point2<f64>,
 ) -> bool {
-    if (camera.xy() - target).norm() > footprint(params, camera.z) {
-        return false;
-    }
-    let t = Point3::new(target.x, target.y, params.target_height);
-    !planner.world().blocks(camera, &t)
+    params.camera.sees(planner.world(), camera, target)
 }
 
-/// The search point `unseen_s` seconds into a search round `centre`, for a helicopter at
-/// `from`. `None` when no candidate can be planned to.
+/// The altitude from which the search sees a disc of `radius`: low enough for the target to be
+/// detected, as low as the footprint allows.
+fn altitude_for(params: &SearchParams, radius: f64) -> f64 {
+    let ceiling = params
+        .max_altitude
+        .min(params.camera.widest_altitude())
+        .max(params.min_altitude);
+    (radius / (params.camera.fov_rad / 2.0).tan()).clamp(params.min_altitude, ceiling)
+}
+
+/// The search point for a target somewhere in the disc of `radius` round `centre` (at least
+/// `initial_radius`), for a helicopter at `from`. `None` when no candidate can be planned to.
 pub fn search_point(
     planner: &Planner,
     params: &SearchParams,
     centre: Point2<f64>,
-    unseen_s: f64,
+    radius: f64,
     from: &Point3<f64>,
 ) -> Option<SearchPoint> {
-    let r = radius(params, unseen_s);
+    let r = radius.max(params.initial_radius);
     // Climb for the disc as it will be once the climb is done, not as it is.
-    let ahead = radius(params, unseen_s + CLIMB_LEAD_S);
-    let altitude =
-        (ahead / (params.fov / 2.0).tan()).clamp(params.min_altitude, params.max_altitude);
+    let altitude = altitude_for(params, r + params.target_speed * CLIMB_LEAD_S);
     let reach = footprint(params, altitude);
     // The area scored: the whole disc while the footprint covers it, else a footprint-sized
     // patch that sweeps the disc along a spiral from its centre.
@@ -102,7 +109,7 @@ pub fn search_point(
         (centre, r)
     } else {
         // Seconds since the disc outgrew the footprint.
-        let since = unseen_s - (reach - params.initial_radius) / params.target_speed.max(1e-9);
+        let since = (r - reach) / params.target_speed.max(1e-9);
         let offset = spiral(reach, since.max(0.0) * SWEEP_SPEED);
         let rim = r - reach;
         let offset = if offset.norm() > rim {
@@ -181,11 +188,17 @@ mod tests {
     use oats_mission::world::{BoxObstacle, World};
 
     fn params() -> SearchParams {
+        let camera = oats_mission::config::CameraConfig {
+            fov_deg: oats_mission::config::Positive(110.0),
+            // A sharper camera than the default: its footprint, not its range, limits the
+            // search up to 30 m.
+            pixels: oats_mission::config::Positive(2000.0),
+            ..Default::default()
+        };
         SearchParams {
             min_altitude: 10.0,
             max_altitude: 30.0,
-            fov: 110f64.to_radians(),
-            target_height: 0.3,
+            camera: Camera::new(&camera, 1.8),
             target_speed: 2.0,
             initial_radius: 3.0,
         }
@@ -210,7 +223,7 @@ mod tests {
                 &p,
                 &params(),
                 Point2::origin(),
-                t,
+                radius(&params(), t),
                 &Point3::new(0.0, 0.0, 10.0),
             )
             .unwrap()
@@ -234,7 +247,7 @@ mod tests {
             &p,
             &params(),
             Point2::origin(),
-            2.0,
+            radius(&params(), 2.0),
             &Point3::new(0.0, 0.0, 10.0),
         )
         .unwrap();
@@ -253,10 +266,42 @@ mod tests {
     fn past_the_ceiling_the_search_sweeps_the_disc() {
         let p = planner(World::default());
         let from = Point3::new(0.0, 0.0, 30.0);
-        let a = search_point(&p, &params(), Point2::origin(), 40.0, &from).unwrap();
-        let b = search_point(&p, &params(), Point2::origin(), 60.0, &from).unwrap();
+        let a = search_point(
+            &p,
+            &params(),
+            Point2::origin(),
+            radius(&params(), 40.0),
+            &from,
+        );
+        let b = search_point(
+            &p,
+            &params(),
+            Point2::origin(),
+            radius(&params(), 60.0),
+            &from,
+        );
+        let (a, b) = (a.unwrap(), b.unwrap());
         assert!(a.radius > footprint(&params(), 30.0));
         assert!((a.position - b.position).norm() > 5.0, "{a:?} {b:?}");
         assert!(a.position.xy().coords.norm() <= a.radius + 1e-9);
+    }
+
+    #[test]
+    fn the_search_never_climbs_where_the_target_is_too_small_to_detect() {
+        // The default camera: a 1.8-m car is lost beyond 36.7 m of slant range.
+        let mut ps = params();
+        ps.camera = Camera::new(&oats_mission::config::CameraConfig::default(), 1.8);
+        ps.max_altitude = 60.0;
+        let p = planner(World::default());
+        let s = search_point(
+            &p,
+            &ps,
+            Point2::origin(),
+            80.0,
+            &Point3::new(0.0, 0.0, 10.0),
+        );
+        let s = s.unwrap();
+        assert!(s.position.z <= ps.camera.widest_altitude() + 1e-9, "{s:?}");
+        assert!(ps.camera.ground_reach(s.position.z) > 20.0);
     }
 }

@@ -293,16 +293,43 @@ impl Default for PlantConfig {
 pub struct CameraConfig {
     /// Full field of view, degrees: the footprint radius is altitude × tan(fov/2).
     pub fov_deg: Positive,
-    /// Standard deviation of the measured target position, metres.
-    pub noise_m: NonNegative,
+    /// Pixels across the field of view: one pixel spans fov / pixels radians.
+    pub pixels: Positive,
+    /// Standard deviation of the detector's target centre, pixels: the measured position's
+    /// noise is this many pixels' span at the slant range, so it grows with range.
+    pub noise_px: NonNegative,
+    /// Fewest pixels the target must span to be detected: a target of `target.size_m` is
+    /// seen out to the slant range where it spans this many.
+    pub min_target_px: Positive,
 }
 
 impl Default for CameraConfig {
+    /// A 640-pixel stream over 90°: a 1.8-m car spans 20 px at 36.7 m, so 10–15 m is a good
+    /// tracking altitude (noise 3–6 cm, the car 60–80 px) and 40 m is beyond detection.
     fn default() -> Self {
         CameraConfig {
             fov_deg: Positive(90.0),
-            noise_m: NonNegative(0.05),
+            pixels: Positive(640.0),
+            noise_px: NonNegative(1.5),
+            min_target_px: Positive(20.0),
         }
+    }
+}
+
+impl CameraConfig {
+    /// The angle one pixel spans, radians.
+    pub fn pixel_rad(&self) -> f64 {
+        self.fov_deg.0.to_radians() / self.pixels.0
+    }
+
+    /// The slant range out to which a target of `size_m` is detected, metres.
+    pub fn detection_range_m(&self, size_m: f64) -> f64 {
+        size_m / (self.min_target_px.0 * self.pixel_rad())
+    }
+
+    /// The standard deviation of a fix at `slant_m` metres, metres.
+    pub fn noise_at_m(&self, slant_m: f64) -> f64 {
+        self.noise_px.0 * self.pixel_rad() * slant_m
     }
 }
 
@@ -319,6 +346,8 @@ pub struct TargetConfig {
     pub track_file: Option<String>,
     /// The car-like behaviours turn back beyond this distance from the origin, metres.
     pub area_radius_m: Positive,
+    /// The target's size across as the camera sees it, metres (how far it can be detected).
+    pub size_m: Positive,
 }
 
 impl TargetConfig {
@@ -340,6 +369,7 @@ impl Default for TargetConfig {
             speed_mps: Positive(2.0),
             track_file: None,
             area_radius_m: Positive(40.0),
+            size_m: Positive(1.8),
         }
     }
 }
@@ -852,9 +882,16 @@ impl MissionConfig {
             .fold(0.0, f64::max)
     }
 
-    /// How far from a camera fix the target can be, m (3 × the camera's noise).
+    /// How far from a camera fix the target can be, m: 3 × the camera's noise at the
+    /// farthest any target is detected.
     pub fn fix_uncertainty_m(&self) -> f64 {
-        3.0 * self.camera.noise_m.0
+        let farthest = self
+            .target
+            .all()
+            .iter()
+            .map(|t| self.camera.detection_range_m(t.size_m.0))
+            .fold(0.0, f64::max);
+        3.0 * self.camera.noise_at_m(farthest)
     }
 
     /// The AFCS guard's buffer beyond the safety margin, metres (`afcs.guard_buffer_m`, or
@@ -1073,6 +1110,10 @@ mod tests {
             ("[mission]\nduration_s = 1e9\n", "mission.duration_s"),
             ("[planner]\nsamples = 50000000\n", "planner.samples"),
             ("[camera]\nfov_deg = 200\n", "camera.fov_deg"),
+            ("[camera]\npixels = 4\n", "camera.pixels"),
+            ("[camera]\nmin_target_px = 700\n", "camera.min_target_px"),
+            ("[camera]\nnoise_px = 1e6\n", "camera.noise_px"),
+            ("[target]\nsize_m = 1e5\n", "target.size_m"),
             ("[target]\nbehaviour = \"zigzag\"\n", "target.behaviour"),
             ("[target]\nbehaviour = \"replay\"\n", "target.behaviour"),
             ("[mission]\nname = \"\"\n", "mission.name"),

@@ -113,6 +113,14 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         1_000_000.0,
     )?;
     within("camera.fov_deg", m.camera.fov_deg.0, 1.0, 170.0)?;
+    within("camera.pixels", m.camera.pixels.0, 16.0, 100_000.0)?;
+    within(
+        "camera.min_target_px",
+        m.camera.min_target_px.0,
+        1.0,
+        m.camera.pixels.0,
+    )?;
+    within("camera.noise_px", m.camera.noise_px.0, 0.0, 100.0)?;
     within("plant.max_speed_mps", m.plant.max_speed_mps.0, 0.01, 100.0)?;
     within("plant.max_climb_mps", m.plant.max_climb_mps.0, 0.01, 50.0)?;
     within(
@@ -176,6 +184,7 @@ fn check_target(
             format!("{which}\"replay\" needs target.track_file = \"track.csv\""),
         ));
     }
+    within("target.size_m", target.size_m.0, 0.01, 100.0)?;
     let t = Vector2::from(target.start.0);
     // (A replayed track starts where its file says.)
     let generated = target.behaviour != "replay";
