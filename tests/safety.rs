@@ -237,6 +237,25 @@ height = 5.0
     assert_eq!(code, Some(0));
 }
 
+/// The default town's seed 19: its car turns behind the tall buildings south of the block. The
+/// viewpoint chosen for the offset alone (until 5f77703) lost it for 11.6 s and saw it 46 % of
+/// the flight; a viewpoint scored against the predicted path moves before the building comes
+/// between.
+#[test]
+fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
+    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
+    let (code, s) = fly(&default, "seed-19", &["--seed", "19"]);
+    assert_eq!(code, Some(0), "{s}");
+    let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
+    let longest = s["longest_occlusion_s"]
+        .as_f64()
+        .expect("longest_occlusion_s");
+    assert!(visible >= 0.95, "seen {visible} of the flight: {s}");
+    assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_kept_margin(&s, "seed 19");
+}
+
 #[test]
 fn every_mission_in_configs_meets_its_outcome_margin_and_goal() {
     let mut missions: Vec<PathBuf> = std::fs::read_dir(configs(""))
