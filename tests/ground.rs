@@ -432,3 +432,87 @@ fn track_selects_the_target_nearest_to_a_ground_point() {
         "the vehicle ended at ({x:.1}, {y:.1}), {off:.1} m from the second target: {s}"
     );
 }
+
+#[test]
+fn wildcard_keys_a_huge_command_duplicate_keys_and_a_flood_are_refused_or_counted() {
+    let port = free_tcp_port();
+    let mission = ground_mission("hostile.toml", 1.0, &listen_on(port));
+    let schema = schema_file();
+    let dir = scratch("hostile-run");
+    let launcher = Started::oats(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "25",
+        "--out",
+        dir.to_str().unwrap(),
+        mission.to_str().unwrap(),
+    ]);
+    let client = Started::client(&[
+        "--connect",
+        &format!("tcp/127.0.0.1:{port}"),
+        "--schema",
+        schema.to_str().unwrap(),
+        "--duration",
+        "12",
+        "--hostile-at",
+        "2",
+        "--flood-s",
+        "4",
+    ]);
+    let v = client.verdict();
+    let (code, _, stderr) = launcher.finish();
+    assert_eq!(code, Some(0), "{stderr}");
+    let s = summary(&dir);
+    // Nothing the hostile station sent was applied: the wildcard holds, the duplicate-key
+    // "goto", the flood of unknown verbs.
+    assert_eq!(s["ground_commands"], 0, "{s}");
+    let replies = v["replies"].as_array().unwrap();
+    assert!(
+        replies.iter().all(|r| r["id"] != "wild"),
+        "a command on a wildcard key was answered: {v}"
+    );
+    let reply = |id: &str| {
+        replies
+            .iter()
+            .find(|r| r["id"] == id)
+            .unwrap_or_else(|| panic!("no reply to {id}"))
+    };
+    assert_eq!(reply("dup")["accepted"], false);
+    assert!(reply("dup")["reason"]
+        .as_str()
+        .unwrap()
+        .contains("appears twice"));
+    let big = replies
+        .iter()
+        .find(|r| {
+            r["reason"]
+                .as_str()
+                .is_some_and(|t| t.contains("bytes: at most 4096"))
+        })
+        .unwrap_or_else(|| panic!("no reply to the 100 KB command: {v}"));
+    assert_eq!(big["accepted"], false, "{big}");
+    // The flood: mostly dropped, and said so; the telemetry kept its rate.
+    let sent = v["flood"]["sent"].as_u64().unwrap();
+    let answered = replies
+        .iter()
+        .filter(|r| r["id"].as_str().is_some_and(|id| id.starts_with('f')))
+        .count() as u64;
+    assert!(
+        sent > 1000 && answered * 10 < sent,
+        "{sent} sent, {answered} answered"
+    );
+    assert!(
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e == "commands_dropped"),
+        "{v}"
+    );
+    let rate = v["flood"]["state_rate_hz"]
+        .as_f64()
+        .expect("a flood window");
+    assert!(rate >= 8.0, "state at {rate} Hz during the flood: {v}");
+    println!("flood: {}", v["flood"]);
+}

@@ -74,6 +74,21 @@ fn two_launchers_cannot_share_a_run_folder_and_it_is_the_users_alone() {
     // A lock left by a launcher that died is taken over.
     std::fs::write(dir.join("oats.lock"), "999999999\n").unwrap();
     let (code, _, err) = run(&["start", "--quiet", "--duration", "2", "--out", &d]);
+    assert_eq!(
+        code,
+        Some(2),
+        "the first flight's folder is not overwritten: {err}"
+    );
+    assert!(err.contains("--overwrite"), "{err}");
+    let (code, _, err) = run(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "2",
+        "--out",
+        &d,
+        "--overwrite",
+    ]);
     assert_eq!(code, Some(0), "{err}");
     assert!(
         !dir.join("oats.lock").exists(),
@@ -105,9 +120,18 @@ fn values_out_of_range_are_refused_with_their_location() {
     let (code, _, err) = run(&["config", "/dev/zero"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(
-        err.contains("/dev/zero") && err.contains("larger than"),
+        err.contains("/dev/zero") && err.contains("a device, not a regular file"),
         "{err}"
     );
+    // A FIFO would block `oats config` until a writer came: refused at once.
+    let fifo = scratch("mission.fifo");
+    let c = std::ffi::CString::new(fifo.to_string_lossy().as_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let (code, _, err) = run(&["config", &fifo.to_string_lossy()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("a FIFO"), "{err}");
+    std::fs::remove_file(&fifo).unwrap();
     let csv = scratch("huge.csv");
     std::fs::write(
         &csv,
@@ -359,7 +383,7 @@ fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
 }
 
 #[test]
-fn a_flipped_byte_in_a_flight_log_is_found_and_its_record_named() {
+fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
     let dir = scratch("flip");
     let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
     assert_eq!(code, Some(0), "{err}");
@@ -371,14 +395,20 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_its_record_named() {
         let pos = 200 + (clean.len() - 400) * i / 21;
         bad[pos] ^= 0x08;
         std::fs::write(&log, &bad).unwrap();
-        for cmd in [
-            vec!["replay", &*log.to_string_lossy(), "--check"],
-            vec!["report", &*dir.to_string_lossy()],
-        ] {
-            let (code, _, err) = run(&cmd);
-            assert_ne!(code, Some(0), "flip at byte {pos} passed {cmd:?}");
-            assert!(err.contains("record") && err.contains("corrupt"), "{err}");
-        }
+        // The check fails, naming where the log is damaged and how many records are good.
+        let (code, stdout, err) = run(&["replay", &log.to_string_lossy(), "--check"]);
+        assert_eq!(code, Some(1), "flip at byte {pos} passed the check: {err}");
+        assert!(err.contains("good records, damaged from byte"), "{err}");
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        let at = v["damaged_at_byte"].as_u64().expect("damaged_at_byte") as usize;
+        assert!(at <= pos, "damage found at {at}, after the flip at {pos}");
+        // The report is made from the good part, with a warning.
+        let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
+        assert_eq!(code, Some(0), "flip at byte {pos}: {err}");
+        assert!(
+            err.contains("warning") && err.contains("damaged from byte"),
+            "{err}"
+        );
     }
     std::fs::write(&log, &clean).unwrap();
 }
@@ -438,4 +468,278 @@ max_restarts = 1
     let s = summary(&dir);
     assert_eq!(s["outcome"], "failed");
     assert!(s["failure"].as_str().unwrap().contains("predictor"), "{s}");
+}
+
+/// The poller a hostile local user runs: opens every management segment of meshes whose names
+/// start with `argv[1]` read-write as soon as it appears, writes 0xff over it at once, and keeps
+/// the fd. Until `argv[3]` exists it also counts how often a held fd is still the live segment
+/// once that is owner-only (it was tightened after it was open to all). Writes its counts to
+/// `argv[2]`.
+const SHM_POLLER: &str = r#"
+import json, os, sys
+prefix, out, stop = sys.argv[1], sys.argv[2], sys.argv[3]
+held, names, live_sealed = {}, set(), 0
+while not os.path.exists(stop):
+    for e in os.scandir('/dev/shm'):
+        if not (e.name.startswith(prefix) and e.name.endswith('global_mgmt')):
+            continue
+        names.add(e.name)
+        path = '/dev/shm/' + e.name
+        try:
+            fd = os.open(path, os.O_RDWR)
+        except OSError:
+            continue
+        key = (e.name, os.fstat(fd).st_ino)
+        if key in held:
+            os.close(fd)
+            continue
+        held[key] = fd
+        try:
+            os.pwrite(fd, b'\xff' * 16, 0)
+        except OSError:
+            pass
+    for (name, ino) in held:
+        try:
+            st = os.stat('/dev/shm/' + name)
+        except OSError:
+            continue
+        if st.st_ino == ino and st.st_mode & 0o077 == 0:
+            live_sealed += 1
+json.dump({'seen': len(names), 'obtained': len(held), 'live_sealed': live_sealed}, open(out, 'w'))
+"#;
+
+#[test]
+fn another_user_polling_the_shared_memory_never_opens_a_segment() {
+    // SAFETY: getuid has no preconditions.
+    if unsafe { libc::getuid() } != 0 {
+        println!("NOT RUN: this test needs root to run the poller as another user");
+        return;
+    }
+    let dir = scratch("shm-race");
+    std::fs::create_dir_all(&dir).unwrap();
+    // `nobody` reaches the folder and writes its counts there.
+    let parent = dir.parent().unwrap();
+    std::fs::set_permissions(parent, std::fs::Permissions::from_mode(0o755)).unwrap();
+    std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let (script, out, stop) = (dir.join("poll.py"), dir.join("poll.json"), dir.join("stop"));
+    std::fs::write(&script, SHM_POLLER).unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o644)).unwrap();
+    // A mission name of its own: the poller attacks this test's meshes, no other test's.
+    let mission = dir.join("zqxr.toml");
+    std::fs::write(
+        &mission,
+        "[mission]\nname = \"zqxr-race\"\nduration_s = 1.0\n",
+    )
+    .unwrap();
+    let mut poller = std::process::Command::new("setpriv")
+        .args([
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            "--",
+            "/usr/bin/python3",
+        ])
+        .arg(&script)
+        .args([
+            "oats_zqxr-",
+            &out.to_string_lossy(),
+            &stop.to_string_lossy(),
+        ])
+        .spawn()
+        // The system Python: a pyenv shim under /root is not for nobody to run.
+        .expect("setpriv (util-linux) and /usr/bin/python3 run");
+    let m = mission.to_string_lossy().into_owned();
+    // The runs in a folder of root's alone (a run folder is refused under one others may write).
+    let runs = scratch("shm-race-runs");
+    std::fs::create_dir_all(&runs).unwrap();
+    for k in 0..50 {
+        let o = runs.join(format!("run-{k}"));
+        let (code, _, stderr) = run(&["start", &m, "--quiet", "--out", &o.to_string_lossy()]);
+        assert_eq!(code, Some(0), "start {k}: {stderr}");
+    }
+    std::fs::write(&stop, "").unwrap();
+    let status = poller.wait().unwrap();
+    assert!(status.success(), "the poller failed: {status}");
+    let counts: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    println!("shm poller against 50 starts: {counts}");
+    assert_eq!(counts["obtained"], 0, "{counts}");
+    assert!(
+        counts["seen"].as_u64().unwrap() >= 25,
+        "the poller looked: {counts}"
+    );
+    assert_eq!(counts["live_sealed"], 0, "{counts}");
+    let left: Vec<String> = std::fs::read_dir(oats_shared::mesh::SHM_DIR)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("oats_zqxr-"))
+        .collect();
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&runs).unwrap();
+}
+
+#[test]
+fn planted_run_folders_and_a_linked_out_are_refused_and_nothing_is_written_through_them() {
+    // SAFETY: getuid has no preconditions.
+    if unsafe { libc::getuid() } != 0 {
+        println!("NOT RUN: this test needs root to plant files as another user");
+        return;
+    }
+    // A shared working directory where `nobody` planted runs/town-block-<now…now+20>, each
+    // with flight.log and summary.json linking to files of root's.
+    let shared = scratch("planted");
+    std::fs::create_dir_all(&shared).unwrap();
+    std::fs::set_permissions(
+        shared.parent().unwrap(),
+        std::fs::Permissions::from_mode(0o755),
+    )
+    .unwrap();
+    std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o777)).unwrap();
+    let secret = scratch("planted-secret");
+    std::fs::create_dir_all(&secret).unwrap();
+    let (log_target, summary_target) = (secret.join("flight.log"), secret.join("summary.json"));
+    std::fs::write(&log_target, "root's own").unwrap();
+    std::fs::write(&summary_target, "root's own").unwrap();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs();
+    let (code, planted) = as_nobody(&format!(
+        "cd '{}' && mkdir -m 777 runs && for s in $(seq {now} {}); do d=runs/town-block-$s; \
+         mkdir -m 777 $d && ln -s '{}' $d/flight.log && ln -s '{}' $d/summary.json; done",
+        shared.display(),
+        now + 20,
+        log_target.display(),
+        summary_target.display()
+    ));
+    assert_eq!(code, Some(0), "planting: {planted}");
+    let out = oats()
+        .current_dir(&shared)
+        .args(["start", "--quiet", "--duration", "2"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("runs") && stderr.contains("uid 65534"),
+        "{stderr}"
+    );
+    // A --out that is a link to another user's folder, with --overwrite too.
+    let theirs = scratch("planted-theirs");
+    std::fs::create_dir_all(theirs.join("restart")).unwrap();
+    std::fs::write(theirs.join("restart/notes.txt"), "theirs").unwrap();
+    std::fs::write(theirs.join("flight.log"), "their flight").unwrap();
+    let link = scratch("planted-link");
+    std::os::unix::fs::symlink(&theirs, &link).unwrap();
+    let l = link.to_string_lossy().into_owned();
+    for extra in [&[][..], &["--overwrite"][..]] {
+        let mut args = vec!["start", "--quiet", "--duration", "2", "--out", &l];
+        args.extend_from_slice(extra);
+        let (code, _, stderr) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("symbolic link"), "{stderr}");
+    }
+    assert_eq!(std::fs::read_to_string(&log_target).unwrap(), "root's own");
+    assert_eq!(
+        std::fs::read_to_string(&summary_target).unwrap(),
+        "root's own"
+    );
+    assert_eq!(
+        std::fs::read_to_string(theirs.join("restart/notes.txt")).unwrap(),
+        "theirs"
+    );
+    assert_eq!(
+        std::fs::read_to_string(theirs.join("flight.log")).unwrap(),
+        "their flight"
+    );
+    std::fs::remove_file(&link).unwrap();
+    for d in [&shared, &secret, &theirs] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// A tmpfs of `size` mounted at `dir` for a test, unmounted when dropped.
+struct SmallDisk(PathBuf);
+
+impl SmallDisk {
+    fn mount(dir: PathBuf, size: &str) -> Self {
+        std::fs::create_dir_all(&dir).unwrap();
+        let ok = std::process::Command::new("mount")
+            .args([
+                "-t",
+                "tmpfs",
+                "-o",
+                &format!("size={size},mode=0700"),
+                "tmpfs",
+            ])
+            .arg(&dir)
+            .status()
+            .expect("mount runs");
+        assert!(ok.success(), "mount a {size} tmpfs at {}", dir.display());
+        SmallDisk(dir)
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+        let _ = std::fs::remove_dir(&self.0);
+    }
+}
+
+#[test]
+fn a_full_disk_stops_the_log_not_the_flight() {
+    // SAFETY: getuid has no preconditions.
+    if unsafe { libc::getuid() } != 0 {
+        println!("NOT RUN: this test needs root to mount a small file system");
+        return;
+    }
+    let disk = SmallDisk::mount(scratch("small-disk"), "2m");
+    let out = disk.0.join("run");
+    let o = out.to_string_lossy().into_owned();
+    // Real time (× 4): the chain runs on the clock, as on a vehicle; 2 MB fill in ~600 ticks.
+    let (code, stdout, stderr) = run(&[
+        "start",
+        "--speed",
+        "4",
+        "--duration",
+        "60",
+        "--quiet",
+        "--json",
+        "--out",
+        &o,
+    ]);
+    assert_eq!(
+        code,
+        Some(5),
+        "the exit says the log is incomplete: {stderr}"
+    );
+    assert!(stderr.contains("logging stopped"), "{stderr}");
+    let s: serde_json::Value = serde_json::from_str(&stdout).expect("the summary on stdout");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(s["ticks"], 1200, "flew to its end: {s}");
+    let at = s["log_incomplete_at_tick"]
+        .as_u64()
+        .expect("log_incomplete_at_tick");
+    assert!(at > 0 && at < 1200, "{s}");
+    // The summary is kept: in the run folder, or where stderr says.
+    let fallback =
+        std::env::temp_dir().join(format!("oats-summary-{}.json", s["mesh"].as_str().unwrap()));
+    let kept = std::fs::read_to_string(out.join("summary.json"))
+        .or_else(|_| std::fs::read_to_string(&fallback))
+        .expect("a summary written somewhere");
+    assert!(kept.contains("log_incomplete_at_tick"), "{kept}");
+    let _ = std::fs::remove_file(&fallback);
+    // The log holds every tick up to where it stopped.
+    let log = out.join("flight.log");
+    let (_, check, err) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    let check: serde_json::Value =
+        serde_json::from_str(&check).unwrap_or_else(|e| panic!("{e}: {err}"));
+    let last = check["last_tick"].as_u64().expect("last_tick");
+    assert!(
+        last >= at,
+        "log good up to {last}, stopped at {at}: {check}"
+    );
 }

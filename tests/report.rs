@@ -87,7 +87,11 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
     assert!(std::fs::read_to_string(dir.join("report.md"))
         .unwrap()
         .contains("truncated"));
-    let v = run_json(&["replay", &log.to_string_lossy(), "--check"]);
+    // The check fails a log that is not whole, saying how much of it is good.
+    let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("good records, then a torn end"), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["truncated"], true);
     assert!(v["records"].as_u64().unwrap() > 1000);
     let (code, _, stderr) = run(&["replay", "/nonexistent/flight.log", "--check"]);

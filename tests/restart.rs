@@ -21,9 +21,15 @@ fn scratch(name: &str) -> PathBuf {
 
 /// Flies the mission into `dir` with `fault` injected; returns its summary and stderr.
 fn fly(dir: &Path, fault: &str) -> (serde_json::Value, String) {
+    fly_with(dir, fault, &[])
+}
+
+/// As [`fly`], with more arguments to `oats start`.
+fn fly_with(dir: &Path, fault: &str, extra: &[&str]) -> (serde_json::Value, String) {
     let out = oats()
         .args(["start", "--quiet", "--duration", DURATION, "--out"])
         .arg(dir)
+        .args(extra)
         .env("OATS_FAULT_KILL", fault)
         .output()
         .unwrap();
@@ -122,7 +128,8 @@ fn a_reused_run_folder_starts_a_fresh_flight() {
     // the next one.
     let dir = scratch("reused");
     let (first, _) = fly(&dir, "");
-    let (again, stderr) = fly(&dir, "");
+    // Flying into it again needs --overwrite (its flight log is not overwritten unasked).
+    let (again, stderr) = fly_with(&dir, "", &["--overwrite"]);
     assert!(!stderr.contains("replayed its journal"), "{stderr}");
     assert!(!stderr.contains("resumed from its checkpoint"), "{stderr}");
     assert_eq!(first["digest"], again["digest"]);

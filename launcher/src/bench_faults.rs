@@ -173,6 +173,8 @@ impl Drop for Workspace {
 /// Flies the default mission into `out` (lockstep, `duration` simulated seconds) with
 /// `OATS_FAULT_KILL=fault`; returns its summary.
 fn fly(exe: &Path, out: &Path, duration: f64, fault: &str) -> Result<serde_json::Value, String> {
+    // The campaign's own folder, flown into again each time.
+    let _ = std::fs::remove_dir_all(out);
     let o = Command::new(exe)
         .args([
             "start",
@@ -264,6 +266,7 @@ fn with_default_sigint(cmd: &mut Command) {
 
 fn interrupt_once(exe: &Path, work: &Workspace, out: &Path, at: Duration) -> Result<(), String> {
     let what = format!("Ctrl-C at {:.3} s", at.as_secs_f64());
+    let _ = std::fs::remove_dir_all(out);
     let mut cmd = Command::new(exe);
     cmd.args(["start", "--quiet", "--duration", "3600", "--out"])
         .arg(out)

@@ -98,6 +98,8 @@ fn oats() -> Result<Command, Failure> {
 /// Runs the mission into `dir`; with `watch_for` (the expected wall time), attaches an
 /// inspector as soon as the mesh is up.
 fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<Run, Failure> {
+    // The bench's own folder, flown into again each time.
+    let _ = std::fs::remove_dir_all(dir);
     let mut cmd = oats()?;
     cmd.args(["start", "--quiet", "--json", "--duration"])
         .arg(a.duration.to_string())

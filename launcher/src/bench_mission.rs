@@ -163,6 +163,8 @@ fn cpu_per_tick(s: &Summary) -> f64 {
 /// `exe start --quiet --json --speed SPEED --duration SECONDS --out DIR [MISSION]`.
 fn fly(side: &Side, dir: &Path, speed: &str, seconds: f64) -> Result<Summary, Failure> {
     let exe = &side.exe;
+    // The bench's own folder, flown into again each pair.
+    let _ = std::fs::remove_dir_all(dir);
     let mut cmd = Command::new(exe);
     cmd.args(["start", "--quiet", "--json", "--speed", speed, "--duration"])
         .arg(seconds.to_string())

@@ -12,6 +12,9 @@ pub const RUNTIME: i32 = 3;
 /// in flight, a mode someone else chose, a refusal): the launcher does not restart it, and the
 /// mission ends failed with the service's reason.
 pub const ENDS_MISSION: i32 = 4;
+/// The mission completed, but writing its flight log failed part-way (a full disk): the log is
+/// good up to the tick the summary names (`log_incomplete_at_tick`), and the mission flew on.
+pub const LOG_INCOMPLETE: i32 = 5;
 
 /// Why a subcommand failed, and with which exit code.
 #[derive(Debug)]

@@ -166,6 +166,7 @@ mod tests {
             },
             records,
             truncated: false,
+            damaged: None,
         };
         let out = std::env::temp_dir().join(format!("oats-export-{}.mcap", std::process::id()));
         let written = write_mcap(&log, &out).unwrap();

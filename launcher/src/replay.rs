@@ -32,7 +32,21 @@ pub struct ReplayArgs {
     wait_for_readers: usize,
 }
 
+/// Reads a flight log; a damaged one yields its good records before the damage, with a
+/// warning on stderr naming where it is damaged.
 pub fn load(path: &Path) -> Result<LogContents, Failure> {
+    let log = load_quietly(path)?;
+    if let Some(d) = &log.damaged {
+        eprintln!(
+            "oats: warning: {}: {d}; using the {} good records before it",
+            path.display(),
+            d.record
+        );
+    }
+    Ok(log)
+}
+
+fn load_quietly(path: &Path) -> Result<LogContents, Failure> {
     let file = std::fs::File::open(path)
         .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
     read(std::io::BufReader::new(file))
@@ -56,6 +70,8 @@ fn check(path: &Path, log: &LogContents) {
             "file": path.display().to_string(),
             "mission": log.header.mission, "seed": log.header.seed, "dt_s": log.header.dt_s, "version": log.header.version,
             "records": log.records.len(), "topics": counts, "last_tick": ticks, "truncated": log.truncated,
+            "damaged_at_byte": log.damaged.as_ref().map(|d| d.at),
+            "damage": log.damaged.as_ref().map(|d| d.why.clone()),
         })
     );
 }
@@ -111,11 +127,27 @@ impl Publishers {
 }
 
 pub fn run(a: ReplayArgs) -> Result<(), Failure> {
-    let log = load(&a.log)?;
     if a.check {
+        let log = load_quietly(&a.log)?;
         check(&a.log, &log);
-        return Ok(());
+        // A log that is not whole fails its check, saying how much of it is good.
+        return match (&log.damaged, log.truncated) {
+            (Some(d), _) => Err(Failure::with_code(
+                crate::exit::NOT_REACHED,
+                format!("{}: {d}", a.log.display()),
+            )),
+            (None, true) => Err(Failure::with_code(
+                crate::exit::NOT_REACHED,
+                format!(
+                    "{}: {} good records, then a torn end (the writer stopped mid-record)",
+                    a.log.display(),
+                    log.records.len()
+                ),
+            )),
+            (None, false) => Ok(()),
+        };
     }
+    let log = load(&a.log)?;
     let speed = match a.speed.as_str() {
         "max" => f64::INFINITY,
         s => match s.parse::<f64>() {

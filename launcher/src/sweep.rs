@@ -365,6 +365,8 @@ fn fly(a: &SweepArgs, binary: &Path, out: &Path, seed: u64) -> Result<Flight, Fa
     } else if let Some(m) = &a.mission {
         cmd.arg(m);
     }
+    // The sweep's own seed folder: a sweep run again into the same --out flies it again.
+    remove_own_dir(&run_dir)?;
     cmd.args(["--quiet", "--json", "--seed", &seed.to_string(), "--out"])
         .arg(&run_dir);
     if let Some(d) = a.duration {
@@ -646,6 +648,20 @@ fn print_aggregate(g: &Aggregate, file: &Path) {
         opt(g.mean_altitude_m),
     );
     crate::say!("sweep: {}", file.display());
+}
+
+/// Removes a folder this sweep made before (never following a symbolic link: one in its place
+/// is refused, as `oats start` would refuse it).
+fn remove_own_dir(dir: &Path) -> Result<(), Failure> {
+    match std::fs::symlink_metadata(dir) {
+        Ok(m) if m.file_type().is_symlink() => Err(Failure::usage(format!(
+            "{}: is a symbolic link: refused",
+            dir.display()
+        ))),
+        Ok(_) => std::fs::remove_dir_all(dir)
+            .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display()))),
+        Err(_) => Ok(()),
+    }
 }
 
 #[cfg(test)]

@@ -101,8 +101,31 @@ pub struct LogContents {
     pub header: LogHeader,
     /// Every record, decoded, in the order written.
     pub records: Vec<Record>,
-    /// True when the file ended inside a record (a crash while writing).
+    /// True when the file ended inside a record (a crash while writing), or in zeros (what a
+    /// crash or preallocation leaves after the last record).
     pub truncated: bool,
+    /// Where the log is damaged, if it is: `records` are the good ones before it.
+    pub damaged: Option<Damage>,
+}
+
+/// A damaged record: the log is good up to it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Damage {
+    /// Index of the first bad record, i.e. how many good ones came before it.
+    pub record: usize,
+    /// Its byte offset in the file.
+    pub at: usize,
+    pub why: String,
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} good records, damaged from byte {} ({})",
+            self.record, self.at, self.why
+        )
+    }
 }
 
 /// What can go wrong with a flight log; each reads as a sentence.
@@ -192,8 +215,10 @@ fn longest_record() -> usize {
     LogTopic::ALL.iter().map(|t| t.size()).max().unwrap_or(0) + 16
 }
 
-/// Reads a flight log up to its last whole record; a record whose checksum does not match,
-/// or that cannot be decoded before the file's end, is an error naming it.
+/// Reads a flight log up to its last whole record. A record whose checksum does not match, or
+/// that cannot be decoded before the file's end, ends the reading there: the records before it
+/// are returned, and `damaged` names it (a flipped byte must not cost the rest of the flight).
+/// Only a header that is not a flight log's is an error.
 pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
     let mut bytes = Vec::new();
     input.read_to_end(&mut bytes).map_err(LogError::Read)?;
@@ -207,42 +232,27 @@ pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
     }
     let mut records = Vec::new();
     let mut truncated = false;
+    let mut damaged = None;
     while pos < bytes.len() {
-        let index = records.len();
-        match bincode::serde::decode_from_slice::<(u8, Vec<u8>, u32), _>(&bytes[pos..], config()) {
-            Ok(((code, payload, crc), used)) => {
-                let corrupt = |why: String| LogError::Corrupt {
-                    record: index,
-                    at: pos,
-                    why,
-                };
-                let topic = LogTopic::from_code(code)
-                    .ok_or_else(|| corrupt(format!("unknown topic code {code}")))?;
-                if checksum(code, &payload) != crc {
-                    return Err(corrupt(format!("{} checksum mismatch", topic.name())));
-                }
-                let record = Record::decode(topic, &payload).ok_or_else(|| {
-                    corrupt(format!(
-                        "{} bytes for {}, expected {}",
-                        payload.len(),
-                        topic.name(),
-                        topic.size()
-                    ))
-                })?;
+        let rest = &bytes[pos..];
+        match decode_record(rest) {
+            Ok((record, used)) => {
                 records.push(record);
                 pos += used;
             }
-            // Only the end of the file may hold half a record (a crash while writing).
-            Err(_) if bytes.len() - pos < longest_record() => {
+            // Only the end of the file may hold half a record (a crash while writing), or
+            // nothing but zeros (a crash after the file grew, or preallocation).
+            Err(_) if rest.len() < longest_record() || rest.iter().all(|b| *b == 0) => {
                 truncated = true;
                 break;
             }
-            Err(e) => {
-                return Err(LogError::Corrupt {
-                    record: index,
+            Err(why) => {
+                damaged = Some(Damage {
+                    record: records.len(),
                     at: pos,
-                    why: format!("cannot be decoded ({e})"),
-                })
+                    why,
+                });
+                break;
             }
         }
     }
@@ -250,7 +260,28 @@ pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
         header,
         records,
         truncated,
+        damaged,
     })
+}
+
+/// The record at the start of `bytes` and the bytes it takes, or why it is not one.
+fn decode_record(bytes: &[u8]) -> Result<(Record, usize), String> {
+    let ((code, payload, crc), used) =
+        bincode::serde::decode_from_slice::<(u8, Vec<u8>, u32), _>(bytes, config())
+            .map_err(|e| format!("cannot be decoded ({e})"))?;
+    let topic = LogTopic::from_code(code).ok_or_else(|| format!("unknown topic code {code}"))?;
+    if checksum(code, &payload) != crc {
+        return Err(format!("{} checksum mismatch", topic.name()));
+    }
+    let record = Record::decode(topic, &payload).ok_or_else(|| {
+        format!(
+            "{} bytes for {}, expected {}",
+            payload.len(),
+            topic.name(),
+            topic.size()
+        )
+    })?;
+    Ok((record, used))
 }
 
 #[cfg(test)]
@@ -308,6 +339,21 @@ mod tests {
     }
 
     #[test]
+    fn a_zero_tail_is_a_torn_end_and_every_record_before_it_reads() {
+        let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
+        for k in 0..30 {
+            let mut s = VehicleState::default();
+            s.header.tick = k;
+            w.record(&s).unwrap();
+        }
+        let mut bytes = w.out.clone();
+        bytes.extend([0u8; 4096]);
+        let log = read(&bytes[..]).unwrap();
+        assert!(log.truncated && log.damaged.is_none(), "{:?}", log.damaged);
+        assert_eq!(log.records.len(), 30);
+    }
+
+    #[test]
     fn every_flipped_byte_of_a_record_is_found_and_named() {
         let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
         for k in 0..20 {
@@ -324,14 +370,19 @@ mod tests {
             flips += 1;
             let mut bad = clean.clone();
             bad[pos] ^= 0x10;
-            match read(&bad[..]) {
-                Err(e) => {
-                    assert!(matches!(e, LogError::Corrupt { .. }), "{e}");
-                    assert!(e.to_string().contains("record"), "{e}");
+            let log = read(&bad[..]).unwrap();
+            match &log.damaged {
+                Some(d) => {
+                    // Every record before the damaged one is read, the same as written.
+                    assert_eq!(d.record, log.records.len());
+                    assert!(d.at <= pos, "{d} after the flip at {pos}");
+                    for (k, r) in log.records.iter().enumerate() {
+                        assert_eq!(r.header().tick, k as u64);
+                    }
                     found += 1;
                 }
                 // A flip in the last record's length can only cut the file's tail short.
-                Ok(log) => assert!(log.truncated, "a flip at byte {pos} went unnoticed"),
+                None => assert!(log.truncated, "a flip at byte {pos} went unnoticed"),
             }
         }
         assert!(found * 10 >= flips * 9, "{found} of {flips} flips found");

@@ -87,6 +87,8 @@ pub struct Journal<E: Entry> {
     path: PathBuf,
     buf: Vec<u8>,
     last_tick: Option<u64>,
+    /// Why appending stopped (a full disk, an I/O error), once it has.
+    stopped: Option<String>,
     _entry: std::marker::PhantomData<E>,
 }
 
@@ -132,6 +134,7 @@ impl<E: Entry> Journal<E> {
             path: path.to_path_buf(),
             buf: Vec::with_capacity(Self::RECORD),
             last_tick,
+            stopped: None,
             _entry: std::marker::PhantomData,
         };
         Ok((journal, entries))
@@ -162,24 +165,40 @@ impl<E: Entry> Journal<E> {
         Ok((entries, count * Self::RECORD))
     }
 
-    /// Appends tick `tick`'s inputs, in one write of the whole record.
+    /// Appends tick `tick`'s inputs, in one write of the whole record. A write that fails (a
+    /// full disk, an I/O error) stops the journal, said once on stderr, instead of stopping the
+    /// service: the journal only serves a restart, which from then on is best effort, while
+    /// the flight must go on. (A torn last record is cut off when the journal is read.)
     pub fn append(&mut self, tick: u64, entry: &E) -> Result<(), JournalError> {
+        if self.stopped.is_some() {
+            return Ok(());
+        }
         self.buf.clear();
         self.buf.extend_from_slice(&tick.to_le_bytes());
         entry.write_to(&mut self.buf);
         let crc = crc32fast::hash(&self.buf);
         self.buf.extend_from_slice(&crc.to_le_bytes());
-        self.file.write_all(&self.buf).map_err(|e| {
-            JournalError(format!(
-                "{}: cannot append tick {tick} to the journal: {e}",
-                self.path.display()
-            ))
-        })?;
+        if let Err(e) = self.file.write_all(&self.buf) {
+            let why = format!(
+                "{}: cannot append tick {tick} to the journal: {e}; journaling stopped, a restart \
+                 after tick {} is best effort",
+                self.path.display(),
+                self.last_tick.map_or("0".into(), |k| k.to_string())
+            );
+            eprintln!("{why}");
+            self.stopped = Some(why);
+            return Ok(());
+        }
         self.last_tick = Some(tick);
         Ok(())
     }
 
     /// The tick of the newest entry.
+    /// Why the journal stopped appending, if it did.
+    pub fn stopped(&self) -> Option<&str> {
+        self.stopped.as_deref()
+    }
+
     pub fn last_tick(&self) -> Option<u64> {
         self.last_tick
     }

@@ -17,6 +17,7 @@ pub mod error;
 pub mod flight_log;
 pub mod journal;
 pub mod mesh;
+pub mod mgmt_segment;
 pub mod park_timer;
 pub mod pubsub;
 pub mod service_loop;

@@ -225,6 +225,16 @@ impl Mesh {
         })
     }
 
+    /// Creates mesh `id` as its first node `node_name` (the launcher, before it starts any
+    /// service), its management segment made owner-only by this process before iceoryx2 can
+    /// make it open to all (`mgmt_segment`).
+    pub fn create(id: &MeshId, node_name: &str) -> Result<Self, MeshError> {
+        let rest = mgmt_segment_name()?;
+        crate::mgmt_segment::precreate(std::path::Path::new(SHM_DIR), &id.prefix(), &rest)
+            .map_err(|e| MeshError::new(format!("create mesh {id}"), e))?;
+        Self::open(id, node_name)
+    }
+
     pub fn id(&self) -> &MeshId {
         &self.id
     }
@@ -377,6 +387,28 @@ fn private_dir(dir: &std::path::Path) -> Result<(), MeshError> {
 /// The mesh root, owner-only.
 pub fn ensure_private_root() -> Result<(), MeshError> {
     private_dir(&mesh_root())
+}
+
+/// The name iceoryx2 gives a mesh's management segment after the mesh's prefix, learnt once
+/// per process from a throw-away mesh of a random name (created, read, removed).
+fn mgmt_segment_name() -> Result<String, MeshError> {
+    static NAME: std::sync::OnceLock<Result<String, String>> = std::sync::OnceLock::new();
+    NAME.get_or_init(|| {
+        let probe = MeshId::unique("probe");
+        let learnt = (|| {
+            let mesh = Mesh::open(&probe, "probe").map_err(|e| e.to_string())?;
+            let rest = crate::mgmt_segment::name_after_prefix(
+                std::path::Path::new(SHM_DIR),
+                &probe.prefix(),
+            );
+            drop(mesh);
+            rest.ok_or_else(|| "iceoryx2 made no management segment".to_string())
+        })();
+        probe.remove_files();
+        learnt
+    })
+    .clone()
+    .map_err(|e| MeshError::new("learn the management segment's name", e))
 }
 
 /// iceoryx2 0.10 creates its global management segment world-writable (0666: it is meant to

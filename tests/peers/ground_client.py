@@ -33,6 +33,9 @@ def main():
     ap.add_argument("--goto-at", type=float, default=3.0)
     ap.add_argument("--reach-m", type=float, default=2.0)
     ap.add_argument("--other-vehicle", default=None, help="also command this vehicle (expect no reply from ours)")
+    ap.add_argument("--hostile-at", type=float, default=None,
+                    help="put on wildcard keys, a 100 KB command, duplicate keys, then flood for --flood-s")
+    ap.add_argument("--flood-s", type=float, default=3.0)
     a = ap.parse_args()
     validator = jsonschema.Draft202012Validator(json.load(open(a.schema)))
 
@@ -93,7 +96,21 @@ def main():
         print(json.dumps({"error": f"no state from {a.vehicle} within {a.connect_timeout} s"}))
         raise SystemExit(1)
     t0 = time.monotonic()
-    sent_bad = sent_goto = False
+    sent_bad = sent_goto = sent_hostile = False
+    flood = {"sent": 0, "from": None, "to": None}
+
+    def hostile():
+        cmd = f"oats/{a.vehicle}/cmd"
+        for key in ["oats/*/cmd", "oats/**/cmd", f"oats/{a.vehicle}/**"]:
+            session.put(key, json.dumps({"id": "wild", "verb": "hold"}).encode())
+        session.put(cmd, json.dumps({"id": "big", "verb": "hold", "pad": "x" * 100_000}).encode())
+        session.put(cmd, b'{"id": "dup", "verb": "hold", "verb": "goto", "x": 1, "y": 1, "z": 10}')
+        flood["from"] = time.monotonic() - t0
+        end = time.monotonic() + a.flood_s
+        while time.monotonic() < end:
+            session.put(cmd, json.dumps({"id": f"f{flood['sent']}", "verb": "fly", "pad": "y" * 1000}).encode())
+            flood["sent"] += 1
+        flood["to"] = time.monotonic() - t0
     goal = [float(x) for x in a.goto.split(",")] if a.goto else None
     reached_at = None
     while time.monotonic() - t0 < a.duration:
@@ -109,6 +126,9 @@ def main():
                 session.put(f"oats/{a.vehicle}/cmd", payload)
             if a.other_vehicle:
                 session.put(f"oats/{a.other_vehicle}/cmd", json.dumps({"id": "theirs", "verb": "hold"}).encode())
+        if a.hostile_at is not None and not sent_hostile and now >= a.hostile_at:
+            sent_hostile = True
+            threading.Thread(target=hostile, daemon=True).start()
         if goal and not sent_goto and now >= a.goto_at:
             sent_goto = True
             session.put(
@@ -125,6 +145,10 @@ def main():
     session.close()
     gaps = [b - a_ for a_, b in zip(state_times, state_times[1:])]
     span = state_times[-1] - state_times[0] if len(state_times) > 1 else 0.0
+    flood_rate = None
+    if flood["from"] is not None and flood["to"] is not None and flood["to"] > flood["from"]:
+        during = [t for t in state_times if t0 + flood["from"] <= t <= t0 + flood["to"]]
+        flood_rate = len(during) / (flood["to"] - flood["from"])
     print(
         json.dumps(
             {
@@ -140,6 +164,7 @@ def main():
                 "events": events,
                 "goto_reached_after_s": None if reached_at is None else reached_at - a.goto_at,
                 "last_state": last_state,
+                "flood": {**flood, "state_rate_hz": flood_rate},
             }
         )
     )

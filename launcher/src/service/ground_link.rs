@@ -12,6 +12,7 @@ use super::Context;
 use crate::exit::Failure;
 use crate::zenoh_link::{self, wall_ns, LinkConfig};
 use nalgebra::Point3;
+use oats_ground_link::admission::{self, Turned};
 use oats_ground_link::command::{self, Command, Limits};
 use oats_ground_link::events::{Events, Sight};
 use oats_ground_link::key;
@@ -91,6 +92,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let mut health_rate = RateLimit::new(1.0);
     let mut directive = "mission";
     let mut answered = Answered::default();
+    let own_key = key(&vehicle, "cmd");
+    let mut bucket = admission::Bucket::default();
+    let mut turned = TurnedAway::default();
     let (mut next_id, mut accepted, mut refused) = (1u64, 0u64, 0u64);
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::GroundLink)?;
     let inputs = [Input::new(&control)];
@@ -143,8 +147,45 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         }
         if health_rate.ready(now) {
             ground.put(&say(health(&seen.beats)));
+            // Commands turned away since the last report: said, never silently dropped.
+            if let Some(detail) = turned.news() {
+                eprintln!("ground-link: {detail}");
+                ground.put(&say(Body::Event {
+                    event: "commands_dropped".into(),
+                    detail,
+                }));
+            }
         }
-        for bytes in ground.commands() {
+        for (put_on, bytes) in ground.commands() {
+            match admission::admit(&own_key, &put_on, bytes.len(), now, &mut bucket) {
+                Ok(()) => {}
+                Err(Turned::ForeignKey(k)) => {
+                    turned.foreign += 1;
+                    if turned.foreign == 1 {
+                        eprintln!("ground-link: a command put on {k:?}, not {own_key:?}: ignored (counted)");
+                    }
+                    continue;
+                }
+                Err(Turned::OverRate) => {
+                    turned.over_rate += 1;
+                    continue;
+                }
+                Err(Turned::TooLarge(n)) => {
+                    refused += 1;
+                    let reason = format!(
+                        "a command of {n} bytes: at most {} are read",
+                        admission::MAX_COMMAND_BYTES
+                    );
+                    eprintln!("ground-link: command refused: {reason}");
+                    ground.put(&say(Body::Reply {
+                        id: serde_json::Value::Null,
+                        accepted: false,
+                        reason: Some(reason),
+                        applies_at_tick: None,
+                    }));
+                    continue;
+                }
+            }
             // A station that did not hear the reply sends again: the same id gets the same
             // answer, and the command is applied once.
             if let Some(done) = answered.again(&bytes) {
@@ -251,13 +292,51 @@ impl Ground {
         }
     }
 
-    /// The commands that arrived, as bytes.
-    fn commands(&self) -> Vec<Vec<u8>> {
+    /// The commands that arrived, with the key each was put on, at most `COMMANDS_PER_PASS`
+    /// (a flood waits in Zenoh's queue, or is dropped there, instead of starving telemetry).
+    fn commands(&self) -> Vec<(String, Vec<u8>)> {
         let mut out = Vec::new();
-        while let Ok(Some(s)) = self.commands.try_recv() {
-            out.push(s.payload().to_bytes().into_owned());
+        while out.len() < COMMANDS_PER_PASS {
+            let Ok(Some(s)) = self.commands.try_recv() else {
+                break;
+            };
+            out.push((
+                s.key_expr().as_str().to_string(),
+                s.payload().to_bytes().into_owned(),
+            ));
         }
         out
+    }
+}
+
+/// Commands read from Zenoh per pass of the loop, at most.
+const COMMANDS_PER_PASS: usize = 64;
+
+/// Commands turned away before parsing, counted, and how many of them were reported.
+#[derive(Default)]
+struct TurnedAway {
+    foreign: u64,
+    over_rate: u64,
+    reported: (u64, u64),
+}
+
+impl TurnedAway {
+    /// What was turned away since the last report, if anything.
+    fn news(&mut self) -> Option<String> {
+        let (f, r) = (
+            self.foreign - self.reported.0,
+            self.over_rate - self.reported.1,
+        );
+        self.reported = (self.foreign, self.over_rate);
+        (f + r > 0).then(|| {
+            format!(
+                "{r} commands over the rate limit ({} a second) and {f} put on another key \
+                 dropped in the last second ({} and {} in all)",
+                admission::COMMANDS_PER_S,
+                self.over_rate,
+                self.foreign
+            )
+        })
     }
 }
 

@@ -22,6 +22,10 @@ use oats_tracker::camera::Camera;
 const SEARCH_R0: f64 = 3.0;
 /// Ticks between two choices of the search point (it is held in between).
 const SEARCH_EVERY: u64 = 10;
+/// How long a hidden target is taken to drive on as it was driving, for the search's centre,
+/// seconds (2 s lost a car in a 30-m garage once the camera's range was honest; 30 s lost more
+/// of the random towns' cars, which turn: 90 vs 93 of 100 completed).
+const SEARCH_CARRY_S: f64 = 8.0;
 /// Ticks between two choices of the viewpoint: in between its offset is held, moving with the
 /// target (scoring every candidate against the path costs more than the rest of a tick).
 const VIEW_EVERY: u64 = 5;
@@ -66,6 +70,7 @@ struct Flight {
     /// The viewpoint chosen last, and at which tick.
     viewpoint: Option<(u64, Viewpoint)>,
     hidden_ticks: u64,
+    last_seen: LastSeen,
     search: Option<(u64, SearchPoint)>,
     search_params: SearchParams,
     /// The predictor's fill-in is trusted for this many hidden ticks (6d, its farthest
@@ -102,6 +107,7 @@ impl Flight {
             },
             viewpoint: None,
             hidden_ticks: 0,
+            last_seen: LastSeen::default(),
             search: None,
             search_params: SearchParams {
                 min_altitude: cruise,
@@ -126,6 +132,7 @@ impl Flight {
             // seen of the one before says nothing of it.
             GroundVerb::Track => {
                 self.hidden_ticks = 0;
+                self.last_seen = LastSeen::default();
                 self.search = None;
                 self.inc.set_cruise(None);
                 Directive::LookAt(Point2::new(p.x, p.y))
@@ -207,22 +214,26 @@ impl Flight {
         let seen = observed(e);
         self.hidden_ticks = if seen { 0 } else { self.hidden_ticks + 1 };
         let target = Point2::new(e.position.x, e.position.y);
+        if seen {
+            self.last_seen.see(k, target, self.dt);
+        }
         if self.hidden_ticks > self.trusted_ticks {
-            // Search the disc the predictor says it is in: its estimate while hidden and the
-            // uncertainty of it (which grows with the time hidden, bounded by the reachable
-            // area).
+            // Search round where it would be had it driven on as it was driving (for at most
+            // `SEARCH_CARRY_S`): a car in a tunnel or behind a row of buildings keeps going, and
+            // the predictor's estimate, which slows to a stop so as never to run away, would
+            // hold the search behind it. The disc widens at the target's typical speed.
             let due = self.search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
             if due {
                 let unseen_s = self.hidden_ticks as f64 * self.dt;
-                let radius = if e.uncertainty_m > 0.0 {
-                    e.uncertainty_m
-                } else {
-                    oats_planner::target_search::radius(&self.search_params, unseen_s)
-                };
+                let centre = self
+                    .last_seen
+                    .expected(unseen_s, SEARCH_CARRY_S)
+                    .unwrap_or(target);
+                let radius = oats_planner::target_search::radius(&self.search_params, unseen_s);
                 if let Some(p) = search_point(
                     self.inc.planner(),
                     &self.search_params,
-                    target,
+                    centre,
                     radius,
                     here,
                 ) {
@@ -323,6 +334,33 @@ fn observed(e: &TargetEstimate) -> bool {
         e.mode(),
         Some(EstimateMode::Observing) | Some(EstimateMode::WarmingUp)
     ) && e.uncertainty_m == 0.0
+}
+
+/// Where the target was last seen and how it was moving then.
+#[derive(Default)]
+struct LastSeen {
+    at: Option<(u64, Point2<f64>)>,
+    velocity: Vector2<f64>,
+}
+
+impl LastSeen {
+    fn see(&mut self, tick: u64, p: Point2<f64>, dt: f64) {
+        if let Some((k, q)) = self.at {
+            if tick > k {
+                let v = (p - q) / ((tick - k) as f64 * dt);
+                // Smoothed over ~10 ticks: the observations are noisy.
+                self.velocity += (v - self.velocity) * 0.1;
+            }
+        }
+        self.at = Some((tick, p));
+    }
+
+    /// Where the target is `unseen_s` seconds after the last sighting if it drove on as it
+    /// was driving (for at most `carry_s`).
+    fn expected(&self, unseen_s: f64, carry_s: f64) -> Option<Point2<f64>> {
+        self.at
+            .map(|(_, p)| p + self.velocity * unseen_s.min(carry_s))
+    }
 }
 
 /// The planner's behaviour on the wire.

@@ -6,6 +6,7 @@ mod meet;
 mod readers;
 mod record;
 mod restart_budget;
+mod run_dir;
 mod run_lock;
 mod summary;
 mod supervise;
@@ -55,9 +56,14 @@ pub struct StartArgs {
     /// Override the mission's duration, simulated seconds
     #[arg(long)]
     duration: Option<f64>,
-    /// Run folder (default runs/<mission>-<unix time>)
+    /// Run folder (default runs/<mission>-<unix time>): made owner-only; an existing one is
+    /// used only if it is yours and empty
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Empty an existing --out that holds an earlier flight (never through a symbolic link,
+    /// never another user's folder)
+    #[arg(long)]
+    overwrite: bool,
     /// No progress lines
     #[arg(long)]
     quiet: bool,
@@ -189,24 +195,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
             }
         })
         .collect();
-    let run_dir = match &a.out {
-        Some(d) => d.clone(),
-        None => {
-            let secs = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs());
-            PathBuf::from("runs").join(format!("{name}-{secs}"))
-        }
-    };
-    let existed = run_dir.exists();
-    std::fs::create_dir_all(&run_dir)
-        .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
-    if !existed {
-        // A flight log is flight data: the folder is the user's alone.
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&run_dir, std::fs::Permissions::from_mode(0o700))
-            .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
-    }
+    let run_dir = run_dir::prepare(a.out.as_deref(), a.overwrite, &name)?;
     let _lock = run_lock::RunLock::take(&run_dir)?;
     fresh_restart_dir(&run_dir)?;
     let mission_file = run_dir.join("mission.toml");
@@ -233,6 +222,9 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         mission.mission.name,
         run_dir.display()
     );
+    // The mesh exists before anyone can learn its id: a tool attaching first would make the
+    // management segment itself, open to all (see `Mesh::create`).
+    let mesh = Mesh::create(&id, "launcher").inspect_err(|_| id.remove_files())?;
     // Tools (and tests) find the running mesh of a run folder here; `oats list` finds the
     // running meshes by their registration in the mesh's own folder (removed with it).
     std::fs::write(run_dir.join("mesh.id"), id.as_str())
@@ -246,16 +238,23 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     std::fs::create_dir_all(&iox2)
         .and_then(|_| std::fs::write(iox2.join("iceoryx2.toml"), iox2_config))
         .map_err(|e| Failure::runtime(format!("{}: {e}", iox2.display())))?;
-    let result = fly(&a, &mission, &id, &run_dir, &mission_file, registration);
+    let result = fly(
+        &a,
+        &mission,
+        &id,
+        mesh,
+        &run_dir,
+        &mission_file,
+        registration,
+    );
     id.remove_files();
     let summary = result?;
-    std::fs::write(
-        run_dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?,
-    )
-    .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
-    if let Err(e) = crate::report::write_report(&run_dir) {
-        eprintln!("oats: the report could not be written: {}", e.message);
+    let summary_text = serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?;
+    write_summary(&run_dir, &summary_text, &id);
+    if summary.log_incomplete_at_tick.is_none() {
+        if let Err(e) = crate::report::write_report(&run_dir) {
+            eprintln!("oats: the report could not be written: {}", e.message);
+        }
     }
     if a.mcap {
         let log = crate::replay::load(&run_dir.join("flight.log"))?;
@@ -270,6 +269,14 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         print_summary(&summary, &run_dir);
     }
     match summary.outcome {
+        Outcome::Completed if summary.log_incomplete_at_tick.is_some() => Err(Failure::with_code(
+            crate::exit::LOG_INCOMPLETE,
+            format!(
+                "mission completed, but its flight log ends at tick {} ({})",
+                summary.log_incomplete_at_tick.unwrap_or(0),
+                summary.log_error.as_deref().unwrap_or("write failed")
+            ),
+        )),
         Outcome::Completed => Ok(()),
         Outcome::Interrupted => Err(Failure::with_code(INTERRUPTED, "")),
         Outcome::Failed => Err(Failure::with_code(
@@ -279,6 +286,30 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
                 summary.failure.as_deref().unwrap_or("see summary.json")
             ),
         )),
+    }
+}
+
+/// Writes the summary into the run folder; when that fails too (the disk is full), to a
+/// fallback file in the temporary folder, named on stderr: the summary is never lost.
+fn write_summary(run_dir: &Path, text: &str, id: &MeshId) {
+    let path = run_dir.join("summary.json");
+    let Err(e) = std::fs::write(&path, text) else {
+        return;
+    };
+    // A summary cut short by the full disk is no summary.
+    let _ = std::fs::remove_file(&path);
+    let fallback = std::env::temp_dir().join(format!("oats-summary-{id}.json"));
+    match write_private(&fallback, text.as_bytes()) {
+        Ok(()) => eprintln!(
+            "oats: {}: {e}; the summary is in {} instead",
+            path.display(),
+            fallback.display()
+        ),
+        Err(e2) => eprintln!(
+            "oats: {}: {e}, and {}: {e2}; the summary follows on stderr:\n{text}",
+            path.display(),
+            fallback.display()
+        ),
     }
 }
 
@@ -383,6 +414,7 @@ fn fly(
     a: &StartArgs,
     m: &MissionConfig,
     id: &MeshId,
+    mesh: Mesh,
     run_dir: &Path,
     mission_file: &Path,
     mut registration: crate::registry::Registration,
@@ -395,7 +427,6 @@ fn fly(
     };
     let dt = m.timing.dt_s.0;
     let total = (m.mission.duration_s.0 / dt).round() as u64;
-    let mesh = Mesh::open(id, "launcher")?;
     let readers = readers::Readers::open(&mesh)?;
     let control = mesh.publisher::<MissionControlTopic>()?;
     let header = LogHeader {
@@ -837,6 +868,8 @@ fn summarize(
         reacquisitions: rec.reacquisitions,
         longest_search_s: rec.longest_search as f64 * dt,
         flight_log_records: rec.records(),
+        log_incomplete_at_tick: rec.log_stopped.as_ref().map(|(k, _)| *k),
+        log_error: rec.log_stopped.as_ref().map(|(_, e)| e.clone()),
         ground_commands: rec.ground_commands.len() as u64,
         autopilot: rec.link.map(|l| AutopilotFigures {
             phase: l.phase().map_or("?", |p| p.name()).to_string(),

@@ -82,6 +82,11 @@ pub struct Recorder {
     /// Highest tick whose AfcsCommand was recorded.
     pub last_command_tick: Option<u64>,
     pub unflushed: u64,
+    /// The newest tick recorded when writing the flight log failed, and why (the log is good
+    /// up to there).
+    pub log_stopped: Option<(u64, String)>,
+    /// The newest tick in the log at its last successful flush.
+    flushed_tick: Option<u64>,
     /// The newest heartbeat of each service (by service code).
     pub heartbeats: BTreeMap<u32, Heartbeat>,
     /// CPU time of each process, by (service code, pid), from its newest heartbeat: a
@@ -167,6 +172,8 @@ impl Recorder {
             last_setpoint: None,
             last_command_tick: None,
             unflushed: 0,
+            log_stopped: None,
+            flushed_tick: None,
             heartbeats: BTreeMap::new(),
             process_cpu_ns: BTreeMap::new(),
             tick_intervals_us: Vec::new(),
@@ -193,14 +200,37 @@ impl Recorder {
 
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.unflushed = 0;
-        self.log.flush()
+        if self.log_stopped.is_none() {
+            match self.log.flush() {
+                Ok(()) => self.flushed_tick = self.newest.values().copied().max(),
+                Err(e) => self.stop_logging(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// A write to the flight log failed (a full disk, an I/O error): logging stops, said once,
+    /// and the figures go on, so the flight goes on: on a vehicle a log is not worth a flight.
+    fn stop_logging(&mut self, e: LogError) {
+        // What was buffered since the last flush may be lost: the log is known good up to the
+        // newest tick flushed.
+        let at = self.flushed_tick.unwrap_or(0);
+        eprintln!(
+            "oats: the flight log could not be written at tick {at} ({e}); logging stopped, the \
+             mission flies on and its summary says where the log ends"
+        );
+        self.log_stopped = Some((at, e.to_string()));
     }
 
     /// Logs a sample and takes it into the summary's figures (the first of its topic and
     /// tick only: repeats after a restart are logged but counted once).
     pub fn record(&mut self, r: &Record) -> Result<(), LogError> {
         let topic = r.topic();
-        self.log.record_raw(topic, r.bytes())?;
+        if self.log_stopped.is_none() {
+            if let Err(e) = self.log.record_raw(topic, r.bytes()) {
+                self.stop_logging(e);
+            }
+        }
         self.unflushed += 1;
         if let Record::Heartbeat(h) = r {
             // Every heartbeat is news (many services, many per tick).

@@ -19,6 +19,13 @@ fn alive(pid: i32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
 }
 
+/// The live launcher (not this one) flying into `run_dir`, if any.
+pub fn live_holder(run_dir: &Path) -> Option<i32> {
+    let text = std::fs::read_to_string(run_dir.join(LOCK_FILE)).ok()?;
+    let pid = text.trim().parse::<i32>().ok()?;
+    (alive(pid) && pid != std::process::id() as i32).then_some(pid)
+}
+
 impl RunLock {
     pub fn take(run_dir: &Path) -> Result<Self, Failure> {
         let path = run_dir.join(LOCK_FILE);

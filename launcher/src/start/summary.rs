@@ -216,6 +216,12 @@ pub struct Summary {
     pub reacquisitions: u64,
     pub longest_search_s: f64,
     pub flight_log_records: u64,
+    /// The tick at which writing the flight log failed (a full disk): the log is good up to
+    /// it, the mission flew on. Absent when the log is whole.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_incomplete_at_tick: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_error: Option<String>,
     /// Ground commands the ground link passed to the planner (recorded in the flight log).
     pub ground_commands: u64,
     /// The autopilot link, on a MAVLink mission.

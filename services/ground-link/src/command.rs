@@ -60,6 +60,10 @@ pub fn parse(bytes: &[u8], limits: &Limits) -> Result<(serde_json::Value, Comman
     let null = serde_json::Value::Null;
     let v: serde_json::Value =
         serde_json::from_slice(bytes).map_err(|e| refuse(&null, format!("not JSON: {e}")))?;
+    if let Some(k) = crate::admission::duplicate_key(bytes) {
+        let id = v.get("id").cloned().unwrap_or(null);
+        return Err(refuse(&id, format!("the key {k} appears twice")));
+    }
     let Some(obj) = v.as_object() else {
         return Err(refuse(&null, "expected a JSON object".into()));
     };

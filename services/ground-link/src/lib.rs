@@ -7,8 +7,10 @@
 //!   reason when it is refused;
 //! - [`events`]: the mission's events (start, retrain, occlusion, lost, reacquired) from the
 //!   stream of estimates;
-//! - [`rate`]: at most so many messages a second.
+//! - [`rate`]: at most so many messages a second;
+//! - [`admission`]: what reaches the parser at all (exact key, size, rate, no duplicate keys).
 
+pub mod admission;
 pub mod command;
 pub mod events;
 pub mod messages;

@@ -1,8 +1,7 @@
 //! Where to look for a target that has been hidden longer than its prediction can be trusted.
 //!
-//! The target is somewhere in a disc: the predictor's estimate while hidden and its
-//! uncertainty (the caller's `centre` and `radius`), which widens with the time the target has
-//! been unseen, bounded by the area it can have reached.
+//! The target is somewhere in a disc (the caller's `centre` and `radius`: where it would be had
+//! it driven on, widening with the time it has been unseen).
 //! The search flies to the point from which the camera sees most of that disc:
 //! - **altitude**: the ground the camera sees (its footprint, altitude · tan(fov/2), within the
 //!   slant range at which the target is still detected) should cover the disc, so the search

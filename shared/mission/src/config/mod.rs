@@ -1062,10 +1062,32 @@ pub fn read(file: &Path) -> Result<String, ConfigError> {
 pub const MAX_CONFIG_BYTES: u64 = 4 << 20;
 
 /// Reads a text file of at most `limit` bytes (`/dev/zero` or a huge file is refused, not
-/// read until memory runs out); the error is a sentence.
+/// read until memory runs out); only a regular file (a FIFO would block the reader until a
+/// writer came, a device never ends); the error is a sentence.
 pub fn read_limited(file: &Path, limit: u64) -> Result<String, String> {
     use std::io::Read;
-    let f = std::fs::File::open(file).map_err(|e| e.to_string())?;
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    // Non-blocking, so that opening a FIFO returns at once and is refused below.
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(file)
+        .map_err(|e| e.to_string())?;
+    let kind = f.metadata().map_err(|e| e.to_string())?.file_type();
+    if !kind.is_file() {
+        let what = if kind.is_fifo() {
+            "a FIFO"
+        } else if kind.is_char_device() || kind.is_block_device() {
+            "a device"
+        } else if kind.is_dir() {
+            "a folder"
+        } else if kind.is_socket() {
+            "a socket"
+        } else {
+            "not a file"
+        };
+        return Err(format!("is {what}, not a regular file"));
+    }
     let mut bytes = Vec::new();
     f.take(limit + 1)
         .read_to_end(&mut bytes)
@@ -1083,6 +1105,21 @@ mod tests {
 
     fn parse(src: &str) -> Result<MissionConfig, ConfigError> {
         MissionConfig::parse(Path::new("m.toml"), src)
+    }
+
+    #[test]
+    fn only_regular_files_are_read_never_a_fifo_or_a_device() {
+        let fifo = std::env::temp_dir().join(format!("oats-fifo-{}", std::process::id()));
+        let c = std::ffi::CString::new(fifo.to_string_lossy().as_bytes()).unwrap();
+        // SAFETY: a valid NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let e = read_limited(&fifo, 100).unwrap_err();
+        assert!(e.contains("a FIFO"), "{e}");
+        std::fs::remove_file(&fifo).unwrap();
+        let e = read_limited(Path::new("/dev/zero"), 100).unwrap_err();
+        assert!(e.contains("a device"), "{e}");
+        let e = read_limited(&std::env::temp_dir(), 100).unwrap_err();
+        assert!(e.contains("a folder"), "{e}");
     }
 
     #[test]
