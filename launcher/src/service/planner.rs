@@ -71,6 +71,9 @@ struct Flight {
     viewpoint: Option<(u64, Viewpoint)>,
     hidden_ticks: u64,
     last_seen: LastSeen,
+    /// How far from the origin a car-like target drives before it turns back, metres (none
+    /// for a figure-of-eight or a replayed track): where a search centre can be.
+    target_area_m: Option<f64>,
     search: Option<(u64, SearchPoint)>,
     search_params: SearchParams,
     /// The predictor's fill-in is trusted for this many hidden ticks (6d, its farthest
@@ -108,6 +111,8 @@ impl Flight {
             viewpoint: None,
             hidden_ticks: 0,
             last_seen: LastSeen::default(),
+            target_area_m: matches!(m.target.behaviour.as_str(), "car" | "aversive")
+                .then_some(m.target.area_radius_m.0),
             search: None,
             search_params: SearchParams {
                 min_altitude: cruise,
@@ -229,6 +234,13 @@ impl Flight {
                     .last_seen
                     .expected(unseen_s, SEARCH_CARRY_S)
                     .unwrap_or(target);
+                // A car turns back at the edge of its area: not beyond it.
+                let centre = match self.target_area_m {
+                    Some(r) if centre.coords.norm() > r => {
+                        Point2::from(centre.coords * (r / centre.coords.norm()))
+                    }
+                    _ => centre,
+                };
                 let radius = oats_planner::target_search::radius(&self.search_params, unseen_s);
                 if let Some(p) = search_point(
                     self.inc.planner(),
