@@ -510,3 +510,27 @@ fn a_mission_that_cannot_be_flown_safely_is_refused_with_its_field() {
         assert!(err.contains("cannot be flown safely"), "{err}");
     }
 }
+
+#[test]
+fn a_sweep_whose_flights_cannot_be_flown_stops_at_the_first() {
+    // A "binary" that flies nothing: every seed would fail alike.
+    let out = scratch("sweep-false");
+    let (code, _, stderr) = run(&[
+        "sweep",
+        "--binary",
+        "/bin/false",
+        "--seeds",
+        "1..40",
+        "--jobs",
+        "2",
+        "--out",
+        &out.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(3), "{stderr}");
+    assert_eq!(stderr.matches("no further seed").count(), 1, "{stderr}");
+    let failed = stderr.matches("no summary").count();
+    assert!(
+        (1..=4).contains(&failed),
+        "{failed} seeds tried after the first failed: {stderr}"
+    );
+}

@@ -261,14 +261,20 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
         None => (first..=last).collect(),
     };
     let next = AtomicUsize::new(0);
+    // After the first flight that could not be flown (a bad mission fails every seed alike),
+    // no new seed starts: one error, not a hundred.
+    let stop = std::sync::atomic::AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<Result<Flight, Failure>>();
     let mut flights = Vec::with_capacity(seeds.len());
     let mut first_error = None;
     std::thread::scope(|scope| {
         for _ in 0..a.jobs.min(seeds.len()) {
             let tx = tx.clone();
-            let (seeds, next, out, binary, a) = (&seeds, &next, &out, &binary, &a);
+            let (seeds, next, out, binary, a, stop) = (&seeds, &next, &out, &binary, &a, &stop);
             scope.spawn(move || loop {
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&seed) = seeds.get(i) else { break };
                 if tx.send(fly(a, binary, out, seed)).is_err() {
@@ -286,7 +292,10 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
                     flights.push(f);
                 }
                 Err(e) => {
-                    eprintln!("oats: sweep: {}", e.message);
+                    stop.store(true, Ordering::Relaxed);
+                    if first_error.is_none() {
+                        eprintln!("oats: sweep: {}; no further seed is started", e.message);
+                    }
                     first_error.get_or_insert(e);
                 }
             }

@@ -140,12 +140,6 @@ pub enum LogError {
     NotALog(String),
     /// A log of another format version.
     Version(u32),
-    /// Record `record`, at byte `at`, is damaged.
-    Corrupt {
-        record: usize,
-        at: usize,
-        why: String,
-    },
 }
 
 impl std::fmt::Display for LogError {
@@ -156,9 +150,6 @@ impl std::fmt::Display for LogError {
             LogError::NotALog(why) => write!(f, "not a flight log ({why})"),
             LogError::Version(v) => {
                 write!(f, "flight log version {v} (this build reads {VERSION})")
-            }
-            LogError::Corrupt { record, at, why } => {
-                write!(f, "record {record} at byte {at}: {why}, the log is corrupt")
             }
         }
     }
