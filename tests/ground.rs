@@ -140,37 +140,53 @@ fn ground(port: u16, args: &[&str]) -> (Option<i32>, String, String) {
     common::run(&all)
 }
 
-#[test]
-fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
+/// A real-time mission of `seconds` with the ground link into `dir`, and the Python station
+/// against it for `station_s` with `extra` arguments: the station's verdict, the launcher's
+/// exit code and stderr.
+fn station_against_mission(
+    name: &str,
+    dir: &Path,
+    seconds: &str,
+    station_s: &str,
+    extra: &[&str],
+) -> (serde_json::Value, Option<i32>, String) {
     let port = free_tcp_port();
-    let mission = ground_mission("python.toml", 1.0, &listen_on(port));
+    let mission = ground_mission(name, 1.0, &listen_on(port));
     let schema = schema_file();
-    let dir = scratch("python-run");
     let launcher = Started::oats(&[
         "start",
         "--quiet",
         "--duration",
-        "30",
+        seconds,
         "--out",
         dir.to_str().unwrap(),
         mission.to_str().unwrap(),
     ]);
-    let client = Started::client(&[
+    let connect = format!("tcp/127.0.0.1:{port}");
+    let mut args = vec![
         "--connect",
-        &format!("tcp/127.0.0.1:{port}"),
+        &connect,
         "--schema",
         schema.to_str().unwrap(),
         "--duration",
-        "14",
-        "--bad-at",
-        "2",
-        "--goto",
-        "10,5,12",
-        "--goto-at",
-        "3",
-    ]);
-    let v = client.verdict();
+        station_s,
+    ];
+    args.extend_from_slice(extra);
+    let v = Started::client(&args).verdict();
     let (code, _, stderr) = launcher.finish();
+    (v, code, stderr)
+}
+
+#[test]
+fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
+    let dir = scratch("python-run");
+    let (v, code, stderr) = station_against_mission(
+        "python.toml",
+        &dir,
+        "30",
+        "14",
+        &["--bad-at", "2", "--goto", "10,5,12", "--goto-at", "3"],
+    );
     assert_eq!(code, Some(0), "{stderr}");
     let s = summary(&dir);
     assert_eq!(s["outcome"], "completed", "{s}");
@@ -435,33 +451,14 @@ fn track_selects_the_target_nearest_to_a_ground_point() {
 
 #[test]
 fn wildcard_keys_a_huge_command_duplicate_keys_and_a_flood_are_refused_or_counted() {
-    let port = free_tcp_port();
-    let mission = ground_mission("hostile.toml", 1.0, &listen_on(port));
-    let schema = schema_file();
     let dir = scratch("hostile-run");
-    let launcher = Started::oats(&[
-        "start",
-        "--quiet",
-        "--duration",
+    let (v, code, stderr) = station_against_mission(
+        "hostile.toml",
+        &dir,
         "25",
-        "--out",
-        dir.to_str().unwrap(),
-        mission.to_str().unwrap(),
-    ]);
-    let client = Started::client(&[
-        "--connect",
-        &format!("tcp/127.0.0.1:{port}"),
-        "--schema",
-        schema.to_str().unwrap(),
-        "--duration",
         "12",
-        "--hostile-at",
-        "2",
-        "--flood-s",
-        "4",
-    ]);
-    let v = client.verdict();
-    let (code, _, stderr) = launcher.finish();
+        &["--hostile-at", "2", "--flood-s", "4"],
+    );
     assert_eq!(code, Some(0), "{stderr}");
     let s = summary(&dir);
     // Nothing the hostile station sent was applied: the wildcard holds, the duplicate-key
