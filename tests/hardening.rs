@@ -389,6 +389,9 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
     assert_eq!(code, Some(0), "{err}");
     let log = dir.join("flight.log");
     let clean = std::fs::read(&log).unwrap();
+    let whole = common::run_json(&["replay", &log.to_string_lossy(), "--check"]);
+    let records = whole["records"].as_u64().unwrap();
+    let mut read_on = 0;
     // Twenty flips spread over the records (past the header).
     for i in 1..=20 {
         let mut bad = clean.clone();
@@ -402,6 +405,16 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
         let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
         let at = v["damaged_at_byte"].as_u64().expect("damaged_at_byte") as usize;
         assert!(at <= pos, "damage found at {at}, after the flip at {pos}");
+        // Past the next sync marker the log reads on: at most a marker's stretch is lost.
+        let good = v["records"].as_u64().unwrap();
+        let lost = records - good;
+        assert!(
+            (1..=flight_log::SYNC_EVERY + 1).contains(&lost),
+            "flip at byte {pos}: {lost} of {records} records lost"
+        );
+        if v["damaged"][0]["read_on_from_byte"].as_u64().is_some() {
+            read_on += 1;
+        }
         // The report is made from the good part, with a warning.
         let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
         assert_eq!(code, Some(0), "flip at byte {pos}: {err}");
@@ -410,6 +423,21 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
             "{err}"
         );
     }
+    assert!(read_on >= 18, "read on after only {read_on} of 20 flips");
+    // 4 KB of zeros after the last record (a crash after the file grew): a torn end, every
+    // record read.
+    let mut zero_tail = clean.clone();
+    zero_tail.extend([0u8; 4096]);
+    std::fs::write(&log, &zero_tail).unwrap();
+    let (code, stdout, err) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(code, Some(1), "a torn end passed the check: {err}");
+    assert!(err.contains("torn end"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (v["records"].as_u64(), v["truncated"].as_bool()),
+        (Some(records), Some(true))
+    );
+    assert_eq!(v["damaged"], serde_json::json!([]), "{v}");
     std::fs::write(&log, &clean).unwrap();
 }
 
@@ -741,5 +769,27 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     assert!(
         last >= at,
         "log good up to {last}, stopped at {at}: {check}"
+    );
+}
+
+#[test]
+fn the_launchers_memory_does_not_grow_with_the_mission() {
+    // Its figures stream (running quantiles, predictions scored as their tick comes), and so
+    // do the report and the log's readers: ten times the flight, the same memory.
+    let v = common::run_json(&["bench", "soak", "--ticks", "20000,200000", "--json"]);
+    let soaks = v["soaks"].as_array().expect("two soaks");
+    let figure = |i: usize, key: &str| soaks[i][key].as_f64().unwrap_or(f64::NAN);
+    for (i, ticks) in [20_000.0, 200_000.0].into_iter().enumerate() {
+        assert_eq!(soaks[i]["outcome"], "completed", "{v}");
+        assert_eq!(figure(i, "ticks"), ticks, "{v}");
+        assert!(figure(i, "peak_rss_mb") > 1.0, "no memory read: {v}");
+    }
+    // The long flight was really flown and logged whole: ten times the log.
+    let logs = figure(1, "log_mb") / figure(0, "log_mb");
+    assert!((9.0..11.0).contains(&logs), "logs {logs}× apart: {v}");
+    let grown = figure(1, "peak_rss_mb") / figure(0, "peak_rss_mb");
+    assert!(
+        grown <= 1.10,
+        "the launcher's peak grew {grown}× with the mission: {v}"
     );
 }

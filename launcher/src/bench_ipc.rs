@@ -38,6 +38,9 @@ pub enum BenchCommand {
     /// The fault campaign: kill -9 at random ticks, Ctrl-C at random moments, mutated mission
     /// files, flipped flight-log bytes; exit 1 if any trial failed
     Faults(crate::bench_faults::FaultsArgs),
+    /// The launcher's memory over missions of growing length (10k, 100k, 1M ticks): in flight,
+    /// at its peak, and the flight log's size
+    Soak(crate::bench_soak::SoakArgs),
     /// The echoing side of `bench ipc` (started by it)
     #[command(hide = true)]
     IpcPeer(PeerArgs),
@@ -114,6 +117,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
         BenchCommand::Mission(a) => crate::bench_mission::run(a),
         BenchCommand::Accuracy(a) => crate::bench_accuracy::run(a),
         BenchCommand::Faults(a) => crate::bench_faults::run(a),
+        BenchCommand::Soak(a) => crate::bench_soak::run(a),
         BenchCommand::IpcPeer(a) => peer(a),
     }
 }

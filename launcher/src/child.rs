@@ -26,6 +26,19 @@ impl ChildGuard {
         ChildGuard { child: Some(child) }
     }
 
+    /// Its PID (0 once waited for).
+    pub fn id(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Whether it has not exited yet (an exited one is reaped; `finish` still gives its
+    /// status and output).
+    pub fn running(&mut self) -> bool {
+        self.child
+            .as_mut()
+            .is_some_and(|c| matches!(c.try_wait(), Ok(None)))
+    }
+
     /// Waits for it to exit by itself; its exit status and whatever it printed on a piped
     /// standard output.
     pub fn finish(mut self) -> std::io::Result<std::process::Output> {

@@ -5,7 +5,7 @@
 
 use crate::exit::Failure;
 use clap::Args;
-use oats_shared::flight_log::{LogContents, LogTopic, Record};
+use oats_shared::flight_log::{LogTopic, Record};
 use oats_shared::topic::{visit_all, Topic, TopicVisitor};
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -24,9 +24,8 @@ pub struct ExportArgs {
 pub const MCAP_FILE: &str = "flight.mcap";
 
 pub fn run(a: ExportArgs) -> Result<(), Failure> {
-    let log = crate::replay::load(&a.run_dir.join("flight.log"))?;
     let out = a.out.unwrap_or_else(|| a.run_dir.join(MCAP_FILE));
-    let written = write_mcap(&log, &out)?;
+    let written = export(&a.run_dir.join("flight.log"), &out)?;
     crate::say!(
         "{}: {} messages on {} channels",
         out.display(),
@@ -36,21 +35,46 @@ pub fn run(a: ExportArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-/// Writes `log` to `out` as MCAP; returns the messages written per topic.
-pub fn write_mcap(log: &LogContents, out: &Path) -> Result<BTreeMap<LogTopic, u64>, Failure> {
+/// Streams the flight log at `path` into the MCAP file `out`; warns of damage skipped.
+pub fn export(path: &Path, out: &Path) -> Result<BTreeMap<LogTopic, u64>, Failure> {
+    let mut log = crate::replay::open(path)?;
+    let mission = log.header().mission.clone();
+    let records = std::iter::from_fn(|| crate::replay::next(path, &mut log).transpose());
+    let written = write_mcap(&mission, records, out)?;
+    crate::replay::warn_damage(path, &log);
+    Ok(written)
+}
+
+/// Writes a log's records to `out` as MCAP, one at a time (a topic's channel is added at its
+/// first record); returns the messages written per topic.
+pub fn write_mcap(
+    mission: &str,
+    records: impl Iterator<Item = Result<Record, Failure>>,
+    out: &Path,
+) -> Result<BTreeMap<LogTopic, u64>, Failure> {
     let fail = |e: mcap::McapError| Failure::runtime(format!("{}: {e}", out.display()));
     let file = std::fs::File::create(out)
         .map_err(|e| Failure::runtime(format!("{}: cannot create: {e}", out.display())))?;
     let mut w = mcap::Writer::new(BufWriter::new(file)).map_err(fail)?;
-    let channels = Channels::add(&mut w, log).map_err(fail)?;
+    let mut channels: BTreeMap<LogTopic, u16> = BTreeMap::new();
     let mut written: BTreeMap<LogTopic, u64> = BTreeMap::new();
-    for r in &log.records {
-        let Some(&channel_id) = channels.get(&r.topic()) else {
-            continue;
+    for r in records {
+        let r = r?;
+        let topic = r.topic();
+        let channel_id = match channels.get(&topic) {
+            Some(id) => *id,
+            None => {
+                let id = add_channel(&mut w, topic, mission)
+                    .ok_or_else(|| {
+                        Failure::runtime(format!("{}: not in the topic table", topic.name()))
+                    })?
+                    .map_err(fail)?;
+                *channels.entry(topic).or_insert(id)
+            }
         };
-        let count = written.entry(r.topic()).or_default();
+        let count = written.entry(topic).or_default();
         let h = r.header();
-        let json = serde_json::to_vec(r).map_err(Failure::runtime)?;
+        let json = serde_json::to_vec(&r).map_err(Failure::runtime)?;
         let header = mcap::records::MessageHeader {
             channel_id,
             sequence: *count as u32,
@@ -73,72 +97,59 @@ fn sim_time_ns(s: f64) -> u64 {
     }
 }
 
-/// The channel of each topic that the log holds.
-struct Channels;
-
-impl Channels {
-    fn add<W: std::io::Write + std::io::Seek>(
-        w: &mut mcap::Writer<W>,
-        log: &LogContents,
-    ) -> Result<BTreeMap<LogTopic, u16>, mcap::McapError> {
-        struct Add<'a, W: std::io::Write + std::io::Seek> {
-            w: &'a mut mcap::Writer<W>,
-            present: std::collections::BTreeSet<LogTopic>,
-            mission: String,
-            ids: BTreeMap<LogTopic, u16>,
-            error: Option<mcap::McapError>,
-        }
-        impl<W: std::io::Write + std::io::Seek> TopicVisitor for Add<'_, W> {
-            fn visit<T: Topic>(&mut self) {
-                if !self.present.contains(&T::KIND) || self.error.is_some() {
-                    return;
-                }
-                let schema = schemars::schema_for!(T::Payload);
-                let data = serde_json::to_vec(&schema).expect("a schema serialises");
-                let name = format!(
-                    "oats.{}",
-                    std::any::type_name::<T::Payload>()
-                        .rsplit("::")
-                        .next()
-                        .unwrap_or("")
-                );
-                let metadata = BTreeMap::from([
-                    ("mission".to_string(), self.mission.clone()),
-                    ("publisher".to_string(), T::KIND.publisher().to_string()),
-                ]);
-                let added = self
-                    .w
+/// Adds `topic`'s schema (a JSON Schema of its wire type) and channel; returns the channel
+/// (`None`: the topic is not in the table).
+fn add_channel<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    topic: LogTopic,
+    mission: &str,
+) -> Option<Result<u16, mcap::McapError>> {
+    struct Add<'a, W: std::io::Write + std::io::Seek> {
+        w: &'a mut mcap::Writer<W>,
+        topic: LogTopic,
+        mission: &'a str,
+        added: Option<Result<u16, mcap::McapError>>,
+    }
+    impl<W: std::io::Write + std::io::Seek> TopicVisitor for Add<'_, W> {
+        fn visit<T: Topic>(&mut self) {
+            if T::KIND != self.topic {
+                return;
+            }
+            let schema = schemars::schema_for!(T::Payload);
+            let data = serde_json::to_vec(&schema).expect("a schema serialises");
+            let name = format!(
+                "oats.{}",
+                std::any::type_name::<T::Payload>()
+                    .rsplit("::")
+                    .next()
+                    .unwrap_or("")
+            );
+            let metadata = BTreeMap::from([
+                ("mission".to_string(), self.mission.to_string()),
+                ("publisher".to_string(), T::KIND.publisher().to_string()),
+            ]);
+            self.added = Some(
+                self.w
                     .add_schema(&name, "jsonschema", &data)
                     .and_then(|schema_id| {
                         self.w.add_channel(schema_id, T::NAME, "json", &metadata)
-                    });
-                match added {
-                    Ok(id) => {
-                        self.ids.insert(T::KIND, id);
-                    }
-                    Err(e) => self.error = Some(e),
-                }
-            }
-        }
-        let mut add = Add {
-            w,
-            present: log.records.iter().map(Record::topic).collect(),
-            mission: log.header.mission.clone(),
-            ids: BTreeMap::new(),
-            error: None,
-        };
-        visit_all(&mut add);
-        match add.error {
-            Some(e) => Err(e),
-            None => Ok(add.ids),
+                    }),
+            );
         }
     }
+    let mut add = Add {
+        w,
+        topic,
+        mission,
+        added: None,
+    };
+    visit_all(&mut add);
+    add.added
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use oats_shared::flight_log::LogHeader;
     use oats_shared::wire::{Header, VehicleState};
 
     #[test]
@@ -156,20 +167,8 @@ mod tests {
             }));
         }
         records.push(Record::AfcsCommand(Default::default()));
-        let log = LogContents {
-            header: LogHeader {
-                magic: "oats-flight-log".into(),
-                version: 3,
-                mission: "t".into(),
-                seed: 1,
-                dt_s: 0.05,
-            },
-            records,
-            truncated: false,
-            damaged: None,
-        };
         let out = std::env::temp_dir().join(format!("oats-export-{}.mcap", std::process::id()));
-        let written = write_mcap(&log, &out).unwrap();
+        let written = write_mcap("t", records.into_iter().map(Ok), &out).unwrap();
         assert_eq!(written[&LogTopic::VehicleState], 5);
         assert_eq!(written[&LogTopic::AfcsCommand], 1);
         let bytes = std::fs::read(&out).unwrap();

@@ -5,7 +5,7 @@
 use crate::exit::Failure;
 use clap::Args;
 use oats_shared::clock::monotonic_ns;
-use oats_shared::flight_log::{read, LogContents, LogTopic};
+use oats_shared::flight_log::{LogTopic, Reader, Record};
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::*;
@@ -32,48 +32,61 @@ pub struct ReplayArgs {
     wait_for_readers: usize,
 }
 
-/// Reads a flight log; a damaged one yields its good records before the damage, with a
-/// warning on stderr naming where it is damaged.
-pub fn load(path: &Path) -> Result<LogContents, Failure> {
-    let log = load_quietly(path)?;
-    if let Some(d) = &log.damaged {
-        eprintln!(
-            "oats: warning: {}: {d}; using the {} good records before it",
-            path.display(),
-            d.record
-        );
-    }
-    Ok(log)
-}
+/// A flight log opened for reading, its header checked; records are read one at a time.
+pub type LogReader = Reader<std::fs::File>;
 
-fn load_quietly(path: &Path) -> Result<LogContents, Failure> {
+/// Opens a flight log and checks its header (a file that is not one is refused after its
+/// first bytes, however large it is).
+pub fn open(path: &Path) -> Result<LogReader, Failure> {
     let file = std::fs::File::open(path)
         .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
-    read(std::io::BufReader::new(file))
-        .map_err(|e| Failure::usage(format!("{}: {e}", path.display())))
+    Reader::open(file).map_err(|e| Failure::usage(format!("{}: {e}", path.display())))
 }
 
-fn check(path: &Path, log: &LogContents) {
-    let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
-    for r in &log.records {
-        *counts.entry(r.topic().name()).or_default() += 1;
+/// The log's next record; a read error names the file.
+pub fn next(path: &Path, log: &mut LogReader) -> Result<Option<Record>, Failure> {
+    log.next_record()
+        .map_err(|e| Failure::runtime(format!("{}: {e}", path.display())))
+}
+
+/// After reading a log through: a warning on stderr for each damaged stretch it skipped.
+pub fn warn_damage(path: &Path, log: &LogReader) {
+    for d in &log.damage {
+        eprintln!(
+            "oats: warning: {}: {d}; the records around it are used",
+            path.display()
+        );
     }
-    let ticks = log
-        .records
-        .iter()
-        .filter(|r| r.topic() == LogTopic::VehicleState)
-        .map(|r| r.header().tick)
-        .max();
+}
+
+/// Reads a log through, counting its records per topic; its verdict on stdout as JSON.
+fn check(path: &Path) -> Result<LogReader, Failure> {
+    let mut log = open(path)?;
+    let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
+    let mut last_tick = None;
+    while let Some(r) = next(path, &mut log)? {
+        *counts.entry(r.topic().name()).or_default() += 1;
+        if r.topic() == LogTopic::VehicleState {
+            last_tick = last_tick.max(Some(r.header().tick));
+        }
+    }
+    let h = log.header();
+    let first = log.damage.first();
     println!(
         "{}",
         serde_json::json!({
             "file": path.display().to_string(),
-            "mission": log.header.mission, "seed": log.header.seed, "dt_s": log.header.dt_s, "version": log.header.version,
-            "records": log.records.len(), "topics": counts, "last_tick": ticks, "truncated": log.truncated,
-            "damaged_at_byte": log.damaged.as_ref().map(|d| d.at),
-            "damage": log.damaged.as_ref().map(|d| d.why.clone()),
+            "mission": h.mission, "seed": h.seed, "dt_s": h.dt_s, "version": h.version,
+            "records": log.records(), "topics": counts, "last_tick": last_tick, "truncated": log.truncated,
+            "damaged_at_byte": first.map(|d| d.at),
+            "damage": first.map(|d| d.why.clone()),
+            "damaged": log.damage.iter().map(|d| serde_json::json!({
+                "at_byte": d.at, "why": d.why, "good_records_before": d.record,
+                "read_on_from_byte": d.resumed_at,
+            })).collect::<Vec<_>>(),
         })
     );
+    Ok(log)
 }
 
 /// A publisher per topic of the table, for the records of a log.
@@ -128,26 +141,29 @@ impl Publishers {
 
 pub fn run(a: ReplayArgs) -> Result<(), Failure> {
     if a.check {
-        let log = load_quietly(&a.log)?;
-        check(&a.log, &log);
+        let log = check(&a.log)?;
         // A log that is not whole fails its check, saying how much of it is good.
-        return match (&log.damaged, log.truncated) {
-            (Some(d), _) => Err(Failure::with_code(
+        let say = |what: String| {
+            Err(Failure::with_code(
                 crate::exit::NOT_REACHED,
-                format!("{}: {d}", a.log.display()),
+                format!("{}: {what}", a.log.display()),
+            ))
+        };
+        return match (log.damage.as_slice(), log.truncated) {
+            ([], false) => Ok(()),
+            ([], true) => say(format!(
+                "{} good records, then a torn end (the writer stopped mid-record)",
+                log.records()
             )),
-            (None, true) => Err(Failure::with_code(
-                crate::exit::NOT_REACHED,
-                format!(
-                    "{}: {} good records, then a torn end (the writer stopped mid-record)",
-                    a.log.display(),
-                    log.records.len()
-                ),
+            ([d], _) => say(d.to_string()),
+            (ds, _) => say(format!(
+                "{}; {} damaged stretches in all, {} good records",
+                ds[0],
+                ds.len(),
+                log.records()
             )),
-            (None, false) => Ok(()),
         };
     }
-    let log = load(&a.log)?;
     let speed = match a.speed.as_str() {
         "max" => f64::INFINITY,
         s => match s.parse::<f64>() {
@@ -159,28 +175,38 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
             }
         },
     };
+    let mut log = open(&a.log)?;
     let id = match &a.mesh {
         Some(m) => MeshId::new(m).map_err(Failure::usage)?,
         None => MeshId::unique("replay"),
     };
-    eprintln!(
-        "oats: replaying {} ({} records{}) on mesh {id}",
-        a.log.display(),
-        log.records.len(),
-        if log.truncated { ", truncated" } else { "" }
-    );
-    let result = replay(&id, &log, speed, a.wait_for_readers);
+    eprintln!("oats: replaying {} on mesh {id}", a.log.display());
+    let result = replay(&id, &a.log, &mut log, speed, a.wait_for_readers);
     if a.mesh.is_none() {
         id.remove_files();
+    }
+    warn_damage(&a.log, &log);
+    if log.truncated {
+        eprintln!(
+            "oats: {}: the log ends in a torn record (the run was cut off)",
+            a.log.display()
+        );
     }
     result
 }
 
-fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<(), Failure> {
+fn replay(
+    id: &MeshId,
+    path: &Path,
+    log: &mut LogReader,
+    speed: f64,
+    readers: usize,
+) -> Result<(), Failure> {
     let mesh = Mesh::open(id, "replay")?;
     let p = Publishers::open(&mesh)?;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Probe)?;
-    let mut next = 0usize;
+    // The next record, read but not yet due.
+    let mut due = next(path, log)?;
     let mut started: Option<u64> = None;
     let mut published = 0u64;
     service.run(&[], Some(Duration::from_millis(1)), |_, _| {
@@ -191,7 +217,7 @@ fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<
             started = Some(monotonic_ns());
         }
         let elapsed_s = (monotonic_ns() - started.unwrap_or(0)) as f64 * 1e-9;
-        while let Some(r) = log.records.get(next) {
+        while let Some(r) = &due {
             // Pace by the simulated time of the states: a state is due at sim_time / speed.
             if let Record::VehicleState(s) = r {
                 if speed.is_finite() && s.header.sim_time_s / speed > elapsed_s {
@@ -200,13 +226,13 @@ fn replay(id: &MeshId, log: &LogContents, speed: f64, readers: usize) -> Result<
             }
             p.publish(r)?;
             published += 1;
-            next += 1;
+            due = next(path, log)?;
         }
         Ok::<_, Failure>(Flow::Stop)
     })?;
     println!(
         "{}",
-        serde_json::json!({ "mesh": id.to_string(), "published": published })
+        serde_json::json!({ "mesh": id.to_string(), "published": published, "records": log.records() })
     );
     Ok(())
 }

@@ -4,7 +4,7 @@
 
 use crate::exit::Failure;
 use crate::plot::{Frame, Scale};
-use crate::replay::load;
+use crate::trace::{Bands, Trace};
 use clap::Args;
 use oats_shared::chain::ChainTimes;
 use oats_shared::config::MissionConfig;
@@ -226,23 +226,33 @@ fn map(
     s
 }
 
-fn histogram(title: &str, hops: &[(&str, Vec<f64>)]) -> String {
-    // Log-spaced bins from 1 µs to 100 ms.
-    let bins = 40;
-    let edge = |i: usize| 10f64.powf(i as f64 * 5.0 / bins as f64);
+/// Bins of the latency histograms: log-spaced from 1 µs to 100 ms.
+const BINS: usize = 40;
+
+/// Latency samples counted into the histogram's bins.
+#[derive(Debug, Clone)]
+struct Histogram([f64; BINS]);
+
+impl Histogram {
+    fn new() -> Self {
+        Histogram([0.0; BINS])
+    }
+    fn add(&mut self, us: f64) {
+        let i = ((us.max(1.0).log10() / 5.0) * BINS as f64) as usize;
+        self.0[i.min(BINS - 1)] += 1.0;
+    }
+}
+
+fn histogram(title: &str, hops: &[(&str, Histogram)]) -> String {
+    let edge = |i: usize| 10f64.powf(i as f64 * 5.0 / BINS as f64);
     let series: Vec<Series<'_>> = hops
         .iter()
         .zip(["#1f5fbf", "#2ca02c", "#d62728", "#9467bd", "#111111"])
-        .map(|((name, v), colour)| {
-            let mut counts = vec![0f64; bins];
-            for x in v {
-                let i = ((x.max(1.0).log10() / 5.0) * bins as f64) as usize;
-                counts[i.min(bins - 1)] += 1.0;
-            }
+        .map(|((name, h), colour)| {
             (
                 *name,
                 colour,
-                (0..bins).map(|i| (edge(i).log10(), counts[i])).collect(),
+                (0..BINS).map(|i| (edge(i).log10(), h.0[i])).collect(),
             )
         })
         .collect();
@@ -264,86 +274,169 @@ pub fn run(a: ReportArgs) -> Result<(), Failure> {
     })
 }
 
-/// Writes the plots and report.md into `dir`; returns the files written.
-pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
-    let log = load(&dir.join("flight.log"))?;
-    let mission = MissionConfig::load(&dir.join("mission.toml"))?;
-    let world = mission.world.world();
-    let dt = log.header.dt_s;
-    let (mut heli, mut truth, mut est, mut alt, mut dist) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut errors: [Vec<(f64, f64)>; 3] = Default::default();
-    let mut retrains = Vec::new();
-    let mut behaviour: BTreeMap<u64, Behaviour> = BTreeMap::new();
-    let mut truth_at: BTreeMap<u64, (f64, f64)> = BTreeMap::new();
-    let mut chain = ChainTimes::new(CHAIN_MEMORY);
-    let mut hops: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
-    let mut end_to_end: Vec<f64> = Vec::new();
-    let mut generation = 0;
-    // The spans of time the camera did not see the target: (from, to), s.
-    let mut hidden: Vec<(f64, f64)> = Vec::new();
-    let mut seen = std::collections::HashSet::new();
-    for r in &log.records {
+/// Points a plotted series keeps (a chart is under 700 pixels wide; a map's path at this
+/// many points is smooth).
+const POINTS: usize = 8192;
+
+/// Shaded spans a chart keeps.
+const SPANS: usize = 1000;
+
+/// What the plots show, gathered from the log record by record: bounded, however long the
+/// flight.
+struct Plots {
+    dt: f64,
+    /// The newest tick taken of each topic: a restarted service repeats ticks, taken once.
+    newest: BTreeMap<LogTopic, u64>,
+    /// The helicopter: (t, x, y, z, behaviour flown).
+    heli: Trace<(f64, f64, f64, f64, Behaviour)>,
+    truth: Trace<(f64, f64)>,
+    /// The estimates: (x, y, hidden).
+    est: Trace<(f64, f64, bool)>,
+    /// Horizontal distance to the target: (t, m).
+    dist: Trace<(f64, f64)>,
+    /// The running errors E2d, E4d, E6d: (t, [m; 3]).
+    errors: Trace<(f64, [f64; 3])>,
+    retrains: Trace<f64>,
+    generation: u32,
+    /// The planner's behaviour from a tick on, for the states of the next ticks.
+    behaviour: BTreeMap<u64, Behaviour>,
+    /// The target's true position of recent ticks, for the distance of a later state.
+    truth_at: BTreeMap<u64, (f64, f64)>,
+    chain: ChainTimes,
+    hops: BTreeMap<&'static str, Histogram>,
+    end_to_end: Histogram,
+    /// The spans of time the camera did not see the target, s.
+    hidden: Bands,
+}
+
+impl Plots {
+    fn new(dt: f64) -> Self {
+        Plots {
+            dt,
+            newest: BTreeMap::new(),
+            heli: Trace::new(POINTS),
+            truth: Trace::new(POINTS),
+            est: Trace::new(POINTS),
+            dist: Trace::new(POINTS),
+            errors: Trace::new(POINTS),
+            retrains: Trace::new(POINTS),
+            generation: 0,
+            behaviour: BTreeMap::new(),
+            truth_at: BTreeMap::new(),
+            chain: ChainTimes::new(CHAIN_MEMORY),
+            hops: BTreeMap::new(),
+            end_to_end: Histogram::new(),
+            hidden: Bands::new(SPANS, 0.5 * dt),
+        }
+    }
+
+    fn add(&mut self, r: &Record) {
         let tick = r.header().tick;
-        if !seen.insert((r.topic(), tick)) {
-            continue;
+        if self.newest.get(&r.topic()).is_some_and(|&n| tick <= n) {
+            return;
         }
-        let t = tick as f64 * dt;
-        let noted = chain.note(r.topic(), r.header());
+        self.newest.insert(r.topic(), tick);
+        let t = tick as f64 * self.dt;
+        let noted = self.chain.note(r.topic(), r.header());
         if let Some(us) = noted.hop_us {
-            hops.entry(r.topic().publisher()).or_default().push(us);
+            self.hops
+                .entry(r.topic().publisher())
+                .or_insert_with(Histogram::new)
+                .add(us);
         }
-        end_to_end.extend(noted.end_to_end_us);
+        if let Some(us) = noted.end_to_end_us {
+            self.end_to_end.add(us);
+        }
         match r {
             Record::PlannerSetpoint(p) => {
-                behaviour.insert(tick, p.behaviour().unwrap_or(Behaviour::Ppb));
+                self.behaviour
+                    .insert(tick, p.behaviour().unwrap_or(Behaviour::Ppb));
             }
-            Record::VehicleState(s) => {
-                let b = behaviour
-                    .range(..=tick)
-                    .next_back()
-                    .map_or(Behaviour::Ppb, |(_, b)| *b);
-                heli.push((s.true_position.x, s.true_position.y, b));
-                alt.push((t, s.true_position.z));
-                if let Some((x, y)) = truth_at.get(&tick.saturating_sub(1)) {
-                    dist.push((
-                        t,
-                        ((s.true_position.x - x).powi(2) + (s.true_position.y - y).powi(2)).sqrt(),
-                    ));
-                }
-            }
-            Record::TargetObservation(o) if !o.is_visible() => match hidden.last_mut() {
-                // One more tick of the same occlusion.
-                Some((_, to)) if (*to - t).abs() < 0.5 * dt => *to = t + dt,
-                _ => hidden.push((t, t + dt)),
-            },
+            Record::VehicleState(s) => self.state(tick, t, s),
+            Record::TargetObservation(o) if !o.is_visible() => self.hidden.add(t, t + self.dt),
             Record::TargetTruth(v) => {
-                truth.push((v.position.x, v.position.y));
-                truth_at.insert(tick, (v.position.x, v.position.y));
+                self.truth.push((v.position.x, v.position.y));
+                self.truth_at.insert(tick, (v.position.x, v.position.y));
+                // States come within a few ticks of their truth.
+                while self
+                    .truth_at
+                    .first_key_value()
+                    .is_some_and(|(k, _)| k + (CHAIN_MEMORY as u64) < tick)
+                {
+                    self.truth_at.pop_first();
+                }
             }
             Record::TargetEstimate(e) => {
                 let hidden = matches!(
                     e.mode(),
                     Some(EstimateMode::Predicting) | Some(EstimateMode::Lost)
                 );
-                est.push((e.position.x, e.position.y, hidden));
-                for (k, v) in errors.iter_mut().enumerate() {
-                    v.push((t, e.running_error[k]));
-                }
-                if e.model_generation > generation {
-                    if generation > 0 {
-                        retrains.push(t);
+                self.est.push((e.position.x, e.position.y, hidden));
+                self.errors.push((t, e.running_error));
+                if e.model_generation > self.generation {
+                    if self.generation > 0 {
+                        self.retrains.push(t);
                     }
-                    generation = e.model_generation;
+                    self.generation = e.model_generation;
                 }
             }
             _ => {}
         }
     }
-    let heights: Vec<(f64, f64)> = alt
+
+    fn state(&mut self, tick: u64, t: f64, s: &VehicleState) {
+        let flown = self
+            .behaviour
+            .range(..=tick)
+            .next_back()
+            .map(|(k, b)| (*k, *b));
+        if let Some((from, _)) = flown {
+            // Older behaviours are behind every state to come.
+            self.behaviour = self.behaviour.split_off(&from);
+        }
+        let b = flown.map_or(Behaviour::Ppb, |(_, b)| b);
+        let p = s.true_position;
+        self.heli.push((t, p.x, p.y, p.z, b));
+        if let Some((x, y)) = self.truth_at.get(&tick.saturating_sub(1)) {
+            self.dist
+                .push((t, ((p.x - x).powi(2) + (p.y - y).powi(2)).sqrt()));
+        }
+    }
+}
+
+/// Writes the plots and report.md into `dir`; returns the files written.
+pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+    let path = dir.join("flight.log");
+    let mut log = crate::replay::open(&path)?;
+    let mission = MissionConfig::load(&dir.join("mission.toml"))?;
+    let world = mission.world.world();
+    let dt = log.header().dt_s;
+    let mut plots = Plots::new(dt);
+    while let Some(r) = crate::replay::next(&path, &mut log)? {
+        plots.add(&r);
+    }
+    crate::replay::warn_damage(&path, &log);
+    let Plots {
+        heli,
+        truth,
+        est,
+        dist,
+        errors,
+        retrains,
+        mut hops,
+        end_to_end,
+        hidden,
+        ..
+    } = plots;
+    let heli = heli.into_points();
+    let alt: Vec<(f64, f64)> = heli.iter().map(|h| (h.0, h.3)).collect();
+    let retrains = retrains.into_points();
+    let hidden = hidden.spans().to_vec();
+    let errors = errors.points();
+    let error = |k: usize| errors.iter().map(|(t, e)| (*t, e[k])).collect::<Vec<_>>();
+    let heights: Vec<(f64, f64)> = heli
         .iter()
-        .zip(&heli)
-        .map(|((t, _), (x, y, _))| {
+        .map(|(t, x, y, _, _)| {
             let under = world
                 .obstacles
                 .iter()
@@ -354,7 +447,15 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         })
         .collect();
     let files = [
-        ("map.svg", map(&world, &heli, &truth, &est)),
+        (
+            "map.svg",
+            map(
+                &world,
+                &heli.iter().map(|h| (h.1, h.2, h.4)).collect::<Vec<_>>(),
+                truth.points(),
+                est.points(),
+            ),
+        ),
         (
             "altitude.svg",
             chart(
@@ -375,7 +476,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                 "Horizontal distance helicopter–target; shaded: the target hidden",
                 ("t (s)", Scale::Linear),
                 "distance (m)",
-                &[("distance", "#1f5fbf", dist)],
+                &[("distance", "#1f5fbf", dist.into_points())],
                 &[],
                 ("target hidden", &hidden),
             ),
@@ -387,9 +488,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                 ("t (s)", Scale::Linear),
                 "error (m)",
                 &[
-                    ("E2d", "#d62728", errors[0].clone()),
-                    ("E4d", "#2ca02c", errors[1].clone()),
-                    ("E6d", "#111111", errors[2].clone()),
+                    ("E2d", "#d62728", error(0)),
+                    ("E4d", "#2ca02c", error(1)),
+                    ("E6d", "#111111", error(2)),
                 ],
                 &retrains,
                 ("", &[]),
@@ -401,7 +502,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
                 "Per-hop latency histograms",
                 &LogTopic::chain()
                     .filter_map(|t| t.upstream().map(|_| t.publisher()))
-                    .map(|p| (p, hops.remove(p).unwrap_or_default()))
+                    .map(|p| (p, hops.remove(p).unwrap_or_else(Histogram::new)))
                     .chain([("end to end", end_to_end)])
                     .collect::<Vec<_>>(),
             ),
@@ -416,16 +517,22 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let summary = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let mut md = format!("# Flight report: {}\n\n", log.header.mission);
+    let mut md = format!("# Flight report: {}\n\n", log.header().mission);
+    for d in &log.damage {
+        let _ = writeln!(
+            md,
+            "**The flight log is damaged**: {d}. The records around the damage are shown.\n"
+        );
+    }
     if log.truncated {
         md.push_str("**The flight log is truncated**: it ends inside a record (the run was cut off); everything up to the last whole record is shown.\n\n");
     }
     let _ = writeln!(
         md,
         "Seed {}, tick {} s, {} records.\n",
-        log.header.seed,
+        log.header().seed,
         dt,
-        log.records.len()
+        log.records()
     );
     if let Some(serde_json::Value::Object(m)) = &summary {
         md.push_str("| field | value |\n|---|---|\n");

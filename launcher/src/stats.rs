@@ -21,18 +21,125 @@ pub fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// The mean (0 for an empty list).
-pub fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() {
-        0.0
-    } else {
-        v.iter().sum::<f64>() / v.len() as f64
+/// Relative error of a running quantile: 0.5 % of the value.
+const RELATIVE_ERROR: f64 = 0.005;
+
+/// Quantiles, mean and largest of a stream of figures in fixed memory: a DDSketch (each
+/// quantile within 0.5 % of the true one), so a day-long flight's figures cost what a minute's
+/// do. Non-finite values are not taken.
+#[derive(Clone)]
+pub struct Quantiles {
+    sketch: sketches_ddsketch::DDSketch,
+    sum: f64,
+    max: f64,
+}
+
+impl std::fmt::Debug for Quantiles {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Quantiles({} values)", self.count())
+    }
+}
+
+impl Default for Quantiles {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Quantiles {
+    pub fn new() -> Self {
+        // Below a nanometre (or nanosecond) counts as zero.
+        let config = sketches_ddsketch::Config::new(RELATIVE_ERROR, 4096, 1e-9);
+        Quantiles {
+            sketch: sketches_ddsketch::DDSketch::new(config),
+            sum: 0.0,
+            max: f64::NEG_INFINITY,
+        }
+    }
+
+    pub fn add(&mut self, v: f64) {
+        if v.is_finite() {
+            self.sketch.add(v);
+            self.sum += v;
+            self.max = self.max.max(v);
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.sketch.count() as u64
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count() == 0
+    }
+
+    /// The p-quantile (0 when empty).
+    pub fn quantile(&self, p: f64) -> f64 {
+        match self.sketch.quantile(p.clamp(0.0, 1.0)) {
+            Ok(Some(q)) => q.min(self.max),
+            _ => 0.0,
+        }
+    }
+
+    /// The mean (0 when empty).
+    pub fn mean(&self) -> f64 {
+        if self.is_empty() {
+            0.0
+        } else {
+            self.sum / self.count() as f64
+        }
+    }
+
+    /// The largest value, exactly (0 when empty).
+    pub fn max(&self) -> f64 {
+        if self.is_empty() {
+            0.0
+        } else {
+            self.max
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn running_quantiles_are_within_their_relative_error_of_the_exact_ones() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for n in [1usize, 2, 10, 1_000, 100_000] {
+            let v: Vec<f64> = (0..n)
+                .map(|i| match i % 10 {
+                    // Zeros (an estimate that is the observation) and a long tail.
+                    0 => 0.0,
+                    _ => rng.random::<f64>().powi(3) * 80.0,
+                })
+                .collect();
+            let mut q = Quantiles::new();
+            v.iter().for_each(|x| q.add(*x));
+            assert_eq!(q.count(), n as u64);
+            assert_eq!(q.max(), v.iter().copied().fold(f64::MIN, f64::max));
+            let mean = v.iter().sum::<f64>() / n as f64;
+            assert!((q.mean() - mean).abs() < 1e-9 * (1.0 + mean));
+            let mut s = v.clone();
+            s.sort_by(f64::total_cmp);
+            for p in [0.0, 0.01, 0.5, 0.95, 0.99, 1.0] {
+                // The sketch's rank is floor(p (n - 1)); its value within the relative error of
+                // that rank's.
+                let exact = s[(p * (n - 1) as f64) as usize];
+                let got = q.quantile(p);
+                assert!(
+                    (got - exact).abs() <= RELATIVE_ERROR * exact + 1e-9,
+                    "n {n}, p {p}: {got} vs {exact}"
+                );
+            }
+        }
+        assert_eq!(Quantiles::new().quantile(0.5), 0.0);
+        let mut q = Quantiles::new();
+        q.add(f64::NAN);
+        assert!(q.is_empty());
+    }
 
     #[test]
     fn quantiles_medians_and_means() {
@@ -44,7 +151,5 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert!(median(&[]).is_nan());
-        assert_eq!(mean(&v), 3.0);
-        assert_eq!(mean(&[]), 0.0);
     }
 }

@@ -3,6 +3,7 @@
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
 mod meet;
+mod prediction_score;
 mod readers;
 mod record;
 mod restart_budget;
@@ -14,7 +15,7 @@ mod tracking;
 mod watchdog;
 
 use crate::exit::Failure;
-use crate::stats::{mean, quantile};
+use crate::stats::Quantiles;
 use clap::Args;
 use nalgebra::Point3;
 use oats_shared::config::MissionConfig;
@@ -257,8 +258,10 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         }
     }
     if a.mcap {
-        let log = crate::replay::load(&run_dir.join("flight.log"))?;
-        crate::export::write_mcap(&log, &run_dir.join(crate::export::MCAP_FILE))?;
+        crate::export::export(
+            &run_dir.join("flight.log"),
+            &run_dir.join(crate::export::MCAP_FILE),
+        )?;
     }
     if a.json {
         crate::say!(
@@ -719,15 +722,11 @@ fn summarize(
     let dt = m.timing.dt_s.0;
     let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
     let est = rec.last_estimate;
-    let hop = |publisher: &str| {
-        rec.hops
-            .by_publisher
-            .get(publisher)
-            .map_or(&[][..], Vec::as_slice)
-    };
-    let lat = |v: &[f64]| Latency {
-        p50_us: quantile(v, 0.5),
-        p99_us: quantile(v, 0.99),
+    let none = Quantiles::new();
+    let hop = |publisher: &str| rec.hops.by_publisher.get(publisher).unwrap_or(&none);
+    let lat = |q: &Quantiles| Latency {
+        p50_us: q.quantile(0.5),
+        p99_us: q.quantile(0.99),
     };
     let (e_kd, scored) = rec.prediction_errors();
     let per_tick = |s: f64| {
@@ -801,12 +800,12 @@ fn summarize(
         occlusions: rec.occlusions,
         longest_occlusion_s: rec.longest_occlusion as f64 * dt,
         estimate_error_visible: MeanP95 {
-            mean: mean(&rec.error_visible),
-            p95: quantile(&rec.error_visible, 0.95),
+            mean: rec.error_visible.mean(),
+            p95: rec.error_visible.quantile(0.95),
         },
         estimate_error_occluded: MeanP95 {
-            mean: mean(&rec.error_hidden),
-            p95: quantile(&rec.error_hidden, 0.95),
+            mean: rec.error_hidden.mean(),
+            p95: rec.error_hidden.quantile(0.95),
         },
         hidden_error_m: Spread::of(&rec.tracking.hidden_errors),
         outside_reachable_ticks: rec.tracking.outside_reachable,
@@ -837,10 +836,10 @@ fn summarize(
         .map(|(k, v)| (k.to_string(), v))
         .collect(),
         tick_interval: Interval {
-            p1_us: quantile(&rec.tick_intervals_us, 0.01),
-            p50_us: quantile(&rec.tick_intervals_us, 0.5),
-            p99_us: quantile(&rec.tick_intervals_us, 0.99),
-            max_us: rec.tick_intervals_us.iter().copied().fold(0.0, f64::max),
+            p1_us: rec.tick_intervals_us.quantile(0.01),
+            p50_us: rec.tick_intervals_us.quantile(0.5),
+            p99_us: rec.tick_intervals_us.quantile(0.99),
+            max_us: rec.tick_intervals_us.max(),
         },
         rejected: per_heartbeat(|h| h.rejected),
         dropped: per_heartbeat(|h| h.dropped),
@@ -870,7 +869,7 @@ fn summarize(
         flight_log_records: rec.records(),
         log_incomplete_at_tick: rec.log_stopped.as_ref().map(|(k, _)| *k),
         log_error: rec.log_stopped.as_ref().map(|(_, e)| e.clone()),
-        ground_commands: rec.ground_commands.len() as u64,
+        ground_commands: rec.ground_commands,
         autopilot: rec.link.map(|l| AutopilotFigures {
             phase: l.phase().map_or("?", |p| p.name()).to_string(),
             engaged_after_s: rec

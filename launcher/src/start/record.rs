@@ -2,7 +2,9 @@
 //! needs — coverage, estimate errors, clearance, latencies and the run's digest.
 
 use super::meet::Meet;
+use super::prediction_score::PredictionScore;
 use super::tracking::Tracking;
+use crate::stats::Quantiles;
 use nalgebra::Point3;
 use oats_shared::chain::ChainTimes;
 use oats_shared::flight_log::{LogError, LogHeader, LogTopic, LogWriter, Record};
@@ -11,12 +13,12 @@ use oats_shared::world::World;
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 
-/// Latency samples of the chain, µs: per chain topic its hop from the topic upstream (keyed
-/// by the topic's publisher: "tracker", "predictor", …), and end to end.
+/// Latencies of the chain, µs: per chain topic its hop from the topic upstream (keyed by the
+/// topic's publisher: "tracker", "predictor", …), and end to end.
 #[derive(Debug, Default)]
 pub struct Hops {
-    pub by_publisher: BTreeMap<&'static str, Vec<f64>>,
-    pub end_to_end: Vec<f64>,
+    pub by_publisher: BTreeMap<&'static str, Quantiles>,
+    pub end_to_end: Quantiles,
 }
 
 /// FNV-1a, 64 bit: a stable hash (std's hasher may change between releases).
@@ -42,6 +44,9 @@ const CHAIN_MEMORY: usize = 4 * crate::service::RECORDER_WINDOW as usize;
 /// Ticks a sample waits for its partner of the same tick from another topic (see `Meet`).
 pub const PAIRING_WINDOW: u64 = CHAIN_MEMORY as u64;
 
+/// The score of the predictions the predictor chose (the models' follow it).
+const CHOSEN: usize = 0;
+
 pub struct Recorder {
     log: LogWriter<BufWriter<std::fs::File>>,
     world: World,
@@ -55,14 +60,11 @@ pub struct Recorder {
     pub hops: Hops,
     /// A tick's estimate meets that tick's truth, whichever is read first.
     estimate_meets_truth: Meet<TargetEstimate, Vec2>,
-    /// Every tick's true target position, for scoring the predictions at the end.
-    truth_track: BTreeMap<u64, Vec2>,
-    /// The predictor's +2d, +4d, +6d control points made while it observed: (target tick,
-    /// horizon 0..3, position).
-    predictions: Vec<(u64, usize, Vec2)>,
-    /// Every model's predictions, at the ticks all of them predict: per model (by
-    /// `PredictionModel` code) as `predictions`; and how often each was chosen per horizon.
-    model_predictions: [Vec<(u64, usize, Vec2)>; 3],
+    /// The predictor's +2d, +4d, +6d control points made while it observed, scored against
+    /// the truth of their ticks (kind `CHOSEN`); and every model's, at the ticks all of them
+    /// predict (kind 1 + the model's `PredictionModel` code).
+    predictions: PredictionScore,
+    /// How often each model was chosen per horizon.
     pub chosen: [[u64; 3]; 3],
     pub common_ticks: u64,
     pub visible_ticks: u64,
@@ -70,8 +72,8 @@ pub struct Recorder {
     pub occlusions: u64,
     pub longest_occlusion: u64,
     current_occlusion: u64,
-    pub error_visible: Vec<f64>,
-    pub error_hidden: Vec<f64>,
+    pub error_visible: Quantiles,
+    pub error_hidden: Quantiles,
     pub collisions: u64,
     pub min_clearance: f64,
     pub last_state: Option<VehicleState>,
@@ -94,12 +96,12 @@ pub struct Recorder {
     pub process_cpu_ns: BTreeMap<(u32, u32), u64>,
     /// Wall time between the states of consecutive ticks, µs: in real time, how evenly the
     /// plant keeps the period.
-    pub tick_intervals_us: Vec<f64>,
+    pub tick_intervals_us: Quantiles,
     /// The newest report of the AFCS bridge's autopilot link (MAVLink missions only), and when
     /// the autopilot was first heard and first engaged (monotonic ns).
     pub link: Option<AutopilotLink>,
-    /// The ground's commands, as the ground link passed them to the planner.
-    pub ground_commands: Vec<GroundCommand>,
+    /// The ground's commands the ground link passed to the planner.
+    pub ground_commands: u64,
     pub link_heard_ns: Option<u64>,
     pub link_engaged_ns: Option<u64>,
     /// Commands the AFCS bridge's safety guard replaced, by reason.
@@ -151,9 +153,7 @@ impl Recorder {
             chain: ChainTimes::new(CHAIN_MEMORY),
             hops: Hops::default(),
             estimate_meets_truth: Meet::new(PAIRING_WINDOW),
-            truth_track: BTreeMap::new(),
-            predictions: Vec::new(),
-            model_predictions: Default::default(),
+            predictions: PredictionScore::new(1 + 3, PAIRING_WINDOW),
             chosen: [[0; 3]; 3],
             common_ticks: 0,
             visible_ticks: 0,
@@ -161,8 +161,8 @@ impl Recorder {
             occlusions: 0,
             longest_occlusion: 0,
             current_occlusion: 0,
-            error_visible: Vec::new(),
-            error_hidden: Vec::new(),
+            error_visible: Quantiles::new(),
+            error_hidden: Quantiles::new(),
             collisions: 0,
             min_clearance: f64::INFINITY,
             last_state: None,
@@ -176,9 +176,9 @@ impl Recorder {
             flushed_tick: None,
             heartbeats: BTreeMap::new(),
             process_cpu_ns: BTreeMap::new(),
-            tick_intervals_us: Vec::new(),
+            tick_intervals_us: Quantiles::new(),
             link: None,
-            ground_commands: Vec::new(),
+            ground_commands: 0,
             link_heard_ns: None,
             link_engaged_ns: None,
             interventions: BTreeMap::new(),
@@ -238,9 +238,9 @@ impl Recorder {
             self.process_cpu_ns.insert((h.service, h.pid), h.cpu_ns);
             return Ok(());
         }
-        if let Record::GroundCommand(c) = r {
+        if let Record::GroundCommand(_) = r {
             // Two commands may be due at one tick; each counts.
-            self.ground_commands.push(*c);
+            self.ground_commands += 1;
         }
         if let Record::AutopilotLink(l) = r {
             // Every report is news (the tick stands still while the link is lost).
@@ -261,9 +261,11 @@ impl Recorder {
         let noted = self.chain.note(topic, r.header());
         if let Some(us) = noted.hop_us {
             let by = self.hops.by_publisher.entry(topic.publisher());
-            by.or_default().push(us);
+            by.or_default().add(us);
         }
-        self.hops.end_to_end.extend(noted.end_to_end_us);
+        if let Some(us) = noted.end_to_end_us {
+            self.hops.end_to_end.add(us);
+        }
         match r {
             Record::VehicleState(s) => self.vehicle_state(s),
             Record::TargetObservation(o) => self.observation(o),
@@ -291,7 +293,7 @@ impl Recorder {
         if let Some(last) = self.last_state {
             if s.header.tick == last.header.tick + 1 {
                 let ns = s.header.publish_ns.saturating_sub(last.header.publish_ns);
-                self.tick_intervals_us.push(ns as f64 / 1e3);
+                self.tick_intervals_us.add(ns as f64 / 1e3);
             }
         }
         self.last_state = Some(*s);
@@ -313,7 +315,7 @@ impl Recorder {
         if let Some((e, t)) = self.estimate_meets_truth.right(t.header.tick, t.position) {
             self.judge_estimate(&e, t);
         }
-        self.truth_track.insert(t.header.tick, t.position);
+        self.predictions.truth(t.header.tick, t.position);
         self.last_truth = Some(*t);
     }
 
@@ -352,13 +354,13 @@ impl Recorder {
         let at = |k: usize| e.header.tick + 2 * (k as u64 + 1) * e.delay_ticks;
         if e.mode() == Some(EstimateMode::Observing) && e.predicting != 0 {
             for (k, p) in e.control_points.iter().enumerate() {
-                self.predictions.push((at(k), k, *p));
+                self.predictions.predicted(CHOSEN, k, at(k), *p);
             }
             if e.predicting & 0b111 == 0b111 {
                 self.common_ticks += 1;
                 for (m, points) in e.model_points.iter().enumerate() {
                     for (k, p) in points.iter().enumerate() {
-                        self.model_predictions[m].push((at(k), k, *p));
+                        self.predictions.predicted(1 + m, k, at(k), *p);
                     }
                 }
                 for (k, c) in e.chosen.iter().enumerate() {
@@ -375,9 +377,9 @@ impl Recorder {
     fn judge_estimate(&mut self, e: &TargetEstimate, truth: Vec2) {
         let err = ((e.position.x - truth.x).powi(2) + (e.position.y - truth.y).powi(2)).sqrt();
         match e.mode() {
-            Some(EstimateMode::Observing) => self.error_visible.push(err),
+            Some(EstimateMode::Observing) => self.error_visible.add(err),
             Some(EstimateMode::Predicting) | Some(EstimateMode::Lost) => {
-                self.error_hidden.push(err);
+                self.error_hidden.add(err);
                 self.tracking
                     .hidden(e.header.tick, e.position, e.uncertainty_m, truth);
             }
@@ -388,33 +390,13 @@ impl Recorder {
     /// E_2d, E_4d, E_6d over the mission: the mean distance of each horizon's predictions
     /// from where the target truly was at their time, and how many were scored.
     pub fn prediction_errors(&self) -> ([f64; 3], [usize; 3]) {
-        self.score(&self.predictions)
+        self.predictions.score(CHOSEN).means()
     }
 
     /// E_2d, E_4d, E_6d of each model (by `PredictionModel` code), on the ticks all of them
     /// predicted.
     pub fn model_errors(&self) -> [[f64; 3]; 3] {
-        std::array::from_fn(|m| self.score(&self.model_predictions[m]).0)
-    }
-
-    fn score(&self, predictions: &[(u64, usize, Vec2)]) -> ([f64; 3], [usize; 3]) {
-        let (mut sum, mut n) = ([0.0; 3], [0usize; 3]);
-        for (at, k, p) in predictions {
-            if let Some(t) = self.truth_track.get(at) {
-                sum[*k] += ((p.x - t.x).powi(2) + (p.y - t.y).powi(2)).sqrt();
-                n[*k] += 1;
-            }
-        }
-        (
-            std::array::from_fn(|k| {
-                if n[k] > 0 {
-                    sum[k] / n[k] as f64
-                } else {
-                    f64::NAN
-                }
-            }),
-            n,
-        )
+        std::array::from_fn(|m| self.predictions.score(1 + m).means().0)
     }
 
     fn setpoint(&mut self, p: &PlannerSetpoint) {

@@ -50,12 +50,12 @@ pub struct Spread {
 }
 
 impl Spread {
-    /// The spread of `v` (`None` when empty).
-    pub fn of(v: &[f64]) -> Option<Spread> {
-        (!v.is_empty()).then(|| Spread {
-            p50: crate::stats::quantile(v, 0.5),
-            p95: crate::stats::quantile(v, 0.95),
-            max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    /// The spread of `q` (`None` when empty).
+    pub fn of(q: &crate::stats::Quantiles) -> Option<Spread> {
+        (!q.is_empty()).then(|| Spread {
+            p50: q.quantile(0.5),
+            p95: q.quantile(0.95),
+            max: q.max(),
         })
     }
 }

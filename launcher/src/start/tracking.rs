@@ -4,6 +4,7 @@
 //! the target. Fed by the recorder, sample by sample; pure.
 
 use super::meet::Meet;
+use crate::stats::Quantiles;
 use oats_shared::wire::{TargetObservation, Vec2, Vec3};
 
 /// A hidden tick's estimate, its uncertainty and the truth of that tick.
@@ -31,7 +32,7 @@ pub struct Tracking {
     hidden_meets_fix: Meet<HiddenEstimate, LastFix>,
     state_meets_truth: Meet<Vec3, Vec2>,
     /// Truth against estimate, m, on every hidden tick.
-    pub hidden_errors: Vec<f64>,
+    pub hidden_errors: Quantiles,
     /// Hidden ticks whose error was within the estimate's uncertainty.
     pub covered: u64,
     /// Hidden ticks whose estimate was outside the disc reachable since the last fix; and
@@ -39,7 +40,7 @@ pub struct Tracking {
     pub outside_reachable: u64,
     pub truth_outside_reachable: u64,
     /// Horizontal distance from the helicopter to the target, m, every tick.
-    pub distances: Vec<f64>,
+    pub distances: Quantiles,
 }
 
 fn dist(a: Vec2, b: Vec2) -> f64 {
@@ -55,11 +56,11 @@ impl Tracking {
             last_fix: None,
             hidden_meets_fix: Meet::new(window),
             state_meets_truth: Meet::new(window),
-            hidden_errors: Vec::new(),
+            hidden_errors: Quantiles::new(),
             covered: 0,
             outside_reachable: 0,
             truth_outside_reachable: 0,
-            distances: Vec::new(),
+            distances: Quantiles::new(),
         }
     }
 
@@ -86,7 +87,7 @@ impl Tracking {
 
     fn judge(&mut self, tick: u64, h: HiddenEstimate, fix: LastFix) {
         let error = dist(h.estimate, h.truth);
-        self.hidden_errors.push(error);
+        self.hidden_errors.add(error);
         if error <= h.uncertainty_m {
             self.covered += 1;
         }
@@ -105,21 +106,21 @@ impl Tracking {
     /// The helicopter's position at a tick.
     pub fn state(&mut self, tick: u64, helicopter: Vec3) {
         if let Some((h, target)) = self.state_meets_truth.left(tick, helicopter) {
-            self.distances.push(dist(Vec2 { x: h.x, y: h.y }, target));
+            self.distances.add(dist(Vec2 { x: h.x, y: h.y }, target));
         }
     }
 
     /// Where the target was at a tick: its distance from the helicopter at that tick.
     pub fn truth(&mut self, tick: u64, target: Vec2) {
         if let Some((h, target)) = self.state_meets_truth.right(tick, target) {
-            self.distances.push(dist(Vec2 { x: h.x, y: h.y }, target));
+            self.distances.add(dist(Vec2 { x: h.x, y: h.y }, target));
         }
     }
 
     /// The share of hidden ticks whose error the uncertainty covered (`None` without any).
     pub fn coverage(&self) -> Option<f64> {
         (!self.hidden_errors.is_empty())
-            .then(|| self.covered as f64 / self.hidden_errors.len() as f64)
+            .then(|| self.covered as f64 / self.hidden_errors.count() as f64)
     }
 }
 
@@ -167,7 +168,7 @@ mod tests {
         t.observed(&seen(32, 9.0));
         // 20 (21) ticks on: the disc is 0.5 + 2 (2.1) m.
         t.hidden(31, Vec2 { x: 2.65, y: 0.0 }, 0.1, Vec2 { x: 3.0, y: 0.0 });
-        assert_eq!(t.hidden_errors.len(), 2);
+        assert_eq!(t.hidden_errors.count(), 2);
         assert_eq!(t.covered, 1);
         assert_eq!(t.outside_reachable, 1);
         assert_eq!(t.truth_outside_reachable, 1);
@@ -200,7 +201,8 @@ mod tests {
                 z: 10.0,
             },
         );
-        assert_eq!(t.distances, [5.0, 10.0]);
+        assert_eq!(t.distances.count(), 2);
+        assert_eq!((t.distances.max(), t.distances.mean()), (10.0, 7.5));
         assert_eq!(Tracking::new(0.1, 0.5, 200).coverage(), None);
     }
 }

@@ -1,17 +1,29 @@
 //! The flight log: every sample of every topic, in arrival order, after a versioned header.
 //!
 //! Format (bincode 2, standard configuration): a [`LogHeader`], then records
-//! `(topic code: u8, payload: Vec<u8>)` where the payload is the sample's `#[repr(C)]` bytes.
-//! Records are written whole and flushed in batches, so after a crash the file is readable up
-//! to its last whole record; [`read`] says whether it ended cleanly.
+//! `(topic code: u8, payload: Vec<u8>, crc32: u32)` where the payload is the sample's
+//! `#[repr(C)]` bytes. Every [`SYNC_EVERY`] records a sync marker ([`SYNC`], 8 bytes that no
+//! record starts with), as ULog has: a reader that meets a damaged record skips to the next
+//! marker and reads on. Records are written whole and flushed in batches, so after a crash the
+//! file is readable up to its last whole record; [`Reader`] says whether it ended cleanly.
 
+mod reader;
+
+pub use reader::{Damage, Reader};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
 pub const MAGIC: &str = "oats-flight-log";
 /// 2: the target estimate carries every prediction model's points; 3: each record carries a
-/// CRC-32 of its topic and bytes.
-pub const VERSION: u32 = 3;
+/// CRC-32 of its topic and bytes; 4: sync markers.
+pub const VERSION: u32 = 4;
+
+/// The sync marker: its first byte is no topic's code, so at a record's start it cannot be
+/// taken for a record.
+pub const SYNC: [u8; 8] = [0xff, 0x4f, 0x41, 0x54, 0x53, 0x2f, 0xbb, 0x12];
+
+/// Records between two sync markers: what a damaged byte can cost at most (~40 KB of a log).
+pub const SYNC_EVERY: u64 = 256;
 
 /// The first thing in a flight log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -87,6 +99,9 @@ impl<W: Write> LogWriter<W> {
         self.out.write_all(bytes).map_err(io)?;
         self.out.write_all(&tail[..m]).map_err(io)?;
         self.records += 1;
+        if self.records.is_multiple_of(SYNC_EVERY) {
+            self.out.write_all(&SYNC).map_err(io)?;
+        }
         Ok(())
     }
 
@@ -99,33 +114,13 @@ impl<W: Write> LogWriter<W> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogContents {
     pub header: LogHeader,
-    /// Every record, decoded, in the order written.
+    /// Every good record, decoded, in the order written.
     pub records: Vec<Record>,
     /// True when the file ended inside a record (a crash while writing), or in zeros (what a
     /// crash or preallocation leaves after the last record).
     pub truncated: bool,
-    /// Where the log is damaged, if it is: `records` are the good ones before it.
-    pub damaged: Option<Damage>,
-}
-
-/// A damaged record: the log is good up to it.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Damage {
-    /// Index of the first bad record, i.e. how many good ones came before it.
-    pub record: usize,
-    /// Its byte offset in the file.
-    pub at: usize,
-    pub why: String,
-}
-
-impl std::fmt::Display for Damage {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{} good records, damaged from byte {} ({})",
-            self.record, self.at, self.why
-        )
-    }
+    /// The damaged stretches, skipped: `records` are the good ones around them.
+    pub damage: Vec<Damage>,
 }
 
 /// What can go wrong with a flight log; each reads as a sentence.
@@ -206,73 +201,22 @@ fn longest_record() -> usize {
     LogTopic::ALL.iter().map(|t| t.size()).max().unwrap_or(0) + 16
 }
 
-/// Reads a flight log up to its last whole record. A record whose checksum does not match, or
-/// that cannot be decoded before the file's end, ends the reading there: the records before it
-/// are returned, and `damaged` names it (a flipped byte must not cost the rest of the flight).
-/// Only a header that is not a flight log's is an error.
-pub fn read(mut input: impl Read) -> Result<LogContents, LogError> {
-    let mut bytes = Vec::new();
-    input.read_to_end(&mut bytes).map_err(LogError::Read)?;
-    let (header, mut pos): (LogHeader, usize) = bincode::serde::decode_from_slice(&bytes, config())
-        .map_err(|e| LogError::NotALog(format!("header: {e}")))?;
-    if header.magic != MAGIC {
-        return Err(LogError::NotALog(format!("tag {:?}", header.magic)));
-    }
-    if header.version != VERSION {
-        return Err(LogError::Version(header.version));
-    }
+/// Reads a whole flight log into memory (tests and small logs; tools stream with
+/// [`Reader`]). A damaged record does not end the reading: the records after the next sync
+/// marker are read too, and `damage` names what was skipped. Only a header that is not a
+/// flight log's is an error.
+pub fn read(input: impl Read) -> Result<LogContents, LogError> {
+    let mut r = Reader::open(input)?;
     let mut records = Vec::new();
-    let mut truncated = false;
-    let mut damaged = None;
-    while pos < bytes.len() {
-        let rest = &bytes[pos..];
-        match decode_record(rest) {
-            Ok((record, used)) => {
-                records.push(record);
-                pos += used;
-            }
-            // Only the end of the file may hold half a record (a crash while writing), or
-            // nothing but zeros (a crash after the file grew, or preallocation).
-            Err(_) if rest.len() < longest_record() || rest.iter().all(|b| *b == 0) => {
-                truncated = true;
-                break;
-            }
-            Err(why) => {
-                damaged = Some(Damage {
-                    record: records.len(),
-                    at: pos,
-                    why,
-                });
-                break;
-            }
-        }
+    while let Some(record) = r.next_record()? {
+        records.push(record);
     }
     Ok(LogContents {
-        header,
+        header: r.header().clone(),
         records,
-        truncated,
-        damaged,
+        truncated: r.truncated,
+        damage: r.damage,
     })
-}
-
-/// The record at the start of `bytes` and the bytes it takes, or why it is not one.
-fn decode_record(bytes: &[u8]) -> Result<(Record, usize), String> {
-    let ((code, payload, crc), used) =
-        bincode::serde::decode_from_slice::<(u8, Vec<u8>, u32), _>(bytes, config())
-            .map_err(|e| format!("cannot be decoded ({e})"))?;
-    let topic = LogTopic::from_code(code).ok_or_else(|| format!("unknown topic code {code}"))?;
-    if checksum(code, &payload) != crc {
-        return Err(format!("{} checksum mismatch", topic.name()));
-    }
-    let record = Record::decode(topic, &payload).ok_or_else(|| {
-        format!(
-            "{} bytes for {}, expected {}",
-            payload.len(),
-            topic.name(),
-            topic.size()
-        )
-    })?;
-    Ok((record, used))
 }
 
 #[cfg(test)]
@@ -340,42 +284,92 @@ mod tests {
         let mut bytes = w.out.clone();
         bytes.extend([0u8; 4096]);
         let log = read(&bytes[..]).unwrap();
-        assert!(log.truncated && log.damaged.is_none(), "{:?}", log.damaged);
+        assert!(log.truncated && log.damage.is_empty(), "{:?}", log.damage);
         assert_eq!(log.records.len(), 30);
     }
 
     #[test]
-    fn every_flipped_byte_of_a_record_is_found_and_named() {
+    fn every_flipped_byte_is_found_and_named_and_the_log_reads_on_after_it() {
+        let n = 3 * SYNC_EVERY + 40;
         let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
-        for k in 0..20 {
+        for k in 0..n {
             let mut s = VehicleState::default();
             s.header.tick = k;
             s.true_position.x = k as f64 * 0.3;
             w.record(&s).unwrap();
         }
         let clean = w.out.clone();
-        let start = clean.len() - 20 * (size_of::<VehicleState>() + 7);
-        let mut found = 0;
-        let mut flips = 0;
-        for pos in (start..clean.len()).step_by(37) {
+        // The records start after the header.
+        let first = LogWriter::new(Vec::new(), &header()).unwrap().out.len();
+        let (mut found, mut flips, mut read_on) = (0, 0, 0);
+        for pos in (first..clean.len()).step_by(997) {
             flips += 1;
             let mut bad = clean.clone();
             bad[pos] ^= 0x10;
             let log = read(&bad[..]).unwrap();
-            match &log.damaged {
-                Some(d) => {
-                    // Every record before the damaged one is read, the same as written.
-                    assert_eq!(d.record, log.records.len());
-                    assert!(d.at <= pos, "{d} after the flip at {pos}");
-                    for (k, r) in log.records.iter().enumerate() {
-                        assert_eq!(r.header().tick, k as u64);
-                    }
-                    found += 1;
+            let ticks: Vec<u64> = log.records.iter().map(|r| r.header().tick).collect();
+            match log.damage.as_slice() {
+                [] => {
+                    // A flip in the last record's length can only cut the file's tail short.
+                    assert!(log.truncated, "a flip at byte {pos} went unnoticed");
                 }
-                // A flip in the last record's length can only cut the file's tail short.
-                None => assert!(log.truncated, "a flip at byte {pos} went unnoticed"),
+                [d] => {
+                    found += 1;
+                    // Every record before the damaged one is read, the same as written; what
+                    // is lost is one run of at most a marker's stretch; every record after
+                    // the next marker is read.
+                    assert!(d.at <= pos, "{d} after the flip at {pos}");
+                    assert_eq!(ticks[..d.record], (0..d.record as u64).collect::<Vec<_>>());
+                    let lost = n as usize - ticks.len();
+                    assert!((1..=SYNC_EVERY as usize + 1).contains(&lost), "{lost} lost");
+                    if let Some(b) = d.resumed_at {
+                        assert!(b > pos);
+                        let after = &ticks[d.record..];
+                        let from = after.first().copied().unwrap_or(n);
+                        assert_eq!(after, (from..n).collect::<Vec<_>>(), "{d}");
+                        assert_eq!(from % SYNC_EVERY, 0, "read on from a marker: {d}");
+                        read_on += 1;
+                    }
+                }
+                more => panic!("one flip, {} damages: {more:?}", more.len()),
             }
         }
         assert!(found * 10 >= flips * 9, "{found} of {flips} flips found");
+        assert!(
+            read_on * 10 >= found * 7,
+            "read on after {read_on} of {found}"
+        );
+    }
+
+    #[test]
+    fn the_sync_marker_is_no_record() {
+        assert!(LogTopic::from_code(SYNC[0]).is_none());
+    }
+
+    #[test]
+    fn a_file_that_is_not_a_log_is_refused_from_its_first_bytes() {
+        // A 2 GB stream of zeros (a sparse file): refused, not read whole.
+        struct Zeros {
+            left: u64,
+            read: u64,
+        }
+        impl Read for Zeros {
+            fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                let n = (buf.len() as u64).min(self.left) as usize;
+                buf[..n].fill(0);
+                self.left -= n as u64;
+                self.read += n as u64;
+                Ok(n)
+            }
+        }
+        let mut input = Zeros {
+            left: 1 << 31,
+            read: 0,
+        };
+        assert!(matches!(
+            Reader::open(&mut input),
+            Err(LogError::NotALog(_))
+        ));
+        assert!(input.read <= 1 << 20, "{} bytes read", input.read);
     }
 }

@@ -1,0 +1,283 @@
+//! Reading a flight log as a stream: one record at a time through a fixed buffer, so a tool's
+//! memory does not grow with the log, and a file that is not a log is refused after its first
+//! bytes, not after reading it whole. A damaged stretch is skipped to the next sync marker.
+
+use super::{checksum, config, longest_record, LogError, LogHeader, MAGIC, SYNC, VERSION};
+use crate::topic::{LogTopic, Record};
+use std::io::Read;
+
+/// Bytes read from the file at a time.
+const CHUNK: usize = 256 * 1024;
+
+/// The most bytes a header may take (its mission name is the only free-length field).
+const MAX_HEADER: usize = 64 * 1024;
+
+/// A damaged stretch of a log.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Damage {
+    /// How many good records came before it.
+    pub record: usize,
+    /// The byte offset of the first bad record.
+    pub at: usize,
+    pub why: String,
+    /// Where reading went on, after the next sync marker (`None`: nothing after it could be
+    /// read).
+    pub resumed_at: Option<usize>,
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} good records, damaged from byte {} ({})",
+            self.record, self.at, self.why
+        )?;
+        match self.resumed_at {
+            Some(b) => write!(f, ", read on from byte {b}"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Where reading goes on after a bad record.
+enum Resync {
+    /// After a sync marker, at this byte.
+    At(usize),
+    /// Nothing but zeros to the end: a torn end, not damage.
+    TornEnd,
+    /// No marker to the end.
+    Lost,
+}
+
+/// Reads a log's records in the order written.
+pub struct Reader<R: Read> {
+    input: R,
+    buf: Vec<u8>,
+    /// The unread bytes are `buf[start..]`; `offset` is the file offset of `buf[start]`.
+    start: usize,
+    offset: usize,
+    eof: bool,
+    header: LogHeader,
+    records: usize,
+    /// True when the file ended inside a record, or in nothing but zeros.
+    pub truncated: bool,
+    /// The damaged stretches found so far, in file order.
+    pub damage: Vec<Damage>,
+}
+
+impl<R: Read> Reader<R> {
+    /// Reads and checks the header; only a header that is not a flight log's is an error.
+    pub fn open(input: R) -> Result<Self, LogError> {
+        let mut r = Reader {
+            input,
+            buf: Vec::with_capacity(CHUNK),
+            start: 0,
+            offset: 0,
+            eof: false,
+            header: LogHeader {
+                magic: String::new(),
+                version: 0,
+                mission: String::new(),
+                seed: 0,
+                dt_s: 0.0,
+            },
+            records: 0,
+            truncated: false,
+            damage: Vec::new(),
+        };
+        r.fill(MAX_HEADER)?;
+        let (header, used): (LogHeader, usize) =
+            bincode::serde::decode_from_slice(&r.buf, config())
+                .map_err(|e| LogError::NotALog(format!("header: {e}")))?;
+        if header.magic != MAGIC {
+            return Err(LogError::NotALog(format!("tag {:?}", header.magic)));
+        }
+        if header.version != VERSION {
+            return Err(LogError::Version(header.version));
+        }
+        r.header = header;
+        r.consume(used);
+        Ok(r)
+    }
+
+    pub fn header(&self) -> &LogHeader {
+        &self.header
+    }
+
+    /// Good records read so far.
+    pub fn records(&self) -> usize {
+        self.records
+    }
+
+    /// The next good record; `None` at the end of the log (its end, a torn end, or damage
+    /// with no sync marker after it). Only an I/O error is an error.
+    pub fn next_record(&mut self) -> Result<Option<Record>, LogError> {
+        loop {
+            self.fill(longest_record() + SYNC.len())?;
+            let rest = &self.buf[self.start..];
+            if rest.is_empty() {
+                return Ok(None);
+            }
+            if rest.starts_with(&SYNC) {
+                self.consume(SYNC.len());
+                continue;
+            }
+            match decode_record(rest) {
+                Ok((record, used)) => {
+                    self.consume(used);
+                    self.records += 1;
+                    return Ok(Some(record));
+                }
+                // Only the end of the file may hold half a record (a crash while writing).
+                Err(_) if self.eof && rest.len() < longest_record() => {
+                    self.truncated = true;
+                    self.skip_to_end();
+                    return Ok(None);
+                }
+                Err(why) => {
+                    let at = self.offset;
+                    let record = self.records;
+                    let resumed_at = match self.resync()? {
+                        Resync::TornEnd => {
+                            self.truncated = true;
+                            return Ok(None);
+                        }
+                        Resync::Lost => None,
+                        Resync::At(b) => Some(b),
+                    };
+                    self.damage.push(Damage {
+                        record,
+                        at,
+                        why,
+                        resumed_at,
+                    });
+                    if resumed_at.is_none() {
+                        return Ok(None);
+                    }
+                }
+            }
+        }
+    }
+
+    /// After a bad record: moves past the next sync marker. The rest of the file may hold
+    /// none: then its end is torn if the rest is all zeros (what a crash after the file grew,
+    /// or preallocation, leaves), and lost otherwise.
+    fn resync(&mut self) -> Result<Resync, LogError> {
+        let mut all_zero = true;
+        // Past the bad record's first byte, so that a marker is looked for after it.
+        let mut skip = 1;
+        loop {
+            self.fill(CHUNK)?;
+            let rest = &self.buf[self.start..];
+            let from = skip.min(rest.len());
+            if let Some(i) = find(&rest[from..], &SYNC) {
+                self.consume(from + i + SYNC.len());
+                return Ok(Resync::At(self.offset));
+            }
+            // Keep the last bytes: a marker may straddle two chunks.
+            let keep = if self.eof {
+                0
+            } else {
+                (SYNC.len() - 1).min(rest.len())
+            };
+            let dropped = rest.len() - keep;
+            all_zero &= rest[..dropped].iter().all(|b| *b == 0);
+            self.consume(dropped);
+            if self.eof {
+                return Ok(if all_zero {
+                    Resync::TornEnd
+                } else {
+                    Resync::Lost
+                });
+            }
+            skip = 0;
+        }
+    }
+
+    fn skip_to_end(&mut self) {
+        let n = self.buf.len() - self.start;
+        self.consume(n);
+    }
+
+    /// Reads until at least `want` unread bytes are buffered or the file ends.
+    fn fill(&mut self, want: usize) -> Result<(), LogError> {
+        if self.start > 0 && self.buf.len() - self.start < want {
+            self.buf.drain(..self.start);
+            self.start = 0;
+        }
+        while !self.eof && self.buf.len() - self.start < want {
+            let have = self.buf.len();
+            self.buf.resize(have + CHUNK.max(want), 0);
+            match self.input.read(&mut self.buf[have..]) {
+                Ok(0) => {
+                    self.buf.truncate(have);
+                    self.eof = true;
+                }
+                Ok(n) => self.buf.truncate(have + n),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => self.buf.truncate(have),
+                Err(e) => {
+                    self.buf.truncate(have);
+                    return Err(LogError::Read(e));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn consume(&mut self, n: usize) {
+        self.start += n;
+        self.offset += n;
+    }
+}
+
+impl<R: Read> Iterator for Reader<R> {
+    type Item = Result<Record, LogError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_record().transpose()
+    }
+}
+
+fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    hay.windows(needle.len()).position(|w| w == needle)
+}
+
+/// An integer as bincode's standard configuration writes it (see `varint`), and its length.
+fn read_varint(b: &[u8]) -> Option<(u64, usize)> {
+    let le = |n: usize| -> Option<u64> {
+        let bytes = b.get(1..1 + n)?;
+        let mut v = [0u8; 8];
+        v[..n].copy_from_slice(bytes);
+        Some(u64::from_le_bytes(v))
+    };
+    match *b.first()? {
+        v @ 0..=250 => Some((v as u64, 1)),
+        251 => Some((le(2)?, 3)),
+        252 => Some((le(4)?, 5)),
+        253 => Some((le(8)?, 9)),
+        _ => None,
+    }
+}
+
+/// The record at the start of `bytes` and the bytes it takes, or why it is not one.
+pub(super) fn decode_record(bytes: &[u8]) -> Result<(Record, usize), String> {
+    let short = || "cut short".to_string();
+    let code = *bytes.first().ok_or_else(short)?;
+    let topic = LogTopic::from_code(code).ok_or_else(|| format!("unknown topic code {code}"))?;
+    let (len, n) = read_varint(&bytes[1..]).ok_or_else(short)?;
+    let len = usize::try_from(len).ok().filter(|l| *l <= longest_record());
+    let len = len.ok_or_else(|| format!("{} record of an impossible length", topic.name()))?;
+    let payload = bytes.get(1 + n..1 + n + len).ok_or_else(short)?;
+    let (crc, m) = read_varint(&bytes[1 + n + len..]).ok_or_else(short)?;
+    if checksum(code, payload) as u64 != crc {
+        return Err(format!("{} checksum mismatch", topic.name()));
+    }
+    let record = Record::decode(topic, payload).ok_or_else(|| {
+        format!(
+            "{} bytes for {}, expected {}",
+            payload.len(),
+            topic.name(),
+            topic.size()
+        )
+    })?;
+    Ok((record, 1 + n + len + m))
+}
