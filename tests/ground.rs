@@ -513,3 +513,60 @@ fn wildcard_keys_a_huge_command_duplicate_keys_and_a_flood_are_refused_or_counte
     assert!(rate >= 8.0, "state at {rate} Hz during the flood: {v}");
     println!("flood: {}", v["flood"]);
 }
+
+#[test]
+fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() {
+    // The link is stopped (SIGSTOP) while a station listens: the supervisor replaces it, and
+    // the old one, woken to end, must not tell the ground the mission is over.
+    let port = free_tcp_port();
+    let mission = ground_mission("replaced.toml", 1.0, &listen_on(port));
+    let schema = schema_file();
+    let dir = scratch("replaced-run");
+    let launcher = Started::oats(&[
+        "start",
+        "--quiet",
+        "--duration",
+        "14",
+        "--out",
+        dir.to_str().unwrap(),
+        mission.to_str().unwrap(),
+    ]);
+    let connect = format!("tcp/127.0.0.1:{port}");
+    // The station listens until the end is announced (the real one, it is asserted).
+    let mut station = Started::client(&[
+        "--connect",
+        &connect,
+        "--schema",
+        schema.to_str().unwrap(),
+        "--duration",
+        "60",
+        "--until-end",
+    ]);
+    let mut first = String::new();
+    let stdout = station.0.as_mut().unwrap().stdout.as_mut().unwrap();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut first).unwrap();
+    assert!(first.contains("heard"), "{first}");
+    let link = common::services(launcher.pid() as i32)
+        .into_iter()
+        .find(|(name, _)| name == "ground-link")
+        .expect("a ground-link process")
+        .1;
+    // SAFETY: the PID of the launcher's child, alive (the station hears it).
+    unsafe { libc::kill(link, libc::SIGSTOP) };
+    let (code, _, stderr) = launcher.finish();
+    assert_eq!(code, Some(0), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(s["restarts"]["ground-link"], 1, "{}", s["restarts"]);
+    let v = station.verdict();
+    let events: Vec<&str> = v["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| e.as_str())
+        .collect();
+    let restart = events.iter().position(|e| *e == "restart");
+    let ends: Vec<usize> = (0..events.len()).filter(|i| events[*i] == "end").collect();
+    assert!(restart.is_some(), "the replaced link said nothing: {events:?}");
+    assert_eq!(ends.len(), 1, "one end, the mission's: {events:?}");
+    assert!(restart < Some(ends[0]), "{events:?}");
+}

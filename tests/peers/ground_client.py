@@ -36,6 +36,7 @@ def main():
     ap.add_argument("--hostile-at", type=float, default=None,
                     help="put on wildcard keys, a 100 KB command, duplicate keys, then flood for --flood-s")
     ap.add_argument("--flood-s", type=float, default=3.0)
+    ap.add_argument("--until-end", action="store_true", help="stop when the vehicle announces its end")
     a = ap.parse_args()
     validator = jsonschema.Draft202012Validator(json.load(open(a.schema)))
 
@@ -95,6 +96,8 @@ def main():
     if not state_times:
         print(json.dumps({"error": f"no state from {a.vehicle} within {a.connect_timeout} s"}))
         raise SystemExit(1)
+    # Said at once, so a test can act on the station being connected.
+    print(json.dumps({"heard": a.vehicle}), flush=True)
     t0 = time.monotonic()
     sent_bad = sent_goto = sent_hostile = False
     flood = {"sent": 0, "from": None, "to": None}
@@ -140,6 +143,10 @@ def main():
                 p = last_state.get("position")
             if p and sum((p[i] - goal[i]) ** 2 for i in range(3)) ** 0.5 <= a.reach_m:
                 reached_at = now
+        if a.until_end:
+            with lock:
+                if "end" in events:
+                    break
         time.sleep(0.02)
     sub.undeclare()
     session.close()

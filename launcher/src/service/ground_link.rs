@@ -98,8 +98,13 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let (mut next_id, mut accepted, mut refused) = (1u64, 0u64, 0u64);
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::GroundLink)?;
     let inputs = [Input::new(&control)];
+    // Whether the launcher ended the mission: only then is the end announced. A link stopped
+    // by a signal (replaced by the supervisor, a Ctrl-C) says it is going, not that the flight
+    // is over: the vehicle may fly on under its successor.
+    let mut mission_ended = false;
     service.run(&inputs, Some(POLL), |svc, event| {
         if event == LoopEvent::Input(0) && super::stop_requested(&control)? {
+            mission_ended = true;
             return Ok(Flow::Stop);
         }
         let now = monotonic_ns() as f64 * 1e-9;
@@ -237,11 +242,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         let p = s.true_position;
         format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
     });
-    ground.put(&Message::new(
-        &vehicle,
-        wall_ns(),
-        tick,
-        sim,
+    let last_word = if mission_ended {
         Body::Event {
             event: "end".into(),
             detail: format!(
@@ -251,8 +252,17 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 count("reacquired"),
                 count("retrain"),
             ),
-        },
-    ));
+        }
+    } else {
+        Body::Event {
+            event: "restart".into(),
+            detail: format!(
+                "the ground link (pid {}) stops on a signal at tick {tick} ({sim:.1} s), the vehicle at {at}: the mission is not over; a new link takes over if it goes on",
+                std::process::id()
+            ),
+        }
+    };
+    ground.put(&Message::new(&vehicle, wall_ns(), tick, sim, last_word));
     // What was put is on its way before the session closes.
     let _ = session.close().wait();
     Ok(())
