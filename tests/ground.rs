@@ -566,7 +566,10 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
         .collect();
     let restart = events.iter().position(|e| *e == "restart");
     let ends: Vec<usize> = (0..events.len()).filter(|i| events[*i] == "end").collect();
-    assert!(restart.is_some(), "the replaced link said nothing: {events:?}");
+    assert!(
+        restart.is_some(),
+        "the replaced link said nothing: {events:?}"
+    );
     assert_eq!(ends.len(), 1, "one end, the mission's: {events:?}");
     assert!(restart < Some(ends[0]), "{events:?}");
 }

@@ -728,7 +728,7 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     let out = disk.0.join("run");
     let o = out.to_string_lossy().into_owned();
     // Real time (× 4): the chain runs on the clock, as on a vehicle; 2 MB fill in ~600 ticks.
-    let (code, stdout, stderr) = run(&[
+    let launcher = Proc::start(&[
         "start",
         "--speed",
         "4",
@@ -739,19 +739,40 @@ fn a_full_disk_stops_the_log_not_the_flight() {
         "--out",
         &o,
     ]);
+    // While it flies on, the launcher's heartbeat says the log stopped (the inspector shows
+    // it).
+    let until = std::time::Instant::now() + Duration::from_secs(40);
+    let mut said = serde_json::Value::Null;
+    while std::time::Instant::now() < until {
+        if let Ok(mesh) = std::fs::read_to_string(out.join("mesh.id")) {
+            let (_, snap, _) = run(&["inspect", mesh.trim(), "--once", "--json"]);
+            let snap: serde_json::Value = serde_json::from_str(&snap).unwrap_or_default();
+            if snap["services"]["launcher"]["log"] == "stopped" {
+                said = snap["services"]["launcher"].clone();
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    assert!(
+        said["log_good_to_tick"].as_u64().is_some(),
+        "the heartbeat never said the log stopped: {said}"
+    );
+    let (status, lines, stderr) = launcher.wait(Duration::from_secs(60));
     assert_eq!(
-        code,
+        status.code(),
         Some(5),
         "the exit says the log is incomplete: {stderr}"
     );
     assert!(stderr.contains("logging stopped"), "{stderr}");
-    let s: serde_json::Value = serde_json::from_str(&stdout).expect("the summary on stdout");
+    let s = common::last_json(&lines);
     assert_eq!(s["outcome"], "completed", "{s}");
     assert_eq!(s["ticks"], 1200, "flew to its end: {s}");
     let at = s["log_incomplete_at_tick"]
         .as_u64()
         .expect("log_incomplete_at_tick");
     assert!(at > 0 && at < 1200, "{s}");
+    assert_eq!(said["log_good_to_tick"].as_u64(), Some(at), "{said}");
     // The summary is kept: in the run folder, or where stderr says.
     let fallback =
         std::env::temp_dir().join(format!("oats-summary-{}.json", s["mesh"].as_str().unwrap()));

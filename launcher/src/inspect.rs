@@ -11,7 +11,9 @@ use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
 use oats_shared::service_loop::{Flow, ServiceLoop};
 use oats_shared::topic::*;
-use oats_shared::wire::{Heartbeat, LinkEnd, LinkRequest, PredictionModel, Refusal, ServiceId};
+use oats_shared::wire::{
+    Heartbeat, LinkEnd, LinkRequest, LogState, PredictionModel, Refusal, ServiceId,
+};
 use oats_shared::{Mesh, MeshId};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -304,6 +306,8 @@ impl Watch {
                     "restarts": restarts,
                     "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
                     "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
+                    "log": h.log_state().filter(|l| *l != LogState::NoLog).map(|l| l.name()),
+                    "log_good_to_tick": (h.log_state() == Some(LogState::Stopped)).then_some(h.log_good_to_tick),
                 })))
             })
             .collect();
@@ -566,7 +570,11 @@ fn render(
                 Row::new(vec![
                     name.clone(),
                     s["pid"].to_string(),
-                    s["state"].as_str().unwrap_or("").to_string(),
+                    // A launcher whose log stopped flies on: said where the state is.
+                    match s["log"].as_str() {
+                        Some("stopped") => "log stopped".to_string(),
+                        _ => s["state"].as_str().unwrap_or("").to_string(),
+                    },
                     s["restarts"].to_string(),
                     format!("{:.0}", s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)),
                     s["rejected"].to_string(),

@@ -137,6 +137,13 @@ impl ServiceLoop {
         self.cadence = Some(Cadence::new(period, poll));
     }
 
+    /// What the heartbeat says of the flight log (the launcher's; `good_to_tick` once it
+    /// stopped).
+    pub fn set_log_state(&mut self, state: crate::wire::LogState, good_to_tick: u64) {
+        self.beat.log_state = state.code();
+        self.beat.log_good_to_tick = good_to_tick;
+    }
+
     pub fn service(&self) -> ServiceId {
         self.service
     }

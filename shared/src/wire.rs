@@ -147,6 +147,19 @@ wire_code!(
 );
 
 wire_code!(
+    /// The flight log's state, in the launcher's heartbeat.
+    LogState {
+        /// This process keeps no flight log (every service but the launcher).
+        NoLog = 0 => "none",
+        /// Every sample is written.
+        Writing = 1 => "writing",
+        /// A write failed (a full disk, an I/O error): the log holds the flight up to
+        /// `log_good_to_tick`, the mission flies on.
+        Stopped = 2 => "stopped",
+    }
+);
+
+wire_code!(
     /// The model a prediction comes from.
     PredictionModel {
         /// The network pair of §IV.
@@ -467,6 +480,17 @@ pub struct Heartbeat {
     /// the input came.
     pub poll_windows: u64,
     pub poll_hits: u64,
+    /// The flight log ([`LogState`] code): only the launcher keeps one; and when it stopped,
+    /// the newest tick it holds whole.
+    pub log_state: u32,
+    pub _reserved: u32,
+    pub log_good_to_tick: u64,
+}
+
+impl Heartbeat {
+    pub fn log_state(&self) -> Option<LogState> {
+        LogState::from_code(self.log_state)
+    }
 }
 
 /// Commands from the launcher to every service.
@@ -691,7 +715,8 @@ impl Validate for AfcsCommand {
 impl Validate for Heartbeat {
     fn validate(&self) -> Result<(), Invalid> {
         self.header.validate()?;
-        code("service", self.service, ServiceId::COUNT)
+        code("service", self.service, ServiceId::COUNT)?;
+        code("log_state", self.log_state, LogState::COUNT)
     }
 }
 
@@ -736,7 +761,7 @@ const _: () = {
     assert!(size_of::<TargetEstimate>() == H + 8 + 16 + 3 * 16 + 8 + 3 * 8 + 8 + 16 + 9 * 16);
     assert!(size_of::<PlannerSetpoint>() == H + 8 + 24 + MAX_WAYPOINTS * 24);
     assert!(size_of::<AfcsCommand>() == H + 8 + 24 + 8);
-    assert!(size_of::<Heartbeat>() == H + 8 + 9 * 8);
+    assert!(size_of::<Heartbeat>() == H + 8 + 9 * 8 + 8 + 8);
     assert!(size_of::<MissionControl>() == H + 8 + 8 + 8 + 8);
     assert!(size_of::<AutopilotLink>() == H + 4 * 8 + 15 * 8);
     assert!(size_of::<GroundCommand>() == H + 8 + 8 + 24);

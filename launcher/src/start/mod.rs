@@ -23,8 +23,8 @@ use oats_shared::flight_log::{LogError, LogHeader, MAGIC, VERSION};
 use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
 use oats_shared::topic::*;
 use oats_shared::wire::{
-    AutopilotLink, ControlCommand, EstimateMode, Intervention, MissionControl, PredictionModel,
-    ServiceId,
+    AutopilotLink, ControlCommand, EstimateMode, Intervention, LogState, MissionControl,
+    PredictionModel, ServiceId,
 };
 use oats_shared::{Mesh, MeshId};
 use record::Recorder;
@@ -476,7 +476,7 @@ fn fly(
     let exit = service.run(
         &inputs,
         Some(supervision_period(&m.launcher)),
-        |_, event| {
+        |svc, event| {
             let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
             let before = rec.last_command_tick;
             readers.drain(
@@ -510,6 +510,11 @@ fn fly(
             }
             if let LoopEvent::Input(_) = event {
                 return Ok(Flow::Continue);
+            }
+            // The heartbeat says whether the log is still written (the inspector shows it).
+            match &rec.log_stopped {
+                Some((good_to, _)) => svc.set_log_state(LogState::Stopped, *good_to),
+                None => svc.set_log_state(LogState::Writing, 0),
             }
             // Interval: read the heartbeats (they wake no one), supervise, start the mission once
             // everyone is up, watch for stalls.

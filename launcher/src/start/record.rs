@@ -428,3 +428,171 @@ impl Recorder {
         format!("{:016x}", all.0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oats_shared::flight_log::{MAGIC, VERSION};
+    use rand::{Rng, SeedableRng};
+
+    fn header(tick: u64) -> Header {
+        Header {
+            tick,
+            sim_time_s: tick as f64 * 0.05,
+            ..Default::default()
+        }
+    }
+
+    /// A flight's samples per topic, each topic in tick order: the target on a circle, hidden
+    /// from tick 200 to 300, the estimate drifting while hidden.
+    fn flight(ticks: u64) -> Vec<Vec<Record>> {
+        let at = |k: u64| {
+            let a = k as f64 * 0.01;
+            Vec2 {
+                x: 20.0 * a.cos(),
+                y: 20.0 * a.sin(),
+            }
+        };
+        let hidden = |k: u64| (200..300).contains(&k);
+        let (mut states, mut truths, mut observations, mut estimates) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for k in 0..ticks {
+            let t = at(k);
+            states.push(Record::VehicleState(VehicleState {
+                header: header(k),
+                true_position: Vec3 {
+                    x: t.x + 3.0,
+                    y: t.y - 4.0,
+                    z: 12.0,
+                },
+                ..Default::default()
+            }));
+            truths.push(Record::TargetTruth(TargetTruth {
+                header: header(k),
+                position: t,
+                ..Default::default()
+            }));
+            observations.push(Record::TargetObservation(TargetObservation {
+                header: header(k),
+                visible: u32::from(!hidden(k)),
+                position: t,
+                ..Default::default()
+            }));
+            let drift = if hidden(k) {
+                (k - 200) as f64 * 0.07
+            } else {
+                0.0
+            };
+            let off = |h: u64, d: f64| Vec2 {
+                x: at(k + h).x + d,
+                y: at(k + h).y,
+            };
+            estimates.push(Record::TargetEstimate(TargetEstimate {
+                header: header(k),
+                mode: if hidden(k) {
+                    EstimateMode::Predicting.code()
+                } else {
+                    EstimateMode::Observing.code()
+                },
+                position: off(0, drift),
+                uncertainty_m: if hidden(k) { 0.5 + drift * 0.8 } else { 0.0 },
+                delay_ticks: 5,
+                predicting: 0b111,
+                control_points: [off(10, 0.3), off(20, 0.9), off(30, 1.7)],
+                model_points: std::array::from_fn(|m| {
+                    [
+                        off(10, 0.1 * m as f64),
+                        off(20, 0.5),
+                        off(30, 1.0 + m as f64),
+                    ]
+                }),
+                ..Default::default()
+            }));
+        }
+        vec![states, truths, observations, estimates]
+    }
+
+    /// Every figure the summary takes from the recorder, to the last bit.
+    fn figures(rec: &Recorder) -> String {
+        let q = |q: &Quantiles| {
+            [
+                q.count() as f64,
+                q.mean(),
+                q.quantile(0.5),
+                q.quantile(0.95),
+                q.max(),
+            ]
+        };
+        format!(
+            "{:?}",
+            (
+                (
+                    rec.visible_ticks,
+                    rec.observed_ticks,
+                    rec.occlusions,
+                    rec.longest_occlusion
+                ),
+                (q(&rec.error_visible), q(&rec.error_hidden)),
+                (q(&rec.tracking.hidden_errors), q(&rec.tracking.distances)),
+                (rec.tracking.covered, rec.tracking.outside_reachable),
+                (
+                    rec.prediction_errors(),
+                    rec.model_errors(),
+                    rec.common_ticks
+                ),
+                (rec.min_clearance, rec.altitude_sum, rec.digest()),
+            )
+        )
+    }
+
+    fn record_in_order(order: &[Record], n: usize) -> String {
+        let path =
+            std::env::temp_dir().join(format!("oats-record-test-{}-{n}.log", std::process::id()));
+        let h = LogHeader {
+            magic: MAGIC.into(),
+            version: VERSION,
+            mission: "t".into(),
+            seed: 1,
+            dt_s: 0.05,
+        };
+        let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
+        let mut rec = Recorder::create(&path, &h, World::default(), tracking).unwrap();
+        for r in order {
+            rec.record(r).unwrap();
+        }
+        let _ = std::fs::remove_file(&path);
+        figures(&rec)
+    }
+
+    #[test]
+    fn the_figures_do_not_depend_on_the_order_the_topics_are_read_in() {
+        // Real time reads the topics in whatever order the scheduler gives: each topic's
+        // samples in tick order, one topic ahead of another by up to hundreds of ticks.
+        let topics = flight(600);
+        let in_tick_order: Vec<Record> = (0..600)
+            .flat_map(|k| topics.iter().map(move |t| t[k]))
+            .collect();
+        let want = record_in_order(&in_tick_order, 0);
+        assert!(
+            want.starts_with("((500, 600, 1, 100)"),
+            "the hidden ticks counted: {want}"
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for trial in 1..=30 {
+            let mut next = vec![0usize; topics.len()];
+            let mut order = Vec::new();
+            // Bursts: a topic drained for a while, as a busy reader does.
+            while order.len() < 600 * topics.len() {
+                let t = rng.random_range(0..topics.len());
+                let burst = rng.random_range(1..=if trial % 3 == 0 { 400 } else { 8 });
+                for _ in 0..burst {
+                    if let Some(r) = topics[t].get(next[t]) {
+                        order.push(*r);
+                        next[t] += 1;
+                    }
+                }
+            }
+            assert_eq!(record_in_order(&order, trial), want, "trial {trial}");
+        }
+    }
+}

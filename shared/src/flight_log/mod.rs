@@ -15,7 +15,7 @@ use std::io::{Read, Write};
 
 pub const MAGIC: &str = "oats-flight-log";
 /// 2: the target estimate carries every prediction model's points; 3: each record carries a
-/// CRC-32 of its topic and bytes; 4: sync markers.
+/// CRC-32 of its topic and bytes; 4: sync markers, the heartbeat says the log's state.
 pub const VERSION: u32 = 4;
 
 /// The sync marker: its first byte is no topic's code, so at a record's start it cannot be
