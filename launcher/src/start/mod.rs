@@ -2,6 +2,7 @@
 //! process, supervises them, records every topic to the flight log, prints progress and a
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
+mod folder;
 mod meet;
 mod prediction_score;
 mod readers;
@@ -17,6 +18,7 @@ mod watchdog;
 use crate::exit::Failure;
 use crate::stats::Quantiles;
 use clap::Args;
+use folder::Folder;
 use nalgebra::Point3;
 use oats_shared::config::MissionConfig;
 use oats_shared::flight_log::{LogError, LogHeader, MAGIC, VERSION};
@@ -199,11 +201,18 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     let run_dir = run_dir::prepare(a.out.as_deref(), a.overwrite, &name)?;
     let _lock = run_lock::RunLock::take(&run_dir)?;
     fresh_restart_dir(&run_dir)?;
+    // Every file made from here on is new, made through the folder's descriptor (see Folder).
+    let folder = Folder::open(&run_dir)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    let in_folder = |name: &str, e: std::io::Error| {
+        Failure::runtime(format!("{}: {e}", run_dir.join(name).display()))
+    };
     let mission_file = run_dir.join("mission.toml");
     let text = toml::to_string(&mission).map_err(Failure::runtime)?;
-    // The mission may hold a secret (afcs.signing_key): the user's alone, in any folder.
-    write_private(&mission_file, text.as_bytes())
-        .map_err(|e| Failure::runtime(format!("{}: {e}", mission_file.display())))?;
+    // The mission may hold a secret (afcs.signing_key): the user's alone (0600), in any folder.
+    folder
+        .write_new("mission.toml", text.as_bytes())
+        .map_err(|e| in_folder("mission.toml", e))?;
     let stale = crate::registry::clean_stale();
     if !stale.is_empty() {
         eprintln!(
@@ -228,30 +237,34 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     let mesh = Mesh::create(&id, "launcher").inspect_err(|_| id.remove_files())?;
     // Tools (and tests) find the running mesh of a run folder here; `oats list` finds the
     // running meshes by their registration in the mesh's own folder (removed with it).
-    std::fs::write(run_dir.join("mesh.id"), id.as_str())
-        .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
+    folder
+        .write_new("mesh.id", id.as_str().as_bytes())
+        .map_err(|e| in_folder("mesh.id", e))?;
     let registration = crate::registry::register(&id, &mission.mission.name, &run_dir)
         .map_err(Failure::runtime)?;
     // iceoryx2's own tools read ./config/iceoryx2.toml: with this file, `iox2 service list`
     // and `iox2 node list` run from the run folder see this mission's mesh.
-    let iox2 = run_dir.join("config");
     let iox2_config = toml::to_string(&id.iceoryx_config()?).map_err(Failure::runtime)?;
-    std::fs::create_dir_all(&iox2)
-        .and_then(|_| std::fs::write(iox2.join("iceoryx2.toml"), iox2_config))
-        .map_err(|e| Failure::runtime(format!("{}: {e}", iox2.display())))?;
+    folder
+        .subfolder("config")
+        .and_then(|config| config.write_new("iceoryx2.toml", iox2_config.as_bytes()))
+        .map_err(|e| in_folder("config/iceoryx2.toml", e))?;
+    let log = folder
+        .create("flight.log")
+        .map_err(|e| in_folder("flight.log", e))?;
     let result = fly(
         &a,
         &mission,
         &id,
         mesh,
-        &run_dir,
+        (&run_dir, log),
         &mission_file,
         registration,
     );
     id.remove_files();
     let summary = result?;
     let summary_text = serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?;
-    write_summary(&run_dir, &summary_text, &id);
+    write_summary(&folder, &summary_text, &id);
     if summary.log_incomplete_at_tick.is_none() {
         if let Err(e) = crate::report::write_report(&run_dir) {
             eprintln!("oats: the report could not be written: {}", e.message);
@@ -294,9 +307,9 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 
 /// Writes the summary into the run folder; when that fails too (the disk is full), to a
 /// fallback file in the temporary folder, named on stderr: the summary is never lost.
-fn write_summary(run_dir: &Path, text: &str, id: &MeshId) {
-    let path = run_dir.join("summary.json");
-    let Err(e) = std::fs::write(&path, text) else {
+fn write_summary(folder: &Folder, text: &str, id: &MeshId) {
+    let path = folder.path().join("summary.json");
+    let Err(e) = folder.write_new("summary.json", text.as_bytes()) else {
         return;
     };
     // A summary cut short by the full disk is no summary.
@@ -316,19 +329,18 @@ fn write_summary(run_dir: &Path, text: &str, id: &MeshId) {
     }
 }
 
-/// Writes `bytes` to a file of mode 0600 (made so, not tightened after).
+/// Writes `bytes` to a new file of mode 0600 (made so, not tightened after; in a shared
+/// folder, never through a link someone planted there, never over a file that exists).
 fn write_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
-    let mut f = std::fs::OpenOptions::new()
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new()
         .write(true)
-        .create(true)
-        .truncate(true)
+        .create_new(true)
         .mode(0o600)
-        .open(path)?;
-    // A file that was there before keeps its mode through open: set it.
-    f.set_permissions(std::fs::Permissions::from_mode(0o600))?;
-    f.write_all(bytes)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)?
+        .write_all(bytes)
 }
 
 /// Empties the run folder's restart state: a run folder used before must not make this
@@ -418,7 +430,7 @@ fn fly(
     m: &MissionConfig,
     id: &MeshId,
     mesh: Mesh,
-    run_dir: &Path,
+    (run_dir, log): (&Path, std::fs::File),
     mission_file: &Path,
     mut registration: crate::registry::Registration,
 ) -> Result<Summary, Failure> {
@@ -445,8 +457,8 @@ fn fly(
         m.fix_uncertainty_m(),
         record::PAIRING_WINDOW,
     );
-    let mut rec = Recorder::create(&log_path, &header, m.world.world(), tracking)
-        .map_err(Failure::runtime)?;
+    let mut rec = Recorder::create(log, &header, m.world.world(), tracking)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", log_path.display())))?;
 
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;

@@ -137,14 +137,13 @@ impl Fnv {
 }
 
 impl Recorder {
+    /// A recorder writing the flight log into `file` (new, made by the run folder).
     pub fn create(
-        path: &std::path::Path,
+        file: std::fs::File,
         header: &LogHeader,
         world: World,
         tracking: Tracking,
     ) -> Result<Self, LogError> {
-        let file = std::fs::File::create(path)
-            .map_err(|e| LogError::Write(format!("{}: {e}", path.display())))?;
         Ok(Recorder {
             log: LogWriter::new(BufWriter::new(file), header)?,
             world,
@@ -556,7 +555,8 @@ mod tests {
             dt_s: 0.05,
         };
         let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
-        let mut rec = Recorder::create(&path, &h, World::default(), tracking).unwrap();
+        let file = std::fs::File::create(&path).unwrap();
+        let mut rec = Recorder::create(file, &h, World::default(), tracking).unwrap();
         for r in order {
             rec.record(r).unwrap();
         }
