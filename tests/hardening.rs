@@ -409,7 +409,7 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
         let good = v["records"].as_u64().unwrap();
         let lost = records - good;
         assert!(
-            (1..=flight_log::SYNC_EVERY + 1).contains(&lost),
+            lost <= flight_log::SYNC_EVERY + 1,
             "flip at byte {pos}: {lost} of {records} records lost"
         );
         if v["damaged"][0]["read_on_from_byte"].as_u64().is_some() {

@@ -60,13 +60,38 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
         &plain.to_string_lossy(),
     ]);
     assert_eq!(code, Some(0), "{err}");
-    let mut launcher = Proc::start(&["start", &mission, "--out", &watched.to_string_lossy()]);
-    launcher.wait_for("tick 500", DONE, |l| tick_of(l).is_some_and(|t| t >= 500));
+    // Held at tick 500 while the echo attaches (a lockstep mission does not wait for it).
+    let launcher = Proc::held_at(
+        500,
+        &[
+            "start",
+            &mission,
+            "--quiet",
+            "--out",
+            &watched.to_string_lossy(),
+        ],
+    );
     let mesh = std::fs::read_to_string(watched.join("mesh.id")).unwrap();
     let mesh = mesh.trim();
     let (code, stdout, err) = run(&["list", "--json"]);
     assert_eq!(code, Some(0), "{err}");
     assert!(stdout.contains(mesh), "{stdout}");
+    // echo prints samples of the named topic: attached (its heartbeat heard) before the
+    // mission goes on.
+    let mut echo = Proc::start(&["inspect", mesh, "echo", "afcs_command"]);
+    let until = std::time::Instant::now() + Duration::from_secs(30);
+    loop {
+        let (_, stdout, _) = run(&["inspect", mesh, "--once", "--json", "--window", "0.1"]);
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
+        if v["services"]["probe"]["pid"].as_i64() == Some(echo.pid() as i64) {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < until,
+            "the echo never attached: {v}"
+        );
+    }
+    launcher.release();
     let (code, stdout, err) = run(&["inspect", mesh, "--once", "--json", "--window", "0.5"]);
     assert_eq!(code, Some(0), "{err}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
@@ -110,8 +135,6 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
             v["services"]
         );
     }
-    // echo prints samples of the named topic.
-    let mut echo = Proc::start(&["inspect", mesh, "echo", "afcs_command"]);
     echo.wait_for("an AfcsCommand", Duration::from_secs(20), |l| {
         l.starts_with("AfcsCommand {")
     });

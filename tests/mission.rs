@@ -79,6 +79,13 @@ fn start(mission: &str, dir: &Path, extra: &[&str]) -> Proc {
     Proc::start(&args)
 }
 
+/// A lockstep mission held at `tick` (a test acts on it there, then releases it: at 15,000
+/// ticks/s a mission waited for by its progress lines is over before the test acts).
+fn held_at(tick: u64, mission: &str, dir: &Path) -> Proc {
+    let d = dir.to_string_lossy().into_owned();
+    Proc::held_at(tick, &["start", mission, "--quiet", "--out", &d])
+}
+
 #[test]
 fn the_default_mission_completes_without_collision_and_is_deterministic() {
     let (a, b) = (scratch("default-a"), scratch("default-b"));
@@ -150,8 +157,10 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
     let mission = mission_file("kill", 300, true);
     for victim in ["tracker", "predictor", "planner", "afcs-bridge", "plant"] {
         let dir = scratch(&format!("kill-{victim}"));
-        let mut launcher = start(&mission, &dir, &[]);
-        launcher.wait_for("tick 1500", DONE, |l| tick_of(l).is_some_and(|t| t >= 1500));
+        // The predictor once it has trained (its first weights are saved between ticks 4,500
+        // and 5,000 of this flight).
+        let at = if victim == "predictor" { 5200 } else { 1500 };
+        let launcher = held_at(at, &mission, &dir);
         if victim == "predictor" {
             // Kill it only once it has weights to come back with.
             let weights = dir.join("weights.bin");
@@ -170,6 +179,7 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
             .expect("the service runs");
         // SAFETY: the PID of a process the launcher (our child) started and still runs.
         unsafe { libc::kill(pid, libc::SIGKILL) };
+        launcher.release();
         let (status, _, stderr) = launcher.wait(DONE);
         assert_eq!(status.code(), Some(0), "{victim}: {stderr}");
         let s = summary(&dir);
@@ -191,14 +201,14 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
 #[test]
 fn a_stopped_service_is_caught_by_the_heartbeat_deadline_and_replaced() {
     let dir = scratch("sigstop");
-    let mut launcher = start(&mission_file("stop", 200, true), &dir, &[]);
-    launcher.wait_for("tick 1000", DONE, |l| tick_of(l).is_some_and(|t| t >= 1000));
+    let launcher = held_at(1000, &mission_file("stop", 200, true), &dir);
     let (_, pid) = services(launcher.pid())
         .into_iter()
         .find(|(n, _)| n == "planner")
         .unwrap();
     // SAFETY: as above.
     unsafe { libc::kill(pid, libc::SIGSTOP) };
+    launcher.release();
     let (status, _, stderr) = launcher.wait(DONE);
     assert_eq!(status.code(), Some(0), "{stderr}");
     assert!(stderr.contains("planner silent for"), "{stderr}");
@@ -213,8 +223,7 @@ fn a_stopped_service_is_caught_by_the_heartbeat_deadline_and_replaced() {
 #[test]
 fn sigint_to_the_launcher_stops_everything_and_exits_130() {
     let dir = scratch("sigint");
-    let mut launcher = start(&mission_file("sigint", 600, false), &dir, &[]);
-    launcher.wait_for("tick 2000", DONE, |l| tick_of(l).is_some_and(|t| t >= 2000));
+    let launcher = held_at(2000, &mission_file("sigint", 600, false), &dir);
     let children = services(launcher.pid());
     assert_eq!(children.len(), 5, "{children:?}");
     for (name, pid) in &children {
@@ -256,11 +265,11 @@ fn two_missions_in_parallel_fly_as_they_fly_alone() {
 #[test]
 fn a_nan_command_injected_into_the_mesh_is_rejected_by_the_plant() {
     let dir = scratch("nan");
-    let mut launcher = start(&mission_file("nan", 200, true), &dir, &[]);
-    launcher.wait_for("tick 1000", DONE, |l| tick_of(l).is_some_and(|t| t >= 1000));
+    let launcher = held_at(1000, &mission_file("nan", 200, true), &dir);
     let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
     let (code, _, err) = run(&["probe", "inject-nan", "--mesh", mesh.trim()]);
     assert_eq!(code, Some(0), "{err}");
+    launcher.release();
     let (status, _, stderr) = launcher.wait(DONE);
     assert_eq!(status.code(), Some(0), "{stderr}");
     let s = summary(&dir);
@@ -310,8 +319,7 @@ fn a_real_time_run_is_paced_by_the_wall_clock() {
 #[test]
 fn only_evaluation_reads_the_ground_truth() {
     let dir = scratch("truth");
-    let mut launcher = start(&mission_file("truth", 200, false), &dir, &[]);
-    launcher.wait_for("tick 200", DONE, |l| tick_of(l).is_some_and(|t| t >= 200));
+    let launcher = held_at(200, &mission_file("truth", 200, false), &dir);
     let mesh = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
     let (code, stdout, err) = run(&["probe", "readers", "--mesh", mesh.trim()]);
     assert_eq!(code, Some(0), "{err}");

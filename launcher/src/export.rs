@@ -53,7 +53,7 @@ pub fn write_mcap(
     out: &Path,
 ) -> Result<BTreeMap<LogTopic, u64>, Failure> {
     let fail = |e: mcap::McapError| Failure::runtime(format!("{}: {e}", out.display()));
-    let file = std::fs::File::create(out)
+    let (whole, file) = crate::output_file::Whole::create(out)
         .map_err(|e| Failure::runtime(format!("{}: cannot create: {e}", out.display())))?;
     let mut w = mcap::Writer::new(BufWriter::new(file)).map_err(fail)?;
     let mut channels: BTreeMap<LogTopic, u16> = BTreeMap::new();
@@ -85,6 +85,13 @@ pub fn write_mcap(
         *count += 1;
     }
     w.finish().map_err(fail)?;
+    // Flushed (and its error seen) before the rename.
+    w.into_inner()
+        .into_inner()
+        .map_err(|e| Failure::runtime(format!("{}: {}", out.display(), e.error())))?;
+    whole
+        .commit()
+        .map_err(|e| Failure::runtime(format!("{}: {e}", out.display())))?;
     Ok(written)
 }
 

@@ -19,6 +19,7 @@ mod export;
 mod ground_cmd;
 mod inspect;
 mod out;
+mod output_file;
 mod paired;
 mod plan_cmd;
 mod plot;

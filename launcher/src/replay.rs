@@ -80,6 +80,7 @@ fn check(path: &Path) -> Result<LogReader, Failure> {
             "records": log.records(), "topics": counts, "last_tick": last_tick, "truncated": log.truncated,
             "damaged_at_byte": first.map(|d| d.at),
             "damage": first.map(|d| d.why.clone()),
+            "damaged_stretches": log.damaged(),
             "damaged": log.damage.iter().map(|d| serde_json::json!({
                 "at_byte": d.at, "why": d.why, "good_records_before": d.record,
                 "read_on_from_byte": d.resumed_at,
@@ -159,7 +160,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
             (ds, _) => say(format!(
                 "{}; {} damaged stretches in all, {} good records",
                 ds[0],
-                ds.len(),
+                log.damaged(),
                 log.records()
             )),
         };

@@ -12,6 +12,7 @@ use oats_shared::flight_log::{LogTopic, Record};
 use oats_shared::wire::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Ticks of publish times kept to pair chain topics (a log is in arrival order, a few ticks
@@ -432,7 +433,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let alt: Vec<(f64, f64)> = heli.iter().map(|h| (h.0, h.3)).collect();
     let retrains = retrains.into_points();
     let hidden = hidden.spans().to_vec();
-    let errors = errors.points();
+    let errors = errors.into_points();
     let error = |k: usize| errors.iter().map(|(t, e)| (*t, e[k])).collect::<Vec<_>>();
     let heights: Vec<(f64, f64)> = heli
         .iter()
@@ -452,8 +453,8 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
             map(
                 &world,
                 &heli.iter().map(|h| (h.1, h.2, h.4)).collect::<Vec<_>>(),
-                truth.points(),
-                est.points(),
+                &truth.into_points(),
+                &est.into_points(),
             ),
         ),
         (
@@ -511,7 +512,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let mut written = Vec::new();
     for (name, svg) in &files {
         let p = dir.join(name);
-        std::fs::write(&p, svg).map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
+        crate::output_file::replace(&p)
+            .and_then(|mut f| f.write_all(svg.as_bytes()))
+            .map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
         written.push(p);
     }
     let summary = std::fs::read_to_string(dir.join("summary.json"))
@@ -552,7 +555,9 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         let _ = writeln!(md, "![{name}]({name})\n");
     }
     let p = dir.join("report.md");
-    std::fs::write(&p, md).map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
+    crate::output_file::replace(&p)
+        .and_then(|mut f| f.write_all(md.as_bytes()))
+        .map_err(|e| Failure::runtime(format!("{}: {e}", p.display())))?;
     written.push(p);
     Ok(written)
 }

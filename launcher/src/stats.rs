@@ -31,6 +31,7 @@ const RELATIVE_ERROR: f64 = 0.005;
 pub struct Quantiles {
     sketch: sketches_ddsketch::DDSketch,
     sum: f64,
+    min: f64,
     max: f64,
 }
 
@@ -53,6 +54,7 @@ impl Quantiles {
         Quantiles {
             sketch: sketches_ddsketch::DDSketch::new(config),
             sum: 0.0,
+            min: f64::INFINITY,
             max: f64::NEG_INFINITY,
         }
     }
@@ -61,6 +63,7 @@ impl Quantiles {
         if v.is_finite() {
             self.sketch.add(v);
             self.sum += v;
+            self.min = self.min.min(v);
             self.max = self.max.max(v);
         }
     }
@@ -73,10 +76,22 @@ impl Quantiles {
         self.count() == 0
     }
 
-    /// The p-quantile (0 when empty).
+    /// The p-quantile by nearest rank, as [`quantile`] gives it exactly (0 when empty).
     pub fn quantile(&self, p: f64) -> f64 {
-        match self.sketch.quantile(p.clamp(0.0, 1.0)) {
-            Ok(Some(q)) => q.min(self.max),
+        let n = self.count();
+        if n == 0 {
+            return 0.0;
+        }
+        // The sketch takes rank floor(q (n - 1)): ask for the middle of the nearest rank's
+        // interval, so that rounding cannot move it.
+        let rank = (p.clamp(0.0, 1.0) * (n - 1) as f64).round();
+        let q = if n == 1 {
+            0.0
+        } else {
+            ((rank + 0.5) / (n - 1) as f64).min(1.0)
+        };
+        match self.sketch.quantile(q) {
+            Ok(Some(v)) => v.clamp(self.min, self.max),
             _ => 0.0,
         }
     }
@@ -125,9 +140,8 @@ mod tests {
             let mut s = v.clone();
             s.sort_by(f64::total_cmp);
             for p in [0.0, 0.01, 0.5, 0.95, 0.99, 1.0] {
-                // The sketch's rank is floor(p (n - 1)); its value within the relative error of
-                // that rank's.
-                let exact = s[(p * (n - 1) as f64) as usize];
+                // Nearest rank, as `quantile` has it; the value within the relative error.
+                let exact = quantile(&v, p);
                 let got = q.quantile(p);
                 assert!(
                     (got - exact).abs() <= RELATIVE_ERROR * exact + 1e-9,
@@ -135,6 +149,20 @@ mod tests {
                 );
             }
         }
+        // Small samples: the nearest rank, not the one below it.
+        let mut two = Quantiles::new();
+        two.add(100.0);
+        two.add(300.0);
+        assert!(
+            (two.quantile(0.5) - 300.0).abs() <= 1.5,
+            "{}",
+            two.quantile(0.5)
+        );
+        assert!(
+            (two.quantile(0.0) - 100.0).abs() <= 0.5,
+            "{}",
+            two.quantile(0.0)
+        );
         assert_eq!(Quantiles::new().quantile(0.5), 0.0);
         let mut q = Quantiles::new();
         q.add(f64::NAN);

@@ -10,6 +10,8 @@ pub struct Trace<T> {
     /// One point of every `stride` pushed is kept.
     stride: u64,
     pushed: u64,
+    /// The newest point pushed, when it was not kept: a series ends where it ends.
+    last: Option<T>,
 }
 
 impl<T> Trace<T> {
@@ -20,10 +22,12 @@ impl<T> Trace<T> {
             cap: cap.max(2),
             stride: 1,
             pushed: 0,
+            last: None,
         }
     }
 
     pub fn push(&mut self, p: T) {
+        self.last = None;
         if self.pushed.is_multiple_of(self.stride) {
             if self.points.len() == self.cap {
                 // Full: keep every other point and take half as many from now on.
@@ -36,17 +40,19 @@ impl<T> Trace<T> {
             }
             if self.pushed.is_multiple_of(self.stride) {
                 self.points.push(p);
+                self.pushed += 1;
+                return;
             }
         }
+        self.last = Some(p);
         self.pushed += 1;
     }
 
-    pub fn points(&self) -> &[T] {
-        &self.points
-    }
-
+    /// The points kept, and the newest one pushed.
     pub fn into_points(self) -> Vec<T> {
-        self.points
+        let mut points = self.points;
+        points.extend(self.last);
+        points
     }
 }
 
@@ -115,7 +121,7 @@ mod tests {
     fn a_short_series_is_kept_whole() {
         let mut t = Trace::new(100);
         (0..100).for_each(|i| t.push(i));
-        assert_eq!(t.points(), (0..100).collect::<Vec<_>>());
+        assert_eq!(t.into_points(), (0..100).collect::<Vec<_>>());
     }
 
     #[test]
@@ -123,13 +129,14 @@ mod tests {
         for n in [101u64, 1_000, 12_345, 1_000_000] {
             let mut t = Trace::new(100);
             (0..n).for_each(|i| t.push(i));
-            let p = t.points();
-            assert!(p.len() <= 100 && p.len() >= 50, "{n}: {} points", p.len());
+            let p = t.into_points();
+            assert!(p.len() <= 101 && p.len() >= 50, "{n}: {} points", p.len());
             assert_eq!(p[0], 0);
-            // Evenly: one stride between neighbours, and the last point near the end.
-            let stride = p[1] - p[0];
-            assert!(p.windows(2).all(|w| w[1] - w[0] == stride), "{n}");
-            assert!(n - 1 - p[p.len() - 1] < stride, "{n}");
+            // Evenly: one stride between neighbours; the series ends with its last point.
+            let (kept, end) = p.split_at(p.len() - 1);
+            let stride = kept[1] - kept[0];
+            assert!(kept.windows(2).all(|w| w[1] - w[0] == stride), "{n}");
+            assert_eq!(end, [n - 1], "{n}");
         }
     }
 

@@ -10,6 +10,8 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::OnceLock;
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+/// The signal that asked for the shutdown (0: none, or [`request`]).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
 static WRITE_END: AtomicI32 = AtomicI32::new(-1);
 static READ_END: OnceLock<Result<i32, String>> = OnceLock::new();
 
@@ -60,6 +62,7 @@ static CTRLC_SIGINFO: AtomicBool = AtomicBool::new(false);
 /// Ctrl-C at 0 ms lost, the mission flown to its end) — then `ctrlc`'s handler runs as before.
 /// Only async-signal-safe work: an atomic store and write(2).
 extern "C" fn on_signal(sig: libc::c_int, info: *mut libc::siginfo_t, ctx: *mut libc::c_void) {
+    let _ = SIGNAL.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst);
     REQUESTED.store(true, Ordering::SeqCst);
     let fd = WRITE_END.load(Ordering::SeqCst);
     if fd >= 0 {
@@ -126,4 +129,14 @@ pub fn request() {
 /// True once SIGINT or SIGTERM arrived (or [`request`] was called).
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::SeqCst)
+}
+
+/// The first signal that asked for the shutdown: SIGINT (a Ctrl-C reaches the whole process
+/// group) or SIGTERM (a supervisor, or a launcher's death); `None` before one, or after a
+/// [`request`] without one.
+pub fn signal() -> Option<i32> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
 }

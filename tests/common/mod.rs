@@ -122,8 +122,29 @@ pub struct Proc {
 
 impl Proc {
     pub fn start(args: &[&str]) -> Proc {
+        Proc::start_with(args, &[])
+    }
+
+    /// A lockstep mission held at `tick` (`OATS_HOLD_AT`): returns once the launcher says it
+    /// is held; [`Proc::release`] lets it go on.
+    pub fn held_at(tick: u64, args: &[&str]) -> Proc {
+        let mut p = Proc::start_with(args, &[("OATS_HOLD_AT", &tick.to_string())]);
+        p.wait_for("the hold", Duration::from_secs(60), |l| {
+            l.starts_with("oats: held at tick")
+        });
+        p
+    }
+
+    /// Ends the hold of a mission started by [`Proc::held_at`].
+    pub fn release(&self) {
+        self.signal(libc::SIGUSR1);
+    }
+
+    /// `oats args` with `env` set.
+    pub fn start_with(args: &[&str], env: &[(&str, &str)]) -> Proc {
         let mut child = oats()
             .args(args)
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

@@ -98,10 +98,11 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let (mut next_id, mut accepted, mut refused) = (1u64, 0u64, 0u64);
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::GroundLink)?;
     let inputs = [Input::new(&control)];
-    // Whether the launcher ended the mission: only then is the end announced. A link stopped
-    // by a signal (replaced by the supervisor, a Ctrl-C) says it is going, not that the flight
-    // is over: the vehicle may fly on under its successor.
+    // Whether the launcher ended the mission: only then is the end announced (see
+    // `last_word`). The launcher is the parent, as long as it lives.
     let mut mission_ended = false;
+    // SAFETY: getppid has no preconditions.
+    let launcher = unsafe { libc::getppid() };
     service.run(&inputs, Some(POLL), |svc, event| {
         if event == LoopEvent::Input(0) && super::stop_requested(&control)? {
             mission_ended = true;
@@ -242,7 +243,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         let p = s.true_position;
         format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
     });
-    let last_word = if mission_ended {
+    let last_word = if mission_ended || !replaced(launcher) {
         Body::Event {
             event: "end".into(),
             detail: format!(
@@ -266,6 +267,16 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     // What was put is on its way before the session closes.
     let _ = session.close().wait();
     Ok(())
+}
+
+/// Whether this link is stopping to be replaced while the mission flies on: a SIGTERM with
+/// the launcher still its parent (the supervisor's). A Ctrl-C (SIGINT reaches the launcher's
+/// whole process group) or a launcher that died (its children get SIGTERM, and a new parent)
+/// ends the mission: that is announced as its end.
+fn replaced(launcher: libc::pid_t) -> bool {
+    // SAFETY: getppid has no preconditions.
+    let parent = unsafe { libc::getppid() };
+    oats_shared::shutdown::signal() == Some(libc::SIGTERM) && parent == launcher
 }
 
 /// The link's Zenoh side: its publishers and the command subscriber.

@@ -80,6 +80,16 @@ impl Folder {
         self.create(name)?.write_all(bytes)
     }
 
+    /// Removes the file `name` from this folder (not through a path that may have moved).
+    pub fn remove(&self, name: &str) -> std::io::Result<()> {
+        let c = c_name(name)?;
+        // SAFETY: as above.
+        last_error(
+            unsafe { libc::unlinkat(self.fd.as_raw_fd(), c.as_ptr(), 0) },
+            |_| (),
+        )
+    }
+
     /// A new subfolder `name` (mode 0700), opened.
     pub fn subfolder(&self, name: &str) -> std::io::Result<Folder> {
         let c = c_name(name)?;

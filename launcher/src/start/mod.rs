@@ -3,6 +3,7 @@
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
 mod folder;
+pub mod hold;
 mod meet;
 mod prediction_score;
 mod readers;
@@ -309,11 +310,17 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
 /// fallback file in the temporary folder, named on stderr: the summary is never lost.
 fn write_summary(folder: &Folder, text: &str, id: &MeshId) {
     let path = folder.path().join("summary.json");
-    let Err(e) = folder.write_new("summary.json", text.as_bytes()) else {
-        return;
+    let e = match folder.create("summary.json") {
+        Ok(mut file) => match std::io::Write::write_all(&mut file, text.as_bytes()) {
+            Ok(()) => return,
+            Err(e) => {
+                // A summary cut short by the full disk is no summary (this one was ours).
+                let _ = folder.remove("summary.json");
+                e
+            }
+        },
+        Err(e) => e,
     };
-    // A summary cut short by the full disk is no summary.
-    let _ = std::fs::remove_file(&path);
     let fallback = std::env::temp_dir().join(format!("oats-summary-{id}.json"));
     match write_private(&fallback, text.as_bytes()) {
         Ok(()) => eprintln!(
@@ -470,6 +477,7 @@ fn fly(
     let per_second = (1.0 / dt).round().max(1.0) as u64;
     // When the Run command was last repeated on the interval (see RUN_REPEAT).
     let mut run_repeated: Option<Instant> = None;
+    let mut hold = hold::Hold::from_env(crate::service::RECORDER_WINDOW)?;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Launcher)?;
     let run_cmd = |recorded: u64| MissionControl {
         recorded_tick: recorded,
@@ -509,7 +517,7 @@ fn fly(
                 if let Some(k) = rec.last_command_tick {
                     watchdog.progressed(k, Instant::now());
                     if k % RECORDED_EVERY == 0 {
-                        control.publish(run_cmd(k))?;
+                        control.publish(run_cmd(hold.recorded(k)))?;
                     }
                     if k + 1 >= total {
                         completed = true;
@@ -573,12 +581,22 @@ fn fly(
                     }
                 }
             }
+            // A held mission stands still on purpose: no stall.
+            let pass = hold.pass(watchdog.last_tick);
+            if pass == hold::Pass::Held {
+                if let Some(k) = watchdog.last_tick {
+                    watchdog.progressed(k, Instant::now());
+                }
+            }
             match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
                 Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
                 Gate::Flying => {
                     let now = Instant::now();
-                    if run_repeated.is_none_or(|t| now.duration_since(t) >= RUN_REPEAT) {
-                        control.publish(run_cmd(watchdog.last_tick.unwrap_or(0)))?;
+                    // Released: at once, not at the next repeat.
+                    if pass == hold::Pass::Released
+                        || run_repeated.is_none_or(|t| now.duration_since(t) >= RUN_REPEAT)
+                    {
+                        control.publish(run_cmd(hold.recorded(watchdog.last_tick.unwrap_or(0))))?;
                         run_repeated = Some(now);
                     }
                 }

@@ -9,7 +9,7 @@
 
 mod reader;
 
-pub use reader::{Damage, Reader};
+pub use reader::{Damage, Reader, DAMAGE_KEPT};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
@@ -321,7 +321,9 @@ mod tests {
                     assert!(d.at <= pos, "{d} after the flip at {pos}");
                     assert_eq!(ticks[..d.record], (0..d.record as u64).collect::<Vec<_>>());
                     let lost = n as usize - ticks.len();
-                    assert!((1..=SYNC_EVERY as usize + 1).contains(&lost), "{lost} lost");
+                    assert!(lost <= SYNC_EVERY as usize + 1, "{lost} lost");
+                    // Nothing lost: the flip was in a marker, and is named.
+                    assert!(lost > 0 || d.why.contains("sync marker"), "{d}");
                     if let Some(b) = d.resumed_at {
                         assert!(b > pos);
                         let after = &ticks[d.record..];
@@ -371,5 +373,71 @@ mod tests {
             Err(LogError::NotALog(_))
         ));
         assert!(input.read <= 1 << 20, "{} bytes read", input.read);
+    }
+}
+
+#[cfg(test)]
+mod reader_tests {
+    use super::*;
+    use crate::wire::VehicleState;
+
+    fn log_of(n: u64) -> Vec<u8> {
+        let header = LogHeader {
+            magic: MAGIC.into(),
+            version: VERSION,
+            mission: "t".into(),
+            seed: 1,
+            dt_s: 0.05,
+        };
+        let mut w = LogWriter::new(Vec::new(), &header).unwrap();
+        for k in 0..n {
+            let mut s = VehicleState::default();
+            s.header.tick = k;
+            w.record(&s).unwrap();
+        }
+        w.out
+    }
+
+    #[test]
+    fn a_header_claiming_a_huge_name_is_refused_without_allocating_it() {
+        // A string length of 2^46 bytes, then of u64::MAX: refused, neither allocated nor a
+        // panic.
+        for head in [
+            &[0xfd, 0, 0, 0, 0, 0, 0x40, 0, 0][..],
+            &[0xfd, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff][..],
+        ] {
+            assert!(matches!(Reader::open(head), Err(LogError::NotALog(_))));
+        }
+    }
+
+    #[test]
+    fn damage_in_the_last_bytes_is_damage_not_a_torn_end() {
+        let clean = log_of(10);
+        let record = size_of::<VehicleState>() + 7;
+        // A payload byte of the third record from the end.
+        let mut bad = clean.clone();
+        let pos = clean.len() - 3 * record + 20;
+        bad[pos] ^= 0x40;
+        let log = read(&bad[..]).unwrap();
+        assert!(!log.truncated, "called a torn end");
+        assert_eq!(log.damage.len(), 1, "{:?}", log.damage);
+        assert_eq!(log.records.len(), 7);
+        // Whereas a record cut short at the end is a torn end.
+        let cut = read(&clean[..clean.len() - 30]).unwrap();
+        assert!(cut.truncated && cut.damage.is_empty());
+        assert_eq!(cut.records.len(), 9);
+    }
+
+    #[test]
+    fn a_file_of_nothing_but_damage_keeps_a_bounded_list() {
+        let mut bytes = log_of(0);
+        for _ in 0..10_000 {
+            bytes.extend(SYNC);
+            bytes.push(0x77);
+        }
+        let mut r = Reader::open(&bytes[..]).unwrap();
+        while r.next_record().unwrap().is_some() {}
+        assert_eq!(r.damage.len(), DAMAGE_KEPT);
+        assert_eq!(r.damaged(), 10_000);
     }
 }

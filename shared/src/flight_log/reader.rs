@@ -12,6 +12,39 @@ const CHUNK: usize = 256 * 1024;
 /// The most bytes a header may take (its mission name is the only free-length field).
 const MAX_HEADER: usize = 64 * 1024;
 
+/// Damaged stretches listed; more are only counted.
+pub const DAMAGE_KEPT: usize = 64;
+
+/// Bits in which 8 bytes at a record's start may differ from the sync marker and still be
+/// taken for it (a flipped bit or two; a record's first byte is never 0xff).
+const SYNC_BITS_OFF: u32 = 2;
+
+fn near_sync(b: &[u8]) -> bool {
+    b.iter()
+        .zip(SYNC)
+        .map(|(x, y)| (x ^ y).count_ones())
+        .sum::<u32>()
+        <= SYNC_BITS_OFF
+}
+
+/// Why bytes are not a record.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Bad {
+    /// They end before the record does.
+    Short,
+    /// They are not a whole record of the format.
+    Invalid(String),
+}
+
+impl std::fmt::Display for Bad {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Bad::Short => f.write_str("cut short"),
+            Bad::Invalid(why) => f.write_str(why),
+        }
+    }
+}
+
 /// A damaged stretch of a log.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Damage {
@@ -61,8 +94,9 @@ pub struct Reader<R: Read> {
     records: usize,
     /// True when the file ended inside a record, or in nothing but zeros.
     pub truncated: bool,
-    /// The damaged stretches found so far, in file order.
+    /// The first damaged stretches found, in file order (at most [`DAMAGE_KEPT`]).
     pub damage: Vec<Damage>,
+    damaged: u64,
 }
 
 impl<R: Read> Reader<R> {
@@ -84,11 +118,13 @@ impl<R: Read> Reader<R> {
             records: 0,
             truncated: false,
             damage: Vec::new(),
+            damaged: 0,
         };
         r.fill(MAX_HEADER)?;
-        let (header, used): (LogHeader, usize) =
-            bincode::serde::decode_from_slice(&r.buf, config())
-                .map_err(|e| LogError::NotALog(format!("header: {e}")))?;
+        // Limited: a length field of garbage must not make bincode allocate it.
+        let limited = config().with_limit::<MAX_HEADER>();
+        let (header, used): (LogHeader, usize) = bincode::serde::decode_from_slice(&r.buf, limited)
+            .map_err(|e| LogError::NotALog(format!("header: {e}")))?;
         if header.magic != MAGIC {
             return Err(LogError::NotALog(format!("tag {:?}", header.magic)));
         }
@@ -122,6 +158,19 @@ impl<R: Read> Reader<R> {
                 self.consume(SYNC.len());
                 continue;
             }
+            // A marker with a flipped bit: no record starts with its first byte, so it is the
+            // marker, damaged; the records after it are whole.
+            if rest.len() >= SYNC.len() && near_sync(&rest[..SYNC.len()]) {
+                let at = self.offset;
+                self.consume(SYNC.len());
+                self.note(Damage {
+                    record: self.records,
+                    at,
+                    why: "a damaged sync marker".into(),
+                    resumed_at: Some(self.offset),
+                });
+                continue;
+            }
             match decode_record(rest) {
                 Ok((record, used)) => {
                     self.consume(used);
@@ -129,12 +178,13 @@ impl<R: Read> Reader<R> {
                     return Ok(Some(record));
                 }
                 // Only the end of the file may hold half a record (a crash while writing).
-                Err(_) if self.eof && rest.len() < longest_record() => {
+                Err(Bad::Short) if self.eof => {
                     self.truncated = true;
                     self.skip_to_end();
                     return Ok(None);
                 }
-                Err(why) => {
+                Err(bad) => {
+                    let why = bad.to_string();
                     let at = self.offset;
                     let record = self.records;
                     let resumed_at = match self.resync()? {
@@ -145,7 +195,7 @@ impl<R: Read> Reader<R> {
                         Resync::Lost => None,
                         Resync::At(b) => Some(b),
                     };
-                    self.damage.push(Damage {
+                    self.note(Damage {
                         record,
                         at,
                         why,
@@ -192,6 +242,20 @@ impl<R: Read> Reader<R> {
             }
             skip = 0;
         }
+    }
+
+    /// A damaged stretch: kept among the first [`DAMAGE_KEPT`], counted always (a file of
+    /// nothing but damage must not fill the memory with its list).
+    fn note(&mut self, d: Damage) {
+        self.damaged += 1;
+        if self.damage.len() < DAMAGE_KEPT {
+            self.damage.push(d);
+        }
+    }
+
+    /// Damaged stretches found so far (`damage` keeps the first of them).
+    pub fn damaged(&self) -> u64 {
+        self.damaged
     }
 
     fn skip_to_end(&mut self) {
@@ -242,42 +306,44 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
 }
 
 /// An integer as bincode's standard configuration writes it (see `varint`), and its length.
-fn read_varint(b: &[u8]) -> Option<(u64, usize)> {
-    let le = |n: usize| -> Option<u64> {
-        let bytes = b.get(1..1 + n)?;
+fn read_varint(b: &[u8]) -> Result<(u64, usize), Bad> {
+    let le = |n: usize| -> Result<u64, Bad> {
+        let bytes = b.get(1..1 + n).ok_or(Bad::Short)?;
         let mut v = [0u8; 8];
         v[..n].copy_from_slice(bytes);
-        Some(u64::from_le_bytes(v))
+        Ok(u64::from_le_bytes(v))
     };
-    match *b.first()? {
-        v @ 0..=250 => Some((v as u64, 1)),
-        251 => Some((le(2)?, 3)),
-        252 => Some((le(4)?, 5)),
-        253 => Some((le(8)?, 9)),
-        _ => None,
+    match *b.first().ok_or(Bad::Short)? {
+        v @ 0..=250 => Ok((v as u64, 1)),
+        251 => Ok((le(2)?, 3)),
+        252 => Ok((le(4)?, 5)),
+        253 => Ok((le(8)?, 9)),
+        m => Err(Bad::Invalid(format!("an integer of marker {m}"))),
     }
 }
 
 /// The record at the start of `bytes` and the bytes it takes, or why it is not one.
-pub(super) fn decode_record(bytes: &[u8]) -> Result<(Record, usize), String> {
-    let short = || "cut short".to_string();
-    let code = *bytes.first().ok_or_else(short)?;
-    let topic = LogTopic::from_code(code).ok_or_else(|| format!("unknown topic code {code}"))?;
-    let (len, n) = read_varint(&bytes[1..]).ok_or_else(short)?;
+pub(super) fn decode_record(bytes: &[u8]) -> Result<(Record, usize), Bad> {
+    let invalid = Bad::Invalid;
+    let code = *bytes.first().ok_or(Bad::Short)?;
+    let topic =
+        LogTopic::from_code(code).ok_or_else(|| invalid(format!("unknown topic code {code}")))?;
+    let (len, n) = read_varint(&bytes[1..])?;
     let len = usize::try_from(len).ok().filter(|l| *l <= longest_record());
-    let len = len.ok_or_else(|| format!("{} record of an impossible length", topic.name()))?;
-    let payload = bytes.get(1 + n..1 + n + len).ok_or_else(short)?;
-    let (crc, m) = read_varint(&bytes[1 + n + len..]).ok_or_else(short)?;
+    let len =
+        len.ok_or_else(|| invalid(format!("{} record of an impossible length", topic.name())))?;
+    let payload = bytes.get(1 + n..1 + n + len).ok_or(Bad::Short)?;
+    let (crc, m) = read_varint(&bytes[1 + n + len..])?;
     if checksum(code, payload) as u64 != crc {
-        return Err(format!("{} checksum mismatch", topic.name()));
+        return Err(invalid(format!("{} checksum mismatch", topic.name())));
     }
     let record = Record::decode(topic, payload).ok_or_else(|| {
-        format!(
+        invalid(format!(
             "{} bytes for {}, expected {}",
             payload.len(),
             topic.name(),
             topic.size()
-        )
+        ))
     })?;
     Ok((record, 1 + n + len + m))
 }
