@@ -305,7 +305,7 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
     let linked = ground_mission("linked.toml", 0.0, &listen_on(port));
     let fly = |mission: &Path, name: &str, with_ground: bool| {
         let dir = scratch(name);
-        let launcher = Started::oats(&[
+        let args = [
             "start",
             "--quiet",
             "--duration",
@@ -313,30 +313,34 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
             "--out",
             dir.to_str().unwrap(),
             mission.to_str().unwrap(),
-        ]);
-        if with_ground {
-            // A station that watches, is killed mid-mission, and another that comes back.
-            wait_heard(port, "heli1");
-            let connect = format!("tcp/127.0.0.1:{port}");
-            let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
-            std::thread::sleep(Duration::from_millis(800));
-            // SAFETY: the PID of a process this test started and still owns.
-            unsafe { libc::kill(first.pid() as i32, libc::SIGKILL) };
-            drop(first);
-            std::thread::sleep(Duration::from_millis(300));
-            let (code, _, stderr) = common::run(&[
-                "ground",
-                "--connect",
-                &connect,
-                "watch",
-                "--once",
-                "--seconds",
-                "0.5",
-            ]);
+        ];
+        if !with_ground {
+            let launcher = Started::oats(&args);
+            let (code, _, stderr) = launcher.finish();
             assert_eq!(code, Some(0), "{stderr}");
+            return summary(&dir);
         }
-        let (code, _, stderr) = launcher.finish();
+        // Held at tick 1000 while the stations come and go (lockstep would not wait for
+        // them); the link goes on telling the newest state meanwhile.
+        let launcher = common::Proc::held_at(1000, &args);
+        // A station that hears the vehicle, is killed, and another that comes back and hears
+        // it again.
+        wait_heard(port, "heli1");
+        let connect = format!("tcp/127.0.0.1:{port}");
+        let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
+        // SAFETY: the PID of a process this test started and still owns.
+        unsafe { libc::kill(first.pid() as i32, libc::SIGKILL) };
+        drop(first);
+        let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
         assert_eq!(code, Some(0), "{stderr}");
+        let back: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
+        assert!(
+            back["heli1"]["state"]["tick"].as_u64() >= Some(999),
+            "the returning station did not hear the held vehicle: {stdout}"
+        );
+        launcher.release();
+        let (status, _, stderr) = launcher.wait(Duration::from_secs(120));
+        assert_eq!(status.code(), Some(0), "{stderr}");
         summary(&dir)
     };
     let without = fly(&plain, "plain-run", false);

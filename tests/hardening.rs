@@ -13,6 +13,17 @@ use std::path::PathBuf;
 use std::process::Stdio;
 use std::time::Duration;
 
+/// The root-only tests are `#[ignore]`d, and run by `.ci/run` (as root) with `--ignored`:
+/// run without root, they fail saying why, never pass unrun.
+fn needs_root(why: &str) {
+    // SAFETY: getuid has no preconditions.
+    let uid = unsafe { libc::getuid() };
+    assert_eq!(
+        uid, 0,
+        "this test needs root to {why}: run it as root (`.ci/run` does)"
+    );
+}
+
 fn scratch(name: &str) -> PathBuf {
     common::scratch("hardening-test", name)
 }
@@ -333,12 +344,9 @@ fn as_nobody(script: &str) -> (Option<i32>, String) {
 }
 
 #[test]
+#[ignore = "needs root: .ci/run runs it (CI runs as root)"]
 fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
-    // SAFETY: getuid has no preconditions.
-    if unsafe { libc::getuid() } != 0 {
-        println!("NOT RUN: this test needs root to run a reader as another user");
-        return;
-    }
+    needs_root("run a reader as another user");
     let (launcher, mesh) = flying(&scratch("other-user"));
     let files = mesh.files();
     assert!(files.len() > 10, "a live mesh has files: {files:?}");
@@ -537,12 +545,9 @@ json.dump({'seen': len(names), 'obtained': len(held), 'live_sealed': live_sealed
 "#;
 
 #[test]
+#[ignore = "needs root: .ci/run runs it (CI runs as root)"]
 fn another_user_polling_the_shared_memory_never_opens_a_segment() {
-    // SAFETY: getuid has no preconditions.
-    if unsafe { libc::getuid() } != 0 {
-        println!("NOT RUN: this test needs root to run the poller as another user");
-        return;
-    }
+    needs_root("run the poller as another user");
     let dir = scratch("shm-race");
     std::fs::create_dir_all(&dir).unwrap();
     // `nobody` reaches the folder and writes its counts there.
@@ -609,12 +614,9 @@ fn another_user_polling_the_shared_memory_never_opens_a_segment() {
 }
 
 #[test]
+#[ignore = "needs root: .ci/run runs it (CI runs as root)"]
 fn planted_run_folders_and_a_linked_out_are_refused_and_nothing_is_written_through_them() {
-    // SAFETY: getuid has no preconditions.
-    if unsafe { libc::getuid() } != 0 {
-        println!("NOT RUN: this test needs root to plant files as another user");
-        return;
-    }
+    needs_root("plant files as another user");
     // A shared working directory where `nobody` planted runs/town-block-<now…now+20>, each
     // with flight.log and summary.json linking to files of root's.
     let shared = scratch("planted");
@@ -718,12 +720,9 @@ impl Drop for SmallDisk {
 }
 
 #[test]
+#[ignore = "needs root: .ci/run runs it (CI runs as root)"]
 fn a_full_disk_stops_the_log_not_the_flight() {
-    // SAFETY: getuid has no preconditions.
-    if unsafe { libc::getuid() } != 0 {
-        println!("NOT RUN: this test needs root to mount a small file system");
-        return;
-    }
+    needs_root("mount a small file system");
     let disk = SmallDisk::mount(scratch("small-disk"), "2m");
     let out = disk.0.join("run");
     let o = out.to_string_lossy().into_owned();

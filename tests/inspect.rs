@@ -104,7 +104,7 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
         "topics",
         "services",
     ] {
-        assert!(v.get(key).is_some(), "missing {key}: {v}");
+        assert!(!v[key].is_null(), "missing {key}: {v}");
     }
     for topic in [
         "vehicle_state",
@@ -335,9 +335,10 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
     // The inspector attached to the watched run (its rate is there when its window closed
     // before the short mission ended).
     assert_eq!(v["inspector_attached"], 1, "{v}");
-    if let Some(hz) = v["inspector_vehicle_state_hz"][0].as_f64() {
-        assert!(hz > 0.0, "{v}");
-    }
+    let hz = v["inspector_vehicle_state_hz"][0]
+        .as_f64()
+        .unwrap_or_else(|| panic!("the inspector measured no rate: {v}"));
+    assert!(hz > 0.0, "{v}");
     let (code, _, err) = run(&["bench", "inspect", "--pairs", "0"]);
     assert_eq!(code, Some(2), "{err}");
 }

@@ -128,7 +128,7 @@ fn the_default_mission_completes_without_collision_and_is_deterministic() {
         "wall_s",
         "ticks_per_s",
     ] {
-        assert!(sa.get(key).is_some(), "summary lacks {key}");
+        assert!(!sa[key].is_null(), "summary lacks {key}");
     }
     assert!(sa["latency"]["end_to_end"]["p50_us"].as_f64().unwrap() > 0.0);
     let log =

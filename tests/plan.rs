@@ -42,7 +42,7 @@ fn fig2c_writes_csv_svg_and_json() {
         "min_clearance",
         "plan_ms",
     ] {
-        assert!(v.get(key).is_some(), "missing {key} in {v}");
+        assert!(!v[key].is_null(), "missing {key} in {v}");
     }
     assert_eq!(v["reached"], true);
     assert_eq!(v["overflights"], 2);

@@ -76,7 +76,7 @@ fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
         "epochs",
         "mse",
     ] {
-        assert!(v.get(key).is_some(), "missing {key} in {v}");
+        assert!(!v[key].is_null(), "missing {key} in {v}");
     }
     assert!(v["E6d"].as_f64().unwrap() < 0.5, "{v}");
     assert_eq!(v["hidden_ticks"], 30);

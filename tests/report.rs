@@ -17,29 +17,96 @@ fn mission_run(name: &str) -> PathBuf {
     dir
 }
 
-fn well_formed_svg(text: &str) {
+/// The elements of `doc` of class `c`.
+fn of_class<'a>(
+    doc: &'a roxmltree::Document<'a>,
+    c: &'a str,
+) -> impl Iterator<Item = roxmltree::Node<'a, 'a>> + 'a {
+    doc.descendants()
+        .filter(move |n| n.attribute("class") == Some(c))
+}
+
+/// Points of a polyline.
+fn points(n: &roxmltree::Node<'_, '_>) -> usize {
+    n.attribute("points")
+        .unwrap_or("")
+        .split_whitespace()
+        .count()
+}
+
+/// `text` parsed as SVG: an `<svg>` root with a frame, ticks on both axes, and a legend that
+/// names each of `series`, each drawn with points (a `polyline` of that `data-name`, or of
+/// that class on the map).
+fn chart(name: &str, text: &str, series: &[&str]) {
+    let doc = roxmltree::Document::parse(text).unwrap_or_else(|e| panic!("{name}: not XML: {e}"));
+    assert_eq!(doc.root_element().tag_name().name(), "svg", "{name}");
+    assert_eq!(of_class(&doc, "frame").count(), 1, "{name}: one frame");
     assert!(
-        text.starts_with("<svg") && text.trim_end().ends_with("</svg>"),
-        "not an SVG document"
+        of_class(&doc, "tick").count() >= 6,
+        "{name}: ticks on both axes"
     );
-    // Every element is closed: self-closing or with an end tag.
-    let opens = text.matches('<').count();
-    let closes = text.matches("/>").count() + text.matches("</").count() * 2;
-    assert_eq!(opens, closes, "unbalanced tags");
+    let legend: Vec<&str> = of_class(&doc, "legend")
+        .next()
+        .unwrap_or_else(|| panic!("{name}: no legend"))
+        .descendants()
+        .filter_map(|n| n.text())
+        .collect();
+    for s in series {
+        assert!(
+            legend.iter().any(|l| l.contains(s)),
+            "{name}: the legend {legend:?} does not name {s}"
+        );
+        let line = doc
+            .descendants()
+            .filter(|n| n.tag_name().name() == "polyline")
+            .find(|n| n.attribute("data-name") == Some(s) || n.attribute("class") == Some(s))
+            .unwrap_or_else(|| panic!("{name}: no series {s}"));
+        assert!(
+            points(&line) >= 2,
+            "{name}: {s} has {} points",
+            points(&line)
+        );
+    }
 }
 
 #[test]
 fn start_writes_the_report_and_each_plot_shows_the_flight() {
     let dir = mission_run("report");
-    for f in [
-        "map.svg",
+    let read =
+        |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    chart(
         "altitude.svg",
-        "tracking.svg",
-        "errors.svg",
+        &read("altitude.svg"),
+        &["altitude", "boxes below"],
+    );
+    chart("tracking.svg", &read("tracking.svg"), &["distance"]);
+    chart("errors.svg", &read("errors.svg"), &["E2d", "E4d", "E6d"]);
+    chart(
         "latency.svg",
+        &read("latency.svg"),
+        &["predictor", "planner", "end to end"],
+    );
+    // The map's lines are named by class; its legend by what they show.
+    let map_svg = read("map.svg");
+    chart("map.svg", &map_svg, &[]);
+    let doc = roxmltree::Document::parse(&map_svg).unwrap();
+    for (class, legend) in [
+        ("path PPB", "helicopter, PPB"),
+        ("target", "target (truth)"),
+        ("estimate", "estimate"),
     ] {
-        let text = std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
-        well_formed_svg(&text);
+        let line = of_class(&doc, class)
+            .next()
+            .unwrap_or_else(|| panic!("map.svg: no {class}"));
+        assert!(
+            points(&line) > 100,
+            "map.svg: {class}: {} points",
+            points(&line)
+        );
+        assert!(
+            map_svg.contains(&format!(">{legend}<")),
+            "map.svg: legend lacks {legend}"
+        );
     }
     let map = std::fs::read_to_string(dir.join("map.svg")).unwrap();
     assert_eq!(

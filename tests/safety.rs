@@ -51,16 +51,25 @@ fn write(name: &str, text: &str) -> PathBuf {
     p
 }
 
-/// Asserts the flight kept its margin on the true state, within the property's 5 cm.
-fn assert_kept_margin(s: &serde_json::Value, what: &str) {
+/// Asserts the flight kept its margin on the true state, within the property's 5 cm. A world
+/// with boxes has a clearance to report; one without reports none (null).
+fn assert_kept_margin(s: &serde_json::Value, what: &str, boxes: bool) {
     assert_eq!(s["collisions"], 0, "{what}: {s}");
-    let margin = s["safety_margin_m"].as_f64().unwrap();
-    if let Some(c) = s["min_clearance_m"].as_f64() {
+    let margin = s["safety_margin_m"].as_f64().expect("safety_margin_m");
+    if !boxes {
         assert!(
-            c >= margin - 0.05,
-            "{what}: came to {c} m (margin {margin})"
+            s["min_clearance_m"].is_null(),
+            "{what}: no boxes, a clearance: {s}"
         );
+        return;
     }
+    let c = s["min_clearance_m"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what}: no clearance reported among boxes: {s}"));
+    assert!(
+        c >= margin - 0.05,
+        "{what}: came to {c} m (margin {margin})"
+    );
 }
 
 #[test]
@@ -134,7 +143,7 @@ height = 16.0
 fn a_late_climb_over_a_tall_wall_in_a_tail_wind_stays_clear() {
     // (The code before the guard flew into this wall: 1,666 ticks inside it.)
     let (code, s) = fly(&write("late-climb.toml", LATE_CLIMB), "late-climb", &[]);
-    assert_kept_margin(&s, "late climb");
+    assert_kept_margin(&s, "late climb", true);
     assert!(s["min_clearance_m"].as_f64().unwrap() >= 1.5, "{s}");
     assert!(s["climbs"].as_u64().unwrap() >= 1, "it climbed over: {s}");
     assert!(s["max_altitude_m"].as_f64().unwrap() > 16.0 + 1.5, "{s}");
@@ -233,7 +242,7 @@ height = 5.0
         "and found again: {s}"
     );
     assert_eq!(s["outcome"], "completed", "{s}");
-    assert_kept_margin(&s, "garage");
+    assert_kept_margin(&s, "garage", true);
     assert_eq!(code, Some(0));
 }
 
@@ -253,7 +262,7 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     assert!(visible >= 0.95, "seen {visible} of the flight: {s}");
     assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
     assert_eq!(s["outcome"], "completed", "{s}");
-    assert_kept_margin(&s, "seed 19");
+    assert_kept_margin(&s, "seed 19", true);
 }
 
 #[test]
@@ -279,21 +288,21 @@ fn every_mission_in_configs_meets_its_outcome_margin_and_goal() {
         let (code, s) = fly(m, &name, &[]);
         assert_eq!(s["outcome"], "completed", "{name}: {s}");
         assert_eq!(code, Some(0), "{name}");
-        assert_kept_margin(&s, &name);
+        let config = oats_shared::config::MissionConfig::load(m).unwrap();
+        assert_kept_margin(&s, &name, !config.world.world().obstacles.is_empty());
         assert_eq!(s["margin_broken"], false, "{name}");
-        if let Some(d) = s["goal_distance_m"].as_f64() {
-            let text = std::fs::read_to_string(m).unwrap();
-            if text.contains("kind = \"goto\"") {
-                let tol = oats_shared::config::MissionConfig::load(m)
-                    .unwrap()
-                    .planner
-                    .goal_tolerance
-                    .0;
-                assert!(
-                    d <= tol,
-                    "{name}: ended {d} m from its goal (tolerance {tol})"
-                );
-            }
+        // A go-to mission ends within its tolerance of the goal; a track mission has none.
+        if config.mission.kind == oats_shared::config::MissionKind::Goto {
+            let d = s["goal_distance_m"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("{name}: a go-to without its goal distance: {s}"));
+            let tol = config.planner.goal_tolerance.0;
+            assert!(
+                d <= tol,
+                "{name}: ended {d} m from its goal (tolerance {tol})"
+            );
+        } else {
+            assert!(s["goal_distance_m"].is_null(), "{name}: {s}");
         }
     }
 }

@@ -565,6 +565,49 @@ mod tests {
     }
 
     #[test]
+    fn interventions_are_counted_once_per_tick_however_often_a_command_repeats() {
+        // A restarted AFCS bridge repeats its newest command; both are logged, one counts.
+        let path = std::env::temp_dir().join(format!("oats-record-iv-{}.log", std::process::id()));
+        let h = LogHeader {
+            magic: MAGIC.into(),
+            version: VERSION,
+            mission: "t".into(),
+            seed: 1,
+            dt_s: 0.05,
+        };
+        let file = std::fs::File::create(&path).unwrap();
+        let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
+        let mut rec = Recorder::create(file, &h, World::default(), tracking).unwrap();
+        let command = |tick: u64, i: Intervention| {
+            Record::AfcsCommand(AfcsCommand {
+                header: header(tick),
+                intervention: i.code(),
+                ..Default::default()
+            })
+        };
+        let sent = [
+            (0, Intervention::None),
+            (1, Intervention::Slow),
+            (1, Intervention::Slow),
+            (2, Intervention::Climb),
+            (3, Intervention::Climb),
+            (3, Intervention::Climb),
+            (3, Intervention::Climb),
+            (4, Intervention::Escape),
+            // An older tick read late: a repeat too.
+            (2, Intervention::Climb),
+        ];
+        for (tick, i) in sent {
+            rec.record(&command(tick, i)).unwrap();
+        }
+        let _ = std::fs::remove_file(&path);
+        let want: BTreeMap<&str, u64> = [("slow", 1), ("climb", 2), ("escape", 1)].into();
+        assert_eq!(rec.interventions, want);
+        assert_eq!(rec.records(), sent.len() as u64, "every sample is logged");
+        assert_eq!(rec.last_command_tick, Some(4));
+    }
+
+    #[test]
     fn the_figures_do_not_depend_on_the_order_the_topics_are_read_in() {
         // Real time reads the topics in whatever order the scheduler gives: each topic's
         // samples in tick order, one topic ahead of another by up to hundreds of ticks.
