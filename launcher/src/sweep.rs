@@ -143,6 +143,10 @@ pub struct Flight {
     /// Truth against estimate on the hidden ticks, m: p95 and the largest.
     pub hidden_error_p95_m: Option<f64>,
     pub hidden_error_max_m: Option<f64>,
+    /// The largest of the flight's hidden path ratios (see the summary's
+    /// `hidden_path_ratio`).
+    #[serde(default)]
+    pub hidden_path_ratio_max: Option<f64>,
     pub outside_reachable_ticks: u64,
     pub truth_outside_reachable_ticks: u64,
     pub uncertainty_coverage: Option<f64>,
@@ -185,6 +189,10 @@ pub struct Aggregate {
     pub median_hidden_error_p95_m: Option<f64>,
     pub worst_hidden_error_m: Option<f64>,
     pub worst_hidden_error_seed: Option<u64>,
+    /// The median flight's largest hidden path ratio, and the worst flight's.
+    pub median_hidden_path_ratio_max: Option<f64>,
+    pub worst_hidden_path_ratio: Option<f64>,
+    pub worst_hidden_path_ratio_seed: Option<u64>,
     pub outside_reachable_ticks: u64,
     pub truth_outside_reachable_ticks: u64,
     /// Over the flights that had hidden ticks: the mean and the lowest coverage.
@@ -436,6 +444,7 @@ pub fn flight(
         visible_fraction: s.visible_fraction,
         hidden_error_p95_m: s.hidden_error_m.map(|h| h.p95),
         hidden_error_max_m: s.hidden_error_m.map(|h| h.max),
+        hidden_path_ratio_max: s.hidden_path_ratio.map(|h| h.max),
         outside_reachable_ticks: s.outside_reachable_ticks,
         truth_outside_reachable_ticks: s.truth_outside_reachable_ticks,
         uncertainty_coverage: s.uncertainty_coverage,
@@ -582,6 +591,14 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
                 .unwrap_or(0.0)
                 .total_cmp(&b.hidden_error_max_m.unwrap_or(0.0))
         });
+    let swingiest = flights
+        .iter()
+        .filter(|f| f.hidden_path_ratio_max.is_some())
+        .max_by(|a, b| {
+            a.hidden_path_ratio_max
+                .unwrap_or(0.0)
+                .total_cmp(&b.hidden_path_ratio_max.unwrap_or(0.0))
+        });
     let mut rates: Vec<f64> = flights.iter().map(|f| f.ticks_per_s).collect();
     rates.sort_by(f64::total_cmp);
     Aggregate {
@@ -605,6 +622,9 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
         median_hidden_error_p95_m: median_of(flights.iter().map(|f| f.hidden_error_p95_m)),
         worst_hidden_error_m: worst_hidden.and_then(|f| f.hidden_error_max_m),
         worst_hidden_error_seed: worst_hidden.map(|f| f.seed),
+        median_hidden_path_ratio_max: median_of(flights.iter().map(|f| f.hidden_path_ratio_max)),
+        worst_hidden_path_ratio: swingiest.and_then(|f| f.hidden_path_ratio_max),
+        worst_hidden_path_ratio_seed: swingiest.map(|f| f.seed),
         outside_reachable_ticks: flights.iter().map(|f| f.outside_reachable_ticks).sum(),
         truth_outside_reachable_ticks: flights
             .iter()
@@ -641,7 +661,7 @@ fn print_aggregate(g: &Aggregate, file: &Path) {
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |m| format!("{m:.2}"));
     let seed = |s: Option<u64>| s.map_or("-".to_string(), |s| s.to_string());
     crate::say!(
-        "tracking: visible mean {:.1} %, worst {:.1} % (seed {}), {} flights below 95 %; hidden error p95 {} m (median flight), max {} m (seed {}); outside the reachable disc {} ticks (truth: {}); uncertainty covered {} (mean), {} (worst flight); distance p95 {} m (median flight); mean altitude {} m",
+        "tracking: visible mean {:.1} %, worst {:.1} % (seed {}), {} flights below 95 %; hidden error p95 {} m (median flight), max {} m (seed {}); hidden path {}× its reach (median flight), {}× (worst, seed {}); outside the reachable disc {} ticks (truth: {}); uncertainty covered {} (mean), {} (worst flight); distance p95 {} m (median flight); mean altitude {} m",
         100.0 * g.mean_visible_fraction,
         100.0 * g.worst_visible_fraction,
         seed(g.worst_visible_seed),
@@ -649,6 +669,9 @@ fn print_aggregate(g: &Aggregate, file: &Path) {
         opt(g.median_hidden_error_p95_m),
         opt(g.worst_hidden_error_m),
         seed(g.worst_hidden_error_seed),
+        opt(g.median_hidden_path_ratio_max),
+        opt(g.worst_hidden_path_ratio),
+        seed(g.worst_hidden_path_ratio_seed),
         g.outside_reachable_ticks,
         g.truth_outside_reachable_ticks,
         opt(g.mean_uncertainty_coverage),

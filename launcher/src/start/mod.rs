@@ -843,6 +843,7 @@ fn summarize(
             p95: rec.error_hidden.quantile(0.95),
         },
         hidden_error_m: Spread::of(&rec.tracking.hidden_errors),
+        hidden_path_ratio: Spread::of(&rec.tracking.path_ratios()),
         outside_reachable_ticks: rec.tracking.outside_reachable,
         truth_outside_reachable_ticks: rec.tracking.truth_outside_reachable,
         uncertainty_coverage: rec.tracking.coverage(),

@@ -161,6 +161,10 @@ pub struct Summary {
     pub estimate_error_occluded: MeanP95,
     /// Truth against estimate on the hidden ticks, m (null: never hidden).
     pub hidden_error_m: Option<Spread>,
+    /// Per occlusion of 10 ticks or more, the path the hidden estimate drew (from the last
+    /// fix) over the farthest the target can have gone meanwhile (its reach): near 1 for a
+    /// fill-in that follows the target, many times that for one that swings (null: none).
+    pub hidden_path_ratio: Option<Spread>,
     /// Hidden ticks whose estimate lay outside the disc the target can have reached since it
     /// was last seen (at `target.speed_mps` × `TargetConfig::REACH_FACTOR`, plus 3 × the
     /// camera's noise); and whose truth did (the disc's speed bound broken: should be 0).

@@ -41,6 +41,25 @@ pub struct Tracking {
     pub truth_outside_reachable: u64,
     /// Horizontal distance from the helicopter to the target, m, every tick.
     pub distances: Quantiles,
+    /// Per occlusion of at least [`MIN_PATH_TICKS`], the path the estimate drew while hidden
+    /// (from the last fix on) over the farthest the target can have gone: a fill-in that
+    /// swings back and forth draws many times that.
+    path_ratios: Quantiles,
+    occlusion: Option<Occlusion>,
+}
+
+/// Hidden ticks an occlusion needs before its path is judged (a few ticks' path is mostly
+/// the fix's noise).
+pub const MIN_PATH_TICKS: u64 = 10;
+
+/// The occlusion being drawn: its fix's tick, the newest hidden tick and estimate, the path.
+#[derive(Debug, Clone, Copy)]
+struct Occlusion {
+    fix_tick: u64,
+    tick: u64,
+    estimate: Vec2,
+    path_m: f64,
+    ticks: u64,
 }
 
 fn dist(a: Vec2, b: Vec2) -> f64 {
@@ -61,6 +80,8 @@ impl Tracking {
             outside_reachable: 0,
             truth_outside_reachable: 0,
             distances: Quantiles::new(),
+            path_ratios: Quantiles::new(),
+            occlusion: None,
         }
     }
 
@@ -92,6 +113,7 @@ impl Tracking {
             self.covered += 1;
         }
         if let Some((seen, at)) = fix {
+            self.draw(tick, h.estimate, seen, at);
             let radius = self.fix_m + self.reach_per_tick_m * tick.saturating_sub(seen) as f64;
             // A millimetre for rounding.
             if dist(h.estimate, at) > radius + 1e-3 {
@@ -101,6 +123,44 @@ impl Tracking {
                 self.truth_outside_reachable += 1;
             }
         }
+    }
+
+    /// A hidden tick's estimate, into the path of its occlusion (the one after fix `seen`).
+    fn draw(&mut self, tick: u64, estimate: Vec2, seen: u64, fix: Vec2) {
+        match &mut self.occlusion {
+            Some(o) if o.fix_tick == seen && tick > o.tick => {
+                o.path_m += dist(o.estimate, estimate);
+                o.ticks += tick - o.tick;
+                o.tick = tick;
+                o.estimate = estimate;
+            }
+            _ => {
+                self.close();
+                self.occlusion = Some(Occlusion {
+                    fix_tick: seen,
+                    tick,
+                    estimate,
+                    path_m: dist(fix, estimate),
+                    ticks: tick.saturating_sub(seen),
+                });
+            }
+        }
+    }
+
+    fn close(&mut self) {
+        if let Some(o) = self.occlusion.take() {
+            if o.ticks >= MIN_PATH_TICKS && self.reach_per_tick_m > 0.0 {
+                self.path_ratios
+                    .add(o.path_m / (self.reach_per_tick_m * o.ticks as f64));
+            }
+        }
+    }
+
+    /// The path ratios of every occlusion so far, the one going on included.
+    pub fn path_ratios(&self) -> Quantiles {
+        let mut all = self.clone();
+        all.close();
+        all.path_ratios
     }
 
     /// The helicopter's position at a tick.
@@ -204,5 +264,41 @@ mod tests {
         assert_eq!(t.distances.count(), 2);
         assert_eq!((t.distances.max(), t.distances.mean()), (10.0, 7.5));
         assert_eq!(Tracking::new(0.1, 0.5, 200).coverage(), None);
+    }
+
+    #[test]
+    fn a_fill_in_that_swings_draws_a_path_many_times_the_reach() {
+        let (mut steady, mut swinging) =
+            (Tracking::new(0.1, 0.5, 200), Tracking::new(0.1, 0.5, 200));
+        for t in [&mut steady, &mut swinging] {
+            t.observed(&seen(0, 0.0));
+            for tick in 1..=40 {
+                t.observed(&hidden(tick));
+            }
+        }
+        for tick in 1..=40u64 {
+            // At the target's speed in a straight line; or 2 m back and forth each tick.
+            let x = 0.1 * tick as f64;
+            let truth = Vec2 { x, y: 0.0 };
+            steady.hidden(tick, truth, 1.0, truth);
+            let wild = Vec2 {
+                x: if tick % 2 == 0 { 2.0 } else { -2.0 },
+                y: 0.0,
+            };
+            swinging.hidden(tick, wild, 1.0, truth);
+        }
+        let calm = steady.path_ratios();
+        assert_eq!(calm.count(), 1);
+        assert!((calm.max() - 1.0).abs() < 1e-9, "{}", calm.max());
+        let wild = swinging.path_ratios();
+        assert!(wild.max() > 30.0, "{}", wild.max());
+        // Too short an occlusion is not judged.
+        let mut short = Tracking::new(0.1, 0.5, 200);
+        short.observed(&seen(0, 0.0));
+        for tick in 1..=3 {
+            short.observed(&hidden(tick));
+            short.hidden(tick, Vec2 { x: 5.0, y: 0.0 }, 1.0, Vec2 { x: 0.0, y: 0.0 });
+        }
+        assert!(short.path_ratios().is_empty());
     }
 }
