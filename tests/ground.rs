@@ -185,7 +185,17 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
         &dir,
         "30",
         "14",
-        &["--bad-at", "2", "--goto", "10,5,12", "--goto-at", "3"],
+        &[
+            "--bad-at",
+            "2",
+            "--goto",
+            "10,5,12",
+            "--goto-at",
+            "3",
+            // A hold for another vehicle, on its key: ours neither answers nor applies it.
+            "--other-vehicle",
+            "heli9",
+        ],
     );
     assert_eq!(code, Some(0), "{stderr}");
     let s = summary(&dir);
@@ -226,7 +236,11 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
         v["goto_reached_after_s"].as_f64().is_some(),
         "never reached 10,5,12: {v}"
     );
-    assert_eq!(s["ground_commands"], 1, "{s}");
+    assert_eq!(s["ground_commands"], 1, "the goto alone: {s}");
+    assert!(
+        !replies.iter().any(|r| r["id"] == "theirs"),
+        "answered another vehicle's command: {v}"
+    );
     assert!(
         v["events"]
             .as_array()

@@ -182,6 +182,7 @@ fn a_replayed_log_gives_the_logged_sample_sequence() {
         &count,
     ]);
     sub.expect_line("ready", Duration::from_secs(20));
+    let started = std::time::Instant::now();
     let out = run_json(&[
         "replay",
         &log.to_string_lossy(),
@@ -193,6 +194,14 @@ fn a_replayed_log_gives_the_logged_sample_sequence() {
         "40",
     ]);
     assert_eq!(out["published"], check["records"]);
+    // At 40 times the logged pace: the flight's simulated time over 40, at least (a replay
+    // that ignored --speed would be done in a blink).
+    let sim_s = check["last_tick"].as_f64().unwrap() * check["dt_s"].as_f64().unwrap();
+    let took = started.elapsed().as_secs_f64();
+    assert!(
+        took >= 0.95 * sim_s / 40.0,
+        "replayed {sim_s} s at 40x in {took} s"
+    );
     let (status, lines, err) = sub.wait(Duration::from_secs(60));
     assert!(status.success(), "{err}");
     let r = common::last_json(&lines);

@@ -391,6 +391,43 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
 }
 
 #[test]
+fn a_sweep_flown_one_at_a_time_is_the_sweep_flown_two_at_a_time() {
+    let fly = |name: &str, jobs: &str| {
+        let out = scratch(&format!("jobs-{name}"));
+        let o = out.to_string_lossy().into_owned();
+        let (code, stdout, stderr) = run(&[
+            "sweep",
+            "--seeds",
+            "1..3",
+            "--duration",
+            "40",
+            "--jobs",
+            jobs,
+            "--out",
+            &o,
+        ]);
+        assert_eq!(code, Some(0), "--jobs {jobs}: {stdout}{stderr}");
+        json(
+            &std::fs::read_to_string(out.join("sweep.json")).unwrap(),
+            "sweep.json",
+        )
+    };
+    let (one, two) = (fly("one", "1"), fly("two", "2"));
+    let flights = |v: &serde_json::Value| {
+        let mut f = v["flights"].as_array().unwrap().clone();
+        for x in &mut f {
+            // Wall time and where it ran are the machine's; everything else is the flight's.
+            let o = x.as_object_mut().unwrap();
+            o.remove("ticks_per_s");
+            o.remove("run_dir");
+        }
+        f
+    };
+    assert_eq!(flights(&one).len(), 3);
+    assert_eq!(flights(&one), flights(&two));
+}
+
+#[test]
 fn a_sweep_flown_in_shards_and_merged_is_the_sweep_flown_whole() {
     // Each folder made once (scratch empties it).
     let dirs: std::collections::BTreeMap<&str, PathBuf> = ["whole", "a", "b", "merged"]
