@@ -303,47 +303,41 @@ fn service_pid(launcher: u32, name: &str) -> Option<i32> {
 }
 
 /// Flies the default mission over MAVLink for 20 s against a clean peer, doing `fault` to the
-/// running launcher (by its PID) at 8 s; asserts it completed. The launcher's stderr, the
-/// summary and the peer's verdict.
-fn fly_with_fault(name: &str, fault: impl FnOnce(u32)) -> Flight {
+/// running launcher (by its PID) once its progress line says 8 s have flown; asserts it
+/// completed. The launcher's stderr, the summary, the peer's verdict; and when the fault came,
+/// in seconds since the peer was started (the peer's clock starts a little after).
+fn fly_with_fault(name: &str, fault: impl FnOnce(u32)) -> (Flight, f64) {
     let port = free_udp_port();
     let mission = mavlink_mission(&format!("{name}.toml"), port);
+    let peer_started = std::time::Instant::now();
     let peer = Peer::start(port, &[]);
     let dir = scratch(&format!("{name}-run"));
-    let mut launcher = common::oats()
-        .args(["start", "--quiet", "--duration", "20", "--out"])
-        .arg(&dir)
-        .arg(&mission)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(8));
-    fault(launcher.id());
-    let status = launcher.wait().unwrap();
-    let mut stderr = String::new();
-    use std::io::Read;
-    launcher
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
+    let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
+    let mut launcher = common::Proc::start(&["start", "--duration", "20", "--out", &d, &m]);
+    launcher.wait_for("8 s flown", std::time::Duration::from_secs(60), |l| {
+        common::tick_of(l).is_some_and(|t| t >= 160)
+    });
+    let fault_at_s = peer_started.elapsed().as_secs_f64();
+    fault(launcher.pid() as u32);
+    let (status, _, stderr) = launcher.wait(std::time::Duration::from_secs(60));
     let verdict = peer.verdict();
     assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["outcome"], "completed", "{summary}");
-    Flight {
-        stderr,
-        summary,
-        verdict,
-    }
+    (
+        Flight {
+            stderr,
+            summary,
+            verdict,
+        },
+        fault_at_s,
+    )
 }
 
 #[test]
 fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
-    let f = fly_with_fault("px4-kill", |launcher| {
+    let (f, _) = fly_with_fault("px4-kill", |launcher| {
         let pid = service_pid(launcher, "afcs-bridge").expect("the bridge runs");
         // SAFETY: the PID of a process our child (the launcher) started and still runs.
         unsafe { libc::kill(pid, libc::SIGKILL) };
@@ -460,7 +454,7 @@ fn an_ardupilot_like_autopilot_is_put_in_guided_armed_and_taken_off() {
 
 #[test]
 fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
-    let f = fly_with_fault("px4-stale", |launcher| {
+    let (f, frozen_at) = fly_with_fault("px4-stale", |launcher| {
         let pid = service_pid(launcher, "planner").expect("the planner runs");
         // SAFETY: the PID of a process our child (the launcher) started and still runs.
         unsafe { libc::kill(pid, libc::SIGSTOP) };
@@ -474,13 +468,19 @@ fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
     let verdict = &f.verdict;
     let holds = verdict["holds"].as_array().unwrap();
     eprintln!("holds seen by the autopilot: {holds:?}");
-    let long: Vec<_> = holds
+    // A hold of half a second or more that began while the planner was frozen (the peer's
+    // clock starts up to a second or two after ours).
+    let during: Vec<_> = holds
         .iter()
         .filter(|h| h["duration_s"].as_f64().unwrap() >= 0.5)
+        .filter(|h| {
+            let at = h["start_s"].as_f64().unwrap();
+            (frozen_at - 2.5..=frozen_at + 2.5).contains(&at)
+        })
         .collect();
     assert!(
-        !long.is_empty(),
-        "no hold while the planner was frozen: {verdict}"
+        !during.is_empty(),
+        "no hold while the planner was frozen (from {frozen_at:.1} s): {verdict}"
     );
     for h in holds {
         // A hold holds where the vehicle was when it began, and stays there.
