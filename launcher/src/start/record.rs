@@ -544,9 +544,14 @@ mod tests {
         )
     }
 
-    fn record_in_order(order: &[Record], n: usize) -> String {
-        let path =
-            std::env::temp_dir().join(format!("oats-record-test-{}-{n}.log", std::process::id()));
+    /// A recorder writing into a temporary file, unlinked at once (nothing left behind).
+    fn recorder(name: &str) -> Recorder {
+        let path = std::env::temp_dir().join(format!(
+            "oats-record-test-{}-{name}.log",
+            std::process::id()
+        ));
+        let file = std::fs::File::create(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
         let h = LogHeader {
             magic: MAGIC.into(),
             version: VERSION,
@@ -555,29 +560,21 @@ mod tests {
             dt_s: 0.05,
         };
         let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
-        let file = std::fs::File::create(&path).unwrap();
-        let mut rec = Recorder::create(file, &h, World::default(), tracking).unwrap();
+        Recorder::create(file, &h, World::default(), tracking).unwrap()
+    }
+
+    fn record_in_order(order: &[Record], n: usize) -> String {
+        let mut rec = recorder(&n.to_string());
         for r in order {
             rec.record(r).unwrap();
         }
-        let _ = std::fs::remove_file(&path);
         figures(&rec)
     }
 
     #[test]
     fn interventions_are_counted_once_per_tick_however_often_a_command_repeats() {
         // A restarted AFCS bridge repeats its newest command; both are logged, one counts.
-        let path = std::env::temp_dir().join(format!("oats-record-iv-{}.log", std::process::id()));
-        let h = LogHeader {
-            magic: MAGIC.into(),
-            version: VERSION,
-            mission: "t".into(),
-            seed: 1,
-            dt_s: 0.05,
-        };
-        let file = std::fs::File::create(&path).unwrap();
-        let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
-        let mut rec = Recorder::create(file, &h, World::default(), tracking).unwrap();
+        let mut rec = recorder("interventions");
         let command = |tick: u64, i: Intervention| {
             Record::AfcsCommand(AfcsCommand {
                 header: header(tick),
@@ -600,7 +597,6 @@ mod tests {
         for (tick, i) in sent {
             rec.record(&command(tick, i)).unwrap();
         }
-        let _ = std::fs::remove_file(&path);
         let want: BTreeMap<&str, u64> = [("slow", 1), ("climb", 2), ("escape", 1)].into();
         assert_eq!(rec.interventions, want);
         assert_eq!(rec.records(), sent.len() as u64, "every sample is logged");
