@@ -110,6 +110,23 @@ fn predict_on_the_figure_of_eight_writes_csv_json_and_svg_deterministically() {
 }
 
 #[test]
+fn a_track_whose_path_holds_xml_characters_still_plots_a_well_formed_svg() {
+    let f = track("figure8", "300", "1", "f8 & <co> \"q\".csv");
+    let svg = scratch("xml.svg");
+    run_json(&[
+        "predict", "--track", &f, "--buffer", "40", "--delay", "1", "--svg", &svg, "--json",
+    ]);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    let title = doc
+        .descendants()
+        .filter_map(|n| n.text())
+        .find(|t| t.contains("f8 & <co>"))
+        .unwrap_or_else(|| panic!("the title, unescaped, names the track: {text}"));
+    assert!(title.contains("\"q\""), "{title}");
+}
+
+#[test]
 fn networks_beat_both_kalman_baselines_on_the_same_track() {
     let f8 = track("figure8", "4000", "1", "f8-cmp.csv");
     let e = |model: &str| {

@@ -6,6 +6,23 @@
 
 use std::fmt::Write as _;
 
+/// `text` as XML character data or an attribute value: a title holding a path with `&` or
+/// `<` must not make the SVG one no viewer opens.
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// Ticks at 1, 2 or 5 × 10^k that cover `[lo, hi]`, about `n` of them.
 pub fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     if !(lo.is_finite() && hi.is_finite()) || hi <= lo || n == 0 {
@@ -108,11 +125,13 @@ impl Frame {
         }
         let _ = write!(
             s,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{xlabel}</text><text transform="translate({:.1},{:.1}) rotate(-90)" text-anchor="middle">{ylabel}</text>"#,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text><text transform="translate({:.1},{:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
             (l + r) / 2.0,
             b + 34.0,
+            escape(xlabel),
             l - 40.0,
-            (t + b) / 2.0
+            (t + b) / 2.0,
+            escape(ylabel)
         );
     }
 
@@ -133,13 +152,14 @@ impl Frame {
             let row = y + 13.0 + 15.0 * i as f64;
             let _ = write!(
                 s,
-                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-width="3"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-width="3"/><text x="{:.1}" y="{:.1}">{}</text>"#,
                 x + 5.0,
                 row - 4.0,
                 x + 17.0,
                 row - 4.0,
                 x + 21.0,
-                row
+                row,
+                escape(name)
             );
         }
         s.push_str("</g>");
@@ -186,6 +206,15 @@ fn power_of_ten(e: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn text_is_escaped_for_xml() {
+        assert_eq!(
+            escape(r#"a & <b> "c" 'd'"#),
+            "a &amp; &lt;b&gt; &quot;c&quot; &apos;d&apos;"
+        );
+        assert_eq!(escape("t (s)"), "t (s)");
+    }
 
     #[test]
     fn ticks_are_round_and_inside_the_range() {

@@ -301,12 +301,13 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
         write(out, &csv)?;
     }
     if let Some(svg) = &a.svg {
-        let title = format!(
+        // The plot's text is XML: a path may hold `&` or `<`.
+        let title = crate::plot::escape(&format!(
             "{} (d = {}, N_buff = {})",
             c.track.display(),
             c.delay,
             c.buffer
-        );
+        ));
         write(
             svg,
             &oats_predictor::plot::svg(&eval.rows, c.delay, dt, &title),

@@ -68,8 +68,9 @@ fn chart(
         px: (MARGIN.0, MARGIN.1, W - MARGIN.2, H - MARGIN.3),
     };
     let mut s = format!(
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{}" y="20" font-size="13">{title}</text>"##,
-        MARGIN.0
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{}" y="20" font-size="13">{}</text>"##,
+        MARGIN.0,
+        crate::plot::escape(title)
     );
     f.axes(&mut s, x_axis.0, ylabel, x_axis.1);
     for (from, to) in bands.1 {
