@@ -7,7 +7,7 @@
 //! alone does, so the `ann` column is the networks' own figure.
 
 use crate::exit::Failure;
-use crate::track_cmd;
+use crate::track_file;
 use clap::Args;
 use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
@@ -84,7 +84,7 @@ pub fn run(a: AccuracyArgs) -> Result<(), Failure> {
     let (name, truth): (String, Vec<Point2<f64>>) = match (&a.track, a.behaviour) {
         (Some(path), _) => (
             path.display().to_string(),
-            track_cmd::load(path)?.positions().collect(),
+            track_file::load(path)?.positions().collect(),
         ),
         (None, Some(b)) => {
             let mut gen =

@@ -211,7 +211,7 @@ fn kill_campaign(
     let unkilled = fly(exe, &work.path("unkilled"), a.duration, "").map_err(Failure::runtime)?;
     let digest = unkilled["digest"].clone();
     let ticks = unkilled["ticks"].as_u64().unwrap_or(0).max(1);
-    let services = crate::start::SERVICES.map(|(n, _)| n);
+    let services = crate::service::SERVICES.map(|(n, _)| n);
     for i in 0..a.kills {
         let service = services[i % services.len()];
         let tick = rng.random_range(0..ticks);
@@ -359,7 +359,7 @@ fn mutation_campaign(
     n: usize,
     rng: &mut ChaCha8Rng,
 ) -> Result<Mutations, Failure> {
-    let original = crate::start::DEFAULT_MISSION;
+    let original = crate::missions::DEFAULT;
     let mut m = Mutations {
         tally: Tally::default(),
         accepted: 0,

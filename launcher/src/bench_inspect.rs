@@ -12,7 +12,7 @@
 use crate::child::ChildGuard;
 use crate::exit::Failure;
 use crate::paired::{join, Paired};
-use crate::start::Summary;
+use crate::summary::Summary;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -13,7 +13,7 @@
 use crate::child::ChildGuard;
 use crate::exit::Failure;
 use crate::paired::Paired;
-use crate::start::Summary;
+use crate::summary::Summary;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -46,10 +46,7 @@ pub fn run(a: SoakArgs) -> Result<(), Failure> {
     }
     let dt = match &a.mission {
         Some(m) => MissionConfig::load(m)?,
-        None => MissionConfig::parse(
-            Path::new("<default mission>"),
-            crate::start::DEFAULT_MISSION,
-        )?,
+        None => MissionConfig::parse(Path::new("<default mission>"), crate::missions::DEFAULT)?,
     }
     .timing
     .dt_s

@@ -1,7 +1,7 @@
 //! `oats train` and `oats predict`: the trajectory predictor on a recorded track.
 
 use crate::exit::Failure;
-use crate::track_cmd;
+use crate::track_file;
 use clap::{Args, ValueEnum};
 use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind as Predictor};
@@ -122,7 +122,7 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
 }
 
 pub fn train(a: TrainArgs) -> Result<(), Failure> {
-    let track = track_cmd::load(&a.common.track)?;
+    let track = track_file::load(&a.common.track)?;
     check_common(&a.common, track.len())?;
     // The first full buffer: N_buff coordinates d ticks apart.
     let fill = a.common.buffer * a.common.delay;
@@ -188,7 +188,7 @@ fn occlusions(spec: &str, len: usize) -> Result<Vec<bool>, Failure> {
 
 pub fn predict(a: PredictArgs) -> Result<(), Failure> {
     let c = &a.common;
-    let track = track_cmd::load(&c.track)?;
+    let track = track_file::load(&c.track)?;
     check_common(c, track.len())?;
     if !(a.retrain_error.is_finite() && a.retrain_error > 0.0) {
         return Err(Failure::usage(format!(

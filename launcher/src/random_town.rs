@@ -2,7 +2,7 @@
 //! streets, a power line across the block, a ground target and a helicopter that start clear
 //! of every box. Pure: the same seed gives the same mission, for sweeps over layouts.
 
-use crate::start::DEFAULT_MISSION;
+use crate::missions;
 use oats_shared::config::{Finite, MissionConfig, ObstacleConfig, Point, Positive, Size2};
 use oats_shared::world::BoxObstacle;
 use rand::{Rng, SeedableRng};
@@ -44,7 +44,7 @@ const START_CLEAR: f64 = 5.0;
 /// The mission of `spec`: the default mission's settings with a new world, target and start.
 pub fn random_town(spec: &TownSpec) -> MissionConfig {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x5eed_70b1_c0de_0001);
-    let mut m = MissionConfig::parse(Path::new("<default mission>"), DEFAULT_MISSION)
+    let mut m = MissionConfig::parse(Path::new("<default mission>"), missions::DEFAULT)
         .expect("the default mission parses");
     m.mission.name = format!("town-{}", spec.seed);
     m.mission.seed = spec.seed;

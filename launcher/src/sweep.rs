@@ -10,7 +10,7 @@
 use crate::child::ChildGuard;
 use crate::exit::Failure;
 use crate::random_town::{random_town, TownSpec, TownTarget};
-use crate::start::Summary;
+use crate::summary::Summary;
 use clap::{Args, Subcommand};
 use oats_shared::config::MissionConfig;
 use serde::{Deserialize, Serialize};

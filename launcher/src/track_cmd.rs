@@ -3,8 +3,8 @@
 use crate::exit::Failure;
 use clap::Args;
 use nalgebra::Point2;
-use oats_tracker::{Behaviour, BehaviourKind, Track};
-use std::path::{Path, PathBuf};
+use oats_tracker::{Behaviour, BehaviourKind};
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct TrackArgs {
@@ -60,22 +60,5 @@ pub fn run(a: TrackArgs) -> Result<(), Failure> {
     }
 }
 
-/// Largest track file read, bytes (a day of 20 Hz samples is ~60 MB).
-const MAX_TRACK_BYTES: u64 = 256 << 20;
 /// Most steps `oats track` generates (a day at 20 Hz).
 const MAX_STEPS: usize = 2_000_000;
-
-/// Reads a track file; a bad line is a usage error naming file, line and field.
-pub fn load(path: &Path) -> Result<Track, Failure> {
-    let text = oats_shared::config::read_limited(path, MAX_TRACK_BYTES)
-        .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
-    Track::from_csv(&text).map_err(|e| {
-        Failure::usage(format!(
-            "{}:{}: field `{}`: {}",
-            path.display(),
-            e.line,
-            e.field,
-            e.message
-        ))
-    })
-}

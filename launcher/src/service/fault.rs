@@ -7,9 +7,9 @@
 //! A real SIGKILL at an exact tick is what an external `kill -9` cannot give a lockstep
 //! mission that runs thousands of ticks per second.
 
+use super::SERVICES;
 use super::{restart_file, Context};
 use crate::exit::Failure;
-use crate::start::SERVICES;
 use std::path::PathBuf;
 
 pub const ENV: &str = "OATS_FAULT_KILL";

@@ -27,13 +27,26 @@ use clap::{Args, Subcommand};
 use oats_shared::config::MissionConfig;
 use oats_shared::journal::{Entry, Journal};
 use oats_shared::topic::MissionControlTopic;
-use oats_shared::wire::{ControlCommand, MissionControl};
+use oats_shared::wire::{ControlCommand, MissionControl, ServiceId};
 use oats_shared::{Mesh, MeshId, MeshSubscriber, ReaderKind};
 use std::path::PathBuf;
 use std::time::Duration;
 
 /// How often an idle service wakes to publish its heartbeat.
 pub const IDLE_WAKE: Duration = Duration::from_millis(100);
+
+/// The five services of every mission, by name (their subcommand and process name) and id,
+/// in the order the launcher starts them.
+pub const SERVICES: [(&str, ServiceId); 5] = [
+    ("plant", ServiceId::Plant),
+    ("tracker", ServiceId::Tracker),
+    ("predictor", ServiceId::Predictor),
+    ("planner", ServiceId::Planner),
+    ("afcs-bridge", ServiceId::AfcsBridge),
+];
+
+/// The ground link, a sixth service when the mission turns it on.
+pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink);
 
 #[derive(Subcommand)]
 pub enum ServiceCommand {

@@ -5,7 +5,7 @@
 use super::driver::{drive, Commanded, Single, Step};
 use super::Context;
 use crate::exit::Failure;
-use crate::track_cmd;
+use crate::track_file;
 use nalgebra::{Point2, Point3};
 use oats_shared::journal::With;
 use oats_shared::topic::{TargetObservationTopic, TargetTruthTopic, VehicleStateTopic};
@@ -167,7 +167,7 @@ fn behaviour(
             let file = t.track_file.as_ref().ok_or_else(|| {
                 Failure::usage("target.behaviour = \"replay\" needs target.track_file")
             })?;
-            Behaviour::replay(track_cmd::load(std::path::Path::new(file))?).map_err(Failure::usage)
+            Behaviour::replay(track_file::load(std::path::Path::new(file))?).map_err(Failure::usage)
         }
         k => Behaviour::new(k, Point2::from(t.start.0), t.speed_mps.0, dt, seed)
             .map_err(Failure::usage),

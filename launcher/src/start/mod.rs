@@ -11,13 +11,16 @@ mod record;
 mod restart_budget;
 mod run_dir;
 mod run_lock;
-mod summary;
 mod supervise;
 mod tracking;
 mod watchdog;
 
 use crate::exit::Failure;
 use crate::stats::Quantiles;
+use crate::summary::{
+    finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
+    Spread, Summary,
+};
 use clap::Args;
 use folder::Folder;
 use nalgebra::Point3;
@@ -33,15 +36,9 @@ use oats_shared::{Mesh, MeshId};
 use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-pub use summary::{
-    finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
-    Spread, Summary,
-};
 use supervise::{Event, Supervisor};
 use watchdog::{Gate, Watchdog};
 
-/// The mission `oats start` runs without a file.
-pub const DEFAULT_MISSION: &str = include_str!("../../../configs/default-mission.toml");
 /// Exit code of an interrupted mission (128 + SIGINT).
 pub const INTERRUPTED: i32 = 130;
 
@@ -113,7 +110,7 @@ fn check_scheduler(m: &MissionConfig) -> Result<(), Failure> {
 fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     let mut m = match &a.mission {
         Some(p) => MissionConfig::load(p)?,
-        None => MissionConfig::parse(Path::new("<default mission>"), DEFAULT_MISSION)?,
+        None => MissionConfig::parse(Path::new("<default mission>"), crate::missions::DEFAULT)?,
     };
     if let Some(seed) = a.seed {
         m.mission.seed = seed;
@@ -370,17 +367,6 @@ fn print_summary(s: &Summary, run_dir: &Path) {
     crate::say!("run folder: {}", run_dir.display());
 }
 
-pub const SERVICES: [(&str, ServiceId); 5] = [
-    ("plant", ServiceId::Plant),
-    ("tracker", ServiceId::Tracker),
-    ("predictor", ServiceId::Predictor),
-    ("planner", ServiceId::Planner),
-    ("afcs-bridge", ServiceId::AfcsBridge),
-];
-
-/// The ground link, a sixth service when the mission turns it on.
-pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink);
-
 /// How often the launcher reads the heartbeats and supervises when the chain's end does not
 /// wake it: a fifth of the heartbeat deadline (`health_check_timeout_s`, 1 s by default), at
 /// least 10 ms and at most 20 ms. (50 ms saved the launcher 0.4 % of a core at `--speed 1`
@@ -411,8 +397,8 @@ fn spawn_services(
 ) -> Result<(), Failure> {
     // Over MAVLink the vehicle is real: the AFCS bridge publishes its state, no plant runs.
     let real_vehicle = m.afcs.link == oats_shared::config::AfcsLink::Mavlink;
-    let ground = m.ground.enabled.then_some(GROUND_LINK);
-    for (name, _) in SERVICES.into_iter().chain(ground) {
+    let ground = m.ground.enabled.then_some(crate::service::GROUND_LINK);
+    for (name, _) in crate::service::SERVICES.into_iter().chain(ground) {
         if real_vehicle && name == "plant" {
             continue;
         }
