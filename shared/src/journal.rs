@@ -12,7 +12,7 @@
 //! every record that was written (the page cache keeps it); a torn record at the end — a crash
 //! of the machine, not of the process — fails its checksum and is cut off on open.
 
-use crate::flight_log::{bytes_of, from_bytes, Loggable};
+use crate::topic::{bytes_of, from_bytes, Loggable};
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::os::unix::fs::OpenOptionsExt;

@@ -8,7 +8,6 @@
 //!
 //! Adding a topic: its sample in `wire.rs` (with its `Validate`), one line here.
 
-use crate::flight_log::Loggable;
 use crate::pubsub::ReaderKind;
 use crate::validate::Validate;
 use crate::wire::{self, Header, Stamped};
@@ -152,7 +151,7 @@ macro_rules! topic_table {
             /// The sample in `bytes`, a record of `topic` (None if the size does not match).
             pub fn decode(topic: LogTopic, bytes: &[u8]) -> Option<Record> {
                 match topic {
-                    $(LogTopic::$kind => crate::flight_log::from_bytes(bytes).map(Record::$kind)),+
+                    $(LogTopic::$kind => from_bytes(bytes).map(Record::$kind)),+
                 }
             }
 
@@ -166,7 +165,7 @@ macro_rules! topic_table {
 
             /// The sample's bytes, as logged.
             pub fn bytes(&self) -> &[u8] {
-                match self { $(Record::$kind(s) => crate::flight_log::bytes_of(s)),+ }
+                match self { $(Record::$kind(s) => bytes_of(s)),+ }
             }
         }
 
@@ -275,6 +274,34 @@ impl LogTopic {
     pub fn ends_chain(self) -> bool {
         self.chain_position().is_some() && Self::chain().last() == Some(self)
     }
+}
+
+// A sample as the bytes it is: what the flight log, the input journals and the records hold.
+
+/// A sample type that has a row in the topic table; its bytes are what the log holds.
+///
+/// # Safety
+/// Implement only for `#[repr(C)]` types without padding whose every bit pattern is a valid
+/// value (floats and integers; enumerations as u32 codes): [`bytes_of`] reads all of a value's
+/// bytes and [`from_bytes`] makes values from any bytes. The topic table implements it.
+pub unsafe trait Loggable: Copy + crate::wire::Stamped {
+    const TOPIC: LogTopic;
+}
+
+/// The raw bytes of a sample.
+pub fn bytes_of<T: Loggable>(v: &T) -> &[u8] {
+    // SAFETY: `Loggable` is implemented only for #[repr(C)] types without padding (its
+    // contract), so all the value's bytes are initialised.
+    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// A sample read back from its bytes; `None` if the size does not match.
+pub fn from_bytes<T: Loggable>(b: &[u8]) -> Option<T> {
+    if b.len() != std::mem::size_of::<T>() {
+        return None;
+    }
+    // SAFETY: the size matches and every bit pattern is a valid value (`Loggable`'s contract).
+    Some(unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
 }
 
 #[cfg(test)]

@@ -37,31 +37,7 @@ pub struct LogHeader {
 
 pub use crate::topic::{LogTopic, Record};
 
-/// A sample type that has a row in the topic table; its bytes are what the log holds.
-///
-/// # Safety
-/// Implement only for `#[repr(C)]` types without padding whose every bit pattern is a valid
-/// value (floats and integers; enumerations as u32 codes): [`bytes_of`] reads all of a value's
-/// bytes and [`from_bytes`] makes values from any bytes. The topic table implements it.
-pub unsafe trait Loggable: Copy + crate::wire::Stamped {
-    const TOPIC: LogTopic;
-}
-
-/// The raw bytes of a sample.
-pub fn bytes_of<T: Loggable>(v: &T) -> &[u8] {
-    // SAFETY: `Loggable` is implemented only for #[repr(C)] types without padding (its
-    // contract), so all the value's bytes are initialised.
-    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
-}
-
-/// A sample read back from its bytes; `None` if the size does not match.
-pub fn from_bytes<T: Loggable>(b: &[u8]) -> Option<T> {
-    if b.len() != std::mem::size_of::<T>() {
-        return None;
-    }
-    // SAFETY: the size matches and every bit pattern is a valid value (`Loggable`'s contract).
-    Some(unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
-}
+pub use crate::topic::{bytes_of, from_bytes, Loggable};
 
 fn config() -> bincode::config::Configuration {
     bincode::config::standard()
