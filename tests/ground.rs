@@ -41,18 +41,15 @@ fn ground_mission(name: &str, speed: f64, ground: &str) -> PathBuf {
 /// (Not a bare TCP probe: Zenoh's listener would hold a connection that never speaks for its
 /// whole open timeout, and the next peers wait behind it.)
 fn wait_heard(port: u16, vehicle: &str) {
-    let until = std::time::Instant::now() + Duration::from_secs(40);
-    loop {
-        let (_, stdout, _) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
-        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
-        if v[vehicle]["state"].is_object() {
-            return;
-        }
-        assert!(
-            std::time::Instant::now() < until,
-            "{vehicle} not heard on {port} after 40 s"
-        );
-    }
+    common::eventually(
+        &format!("{vehicle} heard on {port}"),
+        Duration::from_secs(40),
+        || {
+            let (_, stdout, _) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
+            let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
+            v[vehicle]["state"].is_object().then_some(())
+        },
+    )
 }
 
 fn listen_on(port: u16) -> String {

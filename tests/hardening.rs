@@ -740,19 +740,17 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     ]);
     // While it flies on, the launcher's heartbeat says the log stopped (the inspector shows
     // it).
-    let until = std::time::Instant::now() + Duration::from_secs(40);
-    let mut said = serde_json::Value::Null;
-    while std::time::Instant::now() < until {
-        if let Ok(mesh) = std::fs::read_to_string(out.join("mesh.id")) {
+    let said = common::eventually(
+        "the heartbeat saying the log stopped",
+        Duration::from_secs(40),
+        || {
+            let mesh = std::fs::read_to_string(out.join("mesh.id")).ok()?;
             let (_, snap, _) = run(&["inspect", mesh.trim(), "--once", "--json"]);
             let snap: serde_json::Value = serde_json::from_str(&snap).unwrap_or_default();
-            if snap["services"]["launcher"]["log"] == "stopped" {
-                said = snap["services"]["launcher"].clone();
-                break;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(300));
-    }
+            let launcher = &snap["services"]["launcher"];
+            (launcher["log"] == "stopped").then(|| launcher.clone())
+        },
+    );
     assert!(
         said["log_good_to_tick"].as_u64().is_some(),
         "the heartbeat never said the log stopped: {said}"

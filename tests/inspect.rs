@@ -79,18 +79,11 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
     // echo prints samples of the named topic: attached (its heartbeat heard) before the
     // mission goes on.
     let mut echo = Proc::start(&["inspect", mesh, "echo", "afcs_command"]);
-    let until = std::time::Instant::now() + Duration::from_secs(30);
-    loop {
+    common::eventually("the echo attached", Duration::from_secs(30), || {
         let (_, stdout, _) = run(&["inspect", mesh, "--once", "--json", "--window", "0.1"]);
         let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
-        if v["services"]["probe"]["pid"].as_i64() == Some(echo.pid() as i64) {
-            break;
-        }
-        assert!(
-            std::time::Instant::now() < until,
-            "the echo never attached: {v}"
-        );
-    }
+        (v["services"]["probe"]["pid"].as_i64() == Some(echo.pid() as i64)).then_some(())
+    });
     launcher.release();
     let (code, stdout, err) = run(&["inspect", mesh, "--once", "--json", "--window", "0.5"]);
     assert_eq!(code, Some(0), "{err}");

@@ -164,14 +164,9 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
         if victim == "predictor" {
             // Kill it only once it has weights to come back with.
             let weights = dir.join("weights.bin");
-            let until = std::time::Instant::now() + DONE;
-            while !weights.exists() {
-                assert!(
-                    std::time::Instant::now() < until,
-                    "the predictor never trained"
-                );
-                std::thread::sleep(Duration::from_millis(10));
-            }
+            common::eventually("the predictor's weights", DONE, || {
+                weights.exists().then_some(())
+            });
         }
         let (_, pid) = services(launcher.pid())
             .into_iter()

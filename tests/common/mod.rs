@@ -60,6 +60,20 @@ pub fn tick_of(line: &str) -> Option<u64> {
         .ok()
 }
 
+/// Polls `check` (every 20 ms at most) until it gives a value, and returns it; fails naming
+/// `what` after `timeout`. A test waits on the event it needs, never on a fixed sleep.
+pub fn eventually<T>(what: &str, timeout: Duration, mut check: impl FnMut() -> Option<T>) -> T {
+    let until = Instant::now() + timeout;
+    loop {
+        let started = Instant::now();
+        if let Some(v) = check() {
+            return v;
+        }
+        assert!(Instant::now() < until, "{what}: not within {timeout:?}");
+        std::thread::sleep(Duration::from_millis(20).saturating_sub(started.elapsed()));
+    }
+}
+
 pub fn oats() -> Command {
     Command::new(env!("CARGO_BIN_EXE_oats"))
 }
