@@ -583,22 +583,16 @@ pub fn aggregate(flights: &[Flight]) -> Aggregate {
     let least_visible = flights
         .iter()
         .min_by(|a, b| a.visible_fraction.total_cmp(&b.visible_fraction));
-    let worst_hidden = flights
-        .iter()
-        .filter(|f| f.hidden_error_max_m.is_some())
-        .max_by(|a, b| {
-            a.hidden_error_max_m
-                .unwrap_or(0.0)
-                .total_cmp(&b.hidden_error_max_m.unwrap_or(0.0))
-        });
-    let swingiest = flights
-        .iter()
-        .filter(|f| f.hidden_path_ratio_max.is_some())
-        .max_by(|a, b| {
-            a.hidden_path_ratio_max
-                .unwrap_or(0.0)
-                .total_cmp(&b.hidden_path_ratio_max.unwrap_or(0.0))
-        });
+    // The flight with the largest figure, among those that have it.
+    let largest = |figure: fn(&Flight) -> Option<f64>| {
+        flights
+            .iter()
+            .filter_map(|f| Some((figure(f)?, f)))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, f)| f)
+    };
+    let worst_hidden = largest(|f| f.hidden_error_max_m);
+    let swingiest = largest(|f| f.hidden_path_ratio_max);
     let mut rates: Vec<f64> = flights.iter().map(|f| f.ticks_per_s).collect();
     rates.sort_by(f64::total_cmp);
     Aggregate {
