@@ -370,15 +370,15 @@ fn a_killed_launcher_takes_its_services_with_it() {
 
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the camera honest about range (noise ∝ slant range, detection within
-/// `camera.min_target_px`) and the viewpoints scored by the share of the predicted path they
-/// see; before it, with the bounded fill-in, these missions flew 1c59df34882932d0,
-/// d74dc9a0eec8e701, acdaed39f2eaee34, e1de773eaa1dcb0e.)
+/// says so. Last: the path-planning behaviour changes altitude on the way instead of standing
+/// still for it; before it, with the camera honest about range and the viewpoints scored by
+/// the share of the predicted path they see, these missions flew 4f915d1574ffaf06,
+/// 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "4f915d1574ffaf06"),
-    ("goto-fig2a.toml", "158627ff3e0ba11c"),
-    ("goto-fig2b.toml", "caf9908a247b4ac7"),
-    ("goto-fig2c.toml", "e80d383060da1475"),
+    ("", "86377d42e1c2f327"),
+    ("goto-fig2a.toml", "5686a12536c6d5e0"),
+    ("goto-fig2b.toml", "a1c7798c0b798f88"),
+    ("goto-fig2c.toml", "a33e6db2892f8116"),
 ];
 
 #[test]

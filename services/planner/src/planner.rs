@@ -282,8 +282,6 @@ impl Planner {
                     Some(snap)
                 } else if at_goal_xy {
                     self.vertical_towards(&p, goal.z)
-                } else if (p.z - s.cruise).abs() > ALT_EPS {
-                    self.vertical_towards(&p, s.cruise)
                 } else {
                     let search = Search {
                         field: &self.field,
@@ -293,7 +291,12 @@ impl Planner {
                         step: self.step_len(),
                         margin: self.config.safety_margin.0,
                     };
-                    search.next(&p, &goal2, &mut s.scratch)
+                    let level = search.next(&p, &goal2, &mut s.scratch);
+                    if (p.z - s.cruise).abs() > ALT_EPS {
+                        self.towards_cruise(&p, level, s.cruise)
+                    } else {
+                        level
+                    }
                 }
             }
             Mode::Oob(_) => self.overfly_step(s, &goal2),
@@ -348,6 +351,25 @@ impl Planner {
             s.overflights += 1;
             s.progress.reset();
         }
+    }
+
+    /// The step of a helicopter off its cruise altitude (a viewpoint or a search asked for
+    /// another): the search's level step `level` with a climb or descent of at most λ towards
+    /// `cruise` added, so the altitude changes on the way. Standing still to change altitude
+    /// first left a moving target behind: a 7-m climb held the helicopter for 3 s while the car
+    /// drove out of the footprint. Where the combined move is not safe (or the search has no
+    /// level step), a vertical move.
+    fn towards_cruise(
+        &self,
+        p: &Point3<f64>,
+        level: Option<Point3<f64>>,
+        cruise: f64,
+    ) -> Option<Point3<f64>> {
+        let dz = (cruise - p.z).clamp(-self.step_len(), self.step_len());
+        level
+            .map(|h| Point3::new(h.x, h.y, p.z + dz))
+            .filter(|q| self.field.inside(q).is_none() && self.clear(p, q))
+            .or_else(|| self.vertical_towards(p, cruise))
     }
 
     /// A vertical move of at most λ towards altitude `z`, if one is needed and safe.

@@ -1,0 +1,122 @@
+//! A helicopter asked for another altitude (a viewpoint above cruise, a search, the return
+//! after it) changes altitude on the way to its goal, never standing still for it, and keeps
+//! the safety margin doing so.
+
+use nalgebra::Point3;
+use oats_mission::config::{PlannerConfig, Positive};
+use oats_mission::world::{BoxObstacle, World};
+use oats_planner::{Behaviour, IncrementalPlanner, Planner};
+use proptest::prelude::*;
+
+fn planner(world: World) -> Planner {
+    let config = PlannerConfig {
+        cruise_altitude: Positive(10.0),
+        safety_margin: Positive(1.5),
+        ..PlannerConfig::default()
+    };
+    Planner::new(world, config).unwrap()
+}
+
+/// Flies the incremental planner from `from` towards `goal` at `cruise` for `ticks` steps,
+/// a waypoint per tick; the positions flown.
+fn fly(
+    p: &Planner,
+    from: Point3<f64>,
+    goal: Point3<f64>,
+    cruise: f64,
+    ticks: usize,
+) -> Vec<Point3<f64>> {
+    let mut inc = IncrementalPlanner::new(p.clone());
+    inc.set_cruise(Some(cruise));
+    let mut at = from;
+    let mut flown = vec![at];
+    for _ in 0..ticks {
+        let w = inc.update(at, goal, 4).unwrap();
+        let Some(&next) = w.points.first() else { break };
+        at = next;
+        flown.push(at);
+    }
+    flown
+}
+
+#[test]
+fn a_climb_and_a_descent_are_flown_on_the_way() {
+    let p = planner(World::default());
+    let step = p.config().step.0;
+    for (from_z, cruise) in [(10.0, 17.0), (17.0, 10.0)] {
+        let flown = fly(
+            &p,
+            Point3::new(0.0, 0.0, from_z),
+            Point3::new(30.0, 0.0, cruise),
+            cruise,
+            12,
+        );
+        // Every step of the climb (or descent) also moves towards the goal by a full step.
+        for w in flown.windows(2) {
+            assert!((w[1].x - w[0].x - step).abs() < 1e-9, "{w:?}");
+            assert!((w[1].z - w[0].z).abs() > step - 1e-9, "{w:?}");
+        }
+        let end = flown.last().unwrap();
+        assert!((end.z - (from_z + (cruise - from_z).signum() * 12.0 * step)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn next_to_a_building_the_descent_waits_for_room() {
+    // Above a roof 8 m high, a descent to 5 m that flew on at once would cut into the
+    // margin over the roof's edge: the helicopter keeps the margin all the way.
+    let roof = BoxObstacle::new([0.0, 0.0], [10.0, 10.0], 8.0, 0.0);
+    let p = planner(World::new(vec![roof]));
+    let margin = p.config().safety_margin.0;
+    let flown = fly(
+        &p,
+        Point3::new(0.0, 0.0, 14.0),
+        Point3::new(20.0, 0.0, 5.0),
+        5.0,
+        1000,
+    );
+    for w in flown.windows(2) {
+        for o in &p.world().obstacles {
+            assert!(!o.segment_within(&w[0], &w[1], margin * 0.999), "{w:?}");
+        }
+    }
+    let end = flown.last().unwrap();
+    assert!(
+        end.x > 5.0 + margin && (end.z - 5.0).abs() < 1e-9,
+        "ended at {end:?} after {} steps: {:?}",
+        flown.len(),
+        &flown[flown.len().saturating_sub(8)..]
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    /// Random layouts, altitudes and goals: every step flown keeps the margin and the
+    /// path-planning behaviour never stands still while off its altitude in open air.
+    #[test]
+    fn altitude_changes_keep_the_margin(
+        boxes in prop::collection::vec((-20.0..20.0f64, -20.0..20.0f64, 0.5..8.0f64, 0.5..8.0f64, 2.0..20.0f64, 0.0..180.0f64), 0..8),
+        from_z in 6.0..20.0f64, cruise in 6.0..20.0f64, gx in -30.0..30.0f64, gy in -30.0..30.0f64,
+    ) {
+        let world = World::new(boxes.iter().map(|b| BoxObstacle::new([b.0, b.1], [b.2, b.3], b.4, b.5)).collect());
+        let p = planner(world);
+        let from = Point3::new(-35.0, -35.0, from_z);
+        let goal = Point3::new(gx, gy, cruise);
+        prop_assume!(p.check_goal(&goal).is_ok() && p.check_goal(&from).is_ok());
+        let margin = p.config().safety_margin.0;
+        let mut inc = IncrementalPlanner::new(p.clone());
+        inc.set_cruise(Some(cruise));
+        let mut at = from;
+        for _ in 0..400 {
+            let w = inc.update(at, goal, 4).unwrap();
+            let Some(&next) = w.points.first() else { break };
+            for o in &p.world().obstacles {
+                prop_assert!(!o.segment_within(&at, &next, margin * 0.999), "{at:?} -> {next:?}");
+            }
+            if w.behaviour == Behaviour::Ppb && (at.z - cruise).abs() > 1e-6 && p.world().clearance(&at) > 2.0 * margin + 2.0 {
+                prop_assert!((next.xy() - at.xy()).norm() > 1e-9 || (at.xy() - goal.xy()).norm() < 0.5, "stood still at {at:?}");
+            }
+            at = next;
+        }
+    }
+}
