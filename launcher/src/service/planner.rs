@@ -226,14 +226,19 @@ impl Flight {
             // Search round where it would be had it driven on as it was driving (for at most
             // `SEARCH_CARRY_S`): a car in a tunnel or behind a row of buildings keeps going, and
             // the predictor's estimate, which slows to a stop so as never to run away, would
-            // hold the search behind it. The disc widens at the target's typical speed.
+            // hold the search behind it. But never farther from that estimate than its
+            // uncertainty, and over a disc at least that wide: the predictor knows the turns
+            // the target drove before (carried freely, 95 of 100 random towns ended completed
+            // instead of 97; round the estimate alone, the garage's car was never found). The
+            // disc widens at the target's typical speed.
             let due = self.search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
             if due {
                 let unseen_s = self.hidden_ticks as f64 * self.dt;
-                let centre = self
+                let carried = self
                     .last_seen
                     .expected(unseen_s, SEARCH_CARRY_S)
                     .unwrap_or(target);
+                let centre = within_estimate(carried, target, e.uncertainty_m.max(SEARCH_R0));
                 // A car turns back at the edge of its area: not beyond it.
                 let centre = match self.target_area_m {
                     Some(r) if centre.coords.norm() > r => {
@@ -241,7 +246,10 @@ impl Flight {
                     }
                     _ => centre,
                 };
-                let radius = oats_planner::target_search::radius(&self.search_params, unseen_s);
+                let radius = e.uncertainty_m.max(oats_planner::target_search::radius(
+                    &self.search_params,
+                    unseen_s,
+                ));
                 if let Some(p) = search_point(
                     self.inc.planner(),
                     &self.search_params,
@@ -348,6 +356,16 @@ fn observed(e: &TargetEstimate) -> bool {
     ) && e.uncertainty_m == 0.0
 }
 
+/// `carried`, or the point nearest to it within `radius` of `estimate`.
+fn within_estimate(carried: Point2<f64>, estimate: Point2<f64>, radius: f64) -> Point2<f64> {
+    let off = carried - estimate;
+    if off.norm() > radius {
+        estimate + off * (radius / off.norm())
+    } else {
+        carried
+    }
+}
+
 /// Where the target was last seen and how it was moving then.
 #[derive(Default)]
 struct LastSeen {
@@ -380,5 +398,21 @@ fn wire_behaviour(b: oats_planner::Behaviour) -> Behaviour {
     match b {
         oats_planner::Behaviour::Ppb => Behaviour::Ppb,
         oats_planner::Behaviour::Oob => Behaviour::Oob,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_search_centre_stays_within_the_estimates_uncertainty() {
+        let estimate = Point2::new(10.0, 0.0);
+        // Carried on 30 m east, the estimate 4 m uncertain: 4 m east of the estimate.
+        let far = within_estimate(Point2::new(40.0, 0.0), estimate, 4.0);
+        assert!((far - Point2::new(14.0, 0.0)).norm() < 1e-12, "{far}");
+        // Within the uncertainty, the carried point itself.
+        let near = Point2::new(12.0, 1.0);
+        assert_eq!(within_estimate(near, estimate, 4.0), near);
     }
 }
