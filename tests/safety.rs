@@ -73,7 +73,7 @@ fn assert_kept_margin(s: &serde_json::Value, what: &str, boxes: bool) {
 }
 
 #[test]
-fn random_towns_keep_the_margin_in_every_flight() {
+fn random_towns_keep_the_margin_and_the_target_in_view_in_every_flight() {
     let out = scratch("towns");
     let o = out.to_string_lossy();
     let (code, stdout, stderr) = run(&[
@@ -106,7 +106,14 @@ fn random_towns_keep_the_margin_in_every_flight() {
                 f["seed"]
             );
         }
-        assert!(f["visible_fraction"].as_f64().unwrap() > 0.0, "{f}");
+        // And it keeps the target in view: at least 90 % of every flight (measured over 100
+        // random towns: 95 flights at 90 % or more, the worst 85.6 %; these 20: 91.4 % worst).
+        let visible = f["visible_fraction"].as_f64().unwrap();
+        assert!(
+            visible >= 0.90,
+            "seed {}: seen {visible} of the flight",
+            f["seed"]
+        );
         let (c, margin) = (
             f["min_clearance_m"].as_f64().unwrap(),
             f["safety_margin_m"].as_f64().unwrap(),

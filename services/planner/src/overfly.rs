@@ -8,8 +8,10 @@
 //!   applied to that box is the safe generalisation.
 //! - A_max is raised to H_o + margin + λ when μ·H_o would not clear the box by the safety margin
 //!   (a low box with μ near 1).
-//! - Climbs and descents are vertical moves of λ, horizontal moves are λ along the crow line,
-//!   so the path stays a sequence of equidistant points.
+//! - Climbs are vertical moves of λ, horizontal moves are λ along the crow line; a descent
+//!   is a move of λ at 45° down the crow line where that is safe (vertical where it is not),
+//!   so the path stays a sequence of points λ apart and the helicopter does not stand still
+//!   to descend while the goal moves on.
 //! - O_n counts as passed once the robot has left its profile (or O_n is behind it, when the
 //!   crow line never crossed it) and is back at cruise altitude.
 

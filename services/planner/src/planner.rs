@@ -8,7 +8,7 @@ use crate::potential::PotentialField;
 use crate::progress::ProgressMonitor;
 use crate::search::{directions, segment_clear, Scratch, Search};
 use crate::Behaviour;
-use nalgebra::{Point2, Point3};
+use nalgebra::{Point2, Point3, Vector2};
 use oats_mission::config::PlannerConfig;
 use oats_mission::world::World;
 use std::fmt;
@@ -382,6 +382,31 @@ impl Planner {
         self.clear(p, &q).then_some(q)
     }
 
+    /// A descent that flies on: a step of λ at 45° along the crow line to `goal`, down to no
+    /// lower than the profile needs here and there, when it is safe. Descending on the spot
+    /// first (the paper's vertical moves) held the helicopter for seconds after every
+    /// overflight while the target drove on; the step stays λ long, so the path stays a
+    /// sequence of equidistant points.
+    fn descent_on_the_way(
+        &self,
+        rules: &OverflyRules<'_>,
+        p: &Point3<f64>,
+        goal: &Point2<f64>,
+        need_here: f64,
+    ) -> Option<Point3<f64>> {
+        let to_goal = Vector2::new(goal.x - p.x, goal.y - p.y);
+        let d = to_goal.norm();
+        if d <= ALT_EPS {
+            return None;
+        }
+        let h = (self.step_len() / std::f64::consts::SQRT_2).min(d);
+        let at = p.xy() + to_goal * (h / d);
+        let floor = need_here.max(rules.altitude_over(at.x, at.y));
+        let drop = (self.step_len() / std::f64::consts::SQRT_2).min(p.z - floor);
+        let q = Point3::new(at.x, at.y, p.z - drop);
+        (drop > ALT_EPS && self.field.inside(&q).is_none() && self.clear(p, &q)).then_some(q)
+    }
+
     fn overfly_step(&self, s: &mut PlanState, goal: &Point2<f64>) -> Option<Point3<f64>> {
         let rules = self.rules(s.cruise);
         let p = s.position;
@@ -403,7 +428,9 @@ impl Planner {
         let q = if p.z < need_next - ALT_EPS {
             Point3::new(p.x, p.y, (p.z + lam).min(need_next))
         } else if p.z > need_here.max(need_next) + ALT_EPS {
-            Point3::new(p.x, p.y, (p.z - lam).max(need_here.max(need_next)))
+            let down = Point3::new(p.x, p.y, (p.z - lam).max(need_here.max(need_next)));
+            self.descent_on_the_way(&rules, &p, goal, need_here)
+                .unwrap_or(down)
         } else if d > 0.0 {
             Point3::new(nx, ny, p.z)
         } else {

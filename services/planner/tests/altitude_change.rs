@@ -120,3 +120,34 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn an_overflight_descends_on_the_way_not_on_the_spot() {
+    // A wall taller than cruise across the way: the overfly climbs over it (on the spot: the
+    // profile rises steeply at the wall) and, once past, flies on while it descends.
+    let wall = BoxObstacle::new([10.0, 0.0], [1.0, 60.0], 14.0, 0.0);
+    let p = planner(World::new(vec![wall]));
+    let plan = p
+        .plan(Point3::new(0.0, 0.0, 10.0), Point3::new(40.0, 0.0, 10.0))
+        .unwrap();
+    assert!(plan.reached(), "{:?}", plan.unreached);
+    assert_eq!(plan.overflights, 1);
+    let step = p.config().step.0;
+    let top = plan.max_altitude();
+    let summit = plan
+        .points
+        .iter()
+        .rposition(|q| (q.position.z - top).abs() < 1e-9)
+        .unwrap();
+    // Every descending step after the summit also moves on, and is no longer than λ.
+    let descending: Vec<_> = plan.points[summit..]
+        .windows(2)
+        .filter(|w| w[1].position.z < w[0].position.z - 1e-9)
+        .collect();
+    assert!(!descending.is_empty());
+    for w in descending {
+        let (a, b) = (w[0].position, w[1].position);
+        assert!(b.x > a.x + 0.5 * step, "descended on the spot at {a:?}");
+        assert!((b - a).norm() <= step + 1e-9, "{a:?} -> {b:?}");
+    }
+}
