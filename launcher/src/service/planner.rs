@@ -29,6 +29,9 @@ const SEARCH_CARRY_S: f64 = 8.0;
 /// Ticks between two choices of the viewpoint: in between its offset is held, moving with the
 /// target (scoring every candidate against the path costs more than the rest of a tick).
 const VIEW_EVERY: u64 = 5;
+/// The share of the target's reach (its speed × the time ahead) the viewpoint keeps in view
+/// on each side of the predicted path.
+const VIEW_SPREAD: f64 = 0.5;
 /// How far the predicted path is carried on past the predictor's last control point (6d), in
 /// steps of 2d: the viewpoint looks 3 s ahead at the default delay.
 const PATH_EXTENSION_STEPS: usize = 3;
@@ -107,6 +110,11 @@ impl Flight {
                 offset: Vector2::from(m.mission.tracking_offset.0),
                 cruise,
                 max_altitude: search_max,
+                spread_per_step: VIEW_SPREAD
+                    * m.target.speed_mps.0
+                    * 2.0
+                    * m.predictor.delay as f64
+                    * m.timing.dt_s.0,
             },
             viewpoint: None,
             hidden_ticks: 0,

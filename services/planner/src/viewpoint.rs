@@ -12,7 +12,10 @@
 //!   straight above the target;
 //! - **seen**: the share of the path's points from which the tracker's own camera model
 //!   (footprint, detection range, line of sight past the boxes) sees the target, with the
-//!   viewpoint outside every box's envelope; the present point counts double;
+//!   viewpoint outside every box's envelope; the present point counts double, and each later
+//!   point is scored with the two points aside of it the target reaches if it turns instead
+//!   (a share of its reach, growing with the time ahead): the target's reachable set is kept
+//!   in view, not only its predicted centre;
 //! - **cost**: the distance from the helicopter (more when a building stands in the way), the
 //!   climb above cruise, and how far the offset is turned from the configured one (so among
 //!   equals the configured offset wins); the viewpoint chosen last keeps a bonus, so the
@@ -68,6 +71,9 @@ pub struct ViewSettings {
     pub cruise: f64,
     /// The highest a viewpoint may be, metres.
     pub max_altitude: f64,
+    /// How far aside of its predicted path the target may be per step of the path, metres: the
+    /// viewpoint keeps the target's reachable set in view, not only the predicted centre.
+    pub spread_per_step: f64,
 }
 
 /// A point to fly to, and why.
@@ -149,6 +155,7 @@ fn seen_along(
     planner: &Planner,
     camera: &Camera,
     path: &[Point2<f64>],
+    spread: f64,
     offset: Vector2<f64>,
     altitude: f64,
 ) -> (f64, bool) {
@@ -156,11 +163,26 @@ fn seen_along(
     let mut now = false;
     for (j, p) in path.iter().enumerate() {
         let at = Point3::new(p.x + offset.x, p.y + offset.y, altitude);
-        let sees = planner.check_goal(&at).is_ok() && camera.sees(planner.world(), &at, p);
-        let weight = if j == 0 { 2.0 } else { 1.0 };
-        if sees {
-            seen += weight;
-            now |= j == 0;
+        if planner.check_goal(&at).is_err() {
+            continue;
+        }
+        if j == 0 {
+            now = camera.sees(planner.world(), &at, p);
+            seen += if now { 2.0 } else { 0.0 };
+            continue;
+        }
+        // The predicted point counts half; the points the target reaches if it turns left
+        // or right instead (`spread` metres aside per step) a quarter each.
+        let heading = p - path[j - 1];
+        let aside = if heading.norm() > 1e-9 {
+            Vector2::new(-heading.y, heading.x) * (spread * j as f64 / heading.norm())
+        } else {
+            Vector2::zeros()
+        };
+        for (q, weight) in [(*p, 0.5), (p + aside, 0.25), (p - aside, 0.25)] {
+            if camera.sees(planner.world(), &at, &q) {
+                seen += weight;
+            }
         }
     }
     (seen / (path.len() as f64 + 1.0), now)
@@ -183,8 +205,14 @@ pub fn viewpoint(
         .filter_map(|c| {
             let position = Point3::new(target.x + c.offset.x, target.y + c.offset.y, c.altitude);
             planner.check_goal(&position).ok()?;
-            let (seen, line_of_sight) =
-                seen_along(planner, &settings.camera, path, c.offset, c.altitude);
+            let (seen, line_of_sight) = seen_along(
+                planner,
+                &settings.camera,
+                path,
+                settings.spread_per_step,
+                c.offset,
+                c.altitude,
+            );
             let crossing = planner.world().blocks(&from, &position);
             let stays = last.is_some_and(|l| {
                 (l.offset - c.offset).norm() < 1e-6 && (l.position.z - c.altitude).abs() < 1e-6
@@ -241,6 +269,7 @@ mod tests {
             offset: Vector2::new(-5.0, -5.0),
             cruise: 10.0,
             max_altitude: 30.0,
+            spread_per_step: 0.0,
         }
     }
 
@@ -306,12 +335,29 @@ mod tests {
         let p = planner(vec![block]);
         let configured = Point3::new(-5.0, -5.0, 10.0);
         let s = settings();
-        let (share, now) = seen_along(&p, &s.camera, &road(0.0), s.offset, 10.0);
+        let (share, now) = seen_along(&p, &s.camera, &road(0.0), 0.0, s.offset, 10.0);
         assert!(now && share < 0.8, "the configured offset sees {share}");
         let v = viewpoint(&p, &s, &road(0.0), configured, None).unwrap();
         assert_eq!(v.choice, Choice::Turned, "{v:?}");
         assert_eq!(v.seen, 1.0);
         assert_eq!(v.position.z, 10.0, "no climb needed");
+    }
+
+    #[test]
+    fn the_score_counts_where_the_target_may_turn_to_not_only_the_predicted_path() {
+        // A tall wall along the north side of the road: from the south-west offset the
+        // predicted path is seen whole, but a car that turns north ends up behind the wall.
+        let wall = BoxObstacle::new([3.0, 2.5], [12.0, 0.3], 25.0, 0.0);
+        let p = planner(vec![wall]);
+        let s = settings();
+        let (centre_only, _) = seen_along(&p, &s.camera, &road(0.0), 0.0, s.offset, 10.0);
+        assert_eq!(centre_only, 1.0);
+        let (with_reach, now) = seen_along(&p, &s.camera, &road(0.0), 0.6, s.offset, 10.0);
+        assert!(now && with_reach < 0.95, "{with_reach}");
+        // In open ground the reachable set is seen as the path is.
+        let open = planner(vec![]);
+        let (open_reach, _) = seen_along(&open, &s.camera, &road(0.0), 0.6, s.offset, 10.0);
+        assert_eq!(open_reach, 1.0);
     }
 
     #[test]
