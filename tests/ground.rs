@@ -203,11 +203,11 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
     for kind in ["state", "target", "planner", "health"] {
         assert!(v["counts"][kind].as_u64().unwrap_or(0) > 5, "{kind}: {v}");
     }
-    // The state comes at the configured rate, never faster (how close to it on a loaded
-    // machine is a measurement, not asserted here).
+    // The state comes at the configured rate: never faster, and not starved (how close to
+    // 10 Hz on a loaded machine is a measurement, not asserted here).
     let rate = v["state_rate_hz"].as_f64().unwrap();
     assert!(
-        rate > 0.0 && rate <= 11.0,
+        (2.0..=11.0).contains(&rate),
         "state at {rate} Hz (10 configured): {v}"
     );
     // The malformed commands: each refused with its reason.

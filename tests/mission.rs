@@ -372,15 +372,15 @@ fn a_killed_launcher_takes_its_services_with_it() {
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
 /// says so. Last: the viewpoints keep the target's reachable set in view, the overfly
 /// descends on the way (45° steps of λ) instead of on the spot, and the path-planning
-/// behaviour changes altitude on the way; before them, with the camera
+/// behaviour changes altitude on the way (45° steps of λ); before them, with the camera
 /// honest about range and the viewpoints scored by the share of the predicted path they see,
 /// these missions flew 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7,
 /// e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "123621d9028ae89c"),
-    ("goto-fig2a.toml", "6343e321c6173f8b"),
-    ("goto-fig2b.toml", "811a7a9db2d6d361"),
-    ("goto-fig2c.toml", "79cf46458785378c"),
+    ("", "eacbe7ca3a2a76fa"),
+    ("goto-fig2a.toml", "c5f7c3409e52344c"),
+    ("goto-fig2b.toml", "f65a20b5bb7ce9a0"),
+    ("goto-fig2c.toml", "40f3f69ae2594be3"),
 ];
 
 #[test]

@@ -169,12 +169,13 @@ fn polling_ahead_finds_the_inputs_in_their_windows_and_stays_cheap() {
     // The plant is driven by its timer, not by an input: it never polls. Its timer keeps the
     // period (a WaitSet's would round each wait up to a whole millisecond).
     assert_eq!(s["poll_windows"]["plant"], 0);
-    // Paced by the clock: the ticks never come faster than the 50-ms period (a loaded
-    // machine may make them slower; how much is a measurement, `oats bench mission`).
+    // Paced by the clock: the typical tick is the 50-ms period, not faster, and not a
+    // multiple of it (a plant timer that slipped to 100 ms). How close to 50 ms on a loaded
+    // machine is a measurement (`oats bench mission`), not asserted.
     let p50 = s["tick_interval"]["p50_us"].as_f64().unwrap();
     assert!(
-        p50 >= 45_000.0,
-        "tick interval p50 {p50} µs: faster than the 50-ms tick"
+        (45_000.0..=75_000.0).contains(&p50),
+        "tick interval p50 {p50} µs: not the 50-ms tick"
     );
     let wall = s["wall_s"].as_f64().unwrap();
     assert!(wall >= 5.9, "120 ticks of 50 ms flown in {wall} s");

@@ -9,7 +9,7 @@ use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
 use oats_planner::viewpoint::{viewpoint, ViewSettings, Viewpoint};
 use oats_planner::{IncrementalPlanner, Planner};
-use oats_shared::config::{MissionKind, PlannerConfig};
+use oats_shared::config::{FillInRule, MissionKind, PlannerConfig};
 use oats_shared::journal::{Pair, With};
 use oats_shared::topic::{PlannerSetpointTopic, TargetEstimateTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -29,8 +29,9 @@ const SEARCH_CARRY_S: f64 = 8.0;
 /// Ticks between two choices of the viewpoint: in between its offset is held, moving with the
 /// target (scoring every candidate against the path costs more than the rest of a tick).
 const VIEW_EVERY: u64 = 5;
-/// The share of the target's reach (its speed × the time ahead) the viewpoint keeps in view
-/// on each side of the predicted path.
+/// How far aside of the predicted path the viewpoint keeps the target in view, as a share of
+/// the distance it drives (`target.speed_mps` × the time ahead). (The whole distance was
+/// worse: the random towns' worst flight 78.6 % visible instead of 85.7 %.)
 const VIEW_SPREAD: f64 = 0.5;
 /// How far the predicted path is carried on past the predictor's last control point (6d), in
 /// steps of 2d: the viewpoint looks 3 s ahead at the default delay.
@@ -74,6 +75,8 @@ struct Flight {
     viewpoint: Option<(u64, Viewpoint)>,
     hidden_ticks: u64,
     last_seen: LastSeen,
+    /// Whether the predictor's fill-in is the bounded one, whose uncertainty bounds its error.
+    bounded_fill_in: bool,
     /// How far from the origin a car-like target drives before it turns back, metres (none
     /// for a figure-of-eight or a replayed track): where a search centre can be.
     target_area_m: Option<f64>,
@@ -119,6 +122,7 @@ impl Flight {
             viewpoint: None,
             hidden_ticks: 0,
             last_seen: LastSeen::default(),
+            bounded_fill_in: m.predictor.fill_in == FillInRule::Bounded,
             target_area_m: matches!(m.target.behaviour.as_str(), "car" | "aversive")
                 .then_some(m.target.area_radius_m.0),
             search: None,
@@ -234,11 +238,13 @@ impl Flight {
             // Search round where it would be had it driven on as it was driving (for at most
             // `SEARCH_CARRY_S`): a car in a tunnel or behind a row of buildings keeps going, and
             // the predictor's estimate, which slows to a stop so as never to run away, would
-            // hold the search behind it. But never farther from that estimate than its
-            // uncertainty, and over a disc at least that wide: the predictor knows the turns
-            // the target drove before (carried freely, 95 of 100 random towns ended completed
-            // instead of 97; round the estimate alone, the garage's car was never found). The
-            // disc widens at the target's typical speed.
+            // hold the search behind it. With the bounded fill-in, whose uncertainty bounds
+            // its error, never farther from that estimate than its uncertainty (or `SEARCH_R0`),
+            // and over a disc at least that wide: the predictor knows the turns the target
+            // drove before (carried freely, 95 of 100 random towns ended completed instead of
+            // 97; round the estimate alone, the garage's car was never found). The paper's
+            // fill-in may run away and its uncertainty is only the models' error growth: the
+            // carried point alone. The disc widens at the target's typical speed.
             let due = self.search.is_none_or(|(at, _)| k >= at + SEARCH_EVERY);
             if due {
                 let unseen_s = self.hidden_ticks as f64 * self.dt;
@@ -246,7 +252,10 @@ impl Flight {
                     .last_seen
                     .expected(unseen_s, SEARCH_CARRY_S)
                     .unwrap_or(target);
-                let centre = within_estimate(carried, target, e.uncertainty_m.max(SEARCH_R0));
+                let bound = self
+                    .bounded_fill_in
+                    .then_some(e.uncertainty_m.max(SEARCH_R0));
+                let centre = bound.map_or(carried, |r| within_estimate(carried, target, r));
                 // A car turns back at the edge of its area: not beyond it.
                 let centre = match self.target_area_m {
                     Some(r) if centre.coords.norm() > r => {
@@ -254,10 +263,8 @@ impl Flight {
                     }
                     _ => centre,
                 };
-                let radius = e.uncertainty_m.max(oats_planner::target_search::radius(
-                    &self.search_params,
-                    unseen_s,
-                ));
+                let radius = oats_planner::target_search::radius(&self.search_params, unseen_s)
+                    .max(bound.unwrap_or(0.0));
                 if let Some(p) = search_point(
                     self.inc.planner(),
                     &self.search_params,

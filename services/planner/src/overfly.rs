@@ -8,12 +8,15 @@
 //!   applied to that box is the safe generalisation.
 //! - A_max is raised to H_o + margin + λ when μ·H_o would not clear the box by the safety margin
 //!   (a low box with μ near 1).
-//! - Climbs are vertical moves of λ, horizontal moves are λ along the crow line; a descent
-//!   is a move of λ at 45° down the crow line where that is safe (vertical where it is not),
-//!   so the path stays a sequence of points λ apart and the helicopter does not stand still
-//!   to descend while the goal moves on.
+//! - Climbs are vertical moves of λ, horizontal moves are λ along the crow line, so the path
+//!   stays a sequence of points λ apart.
 //! - O_n counts as passed once the robot has left its profile (or O_n is behind it, when the
 //!   crow line never crossed it) and is back at cruise altitude.
+//!
+//! Where this departs from the paper: a descent is a move of λ at 45° down the crow line where
+//! that is safe (vertical where it is not: `Planner::descent_on_the_way`). The paper's vertical
+//! descent stood the helicopter still for seconds after every overflight while the target it
+//! tracked drove on.
 
 use crate::potential::PotentialField;
 use nalgebra::{Point2, Point3, Vector2};

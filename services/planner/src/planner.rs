@@ -354,22 +354,36 @@ impl Planner {
     }
 
     /// The step of a helicopter off its cruise altitude (a viewpoint or a search asked for
-    /// another): the search's level step `level` with a climb or descent of at most λ towards
-    /// `cruise` added, so the altitude changes on the way. Standing still to change altitude
-    /// first left a moving target behind: a 7-m climb held the helicopter for 3 s while the car
-    /// drove out of the footprint. Where the combined move is not safe (or the search has no
-    /// level step), a vertical move.
+    /// another): along the search's level step `level`, climbing or descending towards `cruise`
+    /// by at most λ/√2, the step λ long in all, so the altitude changes on the way. Standing
+    /// still to change altitude first left a moving target behind: a 7-m climb held the
+    /// helicopter for 3 s while the car drove out of the footprint. Where that move is not
+    /// safe, the level step (the altitude changes later); with no level step, a vertical move.
     fn towards_cruise(
         &self,
         p: &Point3<f64>,
         level: Option<Point3<f64>>,
         cruise: f64,
     ) -> Option<Point3<f64>> {
-        let dz = (cruise - p.z).clamp(-self.step_len(), self.step_len());
-        level
-            .map(|h| Point3::new(h.x, h.y, p.z + dz))
-            .filter(|q| self.field.inside(q).is_none() && self.clear(p, q))
-            .or_else(|| self.vertical_towards(p, cruise))
+        let lam = self.step_len();
+        let dz = (cruise - p.z).clamp(
+            -lam / std::f64::consts::SQRT_2,
+            lam / std::f64::consts::SQRT_2,
+        );
+        let across = (lam * lam - dz * dz).sqrt() / lam;
+        let Some(h) = level else {
+            return self.vertical_towards(p, cruise);
+        };
+        let q = Point3::new(
+            p.x + (h.x - p.x) * across,
+            p.y + (h.y - p.y) * across,
+            p.z + dz,
+        );
+        if self.field.inside(&q).is_none() && self.clear(p, &q) {
+            Some(q)
+        } else {
+            Some(h)
+        }
     }
 
     /// A vertical move of at most λ towards altitude `z`, if one is needed and safe.
@@ -383,10 +397,11 @@ impl Planner {
     }
 
     /// A descent that flies on: a step of λ at 45° along the crow line to `goal`, down to no
-    /// lower than the profile needs here and there, when it is safe. Descending on the spot
-    /// first (the paper's vertical moves) held the helicopter for seconds after every
-    /// overflight while the target drove on; the step stays λ long, so the path stays a
-    /// sequence of equidistant points.
+    /// lower than the profile needs here (`need_here`) and where the step lands, when it is
+    /// safe. Descending on the spot first (the paper's vertical moves) held the helicopter for
+    /// seconds after every overflight while the target drove on. The step is no longer than
+    /// λ. (Keeping also the altitude needed a full λ ahead, where the step does not land, cost
+    /// a random town's flight 87 → 67 % visible: between two boxes it kept the helicopter up.)
     fn descent_on_the_way(
         &self,
         rules: &OverflyRules<'_>,

@@ -1,7 +1,8 @@
 //! Where to look for a target that has been hidden longer than its prediction can be trusted.
 //!
-//! The target is somewhere in a disc (the caller's `centre` and `radius`: where it would be had
-//! it driven on, widening with the time it has been unseen).
+//! The target is somewhere in a disc (the caller's `centre` and `radius`: the planner process
+//! takes where it would be had it driven on, kept within the predictor's uncertainty of the
+//! predictor's estimate, over a disc at least that wide and widening with the time unseen).
 //! The search flies to the point from which the camera sees most of that disc:
 //! - **altitude**: the ground the camera sees (its footprint, altitude · tan(fov/2), within the
 //!   slant range at which the target is still detected) should cover the disc, so the search

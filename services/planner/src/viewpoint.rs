@@ -14,8 +14,8 @@
 //!   (footprint, detection range, line of sight past the boxes) sees the target, with the
 //!   viewpoint outside every box's envelope; the present point counts double, and each later
 //!   point is scored with the two points aside of it the target reaches if it turns instead
-//!   (a share of its reach, growing with the time ahead): the target's reachable set is kept
-//!   in view, not only its predicted centre;
+//!   (`spread_per_step` aside per step ahead, a share of the distance it drives): the
+//!   target's reachable set is kept in view, not only its predicted centre;
 //! - **cost**: the distance from the helicopter (more when a building stands in the way), the
 //!   climb above cruise, and how far the offset is turned from the configured one (so among
 //!   equals the configured offset wins); the viewpoint chosen last keeps a bonus, so the
@@ -83,7 +83,8 @@ pub struct Viewpoint {
     /// Its horizontal offset from the target now.
     pub offset: Vector2<f64>,
     pub choice: Choice,
-    /// The share of the predicted path it sees the target on (the present twice).
+    /// The share of the predicted path it sees the target on (the present twice, each later
+    /// point with the two points aside of it the target may have turned to).
     pub seen: f64,
     /// Whether it sees the target now.
     pub line_of_sight: bool,

@@ -26,6 +26,17 @@ fn fly(
     cruise: f64,
     ticks: usize,
 ) -> Vec<Point3<f64>> {
+    fly_counting(p, from, goal, cruise, ticks).0
+}
+
+/// As `fly`, with how many overflights the planner started.
+fn fly_counting(
+    p: &Planner,
+    from: Point3<f64>,
+    goal: Point3<f64>,
+    cruise: f64,
+    ticks: usize,
+) -> (Vec<Point3<f64>>, u32) {
     let mut inc = IncrementalPlanner::new(p.clone());
     inc.set_cruise(Some(cruise));
     let mut at = from;
@@ -36,7 +47,7 @@ fn fly(
         at = next;
         flown.push(at);
     }
-    flown
+    (flown, inc.overflights())
 }
 
 #[test]
@@ -51,34 +62,41 @@ fn a_climb_and_a_descent_are_flown_on_the_way() {
             cruise,
             12,
         );
-        // Every step of the climb (or descent) also moves towards the goal by a full step.
+        // Every step of the climb (or descent) is λ long, at 45°: it moves towards the goal
+        // as much as it climbs.
+        let diagonal = step / std::f64::consts::SQRT_2;
         for w in flown.windows(2) {
-            assert!((w[1].x - w[0].x - step).abs() < 1e-9, "{w:?}");
-            assert!((w[1].z - w[0].z).abs() > step - 1e-9, "{w:?}");
+            assert!(((w[1] - w[0]).norm() - step).abs() < 1e-9, "{w:?}");
+            assert!((w[1].x - w[0].x - diagonal).abs() < 1e-9, "{w:?}");
+            assert!(((w[1].z - w[0].z).abs() - diagonal).abs() < 1e-9, "{w:?}");
         }
         let end = flown.last().unwrap();
-        assert!((end.z - (from_z + (cruise - from_z).signum() * 12.0 * step)).abs() < 1e-9);
+        assert!((end.z - (from_z + (cruise - from_z).signum() * 12.0 * diagonal)).abs() < 1e-9);
     }
 }
 
 #[test]
-fn next_to_a_building_the_descent_waits_for_room() {
-    // Above a roof 8 m high, a descent to 5 m that flew on at once would cut into the
-    // margin over the roof's edge: the helicopter keeps the margin all the way.
+fn over_a_roof_the_descent_waits_for_room_and_flies_on_meanwhile() {
+    // Above a roof 8 m high, a descent to 5 m that went down at once would cut into the
+    // roof's envelope: the helicopter flies on level until it has room, keeps the margin all
+    // the way, and never needs an overflight to get out.
     let roof = BoxObstacle::new([0.0, 0.0], [10.0, 10.0], 8.0, 0.0);
     let p = planner(World::new(vec![roof]));
     let margin = p.config().safety_margin.0;
-    let flown = fly(
+    let (flown, overflights) = fly_counting(
         &p,
         Point3::new(0.0, 0.0, 14.0),
         Point3::new(20.0, 0.0, 5.0),
         5.0,
         1000,
     );
+    assert_eq!(overflights, 0);
     for w in flown.windows(2) {
         for o in &p.world().obstacles {
             assert!(!o.segment_within(&w[0], &w[1], margin * 0.999), "{w:?}");
         }
+        let at_goal = (w[0].xy() - nalgebra::Point2::new(20.0, 0.0)).norm() < 0.5;
+        assert!(at_goal || w[1].x > w[0].x, "stood still at {:?}", w[0]);
     }
     let end = flown.last().unwrap();
     assert!(
