@@ -255,14 +255,11 @@ impl Flight {
                 let bound = self
                     .bounded_fill_in
                     .then_some(e.uncertainty_m.max(SEARCH_R0));
-                let centre = bound.map_or(carried, |r| within_estimate(carried, target, r));
+                let centre = bound.map_or(carried, |r| within_disc(carried, target, r));
                 // A car turns back at the edge of its area: not beyond it.
-                let centre = match self.target_area_m {
-                    Some(r) if centre.coords.norm() > r => {
-                        Point2::from(centre.coords * (r / centre.coords.norm()))
-                    }
-                    _ => centre,
-                };
+                let centre = self
+                    .target_area_m
+                    .map_or(centre, |r| within_disc(centre, Point2::origin(), r));
                 let radius = oats_planner::target_search::radius(&self.search_params, unseen_s)
                     .max(bound.unwrap_or(0.0));
                 if let Some(p) = search_point(
@@ -371,13 +368,13 @@ fn observed(e: &TargetEstimate) -> bool {
     ) && e.uncertainty_m == 0.0
 }
 
-/// `carried`, or the point nearest to it within `radius` of `estimate`.
-fn within_estimate(carried: Point2<f64>, estimate: Point2<f64>, radius: f64) -> Point2<f64> {
-    let off = carried - estimate;
+/// `p`, or the point nearest to it within `radius` of `centre`.
+fn within_disc(p: Point2<f64>, centre: Point2<f64>, radius: f64) -> Point2<f64> {
+    let off = p - centre;
     if off.norm() > radius {
-        estimate + off * (radius / off.norm())
+        centre + off * (radius / off.norm())
     } else {
-        carried
+        p
     }
 }
 
@@ -424,10 +421,10 @@ mod tests {
     fn the_search_centre_stays_within_the_estimates_uncertainty() {
         let estimate = Point2::new(10.0, 0.0);
         // Carried on 30 m east, the estimate 4 m uncertain: 4 m east of the estimate.
-        let far = within_estimate(Point2::new(40.0, 0.0), estimate, 4.0);
+        let far = within_disc(Point2::new(40.0, 0.0), estimate, 4.0);
         assert!((far - Point2::new(14.0, 0.0)).norm() < 1e-12, "{far}");
         // Within the uncertainty, the carried point itself.
         let near = Point2::new(12.0, 1.0);
-        assert_eq!(within_estimate(near, estimate, 4.0), near);
+        assert_eq!(within_disc(near, estimate, 4.0), near);
     }
 }
