@@ -163,7 +163,7 @@ fn describe(r: &Record) -> serde_json::Value {
             "attempt": l.attempt, "refusal": l.refusal().filter(|r| *r != Refusal::None).map(|r| r.name()),
             "in_mode": l.in_mode == 1, "armed": l.armed == 1, "silent_s": l.silent_s,
             "frames": l.frames, "malformed": l.malformed, "foreign": l.foreign,
-            "unsigned": l.unsigned, "implausible": l.implausible(), "mavlink": l.mavlink_version,
+            "unsigned": l.unsigned_frames, "implausible": l.implausible(), "mavlink": l.mavlink_version,
             "losses": l.losses, "engagements": l.engagements, "clock_paused_s": l.paused_s,
             "end": l.end().filter(|e| *e != LinkEnd::None).map(|e| e.name()),
         }),

@@ -31,6 +31,7 @@ mod realtime;
 mod registry;
 mod replay;
 mod report;
+mod schema;
 mod service;
 mod start;
 mod stats;
@@ -86,6 +87,8 @@ enum Command {
     /// Make worlds and missions
     #[command(subcommand)]
     World(world_cmd::WorldCommand),
+    /// The wire contract for nodes in other languages: Python ctypes, a C header, or JSON
+    Schema(schema::SchemaArgs),
     /// Check a mission or world file and print it with every default filled in
     Config(config_cmd::ConfigArgs),
     /// The ground station: the vehicles on a Zenoh network, live, and commands to them
@@ -122,6 +125,7 @@ fn main() {
         Command::Train(args) => predict_cmd::train(args),
         Command::Predict(args) => predict_cmd::predict(args),
         Command::Config(args) => config_cmd::run(args),
+        Command::Schema(args) => schema::run(args),
         Command::Sweep(args) => sweep::run(args),
         Command::World(cmd) => world_cmd::run(cmd),
         Command::Clean => {

@@ -18,6 +18,12 @@ pub struct Registration {
     /// Restarts so far, by service name (rewritten by the launcher at each restart).
     #[serde(default)]
     pub restarts: std::collections::BTreeMap<String, u32>,
+    /// The iceoryx2 config a node of another language opens the mesh with (its prefix and
+    /// root), and the wire layout's hash (`oats schema`): all a foreign reader needs to attach.
+    #[serde(default)]
+    pub iceoryx2_config: PathBuf,
+    #[serde(default)]
+    pub layout_hash: String,
 }
 
 fn now_unix() -> u64 {
@@ -27,13 +33,16 @@ fn now_unix() -> u64 {
 }
 
 pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registration, MeshError> {
+    let run_dir = std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf());
     let r = Registration {
         mesh: id.to_string(),
         mission: mission.to_string(),
         pid: std::process::id(),
         started_unix_s: now_unix(),
-        run_dir: std::fs::canonicalize(run_dir).unwrap_or_else(|_| run_dir.to_path_buf()),
+        run_dir: run_dir.clone(),
         restarts: Default::default(),
+        iceoryx2_config: run_dir.join("config/iceoryx2.toml"),
+        layout_hash: crate::schema::Contract::current().layout_hash,
     };
     id.ensure_dir()?;
     write(id, &r)?;

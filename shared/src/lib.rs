@@ -6,6 +6,8 @@
 //! - [`topic`]: topic names bound to their payload types;
 //! - [`mesh`], [`pubsub`], [`service_loop`], [`shutdown`]: opening an isolated mesh
 //!   instance, typed publishers/subscribers that wake readers, and the blocking service loop;
+//! - [`layout`]: the wire contract as data (fields, offsets, units, codes) and its hash, for
+//!   nodes in other languages (`oats schema`);
 //! - [`journal`]: the per-service input journal a restarted service replays;
 //! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
 //!   and the world geometry it describes.
@@ -16,6 +18,7 @@ pub mod clock;
 pub mod error;
 pub mod flight_log;
 pub mod journal;
+pub mod layout;
 pub mod mesh;
 pub mod mgmt_segment;
 pub mod park_timer;

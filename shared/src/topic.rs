@@ -25,6 +25,7 @@ pub trait Topic: 'static {
         + Debug
         + serde::Serialize
         + schemars::JsonSchema
+        + crate::layout::WireLayout
         + 'static;
     /// Service name, below the mesh's own prefix.
     const NAME: &'static str;
@@ -136,6 +137,18 @@ macro_rules! topic_table {
                 }
             }
         )+
+
+        /// Every topic as a node in another language sees it (`oats schema`).
+        pub fn layouts() -> Vec<crate::layout::TopicLayout> {
+            vec![$(crate::layout::TopicLayout {
+                name: $name,
+                service: concat!("oats/", $name),
+                publisher: $publisher,
+                chain_position: $chain,
+                wakes_readers: <$marker as Topic>::WAKES_READERS,
+                payload: <wire::$payload as crate::layout::WireLayout>::layout(),
+            }),+]
+        }
 
         /// Every topic name on the mesh, for tools that list it.
         pub const ALL_NAMES: &[&str] = &[$(concat!("oats/", $name)),+];
@@ -330,6 +343,35 @@ mod tests {
         );
         assert_eq!(LogTopic::VehicleState.upstream(), None);
         assert_eq!(LogTopic::TargetTruth.upstream(), None);
+    }
+
+    /// The schema of other languages is only right if each declared layout tiles its struct:
+    /// fields in order, each starting where the one before ends, the last ending at the size.
+    #[test]
+    fn every_layout_tiles_its_struct_and_matches_the_table() {
+        let layouts = layouts();
+        assert_eq!(layouts.len(), LogTopic::ALL.len());
+        let payloads: Vec<_> = layouts.iter().map(|t| t.payload.clone()).collect();
+        for s in crate::layout::structs_reached(&payloads) {
+            let mut end = 0;
+            for f in &s.fields {
+                assert_eq!(
+                    f.offset, end,
+                    "{}.{} starts at {}",
+                    s.name, f.name, f.offset
+                );
+                end += f.size;
+            }
+            assert_eq!(end, s.size, "{}", s.name);
+            assert!(s.type_name.starts_with("oats::"), "{}", s.type_name);
+        }
+        for (t, kind) in layouts.iter().zip(LogTopic::ALL) {
+            assert_eq!(t.name, kind.name());
+            assert_eq!(t.service, kind.service_name());
+            assert_eq!(t.payload.size, kind.size());
+        }
+        let hash = crate::layout::layout_hash(&layouts);
+        assert_eq!(hash, crate::layout::layout_hash(&layouts));
     }
 
     /// What a consumer derives from the table by visiting it: a new row reaches the log's

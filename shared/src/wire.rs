@@ -12,6 +12,7 @@
 //! padding and the sizes asserted below are the sums of the fields.
 
 use crate::validate::{code, finite, Invalid, Validate};
+use crate::wire_layout;
 use iceoryx2::prelude::ZeroCopySend;
 use schemars::JsonSchema;
 use serde::Serialize;
@@ -32,6 +33,13 @@ pub struct Header {
     /// Per-publisher sample counter, from 0; a reader sees lost samples as gaps.
     pub sequence: u64,
 }
+wire_layout!(Header {
+    tick,
+    sim_time_s: "s",
+    origin_ns: "ns",
+    publish_ns: "ns",
+    sequence
+});
 
 impl Header {
     /// A header for a sample derived from one whose header is `cause`.
@@ -52,6 +60,7 @@ pub struct Vec2 {
     pub x: f64,
     pub y: f64,
 }
+wire_layout!(Vec2 { x: "m", y: "m" });
 
 /// A point or vector in space, metres (x east, y north, z up).
 #[repr(C)]
@@ -62,6 +71,11 @@ pub struct Vec3 {
     pub y: f64,
     pub z: f64,
 }
+wire_layout!(Vec3 {
+    x: "m",
+    y: "m",
+    z: "m"
+});
 
 impl Vec2 {
     pub const fn new(x: f64, y: f64) -> Self {
@@ -121,6 +135,13 @@ macro_rules! wire_code {
             /// The name users see in logs, CSV files and the inspector.
             pub const fn name(self) -> &'static str {
                 match self { $($name::$variant => $text),+ }
+            }
+            /// The codes as data, for the schema of other languages (`oats schema`).
+            pub fn code_table() -> $crate::layout::CodeTable {
+                $crate::layout::CodeTable {
+                    name: stringify!($name),
+                    values: vec![$(($value, stringify!($variant), $text)),+],
+                }
             }
         }
 
@@ -329,6 +350,15 @@ pub struct VehicleState {
     /// Yaw rate, rad/s.
     pub yaw_rate: f64,
 }
+wire_layout!(VehicleState {
+    header,
+    true_position: "m",
+    true_velocity: "m/s",
+    gps_position: "m",
+    gps_velocity: "m/s",
+    attitude: "rad",
+    yaw_rate: "rad/s",
+});
 
 /// What the camera tracker reports about the target.
 #[repr(C)]
@@ -346,6 +376,13 @@ pub struct TargetObservation {
     /// Standard deviation of the measurement noise, metres.
     pub noise_std_m: f64,
 }
+wire_layout!(TargetObservation {
+    header,
+    visible,
+    _reserved,
+    position: "m",
+    noise_std_m: "m",
+});
 
 impl TargetObservation {
     pub fn is_visible(&self) -> bool {
@@ -364,6 +401,11 @@ pub struct TargetTruth {
     /// True ground velocity, m/s.
     pub velocity: Vec2,
 }
+wire_layout!(TargetTruth {
+    header,
+    position: "m",
+    velocity: "m/s"
+});
 
 /// The predictor's estimate of the target (paper §IV).
 #[repr(C)]
@@ -394,6 +436,19 @@ pub struct TargetEstimate {
     /// `predicting` bit is clear), m, so the models can be scored side by side.
     pub model_points: [[Vec2; 3]; 3],
 }
+wire_layout!(TargetEstimate {
+    header,
+    mode => EstimateMode,
+    model_generation,
+    position: "m",
+    control_points: "m",
+    delay_ticks,
+    running_error: "m",
+    uncertainty_m: "m",
+    chosen => PredictionModel,
+    predicting,
+    model_points: "m",
+});
 
 impl TargetEstimate {
     pub fn mode(&self) -> Option<EstimateMode> {
@@ -419,6 +474,13 @@ pub struct PlannerSetpoint {
     /// The next waypoints, m (the first `waypoint_count` are valid).
     pub waypoints: [Vec3; MAX_WAYPOINTS],
 }
+wire_layout!(PlannerSetpoint {
+    header,
+    behaviour => Behaviour,
+    waypoint_count,
+    goal: "m",
+    waypoints: "m",
+});
 
 impl PlannerSetpoint {
     pub fn behaviour(&self) -> Option<Behaviour> {
@@ -444,6 +506,13 @@ pub struct AfcsCommand {
     /// Commanded yaw rate, rad/s.
     pub yaw_rate: f64,
 }
+wire_layout!(AfcsCommand {
+    header,
+    mode => CommandMode,
+    intervention => Intervention,
+    velocity: "m/s",
+    yaw_rate: "rad/s",
+});
 
 impl AfcsCommand {
     pub fn mode(&self) -> Option<CommandMode> {
@@ -486,6 +555,23 @@ pub struct Heartbeat {
     pub _reserved: u32,
     pub log_good_to_tick: u64,
 }
+wire_layout!(Heartbeat {
+    header,
+    service => ServiceId,
+    pid,
+    loops,
+    loop_time_ns: "ns",
+    received,
+    rejected,
+    dropped,
+    deadline_misses,
+    cpu_ns: "ns",
+    poll_windows,
+    poll_hits,
+    log_state => LogState,
+    _reserved,
+    log_good_to_tick,
+});
 
 impl Heartbeat {
     pub fn log_state(&self) -> Option<LogState> {
@@ -511,6 +597,14 @@ pub struct MissionControl {
     /// Highest tick the launcher has recorded (the plant runs at most a window ahead of it).
     pub recorded_tick: u64,
 }
+wire_layout!(MissionControl {
+    header,
+    command => ControlCommand,
+    _reserved,
+    seed,
+    total_ticks,
+    recorded_tick,
+});
 
 impl MissionControl {
     pub fn command(&self) -> Option<ControlCommand> {
@@ -562,7 +656,7 @@ pub struct AutopilotLink {
     pub foreign_address: u64,
     pub foreign_system: u64,
     /// Frames refused for want of a valid signature (with `afcs.signing_key`).
-    pub unsigned: u64,
+    pub unsigned_frames: u64,
     /// Position fixes rejected before anything was made of them: non-finite, outside the
     /// area (or a velocity no vehicle flies), farther than the vehicle can have flown.
     pub implausible_nonfinite: u64,
@@ -571,6 +665,32 @@ pub struct AutopilotLink {
     /// Setpoints the last-line check replaced by a hold (non-finite or outside the area).
     pub unsafe_setpoints: u64,
 }
+wire_layout!(AutopilotLink {
+    header,
+    phase => LinkPhase,
+    request => LinkRequest,
+    attempt,
+    refusal => Refusal,
+    in_mode,
+    armed,
+    end => LinkEnd,
+    mavlink_version,
+    silent_s: "s",
+    frames,
+    malformed,
+    foreign,
+    losses,
+    engagements,
+    paused_s: "s",
+    end_s: "s",
+    foreign_address,
+    foreign_system,
+    unsigned_frames,
+    implausible_nonfinite,
+    implausible_area,
+    implausible_jump,
+    unsafe_setpoints,
+});
 
 impl AutopilotLink {
     pub fn phase(&self) -> Option<LinkPhase> {
@@ -609,6 +729,13 @@ pub struct GroundCommand {
     /// Goto: the goal; track: the ground point (z unused); otherwise unused.
     pub point: Vec3,
 }
+wire_layout!(GroundCommand {
+    header,
+    id,
+    verb => GroundVerb,
+    _reserved,
+    point: "m",
+});
 
 impl GroundCommand {
     pub fn verb(&self) -> Option<GroundVerb> {

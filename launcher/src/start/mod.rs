@@ -233,20 +233,10 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // The mesh exists before anyone can learn its id: a tool attaching first would make the
     // management segment itself, open to all (see `Mesh::create`).
     let mesh = Mesh::create(&id, "launcher").inspect_err(|_| id.remove_files())?;
-    // Tools (and tests) find the running mesh of a run folder here; `oats list` finds the
-    // running meshes by their registration in the mesh's own folder (removed with it).
-    folder
-        .write_new("mesh.id", id.as_str().as_bytes())
-        .map_err(|e| in_folder("mesh.id", e))?;
+    write_attach_files(&folder, &run_dir, &id)?;
+    // Registered last: what `oats list` shows a foreign node exists by then.
     let registration = crate::registry::register(&id, &mission.mission.name, &run_dir)
         .map_err(Failure::runtime)?;
-    // iceoryx2's own tools read ./config/iceoryx2.toml: with this file, `iox2 service list`
-    // and `iox2 node list` run from the run folder see this mission's mesh.
-    let iox2_config = toml::to_string(&id.iceoryx_config()?).map_err(Failure::runtime)?;
-    folder
-        .subfolder("config")
-        .and_then(|config| config.write_new("iceoryx2.toml", iox2_config.as_bytes()))
-        .map_err(|e| in_folder("config/iceoryx2.toml", e))?;
     let log = folder
         .create("flight.log")
         .map_err(|e| in_folder("flight.log", e))?;
@@ -386,6 +376,30 @@ const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
 /// most `RECORDER_WINDOW` ahead); the interval's message covers a stalled recorder.
 const RECORDED_EVERY: u64 = 50;
+
+/// What a tool, or a node in another language, needs to attach to the mission of a run folder:
+/// the mesh's id (`mesh.id`), iceoryx2's config of its prefix (`config/iceoryx2.toml`, which
+/// `iox2` reads from the folder too) and the wire contract it flies with (`config/schema.json`,
+/// whose layout hash a generated node checks before it opens a topic).
+fn write_attach_files(folder: &Folder, run_dir: &Path, id: &MeshId) -> Result<(), Failure> {
+    let in_folder = |name: &str, e: std::io::Error| {
+        Failure::runtime(format!("{}: {e}", run_dir.join(name).display()))
+    };
+    folder
+        .write_new("mesh.id", id.as_str().as_bytes())
+        .map_err(|e| in_folder("mesh.id", e))?;
+    let iox2_config = toml::to_string(&id.iceoryx_config()?).map_err(Failure::runtime)?;
+    let contract = crate::schema::json(&crate::schema::Contract::current());
+    let config = folder
+        .subfolder("config")
+        .map_err(|e| in_folder("config", e))?;
+    config
+        .write_new("iceoryx2.toml", iox2_config.as_bytes())
+        .map_err(|e| in_folder("config/iceoryx2.toml", e))?;
+    config
+        .write_new("schema.json", contract.as_bytes())
+        .map_err(|e| in_folder("config/schema.json", e))
+}
 
 /// Starts every service of the mission under `sup`.
 fn spawn_services(
@@ -909,7 +923,7 @@ fn summarize(
                 ("system".to_string(), l.foreign_system),
             ]
             .into(),
-            unsigned: l.unsigned,
+            unsigned: l.unsigned_frames,
             implausible_state: [
                 ("non-finite".to_string(), l.implausible_nonfinite),
                 ("outside the area".to_string(), l.implausible_area),

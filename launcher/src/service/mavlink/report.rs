@@ -88,7 +88,7 @@ impl LinkReport<'_> {
             },
             foreign_address: c.foreign_address,
             foreign_system: c.foreign_system,
-            unsigned: c.unsigned,
+            unsigned_frames: c.unsigned,
             implausible_nonfinite: p.rejected(Implausible::NonFinite),
             implausible_area: p.rejected(Implausible::OutsideArea),
             implausible_jump: p.rejected(Implausible::Jump),

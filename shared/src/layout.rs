@@ -1,0 +1,348 @@
+//! The wire contract as data: every payload's fields with their type, offset, size and unit,
+//! and the code tables of its `u32` enumerations. `oats schema` writes Python, C and JSON from
+//! it, so a node in another language is generated from the same declaration the mesh is built
+//! from, never written by hand.
+//!
+//! Each payload declares its fields once more, beside its struct in `wire.rs`, with
+//! [`wire_layout!`](crate::wire_layout). The macro takes offsets from `offset_of!` and refuses
+//! to compile when the listed fields do not fill the struct, so a field added to a struct and
+//! forgotten here is a build error, not a silently wrong schema.
+//!
+//! [`layout_hash`] condenses what a foreign reader depends on (type names, sizes, alignments,
+//! field offsets and types, code values, service names) into one string; the run folder records
+//! it, and a generated module can refuse a mesh whose hash differs from its own.
+
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+/// Bumped when the meaning of the contract changes without its layout changing (a field's unit,
+/// the lockstep protocol); a layout change shows in [`layout_hash`] by itself.
+pub const CONTRACT_VERSION: u32 = 1;
+
+/// A field's scalar element type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scalar {
+    F64,
+    U64,
+    U32,
+}
+
+impl Scalar {
+    pub fn name(self) -> &'static str {
+        match self {
+            Scalar::F64 => "f64",
+            Scalar::U64 => "u64",
+            Scalar::U32 => "u32",
+        }
+    }
+}
+
+/// What one element of a field is: a scalar or another wire struct.
+#[derive(Debug, Clone, Copy)]
+pub enum Element {
+    Scalar(Scalar),
+    Struct(fn() -> StructLayout),
+}
+
+impl Element {
+    /// `f64`, `u32`, … or the struct's iceoryx2 type name.
+    pub fn name(self) -> String {
+        match self {
+            Element::Scalar(s) => s.name().to_string(),
+            Element::Struct(layout) => layout().type_name.to_string(),
+        }
+    }
+}
+
+/// One field of a wire struct.
+#[derive(Debug, Clone)]
+pub struct Field {
+    pub name: &'static str,
+    /// Bytes from the start of the struct.
+    pub offset: usize,
+    /// Bytes of the whole field (every element of an array).
+    pub size: usize,
+    pub element: Element,
+    /// Array dimensions, outermost first; empty for a single element.
+    pub dims: Vec<usize>,
+    /// The SI unit of the values (`m`, `m/s`, `rad`, `s`, `ns`), empty where there is none.
+    pub unit: &'static str,
+    /// For a `u32` code: the code table it holds (see [`CodeTable`]).
+    pub codes: Option<fn() -> CodeTable>,
+}
+
+/// The layout of one `#[repr(C)]` wire struct.
+#[derive(Debug, Clone)]
+pub struct StructLayout {
+    /// The Rust name (`VehicleState`), used for generated class and struct names.
+    pub name: &'static str,
+    /// The iceoryx2 type name (`oats::VehicleState`): publishers and subscribers of every
+    /// language must give exactly this one.
+    pub type_name: &'static str,
+    pub size: usize,
+    pub align: usize,
+    pub fields: Vec<Field>,
+}
+
+/// The values of a wire enumeration (a `u32` code on the wire).
+#[derive(Debug, Clone, Serialize)]
+pub struct CodeTable {
+    pub name: &'static str,
+    /// `(code, Rust variant name, the name users see)`.
+    pub values: Vec<(u32, &'static str, &'static str)>,
+}
+
+/// A type that can be a field of a wire struct.
+pub trait WireField {
+    fn element() -> Element;
+    /// Array dimensions, outermost first.
+    fn dims() -> Vec<usize> {
+        Vec::new()
+    }
+}
+
+/// A wire struct with a declared layout (see [`wire_layout!`](crate::wire_layout)).
+pub trait WireLayout {
+    fn layout() -> StructLayout;
+}
+
+impl WireField for f64 {
+    fn element() -> Element {
+        Element::Scalar(Scalar::F64)
+    }
+}
+impl WireField for u64 {
+    fn element() -> Element {
+        Element::Scalar(Scalar::U64)
+    }
+}
+impl WireField for u32 {
+    fn element() -> Element {
+        Element::Scalar(Scalar::U32)
+    }
+}
+impl<T: WireField, const N: usize> WireField for [T; N] {
+    fn element() -> Element {
+        T::element()
+    }
+    fn dims() -> Vec<usize> {
+        let mut dims = vec![N];
+        dims.extend(T::dims());
+        dims
+    }
+}
+
+/// Bytes of the field a projection reaches (the macro's compile-time completeness check).
+pub const fn size_of_field<S, T>(_field: fn(&S) -> &T) -> usize {
+    std::mem::size_of::<T>()
+}
+
+/// The element and dimensions of the field a projection reaches.
+pub fn type_of_field<S, T: WireField>(_field: fn(&S) -> &T) -> (Element, Vec<usize>) {
+    (T::element(), T::dims())
+}
+
+/// Declares the layout of a wire struct: every field in order, with its unit (`name: "m"`)
+/// and, for a code, its table (`name => Table`). Fails to compile unless the fields listed
+/// fill the struct exactly.
+#[macro_export]
+macro_rules! wire_layout {
+    ($ty:ident { $($field:ident $(: $unit:literal)? $(=> $codes:ident)?),+ $(,)? }) => {
+        impl $crate::layout::WireLayout for $ty {
+            fn layout() -> $crate::layout::StructLayout {
+                $crate::layout::StructLayout {
+                    name: stringify!($ty),
+                    // SAFETY: a getter of the name the type was declared with; the unsafety
+                    // is the implementer's promise about the layout, which this describes.
+                    type_name: unsafe { <$ty as iceoryx2::prelude::ZeroCopySend>::type_name() },
+                    size: std::mem::size_of::<$ty>(),
+                    align: std::mem::align_of::<$ty>(),
+                    fields: vec![$({
+                        let (element, dims) =
+                            $crate::layout::type_of_field(|s: &$ty| &s.$field);
+                        $crate::layout::Field {
+                            name: stringify!($field),
+                            offset: std::mem::offset_of!($ty, $field),
+                            size: $crate::layout::size_of_field(|s: &$ty| &s.$field),
+                            element,
+                            dims,
+                            unit: $crate::wire_layout!(@unit $($unit)?),
+                            codes: $crate::wire_layout!(@codes $($codes)?),
+                        }
+                    }),+],
+                }
+            }
+        }
+
+        impl $crate::layout::WireField for $ty {
+            fn element() -> $crate::layout::Element {
+                $crate::layout::Element::Struct(<$ty as $crate::layout::WireLayout>::layout)
+            }
+        }
+
+        const _: () = assert!(
+            std::mem::size_of::<$ty>()
+                == 0 $(+ $crate::layout::size_of_field(|s: &$ty| &s.$field))+,
+            concat!("wire_layout!(", stringify!($ty), ") does not list every field")
+        );
+    };
+    (@unit) => { "" };
+    (@unit $unit:literal) => { $unit };
+    (@codes) => { None };
+    (@codes $codes:ident) => { Some($codes::code_table) };
+}
+
+/// Every struct a list of layouts reaches (themselves and their fields' structs), each once,
+/// those a struct depends on first: the order C and Python need their definitions in.
+pub fn structs_reached(roots: &[StructLayout]) -> Vec<StructLayout> {
+    fn visit(s: StructLayout, out: &mut Vec<StructLayout>) {
+        if out.iter().any(|o| o.type_name == s.type_name) {
+            return;
+        }
+        for f in &s.fields {
+            if let Element::Struct(inner) = f.element {
+                visit(inner(), out);
+            }
+        }
+        out.push(s);
+    }
+    let mut out = Vec::new();
+    for r in roots {
+        visit(r.clone(), &mut out);
+    }
+    out
+}
+
+/// Every code table the fields of these structs hold, each once, in the order first met.
+pub fn code_tables(structs: &[StructLayout]) -> Vec<CodeTable> {
+    let mut out: Vec<CodeTable> = Vec::new();
+    for f in structs.iter().flat_map(|s| &s.fields) {
+        if let Some(table) = f.codes.map(|t| t()) {
+            if !out.iter().any(|o| o.name == table.name) {
+                out.push(table);
+            }
+        }
+    }
+    out
+}
+
+/// A topic as a foreign node sees it.
+#[derive(Debug, Clone)]
+pub struct TopicLayout {
+    /// Short name (`vehicle_state`).
+    pub name: &'static str,
+    /// The iceoryx2 service name below the mesh's prefix (`oats/vehicle_state`).
+    pub service: &'static str,
+    /// The service that publishes it.
+    pub publisher: &'static str,
+    /// Place in the lockstep chain, upstream first.
+    pub chain_position: Option<usize>,
+    /// Whether a publisher notifies the topic's event service after each sample.
+    pub wakes_readers: bool,
+    pub payload: StructLayout,
+}
+
+/// The hash of everything a foreign reader's code depends on: 16 hex digits of a SHA-256 over
+/// the topics' services and the structs' and code tables' layouts, in a fixed text form.
+pub fn layout_hash(topics: &[TopicLayout]) -> String {
+    let payloads: Vec<StructLayout> = topics.iter().map(|t| t.payload.clone()).collect();
+    let structs = structs_reached(&payloads);
+    let mut text = format!("contract {CONTRACT_VERSION}\n");
+    for t in topics {
+        text += &format!("topic {} {}\n", t.service, t.payload.type_name);
+    }
+    for s in &structs {
+        text += &format!("struct {} {} {}\n", s.type_name, s.size, s.align);
+        for f in &s.fields {
+            text += &format!(
+                "  {} {} {} {} {:?}\n",
+                f.name,
+                f.offset,
+                f.size,
+                f.element.name(),
+                f.dims
+            );
+        }
+    }
+    for c in code_tables(&structs) {
+        text += &format!("codes {}\n", c.name);
+        for (code, variant, _) in &c.values {
+            text += &format!("  {variant} {code}\n");
+        }
+    }
+    let digest = Sha256::digest(text.as_bytes());
+    digest[..8].iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use iceoryx2::prelude::ZeroCopySend;
+
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, ZeroCopySend)]
+    #[type_name("test::Inner")]
+    struct Inner {
+        a: f64,
+        b: [u32; 2],
+    }
+    wire_layout!(Inner { a: "m", b });
+
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, ZeroCopySend)]
+    #[type_name("test::Outer")]
+    struct Outer {
+        tick: u64,
+        inner: [[Inner; 2]; 3],
+    }
+    wire_layout!(Outer { tick, inner });
+
+    #[test]
+    fn a_layout_has_offsets_sizes_and_nested_dimensions() {
+        let o = Outer::layout();
+        assert_eq!(o.type_name, "test::Outer");
+        assert_eq!((o.size, o.align), (8 + 6 * 16, 8));
+        let inner = &o.fields[1];
+        assert_eq!((inner.offset, inner.size), (8, 96));
+        assert_eq!(inner.dims, vec![3, 2]);
+        assert_eq!(inner.element.name(), "test::Inner");
+        let i = Inner::layout();
+        assert_eq!(i.fields[0].unit, "m");
+        assert_eq!((i.fields[1].offset, i.fields[1].dims.clone()), (8, vec![2]));
+    }
+
+    #[test]
+    fn nested_structs_come_before_the_structs_that_hold_them() {
+        let all = structs_reached(&[Outer::layout(), Inner::layout()]);
+        let names: Vec<_> = all.iter().map(|s| s.type_name).collect();
+        assert_eq!(names, vec!["test::Inner", "test::Outer"]);
+    }
+
+    fn topic(payload: StructLayout) -> TopicLayout {
+        TopicLayout {
+            name: "t",
+            service: "oats/t",
+            publisher: "p",
+            chain_position: None,
+            wakes_readers: true,
+            payload,
+        }
+    }
+
+    #[test]
+    fn the_hash_changes_with_the_layout_and_not_with_units() {
+        let base = layout_hash(&[topic(Outer::layout())]);
+        assert_eq!(base.len(), 16);
+        assert_eq!(base, layout_hash(&[topic(Outer::layout())]));
+        let mut moved = Outer::layout();
+        moved.fields[1].offset += 8;
+        assert_ne!(base, layout_hash(&[topic(moved)]));
+        let mut renamed = topic(Outer::layout());
+        renamed.service = "oats/other";
+        assert_ne!(base, layout_hash(&[renamed]));
+        let mut unit = Outer::layout();
+        unit.fields[0].unit = "s";
+        assert_eq!(base, layout_hash(&[topic(unit)]));
+    }
+}
