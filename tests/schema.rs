@@ -298,3 +298,196 @@ fn every_language_carries_the_same_contract_version_and_layout_hash() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("python") && err.contains("json"), "{err}");
 }
+
+/// The default mission with `[tracker] source = "external"`, and `launcher` lines added to its
+/// `[launcher]` table.
+fn external_tracker_mission(dir: &Path, launcher: &str) -> std::path::PathBuf {
+    let default = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
+    )
+    .unwrap();
+    let path = dir.join("external-tracker.toml");
+    assert!(default.contains("\n[launcher]\n"));
+    let default = default.replace("\n[launcher]\n", &format!("\n[launcher]\n{launcher}"));
+    std::fs::write(
+        &path,
+        format!("{default}\n[tracker]\nsource = \"external\"\n"),
+    )
+    .unwrap();
+    path
+}
+
+/// Starts `external_tracker.py` on `run_dir` (optionally stopping after a tick); returns it
+/// once its publisher is open, and its stdout's remaining lines.
+fn python_tracker(
+    run_dir: &Path,
+    module: &Path,
+    stop_after: Option<u64>,
+) -> (
+    std::process::Child,
+    std::io::Lines<BufReader<std::process::ChildStdout>>,
+) {
+    let mut cmd = Command::new(common::python::python());
+    cmd.arg(python_script("external_tracker.py"))
+        .arg(run_dir)
+        .arg(module)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    if let Some(k) = stop_after {
+        cmd.arg(k.to_string());
+    }
+    let mut node = cmd.spawn().unwrap();
+    let mut out = BufReader::new(node.stdout.take().unwrap()).lines();
+    let first = out.next().and_then(Result::ok);
+    if first.as_deref() != Some("ready") {
+        let _ = node.kill();
+        panic!(
+            "external_tracker.py: {first:?}: {:?}",
+            node.wait_with_output()
+        );
+    }
+    (node, out)
+}
+
+fn python_module(name: &str) -> std::path::PathBuf {
+    let module = dir(name);
+    let (code, _, err) = run(&[
+        "schema",
+        "python",
+        "--out",
+        &module.join("oats_schema.py").to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    module
+}
+
+#[test]
+fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
+    let module = python_module("external-module");
+    let work = dir("external");
+    let mission = external_tracker_mission(&work, "");
+    let run_dir = work.join("run");
+    let launcher = Proc::start(&[
+        "start",
+        &mission.to_string_lossy(),
+        "--duration",
+        "30",
+        "--wait-external",
+        "--quiet",
+        "--json",
+        "--out",
+        &run_dir.to_string_lossy(),
+    ]);
+    // The mission is held for the node: the run folder's attach files exist by then.
+    common::eventually("the run folder's schema", Duration::from_secs(30), || {
+        run_dir.join("config/schema.json").is_file().then_some(())
+    });
+    let (mut node, mut out) = python_tracker(&run_dir, &module, None);
+    let (status, lines, err) = launcher.wait(Duration::from_secs(120));
+    assert!(status.success(), "{err}");
+    let answered: serde_json::Value =
+        serde_json::from_str(&out.next().and_then(Result::ok).unwrap_or_default()).unwrap();
+    assert!(node.wait().unwrap().success());
+    // Every tick from the first: without the hold, tick 0's truth would have gone by before
+    // the node subscribed, and the chain would have waited for its answer for ever.
+    assert_eq!(answered["answered"], 600, "{answered}");
+    assert_eq!(answered["first"], serde_json::json!([0]), "{answered}");
+    // The launcher said what the node needs.
+    let mesh = std::fs::read_to_string(run_dir.join("mesh.id")).unwrap();
+    assert!(
+        err.contains("[tracker] source = \"external\"")
+            && err.contains(&format!("OATS_MESH_ID={}", mesh.trim()))
+            && err.contains("config/iceoryx2.toml"),
+        "{err}"
+    );
+    let summary = common::last_json(&lines);
+    assert_eq!(summary["outcome"], "completed", "{summary}");
+    // Every observation in the log is the Python node's (it sees the target where the truth
+    // is, exactly, with its own noise figure), one per tick.
+    let log = flight_log::read(std::fs::File::open(run_dir.join("flight.log")).unwrap()).unwrap();
+    let truth: BTreeMap<u64, oats_shared::wire::TargetTruth> = log
+        .records
+        .iter()
+        .filter_map(|r| match r {
+            oats_shared::topic::Record::TargetTruth(t) => Some((t.header.tick, *t)),
+            _ => None,
+        })
+        .collect();
+    let observed: Vec<_> = log
+        .records
+        .iter()
+        .filter_map(|r| match r {
+            oats_shared::topic::Record::TargetObservation(o) => Some(*o),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(observed.len(), 600);
+    for o in &observed {
+        let t = truth[&o.header.tick];
+        assert!(o.is_visible(), "tick {}", o.header.tick);
+        assert_eq!(
+            (o.position, o.noise_std_m),
+            (t.position, 0.05),
+            "tick {}",
+            o.header.tick
+        );
+        assert_eq!(
+            o.header.origin_ns, t.header.origin_ns,
+            "derived from the tick's header"
+        );
+    }
+    // No tracker process answered in its place: the chain's observations are all the node's.
+    let sequences: Vec<u64> = observed.iter().map(|o| o.header.sequence).collect();
+    assert_eq!(sequences, (0..600).collect::<Vec<_>>());
+}
+
+#[test]
+fn an_external_node_that_stops_answering_fails_the_mission_naming_it() {
+    let module = python_module("stopping-module");
+    let work = dir("stopping");
+    let mission = external_tracker_mission(&work, "stall_timeout_s = 2.0\n");
+    let run_dir = work.join("run");
+    let launcher = Proc::start(&[
+        "start",
+        &mission.to_string_lossy(),
+        "--wait-external",
+        "--quiet",
+        "--out",
+        &run_dir.to_string_lossy(),
+    ]);
+    common::eventually("the run folder's schema", Duration::from_secs(30), || {
+        run_dir.join("config/schema.json").is_file().then_some(())
+    });
+    let (mut node, mut out) = python_tracker(&run_dir, &module, Some(200));
+    let answered: serde_json::Value =
+        serde_json::from_str(&out.next().and_then(Result::ok).unwrap_or_default()).unwrap();
+    assert!(node.wait().unwrap().success());
+    assert_eq!(answered["last"], serde_json::json!([200]), "{answered}");
+    let (status, _, err) = launcher.wait(Duration::from_secs(60));
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no target_observation for tick 201")
+            && err.contains("[tracker] source = \"external\" in the mission file")
+            && err.contains("stopped answering after tick 200"),
+        "{err}"
+    );
+    // It is not restarted: it is not the launcher's.
+    assert!(!err.contains("restarting"), "{err}");
+}
+
+#[test]
+fn an_external_afcs_over_mavlink_is_refused_naming_the_field() {
+    let work = dir("refused");
+    let path = work.join("m.toml");
+    std::fs::write(
+        &path,
+        "[timing]\nspeed = 1.0\n[afcs]\nlink = \"mavlink\"\nsource = \"external\"\n",
+    )
+    .unwrap();
+    let (code, _, err) = run(&["config", &path.to_string_lossy()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("afcs.source") && err.contains("m.toml"),
+        "{err}"
+    );
+}

@@ -277,6 +277,11 @@ impl Mesh {
         crate::pubsub::PolledReader::open(&self.node, T::NAME, kind)
     }
 
+    /// How many processes publish topic `T` now (an external node's arrival, say).
+    pub fn writers<T: Topic>(&self) -> Result<usize, MeshError> {
+        crate::pubsub::writer_count::<T::Payload>(&self.node, T::NAME)
+    }
+
     /// Names of the nodes that read topic `T` now (one entry per subscriber).
     pub fn readers<T: Topic>(&self) -> Result<Vec<String>, MeshError> {
         let ids = crate::pubsub::reader_nodes::<T::Payload>(&self.node, T::NAME)?;

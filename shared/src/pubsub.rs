@@ -122,6 +122,15 @@ pub(crate) fn reader_nodes<T: ZeroCopySend + Debug + 'static>(
     Ok(ids)
 }
 
+/// How many publishers `topic` has now (its own included, for a caller that has one).
+pub(crate) fn writer_count<T: ZeroCopySend + Debug + 'static>(
+    node: &Node<ipc::Service>,
+    topic: &str,
+) -> Result<usize, MeshError> {
+    let service = open_pubsub::<T>(node, topic)?;
+    Ok(service.dynamic_config().number_of_publishers())
+}
+
 /// Writes samples of one topic and wakes its readers.
 pub struct MeshPublisher<T: ZeroCopySend + Debug + 'static> {
     topic: &'static str,

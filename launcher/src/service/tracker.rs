@@ -7,6 +7,7 @@ use super::Context;
 use crate::exit::Failure;
 use crate::track_file;
 use nalgebra::{Point2, Point3};
+use oats_shared::config::Source;
 use oats_shared::journal::With;
 use oats_shared::topic::{TargetObservationTopic, TargetTruthTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -177,7 +178,12 @@ fn behaviour(
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let tracker = Tracker::new(&ctx.mission)?;
     let states = Commanded::open(&ctx.mesh, Single::<VehicleStateTopic>::open(&ctx.mesh)?)?;
-    let observations = ctx.mesh.publisher::<TargetObservationTopic>()?;
+    // With `[tracker] source = "external"` a node of the user's publishes what the camera
+    // sees; the simulator still moves the targets and publishes their truth.
+    let observations = match ctx.mission.tracker.source {
+        Source::Internal => Some(ctx.mesh.publisher::<TargetObservationTopic>()?),
+        Source::External => None,
+    };
     let truths = ctx.mesh.publisher::<TargetTruthTopic>()?;
     // The truth first: the observation sets off the chain that ends in tick k's command, and
     // the recorder stops on the last command, so everything of tick k must already be in the
@@ -185,7 +191,10 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     // preempted between the two).
     let publish = |(o, t): &(TargetObservation, TargetTruth)| {
         let th = truths.publish(*t)?;
-        let oh = observations.publish(*o)?;
+        let oh = match &observations {
+            Some(observations) => observations.publish(*o)?,
+            None => o.header,
+        };
         Ok((
             TargetObservation { header: oh, ..*o },
             TargetTruth { header: th, ..*t },

@@ -2,6 +2,7 @@
 //! process, supervises them, records every topic to the flight log, prints progress and a
 //! summary, and exits 0 (completed), 1 (failed), 2 (bad mission) or 130 (interrupted).
 
+mod external;
 mod folder;
 pub mod hold;
 mod meet;
@@ -78,6 +79,10 @@ pub struct StartArgs {
     /// a wake-up on the same core is ~10x cheaper here) or `spread` over all cores
     #[arg(long, value_enum, default_value_t = Cpus::One)]
     cpus: Cpus,
+    /// Hold the start until every external source (`source = "external"` in the mission) has
+    /// a publisher on the mesh
+    #[arg(long)]
+    wait_external: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -413,7 +418,7 @@ fn spawn_services(
     let real_vehicle = m.afcs.link == oats_shared::config::AfcsLink::Mavlink;
     let ground = m.ground.enabled.then_some(crate::service::GROUND_LINK);
     for (name, _) in crate::service::SERVICES.into_iter().chain(ground) {
-        if real_vehicle && name == "plant" {
+        if (real_vehicle && name == "plant") || !m.launches(name) {
             continue;
         }
         let args = vec![
@@ -469,7 +474,15 @@ fn fly(
 
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
-    let mut watchdog = Watchdog::new(Instant::now());
+    let mut watchdog = Watchdog::new(
+        Instant::now(),
+        Duration::from_secs_f64(m.launcher.stall_timeout_s.0),
+    );
+    let mut external = external::ExternalSources::new(m);
+    for line in external.announce(run_dir, id.as_str(), &registration.layout_hash) {
+        eprintln!("{line}");
+    }
+    let mut waiting_for_external: Option<Vec<&'static str>> = None;
     let mut failure: Option<String> = None;
     let mut ended_by: Option<&'static str> = None;
     let mut completed = false;
@@ -503,6 +516,7 @@ fn fly(
                 |t| t != LogTopic::Heartbeat,
                 |r| {
                     rec.record(&r).map_err(e)?;
+                    external.saw(r.topic(), r.header().tick);
                     if let Record::VehicleState(s) = r {
                         let k = s.header.tick;
                         if !a.quiet && k % per_second == 0 && k > last_announced {
@@ -588,7 +602,24 @@ fn fly(
                     watchdog.progressed(k, Instant::now());
                 }
             }
-            match watchdog.check(sup.all_alive_and_beating(), Instant::now()) {
+            for line in external.changes(per_second) {
+                eprintln!("{line}");
+            }
+            let services_up = sup.all_alive_and_beating();
+            if a.wait_external && services_up && !watchdog.launched() {
+                let missing = external.without_publisher(&mesh)?;
+                if !missing.is_empty() {
+                    if waiting_for_external.as_ref() != Some(&missing) {
+                        eprintln!(
+                            "oats: holding the start for a publisher of {} (--wait-external)",
+                            missing.join(", ")
+                        );
+                        waiting_for_external = Some(missing);
+                    }
+                    return Ok(Flow::Continue);
+                }
+            }
+            match watchdog.check(services_up, Instant::now()) {
                 Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
                 Gate::Flying => {
                     let now = Instant::now();
@@ -602,6 +633,10 @@ fn fly(
                 }
                 Gate::Waiting => {}
                 Gate::Failed(why) => {
+                    let why = match external.stall_reason() {
+                        Some(external) => format!("{why}: {external}"),
+                        None => why,
+                    };
                     failure = Some(with_the_link(why, rec.link.as_ref(), m));
                     return Ok(Flow::Stop);
                 }
@@ -622,6 +657,7 @@ fn fly(
         ..Default::default()
     })?;
     sup.stop_all(Duration::from_secs(2));
+    external.wait_gone(&mesh, Duration::from_secs(2));
     rec.flush().map_err(Failure::runtime)?;
     let interrupted = exit == LoopExit::Shutdown;
     // Losing the target fails a track mission only; a go-to mission does not follow it.

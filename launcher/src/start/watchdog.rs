@@ -6,8 +6,6 @@ use std::time::{Duration, Instant};
 
 /// How long the services may take to start.
 pub const START_TIMEOUT: Duration = Duration::from_secs(30);
-/// How long a mission may go without a new tick before it is declared stalled.
-pub const STALL_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// What the launcher should do now.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,15 +27,19 @@ pub struct Watchdog {
     last_progress: Instant,
     /// The newest tick recorded.
     pub last_tick: Option<u64>,
+    /// How long a mission may go without a new tick before it is declared stalled
+    /// (`launcher.stall_timeout_s`).
+    stall_timeout: Duration,
 }
 
 impl Watchdog {
-    pub fn new(now: Instant) -> Self {
+    pub fn new(now: Instant, stall_timeout: Duration) -> Self {
         Watchdog {
             started: now,
             flying_since: None,
             last_progress: now,
             last_tick: None,
+            stall_timeout,
         }
     }
 
@@ -60,13 +62,18 @@ impl Watchdog {
                 START_TIMEOUT.as_secs()
             )),
             None => Gate::Waiting,
-            Some(_) if now - self.last_progress > STALL_TIMEOUT => Gate::Failed(format!(
+            Some(_) if now - self.last_progress > self.stall_timeout => Gate::Failed(format!(
                 "no tick for {} s (last tick {:?})",
-                STALL_TIMEOUT.as_secs(),
+                self.stall_timeout.as_secs_f64(),
                 self.last_tick
             )),
             Some(_) => Gate::Flying,
         }
+    }
+
+    /// Whether the mission was launched (the plant told to run).
+    pub fn launched(&self) -> bool {
+        self.flying_since.is_some()
     }
 
     /// Seconds since the mission was launched (0 if it never was).
@@ -79,10 +86,12 @@ impl Watchdog {
 mod tests {
     use super::*;
 
+    const STALL_TIMEOUT: Duration = Duration::from_secs(20);
+
     #[test]
     fn the_mission_launches_once_when_everyone_is_up() {
         let t0 = Instant::now();
-        let mut w = Watchdog::new(t0);
+        let mut w = Watchdog::new(t0, STALL_TIMEOUT);
         assert_eq!(w.check(false, t0 + Duration::from_secs(1)), Gate::Waiting);
         assert_eq!(w.check(true, t0 + Duration::from_secs(2)), Gate::Launch);
         assert_eq!(w.check(true, t0 + Duration::from_secs(3)), Gate::Flying);
@@ -92,7 +101,7 @@ mod tests {
     #[test]
     fn services_that_never_come_up_fail_the_start() {
         let t0 = Instant::now();
-        let mut w = Watchdog::new(t0);
+        let mut w = Watchdog::new(t0, STALL_TIMEOUT);
         let late = t0 + START_TIMEOUT + Duration::from_millis(1);
         assert!(matches!(w.check(false, late), Gate::Failed(why) if why.contains("did not start")));
         assert_eq!(w.flying_s(late), 0.0);
@@ -101,7 +110,7 @@ mod tests {
     #[test]
     fn a_mission_without_ticks_stalls_and_a_tick_resets_the_clock() {
         let t0 = Instant::now();
-        let mut w = Watchdog::new(t0);
+        let mut w = Watchdog::new(t0, STALL_TIMEOUT);
         w.check(true, t0);
         let almost = t0 + STALL_TIMEOUT - Duration::from_millis(1);
         w.progressed(41, almost);

@@ -1,17 +1,19 @@
 //! Mission configuration: TOML, every field checked while parsing, unknown fields refused.
 //!
 //! A mission file has the tables `[mission]`, `[timing]`, `[world]` (with `[[world.obstacle]]`),
-//! `[plant]`, `[camera]`, `[target]`, `[predictor]` (with `[predictor.lm]`), `[planner]`,
-//! `[afcs]` and `[launcher]`; every table and field but the obstacles has a default, shown by
+//! `[plant]`, `[camera]`, `[tracker]`, `[target]`, `[predictor]` (with `[predictor.lm]`),
+//! `[planner]`, `[afcs]` and `[launcher]`; every table and field but the obstacles has a default, shown by
 //! `oats config --defaults`. Units: metres, seconds, radians; `_deg` fields are degrees.
 
 mod checked;
 mod error;
 pub mod flyable;
 pub mod ranges;
+mod sources;
 
 pub use checked::{Finite, Fraction, NonNegative, Point, Positive, Size2};
 pub use error::ConfigError;
+pub use sources::{Replaceable, Source, TrackerConfig, REPLACEABLE};
 
 use crate::world::{BoxObstacle, World};
 use serde::{Deserialize, Serialize};
@@ -95,6 +97,8 @@ pub struct PlannerConfig {
     pub max_steps: u32,
     /// Distance at which the goal counts as reached, metres.
     pub goal_tolerance: Positive,
+    /// `internal`, or `external`: a node of your own publishes `planner_setpoint`.
+    pub source: Source,
 }
 
 impl Default for PlannerConfig {
@@ -115,6 +119,7 @@ impl Default for PlannerConfig {
             safety_margin: Positive(0.2),
             max_steps: 20_000,
             goal_tolerance: Positive(0.1),
+            source: Source::Internal,
         }
     }
 }
@@ -498,6 +503,8 @@ pub struct PredictorConfig {
     /// through the published control points, predicted again from itself past +6d).
     pub fill_in: FillInRule,
     pub lm: LmConfig,
+    /// `internal`, or `external`: a node of your own publishes `target_estimate`.
+    pub source: Source,
 }
 
 /// `predictor.fill_in`.
@@ -529,6 +536,7 @@ impl Default for PredictorConfig {
             model: PredictorModel::Auto,
             fill_in: FillInRule::Bounded,
             lm: LmConfig::default(),
+            source: Source::Internal,
         }
     }
 }
@@ -578,6 +586,9 @@ pub struct AfcsConfig {
     /// ones and jumps beyond the vehicle's reach are rejected, never flown from.
     pub area_half_width_m: Positive,
     pub ceiling_m: Positive,
+    /// `internal`, or `external`: a node of your own publishes `afcs_command` (with
+    /// `link = "sim"` only: over MAVLink the bridge is the vehicle's link).
+    pub source: Source,
 }
 
 /// `IP:PORT`, the autopilot's own address.
@@ -661,6 +672,7 @@ impl Default for AfcsConfig {
             signing_key: None,
             area_half_width_m: Positive(500.0),
             ceiling_m: Positive(120.0),
+            source: Source::Internal,
         }
     }
 }
@@ -838,6 +850,9 @@ pub struct LauncherConfig {
     /// longer than `health_check_timeout_s`, to spare a slow training, but a loop that never
     /// returns does not hold the mission for ever.
     pub busy_timeout_s: Positive,
+    /// A mission in which no tick was recorded for this long has stalled and ends failed,
+    /// naming the input it waits for (an external node that stopped answering, say).
+    pub stall_timeout_s: Positive,
 }
 
 impl Default for LauncherConfig {
@@ -850,6 +865,7 @@ impl Default for LauncherConfig {
             restart_window_s: Positive(60.0),
             health_check_timeout_s: Positive(1.0),
             busy_timeout_s: Positive(10.0),
+            stall_timeout_s: Positive(20.0),
         }
     }
 }
@@ -863,6 +879,7 @@ pub struct MissionConfig {
     pub world: WorldConfig,
     pub plant: PlantConfig,
     pub camera: CameraConfig,
+    pub tracker: TrackerConfig,
     pub target: Targets,
     pub predictor: PredictorConfig,
     pub planner: PlannerConfig,

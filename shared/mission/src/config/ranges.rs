@@ -24,6 +24,14 @@ fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'sta
 /// The first value out of its range: (field, why).
 pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     check_name(&m.mission.name)?;
+    if m.afcs.link == super::AfcsLink::Mavlink && m.afcs.source == super::Source::External {
+        return Err((
+            "afcs.source",
+            "an external AFCS needs afcs.link = \"sim\": over MAVLink the AFCS bridge is the \
+             vehicle's link"
+                .to_string(),
+        ));
+    }
     if m.afcs.link == super::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
         return Err((
             "afcs.link",
