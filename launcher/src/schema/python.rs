@@ -178,6 +178,17 @@ def _check_layout():
 _check_layout()
 
 
+def as_dict(value):
+    """A sample (or any part of it) as plain Python: dicts, lists and numbers (padding
+    fields, named with a leading underscore, left out)."""
+    if isinstance(value, ctypes.Structure):
+        return {name: as_dict(getattr(value, name))
+                for name, _ in value._fields_ if not name.startswith("_")}
+    if isinstance(value, ctypes.Array):
+        return [as_dict(v) for v in value]
+    return value
+
+
 def iceoryx2_config(run_folder):
     """The iceoryx2 config file of the mission flown in `run_folder` (its mesh's prefix)."""
     return os.path.join(run_folder, "config", "iceoryx2.toml")

@@ -165,25 +165,6 @@ impl ExternalSources {
     }
 }
 
-impl ExternalSources {
-    /// Waits (up to `patience`) until no external node publishes any more: the launcher
-    /// removes the mesh's files when the mission ends, and a node still holding its ports
-    /// then would find them gone under it.
-    pub fn wait_gone(&self, mesh: &Mesh, patience: std::time::Duration) {
-        let until = std::time::Instant::now() + patience;
-        while std::time::Instant::now() < until {
-            let left = self
-                .watched
-                .iter()
-                .any(|w| writers_of(mesh, w.topic).is_ok_and(|n| n > 0));
-            if !left {
-                return;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-    }
-}
-
 /// How many processes publish `topic` now.
 fn writers_of(mesh: &Mesh, topic: LogTopic) -> Result<usize, MeshError> {
     struct Count<'a> {

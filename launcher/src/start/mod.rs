@@ -406,6 +406,24 @@ fn write_attach_files(folder: &Folder, run_dir: &Path, id: &MeshId) -> Result<()
         .map_err(|e| in_folder("config/schema.json", e))
 }
 
+/// Waits (up to `patience`) until no process but this one has a node on the mesh: an external
+/// node, an observer or an inspector still draining what the mission's last ticks published.
+/// The mesh's files are removed next, and one still attached would find them gone under it.
+fn wait_for_attached_nodes(mesh: &Mesh, patience: Duration) {
+    let until = Instant::now() + patience;
+    let ours = std::process::id();
+    while Instant::now() < until {
+        let attached = mesh
+            .nodes()
+            .map(|nodes| nodes.iter().any(|n| n.alive && n.pid != ours))
+            .unwrap_or(false);
+        if !attached {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// Starts every service of the mission under `sup`.
 fn spawn_services(
     sup: &mut Supervisor,
@@ -657,7 +675,7 @@ fn fly(
         ..Default::default()
     })?;
     sup.stop_all(Duration::from_secs(2));
-    external.wait_gone(&mesh, Duration::from_secs(2));
+    wait_for_attached_nodes(&mesh, Duration::from_secs(2));
     rec.flush().map_err(Failure::runtime)?;
     let interrupted = exit == LoopExit::Shutdown;
     // Losing the target fails a track mission only; a go-to mission does not follow it.
