@@ -487,6 +487,43 @@ fn the_python_module_refuses_a_mission_of_another_layout() {
     );
 }
 
+/// ctypes lays out every generated class as the mesh does: each struct's size and alignment and
+/// each field's offset, read from Python, equal the contract's (Rust's `size_of`/`offset_of`).
+#[test]
+fn the_python_classes_have_the_mesh_layout_for_every_struct() {
+    let module = python_module("python-layout");
+    let out = Command::new(common::python::python())
+        .current_dir(&module)
+        .args([
+            "-c",
+            "import ctypes, json, oats_schema as o\n\
+             print(json.dumps({n: [ctypes.sizeof(c), ctypes.alignment(c), \
+             {f: getattr(c, f).offset for f, _ in c._fields_}] \
+             for n, c in vars(o).items() \
+             if isinstance(c, type) and issubclass(c, ctypes.Structure)}))",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let python: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let contract = run_json(&["schema", "json"]);
+    let structs = contract["structs"].as_array().unwrap();
+    assert_eq!(python.as_object().unwrap().len(), structs.len());
+    for s in structs {
+        let name = s["name"].as_str().unwrap();
+        let p = &python[name];
+        assert_eq!((&p[0], &p[1]), (&s["size"], &s["align"]), "{name}");
+        for f in s["fields"].as_array().unwrap() {
+            let field = f["name"].as_str().unwrap();
+            assert_eq!(p[2][field], f["offset"], "{name}.{field}");
+        }
+    }
+}
+
 /// A C program made from `oats schema json` prints every struct's size and every field's
 /// offset as the compiler laid them out; they must be the mesh's.
 #[test]

@@ -341,6 +341,18 @@ mod tests {
         let mut renamed = topic(Outer::layout());
         renamed.service = "oats/other";
         assert_ne!(base, layout_hash(&[renamed]));
+        let mut added = Outer::layout();
+        added.size += 8;
+        added.fields.push(Field {
+            name: "extra",
+            offset: 104,
+            size: 8,
+            element: Element::Scalar(Scalar::F64),
+            dims: Vec::new(),
+            unit: "",
+            codes: None,
+        });
+        assert_ne!(base, layout_hash(&[topic(added)]));
         let mut unit = Outer::layout();
         unit.fields[0].unit = "s";
         assert_eq!(base, layout_hash(&[topic(unit)]));
