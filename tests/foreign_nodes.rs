@@ -37,27 +37,80 @@ fn python_module(name: &str) -> PathBuf {
     module
 }
 
-/// Starts `examples/python/<example> args` with the module of `module`; returns it once it
-/// printed `first` (subscribed, or its publisher open), and its stdout's remaining lines.
-fn example(example: &str, module: &Path, args: &[&str], first: &str) -> (Child, Lines) {
+/// A Python node this test started: killed (by PID) and reaped if the test fails first.
+struct Node {
+    child: Option<Child>,
+    /// Its first line (`subscribed`, or `ready <CLOCK_MONOTONIC ns>`).
+    first: String,
+}
+
+impl Node {
+    fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            c.kill().unwrap();
+            c.wait().unwrap();
+        }
+    }
+
+    /// When it said it was ready (its publisher open), CLOCK_MONOTONIC ns.
+    fn ready_ns(&self) -> u64 {
+        self.first
+            .split_whitespace()
+            .nth(1)
+            .and_then(|n| n.parse().ok())
+            .expect("ready NS")
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// A Python command with the venv's interpreter, `module` importable as the examples import
+/// it (`OATS_SCHEMA_DIR`), and no bytecode written into the source tree.
+fn python(module: &Path) -> Command {
+    let mut cmd = Command::new(common::python::python());
+    cmd.env("OATS_SCHEMA_DIR", module)
+        .env("PYTHONDONTWRITEBYTECODE", "1");
+    cmd
+}
+
+/// Starts `examples/python/<example> args` (with `env`) with the module of `module`; returns
+/// it once it printed a first line starting with `first` (subscribed, or its publisher open),
+/// and its stdout's remaining lines.
+fn example_with(
+    example: &str,
+    module: &Path,
+    args: &[&str],
+    env: &[(&str, &Path)],
+    first: &str,
+) -> (Node, Lines) {
     let script = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../examples/python")
         .join(example);
     let stderr = module.join(format!("{example}.stderr"));
-    let mut node = Command::new(common::python::python())
+    let mut child = python(module)
         .arg(&script)
         .args(args)
-        .env("OATS_SCHEMA_DIR", module)
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
         // A file, not a pipe no one reads: a chatty node must not block on a full pipe.
         .stderr(std::fs::File::create(&stderr).unwrap())
         .spawn()
         .unwrap();
-    let mut out = BufReader::new(node.stdout.take().unwrap()).lines();
-    let line = out.next().and_then(Result::ok);
-    if line.as_deref() != Some(first) {
-        let _ = node.kill();
-        let _ = node.wait();
+    let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
+    let line = out.next().and_then(Result::ok).unwrap_or_default();
+    let node = Node {
+        child: Some(child),
+        first: line.clone(),
+    };
+    if !line.starts_with(first) {
+        drop(node);
         panic!(
             "{example}: {line:?}: {:?}",
             std::fs::read_to_string(&stderr)
@@ -66,12 +119,32 @@ fn example(example: &str, module: &Path, args: &[&str], first: &str) -> (Child, 
     (node, out)
 }
 
+fn example(example: &str, module: &Path, args: &[&str], first: &str) -> (Node, Lines) {
+    example_with(example, module, args, &[], first)
+}
+
 /// The node's last line, parsed, once it exited successfully.
-fn finished(mut node: Child, out: Lines) -> serde_json::Value {
+fn finished(mut node: Node, out: Lines) -> serde_json::Value {
     let last = out.map_while(Result::ok).last().unwrap_or_default();
-    let status = node.wait().unwrap();
+    let status = node.child.take().unwrap().wait().unwrap();
     assert!(status.success(), "{status}: {last}");
     serde_json::from_str(&last).unwrap_or_else(|e| panic!("{e}: {last}"))
+}
+
+/// The ticks of headers of one topic, each once, and their publisher's sequence numbers in the
+/// order logged (a repeated tick, answered again, is logged twice).
+fn ticks_and_sequences<'a>(
+    headers: impl Iterator<Item = &'a oats_shared::wire::Header>,
+) -> (Vec<u64>, Vec<u64>) {
+    let mut ticks = Vec::new();
+    let mut sequences = Vec::new();
+    for h in headers {
+        if ticks.last() != Some(&h.tick) {
+            ticks.push(h.tick);
+        }
+        sequences.push(h.sequence);
+    }
+    (ticks, sequences)
 }
 
 /// The default mission with `[<role>] source = "external"`, and `launcher` lines added to its
@@ -159,7 +232,7 @@ fn the_observer_reads_every_sample_of_a_live_mission_as_the_log_holds_it() {
             .unwrap();
     assert_eq!(entry["layout_hash"], schema["layout_hash"], "{entry}");
 
-    let (node, out) = example(
+    let (mut node, out) = example(
         "observer.py",
         &module,
         &[
@@ -189,7 +262,7 @@ fn the_observer_reads_every_sample_of_a_live_mission_as_the_log_holds_it() {
             stats = v;
         }
     }
-    assert!(node.wait_with_output().unwrap().status.success());
+    assert!(node.child.take().unwrap().wait().unwrap().success());
     // Every sample it read is the flight log's, field for field.
     let records = log(&run_dir);
     for topic in [LogTopic::VehicleState, LogTopic::TargetEstimate] {
@@ -250,11 +323,10 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
             &[&run_dir.to_string_lossy()],
             "ready",
         );
+        let ready_ns = node.ready_ns();
         let (status, lines, err) = launcher.wait(Duration::from_secs(120));
         assert!(status.success(), "{err}");
         let answered = finished(node, out);
-        // Every tick from the first: without the hold, tick 0's truth would have gone by before
-        // the node subscribed, and the chain would have waited for its answer for ever.
         assert_eq!(answered["answered"], 600, "{answered}");
         assert_eq!(answered["first"], serde_json::json!([0]), "{answered}");
         // The launcher said what the node needs.
@@ -284,7 +356,19 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
                 _ => None,
             })
             .collect();
-        assert_eq!(observed.len(), 600);
+        // Held until the node was there: the first tick was published after it was ready.
+        let first_state = records.iter().find_map(|r| match r {
+            Record::VehicleState(v) => Some(v.header.publish_ns),
+            _ => None,
+        });
+        assert!(
+            first_state.unwrap() > ready_ns,
+            "the plant did not wait for the node"
+        );
+        let (ticks, sequences) = ticks_and_sequences(observed.iter().map(|o| &o.header));
+        assert_eq!(ticks, (0..600).collect::<Vec<_>>());
+        // One publisher answered, in order: the node (the simulator published none).
+        assert_eq!(sequences, (0..observed.len() as u64).collect::<Vec<_>>());
         let mut residuals = Vec::new();
         for o in &observed {
             let t = truth[&o.header.tick];
@@ -306,9 +390,6 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
             mean.abs() < 0.05 && (0.2..0.3).contains(&std),
             "mean {mean}, std {std}"
         );
-        // One publisher answered, in order: the node (the simulator published none).
-        let sequences: Vec<u64> = observed.iter().map(|o| o.header.sequence).collect();
-        assert_eq!(sequences, (0..600).collect::<Vec<_>>());
     }
     assert_eq!(digests[0], digests[1], "the same flight twice");
 }
@@ -358,8 +439,7 @@ fn a_real_time_mission_whose_external_tracker_is_killed_reports_it_and_ends() {
     launcher.wait_for("tick 40", Duration::from_secs(60), |l| {
         common::tick_of(l).is_some_and(|t| t >= 40)
     });
-    node.kill().unwrap();
-    node.wait().unwrap();
+    node.kill();
     let (status, _, err) = launcher.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(
@@ -386,10 +466,12 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
     let mission = external_mission(&work, "planner", "");
     let run_dir = work.join("run");
     let launcher = start_waiting(&mission, &run_dir, &["--duration", "60", "--quiet"]);
-    let (node, out) = example(
+    // The run folder from the environment `oats start` prints, not an argument.
+    let (node, out) = example_with(
         "planner.py",
         &module,
-        &[&run_dir.to_string_lossy()],
+        &[],
+        &[("OATS_RUN_DIR", &run_dir)],
         "ready",
     );
     let (status, lines, err) = launcher.wait(Duration::from_secs(120));
@@ -408,7 +490,7 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
             _ => None,
         })
         .collect();
-    let mut setpoints = 0;
+    let mut setpoints = Vec::new();
     for r in &records {
         if let Record::PlannerSetpoint(p) = r {
             let e = estimates[&p.header.tick];
@@ -417,14 +499,15 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
                 (p.goal.x, p.goal.y, p.goal.z),
                 (e.position.x, e.position.y, 10.0)
             );
-            setpoints += 1;
+            setpoints.push(p.header);
         }
     }
-    assert_eq!(setpoints, 1200);
+    let (ticks, _) = ticks_and_sequences(setpoints.iter());
+    assert_eq!(ticks, (0..1200).collect::<Vec<_>>());
 }
 
 #[test]
-fn an_external_afcs_over_mavlink_is_refused_naming_the_field() {
+fn external_sources_that_cannot_work_are_refused_naming_the_field() {
     let work = dir("refused");
     let path = work.join("m.toml");
     std::fs::write(
@@ -438,6 +521,19 @@ fn an_external_afcs_over_mavlink_is_refused_naming_the_field() {
         err.contains("afcs.source") && err.contains("m.toml"),
         "{err}"
     );
+    // Ground commands are the planner's to apply: not with a planner of one's own.
+    std::fs::write(
+        &path,
+        "[planner]\nsource = \"external\"\n[ground]\nenabled = true\nlisten = [\"tcp/127.0.0.1:7447\"]\n",
+    )
+    .unwrap();
+    let (code, _, err) = run(&["config", &path.to_string_lossy()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("planner.source"), "{err}");
+    // Waiting for external sources a mission does not have is a usage error, not a hang.
+    let (code, _, err) = run(&["start", "--wait-external", "--duration", "1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("no external source"), "{err}");
 }
 
 #[test]
@@ -458,7 +554,7 @@ fn the_python_module_refuses_a_mission_of_another_layout() {
             format!("{{\"layout_hash\": \"{hash}\"}}"),
         )
         .unwrap();
-        Command::new(common::python::python())
+        python(&module)
             .current_dir(&module)
             .args([
                 "-c",
@@ -492,7 +588,7 @@ fn the_python_module_refuses_a_mission_of_another_layout() {
 #[test]
 fn the_python_classes_have_the_mesh_layout_for_every_struct() {
     let module = python_module("python-layout");
-    let out = Command::new(common::python::python())
+    let out = python(&module)
         .current_dir(&module)
         .args([
             "-c",

@@ -23,7 +23,7 @@ def main():
     args.add_argument("--json", action="store_true")
     args.add_argument("--stats", action="store_true")
     a = args.parse_args()
-    mesh = oats_node.Mesh(oats_node.run_folder(["observer", a.run_folder or ""]))
+    mesh = oats_node.Mesh(oats_node.run_folder(a.run_folder, "observer.py"))
     names = a.topic or ["vehicle_state"]
     readers = {name: mesh.subscriber(name) for name in names}
     woken = mesh.listener(names[0])

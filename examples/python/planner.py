@@ -18,7 +18,7 @@ def main():
     args.add_argument("run_folder", nargs="?")
     args.add_argument("--altitude-m", type=float, default=10.0)
     a = args.parse_args()
-    mesh = oats_node.Mesh(oats_node.run_folder(["planner", a.run_folder or ""]))
+    mesh = oats_node.Mesh(oats_node.run_folder(a.run_folder, "planner.py"))
 
     def plan(estimate):
         setpoint = oats.PlannerSetpoint()

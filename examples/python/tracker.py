@@ -26,7 +26,7 @@ def main():
     args.add_argument("--stop-after", type=int)
     a = args.parse_args()
     noise = random.Random(a.seed)
-    mesh = oats_node.Mesh(oats_node.run_folder(["tracker", a.run_folder or ""]))
+    mesh = oats_node.Mesh(oats_node.run_folder(a.run_folder, "tracker.py"))
 
     def observe(truth):
         obs = oats.TargetObservation()

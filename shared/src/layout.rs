@@ -5,8 +5,8 @@
 //!
 //! Each payload declares its fields once more, beside its struct in `wire.rs`, with
 //! [`wire_layout!`](crate::wire_layout). The macro takes offsets from `offset_of!` and refuses
-//! to compile when the listed fields do not fill the struct, so a field added to a struct and
-//! forgotten here is a build error, not a silently wrong schema.
+//! to compile unless the listed fields tile the struct in order, so a field added to a struct
+//! and forgotten here (or listed twice) is a build error, not a silently wrong schema.
 //!
 //! [`layout_hash`] condenses what a foreign reader depends on (type names, sizes, alignments,
 //! field offsets and types, code values, service names) into one string; the run folder records
@@ -145,7 +145,7 @@ pub fn type_of_field<S, T: WireField>(_field: fn(&S) -> &T) -> (Element, Vec<usi
 
 /// Declares the layout of a wire struct: every field in order, with its unit (`name: "m"`)
 /// and, for a code, its table (`name => Table`). Fails to compile unless the fields listed
-/// fill the struct exactly.
+/// tile the struct exactly, in order.
 #[macro_export]
 macro_rules! wire_layout {
     ($ty:ident { $($field:ident $(: $unit:literal)? $(=> $codes:ident)?),+ $(,)? }) => {
@@ -181,11 +181,28 @@ macro_rules! wire_layout {
             }
         }
 
-        const _: () = assert!(
-            std::mem::size_of::<$ty>()
-                == 0 $(+ $crate::layout::size_of_field(|s: &$ty| &s.$field))+,
-            concat!("wire_layout!(", stringify!($ty), ") does not list every field")
-        );
+        // The fields listed tile the struct: in order, each where the one before ends, the
+        // last ending at its size (a field missing, listed twice or out of order fails here).
+        const _: () = {
+            let fields = [$((
+                std::mem::offset_of!($ty, $field),
+                $crate::layout::size_of_field(|s: &$ty| &s.$field),
+            )),+];
+            let mut end = 0;
+            let mut i = 0;
+            while i < fields.len() {
+                assert!(
+                    fields[i].0 == end,
+                    concat!("wire_layout!(", stringify!($ty), "): the fields listed do not tile the struct")
+                );
+                end += fields[i].1;
+                i += 1;
+            }
+            assert!(
+                end == std::mem::size_of::<$ty>(),
+                concat!("wire_layout!(", stringify!($ty), ") does not list every field")
+            );
+        };
     };
     (@unit) => { "" };
     (@unit $unit:literal) => { $unit };
@@ -250,7 +267,10 @@ pub fn layout_hash(topics: &[TopicLayout]) -> String {
     let structs = structs_reached(&payloads);
     let mut text = format!("contract {CONTRACT_VERSION}\n");
     for t in topics {
-        text += &format!("topic {} {}\n", t.service, t.payload.type_name);
+        text += &format!(
+            "topic {} {} chain {:?} wakes {}\n",
+            t.service, t.payload.type_name, t.chain_position, t.wakes_readers
+        );
     }
     for s in &structs {
         text += &format!("struct {} {} {}\n", s.type_name, s.size, s.align);

@@ -12,20 +12,33 @@ use serde::Serialize;
 /// services of another version).
 pub const ICEORYX2_VERSION: &str = "0.10.0";
 
-/// How a lockstep chain service answers each tick: what a node in another language must do to
-/// take a service's place.
+/// How a chain service answers each tick: what a node in another language must do to take a
+/// service's place (`source = "external"`). Checked against `service/driver.rs`,
+/// `service/plant.rs` and `pubsub.rs`.
 pub const LOCKSTEP_PROTOCOL: &str = "\
-Every sample starts with a Header. A chain topic's publisher answers each tick of its upstream \
-topic (chain_position one less) with exactly one sample: its header is the upstream sample's \
-header with tick, sim_time_s and origin_ns copied, publish_ns set to CLOCK_MONOTONIC in \
-nanoseconds at publication and sequence counting this publisher's samples from 0 (a reader sees \
-lost samples as gaps). After writing a sample the publisher notifies the event service of the \
-same name (event id 0) when wakes_readers is true; readers block on that event and never spin. \
-A sample for a tick already answered (a repeat, after a restart upstream) is answered again with \
-the same output. In lockstep the plant publishes the next tick only when the chain's last topic \
-answered this one, so a node that does not answer stops the mission's clock; in real time a \
-missing answer is a missed input deadline. Floats must be finite and codes in their table: a \
-sample that is not is rejected (counted, never used).";
+Open the mesh's services (they exist once its processes are up: retry until they do) and \
+subscribe to your input before you publish: with `oats start --wait-external` the mission starts \
+when your publisher appears, and a lockstep plant publishes its first tick then. \
+Every sample starts with a Header. A chain topic's publisher answers each tick of its input with \
+one sample: the tracker answers vehicle_state (or the simulator's target_truth of the same tick, \
+published just before), the predictor target_observation, the planner target_estimate and the \
+AFCS bridge planner_setpoint; the planner and the AFCS bridge also read the newest \
+vehicle_state, which is always of the key's tick or later. The answer's header is its cause's \
+with tick, sim_time_s and origin_ns copied, publish_ns set to CLOCK_MONOTONIC in nanoseconds at \
+publication and sequence counting this publisher's samples from 0, repeats included (a reader \
+sees lost samples as gaps). After each sample notify the event service of the same name (event \
+id 0) when the topic's wakes_readers is true: readers block on it and never spin. \
+Repeats: in lockstep the plant publishes state(k) again when no command for tick k came within \
+its input deadline (timing.input_deadline_s), so any service may see tick k again; answer a \
+repeated tick with the output you gave it the first time (a new publish_ns and sequence), and \
+ignore a tick older than the newest you answered. In lockstep the plant publishes tick k+1 only \
+once the chain's last topic answered tick k, so a node that does not answer stops the mission's \
+clock (the launcher fails the mission after launcher.stall_timeout_s, naming the node); in real \
+time the plant runs on and a service with two inputs uses the newest of each, so ticks may be \
+skipped, and a missing answer is a missed input deadline downstream. Validity: floats finite; \
+every code in its table (codes); visible, in_mode and armed 0 or 1; waypoint_count at most the \
+length of waypoints; a sample that is not valid is rejected (counted, never used), which in \
+lockstep stalls the chain as a missing answer does.";
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Contract {
@@ -50,8 +63,11 @@ pub struct ServiceOptions {
     pub max_subscribers: usize,
     pub max_publishers: usize,
     pub max_nodes: usize,
-    /// The event service beside each topic (same name): the id readers are woken with.
+    /// The event service beside each topic (same name): the id readers are woken with, and
+    /// its limits.
     pub wake_event_id: usize,
+    pub event_max_listeners: usize,
+    pub event_max_notifiers: usize,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -126,7 +142,9 @@ impl Contract {
                 max_subscribers: pubsub::MAX_READERS,
                 max_publishers: pubsub::MAX_WRITERS,
                 max_nodes: pubsub::MAX_NODES,
-                wake_event_id: 0,
+                wake_event_id: pubsub::WAKE_EVENT_ID_MAX,
+                event_max_listeners: pubsub::MAX_READERS,
+                event_max_notifiers: pubsub::MAX_WRITERS,
             },
             lockstep_protocol: LOCKSTEP_PROTOCOL,
             topics: topics.iter().map(topic_doc).collect(),

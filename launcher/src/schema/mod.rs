@@ -118,8 +118,22 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
 mod tests {
     use super::*;
 
-    /// Words no C, C++ or Python identifier may be (a field named `unsigned` broke the header).
+    /// Words no C, C++ or Python identifier may be (a field named `unsigned` broke the
+    /// header), and `type_name`, which a field would shadow in the generated classes.
     const RESERVED: &[&str] = &[
+        "type_name",
+        "concept",
+        "constexpr",
+        "decltype",
+        "export",
+        "noexcept",
+        "nullptr",
+        "requires",
+        "static_assert",
+        "thread_local",
+        "char8_t",
+        "char16_t",
+        "char32_t",
         "alignas",
         "alignof",
         "and",
@@ -207,7 +221,7 @@ mod tests {
     ];
 
     #[test]
-    fn no_struct_or_field_is_named_with_a_reserved_word_of_c_cpp_or_python() {
+    fn no_name_is_a_reserved_word_of_c_cpp_or_python_and_top_level_names_are_unique() {
         let c = Contract::current();
         for s in &c.structs {
             assert!(!RESERVED.contains(&s.name), "struct {}", s.name);
@@ -215,6 +229,27 @@ mod tests {
                 assert!(!RESERVED.contains(&f.name), "{}.{}", s.name, f.name);
             }
         }
+        for t in &c.codes {
+            assert!(!RESERVED.contains(&t.name), "codes {}", t.name);
+            for v in &t.values {
+                // Generated as constants: `None` is `NONE` in Python and `OATS_…_NONE` in C.
+                let constant = upper_snake(v.variant);
+                assert!(
+                    constant
+                        .chars()
+                        .all(|ch| ch.is_ascii_uppercase() || ch.is_ascii_digit() || ch == '_'),
+                    "{constant}"
+                );
+            }
+        }
+        // Structs and code tables share C's tag namespace and Python's module namespace.
+        let mut names: Vec<&str> = c.structs.iter().map(|s| s.name).collect();
+        names.extend(c.codes.iter().map(|t| t.name));
+        names.extend(["Topic", "TOPICS", "LayoutMismatch"]);
+        let mut unique = names.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), names.len(), "{names:?}");
     }
 
     #[test]

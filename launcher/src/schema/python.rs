@@ -194,9 +194,24 @@ def iceoryx2_config(run_folder):
     return os.path.join(run_folder, "config", "iceoryx2.toml")
 
 
+def check_bindings():
+    """Raises LayoutMismatch unless the installed iceoryx2 bindings are the mesh's release
+    (iceoryx2 refuses services of another version, with a less helpful message)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        installed = version("iceoryx2")
+    except PackageNotFoundError:
+        installed = None
+    if installed != ICEORYX2_VERSION:
+        raise LayoutMismatch(
+            f"the iceoryx2 Python package is {installed!r}, the mesh's {ICEORYX2_VERSION!r}: "
+            f"pip install iceoryx2=={ICEORYX2_VERSION}")
+
+
 def check_run_folder(run_folder):
     """Raises LayoutMismatch unless the mission of `run_folder` was flown with this layout
-    (its config/schema.json records the hash)."""
+    (its config/schema.json records the hash) and the iceoryx2 bindings are the mesh's."""
+    check_bindings()
     path = os.path.join(run_folder, "config", "schema.json")
     with open(path, encoding="utf-8") as f:
         theirs = json.load(f)

@@ -80,6 +80,30 @@ impl Folder {
         self.create(name)?.write_all(bytes)
     }
 
+    /// Writes a new file `name` whole under a temporary name and renames it into place, so a
+    /// process that waits for `name` (a node in another language) never reads half of it.
+    pub fn publish_new(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+        let partial = format!(".{name}.partial");
+        self.write_new(&partial, bytes)?;
+        let (from, to) = (c_name(&partial)?, c_name(name)?);
+        // SAFETY: as above, both names in this folder.
+        let renamed = last_error(
+            unsafe {
+                libc::renameat(
+                    self.fd.as_raw_fd(),
+                    from.as_ptr(),
+                    self.fd.as_raw_fd(),
+                    to.as_ptr(),
+                )
+            },
+            |_| (),
+        );
+        if renamed.is_err() {
+            let _ = self.remove(&partial);
+        }
+        renamed
+    }
+
     /// Removes the file `name` from this folder (not through a path that may have moved).
     pub fn remove(&self, name: &str) -> std::io::Result<()> {
         let c = c_name(name)?;

@@ -181,6 +181,12 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // clean-up, however early it comes, instead of killing the launcher half-way.
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
     let mission = load(&a)?;
+    if a.wait_external && mission.external_sources().is_empty() {
+        return Err(Failure::usage(
+            "--wait-external: the mission has no external source (source = \"external\" in \
+             [tracker], [predictor], [planner] or [afcs])",
+        ));
+    }
     check_scheduler(&mission)?;
     crate::service::fault::from_env()?;
     if oats_shared::shutdown::requested() {
@@ -376,6 +382,9 @@ fn supervision_period(l: &oats_shared::config::LauncherConfig) -> Duration {
 /// [`RECORDED_EVERY`] ticks). Every Run wakes every service: once per supervision pass it was
 /// 50 wake-ups a second of each, for nothing.
 const RUN_REPEAT: Duration = Duration::from_millis(250);
+/// How long an external source may go without a new tick, behind the vehicle, before the
+/// launcher says it is silent.
+const EXTERNAL_PATIENCE: Duration = Duration::from_secs(1);
 /// Records written between two flushes of the flight log (a crash loses at most these).
 const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
@@ -399,10 +408,10 @@ fn write_attach_files(folder: &Folder, run_dir: &Path, id: &MeshId) -> Result<()
         .subfolder("config")
         .map_err(|e| in_folder("config", e))?;
     config
-        .write_new("iceoryx2.toml", iox2_config.as_bytes())
+        .publish_new("iceoryx2.toml", iox2_config.as_bytes())
         .map_err(|e| in_folder("config/iceoryx2.toml", e))?;
     config
-        .write_new("schema.json", contract.as_bytes())
+        .publish_new("schema.json", contract.as_bytes())
         .map_err(|e| in_folder("config/schema.json", e))
 }
 
@@ -496,8 +505,8 @@ fn fly(
         Instant::now(),
         Duration::from_secs_f64(m.launcher.stall_timeout_s.0),
     );
-    let mut external = external::ExternalSources::new(m);
-    for line in external.announce(run_dir, id.as_str(), &registration.layout_hash) {
+    let mut external = external::ExternalSources::new(m, Instant::now());
+    for line in external.announce(&registration) {
         eprintln!("{line}");
     }
     let mut waiting_for_external: Option<Vec<&'static str>> = None;
@@ -506,6 +515,13 @@ fn fly(
     let mut completed = false;
     let mut last_announced = 0u64;
     let per_second = (1.0 / dt).round().max(1.0) as u64;
+    // How far a healthy chain topic may trail the one before it when the chain stalls: in
+    // real time the plant runs on by itself.
+    let stall_slack = if m.timing.speed.0 == 0.0 {
+        0
+    } else {
+        per_second
+    };
     // When the Run command was last repeated on the interval (see RUN_REPEAT).
     let mut run_repeated: Option<Instant> = None;
     let mut hold = hold::Hold::from_env(crate::service::RECORDER_WINDOW)?;
@@ -534,7 +550,7 @@ fn fly(
                 |t| t != LogTopic::Heartbeat,
                 |r| {
                     rec.record(&r).map_err(e)?;
-                    external.saw(r.topic(), r.header().tick);
+                    external.saw(r.topic(), r.header().tick, Instant::now());
                     if let Record::VehicleState(s) = r {
                         let k = s.header.tick;
                         if !a.quiet && k % per_second == 0 && k > last_announced {
@@ -620,7 +636,7 @@ fn fly(
                     watchdog.progressed(k, Instant::now());
                 }
             }
-            for line in external.changes(per_second) {
+            for line in external.changes(Instant::now(), EXTERNAL_PATIENCE) {
                 eprintln!("{line}");
             }
             let services_up = sup.all_alive_and_beating();
@@ -651,7 +667,7 @@ fn fly(
                 }
                 Gate::Waiting => {}
                 Gate::Failed(why) => {
-                    let why = match external.stall_reason() {
+                    let why = match external.stall_reason(stall_slack) {
                         Some(external) => format!("{why}: {external}"),
                         None => why,
                     };

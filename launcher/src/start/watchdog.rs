@@ -63,9 +63,10 @@ impl Watchdog {
             )),
             None => Gate::Waiting,
             Some(_) if now - self.last_progress > self.stall_timeout => Gate::Failed(format!(
-                "no tick for {} s (last tick {:?})",
+                "no tick for {} s ({})",
                 self.stall_timeout.as_secs_f64(),
                 self.last_tick
+                    .map_or_else(|| "none yet".to_string(), |k| format!("last tick {k}"))
             )),
             Some(_) => Gate::Flying,
         }
@@ -116,6 +117,8 @@ mod tests {
         w.progressed(41, almost);
         assert_eq!(w.check(true, almost + STALL_TIMEOUT), Gate::Flying);
         let stalled = almost + STALL_TIMEOUT + Duration::from_millis(2);
-        assert!(matches!(w.check(true, stalled), Gate::Failed(why) if why.contains("Some(41)")));
+        assert!(
+            matches!(w.check(true, stalled), Gate::Failed(why) if why.contains("last tick 41"))
+        );
     }
 }

@@ -32,6 +32,14 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
                 .to_string(),
         ));
     }
+    if m.ground.enabled && m.planner.source == super::Source::External {
+        return Err((
+            "planner.source",
+            "an external planner with ground.enabled: the ground's commands (goto, hold, \
+             track, ...) are applied by the planner, so nothing would apply them"
+                .to_string(),
+        ));
+    }
     if m.afcs.link == super::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
         return Err((
             "afcs.link",
