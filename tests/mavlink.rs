@@ -76,8 +76,13 @@ impl Peer {
         Peer(Some(child))
     }
 
+    /// Once the mission is over: tells the peer (SIGUSR1, so it does not wait 3 s for the
+    /// bridge to stay quiet) and reads what it saw.
     fn verdict(mut self) -> serde_json::Value {
-        let out = self.0.take().unwrap().wait_with_output().unwrap();
+        let child = self.0.take().unwrap();
+        // SAFETY: signalling our own child, not yet reaped.
+        unsafe { libc::kill(child.id() as i32, libc::SIGUSR1) };
+        let out = child.wait_with_output().unwrap();
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(
             out.status.success(),

@@ -9,8 +9,9 @@ ArduPilot (--autopilot ardupilot) it goes to GUIDED when asked, arms only in GUI
 setpoints only after an accepted NAV_TAKEOFF, and stays in GUIDED without setpoints. It checks
 every frame it receives (CRC, ids, type_mask, frame, wire version, signature) and every setpoint
 (finite, inside the area, how far from the vehicle, how fast), and prints its verdict as one
-JSON object on its last stdout line when the bridge has gone quiet for 3 s (or --duration has
-passed). Non-finite numbers in the verdict are printed as null.
+JSON object on its last stdout line when the bridge has gone quiet for 3 s, when it gets SIGUSR1
+(the test's "the mission is over": no 3-s tail), or when --duration has passed. Non-finite
+numbers in the verdict are printed as null.
 
 The vehicle and its link:
   --port P            the bridge's UDP port on 127.0.0.1 (required); the peer sends to it.
@@ -87,6 +88,7 @@ import math
 import multiprocessing
 import os
 import random
+import signal
 import socket
 import struct
 import sys
@@ -203,7 +205,12 @@ def receive(conn, stamped, limit=10000):
     return out
 
 
+# Set by SIGUSR1: the mission is over, the verdict is due now.
+MISSION_OVER = [False]
+
+
 def main():
+    signal.signal(signal.SIGUSR1, lambda *_: MISSION_OVER.__setitem__(0, True))
     ap = argparse.ArgumentParser()
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--source-port", type=int, default=None)
@@ -336,7 +343,11 @@ def fly(a, rng, px4, key, t0, conn, fuzzer, spoofer):
     dt = 0.02
     while True:
         now = time.monotonic() - t0
-        if now > a.duration or (bridge_last is not None and now - bridge_last > 3.0):
+        if (
+            now > a.duration
+            or MISSION_OVER[0]
+            or (bridge_last is not None and now - bridge_last > 3.0)
+        ):
             break
         silent = a.silent_at is not None and a.silent_at <= now < a.silent_at + a.silent_for
         if silent and bridge_last is not None:
