@@ -370,17 +370,17 @@ fn a_killed_launcher_takes_its_services_with_it() {
 
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the viewpoints keep the target's reachable set in view, the overfly
-/// descends on the way (45° steps of λ) instead of on the spot, and the path-planning
-/// behaviour changes altitude on the way (45° steps of λ); before them, with the camera
-/// honest about range and the viewpoints scored by the share of the predicted path they see,
-/// these missions flew 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7,
-/// e80d383060da1475.)
+/// says so. Last: the overfly climbs on the way where the profile ahead asks for it (45°
+/// steps, looking ahead along the crow line), which changes the Fig. 2 go-to missions and not
+/// the default one; before it they flew c5f7c3409e52344c, f65a20b5bb7ce9a0, 40f3f69ae2594be3.
+/// Before the viewpoints kept the target's reachable set in view, the overfly descended on
+/// the way and the path-planning behaviour changed altitude on the way, these missions flew
+/// 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
     ("", "eacbe7ca3a2a76fa"),
-    ("goto-fig2a.toml", "c5f7c3409e52344c"),
-    ("goto-fig2b.toml", "f65a20b5bb7ce9a0"),
-    ("goto-fig2c.toml", "40f3f69ae2594be3"),
+    ("goto-fig2a.toml", "49e0345607193159"),
+    ("goto-fig2b.toml", "ffd7a0ffda2bddfe"),
+    ("goto-fig2c.toml", "eca60c55caa94249"),
 ];
 
 #[test]

@@ -14,9 +14,11 @@
 //!   crow line never crossed it) and is back at cruise altitude.
 //!
 //! Where this departs from the paper: a descent is a move of λ at 45° down the crow line where
-//! that is safe (vertical where it is not: `Planner::descent_on_the_way`). The paper's vertical
-//! descent stood the helicopter still for seconds after every overflight while the target it
-//! tracked drove on.
+//! that is safe (vertical where it is not: `Planner::descent_on_the_way`), and so is a climb
+//! that starts early enough, looking ahead along the crow line for the altitude the profiles
+//! will need (`Planner::climb_on_the_way`; vertical when the next step already needs more).
+//! The paper's vertical moves stood the helicopter still for seconds at every wall and after
+//! every overflight while the target it tracked drove on.
 
 use crate::potential::PotentialField;
 use nalgebra::{Point2, Point3, Vector2};
@@ -78,6 +80,13 @@ impl OverflyRules<'_> {
                     0.0
                 }
             })
+            .fold(self.cruise, f64::max)
+    }
+
+    /// The highest altitude the overfly may ever keep: the largest A_max (cruise without boxes).
+    pub fn highest(&self) -> f64 {
+        (0..self.field.envelopes.len())
+            .map(|i| self.a_max(i))
             .fold(self.cruise, f64::max)
     }
 

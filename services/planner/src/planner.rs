@@ -15,6 +15,9 @@ use std::fmt;
 
 /// Tolerance for "at an altitude", metres.
 const ALT_EPS: f64 = 1e-9;
+/// Steps of λ/√2 a climb looks ahead at most: a 45° climb of 18 m at λ = 0.1 (72 m at the
+/// default mission's λ = 0.4).
+const MAX_CLIMB_LOOKAHEAD: f64 = 256.0;
 
 /// Input the planner refuses to plan with.
 #[derive(Debug, Clone, PartialEq)]
@@ -422,6 +425,47 @@ impl Planner {
         (drop > ALT_EPS && self.field.inside(&q).is_none() && self.clear(p, &q)).then_some(q)
     }
 
+    /// A climb that flies on: a step of λ/√2 along the crow line to `goal` and up to λ/√2,
+    /// started as early as the profiles ahead ask for. Looking ahead in steps of λ/√2, it keeps
+    /// the altitude from which a 45° climb still reaches, at each point ahead, what the
+    /// profiles need there. `None` when no climb is due yet, when the very next point needs
+    /// more than a 45° step gives (the caller climbs vertically, as the paper does), or when
+    /// the step is not safe. The vertical climbs at the wall stood the helicopter still for
+    /// seconds (4.5 s for 12 m) while the target drove on.
+    fn climb_on_the_way(
+        &self,
+        rules: &OverflyRules<'_>,
+        p: &Point3<f64>,
+        goal: &Point2<f64>,
+    ) -> Option<Point3<f64>> {
+        let to_goal = Vector2::new(goal.x - p.x, goal.y - p.y);
+        let d = to_goal.norm();
+        let h = self.step_len() / std::f64::consts::SQRT_2;
+        if d <= h {
+            return None;
+        }
+        let dir = to_goal / d;
+        let point = |j: usize| p.xy() + dir * (j as f64 * h).min(d);
+        let ahead = ((rules.highest() - p.z) / h)
+            .ceil()
+            .clamp(1.0, MAX_CLIMB_LOOKAHEAD) as usize;
+        // The altitude needed one step from here for 45° to be steep enough to every point.
+        let needed = (1..=ahead)
+            .map(|j| {
+                let at = point(j);
+                rules.altitude_over(at.x, at.y) - (j - 1) as f64 * h
+            })
+            .fold(f64::MIN, f64::max);
+        let first = point(1);
+        let next_need = rules.altitude_over(first.x, first.y);
+        let rise = (needed - p.z).min(h);
+        if rise <= ALT_EPS || next_need > p.z + h + ALT_EPS {
+            return None;
+        }
+        let q = Point3::new(first.x, first.y, p.z + rise);
+        (self.field.inside(&q).is_none() && self.clear(p, &q)).then_some(q)
+    }
+
     fn overfly_step(&self, s: &mut PlanState, goal: &Point2<f64>) -> Option<Point3<f64>> {
         let rules = self.rules(s.cruise);
         let p = s.position;
@@ -440,7 +484,9 @@ impl Planner {
         let need_next = rules.altitude_over(nx, ny);
         let need_here = rules.altitude_over(p.x, p.y);
         let lam = self.step_len();
-        let q = if p.z < need_next - ALT_EPS {
+        let q = if let Some(q) = self.climb_on_the_way(&rules, &p, goal) {
+            q
+        } else if p.z < need_next - ALT_EPS {
             Point3::new(p.x, p.y, (p.z + lam).min(need_next))
         } else if p.z > need_here.max(need_next) + ALT_EPS {
             let down = Point3::new(p.x, p.y, (p.z - lam).max(need_here.max(need_next)));

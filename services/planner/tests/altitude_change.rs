@@ -169,3 +169,48 @@ fn an_overflight_descends_on_the_way_not_on_the_spot() {
         assert!((b - a).norm() <= step + 1e-9, "{a:?} -> {b:?}");
     }
 }
+
+#[test]
+fn an_overflight_climbs_on_the_way_to_a_taller_box_ahead() {
+    // Two walls across the way, the second taller: over the first, the overfly sees the
+    // second's profile coming along the crow line and climbs while it flies on (the paper's
+    // climb is vertical, at the second wall, every step on the spot).
+    let first = BoxObstacle::new([10.0, 0.0], [1.0, 60.0], 14.0, 0.0);
+    let second = BoxObstacle::new([24.0, 0.0], [1.0, 60.0], 20.0, 0.0);
+    let p = planner(World::new(vec![first, second]));
+    let plan = p
+        .plan(Point3::new(0.0, 0.0, 10.0), Point3::new(50.0, 0.0, 10.0))
+        .unwrap();
+    assert!(plan.reached(), "{:?}", plan.unreached);
+    let step = p.config().step.0;
+    // The climb towards the second wall: from leaving the first wall's top to the highest.
+    let top = plan.max_altitude();
+    let summit = plan
+        .points
+        .iter()
+        .position(|q| (q.position.z - top).abs() < 1e-9)
+        .unwrap();
+    let start = plan
+        .points
+        .iter()
+        .position(|q| q.position.x > 11.0)
+        .unwrap();
+    let climbing: Vec<_> = plan.points[start..=summit]
+        .windows(2)
+        .filter(|w| w[1].position.z > w[0].position.z + 1e-9)
+        .collect();
+    assert!(!climbing.is_empty(), "no climb to the second wall");
+    let on_the_way = climbing
+        .iter()
+        .filter(|w| w[1].position.x > w[0].position.x + 0.5 * step)
+        .count();
+    for w in &climbing {
+        let (a, b) = (w[0].position, w[1].position);
+        assert!((b - a).norm() <= step + 1e-9, "{a:?} -> {b:?}");
+    }
+    assert!(
+        2 * on_the_way >= climbing.len(),
+        "{on_the_way} of {} climbing steps moved on",
+        climbing.len()
+    );
+}
