@@ -8,8 +8,8 @@
 //!   applied to that box is the safe generalisation.
 //! - A_max is raised to H_o + margin + λ when μ·H_o would not clear the box by the safety margin
 //!   (a low box with μ near 1).
-//! - Climbs are vertical moves of λ, horizontal moves are λ along the crow line, so the path
-//!   stays a sequence of points λ apart.
+//! - Level moves are λ along the crow line; climbs and descents are λ/√2 along it and λ/√2 up
+//!   or down (vertical moves of λ only where that is too shallow), so no step is longer than λ.
 //! - O_n counts as passed once the robot has left its profile (or O_n is behind it, when the
 //!   crow line never crossed it) and is back at cruise altitude.
 //!

@@ -75,7 +75,8 @@ impl fmt::Display for Unreached {
 /// The result of an offline plan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
-    /// Start first, equidistant points (λ) but for the last.
+    /// Start first, points at most λ apart (λ on the level, λ/√2 along and λ/√2 up or down
+    /// where the altitude changes on the way).
     pub points: Vec<PathPoint>,
     /// `None` when the goal was reached.
     pub unreached: Option<Unreached>,
@@ -425,19 +426,17 @@ impl Planner {
         (drop > ALT_EPS && self.field.inside(&q).is_none() && self.clear(p, &q)).then_some(q)
     }
 
-    /// A climb that flies on: a step of λ/√2 along the crow line to `goal` and up to λ/√2,
-    /// started as early as the profiles ahead ask for. Looking ahead in steps of λ/√2, it keeps
-    /// the altitude from which a 45° climb still reaches, at each point ahead, what the
-    /// profiles need there. `None` when no climb is due yet, when the very next point needs
-    /// more than a 45° step gives (the caller climbs vertically, as the paper does), or when
-    /// the step is not safe. The vertical climbs at the wall stood the helicopter still for
-    /// seconds (4.5 s for 12 m) while the target drove on.
-    fn climb_on_the_way(
+    /// The altitude needed at the next point (λ/√2 along the crow line to `goal`) for a 45°
+    /// climb from there to still reach, at every point ahead, what the profiles need there;
+    /// with the point itself. `None` within λ/√2 of the goal. Looks ahead in steps of λ/√2, as
+    /// far as the highest profile could still matter and at most [`MAX_CLIMB_LOOKAHEAD`]
+    /// steps, and never past the goal.
+    fn needed_ahead(
         &self,
         rules: &OverflyRules<'_>,
         p: &Point3<f64>,
         goal: &Point2<f64>,
-    ) -> Option<Point3<f64>> {
+    ) -> Option<(f64, Point2<f64>)> {
         let to_goal = Vector2::new(goal.x - p.x, goal.y - p.y);
         let d = to_goal.norm();
         let h = self.step_len() / std::f64::consts::SQRT_2;
@@ -446,23 +445,41 @@ impl Planner {
         }
         let dir = to_goal / d;
         let point = |j: usize| p.xy() + dir * (j as f64 * h).min(d);
-        let ahead = ((rules.highest() - p.z) / h)
-            .ceil()
-            .clamp(1.0, MAX_CLIMB_LOOKAHEAD) as usize;
-        // The altitude needed one step from here for 45° to be steep enough to every point.
-        let needed = (1..=ahead)
-            .map(|j| {
-                let at = point(j);
-                rules.altitude_over(at.x, at.y) - (j - 1) as f64 * h
-            })
-            .fold(f64::MIN, f64::max);
-        let first = point(1);
-        let next_need = rules.altitude_over(first.x, first.y);
-        let rise = (needed - p.z).min(h);
-        if rise <= ALT_EPS || next_need > p.z + h + ALT_EPS {
+        let highest = rules.highest();
+        let ahead = ((d / h).ceil().min(MAX_CLIMB_LOOKAHEAD)) as usize;
+        let mut needed = f64::MIN;
+        for j in 1..=ahead.max(1) {
+            // No profile further on can need more than this point's best case.
+            if highest - (j - 1) as f64 * h <= needed {
+                break;
+            }
+            let at = point(j);
+            needed = needed.max(rules.altitude_over(at.x, at.y) - (j - 1) as f64 * h);
+        }
+        Some((needed, point(1)))
+    }
+
+    /// A climb that flies on: a step of λ/√2 along the crow line to `goal` and up to λ/√2,
+    /// started when the profiles ahead ask for it ([`Planner::needed_ahead`]). `None` when no
+    /// climb is due yet, when the very next point needs more than a 45° step gives (the caller
+    /// climbs vertically, as the paper does), or when the step is not safe. The vertical climbs
+    /// at the wall stood the helicopter still for seconds (4.5 s for 12 m) while the target
+    /// drove on. (Not yet: a level step of λ taken when no climb is due may leave it up to
+    /// λ − λ/√2 too low, and a descent does not look ahead; either costs one vertical step at
+    /// the next wall.)
+    fn climb_on_the_way(
+        &self,
+        rules: &OverflyRules<'_>,
+        p: &Point3<f64>,
+        goal: &Point2<f64>,
+    ) -> Option<Point3<f64>> {
+        let (needed, first) = self.needed_ahead(rules, p, goal)?;
+        let h = self.step_len() / std::f64::consts::SQRT_2;
+        let due = needed - p.z;
+        if due <= ALT_EPS || rules.altitude_over(first.x, first.y) > p.z + h + ALT_EPS {
             return None;
         }
-        let q = Point3::new(first.x, first.y, p.z + rise);
+        let q = Point3::new(first.x, first.y, p.z + due.min(h));
         (self.field.inside(&q).is_none() && self.clear(p, &q)).then_some(q)
     }
 
@@ -482,8 +499,8 @@ impl Planner {
             (p.x, p.y)
         };
         let need_next = rules.altitude_over(nx, ny);
-        let need_here = rules.altitude_over(p.x, p.y);
         let lam = self.step_len();
+        let need_here = rules.altitude_over(p.x, p.y);
         let q = if let Some(q) = self.climb_on_the_way(&rules, &p, goal) {
             q
         } else if p.z < need_next - ALT_EPS {
