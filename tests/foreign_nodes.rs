@@ -189,6 +189,11 @@ fn start_waiting(mission: &Path, run_dir: &Path, extra: &[&str]) -> Proc {
     launcher
 }
 
+/// The samples of one kind among `records`, in the order logged.
+fn picked<T>(records: &[Record], pick: impl Fn(&Record) -> Option<T>) -> Vec<T> {
+    records.iter().filter_map(pick).collect()
+}
+
 fn log(run_dir: &Path) -> Vec<Record> {
     flight_log::read(std::fs::File::open(run_dir.join("flight.log")).unwrap())
         .unwrap()
@@ -342,20 +347,17 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
         assert_eq!(summary["outcome"], "completed", "{summary}");
         digests.push(summary["digest"].clone());
         let records = log(&run_dir);
-        let truth: BTreeMap<u64, oats_shared::wire::TargetTruth> = records
-            .iter()
-            .filter_map(|r| match r {
-                Record::TargetTruth(t) => Some((t.header.tick, *t)),
-                _ => None,
-            })
-            .collect();
-        let observed: Vec<_> = records
-            .iter()
-            .filter_map(|r| match r {
-                Record::TargetObservation(o) => Some(*o),
-                _ => None,
-            })
-            .collect();
+        let truth: BTreeMap<u64, oats_shared::wire::TargetTruth> = picked(&records, |r| match r {
+            Record::TargetTruth(t) => Some(*t),
+            _ => None,
+        })
+        .into_iter()
+        .map(|t| (t.header.tick, t))
+        .collect();
+        let observed = picked(&records, |r| match r {
+            Record::TargetObservation(o) => Some(*o),
+            _ => None,
+        });
         // Held until the node was there: the first tick was published after it was ready.
         let first_state = records.iter().find_map(|r| match r {
             Record::VehicleState(v) => Some(v.header.publish_ns),
@@ -483,12 +485,13 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
     assert_eq!(summary["margin_broken"], false, "{summary}");
     // The setpoints in the log are the node's: one waypoint 10 m above the estimate.
     let records = log(&run_dir);
-    let estimates: BTreeMap<u64, oats_shared::wire::TargetEstimate> = records
-        .iter()
-        .filter_map(|r| match r {
-            Record::TargetEstimate(e) => Some((e.header.tick, *e)),
+    let estimates: BTreeMap<u64, oats_shared::wire::TargetEstimate> =
+        picked(&records, |r| match r {
+            Record::TargetEstimate(e) => Some(*e),
             _ => None,
         })
+        .into_iter()
+        .map(|e| (e.header.tick, e))
         .collect();
     let mut setpoints = Vec::new();
     for r in &records {
