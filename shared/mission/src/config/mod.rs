@@ -949,35 +949,6 @@ impl MissionConfig {
             .check()
             .map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
         ranges::check(self).map_err(|(field, msg)| ConfigError::field(file, source, field, msg))?;
-        if self.predictor.delay == 0 {
-            return Err(ConfigError::field(
-                file,
-                source,
-                "predictor.delay",
-                "expected at least 1",
-            ));
-        }
-        if self.predictor.retrain_max_epochs == 0 {
-            return Err(ConfigError::field(
-                file,
-                source,
-                "predictor.retrain_max_epochs",
-                "expected at least 1",
-            ));
-        }
-        // A training pair spans 12 coordinates of the buffer; training needs 20 pairs.
-        if self.predictor.buffer < 32 {
-            return Err(ConfigError::field(
-                file,
-                source,
-                "predictor.buffer",
-                format!(
-                    "buffer {} is too short: a training pair spans 12 of its coordinates and \
-                     training needs 20 pairs, so at least 32",
-                    self.predictor.buffer
-                ),
-            ));
-        }
         let g = &self.ground;
         if g.enabled
             && g.listen.is_empty()
@@ -1225,6 +1196,12 @@ mod tests {
             "{e}"
         );
         assert!(e.message.contains("NaN"), "{e}");
+    }
+
+    #[test]
+    fn a_short_buffer_is_refused_saying_why() {
+        let e = parse("[predictor]\nbuffer = 20\n").unwrap_err().to_string();
+        assert!(e.contains("too short") && e.contains("at least 32"), "{e}");
     }
 
     #[test]

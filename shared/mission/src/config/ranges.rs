@@ -147,6 +147,17 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     )?;
     within("plant.start", m.plant.start.0[2], 0.0, 10_000.0)?;
     within("predictor.delay", m.predictor.delay as f64, 1.0, 100.0)?;
+    // A training pair spans 12 coordinates of the buffer; training needs 20 pairs.
+    if m.predictor.buffer < 32 {
+        return Err((
+            "predictor.buffer",
+            format!(
+                "buffer {} is too short: a training pair spans 12 of its coordinates and \
+                 training needs 20 pairs, so at least 32",
+                m.predictor.buffer
+            ),
+        ));
+    }
     within(
         "predictor.buffer",
         m.predictor.buffer as f64,
