@@ -6,6 +6,7 @@ use super::Context;
 use crate::exit::Failure;
 use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
+use oats_planner::hypotheses::{Cloud, Motion};
 use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
 use oats_planner::viewpoint::{viewpoint, ViewSettings, Viewpoint};
 use oats_planner::{IncrementalPlanner, Planner};
@@ -82,6 +83,10 @@ struct Flight {
     target_area_m: Option<f64>,
     search: Option<(u64, SearchPoint)>,
     search_params: SearchParams,
+    /// Where the hidden target can still be (none while it is seen), and how it may move.
+    cloud: Option<Cloud>,
+    motion: Motion,
+    seed: u64,
     /// The predictor's fill-in is trusted for this many hidden ticks (6d, its farthest
     /// control point).
     trusted_ticks: u64,
@@ -133,6 +138,9 @@ impl Flight {
                 target_speed: m.target.speed_mps.0,
                 initial_radius: SEARCH_R0,
             },
+            cloud: None,
+            motion: target_motion(m),
+            seed: m.mission.seed,
             trusted_ticks: 6 * m.predictor.delay as u64,
             dt: m.timing.dt_s.0,
             nav: NavFilter::new(DEFAULT_GAIN),
@@ -151,6 +159,7 @@ impl Flight {
                 self.hidden_ticks = 0;
                 self.last_seen = LastSeen::default();
                 self.search = None;
+                self.cloud = None;
                 self.inc.set_cruise(None);
                 Directive::LookAt(Point2::new(p.x, p.y))
             }
@@ -233,6 +242,9 @@ impl Flight {
         let target = Point2::new(e.position.x, e.position.y);
         if seen {
             self.last_seen.see(k, target, self.dt);
+            self.cloud = None;
+        } else {
+            self.follow_hidden(k, e, here);
         }
         if self.hidden_ticks > self.trusted_ticks {
             // Search round where it would be had it driven on as it was driving (for at most
@@ -256,19 +268,30 @@ impl Flight {
                     .bounded_fill_in
                     .then_some(e.uncertainty_m.max(SEARCH_R0));
                 let centre = bound.map_or(carried, |r| within_disc(carried, target, r));
-                // A car turns back at the edge of its area: not beyond it.
-                let centre = self
-                    .target_area_m
-                    .map_or(centre, |r| within_disc(centre, Point2::origin(), r));
+                // A car turns back at the edge of its area: not beyond it, but never pulled
+                // in nearer than where it was last seen or is estimated: it turns back at its
+                // own radius, and going round a building on the way out it may be far past
+                // the edge (the area's edge itself pulled the search 14 m the wrong side of a
+                // building in the default town's seed 69).
+                let seen_at = self.last_seen.at.map_or(target, |(_, p)| p);
+                let centre = self.target_area_m.map_or(centre, |r| {
+                    let r = r.max(seen_at.coords.norm()).max(target.coords.norm());
+                    within_disc(centre, Point2::origin(), r)
+                });
                 let radius = oats_planner::target_search::radius(&self.search_params, unseen_s)
                     .max(bound.unwrap_or(0.0));
-                if let Some(p) = search_point(
+                // And where the camera has not ruled it out yet (as much as the disc).
+                let hypotheses: Vec<Point2<f64>> =
+                    self.cloud.iter().flat_map(|c| c.points()).collect();
+                let found = search_point(
                     self.inc.planner(),
                     &self.search_params,
                     centre,
                     radius,
+                    &hypotheses,
                     here,
-                ) {
+                );
+                if let Some(p) = found {
                     self.search = Some((k, p));
                 }
             }
@@ -281,6 +304,32 @@ impl Flight {
             self.search = None;
             let path = predicted_path(e);
             self.watch(k, &path, here);
+        }
+    }
+
+    /// Keeps the hypotheses of where the hidden target is: started at the last fix, driven on
+    /// a tick, and ruled out where the camera at `here` sees nothing. Once all are ruled out,
+    /// the target's way is unknown: they are scattered afresh over the disc round the
+    /// predictor's estimate `e` that it can have reached.
+    fn follow_hidden(&mut self, k: u64, e: &TargetEstimate, here: &Point3<f64>) {
+        let Some((_, at)) = self.last_seen.at else {
+            return;
+        };
+        let (motion, velocity, seed) = (self.motion, self.last_seen.velocity, self.seed ^ k);
+        let cloud = self
+            .cloud
+            .get_or_insert_with(|| Cloud::start(at, velocity, motion, seed));
+        let world = self.inc.planner().world();
+        let camera = &self.search_params.camera;
+        cloud.drive(world, self.dt);
+        cloud.rule_out(world, camera, here);
+        if cloud.is_empty() {
+            let unseen_s = self.hidden_ticks as f64 * self.dt;
+            let reach = oats_planner::target_search::radius(&self.search_params, unseen_s)
+                .max(e.uncertainty_m);
+            let estimate = Point2::new(e.position.x, e.position.y);
+            *cloud = Cloud::scatter(estimate, reach, motion, seed);
+            cloud.rule_out(world, camera, here);
         }
     }
 
@@ -357,6 +406,20 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok(PlannerSetpoint { header, ..*sp })
     };
     drive(&ctx, "planner", ServiceId::Planner, flight, inputs, publish)
+}
+
+/// How the mission's target may move while hidden: a car's limits at its typical speed, kept
+/// out of buildings and inside its area for the car-like behaviours.
+fn target_motion(m: &oats_shared::config::MissionConfig) -> Motion {
+    let car = oats_tracker::car::CarLimits::typical(m.target.speed_mps.0);
+    let car_like = matches!(m.target.behaviour.as_str(), "car" | "aversive");
+    Motion {
+        typical_speed: m.target.speed_mps.0,
+        min_turn_radius: car.min_turn_radius,
+        decisions_per_s: car.decisions_per_s,
+        avoids_buildings: car_like,
+        area_radius: car_like.then_some(m.target.area_radius_m.0),
+    }
 }
 
 /// Whether an estimate is an observation: exactly when its uncertainty is zero (a hidden

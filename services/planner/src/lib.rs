@@ -9,9 +9,11 @@
 //!   ([`IncrementalPlanner`]);
 //! - [`plot`]: the SVG of a plan (top view with potential contours, side view);
 //! - [`viewpoint`]: where to fly to keep a ground target in view;
-//! - [`target_search`]: where to look for a target hidden longer than its prediction holds.
+//! - [`target_search`]: where to look for a target hidden longer than its prediction holds;
+//! - [`hypotheses`]: where a hidden target can be, what the camera has not ruled out.
 
 pub mod behaviour;
+pub mod hypotheses;
 pub mod overfly;
 pub mod planner;
 pub mod plot;

@@ -14,7 +14,12 @@
 //!   own model), so the helicopter moves round the buildings that could hide the target;
 //! - once the disc outgrows the footprint at `max_altitude`, the candidates sweep round it:
 //!   the centre of the scored area walks an Archimedean spiral whose turns are a footprint
-//!   apart (paper ref. [2]), so the whole reachable area is covered in turn.
+//!   apart (paper ref. [2]), so the whole reachable area is covered in turn;
+//! - **hypotheses**: the places the target may have driven to that the camera has not ruled
+//!   out (`hypotheses::Cloud`) are scored as much as the disc. The disc alone is one guess of
+//!   the way the target went; the hypotheses alone, scored without it, were worse (random
+//!   towns: 17 flights below 95 % visible instead of 14: they spread at the target's typical
+//!   speed and miss a car that keeps going); the two together were best (12).
 //!
 //! Pure: the caller gives the time.
 
@@ -57,6 +62,9 @@ const SAMPLE_RINGS: [f64; 3] = [0.0, 0.5, 1.0];
 const CLIMB_LEAD_S: f64 = 4.0;
 /// Speed of the scored area's centre along the sweep spiral, m/s.
 const SWEEP_SPEED: f64 = 4.0;
+/// Hypotheses that are themselves candidates, beside the rings over the disc: a cloud split
+/// by a building has its centre on neither side.
+const HYPOTHESIS_CANDIDATES: usize = 16;
 
 /// How far from under the camera the target is seen at `altitude` (footprint and detection
 /// range).
@@ -91,12 +99,16 @@ fn altitude_for(params: &SearchParams, radius: f64) -> f64 {
 }
 
 /// The search point for a target somewhere in the disc of `radius` round `centre` (at least
-/// `initial_radius`), for a helicopter at `from`. `None` when no candidate can be planned to.
+/// `initial_radius`), or at one of `hypotheses` (where the camera has not ruled it out,
+/// `hypotheses::Cloud`), for a helicopter at `from`. The disc and the hypotheses weigh the
+/// same: as many of the hypotheses (evenly spaced through them) are scored as points of the
+/// disc, and a few of them are candidates too. `None` when no candidate can be planned to.
 pub fn search_point(
     planner: &Planner,
     params: &SearchParams,
     centre: Point2<f64>,
     radius: f64,
+    hypotheses: &[Point2<f64>],
     from: &Point3<f64>,
 ) -> Option<SearchPoint> {
     let r = radius.max(params.initial_radius);
@@ -119,36 +131,70 @@ pub fn search_point(
         };
         (centre + offset, reach)
     };
-    let samples: Vec<Point2<f64>> =
+    let mut samples: Vec<Point2<f64>> =
         ring_points(area_centre, area_radius, &SAMPLE_RINGS, SAMPLE_DIRECTIONS);
-    ring_points(
+    let mut candidates = ring_points(
         area_centre,
         area_radius,
         &CANDIDATE_RINGS,
         CANDIDATE_DIRECTIONS,
+    );
+    let n = samples.len();
+    samples.extend(every_kth(hypotheses, n));
+    candidates.extend(every_kth(hypotheses, HYPOTHESIS_CANDIDATES));
+    best_point(
+        planner,
+        params,
+        candidates,
+        altitude,
+        &samples,
+        from,
+        r,
+        area_radius,
     )
-    .into_iter()
-    .map(|c| Point3::new(c.x, c.y, altitude))
-    .filter(|p| planner.check_goal(p).is_ok())
-    .map(|p| {
-        let seen = samples
-            .iter()
-            .filter(|s| sees(planner, params, &p, s))
-            .count();
-        let coverage = seen as f64 / samples.len() as f64;
-        // Nearer points win ties: a tenth of the coverage per disc radius of travel.
-        let score = coverage - 0.1 * (p.xy() - from.xy()).norm() / area_radius.max(1.0);
-        (
-            score,
-            SearchPoint {
-                position: p,
-                radius: r,
-                coverage,
-            },
-        )
-    })
-    .max_by(|a, b| a.0.total_cmp(&b.0))
-    .map(|(_, s)| s)
+}
+
+/// Of `candidates` at `altitude` that can be planned to, the one whose camera sees most of
+/// `samples`, nearer ones winning ties (a tenth of the coverage per `scale` metres of travel).
+#[allow(clippy::too_many_arguments)]
+fn best_point(
+    planner: &Planner,
+    params: &SearchParams,
+    candidates: Vec<Point2<f64>>,
+    altitude: f64,
+    samples: &[Point2<f64>],
+    from: &Point3<f64>,
+    radius: f64,
+    scale: f64,
+) -> Option<SearchPoint> {
+    candidates
+        .into_iter()
+        .map(|c| Point3::new(c.x, c.y, altitude))
+        .filter(|p| planner.check_goal(p).is_ok())
+        .map(|p| {
+            let seen = samples
+                .iter()
+                .filter(|s| sees(planner, params, &p, s))
+                .count();
+            let coverage = seen as f64 / samples.len().max(1) as f64;
+            let score = coverage - 0.1 * (p.xy() - from.xy()).norm() / scale.max(1.0);
+            (
+                score,
+                SearchPoint {
+                    position: p,
+                    radius,
+                    coverage,
+                },
+            )
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, s)| s)
+}
+
+/// At most `n` of `points`, evenly spaced through them.
+fn every_kth(points: &[Point2<f64>], n: usize) -> Vec<Point2<f64>> {
+    let k = points.len().div_ceil(n.max(1)).max(1);
+    points.iter().step_by(k).copied().collect()
 }
 
 /// Points on rings (shares of `radius`) round `centre`, the centre once.
@@ -224,6 +270,7 @@ mod tests {
                 &params(),
                 Point2::origin(),
                 radius(&params(), t),
+                &[],
                 &Point3::new(0.0, 0.0, 10.0),
             )
             .unwrap()
@@ -248,6 +295,7 @@ mod tests {
             &params(),
             Point2::origin(),
             radius(&params(), 2.0),
+            &[],
             &Point3::new(0.0, 0.0, 10.0),
         )
         .unwrap();
@@ -271,6 +319,7 @@ mod tests {
             &params(),
             Point2::origin(),
             radius(&params(), 40.0),
+            &[],
             &from,
         );
         let b = search_point(
@@ -278,6 +327,7 @@ mod tests {
             &params(),
             Point2::origin(),
             radius(&params(), 60.0),
+            &[],
             &from,
         );
         let (a, b) = (a.unwrap(), b.unwrap());
@@ -298,10 +348,33 @@ mod tests {
             &ps,
             Point2::origin(),
             80.0,
+            &[],
             &Point3::new(0.0, 0.0, 10.0),
         );
         let s = s.unwrap();
         assert!(s.position.z <= ps.camera.widest_altitude() + 1e-9, "{s:?}");
         assert!(ps.camera.ground_reach(s.position.z) > 20.0);
+    }
+
+    #[test]
+    fn hypotheses_behind_a_building_draw_the_search_to_them() {
+        // A tall wall across the east of the disc. Hypotheses (where the camera has not ruled
+        // the target out) all east of it: the search moves to see more of them than it does
+        // over the disc alone.
+        let world = World::new(vec![BoxObstacle::new([4.0, 0.0], [1.0, 30.0], 25.0, 0.0)]);
+        let p = planner(world);
+        let from = Point3::new(-2.0, 0.0, 10.0);
+        let behind: Vec<Point2<f64>> = (0..40)
+            .map(|k| Point2::new(7.0 + 0.05 * k as f64, -4.0 + 0.2 * k as f64))
+            .collect();
+        let sees_behind =
+            |at: &Point3<f64>| behind.iter().filter(|h| sees(&p, &params(), at, h)).count();
+        let plain = search_point(&p, &params(), Point2::origin(), 10.0, &[], &from).unwrap();
+        let drawn = search_point(&p, &params(), Point2::origin(), 10.0, &behind, &from).unwrap();
+        assert!(
+            sees_behind(&drawn.position) > sees_behind(&plain.position),
+            "{drawn:?} vs {plain:?}"
+        );
+        assert!(drawn.position.x > 4.0, "east of the wall: {drawn:?}");
     }
 }
