@@ -284,6 +284,27 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     assert_kept_margin(&s, "seed 19", true);
 }
 
+/// The default town's seed 69: its car drives round the far (west) side of the building at
+/// (−32, −2), out past the edge of its area, and back. The search's centre was pulled inside
+/// the area, to the near side of the building, and the search looked there: hidden 9.6 s at
+/// once, searched 1.6 s, 84.8 % seen (until e7f664e). Where the camera has not ruled the car
+/// out is behind the building, and the helicopter looks there: 5.75 s, no search, 92.0 %.
+#[test]
+fn the_default_towns_car_round_the_far_side_of_a_building_is_looked_for_there() {
+    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
+    let (code, s) = fly(&default, "seed-69", &["--seed", "69"]);
+    assert_eq!(code, Some(0), "{s}");
+    let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
+    let longest = s["longest_occlusion_s"]
+        .as_f64()
+        .expect("longest_occlusion_s");
+    assert!(visible >= 0.90, "seen {visible} of the flight: {s}");
+    assert!(longest <= 7.0, "hidden {longest} s at once: {s}");
+    assert_eq!(s["longest_search_s"], 0.0, "never lost: {s}");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_kept_margin(&s, "seed 69", true);
+}
+
 #[test]
 fn every_mission_in_configs_meets_its_outcome_margin_and_goal() {
     let mut missions: Vec<PathBuf> = std::fs::read_dir(configs(""))

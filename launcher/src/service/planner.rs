@@ -8,7 +8,7 @@ use nalgebra::{Point2, Point3, Vector2, Vector3};
 use oats_afcs_bridge::navigation::{NavFilter, DEFAULT_GAIN};
 use oats_planner::hypotheses::{Cloud, Motion};
 use oats_planner::target_search::{search_point, SearchParams, SearchPoint};
-use oats_planner::viewpoint::{viewpoint, ViewSettings, Viewpoint};
+use oats_planner::viewpoint::{viewpoint_over, ViewSettings, Viewpoint};
 use oats_planner::{IncrementalPlanner, Planner};
 use oats_shared::config::{FillInRule, MissionKind, PlannerConfig};
 use oats_shared::journal::{Pair, With};
@@ -348,7 +348,16 @@ impl Flight {
             Some(p) => Some(p),
             None => {
                 let last = self.viewpoint.map(|(_, v)| v);
-                let v = viewpoint(self.inc.planner(), &self.view, path, *here, last.as_ref());
+                let hypotheses: Vec<Point2<f64>> =
+                    self.cloud.iter().flat_map(|c| c.points()).collect();
+                let v = viewpoint_over(
+                    self.inc.planner(),
+                    &self.view,
+                    path,
+                    &hypotheses,
+                    *here,
+                    last.as_ref(),
+                );
                 self.viewpoint = v.map(|v| (k, v));
                 v.map(|v| v.position)
             }

@@ -49,6 +49,13 @@ const CROSSING_COST: f64 = 0.2;
 /// so the choice does not flip between two near-equals (a climb, a descent, a climb).
 const STAY_BONUS: f64 = 0.12;
 
+/// Hypotheses of a hidden target's place scored per candidate (evenly spaced through them).
+const HYPOTHESES_SCORED: usize = 32;
+/// What seeing all of them is worth beside seeing all of the predicted path. (As much as the
+/// path: random towns 11 flights below 95 % visible instead of 12, but the default town's
+/// seed 66 fell from 93.9 % to 85.7 %; half gives the same random towns and no such fall.)
+const HYPOTHESES_WEIGHT: f64 = 0.5;
+
 /// How a viewpoint was chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Choice {
@@ -200,7 +207,23 @@ pub fn viewpoint(
     from: Point3<f64>,
     last: Option<&Viewpoint>,
 ) -> Option<Viewpoint> {
+    viewpoint_over(planner, settings, path, &[], from, last)
+}
+
+/// [`viewpoint`] for a hidden target, which may also be at any of `hypotheses` (where the
+/// camera has not ruled it out, `hypotheses::Cloud`): the share of them a candidate sees,
+/// from where it stands now, counts `HYPOTHESES_WEIGHT` of the share of the path.
+pub fn viewpoint_over(
+    planner: &Planner,
+    settings: &ViewSettings,
+    path: &[Point2<f64>],
+    hypotheses: &[Point2<f64>],
+    from: Point3<f64>,
+    last: Option<&Viewpoint>,
+) -> Option<Viewpoint> {
     let target = *path.first()?;
+    let step = hypotheses.len().div_ceil(HYPOTHESES_SCORED).max(1);
+    let scored: Vec<Point2<f64>> = hypotheses.iter().step_by(step).copied().collect();
     candidates(settings)
         .into_iter()
         .filter_map(|c| {
@@ -214,11 +237,20 @@ pub fn viewpoint(
                 c.offset,
                 c.altitude,
             );
+            let hypotheses_seen = if scored.is_empty() {
+                0.0
+            } else {
+                scored
+                    .iter()
+                    .filter(|h| settings.camera.sees(planner.world(), &position, h))
+                    .count() as f64
+                    / scored.len() as f64
+            };
             let crossing = planner.world().blocks(&from, &position);
             let stays = last.is_some_and(|l| {
                 (l.offset - c.offset).norm() < 1e-6 && (l.position.z - c.altitude).abs() < 1e-6
             });
-            let score = seen
+            let score = seen + HYPOTHESES_WEIGHT * hypotheses_seen
                 - c.cost
                 - TRAVEL_COST_PER_M * (position - from).norm()
                 - if crossing { CROSSING_COST } else { 0.0 }
@@ -414,6 +446,34 @@ mod tests {
         let at = Point3::new(turned.offset.x, turned.offset.y, 10.0);
         let again = viewpoint(&p, &settings(), &road(0.0), at, Some(&turned)).unwrap();
         assert!((again.offset - turned.offset).norm() < 1e-9, "{again:?}");
+    }
+
+    #[test]
+    fn a_hidden_target_s_hypotheses_turn_the_viewpoint_towards_them() {
+        // The fill-in's estimate has stopped inside a building (the default town's seed 69):
+        // no candidate sees it. The hypotheses say the car drove on north, beyond the
+        // configured offset's footprint: the viewpoint turns north to see them.
+        let p = planner(vec![BoxObstacle::new([0.0, 0.0], [2.0, 2.0], 25.0, 0.0)]);
+        let from = Point3::new(-5.0, -5.0, 10.0);
+        let path = [Point2::origin()];
+        let north: Vec<Point2<f64>> = (0..20)
+            .map(|k| Point2::new(-2.0 + 0.2 * k as f64, 16.0 + 0.1 * k as f64))
+            .collect();
+        let camera = settings().camera;
+        let seen = |v: &Viewpoint| {
+            north
+                .iter()
+                .filter(|h| camera.sees(p.world(), &v.position, h))
+                .count()
+        };
+        let plain = viewpoint(&p, &settings(), &path, from, None).unwrap();
+        assert_eq!(
+            (plain.choice, seen(&plain)),
+            (Choice::Offset, 0),
+            "{plain:?}"
+        );
+        let over = viewpoint_over(&p, &settings(), &path, &north, from, None).unwrap();
+        assert_eq!(seen(&over), north.len(), "{over:?}");
     }
 
     proptest! {
