@@ -5,46 +5,20 @@
 // The mission summary is one `serde_json::json!` literal, deeper than the default limit.
 #![recursion_limit = "256"]
 
-mod bench_accuracy;
-mod bench_faults;
-mod bench_inspect;
-mod bench_ipc;
-mod bench_mission;
-mod bench_soak;
-mod child;
-mod config_cmd;
-mod cpu;
-mod exit;
-mod export;
-mod ground_cmd;
-mod inspect;
-mod missions;
-mod out;
-mod output_file;
-mod paired;
-mod plan_cmd;
+mod command;
+mod mission;
 mod plot;
-mod predict_cmd;
-mod probe;
-mod random_town;
-mod realtime;
-mod registry;
-mod replay;
-mod report;
-mod schema;
-mod service;
-mod start;
+mod services;
 mod stats;
-mod summary;
-mod sweep;
+mod sys;
 mod trace;
-mod track_cmd;
-mod track_file;
-mod world_cmd;
-mod zenoh_link;
 
 use clap::{Parser, Subcommand};
-use exit::Failure;
+use command::{
+    bench, config, export, ground, inspect, plan, predict, probe, replay, report, schema, sweep,
+    track, world,
+};
+use sys::exit::{self, Failure};
 
 #[derive(Parser)]
 #[command(
@@ -60,7 +34,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a mission: spawn, supervise and record the mesh (the default mission without a file)
-    Start(start::StartArgs),
+    Start(mission::StartArgs),
     /// The meshes running on this machine
     List(inspect::ListArgs),
     /// Attach to a running mesh as a pure reader: rates, latest values, latencies, services
@@ -72,13 +46,13 @@ enum Command {
     /// Republish a flight log onto a new mesh, or check its integrity
     Replay(replay::ReplayArgs),
     /// Plan a 3-D path through a world file (paper §III)
-    Plan(plan_cmd::PlanArgs),
+    Plan(plan::PlanArgs),
     /// Generate a target track (CSV t,x,y) from a target behaviour
-    Track(track_cmd::TrackArgs),
+    Track(track::TrackArgs),
     /// Train initial predictor weights on a recorded track (paper §IV-C)
-    Train(predict_cmd::TrainArgs),
+    Train(predict::TrainArgs),
     /// Run the trajectory predictor (or a Kalman baseline) over a recorded track (paper §IV)
-    Predict(predict_cmd::PredictArgs),
+    Predict(predict::PredictArgs),
     /// Fly a batch of lockstep missions over many seeds (or random towns): a line per flight
     /// and an aggregate
     Sweep(sweep::SweepArgs),
@@ -86,19 +60,19 @@ enum Command {
     Clean,
     /// Make worlds and missions
     #[command(subcommand)]
-    World(world_cmd::WorldCommand),
+    World(world::WorldCommand),
     /// The wire contract for nodes in other languages: Python ctypes, a C header, or JSON
     Schema(schema::SchemaArgs),
     /// Check a mission or world file and print it with every default filled in
-    Config(config_cmd::ConfigArgs),
+    Config(config::ConfigArgs),
     /// The ground station: the vehicles on a Zenoh network, live, and commands to them
-    Ground(ground_cmd::GroundArgs),
+    Ground(ground::GroundArgs),
     /// Benchmarks of the mesh
     #[command(subcommand)]
-    Bench(bench_ipc::BenchCommand),
+    Bench(bench::BenchCommand),
     /// The mesh's processes (started by `oats start`)
     #[command(subcommand, hide = true)]
-    Service(service::ServiceCommand),
+    Service(services::ServiceCommand),
     /// Small mesh processes for tests and debugging: publish, subscribe, wait
     #[command(subcommand, hide = true)]
     Probe(probe::ProbeCommand),
@@ -114,32 +88,32 @@ fn main() {
         }
     };
     let result: Result<(), Failure> = match cli.command {
-        Command::Start(args) => start::run(args),
-        Command::Plan(args) => plan_cmd::run(args),
+        Command::Start(args) => mission::run(args),
+        Command::Plan(args) => plan::run(args),
         Command::List(args) => inspect::list(args),
         Command::Replay(args) => replay::run(args),
         Command::Export(args) => export::run(args),
         Command::Report(args) => report::run(args),
         Command::Inspect(args) => inspect::inspect(args),
-        Command::Track(args) => track_cmd::run(args),
-        Command::Train(args) => predict_cmd::train(args),
-        Command::Predict(args) => predict_cmd::predict(args),
-        Command::Config(args) => config_cmd::run(args),
+        Command::Track(args) => track::run(args),
+        Command::Train(args) => predict::train(args),
+        Command::Predict(args) => predict::predict(args),
+        Command::Config(args) => config::run(args),
         Command::Schema(args) => schema::run(args),
         Command::Sweep(args) => sweep::run(args),
-        Command::World(cmd) => world_cmd::run(cmd),
+        Command::World(cmd) => world::run(cmd),
         Command::Clean => {
-            let removed = registry::clean_stale();
+            let removed = sys::registry::clean_stale();
             for id in &removed {
                 say!("removed {id}");
             }
             say!("{} stale mesh(es) removed", removed.len());
             Ok(())
         }
-        Command::Ground(args) => ground_cmd::run(args),
-        Command::Bench(cmd) => bench_ipc::run(cmd),
+        Command::Ground(args) => ground::run(args),
+        Command::Bench(cmd) => bench::run(cmd),
         Command::Probe(cmd) => probe::run(cmd),
-        Command::Service(cmd) => service::run(cmd),
+        Command::Service(cmd) => services::run(cmd),
     };
     if let Err(failure) = result {
         if !failure.message.is_empty() {
