@@ -152,14 +152,23 @@ impl Cloud {
                 };
             }
             // One that starts inside a building, from a noisy fix at its wall, drives out
-            // through the nearest wall; the others look ahead.
-            let inside = m.avoids_buildings && !outside_buildings(world, h.position);
+            // through the nearest wall; the others look ahead, unless every building is
+            // farther than they look and drive (then nothing ahead is near one: the same
+            // flight, without the look).
+            let clearance = if m.avoids_buildings {
+                world.clearance(&Point3::new(h.position.x, h.position.y, 0.5))
+            } else {
+                f64::INFINITY
+            };
+            let inside = clearance <= 0.0;
+            let near =
+                clearance <= AVOID_LOOKAHEAD_M + AVOID_LOOKAHEAD_S * h.speed + 1.0 + h.speed * dt;
             if inside {
                 if let Some(out) = way_out(world, h.position) {
                     h.heading = out.y.atan2(out.x);
                     h.curvature = 0.0;
                 }
-            } else if m.avoids_buildings && !world.obstacles.is_empty() {
+            } else if near {
                 avoid(h, world, k);
             }
             if let Some(r) = m.area_radius {
@@ -171,7 +180,7 @@ impl Cloud {
             }
             h.heading += h.speed * h.curvature * dt;
             let next = h.position + h.speed * dt * Vector2::new(h.heading.cos(), h.heading.sin());
-            let drives_in = m.avoids_buildings && !inside && !outside_buildings(world, next);
+            let drives_in = near && !inside && !outside_buildings(world, next);
             if drives_in {
                 // A corner the look ahead missed: it turns a quarter, the way it was turning
                 // (left when straight), instead of driving in.
