@@ -77,7 +77,9 @@ pub struct EngageParams {
     pub answer_timeout_s: f64,
     /// Times a request is sent before the sequence gives up.
     pub attempts: u32,
-    /// Time a heartbeat may take to show a request's effect, s (heartbeats come at 1 Hz).
+    /// Time a heartbeat may take to show a request's effect, s. Heartbeats come at 1 Hz: one
+    /// lost on a lossy link must not end the mission (an accepted arm is never sent again),
+    /// so the wait spans two of them.
     pub heartbeat_timeout_s: f64,
     /// Silence (no frame at all) after which the autopilot counts as lost, s.
     pub silence_timeout_s: f64,
@@ -96,7 +98,7 @@ impl EngageParams {
             stream_before_s: 1.2,
             answer_timeout_s: 1.0,
             attempts: 3,
-            heartbeat_timeout_s: 1.5,
+            heartbeat_timeout_s: 2.5,
             silence_timeout_s: 1.5,
             reengage_max: 1,
             stream_gap_s: 0.5,
@@ -908,6 +910,29 @@ mod tests {
         e.on_event(&beat(true, false), 2.4);
         assert_eq!(e.refusal(), None);
         assert_eq!(e.request(), Some(Request::Arm));
+    }
+
+    #[test]
+    fn an_accepted_arm_shown_only_by_the_second_heartbeat_engages() {
+        // A lossy link (the PX4 peer's --drop 0.1): the heartbeat a second after the ACK is
+        // lost; the one after it shows the vehicle armed. Until 2.5 s this ended the mission
+        // ("accepted arm but its heartbeat never showed it"), one flight in ten or so.
+        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
+        e.on_event(&beat(false, false), 0.0);
+        stream(&mut e, 0.0, 6.0);
+        assert_eq!(e.poll(1.3), Some(Request::SetMode));
+        e.on_event(&beat(true, false), 1.4);
+        assert_eq!(e.poll(1.4), Some(Request::Arm));
+        e.on_event(&ack(Request::Arm, true), 1.45);
+        for k in 0..20 {
+            assert_eq!(
+                e.poll(1.5 + k as f64 * 0.1),
+                None,
+                "waiting for a heartbeat"
+            );
+        }
+        e.on_event(&beat(true, true), 3.4);
+        assert!(e.engaged(), "{:?}", e.phase());
     }
 
     #[test]
