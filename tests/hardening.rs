@@ -125,8 +125,20 @@ fn values_out_of_range_are_refused_with_their_location() {
         assert!(err.contains(field), "{text}: {err}");
         assert!(!err.contains("panicked"), "{err}");
     }
-    let (code, _, err) = run(&["start", "--speed", "1e-300"]);
-    assert_eq!(code, Some(2), "{err}");
+    // The command line's overrides meet the file's ranges, named by their flag.
+    for (flag, value, range) in [
+        ("--speed", "1e-300", "expected 0.01 to 1000"),
+        ("--speed", "2000", "expected 0.01 to 1000"),
+        ("--duration", "1e9", "expected 0.05 to 86400"),
+        ("--duration", "NaN", "expected 0.05 to 86400"),
+    ] {
+        let (code, _, err) = run(&["start", flag, value, "--quiet"]);
+        assert_eq!(code, Some(2), "{flag} {value}: {err}");
+        assert!(
+            err.contains(&format!("{flag} {value}: ")) && err.contains(range),
+            "{flag} {value}: {err}"
+        );
+    }
     // Inputs are read with a limit, and implausible values are refused with their line.
     let (code, _, err) = run(&["config", "/dev/zero"]);
     assert_eq!(code, Some(2), "{err}");

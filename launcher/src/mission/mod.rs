@@ -136,33 +136,34 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     }
     check_ground_link(&mut m, a.mission.as_deref())?;
     if let Some(d) = a.duration {
-        if !(d.is_finite() && d >= m.timing.dt_s.0 && d <= 86_400.0) {
-            return Err(Failure::usage(format!(
-                "--duration {d}: expected {} to 86400 seconds (at least one tick, at most a day)",
-                m.timing.dt_s.0
-            )));
-        }
         m.mission.duration_s.0 = d;
     }
     if let Some(speed) = &a.speed {
         m.timing.speed.0 = match speed.as_str() {
             "max" => 0.0,
-            n => match n.parse::<f64>() {
-                Ok(v) if (0.01..=1_000.0).contains(&v) => v,
-                _ => {
-                    return Err(Failure::usage(format!(
-                        "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
-                    )))
-                }
-            },
+            n => n.parse::<f64>().map_err(|_| {
+                Failure::usage(format!(
+                    "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
+                ))
+            })?,
         };
-        if m.afcs.link == oats_shared::config::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
-            return Err(Failure::usage(format!(
-                "--speed {speed}: the mission flies a real autopilot (afcs.link = \"mavlink\"), in real time only"
-            )));
-        }
     }
+    // The overrides are checked where the file's values are, by the same ranges (the file's
+    // own passed them when it was read), and named by their flag.
+    oats_shared::config::ranges::check(&m)
+        .map_err(|(field, why)| Failure::usage(format!("{}: {why}", override_named(field, a))))?;
     Ok(m)
+}
+
+/// The command-line flag that set `field`, as the user typed it, or the field itself.
+fn override_named(field: &str, a: &StartArgs) -> String {
+    match (field, a.duration, &a.speed) {
+        ("mission.duration_s", Some(d), _) => {
+            format!("--duration {}", oats_shared::config::ranges::shown(d))
+        }
+        ("timing.speed" | "afcs.link", _, Some(s)) => format!("--speed {s}"),
+        _ => format!("field `{field}`"),
+    }
 }
 
 /// The ground link's Zenoh settings, checked before anything starts (exit 2 naming the

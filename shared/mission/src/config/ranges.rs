@@ -9,6 +9,15 @@ use nalgebra::Vector2;
 /// The target behaviours the tracker knows.
 pub const TARGET_BEHAVIOURS: [&str; 5] = ["figure8", "circle", "car", "aversive", "replay"];
 
+/// `v` as a person would type it: 1e-300, not three hundred zeros.
+pub fn shown(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// `(field, value, low, high)`: the value must lie in `[low, high]`.
 fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'static str, String)> {
     if (low..=high).contains(&v) {
@@ -16,7 +25,7 @@ fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'sta
     } else {
         Err((
             field,
-            format!("{v} is out of range: expected {low} to {high}"),
+            format!("{} is out of range: expected {low} to {high}", shown(v)),
         ))
     }
 }
@@ -50,6 +59,10 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         ));
     }
     within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
+    // 0 is lockstep; otherwise a factor of real time.
+    if m.timing.speed.0 != 0.0 {
+        within("timing.speed", m.timing.speed.0, 0.01, 1_000.0)?;
+    }
     within("afcs.reengage_max", m.afcs.reengage_max as f64, 0.0, 10.0)?;
     within(
         "afcs.area_half_width_m",
