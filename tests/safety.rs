@@ -107,7 +107,7 @@ fn random_towns_keep_the_margin_and_the_target_in_view_in_every_flight() {
             );
         }
         // And it keeps the target in view: at least 90 % of every flight (measured over 100
-        // random towns: 99 flights at 90 % or more, the worst 84.0 %; these 20: 94.6 % worst).
+        // random towns: 99 flights at 90 % or more, the worst 87.3 %; these 20: 94.6 % worst).
         let visible = f["visible_fraction"].as_f64().unwrap();
         assert!(
             visible >= 0.90,

@@ -139,14 +139,24 @@ fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
         m.mission.duration_s.0 = d;
     }
     if let Some(speed) = &a.speed {
+        let usage = || {
+            Failure::usage(format!(
+                "--speed {speed}: expected max or a factor of real time from 0.01 to 1000"
+            ))
+        };
         m.timing.speed.0 = match speed.as_str() {
             "max" => 0.0,
-            n => n.parse::<f64>().map_err(|_| {
-                Failure::usage(format!(
-                    "--speed {n:?}: expected max or a factor of real time from 0.01 to 1000"
-                ))
-            })?,
+            // 0 would be lockstep by the back door: `max` says so.
+            n => match n.parse::<f64>() {
+                Ok(v) if v != 0.0 => v,
+                _ => return Err(usage()),
+            },
         };
+        if m.afcs.link == oats_shared::config::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
+            return Err(Failure::usage(format!(
+                "--speed {speed}: the mission flies a real autopilot (afcs.link = \"mavlink\"), in real time only"
+            )));
+        }
     }
     // The overrides are checked where the file's values are, by the same ranges (the file's
     // own passed them when it was read), and named by their flag.

@@ -171,8 +171,10 @@ impl Flight {
             self.directive,
             Directive::Track | Directive::Mission | Directive::LookAt(_)
         ) {
-            // A ground goal leaves the search's altitude behind.
+            // A ground goal leaves the search's altitude behind, and the hypotheses: they are
+            // neither driven nor ruled out while it is flown, so they would be stale after.
             self.search = None;
+            self.cloud = None;
             self.inc.set_cruise(None);
         }
     }
@@ -273,9 +275,15 @@ impl Flight {
                 // own radius, and going round a building on the way out it may be far past
                 // the edge (the area's edge itself pulled the search 14 m the wrong side of a
                 // building in the default town's seed 69).
+                // (The paper's fill-in may run away: its estimate does not widen the area.)
                 let seen_at = self.last_seen.at.map_or(target, |(_, p)| p);
+                let estimated = if self.bounded_fill_in {
+                    target.coords.norm()
+                } else {
+                    0.0
+                };
                 let centre = self.target_area_m.map_or(centre, |r| {
-                    let r = r.max(seen_at.coords.norm()).max(target.coords.norm());
+                    let r = r.max(seen_at.coords.norm()).max(estimated);
                     within_disc(centre, Point2::origin(), r)
                 });
                 let radius = oats_planner::target_search::radius(&self.search_params, unseen_s)

@@ -77,9 +77,9 @@ pub struct EngageParams {
     pub answer_timeout_s: f64,
     /// Times a request is sent before the sequence gives up.
     pub attempts: u32,
-    /// Time a heartbeat may take to show a request's effect, s. Heartbeats come at 1 Hz: one
-    /// lost on a lossy link must not end the mission (an accepted arm is never sent again),
-    /// so the wait spans two of them.
+    /// Time a heartbeat may take to show a request's effect, s, counted from the request.
+    /// Heartbeats come at 1 Hz: one lost on a lossy link must not end the mission (an accepted
+    /// arm is never sent again), so the wait spans two of them after a prompt ACK.
     pub heartbeat_timeout_s: f64,
     /// Silence (no frame at all) after which the autopilot counts as lost, s.
     pub silence_timeout_s: f64,
@@ -929,6 +929,11 @@ mod tests {
                 e.poll(1.5 + k as f64 * 0.1),
                 None,
                 "waiting for a heartbeat"
+            );
+            assert!(
+                e.end().is_none(),
+                "still waiting at {}",
+                1.5 + k as f64 * 0.1
             );
         }
         e.on_event(&beat(true, true), 3.4);

@@ -43,7 +43,8 @@ const COPY_TURN: f64 = 0.3;
 /// How the hidden target may move.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Motion {
-    /// Its typical speed, m/s: it drives between 0.3× and 1.6× of it.
+    /// Its typical speed, m/s: after each change of mind it drives between 0.3× and 1.6× of
+    /// it (it starts at about the speed it was seen at).
     pub typical_speed: f64,
     /// Its tightest turn, metres.
     pub min_turn_radius: f64,
@@ -201,8 +202,8 @@ impl Cloud {
             .retain(|h| !view.sees(world, camera, &h.position));
         let survivors = self.hypotheses.len();
         if survivors > 0 {
-            for j in 0..before - survivors {
-                let mut copy = self.hypotheses[(j * 7919) % survivors];
+            for _ in 0..before - survivors {
+                let mut copy = self.hypotheses[self.rng.random_range(0..survivors)];
                 copy.heading += self.rng.random_range(-COPY_TURN..COPY_TURN);
                 self.hypotheses.push(copy);
             }
@@ -212,7 +213,8 @@ impl Cloud {
 }
 
 /// Turns `h` away from a building ahead, at its tightest radius, towards the side with more
-/// room, slowing down (as the simulated car and a driver do).
+/// room (as the simulated car and a driver do; the car also slows down, a hypothesis keeps
+/// its speed: the cloud errs on the side of reaching farther).
 fn avoid(h: &mut Hypothesis, world: &World, k: f64) {
     let lookahead = AVOID_LOOKAHEAD_M + AVOID_LOOKAHEAD_S * h.speed;
     // Near and far ahead: the far point alone misses a corner the way passes.
@@ -331,23 +333,30 @@ mod tests {
 
     #[test]
     fn behind_a_building_is_where_a_hidden_car_is_left() {
-        // A car driving north is lost at the south-east corner of a tall block; the
-        // helicopter, south of the block, sees the open ground east of it. After 4 s, what
-        // survives is behind the block (north of its south face) or out of range.
+        // A car driving north is lost just past the south-west corner of a tall block; the
+        // helicopter, south of the block, sees the open ground south of it but not the strip
+        // along its west side. The camera rules out those it sees (the jittered start's
+        // visible side); after 4 s the survivors are in that shadow.
         let block = BoxObstacle::new([0.0, 10.0], [8.0, 16.0], 20.0, 0.0);
         let world = World::new(vec![block]);
-        let heli = Point3::new(4.0, -8.0, 10.0);
-        let mut c = Cloud::start(Point2::new(-5.5, 1.0), Vector2::new(0.0, 1.5), motion(), 4);
+        let heli = Point3::new(0.0, -3.0, 10.0);
+        let mut watched = Cloud::start(Point2::new(-5.5, 5.0), Vector2::new(0.0, 1.5), motion(), 4);
+        let mut dropped = 0;
         for _ in 0..80 {
-            c.drive(&world, 0.05);
-            c.rule_out(&world, &camera(), &heli);
+            watched.drive(&world, 0.05);
+            dropped += watched.rule_out(&world, &camera(), &heli);
         }
-        assert!(!c.is_empty());
+        assert!(dropped > 0 && !watched.is_empty(), "{dropped}");
+        let shadowed = |c: &Cloud| c.points().filter(|p| p.x < -4.0 && p.y > 2.0).count();
         assert!(
-            c.points().all(|p| !camera().sees(&world, &heli, &p)),
+            watched.points().all(|p| !camera().sees(&world, &heli, &p)),
             "no survivor is in view"
         );
-        assert!(c.points().filter(|p| p.y > 2.0).count() > CLOUD_SIZE / 2);
+        assert!(
+            shadowed(&watched) > CLOUD_SIZE * 3 / 4,
+            "{}",
+            shadowed(&watched)
+        );
     }
 
     #[test]

@@ -48,7 +48,8 @@ pub struct SearchPoint {
     pub position: Point3<f64>,
     /// Radius of the disc searched, metres.
     pub radius: f64,
-    /// Share of the disc's sample points seen from `position`.
+    /// Share of the sample points (the disc's, and the hypotheses scored) seen from
+    /// `position`.
     pub coverage: f64,
 }
 
@@ -100,9 +101,9 @@ fn altitude_for(params: &SearchParams, radius: f64) -> f64 {
 
 /// The search point for a target somewhere in the disc of `radius` round `centre` (at least
 /// `initial_radius`), or at one of `hypotheses` (where the camera has not ruled it out,
-/// `hypotheses::Cloud`), for a helicopter at `from`. The disc and the hypotheses weigh the
-/// same: as many of the hypotheses (evenly spaced through them) are scored as points of the
-/// disc, and a few of them are candidates too. `None` when no candidate can be planned to.
+/// `hypotheses::Cloud`), for a helicopter at `from`. The disc and the hypotheses weigh about
+/// the same: at most as many of the hypotheses (evenly spaced through them) are scored as
+/// points of the disc, and a few of them are candidates too. `None` when no candidate can be planned to.
 pub fn search_point(
     planner: &Planner,
     params: &SearchParams,

@@ -21,6 +21,10 @@
 //!   equals the configured offset wins); the viewpoint chosen last keeps a bonus, so the
 //!   choice does not flicker.
 //!
+//! While the target is hidden, a candidate also scores the share it sees of the hypotheses of
+//! where the target is (`hypotheses::Cloud`, `viewpoint_over`), at half the path's weight:
+//! the fill-in's estimate may have stopped where the target is not.
+//!
 //! Climbing is a choice — it costs, and it is taken when it buys sight — not a reflex. The
 //! safety layers are untouched: this only chooses the goal they fly to. Pure.
 
