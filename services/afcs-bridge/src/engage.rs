@@ -912,11 +912,9 @@ mod tests {
         assert_eq!(e.request(), Some(Request::Arm));
     }
 
-    #[test]
-    fn an_accepted_arm_shown_only_by_the_second_heartbeat_engages() {
-        // A lossy link (the PX4 peer's --drop 0.1): the heartbeat a second after the ACK is
-        // lost; the one after it shows the vehicle armed. Until 2.5 s this ended the mission
-        // ("accepted arm but its heartbeat never showed it"), one flight in ten or so.
+    /// A PX4 sequence whose arm was sent at 1.4 s and accepted at 1.45 s (in the mode, not
+    /// yet shown armed).
+    fn arm_accepted_at_1_45() -> Engage {
         let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
         e.on_event(&beat(false, false), 0.0);
         stream(&mut e, 0.0, 6.0);
@@ -924,6 +922,15 @@ mod tests {
         e.on_event(&beat(true, false), 1.4);
         assert_eq!(e.poll(1.4), Some(Request::Arm));
         e.on_event(&ack(Request::Arm, true), 1.45);
+        e
+    }
+
+    #[test]
+    fn an_accepted_arm_shown_only_by_the_second_heartbeat_engages() {
+        // A lossy link (the PX4 peer's --drop 0.1): the heartbeat a second after the ACK is
+        // lost; the one after it shows the vehicle armed. Until 2.5 s this ended the mission
+        // ("accepted arm but its heartbeat never showed it"), one flight in ten or so.
+        let mut e = arm_accepted_at_1_45();
         for k in 0..20 {
             assert_eq!(
                 e.poll(1.5 + k as f64 * 0.1),
@@ -942,13 +949,7 @@ mod tests {
 
     #[test]
     fn an_accepted_arm_the_vehicle_never_shows_is_not_sent_again() {
-        let mut e = Engage::new(EngageParams::new(Autopilot::Px4));
-        e.on_event(&beat(false, false), 0.0);
-        stream(&mut e, 0.0, 6.0);
-        assert_eq!(e.poll(1.3), Some(Request::SetMode));
-        e.on_event(&beat(true, false), 1.4);
-        assert_eq!(e.poll(1.4), Some(Request::Arm));
-        e.on_event(&ack(Request::Arm, true), 1.45);
+        let mut e = arm_accepted_at_1_45();
         // A pilot's kill switch between the ACK and the heartbeat: still disarmed.
         e.on_event(&beat(true, false), 2.4);
         for k in 0..40 {
