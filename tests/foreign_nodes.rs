@@ -10,12 +10,9 @@ use common::{run, run_json, scratch, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use oats_shared::topic::Record;
 use std::collections::BTreeMap;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
-
-type Lines = std::io::Lines<BufReader<ChildStdout>>;
 
 fn dir(name: &str) -> PathBuf {
     let d = scratch("foreign-nodes-test", name);
@@ -37,19 +34,17 @@ fn python_module(name: &str) -> PathBuf {
     module
 }
 
-/// A Python node this test started: killed (by PID) and reaped if the test fails first.
+/// A Python node this test started (ended by its guard if the test fails first).
 struct Node {
-    child: Option<Child>,
+    proc: Proc,
     /// Its first line (`subscribed`, or `ready <CLOCK_MONOTONIC ns>`).
     first: String,
 }
 
 impl Node {
-    fn kill(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            c.kill().unwrap();
-            c.wait().unwrap();
-        }
+    /// SIGKILL, as a crash would end it (the guard reaps it).
+    fn kill(&self) {
+        self.proc.signal(libc::SIGKILL);
     }
 
     /// When it said it was ready (its publisher open), CLOCK_MONOTONIC ns.
@@ -60,14 +55,12 @@ impl Node {
             .and_then(|n| n.parse().ok())
             .expect("ready NS")
     }
-}
 
-impl Drop for Node {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+    /// Its stdout lines after the first, once it exited successfully.
+    fn lines(self) -> Vec<String> {
+        let (status, lines, stderr) = self.proc.wait(Duration::from_secs(120));
+        assert!(status.success(), "{status}: {stderr}");
+        lines
     }
 }
 
@@ -81,53 +74,36 @@ fn python(module: &Path) -> Command {
 }
 
 /// Starts `examples/python/<example> args` (with `env`) with the module of `module`; returns
-/// it once it printed a first line starting with `first` (subscribed, or its publisher open),
-/// and its stdout's remaining lines.
+/// it once it printed a first line starting with `first` (subscribed, or its publisher open).
 fn example_with(
     example: &str,
     module: &Path,
     args: &[&str],
     env: &[(&str, &Path)],
     first: &str,
-) -> (Node, Lines) {
+) -> Node {
     let script = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../examples/python")
         .join(example);
-    let stderr = module.join(format!("{example}.stderr"));
-    let mut child = python(module)
-        .arg(&script)
-        .args(args)
-        .envs(env.iter().copied())
-        .stdout(Stdio::piped())
-        // A file, not a pipe no one reads: a chatty node must not block on a full pipe.
-        .stderr(std::fs::File::create(&stderr).unwrap())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap()).lines();
-    let line = out.next().and_then(Result::ok).unwrap_or_default();
-    let node = Node {
-        child: Some(child),
-        first: line.clone(),
-    };
-    if !line.starts_with(first) {
-        drop(node);
-        panic!(
-            "{example}: {line:?}: {:?}",
-            std::fs::read_to_string(&stderr)
-        );
-    }
-    (node, out)
+    let mut cmd = python(module);
+    cmd.arg(&script).args(args).envs(env.iter().copied());
+    let mut proc = Proc::spawn(cmd);
+    let first = proc.wait_for(
+        &format!("{example}'s {first:?}"),
+        Duration::from_secs(60),
+        |l| l.starts_with(first),
+    );
+    Node { proc, first }
 }
 
-fn example(example: &str, module: &Path, args: &[&str], first: &str) -> (Node, Lines) {
+fn example(example: &str, module: &Path, args: &[&str], first: &str) -> Node {
     example_with(example, module, args, &[], first)
 }
 
 /// The node's last line, parsed, once it exited successfully.
-fn finished(mut node: Node, out: Lines) -> serde_json::Value {
-    let last = out.map_while(Result::ok).last().unwrap_or_default();
-    let status = node.child.take().unwrap().wait().unwrap();
-    assert!(status.success(), "{status}: {last}");
+fn finished(node: Node) -> serde_json::Value {
+    let lines = node.lines();
+    let last = lines.last().cloned().unwrap_or_default();
     serde_json::from_str(&last).unwrap_or_else(|e| panic!("{e}: {last}"))
 }
 
@@ -150,22 +126,18 @@ fn ticks_and_sequences<'a>(
 /// The default mission with `[<role>] source = "external"`, and `launcher` lines added to its
 /// `[launcher]` table.
 fn external_mission(dir: &Path, role: &str, launcher: &str) -> PathBuf {
-    let default = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
-    let mut text = default.clone();
-    for (table, line) in [("launcher", launcher), (role, "source = \"external\"\n")] {
-        let header = format!("\n[{table}]\n");
-        if text.contains(&header) {
-            text = text.replace(&header, &format!("{header}{line}"));
-        } else {
-            text += &format!("{header}{line}");
-        }
+    let mut m = common::mission();
+    for line in launcher.lines() {
+        let (key, value) = line
+            .split_once(" = ")
+            .expect("launcher lines are key = value");
+        m = m.add("launcher", key, value);
     }
-    let path = dir.join(format!("external-{role}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path
+    m = match m.try_add(role, "source", "\"external\"") {
+        Ok(m) => m,
+        Err(_) => m.table(role, "source = \"external\""),
+    };
+    m.write(dir.join(format!("external-{role}.toml")))
 }
 
 /// `oats start MISSION --wait-external --quiet --json --out RUN extra`, once its run folder
@@ -237,7 +209,7 @@ fn the_observer_reads_every_sample_of_a_live_mission_as_the_log_holds_it() {
             .unwrap();
     assert_eq!(entry["layout_hash"], schema["layout_hash"], "{entry}");
 
-    let (mut node, out) = example(
+    let node = example(
         "observer.py",
         &module,
         &[
@@ -251,15 +223,13 @@ fn the_observer_reads_every_sample_of_a_live_mission_as_the_log_holds_it() {
         ],
         "subscribed",
     );
-    // Its output read as it comes: a full pipe would stop it mid-flight.
-    let read = std::thread::spawn(move || out.map_while(Result::ok).collect::<Vec<_>>());
     launcher.release();
     let (status, lines, err) = launcher.wait(Duration::from_secs(120));
     assert!(status.success(), "{err}");
     let digest = common::last_json(&lines)["digest"].clone();
     let mut seen: Vec<serde_json::Value> = Vec::new();
     let mut stats = serde_json::Value::Null;
-    for line in read.join().unwrap() {
+    for line in node.lines() {
         let v: serde_json::Value = serde_json::from_str(&line).unwrap();
         if v.get("topic").is_some() {
             seen.push(v);
@@ -267,7 +237,6 @@ fn the_observer_reads_every_sample_of_a_live_mission_as_the_log_holds_it() {
             stats = v;
         }
     }
-    assert!(node.child.take().unwrap().wait().unwrap().success());
     // Every sample it read is the flight log's, field for field.
     let records = log(&run_dir);
     for topic in [LogTopic::VehicleState, LogTopic::TargetEstimate] {
@@ -322,7 +291,7 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
     for flight in ["first", "second"] {
         let run_dir = work.join(flight);
         let launcher = start_waiting(&mission, &run_dir, &["--duration", "30", "--quiet"]);
-        let (node, out) = example(
+        let node = example(
             "tracker.py",
             &module,
             &[&run_dir.to_string_lossy()],
@@ -331,7 +300,7 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
         let ready_ns = node.ready_ns();
         let (status, lines, err) = launcher.wait(Duration::from_secs(120));
         assert!(status.success(), "{err}");
-        let answered = finished(node, out);
+        let answered = finished(node);
         assert_eq!(answered["answered"], 600, "{answered}");
         assert_eq!(answered["first"], serde_json::json!([0]), "{answered}");
         // The launcher said what the node needs.
@@ -403,13 +372,13 @@ fn an_external_node_that_stops_answering_fails_the_mission_naming_it() {
     let mission = external_mission(&work, "tracker", "stall_timeout_s = 2.0\n");
     let run_dir = work.join("run");
     let launcher = start_waiting(&mission, &run_dir, &["--quiet"]);
-    let (node, out) = example(
+    let node = example(
         "tracker.py",
         &module,
         &[&run_dir.to_string_lossy(), "--stop-after", "200"],
         "ready",
     );
-    assert_eq!(finished(node, out)["last"], serde_json::json!([200]));
+    assert_eq!(finished(node)["last"], serde_json::json!([200]));
     let (status, _, err) = launcher.wait(Duration::from_secs(60));
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(
@@ -432,7 +401,7 @@ fn a_real_time_mission_whose_external_tracker_is_killed_reports_it_and_ends() {
     let mission = external_mission(&work, "tracker", "stall_timeout_s = 2.0\n");
     let run_dir = work.join("run");
     let mut launcher = start_waiting(&mission, &run_dir, &["--speed", "1", "--duration", "120"]);
-    let (mut node, _out) = example(
+    let node = example(
         "tracker.py",
         &module,
         &[&run_dir.to_string_lossy()],
@@ -469,7 +438,7 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
     let run_dir = work.join("run");
     let launcher = start_waiting(&mission, &run_dir, &["--duration", "60", "--quiet"]);
     // The run folder from the environment `oats start` prints, not an argument.
-    let (node, out) = example_with(
+    let node = example_with(
         "planner.py",
         &module,
         &[],
@@ -478,7 +447,7 @@ fn a_naive_planner_in_python_flies_the_mission_and_the_guard_keeps_it_safe() {
     );
     let (status, lines, err) = launcher.wait(Duration::from_secs(120));
     assert!(status.success(), "{err}");
-    assert_eq!(finished(node, out)["answered"], 1200);
+    assert_eq!(finished(node)["answered"], 1200);
     let summary = common::last_json(&lines);
     assert_eq!(summary["outcome"], "completed", "{summary}");
     assert_eq!(summary["collisions"], 0, "{summary}");

@@ -5,8 +5,9 @@
 
 mod common;
 
+use common::{summary, Proc};
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 fn scratch(name: &str) -> PathBuf {
@@ -24,17 +25,15 @@ fn free_tcp_port() -> u16 {
 
 /// The default mission with the ground link on: `[ground]` lines `ground`, at `speed`
 /// (0: lockstep).
+fn ground_text(speed: f64, ground: &str) -> common::Mission {
+    common::mission()
+        .speed(speed)
+        .table("ground", &format!("enabled = true\n{ground}"))
+}
+
+/// [`ground_text`] in the file `name`.
 fn ground_mission(name: &str, speed: f64, ground: &str) -> PathBuf {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
-    assert!(text.contains("[timing]\n") && !text.contains("[ground]"));
-    let text = text.replace("[timing]\n", &format!("[timing]\nspeed = {speed:?}\n"))
-        + &format!("\n[ground]\nenabled = true\n{ground}\n");
-    let path = scratch(name);
-    std::fs::write(&path, text).unwrap();
-    path
+    ground_text(speed, ground).write(scratch(name))
 }
 
 /// Waits until `oats ground` connected to `port` hears `vehicle` (its services start first).
@@ -65,68 +64,17 @@ fn schema_file() -> PathBuf {
     path
 }
 
-/// A process started here, killed by PID if the test ends first.
-struct Started(Option<Child>);
-
-impl Started {
-    fn oats(args: &[&str]) -> Started {
-        Started(Some(
-            common::oats()
-                .args(args)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap(),
-        ))
-    }
-
-    fn client(args: &[&str]) -> Started {
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/ground_client.py");
-        Started(Some(
-            Command::new(common::python::python())
-                .arg(script)
-                .args(args)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap(),
-        ))
-    }
-
-    fn pid(&self) -> u32 {
-        self.0.as_ref().unwrap().id()
-    }
-
-    /// Waits for the end: (exit code, stdout, stderr).
-    fn finish(mut self) -> (Option<i32>, String, String) {
-        let out = self.0.take().unwrap().wait_with_output().unwrap();
-        (
-            out.status.code(),
-            String::from_utf8_lossy(&out.stdout).into_owned(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
-        )
-    }
-
-    /// The JSON object its stdout ends with, after a clean exit.
-    fn verdict(self) -> serde_json::Value {
-        let (code, stdout, stderr) = self.finish();
-        assert_eq!(code, Some(0), "{stderr}");
-        serde_json::from_str(stdout.lines().last().unwrap_or(""))
-            .unwrap_or_else(|e| panic!("{e}: {stdout}"))
-    }
+/// The JSON object a peer's stdout ends with, after a clean exit.
+fn verdict(p: Proc) -> serde_json::Value {
+    let (code, stdout, stderr) = p.finish();
+    assert_eq!(code, Some(0), "{stderr}");
+    serde_json::from_str(stdout.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
-impl Drop for Started {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+/// The Python ground station `tests/peers/ground_client.py` with `args`.
+fn client(args: &[&str]) -> Proc {
+    Proc::peer("ground_client.py", args)
 }
 
 /// Runs `oats ground ARGS` until it ends: (exit code, stdout, stderr).
@@ -150,7 +98,7 @@ fn station_against_mission(
     let port = free_tcp_port();
     let mission = ground_mission(name, 1.0, &listen_on(port));
     let schema = schema_file();
-    let launcher = Started::oats(&[
+    let launcher = Proc::start(&[
         "start",
         "--quiet",
         "--duration",
@@ -169,7 +117,7 @@ fn station_against_mission(
         station_s,
     ];
     args.extend_from_slice(extra);
-    let v = Started::client(&args).verdict();
+    let v = verdict(client(&args));
     let (code, _, stderr) = launcher.finish();
     (v, code, stderr)
 }
@@ -256,7 +204,7 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
     let port = free_tcp_port();
     let mission = ground_mission("cli.toml", 1.0, &listen_on(port));
     let dir = scratch("cli-run");
-    let launcher = Started::oats(&[
+    let launcher = Proc::start(&[
         "start",
         "--quiet",
         "--duration",
@@ -310,11 +258,7 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
 fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
     // Lockstep, long enough for a ground station to come and go while it flies.
     let port = free_tcp_port();
-    let plain = ground_mission("plain.toml", 0.0, "");
-    let plain_text = std::fs::read_to_string(&plain)
-        .unwrap()
-        .replace("[ground]\nenabled = true\n", "");
-    std::fs::write(&plain, plain_text).unwrap();
+    let plain = common::mission().speed(0.0).write(scratch("plain.toml"));
     let linked = ground_mission("linked.toml", 0.0, &listen_on(port));
     let fly = |mission: &Path, name: &str, with_ground: bool| {
         let dir = scratch(name);
@@ -328,7 +272,7 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
             mission.to_str().unwrap(),
         ];
         if !with_ground {
-            let launcher = Started::oats(&args);
+            let launcher = Proc::start(&args);
             let (code, _, stderr) = launcher.finish();
             assert_eq!(code, Some(0), "{stderr}");
             return summary(&dir);
@@ -340,9 +284,9 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
         // it again.
         wait_heard(port, "heli1");
         let connect = format!("tcp/127.0.0.1:{port}");
-        let first = Started::oats(&["ground", "--connect", &connect, "watch"]);
+        let first = Proc::start(&["ground", "--connect", &connect, "watch"]);
         // SAFETY: the PID of a process this test started and still owns.
-        unsafe { libc::kill(first.pid() as i32, libc::SIGKILL) };
+        unsafe { libc::kill(first.pid(), libc::SIGKILL) };
         drop(first);
         let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
         assert_eq!(code, Some(0), "{stderr}");
@@ -388,7 +332,7 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
     );
     let (dir1, dir2) = (scratch("heli1-run"), scratch("heli2-run"));
     let start = |m: &Path, d: &Path| {
-        Started::oats(&[
+        Proc::start(&[
             "start",
             "--quiet",
             "--duration",
@@ -428,18 +372,17 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
 fn track_selects_the_target_nearest_to_a_ground_point() {
     // Two targets: the default car near the origin, and a second one far off in the open.
     let port = free_tcp_port();
-    let mission = ground_mission("two-targets.toml", 1.0, &listen_on(port));
-    let text = std::fs::read_to_string(&mission).unwrap();
-    assert!(text.contains("[target]\n"));
-    let text = text.replace("[target]\n", "[[target]]\n").replace(
-        "\n[ground]\n",
-        "\n[[target]]\nbehaviour = \"figure8\"\nstart = [36.0, 26.0]\nspeed_mps = 0.5\n\n[ground]\n",
-    );
-    std::fs::write(&mission, text).unwrap();
+    let mission = ground_text(1.0, &listen_on(port))
+        .replace("[target]\n", "[[target]]\n")
+        .replace(
+            "\n[ground]\n",
+            "\n[[target]]\nbehaviour = \"figure8\"\nstart = [36.0, 26.0]\nspeed_mps = 0.5\n\n[ground]\n",
+        )
+        .write(scratch("two-targets.toml"));
     let (code, _, stderr) = common::run(&["config", mission.to_str().unwrap()]);
     assert_eq!(code, Some(0), "{stderr}");
     let dir = scratch("two-targets-run");
-    let launcher = Started::oats(&[
+    let launcher = Proc::start(&[
         "start",
         "--quiet",
         "--duration",
@@ -539,7 +482,7 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
     let mission = ground_mission("replaced.toml", 1.0, &listen_on(port));
     let schema = schema_file();
     let dir = scratch("replaced-run");
-    let launcher = Started::oats(&[
+    let launcher = Proc::start(&[
         "start",
         "--quiet",
         "--duration",
@@ -550,7 +493,7 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
     ]);
     let connect = format!("tcp/127.0.0.1:{port}");
     // The station listens until the end is announced (the real one, it is asserted).
-    let mut station = Started::client(&[
+    let mut station = client(&[
         "--connect",
         &connect,
         "--schema",
@@ -559,11 +502,12 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
         "60",
         "--until-end",
     ]);
-    let mut first = String::new();
-    let stdout = station.0.as_mut().unwrap().stdout.as_mut().unwrap();
-    std::io::BufRead::read_line(&mut std::io::BufReader::new(stdout), &mut first).unwrap();
-    assert!(first.contains("heard"), "{first}");
-    let link = common::services(launcher.pid() as i32)
+    station.wait_for(
+        "the station hearing the vehicle",
+        Duration::from_secs(60),
+        |l| l.contains("heard"),
+    );
+    let link = common::services(launcher.pid())
         .into_iter()
         .find(|(name, _)| name == "ground-link")
         .expect("a ground-link process")
@@ -574,7 +518,7 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
     assert_eq!(code, Some(0), "{stderr}");
     let s = summary(&dir);
     assert_eq!(s["restarts"]["ground-link"], 1, "{}", s["restarts"]);
-    let v = station.verdict();
+    let v = verdict(station);
     let events: Vec<&str> = v["events"]
         .as_array()
         .unwrap()
@@ -589,4 +533,164 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
     );
     assert_eq!(ends.len(), 1, "one end, the mission's: {events:?}");
     assert!(restart < Some(ends[0]), "{events:?}");
+}
+
+/// A test CA, and a certificate it signed for 127.0.0.1: (ca.pem, cert.pem, key.pem) in `dir`.
+fn test_pki(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, KeyPair, SanType};
+    let mut ca_params = CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca_params
+        .distinguished_name
+        .push(DnType::CommonName, "oats test CA");
+    let ca_key = KeyPair::generate().unwrap();
+    let ca = ca_params.self_signed(&ca_key).unwrap();
+    let mut params = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+    params
+        .subject_alt_names
+        .push(SanType::IpAddress(std::net::Ipv4Addr::LOCALHOST.into()));
+    params.distinguished_name.push(DnType::CommonName, "heli1");
+    let key = KeyPair::generate().unwrap();
+    let cert = params.signed_by(&key, &ca, &ca_key).unwrap();
+    let files = (
+        dir.join("ca.pem"),
+        dir.join("cert.pem"),
+        dir.join("key.pem"),
+    );
+    std::fs::write(&files.0, ca.pem()).unwrap();
+    std::fs::write(&files.1, cert.pem()).unwrap();
+    std::fs::write(&files.2, key.serialize_pem()).unwrap();
+    files
+}
+
+/// A Zenoh configuration file `name` in `dir`: TLS trusting `ca` (listening with `listen`'s
+/// certificate and key, if given) and user/password `user` against the `dictionary`.
+fn zenoh_file(
+    dir: &Path,
+    name: &str,
+    ca: Option<&Path>,
+    listen: Option<(&Path, &Path)>,
+    user: (&str, &str),
+    dictionary: &Path,
+) -> PathBuf {
+    let mut tls = serde_json::Map::new();
+    if let Some(ca) = ca {
+        tls.insert("root_ca_certificate".into(), ca.to_str().unwrap().into());
+    }
+    if let Some((cert, key)) = listen {
+        tls.insert("listen_certificate".into(), cert.to_str().unwrap().into());
+        tls.insert("listen_private_key".into(), key.to_str().unwrap().into());
+    }
+    let config = serde_json::json!({
+        "transport": {
+            "link": { "tls": tls },
+            "auth": { "usrpwd": {
+                "user": user.0,
+                "password": user.1,
+                "dictionary_file": dictionary.to_str().unwrap(),
+            } },
+        },
+    });
+    let path = dir.join(name);
+    std::fs::write(&path, serde_json::to_string_pretty(&config).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn over_tls_with_a_password_only_a_station_with_the_ca_and_its_password_hears_the_vehicle() {
+    let work = scratch("tls");
+    std::fs::create_dir_all(&work).unwrap();
+    let (ca, cert, key) = test_pki(&work);
+    let dictionary = work.join("credentials.txt");
+    std::fs::write(&dictionary, "heli1:heli1-secret\nground:ground-secret\n").unwrap();
+    let onboard = zenoh_file(
+        &work,
+        "onboard.json5",
+        Some(&ca),
+        Some((&cert, &key)),
+        ("heli1", "heli1-secret"),
+        &dictionary,
+    );
+    let ground_side = |name: &str, ca: Option<&Path>, password: &str| {
+        zenoh_file(&work, name, ca, None, ("ground", password), &dictionary)
+    };
+    let good = ground_side("ground.json5", Some(&ca), "ground-secret");
+    let wrong_password = ground_side("wrong-password.json5", Some(&ca), "guess");
+    let unknown_ca = ground_side("no-ca.json5", None, "ground-secret");
+
+    let port = free_tcp_port();
+    let tls = format!("tls/127.0.0.1:{port}");
+    let mission = ground_text(0.0, &format!("listen = [\"{tls}\"]"))
+        .add(
+            "ground",
+            "zenoh_config",
+            &format!("{:?}", onboard.to_str().unwrap()),
+        )
+        .write(work.join("tls.toml"));
+    let dir = work.join("run");
+    // Held while the stations try (the link goes on telling the newest state).
+    let launcher = Proc::held_at(
+        400,
+        &[
+            "start",
+            "--quiet",
+            "--duration",
+            "30",
+            "--out",
+            dir.to_str().unwrap(),
+            mission.to_str().unwrap(),
+        ],
+    );
+    // The eclipse-zenoh station, over TLS with its password: it hears the vehicle and every
+    // message meets the schema.
+    let schema = schema_file();
+    let v = verdict(client(&[
+        "--connect",
+        &tls,
+        "--zenoh-config",
+        good.to_str().unwrap(),
+        "--schema",
+        schema.to_str().unwrap(),
+        "--duration",
+        "2",
+    ]));
+    assert_eq!(v["vehicles"], serde_json::json!(["heli1"]), "{v}");
+    assert!(v["counts"]["state"].as_u64().unwrap_or(0) > 0, "{v}");
+    assert_eq!(v["invalid_count"], 0, "{v}");
+    // `oats ground` with the same file commands it.
+    let (code, stdout, stderr) = common::run(&[
+        "ground",
+        "--connect",
+        &tls,
+        "--zenoh-config",
+        good.to_str().unwrap(),
+        "hold",
+        "heli1",
+    ]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("heli1: accepted hold"), "{stdout}");
+    // Without TLS, with a wrong password, or not trusting the vehicle's CA: nothing heard.
+    let plain = format!("tcp/127.0.0.1:{port}");
+    for (what, connect, file) in [
+        ("plain TCP", &plain, None),
+        ("a wrong password", &tls, Some(&wrong_password)),
+        ("no trust in the CA", &tls, Some(&unknown_ca)),
+    ] {
+        let mut args = vec!["ground", "--connect", connect];
+        if let Some(f) = file {
+            args.extend(["--zenoh-config", f.to_str().unwrap()]);
+        }
+        args.extend(["watch", "--once", "--json", "--seconds", "3"]);
+        // Each differs from the station that heard it in that one thing; the watch itself ran
+        // (exit 0, a snapshot) and heard no one.
+        let (code, stdout, stderr) = common::run(&args);
+        assert_eq!(code, Some(0), "{what}: {stderr}");
+        let heard: serde_json::Value =
+            serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{what}: {e}: {stdout}"));
+        assert_eq!(heard, serde_json::json!({}), "{what}: heard: {stderr}");
+    }
+    launcher.release();
+    let (status, _, stderr) = launcher.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert_eq!(summary(&dir)["ground_commands"], 1, "the hold alone");
 }

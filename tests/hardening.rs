@@ -4,13 +4,12 @@
 
 mod common;
 
-use common::{oats, run, Proc};
+use common::{oats, run, summary, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader};
 use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
-use std::process::Stdio;
 use std::time::Duration;
 
 /// The root-only tests are `#[ignore]`d, and run by `.ci/run` (as root) with `--ignored`:
@@ -26,10 +25,6 @@ fn needs_root(why: &str) {
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("hardening-test", name)
-}
-
-fn summary(dir: &std::path::Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
 /// `oats start` flying the default mission in real time for a minute into `dir`, once its
@@ -48,21 +43,16 @@ fn flying(dir: &std::path::Path) -> (Proc, oats_shared::MeshId) {
 fn a_closed_standard_output_ends_the_progress_lines_not_the_mission() {
     // As `oats start | head -2` does it: two lines read, then the pipe closed.
     let dir = scratch("closed-stdout");
-    let mut child = oats()
-        .args(["start", "--out", &dir.to_string_lossy()])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut cmd = oats();
+    cmd.args(["start", "--out", &dir.to_string_lossy()]);
+    let (launcher, stdout) = Proc::spawn_with_stdout(cmd);
+    let mut lines = BufReader::new(stdout).lines();
     for _ in 0..2 {
         assert!(lines.next().unwrap().unwrap().contains("tick"));
     }
     drop(lines);
-    let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let (code, _, stderr) = launcher.finish();
+    assert_eq!(code, Some(0), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(summary(&dir)["outcome"], "completed");
 }
@@ -199,16 +189,14 @@ fn values_out_of_range_are_refused_with_their_location() {
 
 #[test]
 fn the_flight_log_holds_every_topic_at_every_tick() {
-    let dir = scratch("lossless");
-    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
-    assert_eq!(code, Some(0), "{err}");
+    let dir = common::default_flight();
     let log = flight_log::read(std::fs::File::open(dir.join("flight.log")).unwrap()).unwrap();
     assert!(!log.truncated);
     let mut ticks: BTreeMap<LogTopic, BTreeSet<u64>> = BTreeMap::new();
     for r in &log.records {
         ticks.entry(r.topic()).or_default().insert(r.header().tick);
     }
-    let last = summary(&dir)["ticks"].as_u64().unwrap() - 1;
+    let last = summary(dir)["ticks"].as_u64().unwrap() - 1;
     for topic in [
         LogTopic::VehicleState,
         LogTopic::TargetObservation,
@@ -257,13 +245,10 @@ fn an_early_ctrl_c_leaves_nothing_behind() {
     std::fs::create_dir_all(&root).unwrap();
     std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700)).unwrap();
     let mission = scratch("early-sigint.toml");
-    let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
     let stem = "esig";
-    let named = text.replacen("name = \"", &format!("name = \"{stem}"), 1);
-    std::fs::write(&mission, named).unwrap();
+    common::mission()
+        .set("mission", "name", &format!("\"{stem}-town-block\""))
+        .write(&mission);
     for (i, delay_ms) in [0u64, 2, 5, 10, 15, 20, 30, 40, 60, 100]
         .into_iter()
         .enumerate()
@@ -274,9 +259,7 @@ fn an_early_ctrl_c_leaves_nothing_behind() {
             .arg(&mission)
             .arg("--out")
             .arg(&dir)
-            .env(oats_shared::mesh::ROOT_ENV, &root)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped());
+            .env(oats_shared::mesh::ROOT_ENV, &root);
         // SIGINT's default disposition, as from a terminal: run in the background of a
         // non-interactive shell, the suite inherits SIGINT ignored, and a Ctrl-C before the
         // launcher's handler is in place would be lost (the mission then flies to its end).
@@ -288,16 +271,14 @@ fn an_early_ctrl_c_leaves_nothing_behind() {
                 Ok(())
             });
         }
-        let child = cmd.spawn().unwrap();
+        let launcher = Proc::spawn(cmd);
         std::thread::sleep(Duration::from_millis(delay_ms));
-        // SAFETY: the PID of the child this test started and has not reaped.
-        unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-        let out = child.wait_with_output().unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
+        launcher.signal(libc::SIGINT);
+        let (status, _, stderr) = launcher.wait(common::proc::ENDS_WITHIN);
         // Before `main` runs there is no handler yet, and nothing to leave either.
         use std::os::unix::process::ExitStatusExt;
-        let ended = out.status.code() == Some(130) || out.status.signal() == Some(libc::SIGINT);
-        assert!(ended, "after {delay_ms} ms: {:?} {stderr}", out.status);
+        let ended = status.code() == Some(130) || status.signal() == Some(libc::SIGINT);
+        assert!(ended, "after {delay_ms} ms: {status:?} {stderr}");
         assert!(!stderr.contains("panicked"), "{stderr}");
         let meshes: Vec<_> = std::fs::read_dir(&root).unwrap().flatten().collect();
         assert!(
@@ -405,8 +386,7 @@ fn another_user_can_neither_read_nor_write_nor_see_a_mesh() {
 #[test]
 fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
     let dir = scratch("flip");
-    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
-    assert_eq!(code, Some(0), "{err}");
+    common::copy_run(common::default_flight(), &dir);
     let log = dir.join("flight.log");
     let clean = std::fs::read(&log).unwrap();
     let whole = common::run_json(&["replay", &log.to_string_lossy(), "--check"]);
@@ -576,23 +556,23 @@ fn another_user_polling_the_shared_memory_never_opens_a_segment() {
         "[mission]\nname = \"zqxr-race\"\nduration_s = 1.0\n",
     )
     .unwrap();
-    let mut poller = std::process::Command::new("setpriv")
-        .args([
-            "--reuid=65534",
-            "--regid=65534",
-            "--clear-groups",
-            "--",
-            "/usr/bin/python3",
-        ])
-        .arg(&script)
-        .args([
-            "oats_zqxr-",
-            &out.to_string_lossy(),
-            &stop.to_string_lossy(),
-        ])
-        .spawn()
-        // The system Python: a pyenv shim under /root is not for nobody to run.
-        .expect("setpriv (util-linux) and /usr/bin/python3 run");
+    // The system Python (a pyenv shim under /root is not for nobody to run), as nobody
+    // (setpriv, util-linux).
+    let mut cmd = std::process::Command::new("setpriv");
+    cmd.args([
+        "--reuid=65534",
+        "--regid=65534",
+        "--clear-groups",
+        "--",
+        "/usr/bin/python3",
+    ])
+    .arg(&script)
+    .args([
+        "oats_zqxr-",
+        &out.to_string_lossy(),
+        &stop.to_string_lossy(),
+    ]);
+    let poller = Proc::spawn(cmd);
     let m = mission.to_string_lossy().into_owned();
     // The runs in a folder of root's alone (a run folder is refused under one others may write).
     let runs = scratch("shm-race-runs");
@@ -603,8 +583,8 @@ fn another_user_polling_the_shared_memory_never_opens_a_segment() {
         assert_eq!(code, Some(0), "start {k}: {stderr}");
     }
     std::fs::write(&stop, "").unwrap();
-    let status = poller.wait().unwrap();
-    assert!(status.success(), "the poller failed: {status}");
+    let (status, _, stderr) = poller.wait(common::proc::ENDS_WITHIN);
+    assert!(status.success(), "the poller failed: {status}: {stderr}");
     let counts: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     println!("shm poller against 50 starts: {counts}");

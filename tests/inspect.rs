@@ -2,8 +2,8 @@
 
 mod common;
 
-use common::{run, tick_of, Proc};
-use std::path::{Path, PathBuf};
+use common::{run, summary, tick_of, Proc};
+use std::path::PathBuf;
 use std::time::Duration;
 
 const DONE: Duration = Duration::from_secs(120);
@@ -13,17 +13,11 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn long_mission(seconds: u32) -> String {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
-    let path = scratch(&format!("long-{seconds}.toml"));
-    std::fs::write(
-        &path,
-        text.replace("duration_s = 120.0", &format!("duration_s = {seconds}.0")),
-    )
-    .unwrap();
-    path.to_string_lossy().into_owned()
+    common::mission()
+        .duration(seconds.into())
+        .write(scratch(&format!("long-{seconds}.toml")))
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// A long mission at real-time speed, once its first ticks are flown: its run folder and
@@ -40,10 +34,6 @@ fn flying_in_real_time(name: &str) -> (PathBuf, Proc) {
     ]);
     launcher.wait_for("tick 20", DONE, |l| tick_of(l).is_some_and(|t| t >= 20));
     (dir, launcher)
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
 #[test]
@@ -206,13 +196,12 @@ fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
     assert_eq!(rc, 0, "openpty: {}", std::io::Error::last_os_error());
     // SAFETY: both descriptors are fresh and owned here alone.
     let (master, slave) = unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) };
-    let mut view = common::oats()
-        .args(["inspect", mesh.trim()])
+    let mut cmd = common::oats();
+    cmd.args(["inspect", mesh.trim()])
         .stdin(slave.try_clone().unwrap())
         .stdout(slave.try_clone().unwrap())
-        .stderr(slave)
-        .spawn()
-        .unwrap();
+        .stderr(slave);
+    let view = Proc::spawn_as_is(cmd);
     let mut input = std::fs::File::from(master.try_clone().unwrap());
     let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
     std::thread::spawn(move || {
@@ -251,17 +240,8 @@ fn the_interactive_view_draws_moves_and_quits_in_a_terminal() {
     input.write_all(b"\x1b[B").unwrap();
     wait_for(&format!("{REVERSE}target_observation"), &mut screen);
     input.write_all(b"q").unwrap();
-    let until = std::time::Instant::now() + Duration::from_secs(10);
-    let status = loop {
-        if let Some(s) = view.try_wait().unwrap() {
-            break s;
-        }
-        if std::time::Instant::now() > until {
-            let _ = view.kill();
-            panic!("q did not quit the view");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    // (A view that q did not quit fails here, and the guard ends it.)
+    let (status, _, _) = view.wait(Duration::from_secs(10));
     assert_eq!(status.code(), Some(0));
     launcher.signal(libc::SIGINT);
     let (status, _, _) = launcher.wait(DONE);
@@ -380,13 +360,9 @@ fn the_mission_bench_compares_two_settings_flown_by_one_binary() {
     // same flight, so their digests are equal.
     let default =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
-    let text = std::fs::read_to_string(&default).unwrap();
-    let polled = common::scratch("inspect-test", "poll-ahead.toml");
-    std::fs::write(
-        &polled,
-        text.replace("[timing]\n", "[timing]\npoll_ahead_us = 200\n"),
-    )
-    .unwrap();
+    let polled = common::mission()
+        .add("timing", "poll_ahead_us", "200")
+        .write(scratch("poll-ahead.toml"));
     let v = common::run_json(&[
         "bench",
         "mission",

@@ -4,8 +4,9 @@
 
 mod common;
 
+use common::{summary, Proc};
+
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("mavlink-test", name)
@@ -33,74 +34,34 @@ fn mavlink_mission_to(name: &str, port: u16, autopilot: &str) -> PathBuf {
 /// The default mission in real time, its AFCS bridge on MAVLink at `port` to `autopilot`,
 /// with `afcs` (more lines of the `[afcs]` table).
 fn mavlink_mission_with(name: &str, port: u16, autopilot: &str, afcs: &str) -> PathBuf {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
-    assert!(text.contains("[timing]\n") && text.contains("[afcs]\n"));
-    let text = text
-        .replace("[timing]\n", "[timing]\nspeed = 1.0\n")
-        .replace(
-            "[afcs]\n",
-            &format!(
-                "[afcs]\nlink = \"mavlink\"\naddress = \"udpin:127.0.0.1:{port}\"\nautopilot = \"{autopilot}\"\n{afcs}\n"
-            ),
-        );
-    let path = scratch(name);
-    std::fs::write(&path, text).unwrap();
-    path
+    let mut m = common::mission()
+        .speed(1.0)
+        .add("afcs", "link", "\"mavlink\"")
+        .add("afcs", "address", &format!("\"udpin:127.0.0.1:{port}\""))
+        .add("afcs", "autopilot", &format!("\"{autopilot}\""));
+    for line in afcs.lines().filter(|l| !l.trim().is_empty()) {
+        let (key, value) = line.split_once('=').expect("afcs lines are key = value");
+        m = m.add("afcs", key.trim(), value.trim());
+    }
+    m.write(scratch(name))
 }
 
-/// The peer, killed by PID if the test ends before it does.
-struct Peer(Option<Child>);
-
-impl Peer {
-    /// The peer on `port`, with the peer's own options (`--drop`, `--autopilot`, …).
-    fn start(port: u16, options: &[&str]) -> Peer {
-        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/peers/px4_peer.py");
-        let child = Command::new(common::python::python())
-            .arg(script)
-            .args([
-                "--port",
-                &port.to_string(),
-                "--start",
-                "0,-6,10",
-                "--duration",
-                "120",
-            ])
-            .args(options)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        Peer(Some(child))
-    }
-
-    /// Once the mission is over: tells the peer (SIGUSR1, so it does not wait 3 s for the
-    /// bridge to stay quiet) and reads what it saw.
-    fn verdict(mut self) -> serde_json::Value {
-        let child = self.0.take().unwrap();
-        // SAFETY: signalling our own child, not yet reaped.
-        unsafe { libc::kill(child.id() as i32, libc::SIGUSR1) };
-        let out = child.wait_with_output().unwrap();
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "peer: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_str(stdout.lines().last().unwrap_or(""))
-            .unwrap_or_else(|e| panic!("{e}: {stdout}"))
-    }
+/// The PX4-like peer on `port`, with the peer's own options (`--drop`, `--autopilot`, …).
+fn peer(port: u16, options: &[&str]) -> Proc {
+    let port = port.to_string();
+    let mut args = vec!["--port", &port, "--start", "0,-6,10", "--duration", "120"];
+    args.extend_from_slice(options);
+    Proc::peer("px4_peer.py", &args)
 }
 
-impl Drop for Peer {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.0.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+/// Once the mission is over: tells the peer (SIGUSR1, so it does not wait 3 s for the bridge
+/// to stay quiet) and reads what it saw.
+fn verdict(peer: Proc) -> serde_json::Value {
+    peer.signal(libc::SIGUSR1);
+    let (code, stdout, stderr) = peer.finish();
+    assert_eq!(code, Some(0), "peer: {stderr}");
+    serde_json::from_str(stdout.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
 /// What one flight against the peer gave: the launcher's stderr, the summary, the peer's
@@ -120,33 +81,27 @@ fn fly_any(
     seconds: u32,
     options: &[&str],
 ) -> (Option<i32>, Flight) {
-    let peer = Peer::start(port, options);
+    let peer = peer(port, options);
     let dir = scratch(name);
-    let out = common::oats()
-        .args([
-            "start",
-            "--quiet",
-            "--duration",
-            &seconds.to_string(),
-            "--out",
-        ])
-        .arg(&dir)
-        .arg(mission)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    let verdict = peer.verdict();
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("summary.json"))
-            .unwrap_or_else(|e| panic!("no summary ({e}): {stderr}\npeer: {verdict}")),
-    )
-    .unwrap();
+    let (d, m, s) = (
+        dir.to_string_lossy(),
+        mission.to_string_lossy(),
+        seconds.to_string(),
+    );
+    let (code, _, stderr) =
+        Proc::start(&["start", "--quiet", "--duration", &s, "--out", &d, &m]).finish();
+    let verdict = verdict(peer);
+    assert!(
+        dir.join("summary.json").exists(),
+        "no summary: {stderr}\npeer: {verdict}"
+    );
+    let summary = summary(&dir);
     // Whatever the link did, every setpoint the autopilot was sent was one it may fly.
     assert_eq!(verdict["setpoints_nonfinite"], 0, "{verdict}");
     assert_eq!(verdict["setpoints_outside"], 0, "{verdict}");
     assert_eq!(verdict["spoofer_received"], 0, "{verdict}");
     (
-        out.status.code(),
+        code,
         Flight {
             stderr,
             summary,
@@ -229,22 +184,18 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
     let (code, _, stderr) = common::run(&["start", &shipped.to_string_lossy(), "--speed", "max"]);
     assert_eq!(code, Some(2));
     assert!(stderr.contains("real time only"), "{stderr}");
-    let file = scratch("lockstep.toml");
-    let text = std::fs::read_to_string(&shipped)
-        .unwrap()
-        .replace("speed = 1.0", "speed = 0.0");
-    std::fs::write(&file, text).unwrap();
+    let file = common::shipped("px4-offboard.toml")
+        .set("timing", "speed", "0.0")
+        .write(scratch("lockstep.toml"));
     let (code, _, stderr) = common::run(&["config", &file.to_string_lossy()]);
     assert_eq!(code, Some(2));
     assert!(
         stderr.contains("afcs.link") && stderr.contains("lockstep.toml:"),
         "{stderr}"
     );
-    let bad = scratch("bad-address.toml");
-    let text = std::fs::read_to_string(&shipped)
-        .unwrap()
-        .replace("udpin:127.0.0.1:14540", "tcp:somewhere");
-    std::fs::write(&bad, text).unwrap();
+    let bad = common::shipped("px4-offboard.toml")
+        .set("afcs", "address", "\"tcp:somewhere\"")
+        .write(scratch("bad-address.toml"));
     let (code, _, stderr) = common::run(&["config", &bad.to_string_lossy()]);
     assert_eq!(code, Some(2));
     assert!(stderr.contains("udpin:IP:PORT"), "{stderr}");
@@ -272,11 +223,10 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
             "out of range",
         ),
     ] {
-        let file = scratch("bad-link.toml");
-        let text = std::fs::read_to_string(&shipped)
-            .unwrap()
-            .replace("[afcs]\n", &format!("[afcs]\n{line}\n"));
-        std::fs::write(&file, text).unwrap();
+        let (key, value) = line.split_once(" = ").unwrap();
+        let file = common::shipped("px4-offboard.toml")
+            .add("afcs", key, value)
+            .write(scratch("bad-link.toml"));
         let (code, _, stderr) = common::run(&["config", &file.to_string_lossy()]);
         assert_eq!(code, Some(2), "{line}: {stderr}");
         assert!(
@@ -289,46 +239,33 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
 }
 
 /// The PID of the launcher's child running `oats service <name>`.
-fn service_pid(launcher: u32, name: &str) -> Option<i32> {
-    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
-        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
-        let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
-        let ppid: u32 = stat[stat.rfind(')')? + 2..]
-            .split(' ')
-            .nth(1)?
-            .parse()
-            .ok()?;
-        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-        let is = args
-            .windows(2)
-            .any(|w| w[0] == b"service" && w[1] == name.as_bytes());
-        (ppid == launcher && is).then_some(pid)
-    })
+fn service_pid(launcher: i32, name: &str) -> Option<i32> {
+    common::services(launcher)
+        .into_iter()
+        .find_map(|(n, pid)| (n == name).then_some(pid))
 }
 
 /// Flies the default mission over MAVLink for 20 s against a clean peer, doing `fault` to the
 /// running launcher (by its PID) once its progress line says 8 s have flown; asserts it
 /// completed. The launcher's stderr, the summary, the peer's verdict; and when the fault came,
 /// in seconds since the peer was started (the peer's clock starts a little after).
-fn fly_with_fault(name: &str, fault: impl FnOnce(u32)) -> (Flight, f64) {
+fn fly_with_fault(name: &str, fault: impl FnOnce(i32)) -> (Flight, f64) {
     let port = free_udp_port();
     let mission = mavlink_mission(&format!("{name}.toml"), port);
     let peer_started = std::time::Instant::now();
-    let peer = Peer::start(port, &[]);
+    let peer = peer(port, &[]);
     let dir = scratch(&format!("{name}-run"));
     let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
-    let mut launcher = common::Proc::start(&["start", "--duration", "20", "--out", &d, &m]);
+    let mut launcher = Proc::start(&["start", "--duration", "20", "--out", &d, &m]);
     launcher.wait_for("8 s flown", std::time::Duration::from_secs(60), |l| {
         common::tick_of(l).is_some_and(|t| t >= 160)
     });
     let fault_at_s = peer_started.elapsed().as_secs_f64();
-    fault(launcher.pid() as u32);
+    fault(launcher.pid());
     let (status, _, stderr) = launcher.wait(std::time::Duration::from_secs(60));
-    let verdict = peer.verdict();
+    let verdict = verdict(peer);
     assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = summary(&dir);
     assert_eq!(summary["outcome"], "completed", "{summary}");
     (
         Flight {

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{run, services, tick_of, Proc};
+use common::{run, services, summary, tick_of, Proc};
 use oats_shared::MeshId;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -18,43 +18,20 @@ fn scratch(name: &str) -> PathBuf {
 /// across the town block instead of tracking (the supervision tests judge the mesh, not how
 /// well a random car is kept in view).
 fn mission_file(name: &str, seconds: u32, goto: bool) -> String {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap();
-    let mut text = text.replace("duration_s = 120.0", &format!("duration_s = {seconds}.0"));
+    let mut m = common::mission().duration(seconds.into());
     if goto {
         // Seed 7's car drives through the camera's view of this goal early on, so the
-        // predictor has trained (and saved weights) by the time the tests interfere.
-        text = text.replace(
-            "kind = \"track\"",
-            "kind = \"goto\"\ngoal = [-5.0, -5.0, 10.0]",
-        );
-        text = text.replace("seed = 3\n", "seed = 7\n");
-        assert!(
-            text.contains("seed = 7\n"),
-            "the default mission's seed line moved"
-        );
-        // A short coordinate buffer (t_fill = 40 · 5 ticks = 10 s), so the predictor trains
-        // on the few seconds the car is in view from the goal.
-        let buffer = line_starting(&text, "buffer = ");
-        text = text.replace(&buffer, "buffer = 40");
+        // predictor has trained (and saved weights) by the time the tests interfere. A short
+        // coordinate buffer (t_fill = 40 · 5 ticks = 10 s), so the predictor trains on the
+        // few seconds the car is in view from the goal.
+        m = m
+            .goto([-5.0, -5.0, 10.0])
+            .seed(7)
+            .set("predictor", "buffer", "40");
     }
-    let path = scratch(&format!("{name}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
-}
-
-/// The whole line of `text` that starts with `prefix`.
-fn line_starting(text: &str, prefix: &str) -> String {
-    text.lines()
-        .find(|l| l.starts_with(prefix))
-        .unwrap_or_else(|| panic!("no line {prefix:?}"))
-        .to_string()
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    m.write(scratch(&format!("{name}.toml")))
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// After a mission: no file of its mesh left, the flight log whole and readable.
@@ -88,13 +65,14 @@ fn held_at(tick: u64, mission: &str, dir: &Path) -> Proc {
 
 #[test]
 fn the_default_mission_completes_without_collision_and_is_deterministic() {
-    let (a, b) = (scratch("default-a"), scratch("default-b"));
-    for dir in [&a, &b] {
-        let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
-        assert_eq!(code, Some(0), "{err}");
+    let a = common::default_flight();
+    let b = scratch("default-b");
+    let (code, _, err) = run(&["start", "--quiet", "--out", &b.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    for dir in [a, &b] {
         assert_clean(dir);
     }
-    let (sa, sb) = (summary(&a), summary(&b));
+    let (sa, sb) = (summary(a), summary(&b));
     assert_eq!(sa["outcome"], "completed");
     assert_eq!(sa["ticks"], 2400);
     assert_eq!(sa["collisions"], 0);
@@ -241,16 +219,15 @@ fn sigint_to_the_launcher_stops_everything_and_exits_130() {
 
 #[test]
 fn two_missions_in_parallel_fly_as_they_fly_alone() {
-    let (solo, a, b) = (scratch("solo"), scratch("par-a"), scratch("par-b"));
-    let (code, _, _) = run(&["start", "--quiet", "--out", &solo.to_string_lossy()]);
-    assert_eq!(code, Some(0));
+    let solo = common::default_flight();
+    let (a, b) = (scratch("par-a"), scratch("par-b"));
     let pa = start("--quiet", &a, &[]);
     let pb = start("--quiet", &b, &[]);
     for p in [pa, pb] {
         let (status, _, stderr) = p.wait(DONE);
         assert_eq!(status.code(), Some(0), "{stderr}");
     }
-    let d = summary(&solo)["digest"].clone();
+    let d = summary(solo)["digest"].clone();
     assert_eq!(summary(&a)["digest"], d);
     assert_eq!(summary(&b)["digest"], d);
     assert_clean(&a);
@@ -386,17 +363,18 @@ const GOLDEN_DIGESTS: [(&str, &str); 4] = [
 #[test]
 fn the_default_and_fig2_missions_fly_their_golden_digests() {
     for (file, digest) in GOLDEN_DIGESTS {
+        if file.is_empty() {
+            let flown = &summary(common::default_flight())["digest"];
+            assert_eq!(flown, digest, "the default mission: the flight changed");
+            continue;
+        }
         let dir = scratch(&format!("golden-{file}"));
         let d = dir.to_string_lossy().into_owned();
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../configs")
             .join(file);
         let p = path.to_string_lossy().into_owned();
-        let mut args = vec!["start", "--quiet", "--out", &d];
-        if !file.is_empty() {
-            args.insert(1, &p);
-        }
-        let (code, _, stderr) = run(&args);
+        let (code, _, stderr) = run(&["start", &p, "--quiet", "--out", &d]);
         assert_eq!(code, Some(0), "{file}: {stderr}");
         assert_eq!(
             summary(&dir)["digest"],
@@ -441,4 +419,59 @@ fn cpu_time_counts_the_mission_only_when_started_through_a_busy_parent() {
         busy < 2.0 * direct + 0.05,
         "services' CPU {busy:.2} s through a busy parent, {direct:.2} s directly"
     );
+}
+
+#[test]
+fn the_test_kits_mission_edits_apply_or_fail_saying_why() {
+    let m = common::mission()
+        .duration(30.0)
+        .seed(11)
+        .speed(2.0)
+        .put("timing", "speed", "4.0");
+    let text = m.text();
+    assert!(
+        text.contains("duration_s = 30.0\n") && !text.contains("120.0"),
+        "{text}"
+    );
+    assert!(text.contains("seed = 11\n"), "{text}");
+    assert_eq!(
+        text.matches("speed = ").count(),
+        1,
+        "put sets, once: {text}"
+    );
+    assert!(text.contains("speed = 4.0\n"), "{text}");
+    // Each edit that cannot apply says so: never a silent no-op.
+    for (edit, says) in [
+        (
+            m.try_set("mission", "no_such_key", "1"),
+            "has no `no_such_key`",
+        ),
+        (
+            m.try_set("no_such_table", "seed", "1"),
+            "no [no_such_table]",
+        ),
+        (m.try_add("mission", "seed", "1"), "already has `seed`"),
+        (m.try_replace("not in the file", "x"), "occurs 0 times"),
+        (m.try_replace("[[world.obstacle]]", "x"), "not once"),
+        (m.try_table("timing", "x = 1"), "is there already"),
+        (m.try_without_table("ground"), "no [ground]"),
+    ] {
+        let e = edit.expect_err(says);
+        assert!(
+            e.contains(says) && e.contains("default-mission.toml"),
+            "{e}"
+        );
+    }
+    // What the kit writes is a mission the launcher takes.
+    let file = m
+        .without_table("launcher")
+        .table("ground", "enabled = false")
+        .write(scratch("kit.toml"));
+    let (code, stdout, stderr) = run(&["config", "--json", &file.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["mission"]["duration_s"], 30.0, "{v}");
+    assert_eq!(v["mission"]["seed"], 11, "{v}");
+    assert_eq!(v["timing"]["speed"], 4.0, "{v}");
+    assert_eq!(v["ground"]["enabled"], false, "{v}");
 }

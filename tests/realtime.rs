@@ -3,8 +3,8 @@
 
 mod common;
 
-use common::{run, services, Proc};
-use std::path::{Path, PathBuf};
+use common::{run, services, summary, Proc};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 const CHAIN: [&str; 5] = ["plant", "tracker", "predictor", "planner", "afcs-bridge"];
@@ -15,15 +15,16 @@ fn scratch(name: &str) -> PathBuf {
 
 /// The default mission, `seconds` simulated seconds, with `timing` lines added.
 fn mission(name: &str, seconds: u32, timing: &str) -> String {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml"),
-    )
-    .unwrap()
-    .replace("duration_s = 120.0", &format!("duration_s = {seconds}.0"))
-    .replace("[timing]\n", &format!("[timing]\n{timing}\n"));
-    let path = scratch(&format!("{name}.toml"));
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
+    let mut m = common::mission().duration(seconds.into());
+    for line in timing.lines() {
+        let (key, value) = line
+            .split_once(" = ")
+            .expect("timing lines are key = value");
+        m = m.put("timing", key, value);
+    }
+    m.write(scratch(&format!("{name}.toml")))
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// (policy, real-time priority) of a thread or process, from its `stat` (fields 41 and 40).
@@ -33,10 +34,6 @@ fn policy(stat_path: &str) -> Option<(u32, u32)> {
     let f: Vec<&str> = after.split(' ').collect();
     // Counted from field 3 (state): rt_priority is field 40, policy 41.
     Some((f.get(38)?.parse().ok()?, f.get(37)?.parse().ok()?))
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
 #[test]

@@ -10,13 +10,6 @@ fn scratch(name: &str) -> PathBuf {
     common::scratch("report-test", name)
 }
 
-fn mission_run(name: &str) -> PathBuf {
-    let dir = scratch(name);
-    let (code, _, err) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
-    assert_eq!(code, Some(0), "{err}");
-    dir
-}
-
 /// The elements of `doc` of class `c`.
 fn of_class<'a>(
     doc: &'a roxmltree::Document<'a>,
@@ -71,7 +64,7 @@ fn chart(name: &str, text: &str, series: &[&str]) {
 
 #[test]
 fn start_writes_the_report_and_each_plot_shows_the_flight() {
-    let dir = mission_run("report");
+    let dir = common::default_flight();
     let read =
         |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     chart(
@@ -118,8 +111,7 @@ fn start_writes_the_report_and_each_plot_shows_the_flight() {
     // The default mission hides its target a few times: the tracking chart shades each span,
     // under its distance line, and says what the shade is.
     let tracking = std::fs::read_to_string(dir.join("tracking.svg")).unwrap();
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = common::summary(dir);
     let occlusions = summary["occlusions"].as_u64().unwrap();
     assert!(occlusions > 0, "{summary}");
     assert_eq!(
@@ -145,7 +137,8 @@ fn start_writes_the_report_and_each_plot_shows_the_flight() {
 
 #[test]
 fn a_truncated_flight_log_still_reports_and_says_so() {
-    let dir = mission_run("truncated");
+    let dir = scratch("truncated");
+    common::copy_run(common::default_flight(), &dir);
     let log = dir.join("flight.log");
     let bytes = std::fs::read(&log).unwrap();
     std::fs::write(&log, &bytes[..bytes.len() * 2 / 3 + 7]).unwrap();
@@ -167,7 +160,7 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
 
 #[test]
 fn a_replayed_log_gives_the_logged_sample_sequence() {
-    let dir = mission_run("replay");
+    let dir = common::default_flight();
     let log = dir.join("flight.log");
     let check = run_json(&["replay", &log.to_string_lossy(), "--check"]);
     let states = check["topics"]["vehicle_state"].as_u64().unwrap();

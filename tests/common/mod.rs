@@ -3,28 +3,40 @@
 
 #![allow(dead_code)] // each test binary uses its own subset of these helpers
 
+pub mod mission;
+pub mod proc;
 pub mod python;
 
+#[allow(unused_imports)] // each test binary uses its own subset
+pub use mission::{mission, shipped, Mission};
+#[allow(unused_imports)]
+pub use proc::Proc;
+
 use oats_shared::MeshId;
-use std::io::{BufRead, BufReader, Read};
-use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::{mpsc, Mutex};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-/// This test binary's scratch folders: removed when it exits, whatever the tests did (a suite
-/// that left its run folders filled CI's disk, 1.5 GB a run). `OATS_KEEP_TEST_DIRS=1` keeps
-/// them, to look at a failure.
+/// This test binary's scratch folders: removed when it exits if every test passed, kept (and
+/// named on stderr) for a look if one failed. (A suite that left its run folders filled CI's
+/// disk, 1.5 GB a run.) `OATS_KEEP_TEST_DIRS=1` keeps them always.
 static SCRATCH: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
+/// Set by the first panic of any test of this binary.
+static FAILED: AtomicBool = AtomicBool::new(false);
+
 extern "C" fn remove_scratch() {
-    if std::env::var_os("OATS_KEEP_TEST_DIRS").is_some() {
+    let dirs = SCRATCH.lock().unwrap_or_else(|e| e.into_inner());
+    if FAILED.load(Ordering::SeqCst) || std::env::var_os("OATS_KEEP_TEST_DIRS").is_some() {
+        for d in dirs.iter() {
+            eprintln!("kept for a look: {}", d.display());
+        }
         return;
     }
-    if let Ok(dirs) = SCRATCH.lock() {
-        for d in dirs.iter() {
-            let _ = std::fs::remove_dir_all(d);
-        }
+    for d in dirs.iter() {
+        let _ = std::fs::remove_dir_all(d);
     }
 }
 
@@ -37,6 +49,11 @@ pub fn scratch_dir(group: &str) -> PathBuf {
         if dirs.is_empty() {
             // SAFETY: registers a function without arguments that only removes folders.
             unsafe { libc::atexit(remove_scratch) };
+            let report = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                FAILED.store(true, Ordering::SeqCst);
+                report(info);
+            }));
         }
         dirs.push(dir.clone());
     }
@@ -126,168 +143,34 @@ pub fn services(launcher: i32) -> Vec<(String, i32)> {
     out
 }
 
-/// A started process; dropping it kills it by PID (and reaps it).
-pub struct Proc {
-    child: Option<Child>,
-    lines: mpsc::Receiver<String>,
-    seen: Vec<String>,
-    stderr: std::thread::JoinHandle<String>,
+/// The run folder's `summary.json`.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-impl Proc {
-    pub fn start(args: &[&str]) -> Proc {
-        Proc::start_with(args, &[])
-    }
-
-    /// A lockstep mission held at `tick` (`OATS_HOLD_AT`): returns once the launcher says it
-    /// is held; [`Proc::release`] lets it go on.
-    pub fn held_at(tick: u64, args: &[&str]) -> Proc {
-        let mut p = Proc::start_with(args, &[("OATS_HOLD_AT", &tick.to_string())]);
-        p.wait_for("the hold", Duration::from_secs(60), |l| {
-            l.starts_with("oats: held at tick")
-        });
-        p
-    }
-
-    /// Ends the hold of a mission started by [`Proc::held_at`].
-    pub fn release(&self) {
-        self.signal(libc::SIGUSR1);
-    }
-
-    /// `oats args` with `env` set.
-    pub fn start_with(args: &[&str], env: &[(&str, &str)]) -> Proc {
-        let mut child = oats()
-            .args(args)
-            .envs(env.iter().copied())
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start oats");
-        let stdout = child.stdout.take().unwrap();
-        let mut stderr = child.stderr.take().unwrap();
-        let (tx, rx) = mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let stderr = std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = stderr.read_to_string(&mut s);
-            s
-        });
-        Proc {
-            child: Some(child),
-            lines: rx,
-            seen: Vec::new(),
-            stderr,
-        }
-    }
-
-    pub fn pid(&self) -> i32 {
-        self.child.as_ref().unwrap().id() as i32
-    }
-
-    /// Waits for a stdout line equal to `want`.
-    pub fn expect_line(&mut self, want: &str, timeout: Duration) {
-        let until = Instant::now() + timeout;
-        while let Some(left) = until.checked_duration_since(Instant::now()) {
-            match self.lines.recv_timeout(left) {
-                Ok(line) if line == want => return,
-                Ok(line) => self.seen.push(line),
-                Err(_) => break,
-            }
-        }
-        let seen = std::mem::take(&mut self.seen);
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let status = c.wait();
-            let stderr = std::mem::replace(&mut self.stderr, std::thread::spawn(String::new))
-                .join()
-                .unwrap_or_default();
-            panic!(
-                "no line {want:?} within {timeout:?}; saw {seen:?}; {status:?}; stderr: {stderr}"
-            );
-        }
-        panic!("no line {want:?}: process already reaped");
-    }
-
-    /// Waits for a stdout line for which `want` is true; returns it.
-    pub fn wait_for(
-        &mut self,
-        what: &str,
-        timeout: Duration,
-        want: impl Fn(&str) -> bool,
-    ) -> String {
-        let until = Instant::now() + timeout;
-        while let Some(left) = until.checked_duration_since(Instant::now()) {
-            match self.lines.recv_timeout(left) {
-                Ok(line) if want(&line) => return line,
-                Ok(line) => self.seen.push(line),
-                Err(_) => break,
-            }
-        }
-        panic!(
-            "no line with {what} within {timeout:?}; last lines {:?}",
-            self.seen.iter().rev().take(5).collect::<Vec<_>>()
-        );
-    }
-
-    pub fn signal(&self, sig: i32) {
-        // SAFETY: signalling the PID of a child this test started and has not reaped.
-        assert_eq!(unsafe { libc::kill(self.pid(), sig) }, 0);
-    }
-
-    /// Waits for exit; returns status, remaining stdout lines and stderr.
-    pub fn wait(mut self, timeout: Duration) -> (ExitStatus, Vec<String>, String) {
-        let mut child = self.child.take().unwrap();
-        let until = Instant::now() + timeout;
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
-            if Instant::now() > until {
-                let _ = child.kill();
-                let _ = child.wait();
-                panic!(
-                    "process did not exit within {timeout:?}; stdout so far {:?}",
-                    self.seen
-                );
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        };
-        let mut lines = std::mem::take(&mut self.seen);
-        while let Ok(l) = self.lines.recv_timeout(Duration::from_millis(500)) {
-            lines.push(l);
-        }
-        let stderr = std::mem::replace(&mut self.stderr, std::thread::spawn(String::new))
-            .join()
-            .unwrap_or_default();
-        (status, lines, stderr)
-    }
+/// The default mission (`oats start --quiet`, lockstep), flown once per test binary: its run
+/// folder, for the tests that only read what it wrote (they must not change it).
+pub fn default_flight() -> &'static Path {
+    static FLOWN: OnceLock<PathBuf> = OnceLock::new();
+    FLOWN.get_or_init(|| {
+        let dir = scratch_dir("default-flight").join("run");
+        let (code, _, stderr) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+        assert_eq!(code, Some(0), "the default mission: {stderr}");
+        dir
+    })
 }
 
-impl Drop for Proc {
-    /// SIGTERM first, so that a launcher ends its services and removes its mesh (a test that
-    /// failed half-way leaves nothing running); SIGKILL if it has not exited within 5 s.
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            if let Ok(None) = c.try_wait() {
-                // SAFETY: the PID of our own child, not yet reaped.
-                unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
-                let until = Instant::now() + Duration::from_secs(5);
-                while Instant::now() < until {
-                    if let Ok(Some(_)) = c.try_wait() {
-                        return;
-                    }
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-            }
-            let _ = c.kill();
-            let _ = c.wait();
+/// A copy of the run folder `from` at `to`, for a test that changes what it reads.
+pub fn copy_run(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_run(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
         }
     }
 }

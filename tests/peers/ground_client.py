@@ -37,10 +37,11 @@ def main():
                     help="put on wildcard keys, a 100 KB command, duplicate keys, then flood for --flood-s")
     ap.add_argument("--flood-s", type=float, default=3.0)
     ap.add_argument("--until-end", action="store_true", help="stop when the vehicle announces its end")
+    ap.add_argument("--zenoh-config", default=None, help="a Zenoh config file (JSON5) to start from: TLS, user/password")
     a = ap.parse_args()
     validator = jsonschema.Draft202012Validator(json.load(open(a.schema)))
 
-    conf = zenoh.Config()
+    conf = zenoh.Config.from_file(a.zenoh_config) if a.zenoh_config else zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
