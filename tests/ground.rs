@@ -128,7 +128,8 @@ fn a_python_ground_station_hears_the_vehicle_and_flies_it_somewhere_else() {
     let (v, code, stderr) = station_against_mission(
         "python.toml",
         &dir,
-        "30",
+        // The station's 14 s start at the first state it hears, a few seconds in.
+        "22",
         "14",
         &[
             "--bad-at",
@@ -214,7 +215,6 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
         mission.to_str().unwrap(),
     ]);
     wait_heard(port, "heli1");
-    std::thread::sleep(Duration::from_secs(1));
     let snapshot = || {
         let (code, stdout, stderr) =
             ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
@@ -346,14 +346,16 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
     wait_heard(port, "heli1");
     let second = start(&two, &dir2);
     wait_heard(port, "heli2");
-    // Gossip: the ground station learns heli2's locator through heli1.
-    std::thread::sleep(Duration::from_secs(2));
-    let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
-    assert_eq!(code, Some(0), "{stderr}");
-    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert!(
-        v["heli1"]["state"].is_object() && v["heli2"]["state"].is_object(),
-        "both vehicles heard through heli1's locator: {v}"
+    // Gossip: a ground station connected to heli1 alone learns heli2's locator through it,
+    // and hears both.
+    common::eventually(
+        "both vehicles heard through heli1's locator",
+        Duration::from_secs(20),
+        || {
+            let (_, stdout, _) = ground(port, &["watch", "--once", "--json", "--seconds", "1.5"]);
+            let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_default();
+            (v["heli1"]["state"].is_object() && v["heli2"]["state"].is_object()).then_some(())
+        },
     );
     let (code, stdout, stderr) = ground(port, &["hold", "heli2"]);
     assert_eq!(code, Some(0), "{stderr}");
@@ -369,53 +371,12 @@ fn two_vehicles_on_one_network_answer_only_their_own_commands() {
 }
 
 #[test]
-fn track_selects_the_target_nearest_to_a_ground_point() {
-    // Two targets: the default car near the origin, and a second one far off in the open.
-    let port = free_tcp_port();
-    let mission = ground_text(1.0, &listen_on(port))
-        .replace("[target]\n", "[[target]]\n")
-        .replace(
-            "\n[ground]\n",
-            "\n[[target]]\nbehaviour = \"figure8\"\nstart = [36.0, 26.0]\nspeed_mps = 0.5\n\n[ground]\n",
-        )
-        .write(scratch("two-targets.toml"));
-    let (code, _, stderr) = common::run(&["config", mission.to_str().unwrap()]);
-    assert_eq!(code, Some(0), "{stderr}");
-    let dir = scratch("two-targets-run");
-    let launcher = Proc::start(&[
-        "start",
-        "--quiet",
-        "--duration",
-        "25",
-        "--out",
-        dir.to_str().unwrap(),
-        mission.to_str().unwrap(),
-    ]);
-    wait_heard(port, "heli1");
-    std::thread::sleep(Duration::from_secs(2));
-    let (code, stdout, stderr) = ground(port, &["track", "heli1", "35,25"]);
-    assert_eq!(code, Some(0), "{stderr}");
-    assert!(stdout.contains("accepted track"), "{stdout}");
-    let (code, _, stderr) = launcher.finish();
-    assert_eq!(code, Some(0), "{stderr}");
-    assert!(stderr.contains("following target 2"), "{stderr}");
-    let s = summary(&dir);
-    let p = s["final_position"].as_array().unwrap();
-    let (x, y) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
-    let off = ((x - 36.0).powi(2) + (y - 26.0).powi(2)).sqrt();
-    assert!(
-        off < 15.0,
-        "the vehicle ended at ({x:.1}, {y:.1}), {off:.1} m from the second target: {s}"
-    );
-}
-
-#[test]
 fn wildcard_keys_a_huge_command_duplicate_keys_and_a_flood_are_refused_or_counted() {
     let dir = scratch("hostile-run");
     let (v, code, stderr) = station_against_mission(
         "hostile.toml",
         &dir,
-        "25",
+        "20",
         "12",
         &["--hostile-at", "2", "--flood-s", "4"],
     );
@@ -693,4 +654,62 @@ fn over_tls_with_a_password_only_a_station_with_the_ca_and_its_password_hears_th
     let (status, _, stderr) = launcher.wait(Duration::from_secs(120));
     assert_eq!(status.code(), Some(0), "{stderr}");
     assert_eq!(summary(&dir)["ground_commands"], 1, "the hold alone");
+}
+
+/// The default mission in lockstep with two targets (the car, and a figure of eight far off in
+/// the open), held at tick 400 while `oats ground` tells it to follow the second, with
+/// `fault` (`OATS_FAULT_KILL`): its summary and the launcher's stderr.
+fn two_targets_told_to_follow_the_second(name: &str, fault: &str) -> (serde_json::Value, String) {
+    let port = free_tcp_port();
+    let mission = ground_text(0.0, &listen_on(port))
+        .replace("[target]\n", "[[target]]\n")
+        .replace(
+            "\n[ground]\n",
+            "\n[[target]]\nbehaviour = \"figure8\"\nstart = [36.0, 26.0]\nspeed_mps = 0.5\n\n[ground]\n",
+        )
+        .write(scratch(&format!("{name}.toml")));
+    let dir = scratch(&format!("{name}-run"));
+    let launcher = Proc::held_at_with(
+        400,
+        &[
+            "start",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+            mission.to_str().unwrap(),
+        ],
+        &[("OATS_FAULT_KILL", fault)],
+    );
+    wait_heard(port, "heli1");
+    let (code, stdout, stderr) = ground(port, &["track", "heli1", "35,25"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("accepted track"), "{stdout}");
+    launcher.release();
+    let (status, _, stderr) = launcher.wait(Duration::from_secs(120));
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    (summary(&dir), stderr)
+}
+
+#[test]
+fn track_follows_the_target_nearest_to_a_ground_point_and_a_killed_tracker_keeps_following_it() {
+    let (unkilled, stderr) = two_targets_told_to_follow_the_second("two-unkilled", "");
+    assert!(stderr.contains("following target 2"), "{stderr}");
+    let p = unkilled["final_position"].as_array().unwrap();
+    let (x, y) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+    let off = ((x - 36.0).powi(2) + (y - 26.0).powi(2)).sqrt();
+    assert!(
+        off < 15.0,
+        "ended at ({x:.1}, {y:.1}), {off:.1} m from the second target: {unkilled}"
+    );
+    // The tracker SIGKILLed once it follows the second target: it comes back (its journal
+    // holds the command) following the same one, both targets where they were.
+    let (killed, stderr) =
+        two_targets_told_to_follow_the_second("two-killed", "tracker@1500:after");
+    assert!(stderr.contains("fault injection: SIGKILL"), "{stderr}");
+    assert_eq!(killed["restarts"]["tracker"], 1, "{}", killed["restarts"]);
+    assert_eq!(killed["outcome"], "completed");
+    assert_eq!(
+        killed["digest"], unkilled["digest"],
+        "the restart changed the flight"
+    );
 }

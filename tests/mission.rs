@@ -345,16 +345,65 @@ fn a_killed_launcher_takes_its_services_with_it() {
     assert_eq!(status.code(), None, "killed by a signal");
 }
 
+#[test]
+fn the_flight_log_of_a_killed_launcher_holds_the_flight_to_its_last_second() {
+    // In real time, where the recorder writes ~140 records a second: what was recorded more
+    // than a second (the flush interval) before the SIGKILL is in the log.
+    let dir = scratch("launcher-killed-log");
+    let mut launcher = start(
+        &mission_file("launcher-killed-log", 3000, true),
+        &dir,
+        &["--speed", "1"],
+    );
+    let line = launcher.wait_for("5 s flown", DONE, |l| tick_of(l).is_some_and(|t| t >= 100));
+    let shown = tick_of(&line).unwrap();
+    // A progress line is printed as its tick is recorded; two simulated (and wall) seconds
+    // later its flush is past due.
+    launcher.wait_for("2 s more flown", DONE, |l| {
+        tick_of(l).is_some_and(|t| t >= shown + 40)
+    });
+    let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
+    let _mesh = common::TestMesh(MeshId::new(id.trim()).unwrap());
+    launcher.signal(libc::SIGKILL);
+    let (status, _, _) = launcher.wait(DONE);
+    assert_eq!(status.code(), None, "killed by a signal");
+    let log = dir.join("flight.log");
+    let read = oats_shared::flight_log::read(std::fs::File::open(&log).unwrap()).unwrap();
+    let newest = read
+        .records
+        .iter()
+        .filter(|r| r.topic() == oats_shared::flight_log::LogTopic::VehicleState)
+        .map(|r| r.header().tick)
+        .max()
+        .expect("vehicle states in the log");
+    assert!(
+        newest >= shown,
+        "the log ends at tick {newest}; tick {shown} was flown 2 s before the kill"
+    );
+    // The check reads it (a torn end, if the kill fell in a write, is said and not an error
+    // of the good part), and the report is made from it.
+    let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert!(code == Some(0) || code == Some(1), "{stderr}");
+    let check: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(check["records"], read.records.len() as u64, "{check}");
+    let (code, _, stderr) = run(&["report", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(dir.join("map.svg").exists());
+}
+
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the overfly climbs on the way where the profile ahead asks for it (45°
-/// steps, looking ahead along the crow line), which changes the Fig. 2 go-to missions and not
-/// the default one; before it they flew c5f7c3409e52344c, f65a20b5bb7ce9a0, 40f3f69ae2594be3.
+/// says so. Last: the predictor's arbiter judges its models over the last 40·d ticks, not the
+/// whole fill-in window, which changes the default mission (a tracking mission; it flew
+/// eacbe7ca3a2a76fa) and not the go-to ones. Before: the overfly climbs on the way where the
+/// profile ahead asks for it (45° steps, looking ahead along the crow line), which changes the
+/// Fig. 2 go-to missions and not the default one; before it they flew c5f7c3409e52344c,
+/// f65a20b5bb7ce9a0, 40f3f69ae2594be3.
 /// Before the viewpoints kept the target's reachable set in view, the overfly descended on
 /// the way and the path-planning behaviour changed altitude on the way, these missions flew
 /// 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "eacbe7ca3a2a76fa"),
+    ("", "bec45da56bcd7a0a"),
     ("goto-fig2a.toml", "49e0345607193159"),
     ("goto-fig2b.toml", "ffd7a0ffda2bddfe"),
     ("goto-fig2c.toml", "eca60c55caa94249"),

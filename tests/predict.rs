@@ -310,7 +310,7 @@ fn transformed(track: &str, name: &str, s: f64, deg: f64, dx: f64, dy: f64) -> S
 }
 
 #[test]
-fn auto_costs_no_accuracy_at_any_offset_scale_or_rotation_of_a_track() {
+fn auto_stays_near_the_best_single_model_at_any_offset_scale_or_rotation_of_a_track() {
     for (behaviour, seed) in [("figure8", "1"), ("car", "12")] {
         let base = track(behaviour, "5000", seed, &format!("auto-{behaviour}.csv"));
         for (tag, s, deg, dx, dy) in [
@@ -335,11 +335,74 @@ fn auto_costs_no_accuracy_at_any_offset_scale_or_rotation_of_a_track() {
                     .iter()
                     .map(|m| v["models"][m][horizon].as_f64().unwrap())
                     .fold(f64::INFINITY, f64::min);
+                // (The arbiter judges the models over the last 40·d ticks, so that a target
+                // that changes its way of moving changes the model within seconds; on a car
+                // driven at random that costs up to ~10 % against the model best in
+                // hindsight: measured 6.6 % at E4d and 9.9 % at E6d for this car; judged over
+                // the whole window it was 2.3 % and 0 %, and auto was 2.4× worse than CA
+                // alone on a track that changes character, see the next test.)
                 assert!(
-                    auto <= 1.05 * best,
+                    auto <= 1.12 * best,
                     "{behaviour} {tag} {horizon}: auto {auto:.4} m, the best single model {best:.4} m"
                 );
             }
+        }
+    }
+}
+
+/// `track` with a straight road after its end: `steps` more samples at its last velocity.
+fn then_straight(track: &str, name: &str, steps: u32) -> String {
+    let text = std::fs::read_to_string(track).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let (a, b) = (&rows[rows.len() - 2], &rows[rows.len() - 1]);
+    let dt = b[0] - a[0];
+    let (vx, vy) = ((b[1] - a[1]) / dt, (b[2] - a[2]) / dt);
+    let mut out = text.clone();
+    for k in 1..=steps {
+        let s = f64::from(k) * dt;
+        out += &format!("{},{},{}\n", b[0] + s, b[1] + vx * s, b[2] + vy * s);
+    }
+    let path = scratch(name);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn auto_switches_models_on_a_track_that_changes_character() {
+    // A figure of eight the networks learn, then a straight road at the same speed, where a
+    // Kalman filter's constant velocity is exact: auto publishes one model, then another.
+    let eight = track("figure8", "3000", "1", "changes-eight.csv");
+    let file = then_straight(&eight, "changes.csv", 3000);
+    let v = run_json(&["predict", "--track", &file, "--model", "auto", "--json"]);
+    let share = |m: &str, h: &str| v["models"][m]["chosen_share"][h].as_f64().unwrap();
+    for h in ["2d", "4d", "6d"] {
+        let ann = share("ann", h);
+        let kalman = share("cv", h) + share("ca", h);
+        assert!(
+            (ann - (1.0 - kalman)).abs() < 1e-9,
+            "{h}: the shares cover every tick"
+        );
+        assert!(
+            ann > 0.1 && kalman > 0.1,
+            "{h}: auto chose the networks for {ann:.2} of the ticks, a Kalman filter for {kalman:.2}: {v}"
+        );
+    }
+    // Switching is worth it: better than any one model over the whole track, at every
+    // horizon (measured, E2d/E4d/E6d: auto 0.004/0.010/0.014 m; the best single model
+    // 0.020/0.089/0.118 m. Judging the models over the whole fill-in window, auto was worse
+    // than CA alone at +2d and +4d: 0.048/0.102/0.096 m).
+    for horizon in ["E2d", "E4d", "E6d"] {
+        let auto = v[horizon].as_f64().unwrap();
+        for m in ["ann", "cv", "ca"] {
+            let single = v["models"][m][horizon].as_f64().unwrap();
+            assert!(
+                auto < single,
+                "{horizon}: auto {auto:.4} m, {m} alone {single:.4} m"
+            );
         }
     }
 }

@@ -378,6 +378,7 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
     let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("seed ")).collect();
     assert_eq!(lines.len(), 5, "{stdout}");
     let mut completed = 0;
+    let mut counted = 0;
     for (k, f) in (1..=5).zip(flights) {
         let s = json(
             &std::fs::read_to_string(out.join(format!("seed-{k}/summary.json"))).unwrap(),
@@ -395,13 +396,30 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
         ] {
             assert_eq!(f[field], s[key], "seed {k}: {field}");
         }
-        let interventions: u64 = s["safety_interventions"]
-            .as_object()
-            .unwrap()
-            .values()
-            .map(|v| v.as_u64().unwrap())
-            .sum();
-        assert_eq!(f["safety_interventions"], interventions);
+        // Counted again from the flight log itself: the ticks whose AFCS command the guard
+        // replaced (a repeated command, logged twice, counts once).
+        let log = oats_shared::flight_log::read(
+            std::fs::File::open(out.join(format!("seed-{k}/flight.log"))).unwrap(),
+        )
+        .unwrap();
+        let replaced: std::collections::BTreeSet<u64> = log
+            .records
+            .iter()
+            .filter_map(|r| match r {
+                oats_shared::topic::Record::AfcsCommand(c)
+                    if c.intervention() != Some(oats_shared::wire::Intervention::None) =>
+                {
+                    Some(c.header.tick)
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            f["safety_interventions"],
+            replaced.len() as u64,
+            "seed {k}: the sweep's count against the flight log's"
+        );
+        counted += replaced.len();
         let line = lines
             .iter()
             .find(|l| l.split_whitespace().nth(1) == Some(&k.to_string()))
@@ -414,6 +432,9 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
         completed += usize::from(s["outcome"] == "completed");
     }
     assert_eq!(report["aggregate"]["completed"], completed);
+    // Some flight of the five had its commands replaced (seed 2: twice), so the count above
+    // compared something.
+    assert!(counted > 0, "no intervention in seeds 1..5 to count");
     assert_eq!(report["aggregate"]["flights"], 5);
     assert!(stdout.contains("5 flights:"), "{stdout}");
 }

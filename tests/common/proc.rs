@@ -106,7 +106,15 @@ impl Proc {
     /// A lockstep mission held at `tick` (`OATS_HOLD_AT`): returns once the launcher says it
     /// is held; [`Proc::release`] lets it go on.
     pub fn held_at(tick: u64, args: &[&str]) -> Proc {
-        let mut p = Proc::start_with(args, &[("OATS_HOLD_AT", &tick.to_string())]);
+        Proc::held_at_with(tick, args, &[])
+    }
+
+    /// [`Proc::held_at`] with `env` set.
+    pub fn held_at_with(tick: u64, args: &[&str], env: &[(&str, &str)]) -> Proc {
+        let tick = tick.to_string();
+        let mut all = vec![("OATS_HOLD_AT", tick.as_str())];
+        all.extend_from_slice(env);
+        let mut p = Proc::start_with(args, &all);
         p.wait_for("the hold", Duration::from_secs(60), |l| {
             l.starts_with("oats: held at tick")
         });

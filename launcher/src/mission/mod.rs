@@ -410,8 +410,6 @@ const RUN_REPEAT: Duration = Duration::from_millis(250);
 /// How long an external source may go without a new tick, behind the vehicle, before the
 /// launcher says it is silent.
 const EXTERNAL_PATIENCE: Duration = Duration::from_secs(1);
-/// Records written between two flushes of the flight log (a crash loses at most these).
-const FLUSH_EVERY: u64 = 2000;
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
 /// most `RECORDER_WINDOW` ahead); the interval's message covers a stalled recorder.
 const RECORDED_EVERY: u64 = 50;
@@ -598,7 +596,7 @@ fn fly(
                     }
                 }
             }
-            if rec.unflushed > FLUSH_EVERY {
+            if rec.flush_due(Instant::now()) {
                 rec.flush().map_err(e)?;
             }
             if let LoopEvent::Input(_) = event {

@@ -11,6 +11,15 @@ use oats_shared::flight_log::{LogError, LogHeader, LogTopic, LogWriter, Record};
 use oats_shared::wire::*;
 use oats_shared::world::World;
 use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Records written between two flushes of the flight log in lockstep, where 2,000 records are
+/// a few milliseconds of wall time.
+pub const FLUSH_EVERY: u64 = 2000;
+/// The longest a written record waits for its flush: a launcher that dies (SIGKILL, power)
+/// loses at most this much of the flight. In real time 2,000 records were 14 s (PX4's logger
+/// syncs at least once a second, for the same reason).
+pub const FLUSH_AFTER: Duration = Duration::from_secs(1);
 use std::io::BufWriter;
 
 /// Latencies of the chain, µs: per chain topic its hop from the topic upstream (keyed by the
@@ -84,6 +93,8 @@ pub struct Recorder {
     /// Highest tick whose AfcsCommand was recorded.
     pub last_command_tick: Option<u64>,
     pub unflushed: u64,
+    /// When the flight log was last flushed.
+    flushed_at: Instant,
     /// The newest tick recorded when writing the flight log failed, and why (the log is good
     /// up to there).
     pub log_stopped: Option<(u64, String)>,
@@ -171,6 +182,7 @@ impl Recorder {
             last_setpoint: None,
             last_command_tick: None,
             unflushed: 0,
+            flushed_at: Instant::now(),
             log_stopped: None,
             flushed_tick: None,
             heartbeats: BTreeMap::new(),
@@ -197,8 +209,16 @@ impl Recorder {
         self.log.records
     }
 
+    /// Whether the log is due a flush at `now`: [`FLUSH_EVERY`] records written since the
+    /// last, or any written [`FLUSH_AFTER`] ago.
+    pub fn flush_due(&self, now: Instant) -> bool {
+        self.unflushed > FLUSH_EVERY
+            || (self.unflushed > 0 && now.saturating_duration_since(self.flushed_at) >= FLUSH_AFTER)
+    }
+
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.unflushed = 0;
+        self.flushed_at = Instant::now();
         if self.log_stopped.is_none() {
             match self.log.flush() {
                 Ok(()) => self.flushed_tick = self.newest.values().copied().max(),
@@ -569,6 +589,27 @@ mod tests {
             rec.record(r).unwrap();
         }
         figures(&rec)
+    }
+
+    #[test]
+    fn a_written_record_waits_at_most_a_second_or_two_thousand_records_for_its_flush() {
+        let mut rec = recorder("flush-due");
+        let now = Instant::now();
+        assert!(
+            !rec.flush_due(now + 10 * FLUSH_AFTER),
+            "nothing written, nothing due"
+        );
+        rec.record(&Record::AfcsCommand(AfcsCommand {
+            header: header(0),
+            ..Default::default()
+        }))
+        .unwrap();
+        assert!(!rec.flush_due(now), "one record, just written");
+        assert!(rec.flush_due(now + FLUSH_AFTER), "one record, a second old");
+        rec.flush().unwrap();
+        assert!(!rec.flush_due(Instant::now()));
+        rec.unflushed = FLUSH_EVERY + 1;
+        assert!(rec.flush_due(Instant::now()), "many records, however young");
     }
 
     #[test]

@@ -296,6 +296,25 @@ fn prune(queue: &mut Due, tick: u64) {
     }
 }
 
+/// How far back the arbiter judges the models, in delays d: 40·d, about seven times the
+/// longest horizon (6d). Judged over the whole fill-in window (N_buff · d ticks, 1,000 in the
+/// default mission) it kept the networks for minutes after an eight became a straight road,
+/// where a constant-velocity filter is exact: on `tests/predict.rs`'s eight-then-road track
+/// auto's E6d was 0.096 m (the best single model 0.118 m); over 40·d it is 0.014 m. The cost,
+/// on a car driven at random (no character to change): auto strays further from the model that
+/// was best in hindsight, by 5.1 % on average over ten cars at the mission's buffer (200; 5.8 %
+/// over the whole window) and 7.3 % at `oats predict`'s 500 (1.7 %). In closed loop (`oats
+/// sweep`, 100 seeds) the hidden estimate's p95 improved: 1.54 → 1.53 m in the default town,
+/// 2.50 → 2.21 m in random towns.
+pub const ARBITER_WINDOW_DELAYS: usize = 40;
+
+/// The arbiter's window in ticks: [`ARBITER_WINDOW_DELAYS`] delays, at most the fill-in's.
+fn arbiter_window(cfg: &OnlineConfig) -> usize {
+    cfg.fill_ticks()
+        .min(ARBITER_WINDOW_DELAYS * cfg.delay.max(1))
+        .max(1)
+}
+
 impl OnlinePredictor {
     pub fn new(cfg: OnlineConfig, model: Option<Model>) -> Self {
         OnlinePredictor {
@@ -318,10 +337,10 @@ impl OnlinePredictor {
             filter_updates: 0,
             filter_pending: Default::default(),
             filter_errors: std::array::from_fn(|_| {
-                std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks()))
+                std::array::from_fn(|_| RunningMean::new(arbiter_window(&cfg)))
             }),
             published: Default::default(),
-            ann_record: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
+            ann_record: std::array::from_fn(|_| RunningMean::new(arbiter_window(&cfg))),
             arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1)),
             last_models: [None; 3],
             reach: None,
