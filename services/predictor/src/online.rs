@@ -254,6 +254,9 @@ pub struct OnlinePredictor {
     /// Their predictions awaiting their tick, and their running errors, per horizon.
     filter_pending: [[Due; 3]; 2],
     filter_errors: [[RunningMean; 3]; 2],
+    /// The filters' running errors as the arbiter sees them, over its shorter window (the
+    /// published running errors keep the whole fill-in window, as the networks' do).
+    filter_record: [[RunningMean; 3]; 2],
     /// The published predictions awaiting their tick (the fill-in's half-way knots).
     published: [Due; 3],
     /// The networks' running errors as the arbiter sees them: not restarted by a retrain
@@ -337,6 +340,9 @@ impl OnlinePredictor {
             filter_updates: 0,
             filter_pending: Default::default(),
             filter_errors: std::array::from_fn(|_| {
+                std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks()))
+            }),
+            filter_record: std::array::from_fn(|_| {
                 std::array::from_fn(|_| RunningMean::new(arbiter_window(&cfg)))
             }),
             published: Default::default(),
@@ -461,11 +467,11 @@ impl OnlinePredictor {
                         self.ann_record[k].push(e);
                     }
                 }
-                for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors)
-                {
-                    for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
+                for (i, queues) in self.filter_pending.iter_mut().enumerate() {
+                    for (k, queue) in queues.iter_mut().enumerate() {
                         if let Some(v) = score(queue, self.tick, z) {
-                            e.push(v);
+                            self.filter_errors[i][k].push(v);
+                            self.filter_record[i][k].push(v);
                         }
                     }
                 }
@@ -508,8 +514,8 @@ impl OnlinePredictor {
         let standings: [[Standing; 3]; 3] = {
             let errors = [
                 &self.ann_record,
-                &self.filter_errors[0],
-                &self.filter_errors[1],
+                &self.filter_record[0],
+                &self.filter_record[1],
             ];
             std::array::from_fn(|m| {
                 std::array::from_fn(|k| Standing {
