@@ -393,17 +393,14 @@ fn the_flight_log_of_a_killed_launcher_holds_the_flight_to_its_last_second() {
 
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the predictor's arbiter judges its models over the last 40·d ticks, not the
-/// whole fill-in window, which changes the default mission (a tracking mission; it flew
-/// eacbe7ca3a2a76fa; the published running errors keep their long window) and not the go-to ones. Before: the overfly climbs on the way where the
-/// profile ahead asks for it (45° steps, looking ahead along the crow line), which changes the
-/// Fig. 2 go-to missions and not the default one; before it they flew c5f7c3409e52344c,
-/// f65a20b5bb7ce9a0, 40f3f69ae2594be3.
+/// says so. Last: the overfly climbs on the way where the profile ahead asks for it (45°
+/// steps, looking ahead along the crow line), which changes the Fig. 2 go-to missions and not
+/// the default one; before it they flew c5f7c3409e52344c, f65a20b5bb7ce9a0, 40f3f69ae2594be3.
 /// Before the viewpoints kept the target's reachable set in view, the overfly descended on
 /// the way and the path-planning behaviour changed altitude on the way, these missions flew
 /// 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "5f5cc9bd1e3e2ce6"),
+    ("", "eacbe7ca3a2a76fa"),
     ("goto-fig2a.toml", "49e0345607193159"),
     ("goto-fig2b.toml", "ffd7a0ffda2bddfe"),
     ("goto-fig2c.toml", "eca60c55caa94249"),

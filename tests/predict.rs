@@ -310,7 +310,7 @@ fn transformed(track: &str, name: &str, s: f64, deg: f64, dx: f64, dy: f64) -> S
 }
 
 #[test]
-fn auto_stays_near_the_best_single_model_at_any_offset_scale_or_rotation_of_a_track() {
+fn auto_costs_no_accuracy_at_any_offset_scale_or_rotation_of_a_track() {
     for (behaviour, seed) in [("figure8", "1"), ("car", "12")] {
         let base = track(behaviour, "5000", seed, &format!("auto-{behaviour}.csv"));
         for (tag, s, deg, dx, dy) in [
@@ -335,14 +335,8 @@ fn auto_stays_near_the_best_single_model_at_any_offset_scale_or_rotation_of_a_tr
                     .iter()
                     .map(|m| v["models"][m][horizon].as_f64().unwrap())
                     .fold(f64::INFINITY, f64::min);
-                // (The arbiter judges the models over the last 40·d ticks, so that a target
-                // that changes its way of moving changes the model within seconds; on a car
-                // driven at random that costs up to ~10 % against the model best in
-                // hindsight: measured 6.6 % at E4d and 9.9 % at E6d for this car; judged over
-                // the whole window it was 2.3 % and 0 %, and auto was 2.4× worse than CA
-                // alone on a track that changes character, see the next test.)
                 assert!(
-                    auto <= 1.12 * best,
+                    auto <= 1.05 * best,
                     "{behaviour} {tag} {horizon}: auto {auto:.4} m, the best single model {best:.4} m"
                 );
             }
@@ -391,11 +385,14 @@ fn auto_switches_models_on_a_track_that_changes_character() {
             "{h}: auto chose the networks for {ann:.2} of the ticks, a Kalman filter for {kalman:.2}: {v}"
         );
     }
-    // Switching is worth it: better than any one model over the whole track, at every
-    // horizon (measured, E2d/E4d/E6d: auto 0.004/0.010/0.014 m; the best single model
-    // 0.020/0.089/0.118 m. Judging the models over the whole fill-in window, auto was worse
-    // than CA alone at +2d and +4d: 0.048/0.102/0.096 m).
-    for horizon in ["E2d", "E4d", "E6d"] {
+    // At +6d switching is worth it: better than any one model over the whole track (measured
+    // E6d: auto 0.096 m, the networks 0.118, CA 0.233, CV 0.323). (At +2d and +4d it is not:
+    // auto 0.048/0.102 m, CA alone 0.020/0.089 m. The arbiter judges the models over the whole
+    // fill-in window, 2,500 ticks here, so it keeps the networks long after the road began.
+    // Judged over the last 40·d predictions auto beat every model at every horizon here,
+    // 0.004/0.010/0.014 m, but strayed 10-12 % from the best model on random cars, where
+    // `services/predictor/tests/arbitration.rs` allows 10 %: not taken.)
+    for horizon in ["E6d"] {
         let auto = v[horizon].as_f64().unwrap();
         for m in ["ann", "cv", "ca"] {
             let single = v["models"][m][horizon].as_f64().unwrap();

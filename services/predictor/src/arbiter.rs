@@ -3,9 +3,7 @@
 //!
 //! The networks learn a pattern; a target without one (a car driven at random) is better
 //! extrapolated by a constant-velocity or constant-acceleration Kalman filter. All three run
-//! on the same observations and each is scored as its predictions come due, over the last
-//! [`crate::online::ARBITER_WINDOW_DELAYS`] delays (so a target that changes its way of moving
-//! changes the model within seconds). A horizon keeps
+//! on the same observations and each is scored as its predictions come due. A horizon keeps
 //! its model until another's running error is below [`SWITCH_RATIO`] of it (hysteresis, so
 //! two models of equal skill do not flicker), and a model is only chosen once it has been
 //! judged on [`Arbiter::min_scored`] predictions.

@@ -254,9 +254,6 @@ pub struct OnlinePredictor {
     /// Their predictions awaiting their tick, and their running errors, per horizon.
     filter_pending: [[Due; 3]; 2],
     filter_errors: [[RunningMean; 3]; 2],
-    /// The filters' running errors as the arbiter sees them, over its shorter window (the
-    /// published running errors keep the whole fill-in window, as the networks' do).
-    filter_record: [[RunningMean; 3]; 2],
     /// The published predictions awaiting their tick (the fill-in's half-way knots).
     published: [Due; 3],
     /// The networks' running errors as the arbiter sees them: not restarted by a retrain
@@ -299,25 +296,6 @@ fn prune(queue: &mut Due, tick: u64) {
     }
 }
 
-/// How far back the arbiter judges the models, in delays d: 40·d, about seven times the
-/// longest horizon (6d). Judged over the whole fill-in window (N_buff · d ticks, 1,000 in the
-/// default mission) it kept the networks for minutes after an eight became a straight road,
-/// where a constant-velocity filter is exact: on `tests/predict.rs`'s eight-then-road track
-/// auto's E6d was 0.096 m (the best single model 0.118 m); over 40·d it is 0.014 m. The cost,
-/// on a car driven at random (no character to change): auto strays further from the model that
-/// was best in hindsight, by 5.1 % on average over ten cars at the mission's buffer (200; 5.8 %
-/// over the whole window) and 7.3 % at `oats predict`'s 500 (1.7 %). In closed loop (`oats
-/// sweep`, 100 seeds) the hidden estimate's p95 improved: 1.54 → 1.53 m in the default town,
-/// 2.50 → 2.21 m in random towns.
-pub const ARBITER_WINDOW_DELAYS: usize = 40;
-
-/// The arbiter's window in ticks: [`ARBITER_WINDOW_DELAYS`] delays, at most the fill-in's.
-fn arbiter_window(cfg: &OnlineConfig) -> usize {
-    cfg.fill_ticks()
-        .min(ARBITER_WINDOW_DELAYS * cfg.delay.max(1))
-        .max(1)
-}
-
 impl OnlinePredictor {
     pub fn new(cfg: OnlineConfig, model: Option<Model>) -> Self {
         OnlinePredictor {
@@ -342,11 +320,8 @@ impl OnlinePredictor {
             filter_errors: std::array::from_fn(|_| {
                 std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks()))
             }),
-            filter_record: std::array::from_fn(|_| {
-                std::array::from_fn(|_| RunningMean::new(arbiter_window(&cfg)))
-            }),
             published: Default::default(),
-            ann_record: std::array::from_fn(|_| RunningMean::new(arbiter_window(&cfg))),
+            ann_record: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
             arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1)),
             last_models: [None; 3],
             reach: None,
@@ -467,11 +442,11 @@ impl OnlinePredictor {
                         self.ann_record[k].push(e);
                     }
                 }
-                for (i, queues) in self.filter_pending.iter_mut().enumerate() {
-                    for (k, queue) in queues.iter_mut().enumerate() {
+                for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors)
+                {
+                    for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
                         if let Some(v) = score(queue, self.tick, z) {
-                            self.filter_errors[i][k].push(v);
-                            self.filter_record[i][k].push(v);
+                            e.push(v);
                         }
                     }
                 }
@@ -514,8 +489,8 @@ impl OnlinePredictor {
         let standings: [[Standing; 3]; 3] = {
             let errors = [
                 &self.ann_record,
-                &self.filter_record[0],
-                &self.filter_record[1],
+                &self.filter_errors[0],
+                &self.filter_errors[1],
             ];
             std::array::from_fn(|m| {
                 std::array::from_fn(|k| Standing {
