@@ -88,12 +88,16 @@ fn example_with(
     let mut cmd = python(module);
     cmd.arg(&script).args(args).envs(env.iter().copied());
     let mut proc = Proc::spawn(cmd);
-    let first = proc.wait_for(
-        &format!("{example}'s {first:?}"),
+    let line = proc.wait_for(
+        &format!("{example}'s first line"),
         Duration::from_secs(60),
-        |l| l.starts_with(first),
+        |_| true,
     );
-    Node { proc, first }
+    assert!(
+        line.starts_with(first),
+        "{example}: its first line is {line:?}"
+    );
+    Node { proc, first: line }
 }
 
 fn example(example: &str, module: &Path, args: &[&str], first: &str) -> Node {

@@ -1,7 +1,8 @@
-//! The ground link over Zenoh, real processes, TCP on 127.0.0.1 (a port per test, multicast
-//! scouting off): a ground station written with the eclipse-zenoh Python package
+//! The ground link over Zenoh, real processes, TCP (and TLS) on 127.0.0.1 (a port per test,
+//! multicast scouting off): a ground station written with the eclipse-zenoh Python package
 //! (`tests/peers/ground_client.py`, pinned in `tests/peers/requirements.txt`), `oats ground`,
-//! a ground side that leaves and comes back, and two vehicles on one network.
+//! a ground side that leaves and comes back, two vehicles on one network, TLS with
+//! user/password, and several targets.
 
 mod common;
 
@@ -284,9 +285,13 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
         // it again.
         wait_heard(port, "heli1");
         let connect = format!("tcp/127.0.0.1:{port}");
-        let first = Proc::start(&["ground", "--connect", &connect, "watch"]);
-        // SAFETY: the PID of a process this test started and still owns.
-        unsafe { libc::kill(first.pid(), libc::SIGKILL) };
+        let mut first = Proc::start(&["ground", "--connect", &connect, "watch"]);
+        first.wait_for(
+            "the first station hearing heli1",
+            Duration::from_secs(30),
+            |l| l.starts_with("heli1"),
+        );
+        first.signal(libc::SIGKILL);
         drop(first);
         let (code, stdout, stderr) = ground(port, &["watch", "--once", "--json", "--seconds", "1"]);
         assert_eq!(code, Some(0), "{stderr}");
@@ -642,8 +647,8 @@ fn over_tls_with_a_password_only_a_station_with_the_ca_and_its_password_hears_th
             args.extend(["--zenoh-config", f.to_str().unwrap()]);
         }
         args.extend(["watch", "--once", "--json", "--seconds", "3"]);
-        // Each differs from the station that heard it in that one thing; the watch itself ran
-        // (exit 0, a snapshot) and heard no one.
+        // Each lacks what the station that heard it had (TLS, the password, the CA); the watch
+        // itself ran (exit 0, a snapshot) and heard no one.
         let (code, stdout, stderr) = common::run(&args);
         assert_eq!(code, Some(0), "{what}: {stderr}");
         let heard: serde_json::Value =

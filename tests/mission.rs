@@ -345,48 +345,49 @@ fn a_killed_launcher_takes_its_services_with_it() {
     assert_eq!(status.code(), None, "killed by a signal");
 }
 
+/// The newest vehicle state's tick in the flight log `log` (as far as it reads).
+fn newest_state(log: &Path) -> Option<u64> {
+    let read = oats_shared::flight_log::read(std::fs::File::open(log).ok()?).ok()?;
+    read.records
+        .iter()
+        .filter(|r| r.topic() == oats_shared::flight_log::LogTopic::VehicleState)
+        .map(|r| r.header().tick)
+        .max()
+}
+
 #[test]
-fn the_flight_log_of_a_killed_launcher_holds_the_flight_to_its_last_second() {
-    // In real time, where the recorder writes ~140 records a second: what was recorded more
-    // than a second (the flush interval) before the SIGKILL is in the log.
+fn a_held_missions_log_is_on_disk_within_a_second_and_survives_its_launchers_sigkill() {
+    // Held, nothing more is recorded: the last records sat in the writer's buffer until the
+    // end; now they are handed to the kernel within `FLUSH_AFTER` (1 s), where a SIGKILL of
+    // the launcher cannot lose them.
     let dir = scratch("launcher-killed-log");
-    let mut launcher = start(
-        &mission_file("launcher-killed-log", 3000, true),
-        &dir,
-        &["--speed", "1"],
+    let d = dir.to_string_lossy().into_owned();
+    let mission = mission_file("launcher-killed-log", 300, true);
+    let mut launcher = Proc::start_with(
+        &["start", &mission, "--quiet", "--out", &d],
+        &[("OATS_HOLD_AT", "1000")],
     );
-    let line = launcher.wait_for("5 s flown", DONE, |l| tick_of(l).is_some_and(|t| t >= 100));
-    let shown = tick_of(&line).unwrap();
-    // A progress line is printed as its tick is recorded; two simulated (and wall) seconds
-    // later its flush is past due.
-    launcher.wait_for("2 s more flown", DONE, |l| {
-        tick_of(l).is_some_and(|t| t >= shown + 40)
-    });
+    let line = launcher.wait_for("the hold", DONE, |l| l.starts_with("oats: held at tick"));
+    let held = tick_of(&line).expect("held at tick K");
+    let log = dir.join("flight.log");
+    common::eventually(
+        &format!("tick {held} in the flight log's file"),
+        Duration::from_secs(5),
+        || newest_state(&log).filter(|k| *k >= held),
+    );
     let id = std::fs::read_to_string(dir.join("mesh.id")).unwrap();
     let _mesh = common::TestMesh(MeshId::new(id.trim()).unwrap());
     launcher.signal(libc::SIGKILL);
     let (status, _, _) = launcher.wait(DONE);
     assert_eq!(status.code(), None, "killed by a signal");
-    let log = dir.join("flight.log");
-    let read = oats_shared::flight_log::read(std::fs::File::open(&log).unwrap()).unwrap();
-    let newest = read
-        .records
-        .iter()
-        .filter(|r| r.topic() == oats_shared::flight_log::LogTopic::VehicleState)
-        .map(|r| r.header().tick)
-        .max()
-        .expect("vehicle states in the log");
-    assert!(
-        newest >= shown,
-        "the log ends at tick {newest}; tick {shown} was flown 2 s before the kill"
-    );
-    // The check reads it (a torn end, if the kill fell in a write, is said and not an error
-    // of the good part), and the report is made from it.
+    assert!(newest_state(&log) >= Some(held), "after the SIGKILL too");
+    // The check reads it (a log without its end is said, not an error of its good part), and
+    // the report is made from it.
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert!(code == Some(0) || code == Some(1), "{stderr}");
     let check: serde_json::Value = serde_json::from_str(&stdout).unwrap();
-    assert_eq!(check["records"], read.records.len() as u64, "{check}");
-    let (code, _, stderr) = run(&["report", &dir.to_string_lossy()]);
+    assert!(check["records"].as_u64().unwrap() > 5000, "{check}");
+    let (code, _, stderr) = run(&["report", &d]);
     assert_eq!(code, Some(0), "{stderr}");
     assert!(dir.join("map.svg").exists());
 }

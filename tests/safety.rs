@@ -419,6 +419,13 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
             replaced.len() as u64,
             "seed {k}: the sweep's count against the flight log's"
         );
+        let summarised: u64 = s["safety_interventions"]
+            .as_object()
+            .expect("the summary's interventions by kind")
+            .values()
+            .map(|v| v.as_u64().unwrap())
+            .sum();
+        assert_eq!(summarised, replaced.len() as u64, "seed {k}: the summary's");
         counted += replaced.len();
         let line = lines
             .iter()

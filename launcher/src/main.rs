@@ -5,9 +5,9 @@
 // The mission summary is one `serde_json::json!` literal, deeper than the default limit.
 #![recursion_limit = "256"]
 
+mod charts;
 mod command;
 mod mission;
-mod plot;
 mod services;
 mod stats;
 mod sys;

@@ -29,7 +29,7 @@ pub mod topic;
 pub mod validate;
 pub mod wire;
 
-pub use oats_mission::{config, world};
+pub use oats_mission::{config, random_town, world, DEFAULT_MISSION};
 
 pub use mesh::{Mesh, MeshError, MeshId};
 pub use pubsub::{MeshPublisher, MeshSubscriber, ReaderKind};

@@ -21,7 +21,12 @@ pub fn shipped(file: &str) -> Mission {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../configs")
         .join(file);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut text =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    // (A last header without its newline would take an added key into the table before it.)
+    if !text.ends_with('\n') {
+        text.push('\n');
+    }
     Mission {
         text,
         origin: file.to_string(),

@@ -1,5 +1,7 @@
-//! Helpers for the multi-process tests: start the real `oats` binary, read its output,
-//! and end what was started, by PID, even when a test fails.
+//! The kit of the multi-process tests: start the real `oats` binary (and the Python peers),
+//! read their output, and end what was started (its process group, by the guard [`Proc`]) even
+//! when a test fails; missions edited by name ([`mission()`]); scratch folders kept when a
+//! test failed.
 
 #![allow(dead_code)] // each test binary uses its own subset of these helpers
 
@@ -40,7 +42,8 @@ extern "C" fn remove_scratch() {
     }
 }
 
-/// This test binary's scratch folder `<tmp>/oats-<group>-<pid>/`, made once and removed at exit.
+/// This test binary's scratch folder `<tmp>/oats-<group>-<pid>/`, made once; removed at exit
+/// if every test passed, kept (and named) if one failed.
 pub fn scratch_dir(group: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("oats-{group}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -49,11 +52,7 @@ pub fn scratch_dir(group: &str) -> PathBuf {
         if dirs.is_empty() {
             // SAFETY: registers a function without arguments that only removes folders.
             unsafe { libc::atexit(remove_scratch) };
-            let report = std::panic::take_hook();
-            std::panic::set_hook(Box::new(move |info| {
-                FAILED.store(true, Ordering::SeqCst);
-                report(info);
-            }));
+            note_failures();
         }
         dirs.push(dir.clone());
     }
@@ -91,7 +90,21 @@ pub fn eventually<T>(what: &str, timeout: Duration, mut check: impl FnMut() -> O
     }
 }
 
+/// Marks this test binary failed at its first panic (its scratch folders are then kept); set
+/// before any test can panic, by the first scratch folder or the first `oats` command.
+fn note_failures() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let report = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            FAILED.store(true, Ordering::SeqCst);
+            report(info);
+        }));
+    });
+}
+
 pub fn oats() -> Command {
+    note_failures();
     Command::new(env!("CARGO_BIN_EXE_oats"))
 }
 

@@ -20,7 +20,8 @@ pub struct Proc {
     child: Option<Child>,
     lines: mpsc::Receiver<String>,
     seen: Vec<String>,
-    stderr: Option<std::thread::JoinHandle<String>>,
+    /// Its whole stderr, once the pipe closes.
+    stderr: Option<mpsc::Receiver<String>>,
     /// The `--out` run folder of a launcher: its `mesh.id` names the mesh to remove on drop.
     run_folder: Option<PathBuf>,
 }
@@ -82,16 +83,33 @@ impl Proc {
     /// `cmd` with the standard streams it was given (a terminal, say); a piped stderr is
     /// read by the guard.
     pub fn spawn_as_is(mut cmd: Command) -> Proc {
+        let test = std::process::id() as libc::pid_t;
+        // SAFETY: the closure runs in the child between fork and exec and calls only
+        // async-signal-safe functions (prctl, getppid, _exit).
+        unsafe {
+            cmd.pre_exec(move || {
+                // In a group of its own, a Ctrl-C of the suite no longer reaches it: the
+                // test binary's death does (SIGTERM, as the guard's drop would send), and a
+                // test binary already gone ends it at once.
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != test {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
         let mut child = cmd
             .process_group(0)
             .spawn()
             .unwrap_or_else(|e| panic!("cannot start {cmd:?}: {e}"));
         let stderr = child.stderr.take().map(|mut stderr| {
+            let (tx, rx) = mpsc::channel();
             std::thread::spawn(move || {
                 let mut s = String::new();
                 let _ = stderr.read_to_string(&mut s);
-                s
-            })
+                let _ = tx.send(s);
+            });
+            rx
         });
         Proc {
             child: Some(child),
@@ -127,7 +145,7 @@ impl Proc {
     }
 
     pub fn pid(&self) -> i32 {
-        self.child.as_ref().expect("not yet reaped").id() as i32
+        self.child.as_ref().expect("already reaped").id() as i32
     }
 
     /// Waits for a stdout line equal to `want`.
@@ -150,7 +168,8 @@ impl Proc {
                 Ok(line) => self.seen.push(line),
                 Err(mpsc::RecvTimeoutError::Timeout) => break,
                 Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    let (status, _, stderr) = self.reap(Duration::from_secs(5));
+                    let (status, rest, stderr) = self.reap(Duration::from_secs(5));
+                    self.seen.extend(rest);
                     panic!(
                         "no line with {what}: the process ended ({status:?}); last lines {:?}; stderr: {stderr}",
                         self.last_seen()
@@ -197,31 +216,59 @@ impl Proc {
     /// The exit status (`None` if still running after `timeout`), the stdout lines not yet
     /// read, and stderr (once the process has ended).
     fn reap(&mut self, timeout: Duration) -> (Option<ExitStatus>, Vec<String>, String) {
-        let Some(child) = self.child.as_mut() else {
+        let Some(pid) = self.child.as_ref().map(|c| c.id() as i32) else {
             return (None, Vec::new(), String::new());
         };
         let until = Instant::now() + timeout;
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
+        while !ended(pid) {
             if Instant::now() > until {
-                return (None, std::mem::take(&mut self.seen), String::new());
+                return (None, Vec::new(), String::new());
             }
             std::thread::sleep(Duration::from_millis(2));
-        };
-        self.child = None;
-        let mut lines = std::mem::take(&mut self.seen);
-        // The reader ends at the pipe's end; a grandchild holding it open is waited for 5 s.
-        while let Ok(l) = self.lines.recv_timeout(Duration::from_secs(5)) {
-            lines.push(l);
         }
-        let stderr = self
-            .stderr
-            .take()
-            .map(|h| h.join().unwrap_or_default())
-            .unwrap_or_default();
-        (Some(status), lines, stderr)
+        // Ended, not reaped: its group's id is still ours. Its output ends when the last
+        // holder of its pipes lets go; one that holds them 5 s more (a service outliving its
+        // launcher) is ended with the group.
+        let mut lines = std::mem::take(&mut self.seen);
+        let mut stderr = None;
+        if !self.drain(&mut lines, &mut stderr, Duration::from_secs(5)) {
+            // SAFETY: the group our unreaped child leads, only what it started.
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
+            self.drain(&mut lines, &mut stderr, Duration::from_secs(1));
+        }
+        let status = self.child.take().map(|mut c| c.wait().unwrap());
+        (status, lines, stderr.unwrap_or_default())
+    }
+
+    /// Reads stdout into `lines` and stderr into `stderr` until both pipes closed (true) or
+    /// `patience` passed (false).
+    fn drain(
+        &mut self,
+        lines: &mut Vec<String>,
+        stderr: &mut Option<String>,
+        patience: Duration,
+    ) -> bool {
+        let until = Instant::now() + patience;
+        loop {
+            let left = until.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(l) => lines.push(l),
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                Err(mpsc::RecvTimeoutError::Timeout) => return false,
+            }
+        }
+        if stderr.is_none() {
+            // (Closed with stdout, or nearly: a moment's grace even at the deadline.)
+            let left = until
+                .saturating_duration_since(Instant::now())
+                .max(Duration::from_millis(100));
+            match self.stderr.as_ref().map(|rx| rx.recv_timeout(left)) {
+                None => *stderr = Some(String::new()),
+                Some(Ok(text)) => *stderr = Some(text),
+                Some(Err(_)) => return false,
+            }
+        }
+        true
     }
 }
 

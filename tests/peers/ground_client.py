@@ -1,5 +1,6 @@
 """A ground station written with the eclipse-zenoh package (Zenoh's own Python binding), for
-the ground link's tests. It connects to the vehicle over tcp (multicast scouting off), checks
+the ground link's tests. It connects to the vehicle over tcp, or tls with a Zenoh config file
+(--zenoh-config: the CA, user/password), multicast scouting off; checks
 every message it receives against the link's JSON Schema (`oats ground schema`), measures the
 state rate and the telemetry latency (the message's wall-clock stamp to its arrival), and can
 send commands: a malformed one (must be refused with a reason), a goto (must be accepted, and

@@ -132,7 +132,7 @@ pub fn run(a: PlanArgs) -> Result<(), Failure> {
         write_file(out, &csv)?;
     }
     if let Some(svg) = &a.svg {
-        write_file(svg, &oats_planner::plot::svg(&planner, &plan, &goal))?;
+        write_file(svg, &crate::charts::plan::svg(&planner, &plan, &goal))?;
     }
     if a.json {
         println!(

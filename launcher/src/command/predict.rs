@@ -1,6 +1,5 @@
 //! `oats train` and `oats predict`: the trajectory predictor on a recorded track.
 
-use crate::services::track_file;
 use crate::sys::exit::Failure;
 use clap::{Args, ValueEnum};
 use nalgebra::Point2;
@@ -12,6 +11,7 @@ use oats_predictor::kalman::{Kalman, KalmanParams, MotionModel};
 use oats_predictor::lm::LmParams;
 use oats_predictor::model::{Model, TrainRequest, MIN_PAIRS};
 use oats_predictor::online::{OnlineConfig, OnlinePredictor, RetrainPolicy};
+use oats_tracker::track_file;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -122,7 +122,7 @@ fn write(path: &Path, text: &str) -> Result<(), Failure> {
 }
 
 pub fn train(a: TrainArgs) -> Result<(), Failure> {
-    let track = track_file::load(&a.common.track)?;
+    let track = track_file::load(&a.common.track).map_err(Failure::usage)?;
     check_common(&a.common, track.len())?;
     // The first full buffer: N_buff coordinates d ticks apart.
     let fill = a.common.buffer * a.common.delay;
@@ -188,7 +188,7 @@ fn occlusions(spec: &str, len: usize) -> Result<Vec<bool>, Failure> {
 
 pub fn predict(a: PredictArgs) -> Result<(), Failure> {
     let c = &a.common;
-    let track = track_file::load(&c.track)?;
+    let track = track_file::load(&c.track).map_err(Failure::usage)?;
     check_common(c, track.len())?;
     if !(a.retrain_error.is_finite() && a.retrain_error > 0.0) {
         return Err(Failure::usage(format!(
@@ -301,16 +301,16 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
         write(out, &csv)?;
     }
     if let Some(svg) = &a.svg {
-        // The plot's text is XML: a path may hold `&` or `<`.
-        let title = crate::plot::escape(&format!(
+        // (The chart escapes it: a path may hold `&` or `<`.)
+        let title = format!(
             "{} (d = {}, N_buff = {})",
             c.track.display(),
             c.delay,
             c.buffer
-        ));
+        );
         write(
             svg,
-            &oats_predictor::plot::svg(&eval.rows, c.delay, dt, &title),
+            &crate::charts::prediction::svg(&eval.rows, c.delay, dt, &title),
         )?;
     }
     let mut summary = serde_json::json!({

@@ -2,10 +2,10 @@
 //! profile, the tracking distance, the prediction errors with retrains marked, per-hop
 //! latency histograms — and `report.md` showing them with the summary. `oats start` calls it.
 
-use crate::plot::{Frame, Scale};
 use crate::sys::exit::Failure;
 use crate::trace::{Bands, Trace};
 use clap::Args;
+use oats_draw::{Frame, Scale};
 use oats_shared::chain::ChainTimes;
 use oats_shared::config::MissionConfig;
 use oats_shared::flight_log::{LogTopic, Record};
@@ -70,7 +70,7 @@ fn chart(
     let mut s = format!(
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11"><rect width="100%" height="100%" fill="#fff"/><text x="{}" y="20" font-size="13">{}</text>"##,
         MARGIN.0,
-        crate::plot::escape(title)
+        oats_draw::escape(title)
     );
     f.axes(&mut s, x_axis.0, ylabel, x_axis.1);
     for (from, to) in bands.1 {

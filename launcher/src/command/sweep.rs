@@ -7,12 +7,12 @@
 //! the K-th, one shard per array task of a Slurm or Kubernetes Indexed Job) and put together
 //! with `oats sweep merge DIR...`: the same flights and aggregate as one sweep.
 
-use crate::mission::random_town::{random_town, TownSpec, TownTarget};
 use crate::mission::summary::Summary;
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::{Args, Subcommand};
 use oats_shared::config::MissionConfig;
+use oats_shared::random_town::{random_town, TownSpec, TownTarget};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -42,8 +42,13 @@ pub struct SweepArgs {
     /// Buildings of each random town
     #[arg(long, default_value_t = 7, requires = "random_towns")]
     buildings: usize,
-    /// Target of each random town
-    #[arg(long, value_enum, default_value_t = TownTarget::Car, requires = "random_towns")]
+    /// Target of each random town: car, aversive or figure8
+    #[arg(
+        long,
+        default_value = "car",
+        value_parser = crate::command::world::town_target,
+        requires = "random_towns"
+    )]
     target: TownTarget,
     /// Override each mission's duration, simulated seconds
     #[arg(long)]

@@ -1,8 +1,8 @@
 //! `oats world random`: write a random town mission (for sweeps over layouts).
 
-use crate::mission::random_town::{random_town, TownSpec, TownTarget};
 use crate::sys::exit::Failure;
 use clap::{Args, Subcommand};
+use oats_shared::random_town::{random_town, TownSpec, TownTarget};
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -19,12 +19,17 @@ pub struct RandomArgs {
     /// Number of buildings (fewer when they do not fit)
     #[arg(long, default_value_t = 7)]
     buildings: usize,
-    /// How the target moves
-    #[arg(long, value_enum, default_value_t = TownTarget::Car)]
+    /// How the target moves: car, aversive or figure8
+    #[arg(long, default_value = "car", value_parser = town_target)]
     target: TownTarget,
     /// Mission file to write
     #[arg(long)]
     out: PathBuf,
+}
+
+/// `--target`: a town target by its behaviour's name.
+pub(crate) fn town_target(s: &str) -> Result<TownTarget, String> {
+    s.parse()
 }
 
 pub fn run(cmd: WorldCommand) -> Result<(), Failure> {

@@ -7,16 +7,14 @@
 //! `restart_budget.rs`), the start gate and stall watchdog (`watchdog.rs`) and `OATS_HOLD_AT`
 //! (`hold.rs`), the recorder and its figures (`readers.rs`, `meet.rs`, `record.rs`,
 //! `tracking.rs`, `prediction_score.rs`), nodes the launcher does not start (`external.rs`), the
-//! typed summary (`summary.rs`), the missions this binary carries (`missions.rs`) and random
-//! towns (`random_town.rs`).
+//! typed summary (`summary.rs`). The mission flown without a file and random towns are
+//! `oats-mission`'s (`DEFAULT_MISSION`, `random_town`).
 
 mod external;
 mod folder;
 pub mod hold;
 mod meet;
-pub(crate) mod missions;
 mod prediction_score;
-pub(crate) mod random_town;
 mod readers;
 mod record;
 mod restart_budget;
@@ -126,10 +124,7 @@ fn check_scheduler(m: &MissionConfig) -> Result<(), Failure> {
 fn load(a: &StartArgs) -> Result<MissionConfig, Failure> {
     let mut m = match &a.mission {
         Some(p) => MissionConfig::load(p)?,
-        None => MissionConfig::parse(
-            Path::new("<default mission>"),
-            crate::mission::missions::DEFAULT,
-        )?,
+        None => MissionConfig::parse(Path::new("<default mission>"), oats_shared::DEFAULT_MISSION)?,
     };
     if let Some(seed) = a.seed {
         m.mission.seed = seed;

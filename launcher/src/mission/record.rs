@@ -16,9 +16,11 @@ use std::time::{Duration, Instant};
 /// Records written between two flushes of the flight log in lockstep, where 2,000 records are
 /// a few milliseconds of wall time.
 pub const FLUSH_EVERY: u64 = 2000;
-/// The longest a written record waits for its flush: a launcher that dies (SIGKILL, power)
-/// loses at most this much of the flight. In real time 2,000 records were 14 s (PX4's logger
-/// syncs at least once a second, for the same reason).
+/// The longest a written record waits in the writer's buffer (8 KiB, ~50 records) before it
+/// is handed to the kernel, where a SIGKILLed launcher cannot lose it. A flowing flight
+/// spills the buffer more often than this; a held or stalled one (nothing more to record)
+/// kept its last records in it until the end. (Not an fsync: a power cut may still lose what
+/// the kernel has not written.)
 pub const FLUSH_AFTER: Duration = Duration::from_secs(1);
 use std::io::BufWriter;
 

@@ -15,8 +15,7 @@
 //! `ground_link.rs`), the lockstep driver they share (`driver.rs`), the MAVLink session of the
 //! autopilot link (`mavlink/`), fault injection for tests (`fault.rs`), and two pieces the tools
 //! share with the shells: the ground link's Zenoh session (`zenoh_link.rs`, also `oats start`
-//! and `oats ground`) and the track-file reader (`track_file.rs`, also `oats predict`, `oats
-//! train` and `oats bench accuracy`).
+//! and `oats ground`). The track-file reader is `oats-tracker`'s (`track_file::load`).
 
 mod afcs;
 mod driver;
@@ -27,7 +26,6 @@ pub use plant::RECORDER_WINDOW;
 mod planner;
 mod plant;
 mod predictor;
-pub(crate) mod track_file;
 mod tracker;
 pub(crate) mod zenoh_link;
 

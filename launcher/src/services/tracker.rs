@@ -4,7 +4,6 @@
 
 use super::driver::{drive, Commanded, Single, Step};
 use super::Context;
-use crate::services::track_file;
 use crate::sys::exit::Failure;
 use nalgebra::{Point2, Point3};
 use oats_shared::config::Source;
@@ -15,6 +14,7 @@ use oats_shared::wire::{
     VehicleState,
 };
 use oats_tracker::camera::Camera;
+use oats_tracker::track_file;
 use oats_tracker::{Behaviour, BehaviourKind};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -168,7 +168,8 @@ fn behaviour(
             let file = t.track_file.as_ref().ok_or_else(|| {
                 Failure::usage("target.behaviour = \"replay\" needs target.track_file")
             })?;
-            Behaviour::replay(track_file::load(std::path::Path::new(file))?).map_err(Failure::usage)
+            Behaviour::replay(track_file::load(std::path::Path::new(file)).map_err(Failure::usage)?)
+                .map_err(Failure::usage)
         }
         k => Behaviour::new(k, Point2::from(t.start.0), t.speed_mps.0, dt, seed)
             .map_err(Failure::usage),

@@ -7,7 +7,6 @@
 //! - [`overfly`]: the obstacle-overfly behaviour (§III-D);
 //! - [`planner`]: the PPB/OOB state machine, offline ([`Planner::plan`]) and incremental
 //!   ([`IncrementalPlanner`]);
-//! - [`plot`]: the SVG of a plan (top view with potential contours, side view);
 //! - [`viewpoint`]: where to fly to keep a ground target in view;
 //! - [`target_search`]: where to look for a target hidden longer than its prediction holds;
 //! - [`hypotheses`]: where a hidden target can be, what the camera has not ruled out.
@@ -16,7 +15,6 @@ pub mod behaviour;
 pub mod hypotheses;
 pub mod overfly;
 pub mod planner;
-pub mod plot;
 pub mod potential;
 pub mod progress;
 pub mod search;

@@ -11,7 +11,8 @@
 //! - [`kalman`]: constant-velocity and constant-acceleration Kalman baselines;
 //! - [`online`]: the online predictor (buffer, running errors, automatic retraining, fill-in);
 //! - [`arbiter`]: per horizon, the model (networks or a Kalman filter) with the lowest error;
-//! - [`evaluate`]: running a predictor over a track and scoring it; [`plot`]: its SVG.
+//! - [`evaluate`]: running a predictor over a track and scoring it (its chart is the
+//!   launcher's, `oats predict --svg`).
 
 pub mod arbiter;
 pub mod cholesky;
@@ -24,6 +25,5 @@ pub mod model;
 pub mod net;
 pub mod normal_equations;
 pub mod online;
-pub mod plot;
 pub mod reach;
 pub mod spline;

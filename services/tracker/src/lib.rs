@@ -2,6 +2,7 @@
 //! the same seed gives the same track, bit for bit.
 //!
 //! - [`track`]: a track (times and positions), its CSV form `t,x,y`, and parsing it back;
+//! - [`track_file`]: reading a track file, its errors located (the crate's one file reader);
 //! - [`figure8`]: the figure-of-eight of the paper's Fig. 5, and a circle;
 //! - [`car`]: the manoeuvring car of Fig. 6;
 //! - [`aversive`]: a target that reverses or dodges at random moments;
@@ -14,6 +15,7 @@ pub mod camera;
 pub mod car;
 pub mod figure8;
 pub mod track;
+pub mod track_file;
 
 pub use behaviour::{Behaviour, BehaviourKind};
 pub use track::{ParseError, Track};

@@ -6,13 +6,13 @@
 //! once the coordinate buffer is full). The networks inside `auto` train exactly as `ann`
 //! alone does, so the `ann` column is the networks' own figure.
 
-use crate::services::track_file;
 use crate::sys::exit::Failure;
 use clap::Args;
 use nalgebra::Point2;
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
 use oats_predictor::evaluate::evaluate_models;
 use oats_predictor::online::{OnlineConfig, OnlinePredictor};
+use oats_tracker::track_file;
 use oats_tracker::{Behaviour, BehaviourKind};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -84,7 +84,10 @@ pub fn run(a: AccuracyArgs) -> Result<(), Failure> {
     let (name, truth): (String, Vec<Point2<f64>>) = match (&a.track, a.behaviour) {
         (Some(path), _) => (
             path.display().to_string(),
-            track_file::load(path)?.positions().collect(),
+            track_file::load(path)
+                .map_err(Failure::usage)?
+                .positions()
+                .collect(),
         ),
         (None, Some(b)) => {
             let mut gen =

@@ -359,7 +359,7 @@ fn mutation_campaign(
     n: usize,
     rng: &mut ChaCha8Rng,
 ) -> Result<Mutations, Failure> {
-    let original = crate::mission::missions::DEFAULT;
+    let original = oats_shared::DEFAULT_MISSION;
     let mut m = Mutations {
         tally: Tally::default(),
         accepted: 0,

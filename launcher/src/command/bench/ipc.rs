@@ -10,7 +10,7 @@
 
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, ValueEnum};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -23,28 +23,6 @@ use oats_shared::topic::{LogTopic, Record, Topic};
 use oats_shared::wire::{ServiceId, VehicleState};
 use oats_shared::{Mesh, MeshId, ReaderKind};
 use std::time::Duration;
-
-#[derive(Subcommand)]
-pub enum BenchCommand {
-    /// Round trips between two processes: bare iceoryx2 vs the mesh runtime
-    Ipc(IpcArgs),
-    /// Ticks/s of a lockstep mission alone and with an inspector attached, side by side
-    Inspect(crate::command::bench::inspect::InspectBenchArgs),
-    /// This build against a baseline binary, in alternating pairs: lockstep ticks/s, real-time
-    /// latency, CPU per tick, digests equal
-    Mission(crate::command::bench::mission::MissionBenchArgs),
-    /// The paper's Table I for a track: E2d/E4d/E6d per delay for ann, cv, ca and auto
-    Accuracy(crate::command::bench::accuracy::AccuracyArgs),
-    /// The fault campaign: kill -9 at random ticks, Ctrl-C at random moments, mutated mission
-    /// files, flipped flight-log bytes; exit 1 if any trial failed
-    Faults(crate::command::bench::faults::FaultsArgs),
-    /// The launcher's memory over missions of growing length (10k, 100k, 1M ticks): in flight,
-    /// at its peak, and the flight log's size
-    Soak(crate::command::bench::soak::SoakArgs),
-    /// The echoing side of `bench ipc` (started by it)
-    #[command(hide = true)]
-    IpcPeer(PeerArgs),
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Pin {
@@ -109,18 +87,6 @@ const SWITCH: u64 = u64::MAX - 1;
 /// Probe id of the readiness probes.
 const HELLO: u64 = u64::MAX;
 const READY_TIMEOUT: Duration = Duration::from_secs(20);
-
-pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
-    match cmd {
-        BenchCommand::Ipc(a) => bench(a),
-        BenchCommand::Inspect(a) => crate::command::bench::inspect::run(a),
-        BenchCommand::Mission(a) => crate::command::bench::mission::run(a),
-        BenchCommand::Accuracy(a) => crate::command::bench::accuracy::run(a),
-        BenchCommand::Faults(a) => crate::command::bench::faults::run(a),
-        BenchCommand::Soak(a) => crate::command::bench::soak::run(a),
-        BenchCommand::IpcPeer(a) => peer(a),
-    }
-}
 
 fn pin_to(cpu: usize) -> Result<(), Failure> {
     crate::sys::cpu::restrict_to(&[cpu])
@@ -236,7 +202,7 @@ fn attach_raw<'w, 'a>(
     ])
 }
 
-fn peer(a: PeerArgs) -> Result<(), Failure> {
+pub fn peer(a: PeerArgs) -> Result<(), Failure> {
     if let Some(cpu) = a.cpu {
         pin_to(cpu)?;
     }
@@ -382,7 +348,7 @@ fn await_raw(ports: &RawPorts, ws: &WaitSet<ipc::Service>) -> Result<(), Failure
     Err(Failure::runtime("the raw peer did not answer"))
 }
 
-fn bench(a: IpcArgs) -> Result<(), Failure> {
+pub fn bench(a: IpcArgs) -> Result<(), Failure> {
     if a.round_trips == 0 || a.rounds == 0 || a.rounds > a.round_trips {
         return Err(Failure::usage("need round trips >= rounds >= 1"));
     }

@@ -1,5 +1,6 @@
-//! `oats bench`: the benchmarks of the mesh, one file each. `ipc.rs` also holds the
-//! subcommand list ([`BenchCommand`]) and its dispatch ([`run`]).
+//! `oats bench`: the benchmarks of the mesh, one file each, behind one subcommand list
+//! ([`BenchCommand`]) and its dispatch ([`run`]): a new benchmark is its file, a variant here
+//! and a line of [`run`].
 
 mod accuracy;
 mod faults;
@@ -8,4 +9,39 @@ mod ipc;
 mod mission;
 mod soak;
 
-pub(crate) use ipc::{run, BenchCommand};
+use crate::sys::exit::Failure;
+use clap::Subcommand;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Round trips between two processes: bare iceoryx2 vs the mesh runtime
+    Ipc(ipc::IpcArgs),
+    /// Ticks/s of a lockstep mission alone and with an inspector attached, side by side
+    Inspect(inspect::InspectBenchArgs),
+    /// This build against a baseline binary, in alternating pairs: lockstep ticks/s, real-time
+    /// latency, CPU per tick, digests equal
+    Mission(mission::MissionBenchArgs),
+    /// The paper's Table I for a track: E2d/E4d/E6d per delay for ann, cv, ca and auto
+    Accuracy(accuracy::AccuracyArgs),
+    /// The fault campaign: kill -9 at random ticks, Ctrl-C at random moments, mutated mission
+    /// files, flipped flight-log bytes; exit 1 if any trial failed
+    Faults(faults::FaultsArgs),
+    /// The launcher's memory over missions of growing length (10k, 100k, 1M ticks): in flight,
+    /// at its peak, and the flight log's size
+    Soak(soak::SoakArgs),
+    /// The echoing side of `bench ipc` (started by it)
+    #[command(hide = true)]
+    IpcPeer(ipc::PeerArgs),
+}
+
+pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
+    match cmd {
+        BenchCommand::Ipc(a) => ipc::bench(a),
+        BenchCommand::Inspect(a) => inspect::run(a),
+        BenchCommand::Mission(a) => mission::run(a),
+        BenchCommand::Accuracy(a) => accuracy::run(a),
+        BenchCommand::Faults(a) => faults::run(a),
+        BenchCommand::Soak(a) => soak::run(a),
+        BenchCommand::IpcPeer(a) => ipc::peer(a),
+    }
+}

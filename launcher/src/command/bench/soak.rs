@@ -46,10 +46,7 @@ pub fn run(a: SoakArgs) -> Result<(), Failure> {
     }
     let dt = match &a.mission {
         Some(m) => MissionConfig::load(m)?,
-        None => MissionConfig::parse(
-            Path::new("<default mission>"),
-            crate::mission::missions::DEFAULT,
-        )?,
+        None => MissionConfig::parse(Path::new("<default mission>"), oats_shared::DEFAULT_MISSION)?,
     }
     .timing
     .dt_s

@@ -1,8 +1,13 @@
-//! The report's drawing kit, written as plain SVG text: a frame that maps data to pixels, axes
-//! with round-numbered ticks and their units, a legend inside the frame, a scale bar for maps.
+//! `oats-draw`: the one drawing kit of every OATS chart (the report's five, `oats plan --svg`,
+//! `oats predict --svg`), written as plain SVG text. Its main type is [`Frame`]: a data range
+//! mapped onto a pixel box, with axes (round-numbered ticks, their units), a legend inside the
+//! frame and a scale bar for maps; [`polyline`] and [`dots`] draw series into it, and
+//! [`escape`] is applied to every text and attribute value a caller passes.
 //!
-//! Hand-written rather than `plotters`: five small charts need a hundred lines, the output stays
-//! readable (and testable) text, and the build gains no font or image dependencies.
+//! Hand-written rather than `plotters`: its SVG backend writes no `class` or `data-*`
+//! attributes (the tests read charts by them), has no contours, and rounds to integer pixels;
+//! a few small charts need a few hundred lines here, the output stays readable (and testable)
+//! text, and the build gains no font or image dependencies.
 
 use std::fmt::Write as _;
 
@@ -184,6 +189,45 @@ impl Frame {
     }
 }
 
+/// The opening of an SVG document `w` × `h` pixels on a white ground (close it with
+/// `</svg>`).
+pub fn open_svg(s: &mut String, w: f64, h: f64) {
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+}
+
+/// A line through the pixel points `pts`, of `class` (escaped), if it has two points or more.
+pub fn polyline(s: &mut String, pts: &[(f64, f64)], colour: &str, class: &str) {
+    if pts.len() < 2 {
+        return;
+    }
+    let p: Vec<String> = pts.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect();
+    let _ = writeln!(
+        s,
+        r#"<polyline class="{}" fill="none" stroke="{}" stroke-width="1.5" points="{}"/>"#,
+        escape(class),
+        escape(colour),
+        p.join(" ")
+    );
+}
+
+/// A dot at each pixel point of `pts`, in one group of `class` (escaped).
+pub fn dots(s: &mut String, pts: &[(f64, f64)], colour: &str, class: &str) {
+    let _ = writeln!(
+        s,
+        r#"<g class="{}" fill="{}">"#,
+        escape(class),
+        escape(colour)
+    );
+    for (x, y) in pts {
+        let _ = writeln!(s, r#"<circle cx="{x:.1}" cy="{y:.1}" r="1.6"/>"#);
+    }
+    let _ = writeln!(s, "</g>");
+}
+
 /// The largest 1, 2 or 5 × 10^k not above `v` (> 0).
 fn round_down(v: f64) -> f64 {
     let magnitude = 10f64.powf(v.log10().floor());
@@ -214,6 +258,39 @@ mod tests {
             "a &amp; &lt;b&gt; &quot;c&quot; &apos;d&apos;"
         );
         assert_eq!(escape("t (s)"), "t (s)");
+    }
+
+    #[test]
+    fn a_chart_whose_every_text_holds_xml_characters_still_parses() {
+        let nasty = r#"a&b <c> "d" 'e'"#;
+        let f = Frame {
+            x: (0.0, 1.0),
+            y: (0.0, 1.0),
+            px: (60.0, 20.0, 300.0, 200.0),
+        };
+        let mut s = String::new();
+        open_svg(&mut s, 320.0, 240.0);
+        let _ = write!(s, "<text>{}</text>", escape(nasty));
+        f.axes(&mut s, nasty, nasty, Scale::Linear);
+        f.legend(&mut s, &[(nasty, "#00f")]);
+        polyline(&mut s, &[(60.0, 200.0), (300.0, 20.0)], "#00f", nasty);
+        dots(&mut s, &[(100.0, 100.0)], "#f00", nasty);
+        s.push_str("</svg>");
+        let doc = roxmltree::Document::parse(&s).unwrap_or_else(|e| panic!("{e}: {s}"));
+        let texts: Vec<&str> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter_map(|n| n.text())
+            .collect();
+        assert!(
+            texts.iter().filter(|t| **t == nasty).count() >= 4,
+            "{texts:?}"
+        );
+        let line = doc
+            .descendants()
+            .find(|n| n.has_tag_name("polyline"))
+            .unwrap();
+        assert_eq!(line.attribute("class"), Some(nasty));
     }
 
     #[test]

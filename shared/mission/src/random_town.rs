@@ -2,9 +2,8 @@
 //! streets, a power line across the block, a ground target and a helicopter that start clear
 //! of every box. Pure: the same seed gives the same mission, for sweeps over layouts.
 
-use crate::mission::missions;
-use oats_shared::config::{Finite, MissionConfig, ObstacleConfig, Point, Positive, Size2};
-use oats_shared::world::BoxObstacle;
+use crate::config::{Finite, MissionConfig, ObstacleConfig, Point, Positive, Size2};
+use crate::world::BoxObstacle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -17,7 +16,8 @@ pub struct TownSpec {
     pub target: TownTarget,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+/// The target of a random town: one of the simulated behaviours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TownTarget {
     Car,
     Aversive,
@@ -25,12 +25,25 @@ pub enum TownTarget {
 }
 
 impl TownTarget {
-    fn behaviour(self) -> &'static str {
+    pub const ALL: [TownTarget; 3] = [TownTarget::Car, TownTarget::Aversive, TownTarget::Figure8];
+
+    /// Its `target.behaviour` (and its name on the command line).
+    pub fn behaviour(self) -> &'static str {
         match self {
             TownTarget::Car => "car",
             TownTarget::Aversive => "aversive",
             TownTarget::Figure8 => "figure8",
         }
+    }
+}
+
+impl std::str::FromStr for TownTarget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        TownTarget::ALL
+            .into_iter()
+            .find(|t| t.behaviour() == s)
+            .ok_or_else(|| format!("{s:?} is not a town target: car, aversive or figure8"))
     }
 }
 
@@ -44,7 +57,7 @@ const START_CLEAR: f64 = 5.0;
 /// The mission of `spec`: the default mission's settings with a new world, target and start.
 pub fn random_town(spec: &TownSpec) -> MissionConfig {
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed ^ 0x5eed_70b1_c0de_0001);
-    let mut m = MissionConfig::parse(Path::new("<default mission>"), missions::DEFAULT)
+    let mut m = MissionConfig::parse(Path::new("<default mission>"), crate::DEFAULT_MISSION)
         .expect("the default mission parses");
     m.mission.name = format!("town-{}", spec.seed);
     m.mission.seed = spec.seed;

@@ -3,14 +3,18 @@
 //! (altitude along the path over the heights of the boxes below it). Returns text; writing it
 //! is the caller's business.
 
-use crate::planner::{Plan, Planner};
-use crate::Behaviour;
 use nalgebra::{Point2, Point3};
+use oats_draw::{open_svg, Frame, Scale};
+use oats_planner::planner::{Plan, Planner};
+use oats_planner::Behaviour;
+use oats_shared::world::World;
 use std::fmt::Write;
 
-const W: f64 = 640.0;
+const W: f64 = 700.0;
 const TOP_H: f64 = 640.0;
 const SIDE_H: f64 = 220.0;
+/// Room for the tick labels and the axis titles left of and below each view.
+const LEFT: f64 = 60.0;
 const PAD: f64 = 40.0;
 const GRID: usize = 120;
 const LEVELS: usize = 14;
@@ -22,10 +26,34 @@ fn colour(b: Behaviour) -> &'static str {
     }
 }
 
+const LEGEND: [(&str, &str); 3] = [
+    ("path, PPB", "#1f5fbf"),
+    ("path, OOB", "#d62728"),
+    ("U_total contours", "#7f9f7f"),
+];
+
 /// Renders `plan` through `planner`'s world towards `goal`.
 pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
-    let world = planner.world();
-    // Extent: the obstacles, the path and the goal, plus a border.
+    let mut s = String::new();
+    open_svg(&mut s, W, TOP_H + SIDE_H + PAD);
+    let _ = writeln!(
+        s,
+        r#"<text x="{LEFT}" y="22">Top view: U_total contours at cruise altitude, path PPB (blue) / OOB (red)</text>"#
+    );
+    let top = top_frame(planner.world(), plan, goal);
+    top.axes(&mut s, "x (m)", "y (m)", Scale::Linear);
+    obstacles(&mut s, &top, planner.world());
+    contours(&mut s, &top, planner, goal);
+    path(&mut s, &top, plan, goal);
+    top.scale_bar(&mut s);
+    top.legend(&mut s, &LEGEND);
+    side_view(&mut s, planner.world(), plan);
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The top view's frame: the obstacles, the path and the goal plus a border, on equal scales.
+fn top_frame(world: &World, plan: &Plan, goal: &Point3<f64>) -> Frame {
     let mut xs: Vec<f64> = plan.points.iter().map(|p| p.position.x).collect();
     let mut ys: Vec<f64> = plan.points.iter().map(|p| p.position.y).collect();
     xs.push(goal.x);
@@ -38,30 +66,18 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
     }
     let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
     let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let (x0, x1, y0, y1) = (
-        min(&xs) - 1.0,
-        max(&xs) + 1.0,
-        min(&ys) - 1.0,
-        max(&ys) + 1.0,
-    );
-    let span = (x1 - x0).max(y1 - y0);
-    let scale = (W - 2.0 * PAD) / span;
-    let sx = |x: f64| PAD + (x - x0) * scale;
-    let sy = |y: f64| PAD + (TOP_H - 2.0 * PAD) - (y - y0) * scale;
+    let (x0, y0) = (min(&xs) - 1.0, min(&ys) - 1.0);
+    let span = (max(&xs) + 1.0 - x0).max(max(&ys) + 1.0 - y0);
+    let box_side = (W - LEFT - 20.0).min(TOP_H - 2.0 * PAD - 20.0);
+    Frame {
+        x: (x0, x0 + span),
+        y: (y0, y0 + span),
+        px: (LEFT, PAD, LEFT + box_side, PAD + box_side),
+    }
+}
 
-    let mut s = String::new();
-    let total_h = TOP_H + SIDE_H + PAD;
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{total_h}" viewBox="0 0 {W} {total_h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    let _ = writeln!(
-        s,
-        r#"<text x="{PAD}" y="22">Top view: U_total contours at cruise altitude, path PPB (blue) / OOB (red)</text>"#
-    );
-
-    // Obstacles, shaded by height.
+/// The obstacles, shaded by height (darker is taller).
+fn obstacles(s: &mut String, f: &Frame, world: &World) {
     let hmax = world
         .obstacles
         .iter()
@@ -73,7 +89,7 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
         let pts: Vec<String> = o
             .footprint_corners()
             .iter()
-            .map(|c| format!("{:.1},{:.1}", sx(c.x), sy(c.y)))
+            .map(|c| format!("{:.1},{:.1}", f.px(c.x), f.py(c.y)))
             .collect();
         let _ = writeln!(
             s,
@@ -82,13 +98,16 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
             pts.join(" ")
         );
     }
-    let _ = writeln!(s, "</g>");
+    s.push_str("</g>\n");
+}
 
-    // Contours of U_total (log scale) by marching squares.
+/// Contours of U_total (log scale) at cruise altitude, by marching squares over the frame.
+fn contours(s: &mut String, f: &Frame, planner: &Planner, goal: &Point3<f64>) {
     let field = planner.field();
     let z = planner.config().cruise_altitude.0;
     let goal2 = Point2::new(goal.x, goal.y);
-    let cell = span / GRID as f64;
+    let (x0, y0) = (f.x.0, f.y.0);
+    let cell = (f.x.1 - f.x.0) / GRID as f64;
     let mut v = vec![0.0; (GRID + 1) * (GRID + 1)];
     for j in 0..=GRID {
         for i in 0..=GRID {
@@ -101,8 +120,10 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
             };
         }
     }
-    let finite: Vec<f64> = v.iter().cloned().filter(|x| *x < f64::MAX).collect();
-    let (lo, hi) = (min(&finite), max(&finite));
+    let finite = v.iter().cloned().filter(|x| *x < f64::MAX);
+    let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
     let _ = writeln!(
         s,
         r##"<g id="contours" stroke="#7f9f7f" stroke-width="0.7" fill="none">"##
@@ -127,7 +148,7 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
                         let (pa, pb) = (pos[e], pos[(e + 1) % 4]);
                         let cx = x0 + (i as f64 + pa.0 + t * (pb.0 - pa.0)) * cell;
                         let cy = y0 + (j as f64 + pa.1 + t * (pb.1 - pa.1)) * cell;
-                        crossings.push((sx(cx), sy(cy)));
+                        crossings.push((f.px(cx), f.py(cy)));
                     }
                 }
                 for pair in crossings.chunks(2).filter(|c| c.len() == 2) {
@@ -143,14 +164,16 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
             let _ = writeln!(s, r#"<path d="{d}"/>"#);
         }
     }
-    let _ = writeln!(s, "</g>");
+    s.push_str("</g>\n");
+}
 
-    // The path, one polyline per run of one behaviour.
+/// The path, one polyline per run of one behaviour, with its start and the goal marked.
+fn path(s: &mut String, f: &Frame, plan: &Plan, goal: &Point3<f64>) {
     let _ = writeln!(s, r#"<g id="path" fill="none" stroke-width="2">"#);
     for run in plan.points.chunk_by(|a, b| a.behaviour == b.behaviour) {
         let pts: Vec<String> = run
             .iter()
-            .map(|p| format!("{:.1},{:.1}", sx(p.position.x), sy(p.position.y)))
+            .map(|p| format!("{:.1},{:.1}", f.px(p.position.x), f.py(p.position.y)))
             .collect();
         let b = run[0].behaviour;
         let _ = writeln!(
@@ -161,27 +184,29 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
             pts.join(" ")
         );
     }
-    let _ = writeln!(s, "</g>");
+    s.push_str("</g>\n");
     if let Some(first) = plan.points.first() {
+        let (x, y) = (f.px(first.position.x), f.py(first.position.y));
         let _ = writeln!(
             s,
-            r##"<circle cx="{:.1}" cy="{:.1}" r="5" fill="#2ca02c"/><text x="{:.1}" y="{:.1}">start</text>"##,
-            sx(first.position.x),
-            sy(first.position.y),
-            sx(first.position.x) + 7.0,
-            sy(first.position.y) - 7.0
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="5" fill="#2ca02c"/><text x="{:.1}" y="{:.1}">start</text>"##,
+            x + 7.0,
+            y - 7.0
         );
     }
+    let (x, y) = (f.px(goal.x), f.py(goal.y));
     let _ = writeln!(
         s,
         r##"<rect x="{:.1}" y="{:.1}" width="10" height="10" fill="#ff7f0e"/><text x="{:.1}" y="{:.1}">goal</text>"##,
-        sx(goal.x) - 5.0,
-        sy(goal.y) - 5.0,
-        sx(goal.x) + 8.0,
-        sy(goal.y) - 8.0
+        x - 5.0,
+        y - 5.0,
+        x + 8.0,
+        y - 8.0
     );
+}
 
-    // Side view: altitude over distance along the path, the boxes below it shaded.
+/// Altitude over distance along the path, the boxes below it shaded.
+fn side_view(s: &mut String, world: &World, plan: &Plan) {
     let mut along = Vec::with_capacity(plan.points.len());
     let mut dist = 0.0;
     for (k, p) in plan.points.iter().enumerate() {
@@ -199,26 +224,27 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
     let dmax = dist.max(1e-9);
     let zmax = along.iter().map(|a| a.1.max(a.2)).fold(1.0, f64::max) * 1.1;
     let top = TOP_H + 10.0;
-    let ph = SIDE_H - 40.0;
-    let px = |d: f64| PAD + d / dmax * (W - 2.0 * PAD);
-    let pz = |z: f64| top + 20.0 + ph - z / zmax * ph;
+    let f = Frame {
+        x: (0.0, dmax),
+        y: (0.0, zmax),
+        px: (LEFT, top + 20.0, W - 20.0, top + SIDE_H - 40.0),
+    };
     let _ = writeln!(
         s,
-        r#"<text x="{PAD}" y="{:.1}">Side view: altitude (m) along the path ({dmax:.1} m); boxes below the path in grey; max {zmax:.2} m axis</text>"#,
+        r#"<text x="{LEFT}" y="{:.1}">Side view: altitude along the path ({dmax:.1} m); boxes below the path in grey</text>"#,
         top + 10.0
     );
-    let _ = writeln!(
+    f.axes(
         s,
-        r##"<line x1="{PAD}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#000"/>"##,
-        pz(0.0),
-        W - PAD,
-        pz(0.0)
+        "distance along the path (m)",
+        "altitude (m)",
+        Scale::Linear,
     );
-    let mut ground = format!("M{:.1},{:.1}", px(0.0), pz(0.0));
+    let mut ground = format!("M{:.1},{:.1}", f.px(0.0), f.py(0.0));
     for a in &along {
-        let _ = write!(ground, "L{:.1},{:.1}", px(a.0), pz(a.2));
+        let _ = write!(ground, "L{:.1},{:.1}", f.px(a.0), f.py(a.2));
     }
-    let _ = write!(ground, "L{:.1},{:.1}Z", px(dmax), pz(0.0));
+    let _ = write!(ground, "L{:.1},{:.1}Z", f.px(dmax), f.py(0.0));
     let _ = writeln!(
         s,
         r##"<path id="side-obstacles" d="{ground}" fill="#aaaaaa"/>"##
@@ -226,7 +252,7 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
     for run in along.chunk_by(|a, b| a.3 == b.3) {
         let pts: Vec<String> = run
             .iter()
-            .map(|a| format!("{:.1},{:.1}", px(a.0), pz(a.1)))
+            .map(|a| format!("{:.1},{:.1}", f.px(a.0), f.py(a.1)))
             .collect();
         let _ = writeln!(
             s,
@@ -235,6 +261,5 @@ pub fn svg(planner: &Planner, plan: &Plan, goal: &Point3<f64>) -> String {
             pts.join(" ")
         );
     }
-    let _ = writeln!(s, "</svg>");
-    s
+    f.legend(s, &[LEGEND[0], LEGEND[1], ("boxes below", "#aaaaaa")]);
 }

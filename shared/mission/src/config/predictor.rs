@@ -1,0 +1,97 @@
+//! The `[predictor]` table (with `[predictor.lm]`): the trajectory predictor of paper §IV.
+
+use super::*;
+
+/// `[predictor.lm]`: Levenberg-Marquardt training, with MATLAB `trainlm`'s names and defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LmConfig {
+    pub mu: Positive,
+    pub mu_dec: Positive,
+    pub mu_inc: Positive,
+    pub mu_max: Positive,
+    pub epochs: u32,
+    pub goal: NonNegative,
+    pub min_grad: NonNegative,
+    pub max_fail: u32,
+}
+
+impl Default for LmConfig {
+    fn default() -> Self {
+        LmConfig {
+            mu: Positive(1e-3),
+            mu_dec: Positive(0.1),
+            mu_inc: Positive(10.0),
+            mu_max: Positive(1e10),
+            epochs: 1000,
+            goal: NonNegative(1e-5),
+            min_grad: NonNegative(1e-7),
+            max_fail: 6,
+        }
+    }
+}
+
+/// `[predictor]`: the trajectory predictor of paper §IV.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictorConfig {
+    /// d, the variable delay, ticks.
+    pub delay: u32,
+    /// N_buff, the coordinate buffer: N_buff coordinates d ticks apart (eq. 6), so it spans
+    /// t_fill = dt · N_buff · d seconds; the first training waits until it is full.
+    pub buffer: u32,
+    /// Running E_6d (metres) above which retraining starts.
+    pub retrain_error_m: Positive,
+    /// Hidden this long, the target is declared lost, seconds.
+    pub lost_after_s: Positive,
+    /// Epochs a retrain (warm start) may take at most, so that it costs a bounded time
+    /// (~0.3 ms an epoch for both nets here: 70 epochs ≈ 20–23 ms, within a 25 ms budget).
+    /// A retrain cut short that leaves the error above `retrain_error_m` is followed by
+    /// another one, from its weights.
+    pub retrain_max_epochs: u32,
+    /// Whose predictions the predictor publishes: `auto` (per horizon the model with the
+    /// lowest running error), or always `ann`, `cv` or `ca`.
+    pub model: PredictorModel,
+    /// How a hidden target is filled in: `bounded` (one model per occlusion, then a slowing
+    /// coast; never outside the disc the target can have reached since it was last seen, at
+    /// [`TargetConfig::REACH_FACTOR`] × its typical speed) or the paper's (`paper`: a spline
+    /// through the published control points, predicted again from itself past +6d).
+    pub fill_in: FillInRule,
+    pub lm: LmConfig,
+    /// `internal`, or `external`: a node of your own publishes `target_estimate`.
+    pub source: Source,
+}
+
+/// `predictor.fill_in`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FillInRule {
+    Bounded,
+    Paper,
+}
+
+/// `predictor.model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PredictorModel {
+    Auto,
+    Ann,
+    Cv,
+    Ca,
+}
+
+impl Default for PredictorConfig {
+    fn default() -> Self {
+        PredictorConfig {
+            delay: 5,
+            buffer: 500,
+            retrain_error_m: Positive(0.5),
+            lost_after_s: Positive(20.0),
+            retrain_max_epochs: 70,
+            model: PredictorModel::Auto,
+            fill_in: FillInRule::Bounded,
+            lm: LmConfig::default(),
+            source: Source::Internal,
+        }
+    }
+}
