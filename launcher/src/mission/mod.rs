@@ -11,7 +11,9 @@
 //! `oats-mission`'s (`DEFAULT_MISSION`, `random_town`).
 
 mod external;
+mod flight;
 mod folder;
+mod from_flight;
 pub mod hold;
 mod meet;
 mod prediction_score;
@@ -23,31 +25,25 @@ mod run_lock;
 pub(crate) mod summary;
 mod supervise;
 mod tracking;
+mod verdict;
 mod watchdog;
 
-use crate::mission::summary::{
-    finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
-    Spread, Summary,
-};
-use crate::stats::Quantiles;
+use crate::mission::summary::{Outcome, Summary};
 use crate::sys::exit::Failure;
 use clap::Args;
+use flight::{Flight, FlightOptions, FlightParts};
 use folder::Folder;
+use from_flight::End;
 use nalgebra::Point3;
 use oats_shared::config::MissionConfig;
-use oats_shared::flight_log::{LogError, LogHeader, MAGIC, VERSION};
-use oats_shared::service_loop::{Flow, Input, LoopEvent, LoopExit, ServiceLoop};
-use oats_shared::topic::*;
-use oats_shared::wire::{
-    AutopilotLink, ControlCommand, EstimateMode, Intervention, LogState, MissionControl,
-    PredictionModel, ServiceId,
-};
+use oats_shared::flight_log::{LogHeader, MAGIC, VERSION};
+use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
+use oats_shared::wire::{AutopilotLink, ServiceId};
 use oats_shared::{Mesh, MeshId};
 use record::Recorder;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use supervise::{Event, Supervisor};
-use watchdog::{Gate, Watchdog};
+use supervise::Supervisor;
 
 /// Exit code of an interrupted mission (128 + SIGINT).
 pub const INTERRUPTED: i32 = 130;
@@ -201,61 +197,16 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // clean-up, however early it comes, instead of killing the launcher half-way.
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
     let mission = load(&a)?;
-    if a.wait_external && mission.external_sources().is_empty() {
-        return Err(Failure::usage(
-            "--wait-external: the mission has no external source (source = \"external\" in \
-             [tracker], [predictor], [planner] or [afcs])",
-        ));
-    }
-    check_scheduler(&mission)?;
-    crate::services::fault::from_env()?;
-    if oats_shared::shutdown::requested() {
-        return Err(Failure::with_code(
-            INTERRUPTED,
-            "interrupted before the mission started",
-        ));
-    }
-    let name: String = mission
-        .mission
-        .name
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' {
-                c
-            } else {
-                '-'
-            }
-        })
-        .collect();
+    check_before_start(&a, &mission)?;
+    let name = folder_name(&mission.mission.name);
     let run_dir = run_dir::prepare(a.out.as_deref(), a.overwrite, &name)?;
     let _lock = run_lock::RunLock::take(&run_dir)?;
     fresh_restart_dir(&run_dir)?;
     // Every file made from here on is new, made through the folder's descriptor (see Folder).
     let folder = Folder::open(&run_dir)
         .map_err(|e| Failure::runtime(format!("{}: {e}", run_dir.display())))?;
-    let in_folder = |name: &str, e: std::io::Error| {
-        Failure::runtime(format!("{}: {e}", run_dir.join(name).display()))
-    };
-    let mission_file = run_dir.join("mission.toml");
-    let text = toml::to_string(&mission).map_err(Failure::runtime)?;
-    // The mission may hold a secret (afcs.signing_key): the user's alone (0600), in any folder.
-    folder
-        .write_new("mission.toml", text.as_bytes())
-        .map_err(|e| in_folder("mission.toml", e))?;
-    let stale = crate::sys::registry::clean_stale();
-    if !stale.is_empty() {
-        eprintln!(
-            "oats: removed {} mesh(es) left by processes that died: {}",
-            stale.len(),
-            stale.join(", ")
-        );
-    }
-    let id = MeshId::unique(&name);
-    id.check_socket_paths_fit()
-        .map_err(|e| Failure::usage(e.to_string()))?;
-    if a.cpus == Cpus::One {
-        pin_to_current_core()?;
-    }
+    let mission_file = write_mission_copy(&folder, &mission)?;
+    let id = open_mesh_id(&a, &name)?;
     eprintln!(
         "oats: mission {} on mesh {id}, run folder {}",
         mission.mission.name,
@@ -270,7 +221,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         .map_err(Failure::runtime)?;
     let log = folder
         .create("flight.log")
-        .map_err(|e| in_folder("flight.log", e))?;
+        .map_err(|e| in_folder(&run_dir, "flight.log", e))?;
     let result = fly(
         &a,
         &mission,
@@ -282,10 +233,91 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     );
     id.remove_files();
     let summary = result?;
-    let summary_text = serde_json::to_string_pretty(&summary).map_err(Failure::runtime)?;
-    write_summary(&folder, &summary_text, &id);
+    write_results(&a, &folder, &summary, &id)?;
+    exit_status(&summary)
+}
+
+/// What is refused before anything is made: `--wait-external` without an external source, a
+/// scheduler the machine will not give, a bad `OATS_FAULT`, a Ctrl-C already.
+fn check_before_start(a: &StartArgs, mission: &MissionConfig) -> Result<(), Failure> {
+    if a.wait_external && mission.external_sources().is_empty() {
+        return Err(Failure::usage(
+            "--wait-external: the mission has no external source (source = \"external\" in \
+             [tracker], [predictor], [planner] or [afcs])",
+        ));
+    }
+    check_scheduler(mission)?;
+    crate::services::fault::from_env()?;
+    if oats_shared::shutdown::requested() {
+        return Err(Failure::with_code(
+            INTERRUPTED,
+            "interrupted before the mission started",
+        ));
+    }
+    Ok(())
+}
+
+/// The mission's name as a folder and mesh name: letters, digits and `-`.
+fn folder_name(mission: &str) -> String {
+    mission
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect()
+}
+
+/// An error of a file in the run folder, naming it.
+fn in_folder(run_dir: &Path, name: &str, e: std::io::Error) -> Failure {
+    Failure::runtime(format!("{}: {e}", run_dir.join(name).display()))
+}
+
+/// The mission as flown (overrides applied) in the run folder, which the services read.
+fn write_mission_copy(folder: &Folder, mission: &MissionConfig) -> Result<PathBuf, Failure> {
+    let text = toml::to_string(mission).map_err(Failure::runtime)?;
+    // The mission may hold a secret (afcs.signing_key): the user's alone (0600), in any folder.
+    folder
+        .write_new("mission.toml", text.as_bytes())
+        .map_err(|e| in_folder(folder.path(), "mission.toml", e))?;
+    Ok(folder.path().join("mission.toml"))
+}
+
+/// A fresh mesh id for this mission, after the meshes of dead processes are removed; pins the
+/// launcher (and so its children) to one core when asked.
+fn open_mesh_id(a: &StartArgs, name: &str) -> Result<MeshId, Failure> {
+    let stale = crate::sys::registry::clean_stale();
+    if !stale.is_empty() {
+        eprintln!(
+            "oats: removed {} mesh(es) left by processes that died: {}",
+            stale.len(),
+            stale.join(", ")
+        );
+    }
+    let id = MeshId::unique(name);
+    id.check_socket_paths_fit()
+        .map_err(|e| Failure::usage(e.to_string()))?;
+    if a.cpus == Cpus::One {
+        pin_to_current_core()?;
+    }
+    Ok(id)
+}
+
+/// The summary (file and standard output), the report and the MCAP export of a flight.
+fn write_results(
+    a: &StartArgs,
+    folder: &Folder,
+    summary: &Summary,
+    id: &MeshId,
+) -> Result<(), Failure> {
+    let run_dir = folder.path();
+    let summary_text = serde_json::to_string_pretty(summary).map_err(Failure::runtime)?;
+    write_summary(folder, &summary_text, id);
     if summary.log_incomplete_at_tick.is_none() {
-        if let Err(e) = crate::command::report::write_report(&run_dir) {
+        if let Err(e) = crate::command::report::write_report(run_dir) {
             eprintln!("oats: the report could not be written: {}", e.message);
         }
     }
@@ -298,11 +330,16 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     if a.json {
         crate::say!(
             "{}",
-            serde_json::to_string(&summary).map_err(Failure::runtime)?
+            serde_json::to_string(summary).map_err(Failure::runtime)?
         );
     } else {
-        print_summary(&summary, &run_dir);
+        print_summary(summary, run_dir);
     }
+    Ok(())
+}
+
+/// The exit of `oats start` for a flight that ended so.
+fn exit_status(summary: &Summary) -> Result<(), Failure> {
     match summary.outcome {
         Outcome::Completed if summary.log_incomplete_at_tick.is_some() => Err(Failure::with_code(
             crate::sys::exit::LOG_INCOMPLETE,
@@ -402,9 +439,6 @@ fn supervision_period(l: &oats_shared::config::LauncherConfig) -> Duration {
 /// [`RECORDED_EVERY`] ticks). Every Run wakes every service: once per supervision pass it was
 /// 50 wake-ups a second of each, for nothing.
 const RUN_REPEAT: Duration = Duration::from_millis(250);
-/// How long an external source may go without a new tick, behind the vehicle, before the
-/// launcher says it is silent.
-const EXTERNAL_PATIENCE: Duration = Duration::from_secs(1);
 /// Ticks between two "recorded up to" messages to the plant while ticks flow (it may run at
 /// most `RECORDER_WINDOW` ahead); the interval's message covers a stalled recorder.
 const RECORDED_EVERY: u64 = 50;
@@ -482,6 +516,8 @@ fn spawn_services(
     Ok(())
 }
 
+/// Flies the mission on `mesh` with its services started under a new supervisor, and returns
+/// its summary once the flight is judged.
 fn fly(
     a: &StartArgs,
     m: &MissionConfig,
@@ -489,68 +525,33 @@ fn fly(
     mesh: Mesh,
     (run_dir, log): (&Path, std::fs::File),
     mission_file: &Path,
-    mut registration: crate::sys::registry::Registration,
+    registration: crate::sys::registry::Registration,
 ) -> Result<Summary, Failure> {
     // What this process (and the children it reaped) had used before the mission: under
     // `cargo run`, which execs the binary, the compiler's time is already there.
-    let cpu_at_start = CpuTimes {
-        services: cpu_seconds(libc::RUSAGE_CHILDREN),
-        launcher: cpu_seconds(libc::RUSAGE_SELF),
-    };
-    let dt = m.timing.dt_s.0;
-    let total = (m.mission.duration_s.0 / dt).round() as u64;
+    let cpu_at_start = CpuTimes::now();
     let readers = readers::Readers::open(&mesh)?;
-    let control = mesh.publisher::<MissionControlTopic>()?;
-    let header = LogHeader {
-        magic: MAGIC.into(),
-        version: VERSION,
-        mission: m.mission.name.clone(),
-        seed: m.mission.seed,
-        dt_s: dt,
-    };
     let log_path = run_dir.join("flight.log");
-    let tracking = tracking::Tracking::new(
-        m.reach_speed_mps() * dt,
-        m.fix_uncertainty_m(),
-        record::PAIRING_WINDOW,
-    );
-    let mut rec = Recorder::create(log, &header, m.world.world(), tracking)
-        .map_err(|e| Failure::runtime(format!("{}: {e}", log_path.display())))?;
-
+    let rec = open_recorder(m, log, &log_path)?;
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
-    let mut watchdog = Watchdog::new(
-        Instant::now(),
-        Duration::from_secs_f64(m.launcher.stall_timeout_s.0),
-    );
-    let mut external = external::ExternalSources::new(m, Instant::now());
-    for line in external.announce(&registration) {
-        eprintln!("{line}");
-    }
-    let mut waiting_for_external: Option<Vec<&'static str>> = None;
-    let mut failure: Option<String> = None;
-    let mut ended_by: Option<&'static str> = None;
-    let mut completed = false;
-    let mut last_announced = 0u64;
-    let per_second = (1.0 / dt).round().max(1.0) as u64;
-    // How far a healthy chain topic may trail the one before it when the chain stalls: in
-    // real time the plant runs on by itself.
-    let stall_slack = if m.timing.speed.0 == 0.0 {
-        0
-    } else {
-        per_second
+    let parts = FlightParts {
+        m,
+        id,
+        mesh: &mesh,
+        readers: &readers,
+        rec,
+        log_path,
+        sup,
+        registration,
+        cpu_at_start,
     };
-    // When the Run command was last repeated on the interval (see RUN_REPEAT).
-    let mut run_repeated: Option<Instant> = None;
-    let mut hold = hold::Hold::from_env(crate::services::RECORDER_WINDOW)?;
+    let options = FlightOptions {
+        quiet: a.quiet,
+        wait_external: a.wait_external,
+    };
+    let mut flight = Flight::new(parts, options)?;
     let mut service = ServiceLoop::new(&mesh, ServiceId::Launcher)?;
-    let run_cmd = |recorded: u64| MissionControl {
-        recorded_tick: recorded,
-        command: ControlCommand::Run.code(),
-        seed: m.mission.seed,
-        total_ticks: total,
-        ..Default::default()
-    };
     // Only the end of the chain wakes the recorder: one wake-up per tick instead of one per
     // sample (all six processes share a core by default). Each wake-up, and each interval,
     // drains every topic in chain order; samples wait at most one tick in their buffers.
@@ -562,204 +563,39 @@ fn fly(
         &inputs,
         Some(supervision_period(&m.launcher)),
         |svc, event| {
-            let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
-            let before = rec.last_command_tick;
-            readers.drain(
-                |t| t != LogTopic::Heartbeat,
-                |r| {
-                    rec.record(&r).map_err(e)?;
-                    external.saw(r.topic(), r.header().tick, Instant::now());
-                    if let Record::VehicleState(s) = r {
-                        let k = s.header.tick;
-                        if !a.quiet && k % per_second == 0 && k > last_announced {
-                            last_announced = k;
-                            progress(&rec, k, dt);
-                        }
-                    }
-                    Ok(())
-                },
-            )?;
-            if rec.last_command_tick != before {
-                if let Some(k) = rec.last_command_tick {
-                    watchdog.progressed(k, Instant::now());
-                    if k % RECORDED_EVERY == 0 {
-                        control.publish(run_cmd(hold.recorded(k)))?;
-                    }
-                    if k + 1 >= total {
-                        completed = true;
-                        return Ok(Flow::Stop);
-                    }
-                }
+            if flight.on_chain_end()? == Flow::Stop {
+                return Ok(Flow::Stop);
             }
-            if rec.flush_due(Instant::now()) {
-                rec.flush().map_err(e)?;
+            match event {
+                LoopEvent::Input(_) => Ok(Flow::Continue),
+                LoopEvent::Interval | LoopEvent::DeadlineMissed(_) => flight.on_interval(svc),
             }
-            if let LoopEvent::Input(_) = event {
-                return Ok(Flow::Continue);
-            }
-            // The heartbeat says whether the log is still written (the inspector shows it).
-            match &rec.log_stopped {
-                Some((good_to, _)) => svc.set_log_state(LogState::Stopped, *good_to),
-                None => svc.set_log_state(LogState::Writing, 0),
-            }
-            // Interval: read the heartbeats (they wake no one), supervise, start the mission once
-            // everyone is up, watch for stalls.
-            readers.drain(
-                |t| t == LogTopic::Heartbeat,
-                |r| {
-                    if let Record::Heartbeat(h) = r {
-                        sup.heartbeat(h.pid);
-                    }
-                    rec.record(&r).map_err(e)
-                },
-            )?;
-            for ev in sup.check() {
-                match ev {
-                    Event::Exited {
-                        name,
-                        status,
-                        restarting_in,
-                    } => eprintln!(
-                        "oats: {name} ended ({status}); restarting in {:?}",
-                        restarting_in.unwrap_or_default()
-                    ),
-                    Event::Restarted { name, pid } => {
-                        eprintln!("oats: {name} restarted as pid {pid}");
-                        // A restarted plant waits for a Run: at once, not at the next repeat.
-                        run_repeated = None;
-                        *registration.restarts.entry(name.to_string()).or_default() += 1;
-                        if let Err(why) = crate::sys::registry::write(id, &registration) {
-                            eprintln!("oats: cannot update the registration: {why}");
-                        }
-                    }
-                    Event::Silent { name, for_ms, busy } => eprintln!(
-                        "oats: {name} silent for {for_ms} ms{}: replacing it",
-                        if busy { " while busy" } else { "" }
-                    ),
-                    Event::GaveUp { name, why } => {
-                        failure = Some(format!("{name}: {why}"));
-                        return Ok(Flow::Stop);
-                    }
-                    // Its reason is on its topic: read once everything is drained.
-                    Event::Ended { name } => {
-                        ended_by = Some(name);
-                        return Ok(Flow::Stop);
-                    }
-                }
-            }
-            // A held mission stands still on purpose: no stall.
-            let pass = hold.pass(watchdog.last_tick);
-            if pass == hold::Pass::Held {
-                if let Some(k) = watchdog.last_tick {
-                    watchdog.progressed(k, Instant::now());
-                }
-            }
-            for line in external.changes(Instant::now(), EXTERNAL_PATIENCE) {
-                eprintln!("{line}");
-            }
-            let services_up = sup.all_alive_and_beating();
-            if a.wait_external && services_up && !watchdog.launched() {
-                let missing = external.without_publisher(&mesh)?;
-                if !missing.is_empty() {
-                    if waiting_for_external.as_ref() != Some(&missing) {
-                        eprintln!(
-                            "oats: holding the start for a publisher of {} (--wait-external)",
-                            missing.join(", ")
-                        );
-                        waiting_for_external = Some(missing);
-                    }
-                    return Ok(Flow::Continue);
-                }
-            }
-            match watchdog.check(services_up, Instant::now()) {
-                Gate::Launch => control.publish(run_cmd(0)).map(drop)?,
-                Gate::Flying => {
-                    let now = Instant::now();
-                    // Released: at once, not at the next repeat.
-                    if pass == hold::Pass::Released
-                        || run_repeated.is_none_or(|t| now.duration_since(t) >= RUN_REPEAT)
-                    {
-                        control.publish(run_cmd(hold.recorded(watchdog.last_tick.unwrap_or(0))))?;
-                        run_repeated = Some(now);
-                    }
-                }
-                Gate::Waiting => {}
-                Gate::Failed(why) => {
-                    let why = match external.stall_reason(stall_slack) {
-                        Some(external) => format!("{why}: {external}"),
-                        None => why,
-                    };
-                    failure = Some(with_the_link(why, rec.link.as_ref(), m));
-                    return Ok(Flow::Stop);
-                }
-            }
-            Ok::<_, Failure>(Flow::Continue)
         },
     )?;
-    let wall = watchdog.flying_s(Instant::now());
-    // The last command can arrive before the other topics' last samples were read: record
-    // whatever is still queued, so the log and the digest hold every sample.
-    let e = |x: LogError| Failure::runtime(format!("{}: {x}", log_path.display()));
-    readers.drain(|_| true, |r| rec.record(&r).map_err(e))?;
-    if let Some(name) = ended_by {
-        failure = Some(format!("{name}: {}", ended_reason(rec.link.as_ref(), m)));
-    }
-    control.publish(MissionControl {
-        command: ControlCommand::Stop.code(),
-        ..Default::default()
-    })?;
-    sup.stop_all(Duration::from_secs(2));
-    wait_for_attached_nodes(&mesh, Duration::from_secs(2));
-    rec.flush().map_err(Failure::runtime)?;
-    let interrupted = exit == LoopExit::Shutdown;
-    // Losing the target fails a track mission only; a go-to mission does not follow it.
-    let lost = (m.mission.kind == oats_shared::config::MissionKind::Track
-        && rec
-            .last_estimate
-            .is_some_and(|e| e.mode() == Some(EstimateMode::Lost)))
-    .then_some(rec.current_search as f64 * dt);
-    let margin = m.planner.safety_margin.0;
-    let goal_distance = m.mission.goal.zip(rec.last_state).map(|(g, s)| {
-        (Point3::from(g.0) - Point3::from(nalgebra::Vector3::from(s.true_position))).norm()
-    });
-    let verdict = Verdict {
-        collisions: rec.collisions,
-        min_clearance: rec.min_clearance,
-        margin,
-        goal: goal_distance
-            .filter(|_| m.mission.kind == oats_shared::config::MissionKind::Goto)
-            .map(|d| (d, m.planner.goal_tolerance.0)),
-        lost,
+    flight.land(exit)
+}
+
+/// The flight log's recorder, its header written.
+fn open_recorder(
+    m: &MissionConfig,
+    log: std::fs::File,
+    log_path: &Path,
+) -> Result<Recorder, Failure> {
+    let dt = m.timing.dt_s.0;
+    let header = LogHeader {
+        magic: MAGIC.into(),
+        version: VERSION,
+        mission: m.mission.name.clone(),
+        seed: m.mission.seed,
+        dt_s: dt,
     };
-    let outcome = if interrupted {
-        Outcome::Interrupted
-    } else if !completed {
-        Outcome::Failed
-    } else {
-        match verdict.failure() {
-            None => Outcome::Completed,
-            Some(why) => {
-                failure = Some(why);
-                Outcome::Failed
-            }
-        }
-    };
-    if outcome == Outcome::Failed && failure.is_none() {
-        failure = verdict.failure();
-    }
-    let cpu_s = PerSide {
-        services: cpu_seconds(libc::RUSAGE_CHILDREN) - cpu_at_start.services,
-        launcher: cpu_seconds(libc::RUSAGE_SELF) - cpu_at_start.launcher,
-    };
-    let end = End {
-        outcome,
-        failure,
-        wall,
-        cpu_s,
-        goal_distance,
-        margin,
-    };
-    Ok(summarize(&rec, &sup, m, id, end))
+    let tracking = tracking::Tracking::new(
+        m.reach_speed_mps() * dt,
+        m.fix_uncertainty_m(),
+        record::PAIRING_WINDOW,
+    );
+    Recorder::create(log, &header, m.world.world(), tracking)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", log_path.display())))
 }
 
 /// A stall's reason, with what the autopilot link says of it on a MAVLink mission (the clock
@@ -816,255 +652,6 @@ fn ended_reason(link: Option<&AutopilotLink>, m: &MissionConfig) -> String {
     }
 }
 
-/// How a flight ended, as `fly` judged it.
-struct End {
-    outcome: Outcome,
-    failure: Option<String>,
-    wall: f64,
-    cpu_s: PerSide,
-    goal_distance: Option<f64>,
-    margin: f64,
-}
-
-/// The summary of a flight from its recorder and supervisor.
-fn summarize(
-    rec: &Recorder,
-    sup: &Supervisor,
-    m: &MissionConfig,
-    id: &MeshId,
-    end: End,
-) -> Summary {
-    let End {
-        outcome,
-        failure,
-        wall,
-        cpu_s,
-        goal_distance,
-        margin,
-    } = end;
-    let dt = m.timing.dt_s.0;
-    let ticks = rec.last_command_tick.map_or(0, |k| k + 1);
-    let est = rec.last_estimate;
-    let none = Quantiles::new();
-    let hop = |publisher: &str| rec.hops.by_publisher.get(publisher).unwrap_or(&none);
-    let lat = |q: &Quantiles| Latency {
-        p50_us: q.quantile(0.5),
-        p99_us: q.quantile(0.99),
-    };
-    let (e_kd, scored) = rec.prediction_errors();
-    let per_tick = |s: f64| {
-        if ticks > 0 {
-            s * 1e6 / ticks as f64
-        } else {
-            0.0
-        }
-    };
-    let share = |n: u64| {
-        if rec.common_ticks > 0 {
-            n as f64 / rec.common_ticks as f64
-        } else {
-            0.0
-        }
-    };
-    let models = PredictionModel::ALL
-        .iter()
-        .filter(|m| **m != PredictionModel::None)
-        .map(|m| {
-            let (e, c) = (
-                rec.model_errors()[m.code() as usize],
-                rec.chosen[m.code() as usize],
-            );
-            let figures = ModelFigures {
-                e2d: finite(e[0]),
-                e4d: finite(e[1]),
-                e6d: finite(e[2]),
-                chosen_share: Shares {
-                    d2: share(c[0]),
-                    d4: share(c[1]),
-                    d6: share(c[2]),
-                },
-            };
-            (m.name().to_string(), figures)
-        })
-        .collect();
-    let per_heartbeat = |figure: fn(&oats_shared::wire::Heartbeat) -> u64| {
-        rec.heartbeats
-            .values()
-            .filter_map(|h| {
-                ServiceId::from_code(h.service).map(|s| (s.name().to_string(), figure(h)))
-            })
-            .collect()
-    };
-    let per_service = |figure: fn(&supervise::Supervised) -> u64| {
-        sup.services
-            .iter()
-            .map(|s| (s.name.to_string(), figure(s)))
-            .collect()
-    };
-    Summary {
-        outcome,
-        failure,
-        mission: m.mission.name.clone(),
-        seed: m.mission.seed,
-        ticks,
-        sim_s: ticks as f64 * dt,
-        wall_s: wall,
-        ticks_per_s: if wall > 0.0 { ticks as f64 / wall } else { 0.0 },
-        cpu_s,
-        cpu_us_per_tick: PerSide {
-            services: per_tick(cpu_s.services),
-            launcher: per_tick(cpu_s.launcher),
-        },
-        visible_fraction: if rec.observed_ticks > 0 {
-            rec.visible_ticks as f64 / rec.observed_ticks as f64
-        } else {
-            0.0
-        },
-        occlusions: rec.occlusions,
-        longest_occlusion_s: rec.longest_occlusion as f64 * dt,
-        estimate_error_visible: MeanP95 {
-            mean: rec.error_visible.mean(),
-            p95: rec.error_visible.quantile(0.95),
-        },
-        estimate_error_occluded: MeanP95 {
-            mean: rec.error_hidden.mean(),
-            p95: rec.error_hidden.quantile(0.95),
-        },
-        hidden_error_m: Spread::of(&rec.tracking.hidden_errors),
-        hidden_path_ratio: Spread::of(&rec.tracking.path_ratios()),
-        outside_reachable_ticks: rec.tracking.outside_reachable,
-        truth_outside_reachable_ticks: rec.tracking.truth_outside_reachable,
-        uncertainty_coverage: rec.tracking.coverage(),
-        target_distance_m: Spread::of(&rec.tracking.distances),
-        mean_altitude_m: (rec.states > 0).then(|| rec.altitude_sum / rec.states as f64),
-        e2d: finite(e_kd[0]),
-        e4d: finite(e_kd[1]),
-        e6d: finite(e_kd[2]),
-        predictions_scored: scored,
-        models,
-        running_e6d: est.map_or(0.0, |e| e.running_error[2]),
-        retrains: est.map_or(0, |e| e.model_generation.saturating_sub(1)),
-        collisions: rec.collisions,
-        // A world without boxes has no clearance to speak of: null.
-        min_clearance_m: finite(rec.min_clearance),
-        restarts: per_service(|s| s.restarts as u64),
-        deadline_misses: per_service(|s| s.deadline_misses),
-        latency: [
-            ("tracker", lat(hop("tracker"))),
-            ("predictor", lat(hop("predictor"))),
-            ("planner", lat(hop("planner"))),
-            ("afcs_bridge", lat(hop("afcs-bridge"))),
-            ("end_to_end", lat(&rec.hops.end_to_end)),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect(),
-        tick_interval: Interval {
-            p1_us: rec.tick_intervals_us.quantile(0.01),
-            p50_us: rec.tick_intervals_us.quantile(0.5),
-            p99_us: rec.tick_intervals_us.quantile(0.99),
-            max_us: rec.tick_intervals_us.max(),
-        },
-        rejected: per_heartbeat(|h| h.rejected),
-        dropped: per_heartbeat(|h| h.dropped),
-        core_percent: core_percent(&rec.process_cpu_ns, wall),
-        poll_windows: per_heartbeat(|h| h.poll_windows),
-        poll_hits: per_heartbeat(|h| h.poll_hits),
-        mesh: id.to_string(),
-        final_position: rec
-            .last_state
-            .map(|s| [s.true_position.x, s.true_position.y, s.true_position.z]),
-        goal_distance_m: goal_distance,
-        safety_margin_m: margin,
-        margin_broken: rec.min_clearance < margin,
-        safety_interventions: Intervention::ALL
-            .iter()
-            .filter(|i| **i != Intervention::None)
-            .map(|i| {
-                let n = rec.interventions.get(i.name()).copied().unwrap_or(0);
-                (i.name().to_string(), n)
-            })
-            .collect(),
-        oob_ticks: rec.oob_ticks,
-        climbs: rec.climbs,
-        max_altitude_m: finite(rec.max_altitude),
-        reacquisitions: rec.reacquisitions,
-        longest_search_s: rec.longest_search as f64 * dt,
-        flight_log_records: rec.records(),
-        log_incomplete_at_tick: rec.log_stopped.as_ref().map(|(k, _)| *k),
-        log_error: rec.log_stopped.as_ref().map(|(_, e)| e.clone()),
-        ground_commands: rec.ground_commands,
-        autopilot: rec.link.map(|l| AutopilotFigures {
-            phase: l.phase().map_or("?", |p| p.name()).to_string(),
-            engaged_after_s: rec
-                .link_heard_ns
-                .zip(rec.link_engaged_ns)
-                .map(|(heard, engaged)| engaged.saturating_sub(heard) as f64 * 1e-9),
-            engagements: l.engagements,
-            losses: l.losses,
-            paused_s: l.paused_s,
-            frames: l.frames,
-            malformed: l.malformed,
-            foreign: l.foreign,
-            foreign_by_reason: [
-                ("address".to_string(), l.foreign_address),
-                ("system".to_string(), l.foreign_system),
-            ]
-            .into(),
-            unsigned: l.unsigned_frames,
-            implausible_state: [
-                ("non-finite".to_string(), l.implausible_nonfinite),
-                ("outside the area".to_string(), l.implausible_area),
-                ("jump".to_string(), l.implausible_jump),
-            ]
-            .into(),
-            unsafe_setpoints: l.unsafe_setpoints,
-            mavlink_version: l.mavlink_version,
-            end: l
-                .end()
-                .filter(|e| *e != oats_shared::wire::LinkEnd::None)
-                .map(|e| e.name().to_string()),
-            end_s: (l.end != 0).then_some(l.end_s),
-        }),
-        digest: rec.digest(),
-    }
-}
-
-/// What decides a finished flight's outcome, whatever else it did.
-struct Verdict {
-    collisions: u64,
-    min_clearance: f64,
-    margin: f64,
-    /// A go-to mission's final distance from its goal, and the tolerance.
-    goal: Option<(f64, f64)>,
-    /// A track mission that ended with its target lost: for how long it had been searched.
-    lost: Option<f64>,
-}
-
-impl Verdict {
-    /// Why the flight failed, or `None` when it did what it was for.
-    fn failure(&self) -> Option<String> {
-        if self.collisions > 0 {
-            return Some(format!("{} ticks inside a box", self.collisions));
-        }
-        if self.min_clearance < self.margin {
-            return Some(format!(
-                "broke the safety margin: came to {:.3} m of a box (margin {:.3} m)",
-                self.min_clearance, self.margin
-            ));
-        }
-        if let Some((d, tol)) = self.goal {
-            if d > tol {
-                return Some(format!(
-                    "ended {d:.3} m from the goal (goal_tolerance {tol:.3} m)"
-                ));
-            }
-        }
-        self.lost
-            .map(|s| format!("the target was lost at the end (searched for {s:.1} s)"))
-    }
-}
-
 fn progress(rec: &Recorder, tick: u64, dt: f64) {
     let heli = rec
         .last_state
@@ -1111,29 +698,4 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
-}
-
-/// Per service, the CPU time of its processes (`(service code, pid)` → ns) over `wall_s`, in
-/// % of one core.
-fn core_percent(
-    cpu_ns: &std::collections::BTreeMap<(u32, u32), u64>,
-    wall_s: f64,
-) -> std::collections::BTreeMap<String, f64> {
-    let mut total: std::collections::BTreeMap<String, u64> = Default::default();
-    for (&(code, _pid), &ns) in cpu_ns {
-        if let Some(s) = ServiceId::from_code(code) {
-            *total.entry(s.name().to_string()).or_default() += ns;
-        }
-    }
-    total
-        .into_iter()
-        .map(|(name, ns)| {
-            let share = if wall_s > 0.0 {
-                ns as f64 / 1e9 / wall_s * 100.0
-            } else {
-                0.0
-            };
-            (name, share)
-        })
-        .collect()
 }
