@@ -31,6 +31,7 @@ pub struct ChainTimes {
 }
 
 impl ChainTimes {
+    /// Keeps the publish times of the last `memory` ticks (at least 1) per topic.
     pub fn new(memory: usize) -> Self {
         ChainTimes {
             published: BTreeMap::new(),

@@ -5,11 +5,14 @@ use std::fmt;
 /// Anything that went wrong talking to the mesh, with what was being done.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshError {
+    /// What was being done, e.g. `mesh prefix`.
     pub context: String,
+    /// What went wrong, in words.
     pub cause: String,
 }
 
 impl MeshError {
+    /// An error of `cause` while doing `context`.
     pub fn new(context: impl Into<String>, cause: impl fmt::Display) -> Self {
         MeshError {
             context: context.into(),

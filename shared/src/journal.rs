@@ -22,7 +22,9 @@ use std::path::{Path, PathBuf};
 pub trait Entry: Sized {
     /// Bytes of an entry.
     const LEN: usize;
+    /// Appends the entry's `LEN` bytes to `out`.
     fn write_to(&self, out: &mut Vec<u8>);
+    /// The entry in `bytes` (`LEN` of them); `None` if they are not a valid one.
     fn read_from(bytes: &[u8]) -> Option<Self>;
 }
 
@@ -193,12 +195,12 @@ impl<E: Entry> Journal<E> {
         Ok(())
     }
 
-    /// The tick of the newest entry.
     /// Why the journal stopped appending, if it did.
     pub fn stopped(&self) -> Option<&str> {
         self.stopped.as_deref()
     }
 
+    /// The tick of the newest entry, if any.
     pub fn last_tick(&self) -> Option<u64> {
         self.last_tick
     }

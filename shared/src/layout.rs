@@ -23,12 +23,16 @@ pub const CONTRACT_VERSION: u32 = 1;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Scalar {
+    /// A 64-bit float (`double`).
     F64,
+    /// An unsigned 64-bit integer.
     U64,
+    /// An unsigned 32-bit integer (also every code).
     U32,
 }
 
 impl Scalar {
+    /// The Rust name: `f64`, `u64` or `u32`.
     pub fn name(self) -> &'static str {
         match self {
             Scalar::F64 => "f64",
@@ -41,7 +45,9 @@ impl Scalar {
 /// What one element of a field is: a scalar or another wire struct.
 #[derive(Debug, Clone, Copy)]
 pub enum Element {
+    /// A scalar of this type.
     Scalar(Scalar),
+    /// A nested wire struct, by its layout.
     Struct(fn() -> StructLayout),
 }
 
@@ -58,11 +64,13 @@ impl Element {
 /// One field of a wire struct.
 #[derive(Debug, Clone)]
 pub struct Field {
+    /// The field's Rust name.
     pub name: &'static str,
     /// Bytes from the start of the struct.
     pub offset: usize,
     /// Bytes of the whole field (every element of an array).
     pub size: usize,
+    /// What one element of the field is.
     pub element: Element,
     /// Array dimensions, outermost first; empty for a single element.
     pub dims: Vec<usize>,
@@ -80,14 +88,18 @@ pub struct StructLayout {
     /// The iceoryx2 type name (`oats::VehicleState`): publishers and subscribers of every
     /// language must give exactly this one.
     pub type_name: &'static str,
+    /// Bytes of the struct, `size_of`.
     pub size: usize,
+    /// Alignment of the struct, bytes.
     pub align: usize,
+    /// The fields in declaration order, which is offset order.
     pub fields: Vec<Field>,
 }
 
 /// The values of a wire enumeration (a `u32` code on the wire).
 #[derive(Debug, Clone, Serialize)]
 pub struct CodeTable {
+    /// The enumeration's Rust name (`EstimateMode`).
     pub name: &'static str,
     /// `(code, Rust variant name, the name users see)`.
     pub values: Vec<(u32, &'static str, &'static str)>,
@@ -95,6 +107,7 @@ pub struct CodeTable {
 
 /// A type that can be a field of a wire struct.
 pub trait WireField {
+    /// What one element of a field of this type is.
     fn element() -> Element;
     /// Array dimensions, outermost first.
     fn dims() -> Vec<usize> {
@@ -104,6 +117,7 @@ pub trait WireField {
 
 /// A wire struct with a declared layout (see [`wire_layout!`](crate::wire_layout)).
 pub trait WireLayout {
+    /// The declared layout: name, size, alignment and every field.
     fn layout() -> StructLayout;
 }
 
@@ -257,6 +271,7 @@ pub struct TopicLayout {
     pub chain_position: Option<usize>,
     /// Whether a publisher notifies the topic's event service after each sample.
     pub wakes_readers: bool,
+    /// The layout of the sample the topic carries.
     pub payload: StructLayout,
 }
 

@@ -38,6 +38,7 @@ pub const MAX_ID_LEN: usize = 24;
 pub struct MeshId(String);
 
 impl MeshId {
+    /// The id `id`, if it is 1 to `MAX_ID_LEN` characters of `[A-Za-z0-9-]`.
     pub fn new(id: &str) -> Result<Self, MeshError> {
         let ok = !id.is_empty()
             && id.len() <= MAX_ID_LEN
@@ -68,6 +69,7 @@ impl MeshId {
         ))
     }
 
+    /// The id as written.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -235,14 +237,17 @@ impl Mesh {
         Self::open(id, node_name)
     }
 
+    /// The id of the mesh joined.
     pub fn id(&self) -> &MeshId {
         &self.id
     }
 
+    /// This process's iceoryx2 node in the mesh.
     pub fn node(&self) -> &Node<ipc::Service> {
         &self.node
     }
 
+    /// The iceoryx2 configuration of this mesh (its prefix and root folder).
     pub fn config(&self) -> &Config {
         &self.config
     }
@@ -330,8 +335,11 @@ impl Mesh {
 /// One node of a mesh, as `Node::list` sees it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeInfo {
+    /// The node's name, empty if its details are unreadable.
     pub name: String,
+    /// Its process id (0 if unreadable).
     pub pid: u32,
+    /// Whether its process is alive (false: a dead node whose resources remain).
     pub alive: bool,
 }
 

@@ -28,7 +28,9 @@ const MGMT_SUFFIX: &str = ".global_mgmt";
 /// Why a segment was not sealed.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SegmentError {
+    /// The segment file in `/dev/shm`.
     pub path: PathBuf,
+    /// Why it was not sealed, in words.
     pub reason: String,
 }
 

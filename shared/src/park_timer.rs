@@ -7,6 +7,8 @@
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
 
+/// A one-shot `timerfd` on `CLOCK_MONOTONIC`, attachable to a WaitSet, that wakes it at an exact
+/// nanosecond.
 #[derive(Debug)]
 pub struct ParkTimer {
     fd: FileDescriptor,
@@ -21,6 +23,7 @@ impl FileDescriptorBased for ParkTimer {
 impl SynchronousMultiplexing for ParkTimer {}
 
 impl ParkTimer {
+    /// A disarmed, non-blocking timer; an error if the system refuses one.
     pub fn new() -> Result<Self, String> {
         // SAFETY: timerfd_create takes a clock id and flags and returns a new descriptor or -1.
         let raw = unsafe {

@@ -249,6 +249,7 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
         })
     }
 
+    /// The service name read, e.g. `oats/vehicle_state`.
     pub fn topic(&self) -> &'static str {
         self.topic
     }
@@ -306,6 +307,7 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> MeshSubscrib
         Ok(last)
     }
 
+    /// Samples received, rejected and dropped so far.
     pub fn stats(&self) -> ReaderStats {
         self.stats.get()
     }
@@ -372,6 +374,7 @@ impl<T: ZeroCopySend + Stamped + Validate + Copy + Debug + 'static> PolledReader
         }
     }
 
+    /// Samples received, rejected and dropped so far.
     pub fn stats(&self) -> ReaderStats {
         self.inner.stats.get()
     }

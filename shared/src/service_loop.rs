@@ -48,18 +48,21 @@ impl Waitable for crate::park_timer::ParkTimer {}
 
 /// One input of the loop and how long it may stay silent.
 pub struct Input<'a> {
+    /// What the loop waits on: a subscriber, a listener or a timer.
     pub source: &'a dyn Waitable,
     /// When set, silence longer than this wakes the loop with [`LoopEvent::DeadlineMissed`].
     pub deadline: Option<Duration>,
 }
 
 impl<'a> Input<'a> {
+    /// An input that may stay silent for ever.
     pub fn new(source: &'a dyn Waitable) -> Self {
         Input {
             source,
             deadline: None,
         }
     }
+    /// An input whose silence longer than `deadline` wakes the loop.
     pub fn with_deadline(source: &'a dyn Waitable, deadline: Duration) -> Self {
         Input {
             source,
@@ -82,7 +85,9 @@ pub enum LoopEvent {
 /// What the handler wants next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Flow {
+    /// Wait for the next event.
     Continue,
+    /// Leave the loop (`LoopExit::Stopped`).
     Stop,
 }
 
@@ -108,6 +113,8 @@ pub struct ServiceLoop {
 }
 
 impl ServiceLoop {
+    /// The loop of `service` on `mesh`, with its heartbeat publisher; SIGINT and SIGTERM end
+    /// it from here on.
     pub fn new(mesh: &Mesh, service: ServiceId) -> Result<Self, MeshError> {
         // Install the signal handler now, not at the first wait: a SIGINT or SIGTERM that
         // comes in between must end the process cleanly, not kill it.
@@ -144,6 +151,7 @@ impl ServiceLoop {
         self.beat.log_good_to_tick = good_to_tick;
     }
 
+    /// The service whose loop this is.
     pub fn service(&self) -> ServiceId {
         self.service
     }

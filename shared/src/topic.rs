@@ -16,6 +16,7 @@ use std::fmt::Debug;
 
 /// A topic of the mesh: its name, its payload type and its row of the table.
 pub trait Topic: 'static {
+    /// The sample type carried: a `#[repr(C)]` struct of `wire`, headed by a `Header`.
     type Payload: ZeroCopySend
         + Stamped
         + Validate
@@ -41,6 +42,7 @@ pub trait Topic: 'static {
 
 /// Does something for every topic of the table, with its types (see [`visit_all`]).
 pub trait TopicVisitor {
+    /// Called once with each topic `T` of the table, in code order.
     fn visit<T: Topic>(&mut self);
 }
 
@@ -54,13 +56,17 @@ macro_rules! topic_table {
         /// A topic by its code in the flight log (the table's row).
         #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
         pub enum LogTopic {
-            $($kind = $code),+
+            $(
+                /// The topic of this row of the table (its marker type says what it carries).
+                $kind = $code
+            ),+
         }
 
         impl LogTopic {
             /// Every topic, in code order.
             pub const ALL: &'static [LogTopic] = &[$(LogTopic::$kind),+];
 
+            /// The topic of flight-log code `c`; `None` for an unknown code.
             pub fn from_code(c: u8) -> Option<Self> {
                 Self::ALL.get(c as usize).copied()
             }
@@ -157,7 +163,10 @@ macro_rules! topic_table {
         #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
         #[serde(untagged)]
         pub enum Record {
-            $($kind(wire::$payload)),+
+            $(
+                /// A sample of the topic of the same name.
+                $kind(wire::$payload)
+            ),+
         }
 
         impl Record {
@@ -168,10 +177,12 @@ macro_rules! topic_table {
                 }
             }
 
+            /// The topic this sample belongs to.
             pub fn topic(&self) -> LogTopic {
                 match self { $(Record::$kind(_) => LogTopic::$kind),+ }
             }
 
+            /// The sample's header.
             pub fn header(&self) -> &Header {
                 match self { $(Record::$kind(s) => &s.header),+ }
             }
@@ -225,7 +236,9 @@ topic_table! {
 
 /// Makes one item per row of the table — a reader, a publisher — for [`per_topic`].
 pub trait PerTopic {
+    /// What is made per topic.
     type Item;
+    /// Why making an item can fail.
     type Error;
     /// The item of topic `T`, or `None` to leave the topic out.
     fn make<T: Topic>(&mut self) -> Result<Option<Self::Item>, Self::Error>;
@@ -298,6 +311,7 @@ impl LogTopic {
 /// value (floats and integers; enumerations as u32 codes): [`bytes_of`] reads all of a value's
 /// bytes and [`from_bytes`] makes values from any bytes. The topic table implements it.
 pub unsafe trait Loggable: Copy + crate::wire::Stamped {
+    /// The topic whose samples are of this type.
     const TOPIC: LogTopic;
 }
 

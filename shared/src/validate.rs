@@ -8,7 +8,9 @@ use std::fmt;
 /// Why a sample was rejected: the first offending field and its value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Invalid {
+    /// The first offending field, e.g. `uncertainty_m`.
     pub field: &'static str,
+    /// Its value as text (`NaN`, `inf`, an unknown code).
     pub value: String,
 }
 
@@ -22,6 +24,7 @@ impl std::error::Error for Invalid {}
 
 /// A sample that can check itself before use.
 pub trait Validate {
+    /// Checks the sample (floats finite, codes and counts in range); names the first bad field.
     fn validate(&self) -> Result<(), Invalid>;
 }
 

@@ -57,7 +57,9 @@ impl Header {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Vec2")]
 pub struct Vec2 {
+    /// East component, in the unit of the field that holds it (m for a point, m/s for a velocity).
     pub x: f64,
+    /// North component, in the same unit.
     pub y: f64,
 }
 wire_layout!(Vec2 { x: "m", y: "m" });
@@ -67,8 +69,11 @@ wire_layout!(Vec2 { x: "m", y: "m" });
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Vec3")]
 pub struct Vec3 {
+    /// East component, in the unit of the field that holds it (m for a point, m/s for a velocity).
     pub x: f64,
+    /// North component, in the same unit.
     pub y: f64,
+    /// Up component, in the same unit.
     pub z: f64,
 }
 wire_layout!(Vec3 {
@@ -78,6 +83,7 @@ wire_layout!(Vec3 {
 });
 
 impl Vec2 {
+    /// The vector of east `x` and north `y`.
     pub const fn new(x: f64, y: f64) -> Self {
         Vec2 { x, y }
     }
@@ -87,6 +93,7 @@ impl Vec2 {
 }
 
 impl Vec3 {
+    /// The vector of east `x`, north `y` and up `z`.
     pub const fn new(x: f64, y: f64, z: f64) -> Self {
         Vec3 { x, y, z }
     }
@@ -128,7 +135,9 @@ macro_rules! wire_code {
             pub const ALL: &'static [$name] = &[$($name::$variant),+];
             /// Number of valid codes (codes are `0..COUNT`).
             pub const COUNT: u32 = [$($value),+].len() as u32;
+            /// The variant's `u32` code on the wire.
             pub const fn code(self) -> u32 { self as u32 }
+            /// The variant of `code`; `None` for a code outside `0..COUNT`.
             pub fn from_code(code: u32) -> Option<Self> {
                 match code { $($value => Some($name::$variant),)+ _ => None }
             }
@@ -233,13 +242,21 @@ wire_code!(
 wire_code!(
     /// The processes of the mesh.
     ServiceId {
+        /// The simulated helicopter, the owner of simulated time.
         Plant = 0 => "plant",
+        /// The camera tracker (and the target simulator).
         Tracker = 1 => "tracker",
+        /// The trajectory predictor.
         Predictor = 2 => "predictor",
+        /// The path planner.
         Planner = 3 => "planner",
+        /// The AFCS bridge: waypoints to motion commands, to the plant or an autopilot.
         AfcsBridge = 4 => "afcs-bridge",
+        /// The launcher: supervisor, flight recorder and mission control.
         Launcher = 5 => "launcher",
+        /// A probe of `oats probe`, `oats inspect` or `oats replay`, not a mission service.
         Probe = 6 => "probe",
+        /// The ground link (Zenoh) to the ground station.
         GroundLink = 7 => "ground-link",
     }
 );
@@ -247,7 +264,9 @@ wire_code!(
 wire_code!(
     /// Commands of the launcher to the mesh.
     ControlCommand {
+        /// Fly: the plant steps up to `total_ticks`, at most a window past `recorded_tick`.
         Run = 0 => "run",
+        /// End the mission: every service stops.
         Stop = 1 => "stop",
     }
 );
@@ -274,6 +293,7 @@ wire_code!(
 wire_code!(
     /// Why the AFCS bridge gave the vehicle back (final: the mission ends, failed).
     LinkEnd {
+        /// The bridge still has the vehicle (or never had it).
         None = 0 => "none",
         /// Seen disarmed after it was engaged: never armed again.
         Disarmed = 1 => "disarmed in flight",
@@ -291,6 +311,7 @@ wire_code!(
 wire_code!(
     /// A request the AFCS bridge makes of the autopilot.
     LinkRequest {
+        /// No request is being made.
         None = 0 => "none",
         /// MAV_CMD_DO_SET_MODE (PX4: OFFBOARD; ArduPilot: GUIDED).
         SetMode = 1 => "set mode",
@@ -305,12 +326,19 @@ wire_code!(
     /// How the autopilot refused a request: MAVLink's MAV_RESULT, with the same numbers
     /// (0, MAV_RESULT_ACCEPTED, is no refusal).
     Refusal {
+        /// No refusal (MAV_RESULT_ACCEPTED).
         None = 0 => "none",
+        /// MAV_RESULT_TEMPORARILY_REJECTED: not now, may be retried.
         TemporarilyRejected = 1 => "temporarily rejected",
+        /// MAV_RESULT_DENIED: refused, not to be retried.
         Denied = 2 => "denied",
+        /// MAV_RESULT_UNSUPPORTED: the autopilot does not know the command.
         Unsupported = 3 => "unsupported",
+        /// MAV_RESULT_FAILED: taken, but it failed.
         Failed = 4 => "failed",
+        /// MAV_RESULT_IN_PROGRESS: accepted, the result comes later.
         InProgress = 5 => "in progress",
+        /// MAV_RESULT_CANCELLED: cancelled before it completed.
         Cancelled = 6 => "cancelled",
     }
 );
@@ -336,6 +364,7 @@ wire_code!(
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::VehicleState")]
 pub struct VehicleState {
+    /// The common header; `tick` is the plant's step.
     pub header: Header,
     /// True position, m (only evaluation should use it; services use `gps_position`).
     pub true_position: Vec3,
@@ -365,9 +394,11 @@ wire_layout!(VehicleState {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetObservation")]
 pub struct TargetObservation {
+    /// The common header, its tick that of the state the observation was made from.
     pub header: Header,
     /// 1 when the target is inside the footprint with a clear line of sight.
     pub visible: u32,
+    /// Padding, always 0: keeps `position` 8-byte aligned.
     #[serde(skip)]
     #[schemars(skip)]
     pub _reserved: u32,
@@ -385,6 +416,7 @@ wire_layout!(TargetObservation {
 });
 
 impl TargetObservation {
+    /// Whether the target was seen (`visible == 1`).
     pub fn is_visible(&self) -> bool {
         self.visible == 1
     }
@@ -395,6 +427,7 @@ impl TargetObservation {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetTruth")]
 pub struct TargetTruth {
+    /// The common header.
     pub header: Header,
     /// True ground position, m.
     pub position: Vec2,
@@ -412,6 +445,7 @@ wire_layout!(TargetTruth {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::TargetEstimate")]
 pub struct TargetEstimate {
+    /// The common header, its tick that of the observation it answers.
     pub header: Header,
     /// [`EstimateMode`] code.
     pub mode: u32,
@@ -451,6 +485,7 @@ wire_layout!(TargetEstimate {
 });
 
 impl TargetEstimate {
+    /// The `mode` code decoded; `None` for an unknown code.
     pub fn mode(&self) -> Option<EstimateMode> {
         EstimateMode::from_code(self.mode)
     }
@@ -464,6 +499,7 @@ pub const MAX_WAYPOINTS: usize = 8;
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::PlannerSetpoint")]
 pub struct PlannerSetpoint {
+    /// The common header, its tick that of the estimate it answers.
     pub header: Header,
     /// [`Behaviour`] code.
     pub behaviour: u32,
@@ -483,9 +519,11 @@ wire_layout!(PlannerSetpoint {
 });
 
 impl PlannerSetpoint {
+    /// The `behaviour` code decoded; `None` for an unknown code.
     pub fn behaviour(&self) -> Option<Behaviour> {
         Behaviour::from_code(self.behaviour)
     }
+    /// The valid waypoints: the first `waypoint_count` of them (at most `MAX_WAYPOINTS`), m.
     pub fn waypoints(&self) -> &[Vec3] {
         &self.waypoints[..(self.waypoint_count as usize).min(MAX_WAYPOINTS)]
     }
@@ -496,6 +534,7 @@ impl PlannerSetpoint {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::AfcsCommand")]
 pub struct AfcsCommand {
+    /// The common header, its tick that of the setpoint it answers.
     pub header: Header,
     /// [`CommandMode`] code.
     pub mode: u32,
@@ -515,9 +554,11 @@ wire_layout!(AfcsCommand {
 });
 
 impl AfcsCommand {
+    /// The `mode` code decoded; `None` for an unknown code.
     pub fn mode(&self) -> Option<CommandMode> {
         CommandMode::from_code(self.mode)
     }
+    /// The `intervention` code decoded; `None` for an unknown code.
     pub fn intervention(&self) -> Option<Intervention> {
         Intervention::from_code(self.intervention)
     }
@@ -528,6 +569,7 @@ impl AfcsCommand {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::Heartbeat")]
 pub struct Heartbeat {
+    /// The common header.
     pub header: Header,
     /// [`ServiceId`] code.
     pub service: u32,
@@ -539,7 +581,9 @@ pub struct Heartbeat {
     pub loop_time_ns: u64,
     /// Samples received, rejected as invalid, and lost to overflow, over all inputs.
     pub received: u64,
+    /// Samples rejected as invalid, over all inputs.
     pub rejected: u64,
+    /// Samples lost to overflow (overwritten before they were read), over all inputs.
     pub dropped: u64,
     /// Input deadlines missed.
     pub deadline_misses: u64,
@@ -548,11 +592,14 @@ pub struct Heartbeat {
     /// Poll windows opened for a periodic input (`timing.poll_ahead_us`), and those in which
     /// the input came.
     pub poll_windows: u64,
+    /// Poll windows in which the input came.
     pub poll_hits: u64,
     /// The flight log ([`LogState`] code): only the launcher keeps one; and when it stopped,
     /// the newest tick it holds whole.
     pub log_state: u32,
+    /// Padding, always 0: keeps `log_good_to_tick` 8-byte aligned.
     pub _reserved: u32,
+    /// With `log_state` stopped: the newest tick the flight log holds whole.
     pub log_good_to_tick: u64,
 }
 wire_layout!(Heartbeat {
@@ -574,6 +621,7 @@ wire_layout!(Heartbeat {
 });
 
 impl Heartbeat {
+    /// The `log_state` code decoded; `None` for an unknown code.
     pub fn log_state(&self) -> Option<LogState> {
         LogState::from_code(self.log_state)
     }
@@ -584,9 +632,11 @@ impl Heartbeat {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::MissionControl")]
 pub struct MissionControl {
+    /// The common header.
     pub header: Header,
     /// [`ControlCommand`] code.
     pub command: u32,
+    /// Padding, always 0: keeps `seed` 8-byte aligned.
     #[serde(skip)]
     #[schemars(skip)]
     pub _reserved: u32,
@@ -607,6 +657,7 @@ wire_layout!(MissionControl {
 });
 
 impl MissionControl {
+    /// The `command` code decoded; `None` for an unknown code.
     pub fn command(&self) -> Option<ControlCommand> {
         ControlCommand::from_code(self.command)
     }
@@ -631,6 +682,7 @@ pub struct AutopilotLink {
     pub refusal: u32,
     /// Whether the autopilot's last heartbeat showed the mode the bridge flies in, and armed.
     pub in_mode: u32,
+    /// Whether that heartbeat showed the vehicle armed (0 or 1).
     pub armed: u32,
     /// [`LinkEnd`] code: why the bridge gave the vehicle back (`none` while it has it).
     pub end: u32,
@@ -642,10 +694,13 @@ pub struct AutopilotLink {
     /// frame; datagrams and frames not from the autopilot (`foreign_address` +
     /// `foreign_system`; all counted and ignored, never answered).
     pub frames: u64,
+    /// Datagrams from the autopilot's address with no valid frame.
     pub malformed: u64,
+    /// Datagrams and frames not from the autopilot (`foreign_address` + `foreign_system`).
     pub foreign: u64,
     /// Times the link was lost, and times the vehicle was engaged (re-engagements included).
     pub losses: u64,
+    /// Times the vehicle was engaged, re-engagements included.
     pub engagements: u64,
     /// Seconds the mission's clock stood still while the link was lost.
     pub paused_s: f64,
@@ -654,13 +709,16 @@ pub struct AutopilotLink {
     /// Datagrams from another socket address than the autopilot's; valid frames from another
     /// system or component, or before any autopilot was heard.
     pub foreign_address: u64,
+    /// Valid frames from another system or component, or from before any autopilot was heard.
     pub foreign_system: u64,
     /// Frames refused for want of a valid signature (with `afcs.signing_key`).
     pub unsigned_frames: u64,
     /// Position fixes rejected before anything was made of them: non-finite, outside the
     /// area (or a velocity no vehicle flies), farther than the vehicle can have flown.
     pub implausible_nonfinite: u64,
+    /// Fixes rejected as outside the area, or with a velocity no vehicle flies.
     pub implausible_area: u64,
+    /// Fixes rejected as farther than the vehicle can have flown since the last good one.
     pub implausible_jump: u64,
     /// Setpoints the last-line check replaced by a hold (non-finite or outside the area).
     pub unsafe_setpoints: u64,
@@ -693,15 +751,19 @@ wire_layout!(AutopilotLink {
 });
 
 impl AutopilotLink {
+    /// The `phase` code decoded; `None` for an unknown code.
     pub fn phase(&self) -> Option<LinkPhase> {
         LinkPhase::from_code(self.phase)
     }
+    /// The `request` code decoded; `None` for an unknown code.
     pub fn request(&self) -> Option<LinkRequest> {
         LinkRequest::from_code(self.request)
     }
+    /// The `refusal` code decoded; `None` for an unknown code.
     pub fn refusal(&self) -> Option<Refusal> {
         Refusal::from_code(self.refusal)
     }
+    /// The `end` code decoded; `None` for an unknown code.
     pub fn end(&self) -> Option<LinkEnd> {
         LinkEnd::from_code(self.end)
     }
@@ -718,11 +780,13 @@ impl AutopilotLink {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, JsonSchema)]
 #[type_name("oats::GroundCommand")]
 pub struct GroundCommand {
+    /// The common header; `tick` is the tick the planner takes the command at.
     pub header: Header,
     /// The ground link's number for it, from 1 (0: no command, in a planner's journal).
     pub id: u64,
     /// [`GroundVerb`] code.
     pub verb: u32,
+    /// Padding, always 0: keeps `point` 8-byte aligned.
     #[serde(skip)]
     #[schemars(skip)]
     pub _reserved: u32,
@@ -738,6 +802,7 @@ wire_layout!(GroundCommand {
 });
 
 impl GroundCommand {
+    /// The `verb` code decoded; `None` for an unknown code.
     pub fn verb(&self) -> Option<GroundVerb> {
         GroundVerb::from_code(self.verb)
     }
@@ -750,7 +815,9 @@ impl GroundCommand {
 
 /// A payload with the common header.
 pub trait Stamped {
+    /// The sample's header.
     fn header(&self) -> &Header;
+    /// The sample's header, to stamp before publishing.
     fn header_mut(&mut self) -> &mut Header;
 }
 

@@ -224,10 +224,9 @@ impl<'a> Flight<'a> {
             eprintln!("{line}");
         }
         let services_up = self.sup.all_alive_and_beating();
-        if self.options.wait_external && services_up && !self.watchdog.launched() {
-            if self.still_waiting_for_external()? {
-                return Ok(Flow::Continue);
-            }
+        let before_launch = services_up && !self.watchdog.launched();
+        if self.options.wait_external && before_launch && self.still_waiting_for_external()? {
+            return Ok(Flow::Continue);
         }
         self.on_gate(services_up, pass)
     }

@@ -22,7 +22,9 @@
 /// The autopilot on the other end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Autopilot {
+    /// PX4 flying in OFFBOARD mode: the sequence is set mode, then arm.
     Px4,
+    /// ArduPilot flying in GUIDED mode: the sequence is set mode, arm, then take off.
     ArduPilot,
 }
 
@@ -38,6 +40,7 @@ pub enum Request {
 }
 
 impl Request {
+    /// The request in words, for messages and logs ("set mode", "arm", "takeoff").
     pub fn name(self) -> &'static str {
         match self {
             Request::SetMode => "set mode",
@@ -51,12 +54,20 @@ impl Request {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     /// A HEARTBEAT: whether it is in the mode the bridge flies in, and armed.
-    Heartbeat { in_mode: bool, armed: bool },
+    Heartbeat {
+        /// In OFFBOARD (PX4) or GUIDED (ArduPilot), the mode the bridge flies in.
+        in_mode: bool,
+        /// Armed: the motors are live.
+        armed: bool,
+    },
     /// A COMMAND_ACK of `request`: its MAV_RESULT (0 accepted, anything else a refusal) and
     /// the autopilot's reason in words.
     Ack {
+        /// The request acknowledged.
         request: Request,
+        /// Its MAV_RESULT: `ACCEPTED`, `TEMPORARILY_REJECTED`, `IN_PROGRESS` or a refusal.
         result: u8,
+        /// The autopilot's reason in words (may be empty).
         reason: String,
     },
 }
@@ -68,8 +79,10 @@ pub const TEMPORARILY_REJECTED: u8 = 1;
 /// MAV_RESULT_IN_PROGRESS: accepted, the result comes later.
 pub const IN_PROGRESS: u8 = 5;
 
+/// The timings and limits of the engage sequence; `new` gives the defaults for an autopilot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EngageParams {
+    /// The autopilot on the other end, which fixes the sequence of requests.
     pub autopilot: Autopilot,
     /// Setpoints streamed before the mode is asked for, s (PX4 wants more than 1 s).
     pub stream_before_s: f64,
@@ -92,6 +105,7 @@ pub struct EngageParams {
 }
 
 impl EngageParams {
+    /// The defaults for `autopilot`: 1.2 s of stream, 1 s answer timeout, 3 attempts.
     pub fn new(autopilot: Autopilot) -> Self {
         EngageParams {
             autopilot,
@@ -118,22 +132,40 @@ impl EngageParams {
 #[derive(Debug, Clone, PartialEq)]
 pub enum End {
     /// Seen disarmed after it was engaged.
-    Disarmed { at: f64 },
+    Disarmed {
+        /// When it was seen disarmed, s on the caller's clock.
+        at: f64,
+    },
     /// Out of the mode while the link was fine: someone else chose another mode.
-    ModeTaken { at: f64 },
+    ModeTaken {
+        /// When it was seen out of the mode, s on the caller's clock.
+        at: f64,
+    },
     /// Out of the mode after a link interruption once more than `reengage_max` allows.
-    ReengageSpent { at: f64, max: u32 },
+    ReengageSpent {
+        /// When it was seen out of the mode, s on the caller's clock.
+        at: f64,
+        /// The `reengage_max` that was spent.
+        max: u32,
+    },
     /// The autopilot refused a request: its MAV_RESULT and words, after `attempts` requests.
     Refused {
+        /// The request refused.
         request: Request,
+        /// The MAV_RESULT of the refusal (neither accepted, in progress nor temporarily rejected).
         result: u8,
+        /// The autopilot's reason in words.
         reason: String,
+        /// Times the request had been sent.
         attempts: u32,
     },
     /// No answer after `attempts` requests, or (`acked`) accepted but no heartbeat showed it.
     Unanswered {
+        /// The request left without its answer.
         request: Request,
+        /// Times the request had been sent.
         attempts: u32,
+        /// Whether it was accepted: then the heartbeat never showed its effect.
         acked: bool,
     },
 }
@@ -187,19 +219,27 @@ impl End {
 /// Where the sequence is.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Phase {
+    /// Waiting for the first heartbeat of the autopilot.
     WaitHeartbeat,
     /// Streaming setpoints since `since`.
     Streaming {
+        /// When streaming began, s on the caller's clock.
         since: f64,
     },
     /// Step `step` of the sequence sent `attempt` times, last at `sent_at`.
     Requesting {
+        /// Index of the request in the autopilot's sequence.
         step: usize,
+        /// Times this request has been sent so far (0 before the first send).
         attempt: u32,
+        /// When it was last sent, s on the caller's clock (`-inf` before the first send).
         sent_at: f64,
+        /// Whether the autopilot accepted it, so only a heartbeat showing its effect is awaited.
         acked: bool,
     },
+    /// In the mode and armed: the bridge has authority over the vehicle.
     Engaged,
+    /// Over for good: the vehicle is handed back, and the mission ends with this reason.
     Ended(End),
 }
 
@@ -207,11 +247,16 @@ pub enum Phase {
 /// this mission had engaged the vehicle, and the re-engagements and engagements spent.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Authority {
+    /// Whether this mission had engaged the vehicle at least once.
     pub engaged_before: bool,
+    /// Re-engagements after a link interruption spent so far, against `reengage_max`.
     pub reengagements: u32,
+    /// Times the vehicle was engaged over the mission, each re-engagement counting.
     pub engagements: u64,
 }
 
+/// The engage sequence and authority over the vehicle, as a pure state machine: feed it what
+/// the autopilot said with the time, and poll it for what to send.
 #[derive(Debug, Clone)]
 pub struct Engage {
     params: EngageParams,
@@ -236,6 +281,7 @@ pub struct Engage {
 }
 
 impl Engage {
+    /// A new sequence, waiting for the heartbeat, for a mission that has not engaged yet.
     pub fn new(params: EngageParams) -> Self {
         Self::resumed(params, Authority::default())
     }
@@ -258,10 +304,12 @@ impl Engage {
         }
     }
 
+    /// Where the sequence is now.
     pub fn phase(&self) -> &Phase {
         &self.phase
     }
 
+    /// Whether the bridge has authority over the vehicle now (in the mode and armed).
     pub fn engaged(&self) -> bool {
         self.phase == Phase::Engaged
     }

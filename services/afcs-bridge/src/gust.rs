@@ -11,6 +11,8 @@
 use nalgebra::Vector3;
 use oats_plant::PlantParams;
 
+/// Observes the gust: the measured ground velocity minus the AFCS's own velocity, replayed from the
+/// commands sent.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GustObserver {
     params: PlantParams,
@@ -21,6 +23,7 @@ pub struct GustObserver {
 }
 
 impl GustObserver {
+    /// An observer without a replica: its first update takes the measured velocity as its own.
     pub fn new(params: PlantParams) -> Self {
         GustObserver {
             params,

@@ -28,7 +28,9 @@ use nalgebra::{Point3, Vector3};
 /// Bridge settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BridgeParams {
+    /// Horizontal speed limit of the command, m/s.
     pub max_speed: f64,
+    /// Vertical speed limit of the command, up or down, m/s.
     pub max_climb: f64,
     /// Distance at which the last waypoint counts as reached, m.
     pub arrival_radius: f64,
@@ -44,6 +46,7 @@ pub struct BridgeParams {
 /// What the bridge decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Decision {
+    /// Fly this velocity, world frame (ENU), m/s.
     Track(Vector3<f64>),
     /// Fail-safe; the reason for the log.
     Hover(&'static str),

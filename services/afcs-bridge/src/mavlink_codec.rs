@@ -29,14 +29,18 @@ const ARDUCOPTER_GUIDED: u32 = 4;
 /// Who is speaking.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Ids {
+    /// MAVLink system id.
     pub system: u8,
+    /// MAVLink component id within the system.
     pub component: u8,
 }
 
 /// A MAVLink 2 signing key (32 bytes), with the link id our frames carry.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct SigningKey {
+    /// The shared secret, 32 bytes; never logged.
     pub secret: [u8; 32],
+    /// The link id stamped on our signed frames.
     pub link_id: u8,
 }
 
@@ -57,9 +61,11 @@ impl SigningKey {
 /// The encoder of the bridge's side: it numbers the frames, speaks the autopilot's version,
 /// and signs when it has a key.
 pub struct Outbound {
+    /// The bridge's own system and component, stamped on every frame it sends.
     pub ids: Ids,
     /// The autopilot addressed (its system and component).
     pub target: Ids,
+    /// The autopilot's kind, which picks the mode to ask for (OFFBOARD or GUIDED).
     pub autopilot: Autopilot,
     version: MavlinkVersion,
     signing: Option<SigningData>,
@@ -67,6 +73,7 @@ pub struct Outbound {
 }
 
 impl Outbound {
+    /// An encoder speaking MAVLink 2, unsigned, from sequence number 0.
     pub fn new(ids: Ids, target: Ids, autopilot: Autopilot) -> Self {
         Outbound {
             ids,
@@ -99,6 +106,7 @@ impl Outbound {
         }
     }
 
+    /// The MAVLink version the frames go out in now.
     pub fn version(&self) -> MavlinkVersion {
         self.version
     }
@@ -257,11 +265,18 @@ pub enum Inbound {
     Engage(Event),
     /// LOCAL_POSITION_NED: position (m) and velocity (m/s), ENU.
     Position {
+        /// Position, ENU, m (from LOCAL_POSITION_NED).
         position: Vector3<f64>,
+        /// Velocity, ENU, m/s.
         velocity: Vector3<f64>,
     },
     /// ATTITUDE: roll, pitch, yaw (rad) and yaw rate (rad/s), ENU.
-    Attitude { rpy: Vector3<f64>, yaw_rate: f64 },
+    Attitude {
+        /// Roll, pitch and yaw, rad; the yaw from east, counter-clockwise (the mesh uses it alone).
+        rpy: Vector3<f64>,
+        /// Yaw rate, rad/s, counter-clockwise positive.
+        yaw_rate: f64,
+    },
     /// A message the bridge has no use for.
     Ignored,
 }
@@ -269,8 +284,11 @@ pub enum Inbound {
 /// A frame taken: who sent it, in which version, and what it says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
+    /// The sender's system and component.
     pub ids: Ids,
+    /// The MAVLink version the frame came in.
     pub version: MavlinkVersion,
+    /// What the frame says.
     pub inbound: Inbound,
 }
 

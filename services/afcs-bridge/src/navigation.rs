@@ -11,6 +11,8 @@ use nalgebra::{Point3, Vector3};
 /// Default pull towards the GPS fix per tick.
 pub const DEFAULT_GAIN: f64 = 0.05;
 
+/// The complementary filter of the GPS fix: each tick, predict with the GPS velocity, then pull
+/// `gain` of the way towards the fix.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NavFilter {
     gain: f64,
@@ -19,6 +21,7 @@ pub struct NavFilter {
 }
 
 impl NavFilter {
+    /// A filter pulling `gain` (clamped to 0.001..=1) of the way to each GPS fix; no estimate yet.
     pub fn new(gain: f64) -> Self {
         NavFilter {
             gain: gain.clamp(1e-3, 1.0),
@@ -48,6 +51,7 @@ impl NavFilter {
         next
     }
 
+    /// The latest estimate, world frame (ENU), m; `None` before the first fix.
     pub fn position(&self) -> Option<Point3<f64>> {
         self.estimate.map(|(_, p)| p)
     }

@@ -8,7 +8,9 @@ use nalgebra::Vector3;
 /// A position and velocity target, ENU.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Target {
+    /// Where the vehicle should be, ENU, m.
     pub position: Vector3<f64>,
+    /// The velocity to fly there, ENU, m/s (zero in a hold).
     pub velocity: Vector3<f64>,
 }
 

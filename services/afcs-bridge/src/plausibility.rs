@@ -23,12 +23,14 @@ pub enum Implausible {
 }
 
 impl Implausible {
+    /// Every reason, in the order of the rejection counters.
     pub const ALL: [Implausible; 3] = [
         Implausible::NonFinite,
         Implausible::OutsideArea,
         Implausible::Jump,
     ];
 
+    /// The reason in words, for the log.
     pub fn name(self) -> &'static str {
         match self {
             Implausible::NonFinite => "non-finite",
@@ -46,9 +48,11 @@ pub struct Limits {
     /// Lowest and highest z, m (below 0: a vehicle on the ground, with baro drift, or landed
     /// lower than the navigation filter's origin).
     pub floor_m: f64,
+    /// Highest z allowed, m.
     pub ceiling_m: f64,
     /// The vehicle's horizontal and vertical speed limits, m/s.
     pub max_speed: f64,
+    /// The vehicle's vertical speed limit, m/s.
     pub max_climb: f64,
     /// How much faster than its limits a vehicle can be pushed (wind, a gust, an overshoot).
     pub speed_factor: f64,
@@ -94,6 +98,7 @@ pub struct Plausibility {
 }
 
 impl Plausibility {
+    /// Checks against `limits`, with no good fix yet and nothing rejected.
     pub fn new(limits: Limits) -> Self {
         Plausibility {
             limits,

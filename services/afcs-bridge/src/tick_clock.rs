@@ -64,6 +64,7 @@ impl TickClock {
         true
     }
 
+    /// Whether the clock is stopped (the autopilot silent).
     pub fn paused(&self) -> bool {
         self.paused_at.is_some()
     }

@@ -13,6 +13,7 @@ pub const MAX_COMMAND_BYTES: usize = 4096;
 
 /// Commands taken per second, and the burst allowed above it.
 pub const COMMANDS_PER_S: f64 = 20.0;
+/// Commands that may come at once, above `COMMANDS_PER_S` (the token bucket's size).
 pub const COMMAND_BURST: f64 = 20.0;
 
 /// Why a command was not let through.

@@ -12,15 +12,20 @@ use oats_mission::world::World;
 /// What the ground may ask.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
+    /// Fly to this point (x, y, z; ENU, m) and hold there; within the area, clear of the boxes.
     Goto(Point3<f64>),
     /// The target nearest to this ground point (x, y; z = 0).
     Track(Point3<f64>),
+    /// Hold where the vehicle is.
     Hold,
+    /// Back to the mission's own task (after a `hold`, `goto` or `track`).
     Resume,
+    /// Fly to the start point and hold.
     Abort,
 }
 
 impl Command {
+    /// The command's `verb` in the JSON.
     pub fn verb(&self) -> &'static str {
         match self {
             Command::Goto(_) => "goto",
@@ -35,10 +40,13 @@ impl Command {
 /// Where a ground goal may be, and how far from the boxes.
 #[derive(Debug, Clone)]
 pub struct Limits {
+    /// The boxes a goal must keep clear of.
     pub world: World,
     /// The start point: the area is centred on it.
     pub start: Point3<f64>,
+    /// Half the side of the square area a goal may be in, m, around `start`.
     pub area_half_width_m: f64,
+    /// Highest z of a `goto`, m (the lowest is 1 m).
     pub max_altitude_m: f64,
     /// A goal must be at least this far from every box (the planner's safety margin).
     pub margin_m: f64,
@@ -47,7 +55,9 @@ pub struct Limits {
 /// A command the link refused: its id if it had one, and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Refused {
+    /// The command's `id`, or null when it had none.
     pub id: serde_json::Value,
+    /// Why it was refused, in words (sent back in the reply).
     pub reason: String,
 }
 

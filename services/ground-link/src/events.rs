@@ -5,18 +5,24 @@
 /// The target as one estimate shows it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Sight {
+    /// Observed: the target is in view, or the predictor is still warming up or observing.
     Seen,
+    /// Hidden: the predictor is predicting through an occlusion.
     Hidden,
+    /// Lost: the predictor gave up on the target.
     Lost,
 }
 
 /// An event, with what it is about.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {
+    /// `start`, `retrain`, `occlusion`, `lost` or `reacquired`.
     pub name: &'static str,
+    /// What the event is about, in words.
     pub detail: String,
 }
 
+/// Turns the stream of target estimates into events, remembering what the last one showed.
 #[derive(Debug, Default, Clone)]
 pub struct Events {
     started: bool,

@@ -21,7 +21,9 @@ pub struct Message {
     pub stamp_ns: u64,
     /// The mission tick it describes, and its simulated time, s.
     pub tick: u64,
+    /// The simulated time of `tick`, s.
     pub sim_time_s: f64,
+    /// The kind's own fields, flattened into the envelope next to `kind`.
     #[serde(flatten)]
     pub body: Body,
 }
@@ -32,15 +34,20 @@ pub struct Message {
 pub enum Body {
     /// `oats/<vehicle>/state`, at `ground.state_rate_hz`: where the vehicle is (ENU, m, m/s).
     State {
+        /// Position, ENU, m.
         position: [f64; 3],
+        /// Velocity, ENU, m/s.
         velocity: [f64; 3],
+        /// Yaw, rad, from east, counter-clockwise.
         yaw_rad: f64,
     },
     /// `oats/<vehicle>/target`: the predictor's estimate of the target (with each state).
     Target {
         /// `warming-up`, `observing`, `predicting` or `lost`.
         mode: String,
+        /// Where the target is (x, y), ENU, m.
         position: [f64; 2],
+        /// 1-sigma uncertainty of `position`, m: 0 when it is an observation, growing while hidden.
         uncertainty_m: f64,
         /// Networks trained so far.
         model_generation: u32,
@@ -49,7 +56,9 @@ pub enum Body {
     Planner {
         /// `PPB` (path planning) or `OOB` (obstacle overfly).
         behaviour: String,
+        /// The planner's goal, ENU, m.
         goal: [f64; 3],
+        /// The waypoints the vehicle follows, ENU, m.
         waypoints: Vec<[f64; 3]>,
         /// What the planner flies for: `mission`, or the ground's last `goto`, `track`,
         /// `hold`, `abort`.
@@ -57,6 +66,7 @@ pub enum Body {
     },
     /// `oats/<vehicle>/health`, once a second: every service of the mesh.
     Health {
+        /// Each service's health, by service name.
         services: BTreeMap<String, ServiceHealth>,
     },
     /// `oats/<vehicle>/event`: something happened in the mission.
@@ -70,6 +80,7 @@ pub enum Body {
     Reply {
         /// The command's `id`, as it came.
         id: serde_json::Value,
+        /// Whether the command was taken.
         accepted: bool,
         /// Why it was refused (null when accepted).
         reason: Option<String>,
@@ -84,14 +95,18 @@ pub enum Body {
 pub struct ServiceHealth {
     /// `running`, or `stale` (no heartbeat for a second).
     pub state: String,
+    /// The service's process id.
     pub pid: u32,
+    /// Time since its last heartbeat, ms.
     pub heartbeat_age_ms: f64,
     /// Samples the service rejected as invalid, and input deadlines it missed.
     pub rejected: u64,
+    /// Input deadlines the service missed, so far.
     pub deadline_misses: u64,
 }
 
 impl Message {
+    /// A message of the current `SCHEMA` from `vehicle`, sent at `stamp_ns`.
     pub fn new(vehicle: &str, stamp_ns: u64, tick: u64, sim_time_s: f64, body: Body) -> Self {
         Message {
             schema: SCHEMA.to_string(),
@@ -115,6 +130,7 @@ impl Message {
         }
     }
 
+    /// The message as JSON bytes, as it goes to the ground.
     pub fn to_json(&self) -> Vec<u8> {
         serde_json::to_vec(self).expect("a message is always JSON")
     }

@@ -1,5 +1,6 @@
 //! At most `hz` messages a second, on the caller's clock.
 
+/// At most one message per period on the caller's clock (s); a message is never let through early.
 #[derive(Debug, Clone, Copy)]
 pub struct RateLimit {
     period_s: f64,
@@ -7,6 +8,7 @@ pub struct RateLimit {
 }
 
 impl RateLimit {
+    /// A limit of `hz` messages a second; the first message may go at once.
     pub fn new(hz: f64) -> Self {
         RateLimit {
             period_s: 1.0 / hz,

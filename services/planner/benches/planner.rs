@@ -1,7 +1,7 @@
 //! Planner benchmarks: one search step among the 64 obstacles of Fig. 2(b) with N_s = 32,
 //! and the whole Fig. 2(b) plan. `cargo bench -p oats-planner`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_main, Criterion};
 use nalgebra::Point3;
 use oats_mission::config::WorldFile;
 use oats_planner::Planner;
@@ -36,5 +36,11 @@ fn benches(c: &mut Criterion) {
     });
 }
 
-criterion_group!(planner_benches, benches);
+/// The planner's benchmarks, configured from the command line (`cargo bench -- FILTER`);
+/// what `criterion_group!` would write, with its doc.
+pub fn planner_benches() {
+    let mut c = Criterion::default().configure_from_args();
+    benches(&mut c);
+}
+
 criterion_main!(planner_benches);

@@ -51,10 +51,15 @@ impl Overfly {
 
 /// The overfly rules for one world and configuration.
 pub struct OverflyRules<'a> {
+    /// The field whose envelopes give each box's vertical profile.
     pub field: &'a PotentialField,
+    /// μ: the altitude kept over a profile, as a multiple of its height.
     pub mu: f64,
+    /// The cruise altitude the overfly starts from and returns to, m.
     pub cruise: f64,
+    /// The safety margin, m: A_max clears a box by at least this plus λ.
     pub margin: f64,
+    /// λ, the step length, m.
     pub step: f64,
 }
 

@@ -27,7 +27,12 @@ pub enum PlanError {
     /// A coordinate or size is not finite or not positive: (what, value).
     Invalid(String, f64),
     /// The start or goal lies inside the safety envelope of obstacle `index`.
-    InsideEnvelope { what: &'static str, index: usize },
+    InsideEnvelope {
+        /// `start` or `goal`.
+        what: &'static str,
+        /// The obstacle's index in the world's list.
+        index: usize,
+    },
 }
 
 impl fmt::Display for PlanError {
@@ -48,7 +53,9 @@ impl std::error::Error for PlanError {}
 /// One point of a path and the behaviour that produced it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPoint {
+    /// Where the helicopter is, world frame, m.
     pub position: Point3<f64>,
+    /// The behaviour that took it there.
     pub behaviour: Behaviour,
 }
 
@@ -85,15 +92,18 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Whether the plan reached the goal.
     pub fn reached(&self) -> bool {
         self.unreached.is_none()
     }
+    /// Length of the path through every point, m.
     pub fn length(&self) -> f64 {
         self.points
             .windows(2)
             .map(|w| (w[1].position - w[0].position).norm())
             .sum()
     }
+    /// Highest z along the path, m.
     pub fn max_altitude(&self) -> f64 {
         self.points
             .iter()
@@ -105,11 +115,13 @@ impl Plan {
 /// The state one planning run carries from step to step.
 #[derive(Debug, Clone)]
 pub struct PlanState {
+    /// Where the robot is now, world frame, m.
     pub position: Point3<f64>,
     /// The altitude the path-planning behaviour flies at (the configured cruise altitude,
     /// unless the incremental planner is told otherwise: a search flies higher).
     pub cruise: f64,
     mode: Mode,
+    /// Times OOB was entered in this run.
     pub overflights: u32,
     progress: ProgressMonitor,
     scratch: Scratch,
@@ -119,11 +131,14 @@ pub struct PlanState {
 /// obstacle and whether the vehicle is over it yet.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Mode {
+    /// Path-planning behaviour: the sampled search at cruise altitude.
     Ppb,
+    /// Obstacle-overfly behaviour, with the overfly in progress.
     Oob(Overfly),
 }
 
 impl PlanState {
+    /// The behaviour the run is in (PPB or OOB).
     pub fn behaviour(&self) -> Behaviour {
         match self.mode {
             Mode::Ppb => Behaviour::Ppb,
@@ -165,6 +180,8 @@ fn check_point(what: &str, p: &Point3<f64>) -> Result<(), PlanError> {
 }
 
 impl Planner {
+    /// A planner for `world` and `config`; refuses a setting out of range and a box that is not
+    /// finite or not of positive size.
     pub fn new(world: World, config: PlannerConfig) -> Result<Self, PlanError> {
         config
             .check()
@@ -196,12 +213,15 @@ impl Planner {
         })
     }
 
+    /// The world planned in.
     pub fn world(&self) -> &World {
         &self.world
     }
+    /// The potential field U_total of the world's boxes.
     pub fn field(&self) -> &PotentialField {
         &self.field
     }
+    /// The configuration planned with.
     pub fn config(&self) -> &PlannerConfig {
         &self.config
     }
@@ -580,12 +600,17 @@ pub struct IncrementalPlanner {
 /// The waypoints ahead and the behaviour that chose them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Waypoints {
+    /// The behaviour of the state kept: after the first step, or as before when no step was taken.
     pub behaviour: Behaviour,
+    /// Up to `count` waypoints ahead, world frame, m; empty at the goal or when stuck.
     pub points: Vec<Point3<f64>>,
+    /// Whether the vehicle was already at the goal (no step taken).
     pub at_goal: bool,
 }
 
 impl IncrementalPlanner {
+    /// Runs `planner`; the run starts at the first `update`'s position, at the configured cruise
+    /// altitude.
     pub fn new(planner: Planner) -> Self {
         IncrementalPlanner {
             cruise: planner.cruise(),
@@ -594,16 +619,19 @@ impl IncrementalPlanner {
         }
     }
 
+    /// The planner it runs.
     pub fn planner(&self) -> &Planner {
         &self.planner
     }
 
+    /// The behaviour of the run (PPB before the first update).
     pub fn behaviour(&self) -> Behaviour {
         self.state
             .as_ref()
             .map_or(Behaviour::Ppb, PlanState::behaviour)
     }
 
+    /// Times OOB was entered since the first update.
     pub fn overflights(&self) -> u32 {
         self.state.as_ref().map_or(0, |s| s.overflights)
     }

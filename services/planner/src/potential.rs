@@ -37,6 +37,7 @@ const HORIZONTAL_SHARE: f64 = 0.8;
 /// The superquadric envelope and repulsive field of one box.
 #[derive(Debug, Clone, Copy)]
 pub struct Envelope {
+    /// The box this envelope encloses, with the safety margin.
     pub obstacle: BoxObstacle,
     /// Scaling constants f1, f2, f3 of eq. 2, metres.
     pub f: [f64; 3],
@@ -52,6 +53,8 @@ pub struct Envelope {
 }
 
 impl Envelope {
+    /// The envelope of `obstacle` plus `margin` (m), with the exponents m and n of eq. 2, its field
+    /// fading to zero `influence` (d0, m) beyond it.
     pub fn new(obstacle: BoxObstacle, margin: f64, m: u32, n: u32, influence: f64) -> Self {
         let (mf, nf) = (m as f64, n as f64);
         let s = (2f64.powf(mf / nf) / HORIZONTAL_SHARE).powf(1.0 / (2.0 * mf));
@@ -133,6 +136,7 @@ impl Envelope {
 /// U_total of one world for one configuration.
 #[derive(Debug, Clone)]
 pub struct PotentialField {
+    /// One envelope per box, in the world's order (index = obstacle index).
     pub envelopes: Vec<Envelope>,
     xi: f64,
     w_att: f64,
@@ -140,6 +144,8 @@ pub struct PotentialField {
 }
 
 impl PotentialField {
+    /// U_total of `world`'s boxes with the configuration's safety margin, m, n, influence distance,
+    /// ξ and weights.
     pub fn new(world: &World, c: &PlannerConfig) -> Self {
         PotentialField {
             envelopes: world

@@ -14,6 +14,7 @@
 use nalgebra::{Point2, Point3};
 use std::collections::VecDeque;
 
+/// The progress monitor of §III-D: the last m positions and goals, and whether they show a trap.
 #[derive(Debug, Clone)]
 pub struct ProgressMonitor {
     window: usize,

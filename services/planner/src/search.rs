@@ -37,11 +37,17 @@ pub fn segment_clear(world: &World, a: &Point3<f64>, b: &Point3<f64>, margin: f6
 
 /// Parameters of one search step.
 pub struct Search<'a> {
+    /// U_total, evaluated at the sample points.
     pub field: &'a PotentialField,
+    /// The boxes each step's segment must keep the margin to.
     pub world: &'a World,
+    /// The N_s unit sample directions (from `directions`).
     pub directions: &'a [(f64, f64)],
+    /// r, the radius of the sample circle, m.
     pub radius: f64,
+    /// λ, the length of the step taken, m.
     pub step: f64,
+    /// The safety margin each step keeps to every box, m.
     pub margin: f64,
 }
 

@@ -45,6 +45,7 @@ pub struct SearchParams {
 /// Where the search flies now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SearchPoint {
+    /// The point to fly to, world frame, m.
     pub position: Point3<f64>,
     /// Radius of the disc searched, metres.
     pub radius: f64,

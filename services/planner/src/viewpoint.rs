@@ -90,9 +90,11 @@ pub struct ViewSettings {
 /// A point to fly to, and why.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Viewpoint {
+    /// The point to fly to, world frame, m.
     pub position: Point3<f64>,
     /// Its horizontal offset from the target now.
     pub offset: Vector2<f64>,
+    /// How it was chosen: the configured offset, turned, or straight above.
     pub choice: Choice,
     /// The share of the predicted path it sees the target on (the present twice, each later
     /// point with the two points aside of it the target may have turned to).

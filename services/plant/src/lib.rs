@@ -19,14 +19,19 @@ use rand_distr::{Distribution, Normal};
 pub struct PlantParams {
     /// Top horizontal speed, over the ground and through the air, m/s.
     pub max_speed: f64,
+    /// Top climb and descent rate, m/s.
     pub max_climb: f64,
+    /// Largest change of velocity, m/s².
     pub max_accel: f64,
+    /// Time constant of the velocity lag towards the command, s.
     pub velocity_tau: f64,
+    /// Time constant of the yaw-rate lag towards the command, s.
     pub yaw_tau: f64,
     /// Standard deviation of the gusts, m/s.
     pub gust_std: f64,
     /// Correlation time of the gusts, s.
     pub gust_tau: f64,
+    /// Standard deviation of the GPS position noise, per axis, m.
     pub gps_noise: f64,
     /// Steady wind (east, north), m/s: compensated, but the airspeed it takes is limited.
     pub wind: [f64; 2],
@@ -92,18 +97,26 @@ impl PlantParams {
 /// The helicopter's true state and its GPS measurement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
+    /// True position, world frame (ENU), m; z never below the ground (0).
     pub position: Point3<f64>,
+    /// The AFCS's own velocity, ENU, m/s (the vehicle moves by it plus the gust).
     pub velocity: Vector3<f64>,
+    /// Yaw, rad, from 0 up to 2π, from east counter-clockwise.
     pub yaw: f64,
+    /// Yaw rate, rad/s, counter-clockwise positive.
     pub yaw_rate: f64,
+    /// GPS position: the true position plus white noise of `gps_noise`, m.
     pub gps_position: Point3<f64>,
+    /// GPS ground velocity: the AFCS's velocity plus the gust, without noise, m/s.
     pub gps_velocity: Vector3<f64>,
 }
 
 /// The helicopter.
 #[derive(Debug, Clone)]
 pub struct Plant {
+    /// Dynamics, wind and sensor parameters it flies with.
     pub params: PlantParams,
+    /// The true state and GPS measurement after the last step.
     pub state: PlantState,
     gust: Vector3<f64>,
     rng: ChaCha8Rng,
@@ -112,11 +125,14 @@ pub struct Plant {
 /// A velocity and yaw-rate command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
+    /// Commanded velocity, ENU, m/s (limited by the AFCS to its speed and climb limits).
     pub velocity: Vector3<f64>,
+    /// Commanded yaw rate, rad/s, counter-clockwise positive.
     pub yaw_rate: f64,
 }
 
 impl Command {
+    /// Zero velocity and yaw rate: hold where it is.
     pub const HOVER: Command = Command {
         velocity: Vector3::new(0.0, 0.0, 0.0),
         yaw_rate: 0.0,
@@ -130,15 +146,18 @@ fn unit_normal(rng: &mut ChaCha8Rng) -> f64 {
 /// Everything needed to continue a flight exactly where it stopped (a restarted plant).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Checkpoint {
+    /// The state at the checkpoint.
     pub state: PlantState,
+    /// The gust at the checkpoint, ENU, m/s.
     pub gust: Vector3<f64>,
+    /// Seed of the gust and GPS noise stream (ChaCha8).
     pub seed: [u8; 32],
     /// Position in the random stream (ChaCha word position).
     pub word_pos: u128,
 }
 
 impl Checkpoint {
-    /// Bytes of the checkpoint: 25 little-endian f64s, the seed and the word position.
+    /// Bytes of the checkpoint: 17 little-endian f64s, the seed and the word position.
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = &self.state;
         let mut f = vec![s.position.x, s.position.y, s.position.z, s.yaw, s.yaw_rate];
@@ -152,8 +171,10 @@ impl Checkpoint {
         out
     }
 
+    /// Length of `to_bytes`, bytes: 17 f64s, the 32-byte seed and the 16-byte word position.
     pub const LEN: usize = 17 * 8 + 32 + 16;
 
+    /// The checkpoint in `b`; `None` unless it is `LEN` bytes of finite numbers.
     pub fn from_bytes(b: &[u8]) -> Option<Self> {
         if b.len() != Self::LEN {
             return None;
@@ -183,6 +204,7 @@ impl Checkpoint {
 }
 
 impl Plant {
+    /// Everything needed to continue this flight exactly (see `restore`).
     pub fn checkpoint(&self) -> Checkpoint {
         Checkpoint {
             state: self.state,
@@ -204,6 +226,7 @@ impl Plant {
         }
     }
 
+    /// A plant at rest at `start` (yaw 0), its gusts and GPS noise drawn from `seed`.
     pub fn new(params: PlantParams, start: Point3<f64>, seed: u64) -> Self {
         let mut plant = Plant {
             params,

@@ -3,7 +3,7 @@
 //! warm retrains (to the stopping rule, and capped as the online predictor runs them), and one
 //! prediction step. `cargo bench -p oats-predictor`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_main, Criterion};
 use nalgebra::Point2;
 use oats_predictor::dataset::{buffer_pairs, scaled, Scaling};
 use oats_predictor::init::nguyen_widrow;
@@ -190,5 +190,11 @@ fn benches(c: &mut Criterion) {
     });
 }
 
-criterion_group!(predictor_benches, benches);
+/// The predictor's benchmarks, configured from the command line (`cargo bench -- FILTER`);
+/// what `criterion_group!` would write, with its doc.
+pub fn predictor_benches() {
+    let mut c = Criterion::default().configure_from_args();
+    benches(&mut c);
+}
+
 criterion_main!(predictor_benches);

@@ -22,12 +22,15 @@ pub enum ModelKind {
 }
 
 impl ModelKind {
+    /// Every model, in the order of `index`.
     pub const ALL: [ModelKind; 3] = [ModelKind::Ann, ModelKind::Cv, ModelKind::Ca];
 
+    /// The model's index in per-model arrays (0 ANN, 1 CV, 2 CA).
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// The model's name in configs and logs: `ann`, `cv` or `ca`.
     pub fn name(self) -> &'static str {
         match self {
             ModelKind::Ann => "ann",
@@ -53,6 +56,7 @@ pub const SWITCH_RATIO: f64 = 0.9;
 /// The running state of the choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arbiter {
+    /// Which predictions are published: one model's, or the best per horizon.
     pub choice: ModelChoice,
     /// Scored predictions a model needs before it can be chosen.
     pub min_scored: usize,
@@ -71,6 +75,7 @@ pub struct Standing {
 }
 
 impl Arbiter {
+    /// An arbiter that has chosen no model yet for any horizon.
     pub fn new(choice: ModelChoice, min_scored: usize) -> Self {
         Arbiter {
             choice,

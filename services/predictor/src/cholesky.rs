@@ -94,6 +94,7 @@ fn avx2_fma() -> bool {
 }
 
 impl Cholesky {
+    /// Room for the factorisation of an `n`×`n` matrix (nothing factorised yet).
     pub fn new(n: usize) -> Self {
         Cholesky {
             n,

@@ -34,7 +34,9 @@ pub fn relative_inputs(history: &[f64], d: usize) -> [f64; INPUTS] {
 /// Scale factors of one axis' network.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
+    /// Divisor of every input, m (1.25 times the largest input magnitude).
     pub input: f64,
+    /// Divisor of each target (+2d, +4d, +6d), m (1.25 times its largest magnitude).
     pub output: [f64; OUTPUTS],
 }
 
@@ -50,14 +52,17 @@ impl Scaling {
         }
     }
 
+    /// Inputs scaled into the network's range, clamped to ±1.
     pub fn scale_inputs(&self, x: &[f64; INPUTS]) -> [f64; INPUTS] {
         x.map(|v| (v / self.input).clamp(-1.0, 1.0))
     }
 
+    /// Targets scaled into the network's range (within ±0.8 for the data fitted).
     pub fn scale_targets(&self, t: &[f64; OUTPUTS]) -> [f64; OUTPUTS] {
         std::array::from_fn(|k| t[k] / self.output[k])
     }
 
+    /// Network outputs back in metres, displacements from the newest position.
     pub fn unscale_outputs(&self, o: &[f64; OUTPUTS]) -> [f64; OUTPUTS] {
         std::array::from_fn(|k| o[k] * self.output[k])
     }
@@ -66,19 +71,24 @@ impl Scaling {
 /// Scaled training pairs of one axis.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Dataset {
+    /// Scaled inputs: six relative displacements each.
     pub inputs: Vec<[f64; INPUTS]>,
+    /// Scaled targets: the displacements at +2d, +4d and +6d.
     pub targets: Vec<[f64; OUTPUTS]>,
 }
 
 impl Dataset {
+    /// Number of pairs.
     pub fn len(&self) -> usize {
         self.inputs.len()
     }
 
+    /// Whether there are no pairs.
     pub fn is_empty(&self) -> bool {
         self.inputs.is_empty()
     }
 
+    /// The pairs at indices `idx`, in that order.
     pub fn subset(&self, idx: &[usize]) -> Dataset {
         Dataset {
             inputs: idx.iter().map(|&i| self.inputs[i]).collect(),

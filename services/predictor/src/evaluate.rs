@@ -25,13 +25,17 @@ impl TickPredictor for OnlinePredictor {
 
 /// A Kalman filter predicting at the delays of the networks, from tick `from` on.
 pub struct KalmanPredictor {
+    /// The CV or CA filter, fed each tick's observation.
     pub filter: Kalman,
+    /// d, ticks: it predicts +2d, +4d and +6d ticks ahead.
     pub delay: usize,
+    /// The tick after which it predicts (before it only filters).
     pub from: usize,
     tick: usize,
 }
 
 impl KalmanPredictor {
+    /// A predictor over `filter` at delay `delay` (ticks) that predicts after tick `from`.
     pub fn new(filter: Kalman, delay: usize, from: usize) -> Self {
         KalmanPredictor {
             filter,
@@ -67,23 +71,31 @@ impl TickPredictor for KalmanPredictor {
 /// One tick of an evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Row {
+    /// The tick, counted from 0 at the track's start.
     pub index: usize,
+    /// The target's true position, m.
     pub truth: Point2<f64>,
+    /// Whether the predictor was given the observation (false: hidden).
     pub visible: bool,
+    /// The predictor's estimate of now, m.
     pub estimate: Point2<f64>,
+    /// Its +2d, +4d and +6d predictions, m, once it predicts.
     pub predictions: Option<[Point2<f64>; 3]>,
 }
 
 /// Scores of one run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Evaluation {
+    /// Every tick of the run, in order.
     pub rows: Vec<Row>,
     /// Mean Euclidean error of the +2d, +4d, +6d predictions over every row whose target
     /// time is in the track.
     pub e: [f64; 3],
+    /// How many predictions were scored into each of `e`.
     pub scored: [usize; 3],
     /// Error of the estimate while the target was hidden: mean and max (0 if never hidden).
     pub hidden_mean: f64,
+    /// Largest error of the estimate while the target was hidden, m.
     pub hidden_max: f64,
 }
 
@@ -121,8 +133,11 @@ pub fn score(
 /// those ticks each model was chosen at each horizon.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelEvaluation {
+    /// The published predictions' scores.
     pub published: Evaluation,
+    /// Each model's mean error at +2d, +4d and +6d, m, indexed by `ModelKind::index` then horizon.
     pub models: [[f64; 3]; 3],
+    /// Share of the common ticks (0 to 1) each model was chosen at each horizon, indexed likewise.
     pub chosen_share: [[f64; 3]; 3],
 }
 

@@ -9,7 +9,9 @@ use nalgebra::{Point2, SMatrix, SVector};
 /// Which motion model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MotionModel {
+    /// CV: state position and velocity per axis, driven by white-noise acceleration.
     ConstantVelocity,
+    /// CA: state position, velocity and acceleration per axis, driven by white-noise jerk.
     ConstantAcceleration,
 }
 
@@ -23,6 +25,7 @@ pub struct KalmanParams {
 }
 
 impl KalmanParams {
+    /// The default noise levels of `model` (r = 0.02 m).
     pub fn default_for(model: MotionModel) -> Self {
         match model {
             MotionModel::ConstantVelocity => KalmanParams { q: 1e-4, r: 0.02 },
@@ -107,7 +110,9 @@ impl<const N: usize> Filter<N> {
 /// A CV or CA Kalman predictor.
 #[derive(Debug, Clone)]
 pub enum Kalman {
+    /// The constant-velocity filter.
     Cv(Box<Filter2>),
+    /// The constant-acceleration filter.
     Ca(Box<Filter3>),
 }
 
@@ -119,6 +124,7 @@ pub struct Filter2(Filter<2>);
 pub struct Filter3(Filter<3>);
 
 impl Kalman {
+    /// A filter of `model` with noise `p`, not yet started (the first measurement starts it).
     pub fn new(model: MotionModel, p: KalmanParams) -> Self {
         let q = p.q;
         match model {
@@ -161,6 +167,7 @@ impl Kalman {
         }
     }
 
+    /// The filtered position now, m.
     pub fn position(&self) -> Point2<f64> {
         match self {
             Kalman::Cv(f) => f.0.position(),

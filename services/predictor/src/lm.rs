@@ -13,13 +13,21 @@ use serde::{Deserialize, Serialize};
 /// Training parameters, named as in MATLAB `trainlm`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LmParams {
+    /// μ at the start: the damping added to JᵀJ (small: close to Gauss-Newton).
     pub mu: f64,
+    /// μ is multiplied by this after a step that lowered the error.
     pub mu_dec: f64,
+    /// μ is multiplied by this after a step that did not (until one does).
     pub mu_inc: f64,
+    /// Training stops when μ would grow past this.
     pub mu_max: f64,
+    /// Training stops after this many accepted steps.
     pub epochs: u32,
+    /// Training stops when the training MSE (scaled units) is at or below this.
     pub goal: f64,
+    /// Training stops when the gradient's norm falls below this.
     pub min_grad: f64,
+    /// Training stops after this many epochs in a row in which the validation error rose.
     pub max_fail: u32,
 }
 
@@ -42,10 +50,15 @@ impl Default for LmParams {
 /// Why training stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Stop {
+    /// The training error reached `goal`.
     Goal,
+    /// `epochs` steps were taken.
     Epochs,
+    /// The gradient fell below `min_grad`.
     MinGrad,
+    /// μ grew past `mu_max`: no step lowers the error any more.
     MuMax,
+    /// The validation error rose `max_fail` epochs in a row (the best weights are kept).
     ValidationFail,
     /// Nothing to train on.
     NoData,
@@ -54,6 +67,7 @@ pub enum Stop {
 /// What one training run did.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrainReport {
+    /// Accepted steps.
     pub epochs: u32,
     /// Steps tried (one factorisation of JᵀJ + μI each); more than `epochs` when μ had to grow.
     pub trials: u32,
@@ -61,6 +75,7 @@ pub struct TrainReport {
     pub mse: f64,
     /// Validation MSE of the returned weights (NaN without validation data).
     pub val_mse: f64,
+    /// Why training stopped.
     pub stop: Stop,
 }
 

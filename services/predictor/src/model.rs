@@ -23,6 +23,7 @@ pub struct Model {
     pub delay: usize,
     /// x then y.
     pub nets: [Net; 2],
+    /// Each axis' input and output scaling (x then y), fitted with its network.
     pub scalings: [Scaling; 2],
     /// 1 for the first training, +1 for each retraining.
     pub generation: u32,
@@ -40,9 +41,12 @@ struct SavedModel {
 pub enum ModelError {
     /// Fewer usable training pairs than needed.
     TooFewPairs {
+        /// Usable pairs the track gave.
         pairs: usize,
+        /// Fewest pairs worth training on (`MIN_PAIRS`).
         needed: usize,
     },
+    /// Bytes that are not a weights file of this version: why.
     Corrupt(String),
 }
 
@@ -63,16 +67,20 @@ impl std::error::Error for ModelError {}
 /// What training did, per axis (x, y).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrainSummary {
+    /// Each axis' training run (x, y).
     pub reports: [TrainReport; 2],
     /// Test-set MSE (scaled units), the 15 % held out of training and validation.
     pub test_mse: [f64; 2],
+    /// Usable training pairs, before the 70/15/15 split.
     pub pairs: usize,
 }
 
 impl TrainSummary {
+    /// Epochs each axis trained (x, y).
     pub fn epochs(&self) -> [u32; 2] {
         self.reports.map(|r| r.epochs)
     }
+    /// Why each axis' training stopped (x, y).
     pub fn stops(&self) -> [Stop; 2] {
         self.reports.map(|r| r.stop)
     }
@@ -84,10 +92,13 @@ pub const MIN_PAIRS: usize = 20;
 /// Training data and options.
 #[derive(Clone, Copy)]
 pub struct TrainRequest<'a> {
+    /// The target's track, one ground position (x, y, m) per tick, oldest first.
     pub positions: &'a [Point2<f64>],
     /// Whether each position was observed (not filled in).
     pub observed: &'a [bool],
+    /// d, ticks.
     pub delay: usize,
+    /// Levenberg-Marquardt options.
     pub params: LmParams,
     /// Seeds the 70/15/15 split and, for a cold start, the initial weights.
     pub seed: u64,
@@ -200,6 +211,7 @@ impl Model {
         out
     }
 
+    /// The model as a weights file: tagged, versioned bincode.
     pub fn to_bytes(&self) -> Vec<u8> {
         let saved = SavedModel {
             magic: MAGIC.into(),
@@ -210,6 +222,7 @@ impl Model {
             .expect("a model always encodes")
     }
 
+    /// The model in a weights file of `to_bytes`; `Corrupt` if it is not one of this version.
     pub fn from_bytes(bytes: &[u8]) -> Result<Model, ModelError> {
         let (saved, _): (SavedModel, usize) =
             bincode::serde::decode_from_slice(bytes, bincode::config::standard())

@@ -7,14 +7,19 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Inputs of a network: the six relative displacements of one axis.
 pub const INPUTS: usize = 6;
+/// Hidden units (tansig) of a network.
 pub const HIDDEN: usize = 10;
+/// Outputs: the displacements at +2d, +4d and +6d.
 pub const OUTPUTS: usize = 3;
 /// Inputs plus the bias input (constant 1).
 pub const IN1: usize = INPUTS + 1;
 /// Hidden outputs plus the bias input.
 pub const HID1: usize = HIDDEN + 1;
+/// Parameters of the hidden layer (weights and biases), stored first.
 pub const HIDDEN_PARAMS: usize = HIDDEN * IN1;
+/// All parameters of a network: 103.
 pub const PARAMS: usize = HIDDEN_PARAMS + OUTPUTS * HID1;
 
 /// The tansig transfer function, computed as MATLAB defines it: `2 / (1 + e^(−2x)) − 1`.
@@ -28,27 +33,33 @@ pub fn tansig(x: f64) -> f64 {
 /// Weights and biases of one network.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Net {
+    /// The 103 parameters, in the layout of the module docs.
     pub w: Vec<f64>,
 }
 
 /// The hidden and output activations for one input.
 #[derive(Debug, Clone, Copy)]
 pub struct Activations {
+    /// The hidden layer's outputs, in the open range (−1, 1).
     pub hidden: [f64; HIDDEN],
+    /// The output layer's outputs (scaled displacements), in the open range (−1, 1).
     pub output: [f64; OUTPUTS],
 }
 
 impl Net {
+    /// A network with every weight and bias 0.
     pub fn zeros() -> Self {
         Net {
             w: vec![0.0; PARAMS],
         }
     }
 
+    /// Index in `w` of hidden unit `j`'s weight from input `l` (`l` = `INPUTS`: its bias).
     pub fn hidden_index(j: usize, l: usize) -> usize {
         j * IN1 + l
     }
 
+    /// Index in `w` of output `k`'s weight from hidden unit `j` (`j` = `HIDDEN`: its bias).
     pub fn output_index(k: usize, j: usize) -> usize {
         HIDDEN_PARAMS + k * HID1 + j
     }
@@ -75,6 +86,7 @@ impl Net {
         Activations { hidden, output }
     }
 
+    /// The outputs for scaled inputs `x`: scaled displacements at +2d, +4d, +6d.
     pub fn forward(&self, x: &[f64; INPUTS]) -> [f64; OUTPUTS] {
         self.activations(x).output
     }

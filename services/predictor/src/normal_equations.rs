@@ -33,6 +33,7 @@ pub struct Prepared {
 }
 
 impl Prepared {
+    /// The inputs of `data` and their pairwise products, computed once per training.
     pub fn new(data: &Dataset) -> Self {
         let n = data.len();
         let x = DMatrix::from_fn(

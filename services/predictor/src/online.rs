@@ -48,7 +48,9 @@ pub enum FillInRule {
 /// Where training runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TrainMode {
+    /// In the caller's step: deterministic (lockstep missions and tests).
     Inline,
+    /// On a thread of its own: the predictor keeps publishing with the old model meanwhile.
     Background,
 }
 
@@ -69,16 +71,21 @@ pub struct OnlineConfig {
     /// A retrain (warm start) stops after at most this many epochs, which bounds its time;
     /// if the running error is still above the level once judged, another retrain follows.
     pub retrain_max_epochs: u32,
+    /// When a retrain starts: on the running error, never, or by the paper's rule.
     pub retrain: RetrainPolicy,
+    /// Where training runs.
     pub mode: TrainMode,
+    /// Seed of the networks' first weights.
     pub seed: u64,
     /// Whose predictions are published: the networks', a Kalman filter's, or per horizon the
     /// best (`Auto`, see [`crate::arbiter`]). All three run and are scored in any case.
     pub model: ModelChoice,
+    /// How the hidden target's track is filled in.
     pub fill_in: FillInRule,
     /// With [`FillInRule::Bounded`]: how far the target can move in a tick (its top speed ×
     /// dt) and the uncertainty of a fix, m.
     pub reach_per_tick_m: f64,
+    /// The uncertainty of a fix, m (the reach disc's radius at the last sighting).
     pub fix_m: f64,
 }
 
@@ -88,6 +95,8 @@ impl OnlineConfig {
         self.buffer * self.delay.max(1)
     }
 
+    /// Settings with delay `d` = `delay` ticks and `buffer` coordinates (N_buff), the rest at
+    /// the paper's values: networks only, inline training, the paper's fill-in.
     pub fn new(delay: usize, buffer: usize) -> Self {
         OnlineConfig {
             delay,
@@ -110,22 +119,30 @@ impl OnlineConfig {
 /// What the estimate is based on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
+    /// Not yet a full buffer, or no model trained yet: the estimate is the last sighting.
     WarmingUp,
+    /// The target is seen: the estimate is the sighting.
     Observing,
+    /// The target is hidden: the estimate is the fill-in spline through the predictions.
     Predicting,
+    /// Hidden for `lost_after_ticks`: the estimate is no longer trusted.
     Lost,
 }
 
 /// The predictor's output for one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
+    /// What the estimate is based on.
     pub mode: Mode,
+    /// Where the target is estimated to be now (x, y), m.
     pub position: Point2<f64>,
     /// Predicted positions at +2d, +4d, +6d (equal to `position` while warming up).
     pub control_points: [Point2<f64>; 3],
     /// Whether `control_points` come from a model.
     pub predicted: bool,
+    /// Radius within which the target is expected, m (0 while it is seen).
     pub uncertainty_m: f64,
+    /// The networks' generation: 1 after the first training, one more per retrain.
     pub generation: u32,
     /// The published model's running errors per horizon (the networks' when they are the
     /// only choice).
@@ -141,8 +158,11 @@ pub struct Estimate {
 /// One training, for the report.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrainEvent {
+    /// The tick the training ended at.
     pub tick: u64,
+    /// The generation it made.
     pub generation: u32,
+    /// How each network's training went.
     pub summary: TrainSummary,
     /// Wall time of the training (the only clock reading; it changes no result).
     pub ms: f64,
@@ -297,6 +317,8 @@ fn prune(queue: &mut Due, tick: u64) {
 }
 
 impl OnlinePredictor {
+    /// A predictor with settings `cfg`, starting from a trained `model` when one is given
+    /// (a restart), or untrained.
     pub fn new(cfg: OnlineConfig, model: Option<Model>) -> Self {
         OnlinePredictor {
             errors: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
@@ -368,6 +390,7 @@ impl OnlinePredictor {
         }))
     }
 
+    /// The networks now, once trained.
     pub fn model(&self) -> Option<&Model> {
         self.model.as_ref()
     }
@@ -384,6 +407,7 @@ impl OnlinePredictor {
         ))
     }
 
+    /// The networks' running errors at +2d, +4d, +6d, m (over the fill-in window).
     pub fn running_error(&self) -> [f64; 3] {
         std::array::from_fn(|k| self.errors[k].mean())
     }

@@ -11,6 +11,7 @@ use nalgebra::{Point2, Vector2};
 pub struct Reach {
     /// The last fix: where, and at which tick.
     pub centre: Point2<f64>,
+    /// The tick of the last fix.
     pub seen_at: u64,
     /// How far the target can move in a tick, m (its top speed × dt).
     pub per_tick_m: f64,
@@ -45,9 +46,11 @@ impl Reach {
 /// constant `tau` (ticks): it travels at most |velocity|·tau, and never turns back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coast {
+    /// The last known point, m.
     pub from: Point2<f64>,
     /// m per tick.
     pub velocity: Vector2<f64>,
+    /// Time constant of the slowing, ticks.
     pub tau: f64,
 }
 

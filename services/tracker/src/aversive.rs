@@ -7,6 +7,7 @@ use rand::Rng;
 /// The car plus a manoeuvre in progress.
 #[derive(Debug, Clone)]
 pub struct Aversive {
+    /// The car it drives; a manoeuvre overrides its curvature while it lasts.
     pub car: Car,
     /// Mean manoeuvres per second.
     pub manoeuvres_per_s: f64,
@@ -15,6 +16,7 @@ pub struct Aversive {
 }
 
 impl Aversive {
+    /// Manoeuvres at a mean of 0.08 a second, none in progress.
     pub fn new(car: Car) -> Self {
         Aversive {
             car,
@@ -23,6 +25,8 @@ impl Aversive {
         }
     }
 
+    /// Advances `dt` seconds: maybe starts a manoeuvre (a U-turn or a quarter turn, either side),
+    /// then drives.
     pub fn advance(&mut self, dt: f64) {
         if self.turn_left == 0.0 && self.car.rng().random::<f64>() < self.manoeuvres_per_s * dt {
             let side = if self.car.rng().random::<bool>() {

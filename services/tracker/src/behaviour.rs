@@ -13,10 +13,15 @@ use std::str::FromStr;
 /// The behaviours by name, as configs and the command line give them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BehaviourKind {
+    /// The paper's figure-of-eight.
     Figure8,
+    /// Uniform motion on a circle.
     Circle,
+    /// The manoeuvring car of Fig. 6.
     Car,
+    /// The car, with sudden U-turns and dodges.
     Aversive,
+    /// A recorded track, played back.
     Replay,
 }
 
@@ -51,13 +56,19 @@ impl fmt::Display for BehaviourKind {
 /// A moving target.
 #[derive(Debug, Clone)]
 pub enum Behaviour {
+    /// On the figure-of-eight.
     Figure8(Figure8),
+    /// On a circle.
     Circle(Circle),
+    /// A manoeuvring car.
     Car(Car),
+    /// A car that reverses and dodges at random.
     Aversive(Aversive),
     /// A recorded track, played sample by sample; it stops at its last sample.
     Replay {
+        /// The recorded samples.
         track: Track,
+        /// Index of the sample the target is at now.
         index: usize,
     },
 }
@@ -102,6 +113,7 @@ impl Behaviour {
         self
     }
 
+    /// A replay of `track`, from its first sample; an error if it has none.
     pub fn replay(track: Track) -> Result<Self, String> {
         if track.is_empty() {
             return Err("the recorded track has no samples".into());
@@ -109,6 +121,7 @@ impl Behaviour {
         Ok(Behaviour::Replay { track, index: 0 })
     }
 
+    /// Where the target is now, world frame (x, y), m.
     pub fn position(&self) -> Point2<f64> {
         match self {
             Behaviour::Figure8(f) => f.position(),
@@ -119,6 +132,7 @@ impl Behaviour {
         }
     }
 
+    /// Advances `dt` seconds (a replay: one sample, whatever `dt`).
     pub fn advance(&mut self, dt: f64) {
         match self {
             Behaviour::Figure8(f) => f.advance(dt),

@@ -22,6 +22,7 @@ pub const CAR_TOP_M: f64 = 0.3;
 /// Camera settings, and the size of the target it looks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {
+    /// Full field of view, radians; the footprint's radius is altitude · tan(fov/2).
     pub fov_rad: f64,
     /// Angle one pixel spans, radians.
     pub pixel_rad: f64,

@@ -10,7 +10,9 @@ use rand_chacha::ChaCha8Rng;
 pub struct CarLimits {
     /// Typical speed, m/s; the car drives between 0.3× and 1.6× of it.
     pub speed: f64,
+    /// Largest change of speed, m/s².
     pub max_accel: f64,
+    /// Tightest turning radius, m.
     pub min_turn_radius: f64,
     /// Most change of curvature per second, 1/(m·s).
     pub max_curvature_rate: f64,
@@ -21,6 +23,7 @@ pub struct CarLimits {
 }
 
 impl CarLimits {
+    /// Typical limits for speed `speed` (m/s): 1.5 m/s², a 4 m turning radius, 0.4 decisions/s.
     pub fn typical(speed: f64) -> Self {
         CarLimits {
             speed,
@@ -36,17 +39,25 @@ impl CarLimits {
 /// The car's state.
 #[derive(Debug, Clone)]
 pub struct Car {
+    /// Where the car is, world frame (x, y), m.
     pub position: Point2<f64>,
+    /// Heading, rad, from the x axis counter-clockwise.
     pub heading: f64,
+    /// Speed, m/s.
     pub speed: f64,
+    /// Curvature of its path, 1/m (positive: turning left).
     pub curvature: f64,
+    /// The speed it is changing towards, m/s.
     pub target_speed: f64,
+    /// The curvature it is steering towards, 1/m.
     pub target_curvature: f64,
+    /// Its limits and driver.
     pub limits: CarLimits,
     rng: ChaCha8Rng,
 }
 
 impl Car {
+    /// A car at `start` heading along x at the typical speed, its decisions drawn from `rng`.
     pub fn new(start: Point2<f64>, limits: CarLimits, rng: ChaCha8Rng) -> Self {
         Car {
             position: start,
@@ -60,10 +71,12 @@ impl Car {
         }
     }
 
+    /// The car's random stream, so a behaviour built on it stays reproducible from one seed.
     pub fn rng(&mut self) -> &mut ChaCha8Rng {
         &mut self.rng
     }
 
+    /// The tightest curvature, 1/m (1 / `min_turn_radius`).
     pub fn max_curvature(&self) -> f64 {
         1.0 / self.limits.min_turn_radius
     }
@@ -90,6 +103,8 @@ impl Car {
         }
     }
 
+    /// Advances `dt` seconds: maybe a new decision of speed and curvature, steering back into
+    /// the area beyond `area_radius`, then moves within the limits.
     pub fn advance(&mut self, dt: f64) {
         let l = self.limits;
         if self.rng.random::<f64>() < l.decisions_per_s * dt {

@@ -7,13 +7,17 @@ use nalgebra::{Point2, Vector2};
 /// varies by the ratio (1 + a)/(1 − a).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Figure8 {
+    /// Centre of the eight, world frame (x, y), m.
     pub center: Point2<f64>,
+    /// W: extent in x, m.
     pub width: f64,
+    /// H: extent in y, m.
     pub height: f64,
     /// ω0, rad/s.
     pub omega: f64,
     /// a in θ' = ω0·(1 + a·sin θ), in [0, 1).
     pub speed_variation: f64,
+    /// θ, rad: where on the loop the target is.
     pub theta: f64,
 }
 
@@ -45,6 +49,7 @@ impl Figure8 {
         Figure8::new(Point2::origin(), 10.0, 20.0, 400.0 * dt, 5.0)
     }
 
+    /// Where the target is now, world frame (x, y), m.
     pub fn position(&self) -> Point2<f64> {
         self.center
             + Vector2::new(
@@ -53,6 +58,7 @@ impl Figure8 {
             )
     }
 
+    /// Advances `dt` seconds along the loop.
     pub fn advance(&mut self, dt: f64) {
         // Midpoint rule: second order, so the loop period matches the formula closely.
         let rate = |th: f64| self.omega * (1.0 + self.speed_variation * th.sin());
@@ -64,10 +70,13 @@ impl Figure8 {
 /// Uniform motion on a circle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Circle {
+    /// Centre, world frame (x, y), m.
     pub center: Point2<f64>,
+    /// Radius, m.
     pub radius: f64,
     /// Angular rate, rad/s (negative: clockwise).
     pub omega: f64,
+    /// Where on the circle the target is, rad from the x axis.
     pub angle: f64,
 }
 
@@ -82,10 +91,12 @@ impl Circle {
         }
     }
 
+    /// Where the target is now, world frame (x, y), m.
     pub fn position(&self) -> Point2<f64> {
         self.center + self.radius * Vector2::new(self.angle.cos(), self.angle.sin())
     }
 
+    /// Advances `dt` seconds along the circle.
     pub fn advance(&mut self, dt: f64) {
         self.angle += self.omega * dt;
     }

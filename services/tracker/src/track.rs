@@ -6,13 +6,16 @@ use std::fmt::{self, Write};
 /// One sample of a track.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
+    /// Time, s (strictly increasing along a track).
     pub t: f64,
+    /// Position, world frame (x, y), m.
     pub position: Point2<f64>,
 }
 
 /// A track: samples in time order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Track {
+    /// The samples, `t` strictly increasing.
     pub samples: Vec<Sample>,
 }
 
@@ -23,6 +26,7 @@ pub struct ParseError {
     pub line: usize,
     /// Column name (`t`, `x`, `y`) or `header`/`line`.
     pub field: String,
+    /// What is wrong with it.
     pub message: String,
 }
 
@@ -39,14 +43,17 @@ impl fmt::Display for ParseError {
 impl std::error::Error for ParseError {}
 
 impl Track {
+    /// Number of samples.
     pub fn len(&self) -> usize {
         self.samples.len()
     }
 
+    /// Whether the track has no samples.
     pub fn is_empty(&self) -> bool {
         self.samples.is_empty()
     }
 
+    /// The samples' positions, in time order.
     pub fn positions(&self) -> impl Iterator<Item = Point2<f64>> + '_ {
         self.samples.iter().map(|s| s.position)
     }

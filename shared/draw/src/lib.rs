@@ -61,6 +61,7 @@ fn label(v: f64, step: f64) -> String {
 /// How an axis labels its ticks.
 #[derive(Clone, Copy)]
 pub enum Scale {
+    /// Ticks at round steps, labelled with their values.
     Linear,
     /// The values are log10 of the quantity: ticks at the powers of ten, labelled as such.
     Log10,
@@ -68,18 +69,22 @@ pub enum Scale {
 
 /// A plotting area: the data range and the pixel box it fills.
 pub struct Frame {
+    /// Data range on the x axis: (min, max), in the data's units.
     pub x: (f64, f64),
+    /// Data range on the y axis: (min, max), in the data's units.
     pub y: (f64, f64),
     /// Pixel box: left, top, right, bottom.
     pub px: (f64, f64, f64, f64),
 }
 
 impl Frame {
+    /// Pixel x of data value `x` (left edge at `x.0`).
     pub fn px(&self, x: f64) -> f64 {
         let (l, _, r, _) = self.px;
         l + (x - self.x.0) / (self.x.1 - self.x.0).max(1e-12) * (r - l)
     }
 
+    /// Pixel y of data value `y` (SVG's y grows downwards: `y.0` is at the bottom edge).
     pub fn py(&self, y: f64) -> f64 {
         let (_, t, _, b) = self.px;
         b - (y - self.y.0) / (self.y.1 - self.y.0).max(1e-12) * (b - t)

@@ -11,20 +11,28 @@ use std::path::Path;
 /// What a random town is made of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TownSpec {
+    /// Seed of the town's layout, target and wind, and the mission's own seed.
     pub seed: u64,
+    /// Buildings wanted (fewer if 2000 random placements cannot fit them apart), besides the
+    /// power line.
     pub buildings: usize,
+    /// What the target does.
     pub target: TownTarget,
 }
 
 /// The target of a random town: one of the simulated behaviours.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TownTarget {
+    /// A manoeuvring car.
     Car,
+    /// A car that reverses and dodges at random.
     Aversive,
+    /// The paper's figure-of-eight.
     Figure8,
 }
 
 impl TownTarget {
+    /// Every town target (the names `FromStr` takes).
     pub const ALL: [TownTarget; 3] = [TownTarget::Car, TownTarget::Aversive, TownTarget::Figure8];
 
     /// Its `target.behaviour` (and its name on the command line).

@@ -26,6 +26,7 @@ pub struct BoxObstacle {
 }
 
 impl BoxObstacle {
+    /// A box that is not see-through: `center`, `size`, `height` in metres, `yaw_deg` degrees.
     pub fn new(center: [f64; 2], size: [f64; 2], height: f64, yaw_deg: f64) -> Self {
         BoxObstacle {
             center,
@@ -44,6 +45,7 @@ impl BoxObstacle {
         }
     }
 
+    /// The yaw in radians, from east counter-clockwise.
     pub fn yaw(&self) -> f64 {
         self.yaw_deg.to_radians()
     }
@@ -169,11 +171,13 @@ impl BoxObstacle {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct World {
+    /// The boxes, in the order their indices name them.
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<BoxObstacle>,
 }
 
 impl World {
+    /// A world of `obstacles`.
     pub fn new(obstacles: Vec<BoxObstacle>) -> Self {
         World { obstacles }
     }

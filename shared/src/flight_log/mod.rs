@@ -13,6 +13,7 @@ pub use reader::{Damage, Reader, DAMAGE_KEPT};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
 
+/// The tag a flight log starts with, in its header's `magic`.
 pub const MAGIC: &str = "oats-flight-log";
 /// 2: the target estimate carries every prediction model's points; 3: each record carries a
 /// CRC-32 of its topic and bytes; 4: sync markers, the heartbeat says the log's state.
@@ -28,10 +29,15 @@ pub const SYNC_EVERY: u64 = 256;
 /// The first thing in a flight log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LogHeader {
+    /// Always `MAGIC`.
     pub magic: String,
+    /// The format version it was written in (`VERSION`).
     pub version: u32,
+    /// The mission's name (`mission.name`).
     pub mission: String,
+    /// The mission's seed (`mission.seed`).
     pub seed: u64,
+    /// Simulated seconds per tick (`timing.dt_s`).
     pub dt_s: f64,
 }
 
@@ -46,20 +52,25 @@ fn config() -> bincode::config::Configuration {
 /// Writes a flight log.
 pub struct LogWriter<W: Write> {
     out: W,
+    /// Records written so far (sync markers not counted).
     pub records: u64,
 }
 
 impl<W: Write> LogWriter<W> {
+    /// A log on `out`, its header written first.
     pub fn new(mut out: W, header: &LogHeader) -> Result<Self, LogError> {
         bincode::serde::encode_into_std_write(header, &mut out, config())
             .map_err(|e| encode_error(&e))?;
         Ok(LogWriter { out, records: 0 })
     }
 
+    /// Appends `sample` as a record of its topic.
     pub fn record<T: Loggable>(&mut self, sample: &T) -> Result<(), LogError> {
         self.record_raw(T::TOPIC, bytes_of(sample))
     }
 
+    /// Appends `bytes` as a record of `topic`, with its CRC-32; a sync marker after every
+    /// `SYNC_EVERY` records.
     pub fn record_raw(&mut self, topic: LogTopic, bytes: &[u8]) -> Result<(), LogError> {
         let crc = checksum(topic as u8, bytes);
         // What bincode's standard configuration writes for `(topic, bytes, crc)`, without its
@@ -81,6 +92,7 @@ impl<W: Write> LogWriter<W> {
         Ok(())
     }
 
+    /// Flushes what is buffered to the file.
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.out.flush().map_err(|e| LogError::Write(e.to_string()))
     }
@@ -89,6 +101,7 @@ impl<W: Write> LogWriter<W> {
 /// A whole log read back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogContents {
+    /// The log's header.
     pub header: LogHeader,
     /// Every good record, decoded, in the order written.
     pub records: Vec<Record>,

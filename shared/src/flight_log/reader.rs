@@ -52,6 +52,7 @@ pub struct Damage {
     pub record: usize,
     /// The byte offset of the first bad record.
     pub at: usize,
+    /// What was wrong with it, in words (e.g. "a damaged sync marker").
     pub why: String,
     /// Where reading went on, after the next sync marker (`None`: nothing after it could be
     /// read).
@@ -136,6 +137,7 @@ impl<R: Read> Reader<R> {
         Ok(r)
     }
 
+    /// The log's header, read and checked on open.
     pub fn header(&self) -> &LogHeader {
         &self.header
     }

@@ -28,6 +28,7 @@ pub struct AfcsConfig {
     pub autopilot: AutopilotKind,
     /// Our MAVLink ids: system, and component (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
     pub system_id: u8,
+    /// Our MAVLink component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
     pub component_id: u8,
     /// With `link = "mavlink"`: the autopilot's own address, `IP:PORT`. Unset, the bridge
     /// binds to the socket address of the first autopilot HEARTBEAT it hears; either way it
@@ -46,6 +47,7 @@ pub struct AfcsConfig {
     /// the local frame's origin, z from 2 m below it to `ceiling_m`. Fixes beyond, non-finite
     /// ones and jumps beyond the vehicle's reach are rejected, never flown from.
     pub area_half_width_m: Positive,
+    /// Highest z a fix or a setpoint may have, metres above the local frame's origin.
     pub ceiling_m: Positive,
     /// `internal`, or `external`: a node of your own publishes `afcs_command` (with
     /// `link = "sim"` only: over MAVLink the bridge is the vehicle's link).
@@ -75,6 +77,8 @@ impl std::fmt::Debug for SigningKeyHex {
 }
 
 impl SigningKeyHex {
+    /// The key in `text`: exactly 64 hex digits, either case; the error says what is wrong, never
+    /// the key.
     pub fn parse(text: &str) -> Result<Self, String> {
         let bytes = text.as_bytes();
         let digit = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
@@ -142,7 +146,9 @@ impl Default for AfcsConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AfcsLink {
+    /// The simulated plant, in lockstep or real time.
     Sim,
+    /// A real autopilot over MAVLink (real time only; no plant process).
     Mavlink,
 }
 
@@ -150,7 +156,9 @@ pub enum AfcsLink {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum AutopilotKind {
+    /// PX4: the bridge flies it in OFFBOARD.
     Px4,
+    /// ArduPilot (ArduCopter): the bridge flies it in GUIDED, taking off once armed.
     Ardupilot,
 }
 

@@ -12,6 +12,7 @@ macro_rules! checked_f64 {
         pub struct $name(pub f64);
 
         impl $name {
+            /// The number, as checked when it was made.
             pub fn get(self) -> f64 {
                 self.0
             }

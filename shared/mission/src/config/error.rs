@@ -6,12 +6,15 @@ use std::path::{Path, PathBuf};
 /// A configuration error located in its file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ConfigError {
+    /// The configuration file the error is in.
     pub file: PathBuf,
     /// 1-based line and column; 0 when the error has no place in the file (it cannot be read).
     pub line: usize,
+    /// 1-based column; 0 when the error has no place in the file.
     pub column: usize,
     /// Dotted path of the field, e.g. `world.obstacle[2].size`; empty when unknown.
     pub field: String,
+    /// What is wrong, in words.
     pub message: String,
 }
 

@@ -12,12 +12,14 @@ pub struct GroundConfig {
     pub vehicle: VehicleName,
     /// Zenoh locators this side listens on (`tcp/127.0.0.1:7447`) and connects to.
     pub listen: Vec<Locator>,
+    /// Zenoh locators this side connects to (see `listen`).
     pub connect: Vec<Locator>,
     /// Vehicle state messages per second, at most.
     pub state_rate_hz: Positive,
     /// Where a ground `goto` may send the vehicle: within this many metres of the start point
     /// in x and y, and between 1 m and `max_altitude_m` up.
     pub area_half_width_m: Positive,
+    /// Highest a ground `goto` may send the vehicle, metres up (the lowest is 1 m).
     pub max_altitude_m: Positive,
     /// Zenoh's multicast scouting (off: peers are found only through `listen`/`connect`).
     pub multicast_scouting: bool,
@@ -49,6 +51,7 @@ impl Default for GroundConfig {
 pub struct VehicleName(pub String);
 
 impl VehicleName {
+    /// The name in `text`, if it is 1 to 32 of `A-Z a-z 0-9 _ -`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let ok = (1..=32).contains(&text.len())
             && text
@@ -81,6 +84,7 @@ impl<'de> Deserialize<'de> for VehicleName {
 pub struct Locator(pub String);
 
 impl Locator {
+    /// The locator in `text`: `PROTOCOL/HOST:PORT` with PROTOCOL `tcp`, `tls`, `udp` or `quic`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let bad = || {
             format!(

@@ -6,8 +6,11 @@ use super::*;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RestartPolicy {
+    /// `never`: a service that exits is not restarted (the mission ends).
     Never,
+    /// `on-failure`: restarted after a non-zero exit, a signal or a forced replacement.
     OnFailure,
+    /// `always`: restarted however it exited.
     Always,
 }
 
@@ -15,12 +18,15 @@ pub enum RestartPolicy {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LauncherConfig {
+    /// When a service is restarted: `never`, `on-failure` (the default) or `always`.
     pub restart: RestartPolicy,
     /// First restart delay, seconds; doubles up to `max_restart_delay_s`.
     pub restart_delay_s: Positive,
+    /// Longest restart delay, seconds.
     pub max_restart_delay_s: Positive,
     /// At most `max_restarts` restarts of one service within `restart_window_s`.
     pub max_restarts: u32,
+    /// The window the restart limit counts in, seconds.
     pub restart_window_s: Positive,
     /// A service whose heartbeat is older than this is replaced (systemd's `WatchdogSec`).
     pub health_check_timeout_s: Positive,

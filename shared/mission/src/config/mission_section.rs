@@ -6,11 +6,13 @@ use super::*;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MissionSection {
+    /// The mission's name, for its run folder and logs.
     pub name: String,
     /// `track` (follow the estimated target) or `goto` (fly to `goal`).
     pub kind: MissionKind,
     /// Simulated duration, seconds.
     pub duration_s: Positive,
+    /// Seed of every random stream of the mission (gusts, GPS noise, targets, camera noise).
     pub seed: u64,
     /// Fixed goal of a go-to mission, `[x, y, z]`.
     pub goal: Option<Point<3>>,
@@ -36,9 +38,12 @@ impl Default for MissionSection {
     }
 }
 
+/// What a mission flies for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MissionKind {
+    /// Follow the estimated target.
     Track,
+    /// Fly to the fixed `goal`.
     Goto,
 }

@@ -45,17 +45,29 @@ use std::path::Path;
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MissionConfig {
+    /// `[mission]`: what the mission is, how long, its seed.
     pub mission: MissionSection,
+    /// `[timing]`: the tick and the timing mode.
     pub timing: TimingConfig,
+    /// `[world]`: the obstacles of the flight area.
     pub world: WorldConfig,
+    /// `[plant]`: the helicopter's dynamics, wind and GPS.
     pub plant: PlantConfig,
+    /// `[camera]`: the tracker's gimballed camera.
     pub camera: CameraConfig,
+    /// `[tracker]`: the camera-tracker simulator, or a node of your own in its place.
     pub tracker: TrackerConfig,
+    /// `[target]` or `[[target]]`: how the ground targets move.
     pub target: Targets,
+    /// `[predictor]`: the trajectory predictor.
     pub predictor: PredictorConfig,
+    /// `[planner]`: the path planner.
     pub planner: PlannerConfig,
+    /// `[afcs]`: the bridge to the simulated plant or an autopilot.
     pub afcs: AfcsConfig,
+    /// `[launcher]`: supervision and the restart policy.
     pub launcher: LauncherConfig,
+    /// `[ground]`: the ground link.
     pub ground: GroundConfig,
 }
 
@@ -170,10 +182,14 @@ impl MissionConfig {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldFile {
+    /// Where the plan starts, `[x, y, z]` metres.
     pub start: Option<Point<3>>,
+    /// Where the plan should end, `[x, y, z]` metres.
     pub goal: Option<Point<3>>,
+    /// `[planner]`: the path planner's settings (defaults if absent).
     #[serde(default)]
     pub planner: PlannerConfig,
+    /// The boxes of the world, each a `[[obstacle]]` table.
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<ObstacleConfig>,
 }
@@ -201,11 +217,13 @@ impl WorldFile {
         Ok(w)
     }
 
+    /// Reads and parses `file` (see `parse`).
     pub fn load(file: &Path) -> Result<Self, ConfigError> {
         let source = read(file)?;
         Self::parse(file, &source)
     }
 
+    /// The world of the file's obstacles.
     pub fn world(&self) -> World {
         World::new(self.obstacles.iter().map(BoxObstacle::from).collect())
     }

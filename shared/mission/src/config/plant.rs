@@ -6,9 +6,13 @@ use super::*;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
+    /// Where the helicopter starts, `[x, y, z]` metres (z above the ground).
     pub start: Point<3>,
+    /// Top horizontal speed, over the ground and through the air, m/s.
     pub max_speed_mps: Positive,
+    /// Top climb and descent rate, m/s.
     pub max_climb_mps: Positive,
+    /// Largest change of velocity, m/s².
     pub max_accel_mps2: Positive,
     /// Time constant of the velocity-tracking lag.
     pub velocity_tau_s: Positive,

@@ -6,13 +6,21 @@ use super::*;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LmConfig {
+    /// Initial damping μ (`trainlm`'s `mu`).
     pub mu: Positive,
+    /// Factor on μ after a step that lowers the error (< 1).
     pub mu_dec: Positive,
+    /// Factor on μ after a step that does not (> 1).
     pub mu_inc: Positive,
+    /// Training stops when μ grows past this.
     pub mu_max: Positive,
+    /// Most epochs a training takes (a retrain: at most `retrain_max_epochs` too).
     pub epochs: u32,
+    /// Training stops at this MSE (scaled units).
     pub goal: NonNegative,
+    /// Training stops when the gradient's norm falls below this.
     pub min_grad: NonNegative,
+    /// Training stops when the validation error has failed to improve this many times in a row.
     pub max_fail: u32,
 }
 
@@ -57,6 +65,7 @@ pub struct PredictorConfig {
     /// [`TargetConfig::REACH_FACTOR`] × its typical speed) or the paper's (`paper`: a spline
     /// through the published control points, predicted again from itself past +6d).
     pub fill_in: FillInRule,
+    /// `[predictor.lm]`: the Levenberg-Marquardt training settings.
     pub lm: LmConfig,
     /// `internal`, or `external`: a node of your own publishes `target_estimate`.
     pub source: Source,
@@ -66,7 +75,9 @@ pub struct PredictorConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FillInRule {
+    /// `bounded`: one model per occlusion, then a slowing coast, kept within the reachable disc.
     Bounded,
+    /// `paper`: a spline through the published control points, predicted from itself past +6d.
     Paper,
 }
 
@@ -74,9 +85,13 @@ pub enum FillInRule {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PredictorModel {
+    /// Per horizon, the model with the lowest running error.
     Auto,
+    /// Always the 6-10-3 networks of §IV.
     Ann,
+    /// Always the constant-velocity Kalman filter.
     Cv,
+    /// Always the constant-acceleration Kalman filter.
     Ca,
 }
 

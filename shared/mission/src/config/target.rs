@@ -8,6 +8,7 @@ use super::*;
 pub struct TargetConfig {
     /// `figure8`, `car`, `aversive` or `replay`.
     pub behaviour: String,
+    /// Where the target starts, `[x, y]` metres.
     pub start: Point<2>,
     /// Typical speed, m/s.
     pub speed_mps: Positive,

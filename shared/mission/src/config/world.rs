@@ -6,9 +6,13 @@ use super::*;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleConfig {
+    /// Footprint centre `[x, y]`, metres.
     pub center: Point<2>,
+    /// Footprint size `[sx, sy]` along the box's own axes, metres.
     pub size: Size2,
+    /// Height of the top face above ground, metres.
     pub height: Positive,
+    /// Rotation of the box's x axis from east, counter-clockwise, degrees (default 0).
     #[serde(default = "zero")]
     pub yaw_deg: Finite,
     /// A camera sees through it (a power line); the planner still keeps clear of it.
@@ -35,11 +39,13 @@ impl From<&ObstacleConfig> for BoxObstacle {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldConfig {
+    /// The boxes, each a `[[world.obstacle]]` table.
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<ObstacleConfig>,
 }
 
 impl WorldConfig {
+    /// The world of these boxes, as the planner and the camera use it.
     pub fn world(&self) -> World {
         World::new(self.obstacles.iter().map(BoxObstacle::from).collect())
     }
