@@ -12,8 +12,8 @@ use super::Context;
 use crate::services::zenoh_link::{self, wall_ns, LinkConfig};
 use crate::sys::exit::Failure;
 use nalgebra::Point3;
-use oats_ground_link::admission::{self, Turned};
-use oats_ground_link::command::{self, Command, Limits};
+use oats_ground_link::command::{Command, Limits};
+use oats_ground_link::desk::{Accepted, Desk};
 use oats_ground_link::events::{Events, Sight};
 use oats_ground_link::key;
 use oats_ground_link::messages::{Body, Message, ServiceHealth};
@@ -30,8 +30,6 @@ use zenoh::Wait;
 
 /// How often the link looks at the mesh and the ground.
 const POLL: Duration = Duration::from_millis(20);
-/// Ticks ahead of the newest state a command is due at (it must reach the planner first).
-const COMMAND_LEAD_TICKS: u64 = 2;
 
 /// The mesh as the link last saw it.
 #[derive(Default)]
@@ -50,52 +48,201 @@ struct Readers {
     beats: PolledReader<Heartbeat>,
 }
 
+impl Readers {
+    fn open(mesh: &oats_shared::Mesh) -> Result<Self, Failure> {
+        Ok(Readers {
+            states: mesh.polled_reader::<VehicleStateTopic>()?,
+            estimates: mesh.polled_reader::<TargetEstimateTopic>()?,
+            setpoints: mesh.polled_reader::<PlannerSetpointTopic>()?,
+            beats: mesh.polled_reader::<HeartbeatTopic>()?,
+        })
+    }
+}
+
+/// The link's state between passes: what it saw of the mesh, the mission's events, the rates
+/// of its telemetry, and the command desk. Its handlers return the messages to send; only
+/// `run` touches Zenoh and the mesh.
+struct Link {
+    vehicle: String,
+    seen: Seen,
+    events: Events,
+    state_rate: RateLimit,
+    health_rate: RateLimit,
+    desk: Desk,
+}
+
+impl Link {
+    fn new(ctx: &Context) -> Self {
+        let m = &ctx.mission;
+        let g = &m.ground;
+        let vehicle = g.vehicle.0.clone();
+        let limits = Limits {
+            world: m.world.world(),
+            start: Point3::from(m.plant.start.0),
+            area_half_width_m: g.area_half_width_m.0,
+            max_altitude_m: g.max_altitude_m.0,
+            margin_m: m.planner.safety_margin.0,
+        };
+        Link {
+            desk: Desk::new(key(&vehicle, "cmd"), limits),
+            vehicle,
+            seen: Seen::default(),
+            events: Events::default(),
+            state_rate: RateLimit::new(g.state_rate_hz.0),
+            health_rate: RateLimit::new(1.0),
+        }
+    }
+
+    /// The newest state's tick and simulated time (0 before the first).
+    fn clock(&self) -> (u64, f64) {
+        self.seen
+            .state
+            .map_or((0, 0.0), |s| (s.header.tick, s.header.sim_time_s))
+    }
+
+    /// A message stamped with the newest state's tick.
+    fn say(&self, body: Body) -> Message {
+        let (tick, sim) = self.clock();
+        Message::new(&self.vehicle, wall_ns(), tick, sim, body)
+    }
+
+    /// Takes in what the mesh published since the last pass: each estimate, for the events
+    /// (returned as messages), and the newest state, setpoint and heartbeat of each service.
+    fn on_mesh(&mut self, readers: &Readers) -> Result<Vec<Message>, Failure> {
+        let mut out = Vec::new();
+        while let Some(e) = readers.estimates.take()? {
+            for ev in self
+                .events
+                .estimate(e.header.tick, sight(&e), e.model_generation)
+            {
+                out.push(self.say(Body::Event {
+                    event: ev.name.to_string(),
+                    detail: ev.detail,
+                }));
+            }
+            self.seen.estimate = Some(e);
+        }
+        while let Some(s) = readers.states.take()? {
+            self.seen.state = Some(s);
+        }
+        while let Some(p) = readers.setpoints.take()? {
+            self.seen.setpoint = Some(p);
+        }
+        while let Some(h) = readers.beats.take()? {
+            self.seen.beats.insert(h.service, h);
+        }
+        Ok(out)
+    }
+
+    /// The state, target and planner messages, when the state rate allows them at `now_s`.
+    fn on_telemetry(&mut self, now_s: f64) -> Vec<Message> {
+        let Some(s) = self.seen.state else {
+            return Vec::new();
+        };
+        if !self.state_rate.ready(now_s) {
+            return Vec::new();
+        }
+        let (e, p) = (self.seen.estimate.as_ref(), self.seen.setpoint.as_ref());
+        telemetry(&s, e, p, self.desk.directive)
+            .into_iter()
+            .map(|body| {
+                let (tick, sim) = (s.header.tick, s.header.sim_time_s);
+                Message::new(&self.vehicle, wall_ns(), tick, sim, body)
+            })
+            .collect()
+    }
+
+    /// Once a second: the services' health, and the commands turned away since the last
+    /// report (said, never silently dropped).
+    fn on_health(&mut self, now_s: f64) -> Vec<Message> {
+        if !self.health_rate.ready(now_s) {
+            return Vec::new();
+        }
+        let mut out = vec![self.say(health(&self.seen.beats))];
+        if let Some(detail) = self.desk.news() {
+            eprintln!("ground-link: {detail}");
+            out.push(self.say(Body::Event {
+                event: "commands_dropped".into(),
+                detail,
+            }));
+        }
+        out
+    }
+
+    /// One command from the ground: the messages that answer it, and the mesh's command for
+    /// the planner when it was accepted.
+    fn on_command(
+        &mut self,
+        put_on: &str,
+        bytes: &[u8],
+        now_s: f64,
+        dt: f64,
+    ) -> (Vec<Message>, Option<GroundCommand>) {
+        let h = self.desk.handle(put_on, bytes, self.clock().0, now_s);
+        for line in &h.log {
+            eprintln!("{line}");
+        }
+        let apply = h.apply.map(|a| wire_command(&a, dt, monotonic_ns()));
+        (h.say.into_iter().map(|b| self.say(b)).collect(), apply)
+    }
+
+    /// The link's last message: the mission's end, with its figures, or — when this link is
+    /// only being replaced — that a new link takes over.
+    fn last_word(&self, mission_ended: bool, replaced: bool) -> Message {
+        let (tick, sim) = self.clock();
+        let count = |name: &str| self.events.counts.get(name).copied().unwrap_or(0);
+        let at = self.seen.state.map_or("-".to_string(), |s| {
+            let p = s.true_position;
+            format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
+        });
+        let (accepted, refused) = (self.desk.accepted, self.desk.refused);
+        let body = if mission_ended || !replaced {
+            Body::Event {
+                event: "end".into(),
+                detail: format!(
+                    "mission ended at tick {tick} ({sim:.1} s), the vehicle at {at}; {} occlusions, {} losses, {} reacquisitions, {} retrains; {accepted} commands accepted, {refused} refused",
+                    count("occlusion"),
+                    count("lost"),
+                    count("reacquired"),
+                    count("retrain"),
+                ),
+            }
+        } else {
+            Body::Event {
+                event: "restart".into(),
+                detail: format!(
+                    "the ground link (pid {}) stops on a signal at tick {tick} ({sim:.1} s), the vehicle at {at}: the mission is not over; a new link takes over if it goes on",
+                    std::process::id()
+                ),
+            }
+        };
+        self.say(body)
+    }
+}
+
 pub fn run(ctx: Context) -> Result<(), Failure> {
     stay_off_the_chain();
-    let m = &ctx.mission;
-    let g = &m.ground;
-    let vehicle = g.vehicle.0.clone();
-    let zenoh_config = g.zenoh_config.as_deref();
+    let g = &ctx.mission.ground;
     let session = zenoh_link::open(&LinkConfig {
         listen: &g.listen,
         connect: &g.connect,
         multicast_scouting: g.multicast_scouting,
-        zenoh_config,
+        zenoh_config: g.zenoh_config.as_deref(),
     })?;
-    let ground = Ground::declare(&session, &vehicle)?;
+    let mut link = Link::new(&ctx);
+    let ground = Ground::declare(&session, &link.vehicle)?;
     eprintln!(
-        "ground-link: vehicle {vehicle} on Zenoh, listening on {:?}, connecting to {:?}",
+        "ground-link: vehicle {} on Zenoh, listening on {:?}, connecting to {:?}",
+        link.vehicle,
         g.listen.iter().map(|l| l.0.as_str()).collect::<Vec<_>>(),
         g.connect.iter().map(|l| l.0.as_str()).collect::<Vec<_>>()
     );
-    let readers = Readers {
-        states: ctx.mesh.polled_reader::<VehicleStateTopic>()?,
-        estimates: ctx.mesh.polled_reader::<TargetEstimateTopic>()?,
-        setpoints: ctx.mesh.polled_reader::<PlannerSetpointTopic>()?,
-        beats: ctx.mesh.polled_reader::<HeartbeatTopic>()?,
-    };
+    let readers = Readers::open(&ctx.mesh)?;
     let control = ctx
         .mesh
         .subscriber::<MissionControlTopic>(ReaderKind::Lossless)?;
     let commands = ctx.mesh.publisher::<GroundCommandTopic>()?;
-    let limits = Limits {
-        world: m.world.world(),
-        start: Point3::from(m.plant.start.0),
-        area_half_width_m: g.area_half_width_m.0,
-        max_altitude_m: g.max_altitude_m.0,
-        margin_m: m.planner.safety_margin.0,
-    };
-    let dt = m.timing.dt_s.0;
-    let mut seen = Seen::default();
-    let mut events = Events::default();
-    let mut state_rate = RateLimit::new(g.state_rate_hz.0);
-    let mut health_rate = RateLimit::new(1.0);
-    let mut directive = "mission";
-    let mut answered = Answered::default();
-    let own_key = key(&vehicle, "cmd");
-    let mut bucket = admission::Bucket::default();
-    let mut turned = TurnedAway::default();
-    let (mut next_id, mut accepted, mut refused) = (1u64, 0u64, 0u64);
+    let dt = ctx.mission.timing.dt_s.0;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::GroundLink)?;
     let inputs = [Input::new(&control)];
     // Whether the launcher ended the mission: only then is the end announced (see
@@ -109,161 +256,22 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Stop);
         }
         let now = monotonic_ns() as f64 * 1e-9;
-        let (tick, sim) = seen
-            .state
-            .map_or((0, 0.0), |s| (s.header.tick, s.header.sim_time_s));
-        let say = |body: Body| Message::new(&vehicle, wall_ns(), tick, sim, body);
-        // The estimates one by one, for the events; the rest by their newest sample.
-        while let Some(e) = readers.estimates.take()? {
-            for ev in events.estimate(e.header.tick, sight(&e), e.model_generation) {
-                ground.put(&say(Body::Event {
-                    event: ev.name.to_string(),
-                    detail: ev.detail,
-                }));
-            }
-            seen.estimate = Some(e);
-        }
-        while let Some(s) = readers.states.take()? {
-            seen.state = Some(s);
-        }
-        while let Some(p) = readers.setpoints.take()? {
-            seen.setpoint = Some(p);
-        }
-        while let Some(h) = readers.beats.take()? {
-            seen.beats.insert(h.service, h);
-        }
-        if let Some(s) = seen.state {
+        ground.put_all(&link.on_mesh(&readers)?);
+        if let Some(s) = link.seen.state {
             svc.current = s.header;
-            if state_rate.ready(now) {
-                for body in telemetry(
-                    &s,
-                    seen.estimate.as_ref(),
-                    seen.setpoint.as_ref(),
-                    directive,
-                ) {
-                    ground.put(&Message::new(
-                        &vehicle,
-                        wall_ns(),
-                        s.header.tick,
-                        s.header.sim_time_s,
-                        body,
-                    ));
-                }
-            }
         }
-        if health_rate.ready(now) {
-            ground.put(&say(health(&seen.beats)));
-            // Commands turned away since the last report: said, never silently dropped.
-            if let Some(detail) = turned.news() {
-                eprintln!("ground-link: {detail}");
-                ground.put(&say(Body::Event {
-                    event: "commands_dropped".into(),
-                    detail,
-                }));
-            }
-        }
+        ground.put_all(&link.on_telemetry(now));
+        ground.put_all(&link.on_health(now));
         for (put_on, bytes) in ground.commands() {
-            match admission::admit(&own_key, &put_on, bytes.len(), now, &mut bucket) {
-                Ok(()) => {}
-                Err(Turned::ForeignKey(k)) => {
-                    turned.foreign += 1;
-                    if turned.foreign == 1 {
-                        eprintln!("ground-link: a command put on {k:?}, not {own_key:?}: ignored (counted)");
-                    }
-                    continue;
-                }
-                Err(Turned::OverRate) => {
-                    turned.over_rate += 1;
-                    continue;
-                }
-                Err(Turned::TooLarge(n)) => {
-                    refused += 1;
-                    let reason = format!(
-                        "a command of {n} bytes: at most {} are read",
-                        admission::MAX_COMMAND_BYTES
-                    );
-                    eprintln!("ground-link: command refused: {reason}");
-                    ground.put(&say(Body::Reply {
-                        id: serde_json::Value::Null,
-                        accepted: false,
-                        reason: Some(reason),
-                        applies_at_tick: None,
-                    }));
-                    continue;
-                }
+            let (say, apply) = link.on_command(&put_on, &bytes, now, dt);
+            if let Some(c) = apply {
+                commands.publish(c)?;
             }
-            // A station that did not hear the reply sends again: the same id gets the same
-            // answer, and the command is applied once.
-            if let Some(done) = answered.again(&bytes) {
-                ground.put(&say(done));
-                continue;
-            }
-            let reply = match command::parse(&bytes, &limits) {
-                Ok((id, c)) => {
-                    let due = tick + COMMAND_LEAD_TICKS;
-                    commands.publish(wire_command(next_id, due, dt, &c))?;
-                    next_id += 1;
-                    accepted += 1;
-                    directive = match c {
-                        Command::Resume => "mission",
-                        other => other.verb(),
-                    };
-                    ground.put(&say(Body::Event {
-                        event: "command".into(),
-                        detail: format!("{} (id {id}) at tick {due}", describe(&c)),
-                    }));
-                    Body::Reply {
-                        id,
-                        accepted: true,
-                        reason: None,
-                        applies_at_tick: Some(due),
-                    }
-                }
-                Err(r) => {
-                    refused += 1;
-                    eprintln!("ground-link: command refused: {}", r.reason);
-                    Body::Reply {
-                        id: r.id,
-                        accepted: false,
-                        reason: Some(r.reason),
-                        applies_at_tick: None,
-                    }
-                }
-            };
-            answered.remember(&reply);
-            ground.put(&say(reply));
+            ground.put_all(&say);
         }
         Ok::<_, Failure>(Flow::Continue)
     })?;
-    let (tick, sim) = seen
-        .state
-        .map_or((0, 0.0), |s| (s.header.tick, s.header.sim_time_s));
-    let count = |name: &str| events.counts.get(name).copied().unwrap_or(0);
-    let at = seen.state.map_or("-".to_string(), |s| {
-        let p = s.true_position;
-        format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
-    });
-    let last_word = if mission_ended || !replaced(launcher) {
-        Body::Event {
-            event: "end".into(),
-            detail: format!(
-                "mission ended at tick {tick} ({sim:.1} s), the vehicle at {at}; {} occlusions, {} losses, {} reacquisitions, {} retrains; {accepted} commands accepted, {refused} refused",
-                count("occlusion"),
-                count("lost"),
-                count("reacquired"),
-                count("retrain"),
-            ),
-        }
-    } else {
-        Body::Event {
-            event: "restart".into(),
-            detail: format!(
-                "the ground link (pid {}) stops on a signal at tick {tick} ({sim:.1} s), the vehicle at {at}: the mission is not over; a new link takes over if it goes on",
-                std::process::id()
-            ),
-        }
-    };
-    ground.put(&Message::new(&vehicle, wall_ns(), tick, sim, last_word));
+    ground.put(&link.last_word(mission_ended, replaced(launcher)));
     // What was put is on its way before the session closes.
     let _ = session.close().wait();
     Ok(())
@@ -313,6 +321,13 @@ impl Ground {
         }
     }
 
+    /// Sends each of `ms`, in order.
+    fn put_all(&self, ms: &[Message]) {
+        for m in ms {
+            self.put(m);
+        }
+    }
+
     /// The commands that arrived, with the key each was put on, at most `COMMANDS_PER_PASS`
     /// (a flood waits in Zenoh's queue, or is dropped there, instead of starving telemetry).
     fn commands(&self) -> Vec<(String, Vec<u8>)> {
@@ -332,63 +347,6 @@ impl Ground {
 
 /// Commands read from Zenoh per pass of the loop, at most.
 const COMMANDS_PER_PASS: usize = 64;
-
-/// Commands turned away before parsing, counted, and how many of them were reported.
-#[derive(Default)]
-struct TurnedAway {
-    foreign: u64,
-    over_rate: u64,
-    reported: (u64, u64),
-}
-
-impl TurnedAway {
-    /// What was turned away since the last report, if anything.
-    fn news(&mut self) -> Option<String> {
-        let (f, r) = (
-            self.foreign - self.reported.0,
-            self.over_rate - self.reported.1,
-        );
-        self.reported = (self.foreign, self.over_rate);
-        (f + r > 0).then(|| {
-            format!(
-                "{r} commands over the rate limit ({} a second) and {f} put on another key \
-                 dropped in the last second ({} and {} in all)",
-                admission::COMMANDS_PER_S,
-                self.over_rate,
-                self.foreign
-            )
-        })
-    }
-}
-
-/// The replies of the last commands, by id, so a repeated command is answered, not re-applied.
-#[derive(Default)]
-struct Answered(std::collections::VecDeque<(String, Body)>);
-
-impl Answered {
-    const KEPT: usize = 64;
-
-    /// The reply already given to the command in `bytes`, if its id was answered.
-    fn again(&self, bytes: &[u8]) -> Option<Body> {
-        let v: serde_json::Value = serde_json::from_slice(bytes).ok()?;
-        let id = v.get("id").filter(|id| !id.is_null())?.to_string();
-        self.0
-            .iter()
-            .find(|(k, _)| *k == id)
-            .map(|(_, b)| b.clone())
-    }
-
-    fn remember(&mut self, reply: &Body) {
-        if let Body::Reply { id, .. } = reply {
-            if !id.is_null() {
-                self.0.push_back((id.to_string(), reply.clone()));
-                if self.0.len() > Self::KEPT {
-                    self.0.pop_front();
-                }
-            }
-        }
-    }
-}
 
 /// State, target and planner messages of the state `s`.
 fn telemetry(
@@ -455,19 +413,12 @@ fn sight(e: &TargetEstimate) -> Sight {
     }
 }
 
-fn describe(c: &Command) -> String {
-    match c {
-        Command::Goto(p) => format!("goto ({:.1}, {:.1}, {:.1})", p.x, p.y, p.z),
-        Command::Track(p) => format!("track the target nearest ({:.1}, {:.1})", p.x, p.y),
-        other => other.verb().to_string(),
-    }
-}
-
-/// The mesh's sample of an accepted command, due at tick `due`.
-fn wire_command(id: u64, due: u64, dt: f64, c: &Command) -> GroundCommand {
-    let (verb, point) = match c {
-        Command::Goto(p) => (GroundVerb::Goto, *p),
-        Command::Track(p) => (GroundVerb::Track, *p),
+/// The mesh's sample of an accepted command, sent at `origin_ns`.
+fn wire_command(a: &Accepted, dt: f64, origin_ns: u64) -> GroundCommand {
+    let due = a.due_tick;
+    let (verb, point) = match a.command {
+        Command::Goto(p) => (GroundVerb::Goto, p),
+        Command::Track(p) => (GroundVerb::Track, p),
         Command::Hold => (GroundVerb::Hold, Point3::origin()),
         Command::Resume => (GroundVerb::Resume, Point3::origin()),
         Command::Abort => (GroundVerb::Abort, Point3::origin()),
@@ -476,10 +427,10 @@ fn wire_command(id: u64, due: u64, dt: f64, c: &Command) -> GroundCommand {
         header: Header {
             tick: due,
             sim_time_s: due as f64 * dt,
-            origin_ns: monotonic_ns(),
+            origin_ns,
             ..Default::default()
         },
-        id,
+        id: a.number,
         verb: verb.code(),
         point: Vec3::new(point.x, point.y, point.z),
         ..Default::default()

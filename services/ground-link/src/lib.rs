@@ -8,10 +8,13 @@
 //! - [`events`]: the mission's events (start, retrain, occlusion, lost, reacquired) from the
 //!   stream of estimates;
 //! - [`rate`]: at most so many messages a second;
-//! - [`admission`]: what reaches the parser at all (exact key, size, rate, no duplicate keys).
+//! - [`admission`]: what reaches the parser at all (exact key, size, rate, no duplicate keys);
+//! - [`desk`]: the command desk: each put admitted, parsed, numbered and answered, a repeat
+//!   answered again and applied once.
 
 pub mod admission;
 pub mod command;
+pub mod desk;
 pub mod events;
 pub mod messages;
 pub mod rate;
