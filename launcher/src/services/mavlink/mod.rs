@@ -82,14 +82,71 @@ struct Outputs<'a> {
 
 pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
     let m = &ctx.mission;
-    let kind = match m.afcs.autopilot {
-        AutopilotKind::Px4 => Autopilot::Px4,
-        AutopilotKind::Ardupilot => Autopilot::ArduPilot,
-    };
+    let kind = autopilot_kind(m);
     let clock_file = ClockFile(super::restart_file(&ctx, "afcs-bridge.clock")?);
     let clock = clock_file.read(m.timing.dt_s.0);
     let mut authority_file = AuthorityFile::new(super::restart_file(&ctx, "afcs-bridge.link")?);
     let (prior, binding) = authority_file.read(clock_file.exists(), m.afcs.reengage_max);
+    let link = open_link(m, kind, binding)?;
+    let mut params = EngageParams::new(kind);
+    params.reengage_max = m.afcs.reengage_max;
+    let control = ctx
+        .mesh
+        .subscriber::<MissionControlTopic>(ReaderKind::Lossless)?;
+    let setpoints = ctx
+        .mesh
+        .subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
+    let states = ctx.mesh.publisher::<VehicleStateTopic>()?;
+    let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;
+    let reports = ctx.mesh.publisher::<AutopilotLinkTopic>()?;
+    let tick_timer = ParkTimer::new().map_err(Failure::runtime)?;
+    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
+    if clock.is_some() {
+        eprintln!("afcs-bridge: resuming the mission's clock");
+    }
+    let outputs = Outputs {
+        states: &states,
+        commands: &commands,
+        reports: &reports,
+    };
+    let persisted = Persisted {
+        clock_file,
+        authority_file,
+        clock,
+    };
+    let engage = Engage::resumed(params, prior);
+    let mut session = Session::new(m, bridge, engage, link, outputs, &tick_timer, persisted);
+    let inputs = [
+        Input::new(&control),
+        Input::new(&setpoints),
+        Input::new(&tick_timer),
+    ];
+    let dt = Duration::from_secs_f64(m.timing.dt_s.0);
+    service.run(&inputs, Some(dt.min(IDLE_WAKE)), |svc, event| {
+        session.pass(svc, event, &control, &setpoints)
+    })?;
+    let c = &session.link.counts;
+    eprintln!(
+        "afcs-bridge: link ended; {} frames taken, {} malformed, {} from other addresses, {} of other systems, {} unsigned",
+        c.frames, c.malformed, c.foreign_address, c.foreign_system, c.unsigned
+    );
+    Ok(())
+}
+
+fn autopilot_kind(m: &MissionConfig) -> Autopilot {
+    match m.afcs.autopilot {
+        AutopilotKind::Px4 => Autopilot::Px4,
+        AutopilotKind::Ardupilot => Autopilot::ArduPilot,
+    }
+}
+
+/// The UDP link to the autopilot (bound to the one a bridge before this one heard, if any),
+/// said on stderr.
+fn open_link(
+    m: &MissionConfig,
+    kind: Autopilot,
+    binding: Option<link::Binding>,
+) -> Result<Link, Failure> {
     let key = m.afcs.signing_key.map(|k| SigningKey {
         secret: k.0,
         link_id: 0,
@@ -121,68 +178,7 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
             m.afcs.autopilot_address.map_or(String::new(), |a| format!(", from {a} only"))
         ),
     }
-    let mut params = EngageParams::new(kind);
-    params.reengage_max = m.afcs.reengage_max;
-    let control = ctx
-        .mesh
-        .subscriber::<MissionControlTopic>(ReaderKind::Lossless)?;
-    let setpoints = ctx
-        .mesh
-        .subscriber::<PlannerSetpointTopic>(ReaderKind::Lossless)?;
-    let states = ctx.mesh.publisher::<VehicleStateTopic>()?;
-    let commands = ctx.mesh.publisher::<AfcsCommandTopic>()?;
-    let reports = ctx.mesh.publisher::<AutopilotLinkTopic>()?;
-    let tick_timer = ParkTimer::new().map_err(Failure::runtime)?;
-    let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
-    if clock.is_some() {
-        eprintln!("afcs-bridge: resuming the mission's clock");
-    }
-    let mut session = Session {
-        m,
-        bridge,
-        engage: Engage::resumed(params, prior),
-        link,
-        plausibility: Plausibility::new(limits(m)),
-        outputs: Outputs {
-            states: &states,
-            commands: &commands,
-            reports: &reports,
-        },
-        tick_timer: &tick_timer,
-        clock_file,
-        authority_file,
-        clock,
-        k: None,
-        running: false,
-        total: 0,
-        reported: Reported::default(),
-        last_state: None,
-        latest: None,
-        stream: OffboardStream::default(),
-        last_beat: f64::NEG_INFINITY,
-        last_report: f64::NEG_INFINITY,
-        last_stream: f64::NEG_INFINITY,
-        last_step: None,
-        losses: 0,
-        unsafe_setpoints: 0,
-        implausible_run: false,
-        t0_ns: monotonic_ns(),
-    };
-    let inputs = [
-        Input::new(&control),
-        Input::new(&setpoints),
-        Input::new(&tick_timer),
-    ];
-    let dt = Duration::from_secs_f64(m.timing.dt_s.0);
-    service.run(&inputs, Some(dt.min(IDLE_WAKE)), |svc, event| {
-        session.pass(svc, event, &control, &setpoints)
-    })?;
-    let c = &session.link.counts;
-    eprintln!(
-        "afcs-bridge: link ended; {} frames taken, {} malformed, {} from other addresses, {} of other systems, {} unsigned",
-        c.frames, c.malformed, c.foreign_address, c.foreign_system, c.unsigned
-    );
-    Ok(())
+    Ok(link)
 }
 
 /// Where a fix or a setpoint may be: the configured area, the vehicle's limits.
@@ -227,6 +223,54 @@ struct Session<'a> {
     implausible_run: bool,
     /// The bridge's time 0 (its clock: seconds since, on the monotonic clock).
     t0_ns: u64,
+}
+
+/// What a bridge keeps for the one after it, and the clock it took over.
+struct Persisted {
+    clock_file: ClockFile,
+    authority_file: AuthorityFile,
+    clock: Option<TickClock>,
+}
+
+impl<'a> Session<'a> {
+    /// A session that has not yet heard the autopilot in this process.
+    fn new(
+        m: &'a MissionConfig,
+        bridge: Bridge,
+        engage: Engage,
+        link: Link,
+        outputs: Outputs<'a>,
+        tick_timer: &'a ParkTimer,
+        persisted: Persisted,
+    ) -> Self {
+        Session {
+            m,
+            bridge,
+            engage,
+            link,
+            plausibility: Plausibility::new(limits(m)),
+            outputs,
+            tick_timer,
+            clock_file: persisted.clock_file,
+            authority_file: persisted.authority_file,
+            clock: persisted.clock,
+            k: None,
+            running: false,
+            total: 0,
+            reported: Reported::default(),
+            last_state: None,
+            latest: None,
+            stream: OffboardStream::default(),
+            last_beat: f64::NEG_INFINITY,
+            last_report: f64::NEG_INFINITY,
+            last_stream: f64::NEG_INFINITY,
+            last_step: None,
+            losses: 0,
+            unsafe_setpoints: 0,
+            implausible_run: false,
+            t0_ns: monotonic_ns(),
+        }
+    }
 }
 
 impl Session<'_> {
@@ -432,17 +476,11 @@ impl Session<'_> {
             c.pause(now_ns);
             self.losses += 1;
             self.clock_file.write(c)?;
-            let silent = self.engage.silent_s(now).unwrap_or(0.0);
-            let age = self.plausibility.age(now).unwrap_or(0.0);
-            let bad = self.plausibility.bad_for(now);
-            let why = if silent + 0.1 >= age {
-                // Nothing at all since the last fix: the radio, not the navigation.
-                format!("autopilot silent for {silent:.1} s")
-            } else if bad > 0.0 {
-                format!("positions implausible for {bad:.1} s (no good fix for {age:.1} s)")
-            } else {
-                format!("no position for {age:.1} s while the autopilot's other messages come")
-            };
+            let why = loss_reason(
+                self.engage.silent_s(now).unwrap_or(0.0),
+                self.plausibility.age(now).unwrap_or(0.0),
+                self.plausibility.bad_for(now),
+            );
             eprintln!(
                 "afcs-bridge: {why}: holding (zero velocity), the mission's clock stops at tick {}",
                 self.k.unwrap_or(0)
@@ -523,7 +561,7 @@ impl Session<'_> {
     /// engagement and during a hold, each period.
     fn stream_period(&self) -> f64 {
         let flying = self.engage.engaged() && self.clock.is_some_and(|c| !c.paused());
-        (if flying { 1.5 } else { 1.0 }) * self.dt()
+        stream_period_s(flying, self.dt())
     }
 
     /// Sets the timer for what comes first: the next tick, or the stream's next setpoint. So
@@ -611,6 +649,26 @@ impl Session<'_> {
     }
 }
 
+/// Why the link is lost, from how long the autopilot has been silent (`silent_s`), the age of
+/// the last good fix (`age_s`) and how long fixes have been rejected (`bad_s`).
+fn loss_reason(silent_s: f64, age_s: f64, bad_s: f64) -> String {
+    if silent_s + 0.1 >= age_s {
+        // Nothing at all since the last fix: the radio, not the navigation.
+        format!("autopilot silent for {silent_s:.1} s")
+    } else if bad_s > 0.0 {
+        format!("positions implausible for {bad_s:.1} s (no good fix for {age_s:.1} s)")
+    } else {
+        format!("no position for {age_s:.1} s while the autopilot's other messages come")
+    }
+}
+
+/// Seconds between two setpoints of the stream's own: while the mesh flies the vehicle
+/// (`flying`) a period and a half, as the mesh's command comes each tick and the stream
+/// fills gaps only; before engagement and during a hold, each period.
+fn stream_period_s(flying: bool, dt: f64) -> f64 {
+    (if flying { 1.5 } else { 1.0 }) * dt
+}
+
 /// The phase the mesh is told of.
 fn link_phase(e: &Engage, alive: bool, now: f64) -> LinkPhase {
     match e.phase() {
@@ -658,5 +716,45 @@ fn vehicle_state(k: u64, dt: f64, position: Vector3<f64>, r: &Reported) -> Vehic
         gps_velocity: v,
         attitude: Vec3::from(r.rpy),
         yaw_rate: r.yaw_rate,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oats_afcs_bridge::engage::Authority;
+
+    #[test]
+    fn a_loss_with_nothing_heard_since_the_last_fix_is_the_radio() {
+        assert_eq!(loss_reason(1.6, 1.6, 0.0), "autopilot silent for 1.6 s");
+        // Heard a moment after the last fix, still the radio (0.1 s of slack).
+        assert_eq!(loss_reason(1.55, 1.6, 0.0), "autopilot silent for 1.6 s");
+    }
+
+    #[test]
+    fn a_loss_while_the_autopilot_talks_is_the_navigation() {
+        assert_eq!(
+            loss_reason(0.02, 2.0, 1.5),
+            "positions implausible for 1.5 s (no good fix for 2.0 s)"
+        );
+        assert_eq!(
+            loss_reason(0.02, 2.0, 0.0),
+            "no position for 2.0 s while the autopilot's other messages come"
+        );
+    }
+
+    #[test]
+    fn the_stream_fills_gaps_only_while_the_mesh_flies_the_vehicle() {
+        assert_eq!(stream_period_s(true, 0.05), 0.07500000000000001);
+        assert_eq!(stream_period_s(false, 0.05), 0.05);
+    }
+
+    #[test]
+    fn an_autopilot_never_heard_is_waited_for_and_a_silent_one_is_lost() {
+        let mut e = Engage::resumed(EngageParams::new(Autopilot::Px4), Authority::default());
+        assert_eq!(link_phase(&e, false, 0.0), LinkPhase::WaitHeartbeat);
+        e.heard(1.0);
+        assert_eq!(link_phase(&e, true, 1.0), LinkPhase::WaitHeartbeat);
+        assert_eq!(link_phase(&e, false, 5.0), LinkPhase::Lost);
     }
 }
