@@ -199,106 +199,13 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
     let visible = occlusions(&a.occlude, track.len())?;
     let truth: Vec<Point2<f64>> = track.positions().collect();
     let dt = track.dt().unwrap_or(0.05);
-    let initial = match &a.weights {
-        Some(path) => {
-            let bytes = std::fs::read(path)
-                .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
-            let m = Model::from_bytes(&bytes)
-                .map_err(|e| Failure::usage(format!("{}: {e}", path.display())))?;
-            if m.delay != c.delay {
-                return Err(Failure::usage(format!(
-                    "{}: trained for delay {}, not --delay {}",
-                    path.display(),
-                    m.delay,
-                    c.delay
-                )));
-            }
-            Some(m)
-        }
-        None => None,
-    };
-    let (eval, extra): (Evaluation, serde_json::Value) = match a.model {
-        ModelKind::Ann | ModelKind::Auto => {
-            let mut cfg = OnlineConfig::new(c.delay, c.buffer);
-            cfg.model = if a.model == ModelKind::Auto {
-                ModelChoice::Auto
-            } else {
-                ModelChoice::Only(Predictor::Ann)
-            };
-            cfg.seed = c.seed;
-            cfg.retrain_error_m = a.retrain_error;
-            cfg.retrain = match a.retrain {
-                Retrain::Auto => RetrainPolicy::Auto,
-                Retrain::Never => RetrainPolicy::Never,
-            };
-            let mut p = OnlinePredictor::new(cfg, initial);
-            let all = evaluate_models(&mut p, &truth, &visible, c.delay);
-            let eval = all.published;
-            let running = p.running_error();
-            let per_model: serde_json::Map<String, serde_json::Value> = Predictor::ALL
-                .iter()
-                .map(|m| {
-                    let (e, share) = (all.models[m.index()], all.chosen_share[m.index()]);
-                    (
-                        m.name().to_string(),
-                        serde_json::json!({
-                            "E2d": e[0], "E4d": e[1], "E6d": e[2],
-                            "chosen_share": { "2d": share[0], "4d": share[1], "6d": share[2] },
-                        }),
-                    )
-                })
-                .collect();
-            let t = p.trainings();
-            let extra = serde_json::json!({
-                "running_E2d": running[0], "running_E4d": running[1], "running_E6d": running[2],
-                "retrains": p.retrains(),
-                "train_ms": t.iter().map(|e| e.ms).collect::<Vec<_>>(),
-                "train_ticks": t.iter().map(|e| e.tick).collect::<Vec<_>>(),
-                "epochs": t.iter().map(|e| e.summary.epochs()).collect::<Vec<_>>(),
-                "mse": t.iter().map(|e| e.summary.reports.map(|r| r.mse)).collect::<Vec<_>>(),
-                "models": per_model,
-            });
-            (eval, extra)
-        }
-        ModelKind::Cv | ModelKind::Ca => {
-            let mm = if a.model == ModelKind::Cv {
-                MotionModel::ConstantVelocity
-            } else {
-                MotionModel::ConstantAcceleration
-            };
-            // Scored on the same ticks as the networks: from the end of their warm-up (the
-            // coordinate buffer full, N_buff · d ticks).
-            let mut k = KalmanPredictor::new(
-                Kalman::new(mm, KalmanParams::default_for(mm)),
-                c.delay,
-                c.buffer * c.delay,
-            );
-            let eval = evaluate(&mut k as &mut dyn TickPredictor, &truth, &visible, c.delay);
-            (
-                eval,
-                serde_json::json!({ "retrains": 0, "train_ms": [], "epochs": [], "mse": [] }),
-            )
-        }
+    let initial = initial_weights(&a)?;
+    let (eval, extra) = match a.model {
+        ModelKind::Ann | ModelKind::Auto => run_networks(&a, initial, &truth, &visible),
+        ModelKind::Cv | ModelKind::Ca => run_kalman(&a, &truth, &visible),
     };
     if let Some(out) = &a.out {
-        let mut csv = String::from("t,x,y,px2,py2,px4,py4,px6,py6\n");
-        for r in eval.rows.iter().filter(|r| r.predictions.is_some()) {
-            let p = r.predictions.expect("filtered");
-            let _ = writeln!(
-                csv,
-                "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
-                track.samples[r.index].t,
-                r.truth.x,
-                r.truth.y,
-                p[0].x,
-                p[0].y,
-                p[1].x,
-                p[1].y,
-                p[2].x,
-                p[2].y
-            );
-        }
-        write(out, &csv)?;
+        write(out, &predictions_csv(&eval, &track))?;
     }
     if let Some(svg) = &a.svg {
         // (The chart escapes it: a path may hold `&` or `<`.)
@@ -313,6 +220,130 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
             &crate::charts::prediction::svg(&eval.rows, c.delay, dt, &title),
         )?;
     }
+    print_summary(&a, &eval, &visible, extra);
+    Ok(())
+}
+
+/// The networks of `--weights`, checked against `--delay`.
+fn initial_weights(a: &PredictArgs) -> Result<Option<Model>, Failure> {
+    let Some(path) = &a.weights else {
+        return Ok(None);
+    };
+    let bytes = std::fs::read(path)
+        .map_err(|e| Failure::usage(format!("{}: cannot read: {e}", path.display())))?;
+    let m = Model::from_bytes(&bytes)
+        .map_err(|e| Failure::usage(format!("{}: {e}", path.display())))?;
+    if m.delay != a.common.delay {
+        return Err(Failure::usage(format!(
+            "{}: trained for delay {}, not --delay {}",
+            path.display(),
+            m.delay,
+            a.common.delay
+        )));
+    }
+    Ok(Some(m))
+}
+
+/// The online predictor (networks alone, or `auto`) over the track: its evaluation, and the
+/// training and per-model figures for the summary.
+fn run_networks(
+    a: &PredictArgs,
+    initial: Option<Model>,
+    truth: &[Point2<f64>],
+    visible: &[bool],
+) -> (Evaluation, serde_json::Value) {
+    let c = &a.common;
+    let mut cfg = OnlineConfig::new(c.delay, c.buffer);
+    cfg.model = if a.model == ModelKind::Auto {
+        ModelChoice::Auto
+    } else {
+        ModelChoice::Only(Predictor::Ann)
+    };
+    cfg.seed = c.seed;
+    cfg.retrain_error_m = a.retrain_error;
+    cfg.retrain = match a.retrain {
+        Retrain::Auto => RetrainPolicy::Auto,
+        Retrain::Never => RetrainPolicy::Never,
+    };
+    let mut p = OnlinePredictor::new(cfg, initial);
+    let all = evaluate_models(&mut p, truth, visible, c.delay);
+    let running = p.running_error();
+    let per_model: serde_json::Map<String, serde_json::Value> = Predictor::ALL
+        .iter()
+        .map(|m| {
+            let (e, share) = (all.models[m.index()], all.chosen_share[m.index()]);
+            (
+                m.name().to_string(),
+                serde_json::json!({
+                    "E2d": e[0], "E4d": e[1], "E6d": e[2],
+                    "chosen_share": { "2d": share[0], "4d": share[1], "6d": share[2] },
+                }),
+            )
+        })
+        .collect();
+    let t = p.trainings();
+    let extra = serde_json::json!({
+        "running_E2d": running[0], "running_E4d": running[1], "running_E6d": running[2],
+        "retrains": p.retrains(),
+        "train_ms": t.iter().map(|e| e.ms).collect::<Vec<_>>(),
+        "train_ticks": t.iter().map(|e| e.tick).collect::<Vec<_>>(),
+        "epochs": t.iter().map(|e| e.summary.epochs()).collect::<Vec<_>>(),
+        "mse": t.iter().map(|e| e.summary.reports.map(|r| r.mse)).collect::<Vec<_>>(),
+        "models": per_model,
+    });
+    (all.published, extra)
+}
+
+/// A Kalman filter (`cv` or `ca`) over the track, scored on the networks' ticks.
+fn run_kalman(
+    a: &PredictArgs,
+    truth: &[Point2<f64>],
+    visible: &[bool],
+) -> (Evaluation, serde_json::Value) {
+    let c = &a.common;
+    let mm = if a.model == ModelKind::Cv {
+        MotionModel::ConstantVelocity
+    } else {
+        MotionModel::ConstantAcceleration
+    };
+    // Scored on the same ticks as the networks: from the end of their warm-up (the
+    // coordinate buffer full, N_buff · d ticks).
+    let mut k = KalmanPredictor::new(
+        Kalman::new(mm, KalmanParams::default_for(mm)),
+        c.delay,
+        c.buffer * c.delay,
+    );
+    let eval = evaluate(&mut k as &mut dyn TickPredictor, truth, visible, c.delay);
+    (
+        eval,
+        serde_json::json!({ "retrains": 0, "train_ms": [], "epochs": [], "mse": [] }),
+    )
+}
+
+/// `--out`: each scored row's time, truth and three predictions.
+fn predictions_csv(eval: &Evaluation, track: &oats_tracker::track::Track) -> String {
+    let mut csv = String::from("t,x,y,px2,py2,px4,py4,px6,py6\n");
+    for r in eval.rows.iter().filter(|r| r.predictions.is_some()) {
+        let p = r.predictions.expect("filtered");
+        let _ = writeln!(
+            csv,
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            track.samples[r.index].t,
+            r.truth.x,
+            r.truth.y,
+            p[0].x,
+            p[0].y,
+            p[1].x,
+            p[1].y,
+            p[2].x,
+            p[2].y
+        );
+    }
+    csv
+}
+
+/// The summary on standard output: one line, or JSON with `--json`.
+fn print_summary(a: &PredictArgs, eval: &Evaluation, visible: &[bool], extra: serde_json::Value) {
     let mut summary = serde_json::json!({
         "model": match a.model { ModelKind::Ann => "ann", ModelKind::Cv => "cv", ModelKind::Ca => "ca", ModelKind::Auto => "auto" },
         "E2d": eval.e[0], "E4d": eval.e[1], "E6d": eval.e[2],
@@ -336,5 +367,4 @@ pub fn predict(a: PredictArgs) -> Result<(), Failure> {
             summary["retrains"]
         );
     }
-    Ok(())
 }

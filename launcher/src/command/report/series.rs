@@ -113,10 +113,7 @@ impl FlightSeries {
         let t = tick as f64 * self.dt;
         let noted = self.chain.note(r.topic(), r.header());
         if let Some(us) = noted.hop_us {
-            self.hops
-                .entry(r.topic().publisher())
-                .or_default()
-                .add(us);
+            self.hops.entry(r.topic().publisher()).or_default().add(us);
         }
         if let Some(us) = noted.end_to_end_us {
             self.end_to_end.add(us);
