@@ -233,17 +233,39 @@ impl Watch {
             .iter()
             .map(|r| (r.topic(), counts(r.stats())))
             .collect();
+        let start = monotonic_ns();
+        let Some((seen, beats)) = self.gather(reg, window)? else {
+            return Ok(None);
+        };
+        for (topic, s) in &seen {
+            if let Some(l) = &s.latest {
+                self.latest.insert(*topic, l.clone());
+            }
+        }
+        let window_s = (monotonic_ns() - start) as f64 * 1e-9;
+        Ok(Some(serde_json::json!({
+            "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
+            "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
+            "topics": self.topics_json(&seen, &base, window_s),
+            "services": services_json(&beats, reg),
+        })))
+    }
+
+    /// What the topics and the heartbeats carried for `window` seconds (polled every 20 ms:
+    /// the inspector attaches no wake-up to the mesh's topics, so it costs the loop nothing
+    /// but the samples it copies); None if the mesh ended meanwhile.
+    #[allow(clippy::type_complexity)]
+    fn gather(
+        &self,
+        reg: &Registration,
+        window: f64,
+    ) -> Result<Option<(BTreeMap<LogTopic, Seen>, BTreeMap<u32, Heartbeat>)>, Failure> {
         let mut seen: BTreeMap<LogTopic, Seen> = BTreeMap::new();
         let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
         let mut chain = ChainTimes::new(HOP_MEMORY);
-        let start = monotonic_ns();
-        let until = start + (window * 1e9) as u64;
-        let mut mesh_gone = false;
-        let (readers, heartbeats) = (&self.readers, &self.heartbeats);
-        // Polls on an interval: the inspector attaches no wake-up to the mesh's topics, so it
-        // costs the loop nothing but the samples it copies.
+        let until = monotonic_ns() + (window * 1e9) as u64;
         let mut poll = || -> Result<bool, Failure> {
-            for r in readers {
+            for r in &self.readers {
                 let s = seen.entry(r.topic()).or_default();
                 while let Some(rec) = r.take()? {
                     let h = rec.header();
@@ -254,7 +276,7 @@ impl Watch {
                 let st = r.stats();
                 (s.received, s.dropped) = (st.received, st.dropped);
             }
-            while let Some(h) = heartbeats.take()? {
+            while let Some(h) = self.heartbeats.take()? {
                 beats.insert(h.service, h);
             }
             Ok(alive(reg.pid))
@@ -262,22 +284,23 @@ impl Watch {
         while monotonic_ns() < until {
             std::thread::sleep(Duration::from_millis(20));
             if oats_shared::shutdown::requested() || !poll()? {
-                mesh_gone = !alive(reg.pid);
+                if !alive(reg.pid) {
+                    return Ok(None);
+                }
                 break;
             }
         }
-        if mesh_gone {
-            return Ok(None);
-        }
-        for (topic, s) in &seen {
-            if let Some(l) = &s.latest {
-                self.latest.insert(*topic, l.clone());
-            }
-        }
-        let window_s = (monotonic_ns() - start) as f64 * 1e-9;
-        let now = monotonic_ns();
-        let topics: serde_json::Map<String, serde_json::Value> = seen
-            .iter()
+        Ok(Some((seen, beats)))
+    }
+
+    /// Each topic's row: its rate over the window, counts, latencies, its newest sample.
+    fn topics_json(
+        &self,
+        seen: &BTreeMap<LogTopic, Seen>,
+        base: &BTreeMap<LogTopic, u64>,
+        window_s: f64,
+    ) -> serde_json::Map<String, serde_json::Value> {
+        seen.iter()
             .map(|(topic, s)| {
                 let b = base.get(topic).copied().unwrap_or(0);
                 (topic.name().to_string(), serde_json::json!({
@@ -290,33 +313,36 @@ impl Watch {
                     "latest": self.latest.get(topic),
                 }))
             })
-            .collect();
-        // Restarts are the launcher's to count; it rewrites its registration at each.
-        let restarts = registry::current(&reg.mesh)
-            .map(|r| r.restarts)
-            .unwrap_or_default();
-        let services: serde_json::Map<String, serde_json::Value> = beats
-            .values()
-            .filter_map(|h| {
-                let name = ServiceId::from_code(h.service)?.name().to_string();
-                let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
-                let restarts = restarts.get(name.as_str()).copied().unwrap_or(0);
-                Some((name, serde_json::json!({
-                    "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
-                    "restarts": restarts,
-                    "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
-                    "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
-                    "log": h.log_state().filter(|l| *l != LogState::NoLog).map(|l| l.name()),
-                    "log_good_to_tick": (h.log_state() == Some(LogState::Stopped)).then_some(h.log_good_to_tick),
-                })))
-            })
-            .collect();
-        Ok(Some(serde_json::json!({
-            "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
-            "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
-            "topics": topics, "services": services,
-        })))
+            .collect()
     }
+}
+
+/// Each service's row, from its newest heartbeat: pid, age, state, counters, restarts.
+fn services_json(
+    beats: &BTreeMap<u32, Heartbeat>,
+    reg: &Registration,
+) -> serde_json::Map<String, serde_json::Value> {
+    let now = monotonic_ns();
+    // Restarts are the launcher's to count; it rewrites its registration at each.
+    let restarts = registry::current(&reg.mesh)
+        .map(|r| r.restarts)
+        .unwrap_or_default();
+    beats
+        .values()
+        .filter_map(|h| {
+            let name = ServiceId::from_code(h.service)?.name().to_string();
+            let age_ms = now.saturating_sub(h.header.publish_ns) as f64 / 1e6;
+            let restarts = restarts.get(name.as_str()).copied().unwrap_or(0);
+            Some((name, serde_json::json!({
+                "pid": h.pid, "heartbeat_age_ms": age_ms, "loops": h.loops,
+                "restarts": restarts,
+                "state": if !alive(h.pid) { "restarting" } else if age_ms > 1000.0 { "stale" } else { "running" },
+                "received": h.received, "rejected": h.rejected, "dropped": h.dropped, "deadline_misses": h.deadline_misses,
+                "log": h.log_state().filter(|l| *l != LogState::NoLog).map(|l| l.name()),
+                "log_good_to_tick": (h.log_state() == Some(LogState::Stopped)).then_some(h.log_good_to_tick),
+            })))
+        })
+        .collect()
 }
 
 /// A snapshot's topics in the chain's order, upstream first.
@@ -477,6 +503,8 @@ fn interactive(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
     result
 }
 
+/// The live view: a head line, the topics (the selected one reversed), the selected topic's
+/// latest sample, the services.
 fn render(
     f: &mut ratatui::Frame,
     snap: &serde_json::Value,
@@ -484,8 +512,7 @@ fn render(
     selected: usize,
 ) {
     use ratatui::layout::{Constraint, Layout};
-    use ratatui::style::{Modifier, Style};
-    use ratatui::widgets::{Block, Paragraph, Row, Table};
+    use ratatui::widgets::{Block, Paragraph};
     let [head, top, detail, bottom] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(topics.len() as u16 + 3),
@@ -503,59 +530,7 @@ fn render(
         )),
         head,
     );
-    let rows = topics.iter().enumerate().map(|(i, (name, t))| {
-        let style = if i == selected {
-            Style::default().add_modifier(Modifier::REVERSED)
-        } else {
-            Style::default()
-        };
-        Row::new(vec![
-            name.clone(),
-            format!("{:.1}", t["rate_hz"].as_f64().unwrap_or(0.0)),
-            format!(
-                "{:.1}",
-                t["latency_from_origin_us"]["p50"].as_f64().unwrap_or(0.0)
-            ),
-            format!(
-                "{:.1}",
-                t["latency_from_origin_us"]["p99"].as_f64().unwrap_or(0.0)
-            ),
-            t["hop_us"]["p50"]
-                .as_f64()
-                .map_or("-".into(), |v| format!("{v:.1}")),
-            t["dropped"].to_string(),
-            t["latest"]["tick"].to_string(),
-        ])
-        .style(style)
-    });
-    let widths = [
-        Constraint::Length(20),
-        Constraint::Length(10),
-        Constraint::Length(12),
-        Constraint::Length(12),
-        Constraint::Length(12),
-        Constraint::Length(9),
-        Constraint::Length(10),
-    ];
-    f.render_widget(
-        Table::new(rows, widths)
-            .header(
-                Row::new(vec![
-                    "topic",
-                    "rate Hz",
-                    "p50 µs",
-                    "p99 µs",
-                    "hop p50 µs",
-                    "dropped",
-                    "tick",
-                ])
-                .style(Style::default().add_modifier(Modifier::BOLD)),
-            )
-            .block(Block::bordered().title(
-                "topics (latency from the chain's origin; hop: from the topic above, same tick)",
-            )),
-        top,
-    );
+    f.render_widget(topics_table(topics, selected), top);
     let fields = topics.get(selected).map_or(String::new(), |(name, t)| {
         let latest = serde_json::to_string_pretty(&t["latest"]).unwrap_or_default();
         format!("{name}\n{latest}")
@@ -564,49 +539,94 @@ fn render(
         Paragraph::new(fields).block(Block::bordered().title("latest sample")),
         detail,
     );
-    let services = snap["services"].as_object().map(|m| {
-        m.iter()
-            .map(|(name, s)| {
-                Row::new(vec![
-                    name.clone(),
-                    s["pid"].to_string(),
-                    // A launcher whose log stopped flies on: said where the state is.
-                    match s["log"].as_str() {
-                        Some("stopped") => "log stopped".to_string(),
-                        _ => s["state"].as_str().unwrap_or("").to_string(),
-                    },
-                    s["restarts"].to_string(),
-                    format!("{:.0}", s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)),
-                    s["rejected"].to_string(),
-                    s["deadline_misses"].to_string(),
-                ])
-            })
-            .collect::<Vec<_>>()
-    });
-    let widths = [
-        Constraint::Length(12),
-        Constraint::Length(8),
-        Constraint::Length(11),
-        Constraint::Length(9),
-        Constraint::Length(14),
-        Constraint::Length(9),
-        Constraint::Length(10),
+    f.render_widget(services_table(snap), bottom);
+}
+
+/// The topics' table: rate, latency from the chain's origin, hop latency, drops, tick.
+fn topics_table(
+    topics: &[(String, serde_json::Value)],
+    selected: usize,
+) -> ratatui::widgets::Table<'static> {
+    use ratatui::layout::Constraint;
+    use ratatui::style::{Modifier, Style};
+    use ratatui::widgets::{Block, Row, Table};
+    let us = |v: &serde_json::Value| format!("{:.1}", v.as_f64().unwrap_or(0.0));
+    let rows: Vec<Row> = topics
+        .iter()
+        .enumerate()
+        .map(|(i, (name, t))| {
+            let style = if i == selected {
+                Style::default().add_modifier(Modifier::REVERSED)
+            } else {
+                Style::default()
+            };
+            Row::new(vec![
+                name.clone(),
+                us(&t["rate_hz"]),
+                us(&t["latency_from_origin_us"]["p50"]),
+                us(&t["latency_from_origin_us"]["p99"]),
+                t["hop_us"]["p50"]
+                    .as_f64()
+                    .map_or("-".into(), |v| format!("{v:.1}")),
+                t["dropped"].to_string(),
+                t["latest"]["tick"].to_string(),
+            ])
+            .style(style)
+        })
+        .collect();
+    let widths = [20, 10, 12, 12, 12, 9, 10].map(Constraint::Length);
+    let header = [
+        "topic",
+        "rate Hz",
+        "p50 µs",
+        "p99 µs",
+        "hop p50 µs",
+        "dropped",
+        "tick",
     ];
-    f.render_widget(
-        Table::new(services.unwrap_or_default(), widths)
-            .header(
-                Row::new(vec![
-                    "service",
-                    "pid",
-                    "state",
-                    "restarts",
-                    "heartbeat ms",
-                    "rejected",
-                    "misses",
-                ])
-                .style(Style::default().add_modifier(Modifier::BOLD)),
-            )
-            .block(Block::bordered().title("services")),
-        bottom,
-    );
+    Table::new(rows, widths)
+        .header(Row::new(header).style(Style::default().add_modifier(Modifier::BOLD)))
+        .block(Block::bordered().title(
+            "topics (latency from the chain's origin; hop: from the topic above, same tick)",
+        ))
+}
+
+/// The services' table: pid, state, restarts, heartbeat age, rejected samples, misses.
+fn services_table(snap: &serde_json::Value) -> ratatui::widgets::Table<'static> {
+    use ratatui::layout::Constraint;
+    use ratatui::style::{Modifier, Style};
+    use ratatui::widgets::{Block, Row, Table};
+    let rows: Vec<Row> = snap["services"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(name, s)| {
+            Row::new(vec![
+                name.clone(),
+                s["pid"].to_string(),
+                // A launcher whose log stopped flies on: said where the state is.
+                match s["log"].as_str() {
+                    Some("stopped") => "log stopped".to_string(),
+                    _ => s["state"].as_str().unwrap_or("").to_string(),
+                },
+                s["restarts"].to_string(),
+                format!("{:.0}", s["heartbeat_age_ms"].as_f64().unwrap_or(0.0)),
+                s["rejected"].to_string(),
+                s["deadline_misses"].to_string(),
+            ])
+        })
+        .collect();
+    let widths = [12, 8, 11, 9, 14, 9, 10].map(Constraint::Length);
+    let header = [
+        "service",
+        "pid",
+        "state",
+        "restarts",
+        "heartbeat ms",
+        "rejected",
+        "misses",
+    ];
+    Table::new(rows, widths)
+        .header(Row::new(header).style(Style::default().add_modifier(Modifier::BOLD)))
+        .block(Block::bordered().title("services"))
 }
