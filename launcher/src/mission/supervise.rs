@@ -78,6 +78,145 @@ fn describe(s: &ExitStatus) -> String {
     }
 }
 
+/// What reaping a service found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reaped {
+    /// Still running, or ended and handled by the restart policy.
+    Handled,
+    /// It ended the mission itself (`ENDS_MISSION`): not restarted.
+    EndedMission,
+}
+
+impl Supervised {
+    /// A silent service that has used no CPU either for half a second (stopped, or stuck):
+    /// SIGTERM, then SIGKILL if that does not end it. A silent service that computes (a long
+    /// training on a loaded machine) is busy, not hung — until it has been silent for
+    /// `busy_timeout_s`. `timeouts`: the heartbeat's and the busy one.
+    fn watch_silence(
+        &mut self,
+        now: Instant,
+        timeouts: (Duration, Duration),
+        events: &mut Vec<Event>,
+    ) {
+        let (timeout, busy_timeout) = timeouts;
+        let (Some(child), Some(beat)) = (&self.child, self.last_heartbeat) else {
+            return;
+        };
+        let pid = child.id();
+        let silent = now.duration_since(beat) > timeout;
+        match self.terminating {
+            Some(at) => {
+                if now.duration_since(at) > Duration::from_millis(500) {
+                    // SAFETY: signalling the PID of a child we own and have not reaped.
+                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                }
+            }
+            None if silent => {
+                let cpu = cpu_time(pid);
+                match self.cpu_seen {
+                    Some((since, before))
+                        if now.duration_since(since) >= Duration::from_millis(500) =>
+                    {
+                        let busy = now.duration_since(beat) > busy_timeout;
+                        if cpu == Some(before) || busy {
+                            self.deadline_misses += 1;
+                            events.push(Event::Silent {
+                                name: self.name,
+                                for_ms: now.duration_since(beat).as_millis(),
+                                busy: cpu != Some(before),
+                            });
+                            // SAFETY: as above. A stopped process only acts on SIGTERM once
+                            // continued.
+                            unsafe {
+                                libc::kill(pid as i32, libc::SIGTERM);
+                                libc::kill(pid as i32, libc::SIGCONT);
+                            }
+                            self.terminating = Some(now);
+                        } else {
+                            self.cpu_seen = cpu.map(|c| (now, c));
+                        }
+                    }
+                    Some(_) => {}
+                    None => self.cpu_seen = cpu.map(|c| (now, c)),
+                }
+            }
+            None => self.cpu_seen = None,
+        }
+    }
+
+    /// Reaps the service if it ended, and decides by the restart budget and `policy`.
+    fn reap(
+        &mut self,
+        now: Instant,
+        policy: oats_shared::config::RestartPolicy,
+        events: &mut Vec<Event>,
+    ) -> Reaped {
+        let Some(child) = &mut self.child else {
+            return Reaped::Handled;
+        };
+        let Ok(Some(status)) = child.try_wait() else {
+            return Reaped::Handled;
+        };
+        self.child = None;
+        if status.code() == Some(crate::sys::exit::ENDS_MISSION) {
+            self.terminating = None;
+            events.push(Event::Ended { name: self.name });
+            return Reaped::EndedMission;
+        }
+        let failed = !status.success() || self.terminating.is_some();
+        self.terminating = None;
+        let name = self.name;
+        events.push(match self.budget.on_exit(failed, now) {
+            Decision::Restart(after) => {
+                self.restart_at = Some(now + after);
+                Event::Exited {
+                    name,
+                    status: describe(&status),
+                    restarting_in: Some(after),
+                }
+            }
+            Decision::Exhausted(n) => Event::GaveUp {
+                name,
+                why: format!(
+                    "{}; {n} restarts within {} s",
+                    describe(&status),
+                    self.budget.window().as_secs()
+                ),
+            },
+            Decision::NotByPolicy => Event::GaveUp {
+                name,
+                why: format!("{} (restart policy: {policy:?})", describe(&status)),
+            },
+        });
+        Reaped::Handled
+    }
+
+    /// Starts the service again once its restart is due.
+    fn restart_if_due(&mut self, now: Instant, events: &mut Vec<Event>) {
+        if !self.restart_at.is_some_and(|t| now >= t) {
+            return;
+        }
+        self.restart_at = None;
+        match Supervisor::spawn(&self.args) {
+            Ok(child) => {
+                self.pid = child.id();
+                self.child = Some(child);
+                self.restarts += 1;
+                self.budget.restarted(now);
+                self.last_heartbeat = Some(now);
+                events.push(Event::Restarted {
+                    name: self.name,
+                    pid: self.pid,
+                });
+            }
+            Err(e) => events.push(Event::GaveUp {
+                name: self.name,
+                why: format!("cannot restart: {e}"),
+            }),
+        }
+    }
+}
+
 impl Supervisor {
     pub fn new(cfg: LauncherConfig) -> Self {
         Supervisor {
@@ -149,110 +288,13 @@ impl Supervisor {
         let now = Instant::now();
         let timeout = Duration::from_secs_f64(self.cfg.health_check_timeout_s.0);
         let busy_timeout = Duration::from_secs_f64(self.cfg.busy_timeout_s.0);
+        let policy = self.cfg.restart;
         for s in &mut self.services {
-            // A silent service that has used no CPU either for half a second (stopped, or
-            // stuck): SIGTERM, then SIGKILL if that does not end it. A silent service that
-            // computes (a long training on a loaded machine) is busy, not hung — until it has
-            // been silent for `busy_timeout_s`.
-            if let (Some(child), Some(beat)) = (&s.child, s.last_heartbeat) {
-                let silent = now.duration_since(beat) > timeout;
-                match s.terminating {
-                    Some(at) => {
-                        if now.duration_since(at) > Duration::from_millis(500) {
-                            // SAFETY: signalling the PID of a child we own and have not reaped.
-                            unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
-                        }
-                    }
-                    None if silent => {
-                        let cpu = cpu_time(child.id());
-                        match s.cpu_seen {
-                            Some((since, before))
-                                if now.duration_since(since) >= Duration::from_millis(500) =>
-                            {
-                                let busy = now.duration_since(beat) > busy_timeout;
-                                if cpu == Some(before) || busy {
-                                    s.deadline_misses += 1;
-                                    events.push(Event::Silent {
-                                        name: s.name,
-                                        for_ms: now.duration_since(beat).as_millis(),
-                                        busy: cpu != Some(before),
-                                    });
-                                    // SAFETY: as above. A stopped process only acts on SIGTERM
-                                    // once continued.
-                                    unsafe {
-                                        libc::kill(child.id() as i32, libc::SIGTERM);
-                                        libc::kill(child.id() as i32, libc::SIGCONT);
-                                    }
-                                    s.terminating = Some(now);
-                                } else {
-                                    s.cpu_seen = cpu.map(|c| (now, c));
-                                }
-                            }
-                            Some(_) => {}
-                            None => s.cpu_seen = cpu.map(|c| (now, c)),
-                        }
-                    }
-                    None => s.cpu_seen = None,
-                }
+            s.watch_silence(now, (timeout, busy_timeout), &mut events);
+            if s.reap(now, policy, &mut events) == Reaped::EndedMission {
+                continue;
             }
-            if let Some(child) = &mut s.child {
-                if let Ok(Some(status)) = child.try_wait() {
-                    s.child = None;
-                    if status.code() == Some(crate::sys::exit::ENDS_MISSION) {
-                        s.terminating = None;
-                        events.push(Event::Ended { name: s.name });
-                        continue;
-                    }
-                    let failed = !status.success() || s.terminating.is_some();
-                    s.terminating = None;
-                    match s.budget.on_exit(failed, now) {
-                        Decision::Restart(after) => {
-                            s.restart_at = Some(now + after);
-                            events.push(Event::Exited {
-                                name: s.name,
-                                status: describe(&status),
-                                restarting_in: Some(after),
-                            });
-                        }
-                        Decision::Exhausted(n) => events.push(Event::GaveUp {
-                            name: s.name,
-                            why: format!(
-                                "{}; {n} restarts within {} s",
-                                describe(&status),
-                                s.budget.window().as_secs()
-                            ),
-                        }),
-                        Decision::NotByPolicy => events.push(Event::GaveUp {
-                            name: s.name,
-                            why: format!(
-                                "{} (restart policy: {:?})",
-                                describe(&status),
-                                self.cfg.restart
-                            ),
-                        }),
-                    }
-                }
-            }
-            if s.restart_at.is_some_and(|t| now >= t) {
-                s.restart_at = None;
-                match Self::spawn(&s.args) {
-                    Ok(child) => {
-                        s.pid = child.id();
-                        s.child = Some(child);
-                        s.restarts += 1;
-                        s.budget.restarted(now);
-                        s.last_heartbeat = Some(now);
-                        events.push(Event::Restarted {
-                            name: s.name,
-                            pid: s.pid,
-                        });
-                    }
-                    Err(e) => events.push(Event::GaveUp {
-                        name: s.name,
-                        why: format!("cannot restart: {e}"),
-                    }),
-                }
-            }
+            s.restart_if_due(now, &mut events);
         }
         events
     }
