@@ -11,8 +11,10 @@ use oats_plant::{checkpoint_slots, Checkpoint, Command, Plant, PlantParams};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::service_loop::{Flow, Input, LoopEvent, ServiceLoop};
 use oats_shared::topic::{AfcsCommandTopic, VehicleStateTopic};
-use oats_shared::wire::{CommandMode, ControlCommand, Header, ServiceId, Vec3, VehicleState};
-use oats_shared::ReaderKind;
+use oats_shared::wire::{
+    AfcsCommand, CommandMode, ControlCommand, Header, MissionControl, ServiceId, Vec3, VehicleState,
+};
+use oats_shared::{MeshPublisher, MeshSubscriber, ReaderKind};
 use std::fs::File;
 use std::os::unix::fs::FileExt;
 use std::path::Path;
@@ -40,19 +42,8 @@ pub fn params(p: &oats_shared::config::PlantConfig) -> PlantParams {
 
 pub fn run(ctx: Context) -> Result<(), Failure> {
     let m = &ctx.mission;
-    let p = &m.plant;
-    let params = params(p);
-    let dt = m.timing.dt_s.0;
-    let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
-    let start = Point3::from(p.start.0);
     let ckpt_path = restart_file(&ctx, CHECKPOINT_FILE)?;
-    let (mut plant, mut k) = match read_checkpoint(&ckpt_path) {
-        Some((tick, c)) => {
-            eprintln!("plant: resumed from its checkpoint at tick {tick}");
-            (Plant::restore(params, &c), tick)
-        }
-        None => (Plant::new(params, start, m.mission.seed), 0),
-    };
+    let (plant, k) = resume_or_start(m, &ckpt_path);
     let ckpt = File::options()
         .create(true)
         .write(true)
@@ -66,32 +57,73 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         .subscriber::<AfcsCommandTopic>(ReaderKind::Lossless)?;
     let states = ctx.mesh.publisher::<VehicleStateTopic>()?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::Plant)?;
-
-    let (mut running, mut total, mut recorded) = (false, 0u64, 0u64);
-    let mut pending: Option<(VehicleState, u64)> = None; // state(k) published, and when
-    let publish = |k: u64, plant: &Plant, origin: u64| -> Result<VehicleState, Failure> {
-        let state = vehicle_state(k, dt, plant, origin);
-        states.publish(state)?;
-        Ok(state)
+    let ports = Ports {
+        control: &control,
+        commands: &commands,
+        states: &states,
+        ckpt: &ckpt,
     };
     let speed = m.timing.speed.0;
     if speed > 0.0 {
-        return real_time(
-            &ctx,
-            plant,
-            k,
-            speed,
-            &control,
-            &commands,
-            &states,
-            &ckpt,
-            &mut service,
-        );
+        return real_time(&ctx, plant, k, speed, &ports, &mut service);
     }
-    let inputs = [Input::new(&control), Input::new(&commands)];
+    lockstep(&ctx, (plant, k), &ports, &fault, &mut service)
+}
+
+/// The plant's topics and its checkpoint file.
+struct Ports<'a> {
+    control: &'a MeshSubscriber<MissionControl>,
+    commands: &'a MeshSubscriber<AfcsCommand>,
+    states: &'a MeshPublisher<VehicleState>,
+    ckpt: &'a File,
+}
+
+/// The plant from its checkpoint and the tick to go on at (a restart), or a new one at the
+/// start point, tick 0.
+fn resume_or_start(m: &oats_shared::config::MissionConfig, ckpt_path: &Path) -> (Plant, u64) {
+    let params = params(&m.plant);
+    match read_checkpoint(ckpt_path) {
+        Some((tick, c)) => {
+            eprintln!("plant: resumed from its checkpoint at tick {tick}");
+            (Plant::restore(params, &c), tick)
+        }
+        None => (
+            Plant::new(params, Point3::from(m.plant.start.0), m.mission.seed),
+            0,
+        ),
+    }
+}
+
+/// What the vehicle flies for an AFCS command: its velocity and yaw rate when tracking, a
+/// hover otherwise.
+fn plant_command(c: &AfcsCommand) -> Command {
+    match c.mode() {
+        Some(CommandMode::Track) => Command {
+            velocity: Vector3::new(c.velocity.x, c.velocity.y, c.velocity.z),
+            yaw_rate: c.yaw_rate,
+        },
+        _ => Command::HOVER,
+    }
+}
+
+/// The lockstep loop: publish state(k), wait for command(k), step; state(k) again when the
+/// chain stalls; never more than `RECORDER_WINDOW` ticks past what the launcher recorded.
+fn lockstep(
+    ctx: &Context,
+    (mut plant, mut k): (Plant, u64),
+    ports: &Ports<'_>,
+    fault: &Option<fault::Injection>,
+    service: &mut ServiceLoop,
+) -> Result<(), Failure> {
+    let m = &ctx.mission;
+    let dt = m.timing.dt_s.0;
+    let retry_ns = (m.timing.input_deadline_s.0 * 1e9) as u64;
+    let (mut running, mut total, mut recorded) = (false, 0u64, 0u64);
+    let mut pending: Option<(VehicleState, u64)> = None; // state(k) published, and when
+    let inputs = [Input::new(ports.control), Input::new(ports.commands)];
     service.run(&inputs, Some(IDLE_WAKE), |svc, event| {
         match event {
-            LoopEvent::Input(0) => match read_control(&control)? {
+            LoopEvent::Input(0) => match read_control(ports.control)? {
                 Control::Stop => return Ok(Flow::Stop),
                 Control::Run {
                     total: t,
@@ -104,16 +136,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 Control::Nothing => {}
             },
             LoopEvent::Input(_) => {
-                while let Some(c) = commands.take()? {
+                while let Some(c) = ports.commands.take()? {
                     if pending.is_some_and(|(s, _)| s.header.tick == c.header.tick) {
-                        let cmd = match c.mode() {
-                            Some(CommandMode::Track) => Command {
-                                velocity: Vector3::new(c.velocity.x, c.velocity.y, c.velocity.z),
-                                yaw_rate: c.yaw_rate,
-                            },
-                            _ => Command::HOVER,
-                        };
-                        plant.step(&cmd, dt);
+                        plant.step(&plant_command(&c), dt);
                         k += 1;
                         pending = None;
                     }
@@ -123,18 +148,19 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
                 // The chain stalled (a service restarted): offer state(k) again.
                 if let Some((s, at)) = pending {
                     if monotonic_ns() - at > retry_ns {
-                        states.publish(s)?;
+                        ports.states.publish(s)?;
                         pending = Some((s, monotonic_ns()));
                     }
                 }
             }
         }
         if running && pending.is_none() && k < total && k <= recorded + RECORDER_WINDOW {
-            fault::at(&fault, k, fault::Moment::BeforeRecord);
-            write_checkpoint(&ckpt, k, &plant.checkpoint())?;
-            fault::at(&fault, k, fault::Moment::AfterRecord);
+            fault::at(fault, k, fault::Moment::BeforeRecord);
+            write_checkpoint(ports.ckpt, k, &plant.checkpoint())?;
+            fault::at(fault, k, fault::Moment::AfterRecord);
             let now = monotonic_ns();
-            let s = publish(k, &plant, now)?;
+            let s = vehicle_state(k, dt, &plant, now);
+            ports.states.publish(s)?;
             svc.current = s.header;
             pending = Some((s, now));
         }
@@ -159,23 +185,25 @@ fn read_checkpoint(path: &Path) -> Option<(u64, Checkpoint)> {
 }
 
 /// The real-time loop: a tick every dt/speed of wall time, the newest command applied.
-#[allow(clippy::too_many_arguments)]
 fn real_time(
     ctx: &Context,
     mut plant: Plant,
     mut k: u64,
     speed: f64,
-    control: &oats_shared::MeshSubscriber<oats_shared::wire::MissionControl>,
-    commands: &oats_shared::MeshSubscriber<oats_shared::wire::AfcsCommand>,
-    states: &oats_shared::MeshPublisher<VehicleState>,
-    ckpt: &File,
+    ports: &Ports<'_>,
     service: &mut ServiceLoop,
 ) -> Result<(), Failure> {
+    let Ports {
+        control,
+        commands,
+        states,
+        ckpt,
+    } = *ports;
     let m = &ctx.mission;
     let dt = m.timing.dt_s.0;
     let stale_ticks = (m.afcs.stale_after_s.0 / dt).ceil() as u64;
     let (mut running, mut total) = (false, 0u64);
-    let mut latest: Option<oats_shared::wire::AfcsCommand> = None;
+    let mut latest: Option<AfcsCommand> = None;
     let period = std::time::Duration::from_secs_f64(dt / speed);
     let inputs = [Input::new(control), Input::new(commands)];
     service.run(&inputs, Some(period.min(IDLE_WAKE)), |svc, event| {
@@ -201,15 +229,7 @@ fn real_time(
                 }
                 if k > 0 {
                     let cmd = match latest {
-                        Some(c)
-                            if c.header.tick + stale_ticks >= k
-                                && c.mode() == Some(CommandMode::Track) =>
-                        {
-                            Command {
-                                velocity: Vector3::new(c.velocity.x, c.velocity.y, c.velocity.z),
-                                yaw_rate: c.yaw_rate,
-                            }
-                        }
+                        Some(c) if c.header.tick + stale_ticks >= k => plant_command(&c),
                         // Stale or no command: the AFCS holds position.
                         _ => Command::HOVER,
                     };
@@ -258,9 +278,7 @@ enum Control {
     Stop,
 }
 
-fn read_control(
-    control: &oats_shared::MeshSubscriber<oats_shared::wire::MissionControl>,
-) -> Result<Control, Failure> {
+fn read_control(control: &MeshSubscriber<MissionControl>) -> Result<Control, Failure> {
     let mut out = Control::Nothing;
     control.drain(|c| match c.command() {
         Some(ControlCommand::Run) if !matches!(out, Control::Stop) => {
