@@ -240,23 +240,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     if let Some(SweepCommand::Merge(m)) = &a.command {
         return merge(m);
     }
-    let (first, last) = parse_seeds(&a.seeds).map_err(Failure::usage)?;
-    if a.jobs == 0 || a.jobs > 64 {
-        return Err(Failure::usage(format!(
-            "--jobs {}: expected 1 to 64",
-            a.jobs
-        )));
-    }
-    if let Some(d) = a.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(Failure::usage(format!(
-                "--duration {d}: expected a number of seconds > 0"
-            )));
-        }
-    }
-    if let Some(m) = &a.mission {
-        MissionConfig::load(m)?;
-    }
+    let (first, last) = check_args(&a)?;
     let binary = match &a.binary {
         Some(b) => b.clone(),
         None => std::env::current_exe().map_err(Failure::runtime)?,
@@ -273,9 +257,56 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
         Some(s) => s.seeds(first, last),
         None => (first..=last).collect(),
     };
+    let mut flights = fly_all(&a, &binary, &out, &seeds)?;
+    flights.sort_by_key(|f| f.seed);
+    let report = SweepReport {
+        mission: if a.random_towns {
+            format!("random towns ({} buildings, {:?})", a.buildings, a.target)
+        } else {
+            a.mission
+                .as_ref()
+                .map_or("<default mission>".into(), |p| p.display().to_string())
+        },
+        seeds: [first, last],
+        shard: a.shard,
+        aggregate: aggregate(&flights),
+        flights,
+    };
+    finish(&report, &out, a.json)
+}
+
+/// The seeds' range, once `--jobs`, `--duration` and the mission file are checked.
+fn check_args(a: &SweepArgs) -> Result<(u64, u64), Failure> {
+    let seeds = parse_seeds(&a.seeds).map_err(Failure::usage)?;
+    if a.jobs == 0 || a.jobs > 64 {
+        return Err(Failure::usage(format!(
+            "--jobs {}: expected 1 to 64",
+            a.jobs
+        )));
+    }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Failure::usage(format!(
+                "--duration {d}: expected a number of seconds > 0"
+            )));
+        }
+    }
+    if let Some(m) = &a.mission {
+        MissionConfig::load(m)?;
+    }
+    Ok(seeds)
+}
+
+/// Flies every seed, `--jobs` at a time, each flight's line said as it lands (in the order
+/// they land). After the first flight that could not be flown (a bad mission fails every
+/// seed alike) no new seed starts: one error, not a hundred.
+fn fly_all(
+    a: &SweepArgs,
+    binary: &Path,
+    out: &Path,
+    seeds: &[u64],
+) -> Result<Vec<Flight>, Failure> {
     let next = AtomicUsize::new(0);
-    // After the first flight that could not be flown (a bad mission fails every seed alike),
-    // no new seed starts: one error, not a hundred.
     let stop = std::sync::atomic::AtomicBool::new(false);
     let (tx, rx) = mpsc::channel::<Result<Flight, Failure>>();
     let mut flights = Vec::with_capacity(seeds.len());
@@ -283,7 +314,7 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
     std::thread::scope(|scope| {
         for _ in 0..a.jobs.min(seeds.len()) {
             let tx = tx.clone();
-            let (seeds, next, out, binary, a, stop) = (&seeds, &next, &out, &binary, &a, &stop);
+            let (next, stop) = (&next, &stop);
             scope.spawn(move || loop {
                 if stop.load(Ordering::Relaxed) {
                     break;
@@ -314,24 +345,10 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
             }
         }
     });
-    if let Some(e) = first_error {
-        return Err(e);
+    match first_error {
+        Some(e) => Err(e),
+        None => Ok(flights),
     }
-    flights.sort_by_key(|f| f.seed);
-    let report = SweepReport {
-        mission: if a.random_towns {
-            format!("random towns ({} buildings, {:?})", a.buildings, a.target)
-        } else {
-            a.mission
-                .as_ref()
-                .map_or("<default mission>".into(), |p| p.display().to_string())
-        },
-        seeds: [first, last],
-        shard: a.shard,
-        aggregate: aggregate(&flights),
-        flights,
-    };
-    finish(&report, &out, a.json)
 }
 
 /// Writes `report` as `out/sweep.json`, prints it or its aggregate, and judges it: exit 1 when
