@@ -81,24 +81,7 @@ pub fn run(a: AccuracyArgs) -> Result<(), Failure> {
             a.steps
         )));
     }
-    let (name, truth): (String, Vec<Point2<f64>>) = match (&a.track, a.behaviour) {
-        (Some(path), _) => (
-            path.display().to_string(),
-            track_file::load(path)
-                .map_err(Failure::usage)?
-                .positions()
-                .collect(),
-        ),
-        (None, Some(b)) => {
-            let mut gen =
-                Behaviour::new(b, Point2::origin(), 2.0, 0.05, a.seed).map_err(Failure::usage)?;
-            (
-                format!("{b:?} (seed {}, {} steps)", a.seed, a.steps),
-                gen.generate(a.steps, 0.05).positions().collect(),
-            )
-        }
-        (None, None) => return Err(Failure::usage("give --track FILE or --behaviour B")),
-    };
+    let (name, truth) = track(&a)?;
     let longest = delays.iter().max().copied().unwrap_or(1) * a.buffer;
     if truth.len() < longest + 100 {
         return Err(Failure::usage(format!(
@@ -110,46 +93,70 @@ pub fn run(a: AccuracyArgs) -> Result<(), Failure> {
             longest + 100
         )));
     }
-    let visible = vec![true; truth.len()];
-    let lines: Vec<Line> = delays
-        .iter()
-        .map(|&d| {
-            let mut cfg = OnlineConfig::new(d, a.buffer);
-            cfg.model = ModelChoice::Auto;
-            let mut p = OnlinePredictor::new(cfg, None);
-            let all = evaluate_models(&mut p, &truth, &visible, d);
-            let m = |k: ModelKind| all.models[k.index()];
-            Line {
-                delay: d,
-                columns: [
-                    ("ann", m(ModelKind::Ann)),
-                    ("cv", m(ModelKind::Cv)),
-                    ("ca", m(ModelKind::Ca)),
-                    ("auto", all.published.e),
-                ],
-                scored: all.published.scored[2],
-            }
-        })
-        .collect();
+    let lines: Vec<Line> = delays.iter().map(|&d| line(&truth, d, a.buffer)).collect();
     if a.json {
-        let rows: Vec<serde_json::Value> = lines
-            .iter()
-            .map(|l| {
-                let mut row = serde_json::json!({ "delay": l.delay, "scored": l.scored });
-                for (name, e) in &l.columns {
-                    row[*name] = serde_json::json!({ "E2d": e[0], "E4d": e[1], "E6d": e[2] });
-                }
-                row
-            })
-            .collect();
-        println!(
-            "{}",
-            serde_json::json!({ "track": name, "buffer": a.buffer, "rows": rows })
-        );
+        println!("{}", json(&name, a.buffer, &lines));
     } else {
         print!("{}", markdown(&name, a.buffer, &lines));
     }
     Ok(())
+}
+
+/// The track scored, and its name: a file's, or a behaviour generated from the seed.
+fn track(a: &AccuracyArgs) -> Result<(String, Vec<Point2<f64>>), Failure> {
+    match (&a.track, a.behaviour) {
+        (Some(path), _) => Ok((
+            path.display().to_string(),
+            track_file::load(path)
+                .map_err(Failure::usage)?
+                .positions()
+                .collect(),
+        )),
+        (None, Some(b)) => {
+            let mut gen =
+                Behaviour::new(b, Point2::origin(), 2.0, 0.05, a.seed).map_err(Failure::usage)?;
+            Ok((
+                format!("{b:?} (seed {}, {} steps)", a.seed, a.steps),
+                gen.generate(a.steps, 0.05).positions().collect(),
+            ))
+        }
+        (None, None) => Err(Failure::usage("give --track FILE or --behaviour B")),
+    }
+}
+
+/// Every model's errors at delay `d`, the target always visible, scored on the same ticks.
+fn line(truth: &[Point2<f64>], d: usize, buffer: usize) -> Line {
+    let visible = vec![true; truth.len()];
+    let mut cfg = OnlineConfig::new(d, buffer);
+    cfg.model = ModelChoice::Auto;
+    let mut p = OnlinePredictor::new(cfg, None);
+    let all = evaluate_models(&mut p, truth, &visible, d);
+    let m = |k: ModelKind| all.models[k.index()];
+    Line {
+        delay: d,
+        columns: [
+            ("ann", m(ModelKind::Ann)),
+            ("cv", m(ModelKind::Cv)),
+            ("ca", m(ModelKind::Ca)),
+            ("auto", all.published.e),
+        ],
+        scored: all.published.scored[2],
+    }
+}
+
+/// The table as JSON: a row per delay, each model's E2d/E4d/E6d.
+fn json(name: &str, buffer: usize, lines: &[Line]) -> serde_json::Value {
+    let rows: Vec<serde_json::Value> = lines
+        .iter()
+        .map(|l| {
+            let mut row = serde_json::json!({ "delay": l.delay, "scored": l.scored });
+            for (name, e) in &l.columns {
+                row[*name] = serde_json::json!({ "E2d": e[0], "E4d": e[1], "E6d": e[2] });
+            }
+            row
+        })
+        .collect();
+    serde_json::json!({ "track": name, "buffer": buffer, "rows": rows })
 }
 
 fn markdown(name: &str, buffer: usize, lines: &[Line]) -> String {
