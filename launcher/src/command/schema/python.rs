@@ -154,8 +154,14 @@ fn checks(out: &mut String, c: &Contract) {
             fields.join(", ")
         );
     }
-    out.push_str(
-        r#")
+    out.push_str(")");
+    out.push_str(RUNTIME);
+}
+
+/// The module's checks and helpers, after its layout table: the layout checked at import,
+/// `as_dict`, where a run folder's iceoryx2 config is, and the checks of the bindings and a
+/// run folder's contract.
+const RUNTIME: &str = r#"
 
 
 class LayoutMismatch(RuntimeError):
@@ -220,9 +226,7 @@ def check_run_folder(run_folder):
             f"{path}: the mission's wire layout is {theirs.get('layout_hash')!r}, this module's "
             f"{LAYOUT_HASH!r}: generate the module again with the mission's `oats schema python`")
     return theirs
-"#,
-    );
-}
+"#;
 
 fn docstring(doc: &str) -> String {
     let text = if doc.is_empty() {

@@ -30,8 +30,20 @@ fn within(field: &'static str, v: f64, low: f64, high: f64) -> Result<(), (&'sta
     }
 }
 
-/// The first value out of its range: (field, why).
+/// The first value out of its range: (field, why). The sections in the order of the file's
+/// documentation, the settings that must go together first.
 pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
+    check_combinations(m)?;
+    check_timing_and_afcs(m)?;
+    check_mission(m)?;
+    check_launcher(&m.launcher)?;
+    check_vehicle(m)?;
+    check_predictor(m)?;
+    check_targets(m)
+}
+
+/// The name, and settings that cannot go together.
+fn check_combinations(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     check_name(&m.mission.name)?;
     if m.afcs.link == super::AfcsLink::Mavlink && m.afcs.source == super::Source::External {
         return Err((
@@ -58,6 +70,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// `[timing]` and the AFCS's limits.
+fn check_timing_and_afcs(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     within("timing.dt_s", m.timing.dt_s.0, 0.001, 1.0)?;
     // 0 is lockstep; otherwise a factor of real time.
     if m.timing.speed.0 != 0.0 {
@@ -90,6 +107,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         0.001,
         60.0,
     )?;
+    Ok(())
+}
+
+/// `[mission]`: the duration (at least a tick) and the search ceiling.
+fn check_mission(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     within(
         "mission.duration_s",
         m.mission.duration_s.0,
@@ -102,7 +124,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         1.0,
         500.0,
     )?;
-    let l = &m.launcher;
+    Ok(())
+}
+
+/// `[launcher]`: restart delays, window and budget, the heartbeat and busy deadlines.
+fn check_launcher(l: &super::LauncherConfig) -> Result<(), (&'static str, String)> {
     within(
         "launcher.restart_delay_s",
         l.restart_delay_s.0,
@@ -134,6 +160,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         l.health_check_timeout_s.0,
         86_400.0,
     )?;
+    Ok(())
+}
+
+/// `[planner]`, `[camera]` and `[plant]`.
+fn check_vehicle(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     within("planner.samples", m.planner.samples as f64, 4.0, 1_024.0)?;
     within(
         "planner.max_steps",
@@ -159,6 +190,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         100.0,
     )?;
     within("plant.start", m.plant.start.0[2], 0.0, 10_000.0)?;
+    Ok(())
+}
+
+/// `[predictor]`: delay, buffer (its own message below 32), epochs.
+fn check_predictor(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     within("predictor.delay", m.predictor.delay as f64, 1.0, 100.0)?;
     // A training pair spans 12 coordinates of the buffer; training needs 20 pairs.
     if m.predictor.buffer < 32 {
@@ -189,6 +225,11 @@ pub fn check(m: &MissionConfig) -> Result<(), (&'static str, String)> {
         1.0,
         1_000_000.0,
     )?;
+    Ok(())
+}
+
+/// Every target: a behaviour, a file, a start outside the buildings.
+fn check_targets(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     let world: World = m.world.world();
     for (i, target) in m.target.all().iter().enumerate() {
         check_target(target, i, &world)?;
