@@ -174,37 +174,8 @@ impl ServiceLoop {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| MeshError::new("create waitset", format!("{e:?}")))?;
-        let attach_err = |e| MeshError::new("attach to waitset", format!("{e:?}"));
-        let signal_guard = waitset.attach_notification(&signal).map_err(attach_err)?;
-        let mut guards = Vec::with_capacity(inputs.len());
-        for input in inputs {
-            let guard = match input.deadline {
-                Some(d) => waitset.attach_deadline(input.source, d),
-                None => waitset.attach_notification(input.source),
-            }
-            .map_err(attach_err)?;
-            guards.push(guard);
-        }
-        // Where the loop polls ahead, it parks on an exact timer beside its inputs.
-        let park = match &self.cadence {
-            Some(_) => Some(ParkTimer::new().map_err(|e| MeshError::new("park timer", e))?),
-            None => None,
-        };
-        let park_guard = match &park {
-            Some(t) => Some(waitset.attach_notification(t).map_err(attach_err)?),
-            None => None,
-        };
-        // The interval on a timer of its own, not the WaitSet's: that one rounds each wait up
-        // to a whole millisecond, and the plant's ticks would jitter by as much.
-        let ticker = match interval {
-            Some(i) => Some(Ticker::start(i).map_err(|e| MeshError::new("interval timer", e))?),
-            None => None,
-        };
-        let interval_guard = match &ticker {
-            Some(t) => Some(waitset.attach_notification(&t.timer).map_err(attach_err)?),
-            None => None,
-        };
-
+        let timers = Timers::new(self.cadence.is_some(), interval)?;
+        let attached = Attached::attach(&waitset, &signal, inputs, &timers)?;
         let mut events: Vec<LoopEvent> = Vec::with_capacity(inputs.len() + 1);
         while !shutdown::requested() {
             events.clear();
@@ -213,72 +184,59 @@ impl ServiceLoop {
                 None => Plan::Block,
             };
             if let Plan::PollUntil(until) = plan {
-                self.beat.poll_windows += 1;
-                if poll(inputs, until, &mut events) {
-                    self.beat.poll_hits += 1;
-                } else {
-                    if let Some(c) = &mut self.cadence {
-                        c.window_passed();
-                    }
+                if !self.poll_window(inputs, until, &mut events) {
                     continue;
                 }
             }
-            let collect = |id: WaitSetAttachmentId<ipc::Service>| {
-                if id.has_event_from(&signal_guard) {
-                    return CallbackProgression::Continue;
-                }
-                if let (Some(g), Some(timer)) = (&park_guard, &park) {
-                    if id.has_event_from(g) {
-                        timer.consume();
-                        return CallbackProgression::Continue;
-                    }
-                }
-                if let (Some(g), Some(t)) = (&interval_guard, &ticker) {
-                    if id.has_event_from(g) && t.elapsed() {
-                        events.push(LoopEvent::Interval);
-                    }
-                }
-                for (i, g) in guards.iter().enumerate() {
-                    if id.has_event_from(g) {
-                        events.push(LoopEvent::Input(i));
-                    } else if id.has_missed_deadline(g) {
-                        events.push(LoopEvent::DeadlineMissed(i));
-                    }
-                }
-                CallbackProgression::Continue
-            };
-            let woke = match (plan, &park) {
-                (Plan::ParkUntil(t), Some(timer)) => {
-                    timer
-                        .fire_at(t)
-                        .map_err(|e| MeshError::new("park timer", e))?;
-                    waitset.wait_and_process_once(collect)
-                }
-                // Polling found the inputs: `events` holds them.
-                (Plan::PollUntil(_), _) => {
-                    Ok(iceoryx2::waitset::WaitSetRunResult::AllEventsHandled)
-                }
-                _ => waitset.wait_and_process_once(collect),
-            };
-            if let Err(e) = woke {
-                return Err(MeshError::new("wait for inputs", format!("{e:?}")).into());
-            }
+            attached.wait(&waitset, plan, &timers, &mut events)?;
             if shutdown::requested() {
                 break;
             }
-            let started = monotonic_ns();
-            for &event in &events {
-                if let LoopEvent::DeadlineMissed(_) = event {
-                    self.beat.deadline_misses += 1;
-                }
-                if handler(self, event)? == Flow::Stop {
-                    self.finish_pass(inputs, started, true)?;
-                    return Ok(LoopExit::Stopped);
-                }
+            if self.dispatch(inputs, &events, &mut handler)? == Flow::Stop {
+                return Ok(LoopExit::Stopped);
             }
-            self.finish_pass(inputs, started, false)?;
         }
         Ok(LoopExit::Shutdown)
+    }
+
+    /// Polls the inputs until `until`; whether they came (counted in the heartbeat: windows and
+    /// hits). A window that passed empty tells the cadence.
+    fn poll_window(
+        &mut self,
+        inputs: &[Input<'_>],
+        until: u64,
+        events: &mut Vec<LoopEvent>,
+    ) -> bool {
+        self.beat.poll_windows += 1;
+        if poll(inputs, until, events) {
+            self.beat.poll_hits += 1;
+            return true;
+        }
+        if let Some(c) = &mut self.cadence {
+            c.window_passed();
+        }
+        false
+    }
+
+    /// Hands each event to `handler` (a missed deadline counted first), then closes the pass.
+    fn dispatch<E: From<MeshError>>(
+        &mut self,
+        inputs: &[Input<'_>],
+        events: &[LoopEvent],
+        handler: &mut impl FnMut(&mut ServiceLoop, LoopEvent) -> Result<Flow, E>,
+    ) -> Result<Flow, E> {
+        let started = monotonic_ns();
+        for &event in events {
+            if let LoopEvent::DeadlineMissed(_) = event {
+                self.beat.deadline_misses += 1;
+            }
+            if handler(self, event)? == Flow::Stop {
+                self.finish_pass(inputs, started, true)?;
+                return Ok(Flow::Stop);
+            }
+        }
+        self.finish_pass(inputs, started, false)?;
+        Ok(Flow::Continue)
     }
 
     /// Tells the cadence when the newest input was published.
@@ -347,6 +305,120 @@ fn poll(inputs: &[Input<'_>], until: u64, events: &mut Vec<LoopEvent>) -> bool {
 
 /// A loop's interval: a timer that fires every `period` on a fixed schedule from its start
 /// (a late pass does not shift the ones after it; passes missed altogether are skipped).
+/// The loop's own timers: the park timer where it polls ahead (it parks on an exact timer
+/// beside its inputs), and the interval's ticker — a timer of its own, not the WaitSet's: that
+/// one rounds each wait up to a whole millisecond, and the plant's ticks would jitter by as
+/// much.
+struct Timers {
+    park: Option<ParkTimer>,
+    ticker: Option<Ticker>,
+}
+
+impl Timers {
+    fn new(parks: bool, interval: Option<Duration>) -> Result<Self, MeshError> {
+        let park = match parks {
+            true => Some(ParkTimer::new().map_err(|e| MeshError::new("park timer", e))?),
+            false => None,
+        };
+        let ticker = match interval {
+            Some(i) => Some(Ticker::start(i).map_err(|e| MeshError::new("interval timer", e))?),
+            None => None,
+        };
+        Ok(Timers { park, ticker })
+    }
+}
+
+/// Everything the loop waits on, attached to its WaitSet: the shutdown signal, each input
+/// (with its deadline, if any), the park timer and the interval.
+struct Attached<'w, 'a> {
+    signal: WaitSetGuard<'w, 'a, ipc::Service>,
+    inputs: Vec<WaitSetGuard<'w, 'a, ipc::Service>>,
+    park: Option<WaitSetGuard<'w, 'a, ipc::Service>>,
+    interval: Option<WaitSetGuard<'w, 'a, ipc::Service>>,
+}
+
+impl<'w, 'a> Attached<'w, 'a> {
+    fn attach(
+        waitset: &'w WaitSet<ipc::Service>,
+        signal: &'a shutdown::ShutdownSignal,
+        inputs: &'a [Input<'a>],
+        timers: &'a Timers,
+    ) -> Result<Self, MeshError> {
+        let attach_err = |e| MeshError::new("attach to waitset", format!("{e:?}"));
+        let signal = waitset.attach_notification(signal).map_err(attach_err)?;
+        let mut guards = Vec::with_capacity(inputs.len());
+        for input in inputs {
+            let guard = match input.deadline {
+                Some(d) => waitset.attach_deadline(input.source, d),
+                None => waitset.attach_notification(input.source),
+            }
+            .map_err(attach_err)?;
+            guards.push(guard);
+        }
+        let park = match &timers.park {
+            Some(t) => Some(waitset.attach_notification(t).map_err(attach_err)?),
+            None => None,
+        };
+        let interval = match &timers.ticker {
+            Some(t) => Some(waitset.attach_notification(&t.timer).map_err(attach_err)?),
+            None => None,
+        };
+        Ok(Attached {
+            signal,
+            inputs: guards,
+            park,
+            interval,
+        })
+    }
+
+    /// Waits as `plan` says (parked until its time, or blocked until an input), and adds what
+    /// woke the loop to `events`. After a poll that found the inputs, `events` holds them.
+    fn wait(
+        &self,
+        waitset: &WaitSet<ipc::Service>,
+        plan: Plan,
+        timers: &Timers,
+        events: &mut Vec<LoopEvent>,
+    ) -> Result<(), MeshError> {
+        let collect = |id: WaitSetAttachmentId<ipc::Service>| {
+            if id.has_event_from(&self.signal) {
+                return CallbackProgression::Continue;
+            }
+            if let (Some(g), Some(timer)) = (&self.park, &timers.park) {
+                if id.has_event_from(g) {
+                    timer.consume();
+                    return CallbackProgression::Continue;
+                }
+            }
+            if let (Some(g), Some(t)) = (&self.interval, &timers.ticker) {
+                if id.has_event_from(g) && t.elapsed() {
+                    events.push(LoopEvent::Interval);
+                }
+            }
+            for (i, g) in self.inputs.iter().enumerate() {
+                if id.has_event_from(g) {
+                    events.push(LoopEvent::Input(i));
+                } else if id.has_missed_deadline(g) {
+                    events.push(LoopEvent::DeadlineMissed(i));
+                }
+            }
+            CallbackProgression::Continue
+        };
+        let woke = match (plan, &timers.park) {
+            (Plan::ParkUntil(t), Some(timer)) => {
+                timer
+                    .fire_at(t)
+                    .map_err(|e| MeshError::new("park timer", e))?;
+                waitset.wait_and_process_once(collect)
+            }
+            (Plan::PollUntil(_), _) => Ok(iceoryx2::waitset::WaitSetRunResult::AllEventsHandled),
+            _ => waitset.wait_and_process_once(collect),
+        };
+        woke.map(drop)
+            .map_err(|e| MeshError::new("wait for inputs", format!("{e:?}")))
+    }
+}
+
 struct Ticker {
     timer: ParkTimer,
     period_ns: u64,
