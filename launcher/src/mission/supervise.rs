@@ -193,7 +193,7 @@ impl Supervised {
 
     /// Starts the service again once its restart is due.
     fn restart_if_due(&mut self, now: Instant, events: &mut Vec<Event>) {
-        if !self.restart_at.is_some_and(|t| now >= t) {
+        if self.restart_at.is_none_or(|t| now < t) {
             return;
         }
         self.restart_at = None;

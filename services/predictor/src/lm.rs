@@ -6,8 +6,9 @@
 
 use crate::cholesky::Cholesky;
 use crate::dataset::Dataset;
-use crate::net::{Net, OUTPUTS, PARAMS};
+use crate::net::{Activations, Net, OUTPUTS, PARAMS};
 use crate::normal_equations::{normal_equations_with, sse_keeping, sse_keeping_below, Prepared};
+use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// Training parameters, named as in MATLAB `trainlm`.
@@ -98,87 +99,153 @@ pub fn train(net: &mut Net, train: &Dataset, val: &Dataset, p: &LmParams) -> Tra
             stop: Stop::NoData,
         };
     }
-    let prep = Prepared::new(train);
-    let count = (OUTPUTS * train.len()) as f64;
-    let mut mu = p.mu;
-    // Activations of the current weights, and of the trial weights (swapped on acceptance),
-    // so the normal equations need no forward pass of their own.
-    let (mut acts, mut trial_acts) = (
-        Vec::with_capacity(train.len()),
-        Vec::with_capacity(train.len()),
-    );
-    let mut perf = sse_keeping(net, train, &mut acts) / count;
-    let mut best = net.clone();
-    let mut best_val = mse(net, val);
-    let mut fails = 0;
+    let mut steps = Steps::new(net, train, p.mu);
+    let mut perf = sse_keeping(net, train, &mut steps.acts) / steps.count;
+    let mut early = EarlyStop::new(net, val);
     let mut epochs = 0;
-    let mut trials = 0;
-    let mut trial = net.clone();
-    let mut chol = Cholesky::new(PARAMS);
-    let mut step = vec![0.0; PARAMS];
-    let stop = 'training: loop {
+    let stop = loop {
         if perf <= p.goal {
             break Stop::Goal;
         }
         if epochs >= p.epochs {
             break Stop::Epochs;
         }
-        let (jtj, jte, _) = normal_equations_with(net, train, &prep, &acts);
-        let grad = 2.0 * jte.norm() / count;
+        let (jtj, jte, _) = normal_equations_with(net, train, &steps.prep, &steps.acts);
+        let grad = 2.0 * jte.norm() / steps.count;
         if grad < p.min_grad {
             break Stop::MinGrad;
         }
         epochs += 1;
+        match steps.lower_error(net, (&jtj, &jte), perf, p) {
+            Some(lower) => perf = lower,
+            None => break Stop::MuMax,
+        }
+        if early.failed(net, val, p.max_fail) {
+            break Stop::ValidationFail;
+        }
+    };
+    early.keep_best(net, val);
+    TrainReport {
+        epochs,
+        trials: steps.trials,
+        mse: mse(net, train),
+        val_mse: mse(net, val),
+        stop,
+    }
+}
+
+/// The state of the steps: μ, the factorisation, the trial weights, and the activations of
+/// the current and the trial weights (swapped on acceptance, so the normal equations need no
+/// forward pass of their own).
+struct Steps<'a> {
+    train: &'a Dataset,
+    prep: Prepared,
+    /// Outputs × samples: the SSE over this is the MSE.
+    count: f64,
+    mu: f64,
+    trials: u32,
+    chol: Cholesky,
+    step: Vec<f64>,
+    trial: Net,
+    acts: Vec<Activations>,
+    trial_acts: Vec<Activations>,
+}
+
+impl<'a> Steps<'a> {
+    fn new(net: &Net, train: &'a Dataset, mu: f64) -> Self {
+        Steps {
+            train,
+            prep: Prepared::new(train),
+            count: (OUTPUTS * train.len()) as f64,
+            mu,
+            trials: 0,
+            chol: Cholesky::new(PARAMS),
+            step: vec![0.0; PARAMS],
+            trial: net.clone(),
+            acts: Vec::with_capacity(train.len()),
+            trial_acts: Vec::with_capacity(train.len()),
+        }
+    }
+
+    /// Tries steps `−(JᵀJ + μI)⁻¹ Jᵀe`, raising μ, until one lowers the error `perf`: takes it
+    /// into `net`, lowers μ and returns the new error; `None` once μ passed `mu_max`.
+    fn lower_error(
+        &mut self,
+        net: &mut Net,
+        (jtj, jte): (&DMatrix<f64>, &DVector<f64>),
+        perf: f64,
+        p: &LmParams,
+    ) -> Option<f64> {
         let neg_jte: Vec<f64> = jte.iter().map(|v| -v).collect();
         loop {
-            trials += 1;
-            if chol.factor(jtj.as_slice(), mu) {
-                chol.solve(&neg_jte, &mut step);
-                for (t, (w, s)) in trial.w.iter_mut().zip(net.w.iter().zip(&step)) {
+            self.trials += 1;
+            if self.chol.factor(jtj.as_slice(), self.mu) {
+                self.chol.solve(&neg_jte, &mut self.step);
+                for (t, (w, s)) in self.trial.w.iter_mut().zip(net.w.iter().zip(&self.step)) {
                     *t = w + s;
                 }
                 // The bound sits a hair above the current error, so that giving up early
                 // never rejects a step the comparison below would accept.
-                let bound = perf * count * (1.0 + 1e-9);
-                let trial_perf = sse_keeping_below(&trial, train, &mut trial_acts, bound)
-                    .map_or(f64::INFINITY, |s| s / count);
+                let bound = perf * self.count * (1.0 + 1e-9);
+                let trial_perf =
+                    sse_keeping_below(&self.trial, self.train, &mut self.trial_acts, bound)
+                        .map_or(f64::INFINITY, |s| s / self.count);
                 if trial_perf < perf {
-                    std::mem::swap(net, &mut trial);
-                    std::mem::swap(&mut acts, &mut trial_acts);
-                    perf = trial_perf;
-                    mu = (mu * p.mu_dec).max(1e-20);
-                    break;
+                    std::mem::swap(net, &mut self.trial);
+                    std::mem::swap(&mut self.acts, &mut self.trial_acts);
+                    self.mu = (self.mu * p.mu_dec).max(1e-20);
+                    return Some(trial_perf);
                 }
                 // Otherwise the step did not lower the error: raise μ and try again.
             }
-            mu *= p.mu_inc;
-            if mu > p.mu_max {
-                break 'training Stop::MuMax;
+            self.mu *= p.mu_inc;
+            if self.mu > p.mu_max {
+                return None;
             }
         }
-        if !val.is_empty() {
-            let v = mse(net, val);
-            if v < best_val {
-                best_val = v;
-                best.w.copy_from_slice(&net.w);
-                fails = 0;
-            } else {
-                fails += 1;
-                if fails >= p.max_fail {
-                    break Stop::ValidationFail;
-                }
-            }
-        }
-    };
-    if !val.is_empty() && best_val <= mse(net, val) {
-        net.w.copy_from_slice(&best.w);
     }
-    TrainReport {
-        epochs,
-        trials,
-        mse: mse(net, train),
-        val_mse: mse(net, val),
-        stop,
+}
+
+/// Early stopping on the validation data: the weights with the best validation error so far,
+/// and the epochs in a row that did not improve on it.
+struct EarlyStop {
+    best: Net,
+    best_val: f64,
+    fails: u32,
+}
+
+impl EarlyStop {
+    fn new(net: &Net, val: &Dataset) -> Self {
+        EarlyStop {
+            best: net.clone(),
+            best_val: mse(net, val),
+            fails: 0,
+        }
+    }
+
+    /// After an epoch: whether the validation error has now failed to improve `max_fail`
+    /// times in a row (never without validation data).
+    fn failed(&mut self, net: &Net, val: &Dataset, max_fail: u32) -> bool {
+        if val.is_empty() {
+            return false;
+        }
+        let v = mse(net, val);
+        if v < self.best_val {
+            self.best_val = v;
+            self.best.w.copy_from_slice(&net.w);
+            self.fails = 0;
+            false
+        } else {
+            self.fails += 1;
+            self.fails >= max_fail
+        }
+    }
+
+    /// At the end: back to the best weights, unless the last are as good.
+    fn keep_best(&self, net: &mut Net, val: &Dataset) {
+        if !val.is_empty() && self.best_val <= mse(net, val) {
+            net.w.copy_from_slice(&self.best.w);
+        }
     }
 }
 

@@ -123,23 +123,60 @@ pub fn normal_equations_with(
     prep: &Prepared,
     acts: &[Activations],
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
-    let n = data.len();
-    // Matrices filled one sample at a time are stored with one column per sample, so each
-    // sample writes a contiguous column and the products below are plain GEMMs.
-    // Q (55×N): the distinct entries of V_i = Σ_k u_ik u_ikᵀ.
-    let mut q = DMatrix::<f64>::zeros(HID_PAIRS, n);
-    // A (70×N): D_ij·x̃_il, the part of u_ik ⊗ x̃_i shared by all outputs.
-    let mut a_mat = DMatrix::<f64>::zeros(HIDDEN_PARAMS, n);
-    // Hᵀ (11×N): h̃_i. B (N×33): s_ik²·h̃_i for each output k.
-    let mut ht = DMatrix::<f64>::zeros(HID1, n);
-    let mut b = DMatrix::<f64>::zeros(n, OUTPUTS * HID1);
-    // Per sample: Σ_k e_ik s_ik v_kj D_ij (N×10), and e_ik s_ik (N×3).
-    let mut eu = DMatrix::<f64>::zeros(n, HIDDEN);
-    let mut es = DMatrix::<f64>::zeros(n, OUTPUTS);
-    let v = |k: usize, j: usize| net.w[Net::output_index(k, j)];
-    let mut sse = 0.0;
-    for i in 0..n {
-        let act = &acts[i];
+    let terms = SampleTerms::of(net, data, prep, acts);
+    let jtj = terms.jtj(net, prep);
+    let jte = terms.jte(prep);
+    (jtj, jte, terms.sse)
+}
+
+/// The per-sample factors of JᵀJ and Jᵀe, one sample at a time. Matrices filled so are stored
+/// with one column per sample, so each sample writes a contiguous column and the products
+/// that assemble JᵀJ are plain GEMMs.
+struct SampleTerms {
+    /// Q (55×N): the distinct entries of V_i = Σ_k u_ik u_ikᵀ.
+    q: DMatrix<f64>,
+    /// A (70×N): D_ij·x̃_il, the part of u_ik ⊗ x̃_i shared by all outputs.
+    a_mat: DMatrix<f64>,
+    /// Hᵀ (11×N): h̃_i.
+    ht: DMatrix<f64>,
+    /// B (N×33): s_ik²·h̃_i for each output k.
+    b: DMatrix<f64>,
+    /// Per sample: Σ_k e_ik s_ik v_kj D_ij (N×10).
+    eu: DMatrix<f64>,
+    /// Per sample: e_ik s_ik (N×3).
+    es: DMatrix<f64>,
+    /// The sum of squared errors.
+    sse: f64,
+}
+
+impl SampleTerms {
+    fn of(net: &Net, data: &Dataset, prep: &Prepared, acts: &[Activations]) -> Self {
+        let n = data.len();
+        let mut t = SampleTerms {
+            q: DMatrix::<f64>::zeros(HID_PAIRS, n),
+            a_mat: DMatrix::<f64>::zeros(HIDDEN_PARAMS, n),
+            ht: DMatrix::<f64>::zeros(HID1, n),
+            b: DMatrix::<f64>::zeros(n, OUTPUTS * HID1),
+            eu: DMatrix::<f64>::zeros(n, HIDDEN),
+            es: DMatrix::<f64>::zeros(n, OUTPUTS),
+            sse: 0.0,
+        };
+        for i in 0..n {
+            t.add_sample(net, data, prep, &acts[i], i);
+        }
+        t
+    }
+
+    /// Sample `i`'s columns and rows.
+    fn add_sample(
+        &mut self,
+        net: &Net,
+        data: &Dataset,
+        prep: &Prepared,
+        act: &Activations,
+        i: usize,
+    ) {
+        let v = |k: usize, j: usize| net.w[Net::output_index(k, j)];
         let x = prep.x.row(i);
         let mut s = [0.0; OUTPUTS];
         let mut w = [0.0; OUTPUTS];
@@ -148,26 +185,26 @@ pub fn normal_equations_with(
             s[k] = 1.0 - o * o;
             w[k] = s[k] * s[k];
             let e = o - data.targets[i][k];
-            sse += e * e;
-            es[(i, k)] = e * s[k];
+            self.sse += e * e;
+            self.es[(i, k)] = e * s[k];
         }
         let dh: [f64; HIDDEN] = std::array::from_fn(|j| 1.0 - act.hidden[j] * act.hidden[j]);
-        let col = &mut a_mat.as_mut_slice()[i * HIDDEN_PARAMS..(i + 1) * HIDDEN_PARAMS];
+        let col = &mut self.a_mat.as_mut_slice()[i * HIDDEN_PARAMS..(i + 1) * HIDDEN_PARAMS];
         for j in 0..HIDDEN {
             for l in 0..IN1 {
                 col[j * IN1 + l] = dh[j] * x[l];
             }
-            eu[(i, j)] = dh[j] * (0..OUTPUTS).map(|k| es[(i, k)] * v(k, j)).sum::<f64>();
+            self.eu[(i, j)] = dh[j] * (0..OUTPUTS).map(|k| self.es[(i, k)] * v(k, j)).sum::<f64>();
         }
-        let hcol = &mut ht.as_mut_slice()[i * HID1..(i + 1) * HID1];
+        let hcol = &mut self.ht.as_mut_slice()[i * HID1..(i + 1) * HID1];
         hcol[..HIDDEN].copy_from_slice(&act.hidden);
         hcol[HIDDEN] = 1.0;
         for k in 0..OUTPUTS {
             for m in 0..HID1 {
-                b[(i, k * HID1 + m)] = w[k] * hcol[m];
+                self.b[(i, k * HID1 + m)] = w[k] * hcol[m];
             }
         }
-        let qcol = &mut q.as_mut_slice()[i * HID_PAIRS..(i + 1) * HID_PAIRS];
+        let qcol = &mut self.q.as_mut_slice()[i * HID_PAIRS..(i + 1) * HID_PAIRS];
         let mut idx = 0;
         for j in 0..HIDDEN {
             for jj in j..HIDDEN {
@@ -177,56 +214,63 @@ pub fn normal_equations_with(
             }
         }
     }
-    let mut jtj = DMatrix::<f64>::zeros(PARAMS, PARAMS);
-    // Hidden × hidden from Q P.
-    let r = &q * &prep.p;
-    for j in 0..HIDDEN {
-        for jj in 0..HIDDEN {
-            let row = pair_index(j, jj, HIDDEN);
-            for l in 0..IN1 {
-                for ll in 0..IN1 {
-                    jtj[(j * IN1 + l, jj * IN1 + ll)] = r[(row, pair_index(l, ll, IN1))];
-                }
-            }
-        }
-    }
-    // Hidden × output k: v_kj · (A B)[(j,l), (k,m)].
-    let t = &a_mat * &b;
-    // Output k × output k: (Hᵀ B_k), the Gram matrix of s_ik·h̃_i.
-    let gram = &ht * &b;
-    for k in 0..OUTPUTS {
-        let off = HIDDEN_PARAMS + k * HID1;
+
+    /// JᵀJ: hidden × hidden from Q P; hidden × output k from v_kj · (A B); output k × output k
+    /// from Hᵀ B_k, the Gram matrix of s_ik·h̃_i.
+    fn jtj(&self, net: &Net, prep: &Prepared) -> DMatrix<f64> {
+        let v = |k: usize, j: usize| net.w[Net::output_index(k, j)];
+        let mut jtj = DMatrix::<f64>::zeros(PARAMS, PARAMS);
+        let r = &self.q * &prep.p;
         for j in 0..HIDDEN {
-            let vkj = v(k, j);
-            for l in 0..IN1 {
-                for m in 0..HID1 {
-                    let c = vkj * t[(j * IN1 + l, k * HID1 + m)];
-                    jtj[(j * IN1 + l, off + m)] = c;
-                    jtj[(off + m, j * IN1 + l)] = c;
+            for jj in 0..HIDDEN {
+                let row = pair_index(j, jj, HIDDEN);
+                for l in 0..IN1 {
+                    for ll in 0..IN1 {
+                        jtj[(j * IN1 + l, jj * IN1 + ll)] = r[(row, pair_index(l, ll, IN1))];
+                    }
                 }
             }
         }
-        for m in 0..HID1 {
-            for mm in 0..HID1 {
-                jtj[(off + m, off + mm)] = gram[(m, k * HID1 + mm)];
+        let t = &self.a_mat * &self.b;
+        let gram = &self.ht * &self.b;
+        for k in 0..OUTPUTS {
+            let off = HIDDEN_PARAMS + k * HID1;
+            for j in 0..HIDDEN {
+                let vkj = v(k, j);
+                for l in 0..IN1 {
+                    for m in 0..HID1 {
+                        let c = vkj * t[(j * IN1 + l, k * HID1 + m)];
+                        jtj[(j * IN1 + l, off + m)] = c;
+                        jtj[(off + m, j * IN1 + l)] = c;
+                    }
+                }
+            }
+            for m in 0..HID1 {
+                for mm in 0..HID1 {
+                    jtj[(off + m, off + mm)] = gram[(m, k * HID1 + mm)];
+                }
             }
         }
+        jtj
     }
-    let mut jte = DVector::<f64>::zeros(PARAMS);
-    // Hidden part: Σ_i x̃_il · eu_ij. Output part: Σ_i h̃_im · e_ik s_ik.
-    let xe = prep.x.tr_mul(&eu);
-    for j in 0..HIDDEN {
-        for l in 0..IN1 {
-            jte[j * IN1 + l] = xe[(l, j)];
+
+    /// Jᵀe: the hidden part Σ_i x̃_il · eu_ij, the output part Σ_i h̃_im · e_ik s_ik.
+    fn jte(&self, prep: &Prepared) -> DVector<f64> {
+        let mut jte = DVector::<f64>::zeros(PARAMS);
+        let xe = prep.x.tr_mul(&self.eu);
+        for j in 0..HIDDEN {
+            for l in 0..IN1 {
+                jte[j * IN1 + l] = xe[(l, j)];
+            }
         }
-    }
-    let he = &ht * &es;
-    for k in 0..OUTPUTS {
-        for m in 0..HID1 {
-            jte[HIDDEN_PARAMS + k * HID1 + m] = he[(m, k)];
+        let he = &self.ht * &self.es;
+        for k in 0..OUTPUTS {
+            for m in 0..HID1 {
+                jte[HIDDEN_PARAMS + k * HID1 + m] = he[(m, k)];
+            }
         }
+        jte
     }
-    (jtj, jte, sse)
 }
 
 #[cfg(test)]

@@ -446,85 +446,17 @@ impl OnlinePredictor {
         self.tick += 1;
         self.collect_background();
         let d = self.d() as u64;
-        for f in &mut self.filters {
-            match observation {
-                Some(z) => f.update(z),
-                None => f.coast(),
-            }
-        }
-        if observation.is_some() {
-            self.filter_updates += 1;
-        }
+        self.update_filters(observation);
         let position = match observation {
-            Some(z) => {
-                if let Some(f) = self.fill.take() {
-                    self.reconcile_fill_in(&f, z);
-                }
-                for k in 0..3 {
-                    if let Some(e) = score(&mut self.pending[k], self.tick, z) {
-                        self.errors[k].push(e);
-                        self.ann_record[k].push(e);
-                    }
-                }
-                for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors)
-                {
-                    for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
-                        if let Some(v) = score(queue, self.tick, z) {
-                            e.push(v);
-                        }
-                    }
-                }
-                self.push_history(z, true);
-                self.maybe_train();
-                self.reach = Some(Reach {
-                    centre: z,
-                    seen_at: self.tick,
-                    per_tick_m: self.cfg.reach_per_tick_m,
-                    fix_m: self.cfg.fix_m,
-                });
-                z
-            }
-            None if self.lost() => {
-                // Lost: stop extrapolating and hold the last estimate, where a search starts
-                // (paper ref. [2]); a runaway extrapolation would lead the helicopter away.
-                let p = self.history.back().copied().unwrap_or_else(Point2::origin);
-                for queue in self.pending.iter_mut().chain(&mut self.published) {
-                    queue.clear();
-                }
-                self.push_history(p, false);
-                p
-            }
-            None => {
-                // Predictions for hidden ticks cannot be scored.
-                let tick = self.tick;
-                self.pending
-                    .iter_mut()
-                    .chain(self.filter_pending.iter_mut().flatten())
-                    .for_each(|q| prune(q, tick));
-                let p = self.fill_in();
-                self.push_history(p, false);
-                p
-            }
+            Some(z) => self.on_seen(z),
+            None if self.lost() => self.on_lost(),
+            None => self.on_hidden(),
         };
         let models = self.model_predictions();
         if observation.is_some() {
             self.last_models = models;
         }
-        let standings: [[Standing; 3]; 3] = {
-            let errors = [
-                &self.ann_record,
-                &self.filter_errors[0],
-                &self.filter_errors[1],
-            ];
-            std::array::from_fn(|m| {
-                std::array::from_fn(|k| Standing {
-                    available: models[m].is_some(),
-                    error: errors[m][k].mean(),
-                    scored: errors[m][k].len(),
-                })
-            })
-        };
-        let chosen = self.arbiter.choose(&standings);
+        let chosen = self.arbiter.choose(&self.standings(&models));
         let control = match self.cfg.model {
             // The networks alone publish exactly their own predictions.
             ModelChoice::Only(ModelKind::Ann) => models[0],
@@ -533,24 +465,7 @@ impl OnlinePredictor {
         let tick = self.tick;
         self.published.iter_mut().for_each(|q| prune(q, tick));
         if observation.is_some() {
-            let due = |k: usize| tick + 2 * (k as u64 + 1) * d;
-            if let Some(c) = models[0] {
-                for (k, p) in c.iter().enumerate() {
-                    self.pending[k].push_back((due(k), *p));
-                }
-            }
-            for (i, m) in models[1..].iter().enumerate() {
-                if let Some(c) = m {
-                    for (k, p) in c.iter().enumerate() {
-                        self.filter_pending[i][k].push_back((due(k), *p));
-                    }
-                }
-            }
-            if let Some(c) = control {
-                for (k, p) in c.iter().enumerate() {
-                    self.published[k].push_back((due(k), *p));
-                }
-            }
+            self.queue_for_scoring(&models, control, d);
         }
         if control.is_some() {
             self.last_control = control;
@@ -576,17 +491,9 @@ impl OnlinePredictor {
                 chosen[k].map_or(model_errors[0][k], |m| model_errors[m.index()][k])
             }),
         };
-        let e6 = running_error[2].max(0.05);
-        let grown = e6 * (hidden_for as f64 / (6 * d) as f64).max(0.1);
-        let uncertainty_m = match (observation, self.cfg.fill_in, self.reach) {
-            (Some(_), _, _) => 0.0,
-            // The error's bound is the estimate's distance from the last fix plus the disc's
-            // radius: a share of it, never less than the models' own growth.
-            (None, FillInRule::Bounded, Some(r)) if r.radius(self.tick).is_finite() => {
-                let bound = (position - r.centre).norm() + r.radius(self.tick);
-                grown.max(REACH_SHARE * bound)
-            }
-            _ => grown,
+        let uncertainty_m = match observation {
+            Some(_) => 0.0,
+            None => self.hidden_uncertainty(position, running_error[2], hidden_for, d),
         };
         Estimate {
             mode,
@@ -599,6 +506,134 @@ impl OnlinePredictor {
             chosen,
             models,
             model_errors,
+        }
+    }
+
+    /// Each Kalman filter takes the fix, or coasts a tick without one.
+    fn update_filters(&mut self, observation: Option<Point2<f64>>) {
+        for f in &mut self.filters {
+            match observation {
+                Some(z) => f.update(z),
+                None => f.coast(),
+            }
+        }
+        if observation.is_some() {
+            self.filter_updates += 1;
+        }
+    }
+
+    /// The target seen at `z`: the fill-in it ends is reconciled, every prediction due now is
+    /// scored, the history takes `z`, training may start, the reach disc is centred on `z`.
+    fn on_seen(&mut self, z: Point2<f64>) -> Point2<f64> {
+        if let Some(f) = self.fill.take() {
+            self.reconcile_fill_in(&f, z);
+        }
+        for k in 0..3 {
+            if let Some(e) = score(&mut self.pending[k], self.tick, z) {
+                self.errors[k].push(e);
+                self.ann_record[k].push(e);
+            }
+        }
+        for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors) {
+            for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
+                if let Some(v) = score(queue, self.tick, z) {
+                    e.push(v);
+                }
+            }
+        }
+        self.push_history(z, true);
+        self.maybe_train();
+        self.reach = Some(Reach {
+            centre: z,
+            seen_at: self.tick,
+            per_tick_m: self.cfg.reach_per_tick_m,
+            fix_m: self.cfg.fix_m,
+        });
+        z
+    }
+
+    /// Lost: stop extrapolating and hold the last estimate, where a search starts (paper ref.
+    /// [2]); a runaway extrapolation would lead the helicopter away.
+    fn on_lost(&mut self) -> Point2<f64> {
+        let p = self.history.back().copied().unwrap_or_else(Point2::origin);
+        for queue in self.pending.iter_mut().chain(&mut self.published) {
+            queue.clear();
+        }
+        self.push_history(p, false);
+        p
+    }
+
+    /// Hidden: the fill-in's position (predictions for hidden ticks cannot be scored).
+    fn on_hidden(&mut self) -> Point2<f64> {
+        let tick = self.tick;
+        self.pending
+            .iter_mut()
+            .chain(self.filter_pending.iter_mut().flatten())
+            .for_each(|q| prune(q, tick));
+        let p = self.fill_in();
+        self.push_history(p, false);
+        p
+    }
+
+    /// How each model stands for the arbiter at each horizon: whether it predicts now, its
+    /// running error and how many predictions it was scored on.
+    fn standings(&self, models: &[Option<[Point2<f64>; 3]>; 3]) -> [[Standing; 3]; 3] {
+        let errors = [
+            &self.ann_record,
+            &self.filter_errors[0],
+            &self.filter_errors[1],
+        ];
+        std::array::from_fn(|m| {
+            std::array::from_fn(|k| Standing {
+                available: models[m].is_some(),
+                error: errors[m][k].mean(),
+                scored: errors[m][k].len(),
+            })
+        })
+    }
+
+    /// Every model's predictions of a seen tick, and the published ones, wait to be scored at
+    /// the tick each is for (+2d, +4d, +6d).
+    fn queue_for_scoring(
+        &mut self,
+        models: &[Option<[Point2<f64>; 3]>; 3],
+        control: Option<[Point2<f64>; 3]>,
+        d: u64,
+    ) {
+        let tick = self.tick;
+        let due = |k: usize| tick + 2 * (k as u64 + 1) * d;
+        if let Some(c) = models[0] {
+            for (k, p) in c.iter().enumerate() {
+                self.pending[k].push_back((due(k), *p));
+            }
+        }
+        for (i, m) in models[1..].iter().enumerate() {
+            if let Some(c) = m {
+                for (k, p) in c.iter().enumerate() {
+                    self.filter_pending[i][k].push_back((due(k), *p));
+                }
+            }
+        }
+        if let Some(c) = control {
+            for (k, p) in c.iter().enumerate() {
+                self.published[k].push_back((due(k), *p));
+            }
+        }
+    }
+
+    /// The radius the hidden target is expected within, m: the +6d error grown with the time
+    /// hidden; with the bounded fill-in, at least a share of the reach disc's bound.
+    fn hidden_uncertainty(&self, position: Point2<f64>, e6d: f64, hidden_for: u64, d: u64) -> f64 {
+        let e6 = e6d.max(0.05);
+        let grown = e6 * (hidden_for as f64 / (6 * d) as f64).max(0.1);
+        match (self.cfg.fill_in, self.reach) {
+            // The error's bound is the estimate's distance from the last fix plus the disc's
+            // radius: a share of it, never less than the models' own growth.
+            (FillInRule::Bounded, Some(r)) if r.radius(self.tick).is_finite() => {
+                let bound = (position - r.centre).norm() + r.radius(self.tick);
+                grown.max(REACH_SHARE * bound)
+            }
+            _ => grown,
         }
     }
 

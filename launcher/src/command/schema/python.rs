@@ -154,7 +154,7 @@ fn checks(out: &mut String, c: &Contract) {
             fields.join(", ")
         );
     }
-    out.push_str(")");
+    out.push(')');
     out.push_str(RUNTIME);
 }
 
