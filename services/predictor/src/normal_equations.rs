@@ -161,8 +161,8 @@ impl SampleTerms {
             es: DMatrix::<f64>::zeros(n, OUTPUTS),
             sse: 0.0,
         };
-        for i in 0..n {
-            t.add_sample(net, data, prep, &acts[i], i);
+        for (i, act) in acts.iter().enumerate().take(n) {
+            t.add_sample(net, data, prep, act, i);
         }
         t
     }
@@ -199,9 +199,9 @@ impl SampleTerms {
         let hcol = &mut self.ht.as_mut_slice()[i * HID1..(i + 1) * HID1];
         hcol[..HIDDEN].copy_from_slice(&act.hidden);
         hcol[HIDDEN] = 1.0;
-        for k in 0..OUTPUTS {
-            for m in 0..HID1 {
-                self.b[(i, k * HID1 + m)] = w[k] * hcol[m];
+        for (k, wk) in w.iter().enumerate() {
+            for (m, h) in hcol.iter().enumerate() {
+                self.b[(i, k * HID1 + m)] = wk * h;
             }
         }
         let qcol = &mut self.q.as_mut_slice()[i * HID_PAIRS..(i + 1) * HID_PAIRS];
