@@ -15,8 +15,8 @@ mod trace;
 
 use clap::{Parser, Subcommand};
 use command::{
-    bench, config, export, ground, inspect, plan, predict, probe, replay, report, schema, sweep,
-    track, world,
+    bench, clean, config, export, ground, inspect, plan, predict, probe, replay, report, schema,
+    sweep, track, world, Run,
 };
 use sys::exit::{self, Failure};
 
@@ -57,7 +57,7 @@ enum Command {
     /// and an aggregate
     Sweep(sweep::SweepArgs),
     /// Remove the meshes (shared memory, folders) of processes that died
-    Clean,
+    Clean(clean::CleanArgs),
     /// Make worlds and missions
     #[command(subcommand)]
     World(world::WorldCommand),
@@ -78,6 +78,32 @@ enum Command {
     Probe(probe::ProbeCommand),
 }
 
+impl Run for Command {
+    fn run(self) -> Result<(), Failure> {
+        match self {
+            Command::Start(a) => a.run(),
+            Command::List(a) => a.run(),
+            Command::Inspect(a) => a.run(),
+            Command::Report(a) => a.run(),
+            Command::Export(a) => a.run(),
+            Command::Replay(a) => a.run(),
+            Command::Plan(a) => a.run(),
+            Command::Track(a) => a.run(),
+            Command::Train(a) => a.run(),
+            Command::Predict(a) => a.run(),
+            Command::Sweep(a) => a.run(),
+            Command::Clean(a) => a.run(),
+            Command::World(a) => a.run(),
+            Command::Schema(a) => a.run(),
+            Command::Config(a) => a.run(),
+            Command::Ground(a) => a.run(),
+            Command::Bench(a) => a.run(),
+            Command::Service(a) => a.run(),
+            Command::Probe(a) => a.run(),
+        }
+    }
+}
+
 fn main() {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -87,34 +113,7 @@ fn main() {
             std::process::exit(if usage_error { exit::USAGE } else { 0 });
         }
     };
-    let result: Result<(), Failure> = match cli.command {
-        Command::Start(args) => mission::run(args),
-        Command::Plan(args) => plan::run(args),
-        Command::List(args) => inspect::list(args),
-        Command::Replay(args) => replay::run(args),
-        Command::Export(args) => export::run(args),
-        Command::Report(args) => report::run(args),
-        Command::Inspect(args) => inspect::inspect(args),
-        Command::Track(args) => track::run(args),
-        Command::Train(args) => predict::train(args),
-        Command::Predict(args) => predict::predict(args),
-        Command::Config(args) => config::run(args),
-        Command::Schema(args) => schema::run(args),
-        Command::Sweep(args) => sweep::run(args),
-        Command::World(cmd) => world::run(cmd),
-        Command::Clean => {
-            let removed = sys::registry::clean_stale();
-            for id in &removed {
-                say!("removed {id}");
-            }
-            say!("{} stale mesh(es) removed", removed.len());
-            Ok(())
-        }
-        Command::Ground(args) => ground::run(args),
-        Command::Bench(cmd) => bench::run(cmd),
-        Command::Probe(cmd) => probe::run(cmd),
-        Command::Service(cmd) => services::run(cmd),
-    };
+    let result = cli.command.run();
     if let Err(failure) = result {
         if !failure.message.is_empty() {
             eprintln!("oats: {}", failure.message);

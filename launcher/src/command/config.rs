@@ -50,3 +50,9 @@ fn show<T: serde::Serialize>(config: &T, json: bool) -> Result<String, Failure> 
         toml::to_string(config).map_err(Failure::runtime)
     }
 }
+
+impl crate::command::Run for ConfigArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

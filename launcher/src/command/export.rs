@@ -154,6 +154,12 @@ fn add_channel<W: std::io::Write + std::io::Seek>(
     add.added
 }
 
+impl crate::command::Run for ExportArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -336,3 +336,9 @@ fn print_vehicles(vehicles: &BTreeMap<String, Vehicle>) {
         crate::say!("{name}: {state}  {target}  {planner}  {health}");
     }
 }
+
+impl crate::command::Run for GroundArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -630,3 +630,15 @@ fn services_table(snap: &serde_json::Value) -> ratatui::widgets::Table<'static> 
         .header(Row::new(header).style(Style::default().add_modifier(Modifier::BOLD)))
         .block(Block::bordered().title("services"))
 }
+
+impl crate::command::Run for ListArgs {
+    fn run(self) -> Result<(), Failure> {
+        list(self)
+    }
+}
+
+impl crate::command::Run for InspectArgs {
+    fn run(self) -> Result<(), Failure> {
+        inspect(self)
+    }
+}

@@ -12,15 +12,20 @@
 //! - `predict.rs`: `oats train` and `oats predict`, the trajectory predictor on a recorded track
 //! - `probe.rs`: `oats probe` (hidden), small mesh processes for tests and debugging
 //! - `replay.rs`: `oats replay`, republish a flight log onto a new mesh, or check its integrity
-//! - `report.rs`: `oats report`, plots and `report.md` for a run folder
+//! - `report/`: `oats report`, plots and `report.md` for a run folder (the log's series, the
+//!   page; the charts are `crate::charts::flight`)
 //! - `schema/`: `oats schema`, the wire contract for Python, C or JSON
 //! - `sweep.rs`: `oats sweep`, lockstep missions over many seeds or random towns
 //! - `track.rs`: `oats track`, a target track (CSV `t,x,y`) from a target behaviour
 //! - `world.rs`: `oats world random`, a random town mission
 //!
-//! (`oats clean` is three lines of `main.rs` over [`crate::sys::registry`].)
+//! - `clean.rs`: `oats clean`, the meshes of processes that died
+//!
+//! A new subcommand is a file here with its `Args` implementing [`Run`], its `mod` line below,
+//! and its variant in `main.rs`'s `Command` (whose `Run` sends each variant to its `run`).
 
 pub(crate) mod bench;
+pub(crate) mod clean;
 pub(crate) mod config;
 pub(crate) mod export;
 pub(crate) mod ground;
@@ -34,3 +39,12 @@ pub(crate) mod schema;
 pub(crate) mod sweep;
 pub(crate) mod track;
 pub(crate) mod world;
+
+use crate::sys::exit::Failure;
+
+/// What every subcommand's arguments do: run it to its end, `Ok` for exit 0 or the `Failure`
+/// that says the code and the message.
+pub trait Run {
+    /// Runs the subcommand.
+    fn run(self) -> Result<(), Failure>;
+}

@@ -160,3 +160,9 @@ pub fn run(a: PlanArgs) -> Result<(), Failure> {
 fn located(file: &std::path::Path, e: PlanError) -> Failure {
     Failure::usage(format!("{}: {e}", file.display()))
 }
+
+impl crate::command::Run for PlanArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -368,3 +368,15 @@ fn print_summary(a: &PredictArgs, eval: &Evaluation, visible: &[bool], extra: se
         );
     }
 }
+
+impl crate::command::Run for TrainArgs {
+    fn run(self) -> Result<(), Failure> {
+        train(self)
+    }
+}
+
+impl crate::command::Run for PredictArgs {
+    fn run(self) -> Result<(), Failure> {
+        predict(self)
+    }
+}

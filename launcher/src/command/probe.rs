@@ -288,3 +288,9 @@ fn readers(a: MeshArg) -> Result<(), Failure> {
     );
     Ok(())
 }
+
+impl crate::command::Run for ProbeCommand {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

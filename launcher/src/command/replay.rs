@@ -237,3 +237,9 @@ fn replay(
     );
     Ok(())
 }
+
+impl crate::command::Run for ReplayArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -712,6 +712,12 @@ fn remove_own_dir(dir: &Path) -> Result<(), Failure> {
     }
 }
 
+impl crate::command::Run for SweepArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

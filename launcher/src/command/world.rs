@@ -61,3 +61,9 @@ pub fn run(cmd: WorldCommand) -> Result<(), Failure> {
     );
     Ok(())
 }
+
+impl crate::command::Run for WorldCommand {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -699,3 +699,9 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
 }
+
+impl crate::command::Run for StartArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -254,3 +254,9 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
         ServiceCommand::GroundLink(a) => ground_link::run(Context::open(a, "ground-link")?),
     }
 }
+
+impl crate::command::Run for ServiceCommand {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -45,3 +45,9 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
         BenchCommand::IpcPeer(a) => ipc::peer(a),
     }
 }
+
+impl crate::command::Run for BenchCommand {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

@@ -170,3 +170,9 @@ fn boxes_below(
         })
         .collect()
 }
+
+impl crate::command::Run for ReportArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}

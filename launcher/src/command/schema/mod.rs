@@ -114,6 +114,12 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
     lines
 }
 
+impl crate::command::Run for SchemaArgs {
+    fn run(self) -> Result<(), Failure> {
+        run(self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
