@@ -8,15 +8,18 @@
 mod charts;
 mod command;
 mod mission;
+#[cfg(test)]
+mod module_graph;
 mod services;
 mod stats;
+mod summary;
 mod sys;
 mod trace;
 
 use clap::{Parser, Subcommand};
 use command::{
     bench, clean, config, export, ground, inspect, plan, predict, probe, replay, report, schema,
-    sweep, track, world, Run,
+    sweep, track, world,
 };
 use sys::exit::{self, Failure};
 
@@ -76,6 +79,14 @@ enum Command {
     /// Small mesh processes for tests and debugging: publish, subscribe, wait
     #[command(subcommand, hide = true)]
     Probe(probe::ProbeCommand),
+}
+
+/// What every subcommand's arguments do: run it to its end, `Ok` for exit 0 or the `Failure`
+/// that says the code and the message. (Here, at the root, so that `command/`, `mission/` and
+/// `services/` each implement it without importing one another.)
+pub trait Run {
+    /// Runs the subcommand.
+    fn run(self) -> Result<(), Failure>;
 }
 
 impl Run for Command {

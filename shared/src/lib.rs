@@ -1,5 +1,9 @@
 //! `oats-shared`: the wire contract and the mesh runtime of the OATS onboard mesh.
 //!
+//! Its main types are [`Mesh`] (a process's node on a mission's mesh: publishers and
+//! subscribers by topic) and [`ServiceLoop`] (the loop every process runs: inputs, deadlines,
+//! heartbeats, signals).
+//!
 //! Every process of the mesh links this crate and nothing else of the others' code:
 //! - [`wire`]: the fixed-size `#[repr(C)]` samples, one type per topic, each starting
 //!   with the common [`wire::Header`];

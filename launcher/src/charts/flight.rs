@@ -2,7 +2,7 @@
 //! charts over time, the map, the latency histograms. They draw what `FlightSeries` gathered
 //! from the log, on the drawing kit `oats-draw`.
 
-use crate::command::report::series::{Histogram, BINS};
+use crate::stats::histogram::{Histogram, BINS};
 use oats_draw::{Frame, Scale};
 use oats_shared::wire::Behaviour;
 use oats_shared::world::World;

@@ -7,7 +7,7 @@ use clap::Args;
 #[derive(Args)]
 pub struct CleanArgs {}
 
-impl crate::command::Run for CleanArgs {
+impl crate::Run for CleanArgs {
     fn run(self) -> Result<(), Failure> {
         let removed = crate::sys::registry::clean_stale();
         for id in &removed {

@@ -51,7 +51,7 @@ fn show<T: serde::Serialize>(config: &T, json: bool) -> Result<String, Failure> 
     }
 }
 
-impl crate::command::Run for ConfigArgs {
+impl crate::Run for ConfigArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -154,7 +154,7 @@ fn add_channel<W: std::io::Write + std::io::Seek>(
     add.added
 }
 
-impl crate::command::Run for ExportArgs {
+impl crate::Run for ExportArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

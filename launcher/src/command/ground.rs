@@ -337,7 +337,7 @@ fn print_vehicles(vehicles: &BTreeMap<String, Vehicle>) {
     }
 }
 
-impl crate::command::Run for GroundArgs {
+impl crate::Run for GroundArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -631,13 +631,13 @@ fn services_table(snap: &serde_json::Value) -> ratatui::widgets::Table<'static> 
         .block(Block::bordered().title("services"))
 }
 
-impl crate::command::Run for ListArgs {
+impl crate::Run for ListArgs {
     fn run(self) -> Result<(), Failure> {
         list(self)
     }
 }
 
-impl crate::command::Run for InspectArgs {
+impl crate::Run for InspectArgs {
     fn run(self) -> Result<(), Failure> {
         inspect(self)
     }

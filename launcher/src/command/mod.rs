@@ -21,8 +21,9 @@
 //!
 //! - `clean.rs`: `oats clean`, the meshes of processes that died
 //!
-//! A new subcommand is a file here with its `Args` implementing [`Run`], its `mod` line below,
-//! and its variant in `main.rs`'s `Command` (whose `Run` sends each variant to its `run`).
+//! A new subcommand is a file here with its `Args` implementing `crate::Run`, its `mod` line
+//! below, and its variant in `main.rs`'s `Command` (whose `Run` sends each variant to its
+//! `run`).
 
 pub(crate) mod bench;
 pub(crate) mod clean;
@@ -39,12 +40,3 @@ pub(crate) mod schema;
 pub(crate) mod sweep;
 pub(crate) mod track;
 pub(crate) mod world;
-
-use crate::sys::exit::Failure;
-
-/// What every subcommand's arguments do: run it to its end, `Ok` for exit 0 or the `Failure`
-/// that says the code and the message.
-pub trait Run {
-    /// Runs the subcommand.
-    fn run(self) -> Result<(), Failure>;
-}

@@ -161,7 +161,7 @@ fn located(file: &std::path::Path, e: PlanError) -> Failure {
     Failure::usage(format!("{}: {e}", file.display()))
 }
 
-impl crate::command::Run for PlanArgs {
+impl crate::Run for PlanArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -369,13 +369,13 @@ fn print_summary(a: &PredictArgs, eval: &Evaluation, visible: &[bool], extra: se
     }
 }
 
-impl crate::command::Run for TrainArgs {
+impl crate::Run for TrainArgs {
     fn run(self) -> Result<(), Failure> {
         train(self)
     }
 }
 
-impl crate::command::Run for PredictArgs {
+impl crate::Run for PredictArgs {
     fn run(self) -> Result<(), Failure> {
         predict(self)
     }

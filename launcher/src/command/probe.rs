@@ -289,7 +289,7 @@ fn readers(a: MeshArg) -> Result<(), Failure> {
     Ok(())
 }
 
-impl crate::command::Run for ProbeCommand {
+impl crate::Run for ProbeCommand {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

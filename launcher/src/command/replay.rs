@@ -238,7 +238,7 @@ fn replay(
     Ok(())
 }
 
-impl crate::command::Run for ReplayArgs {
+impl crate::Run for ReplayArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -7,7 +7,7 @@
 //! the K-th, one shard per array task of a Slurm or Kubernetes Indexed Job) and put together
 //! with `oats sweep merge DIR...`: the same flights and aggregate as one sweep.
 
-use crate::mission::summary::Summary;
+use crate::summary::Summary;
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::{Args, Subcommand};
@@ -712,7 +712,7 @@ fn remove_own_dir(dir: &Path) -> Result<(), Failure> {
     }
 }
 
-impl crate::command::Run for SweepArgs {
+impl crate::Run for SweepArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -63,7 +63,7 @@ pub fn run(a: TrackArgs) -> Result<(), Failure> {
 /// Most steps `oats track` generates (a day at 20 Hz).
 const MAX_STEPS: usize = 2_000_000;
 
-impl crate::command::Run for TrackArgs {
+impl crate::Run for TrackArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

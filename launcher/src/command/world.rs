@@ -62,7 +62,7 @@ pub fn run(cmd: WorldCommand) -> Result<(), Failure> {
     Ok(())
 }
 
-impl crate::command::Run for WorldCommand {
+impl crate::Run for WorldCommand {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -5,12 +5,12 @@
 //! table of fields.
 
 use super::record::Recorder;
-use super::summary::{
+use super::supervise::{Supervised, Supervisor};
+use crate::stats::Quantiles;
+use crate::summary::{
     finite, AutopilotFigures, Interval, Latency, MeanP95, ModelFigures, Outcome, PerSide, Shares,
     Spread, Summary,
 };
-use super::supervise::{Supervised, Supervisor};
-use crate::stats::Quantiles;
 use oats_shared::config::MissionConfig;
 use oats_shared::wire::ServiceId;
 use oats_shared::wire::{AutopilotLink, Heartbeat, Intervention, LinkEnd, PredictionModel};

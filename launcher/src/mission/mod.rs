@@ -7,7 +7,8 @@
 //! `restart_budget.rs`), the start gate and stall watchdog (`watchdog.rs`) and `OATS_HOLD_AT`
 //! (`hold.rs`), the recorder and its figures (`readers.rs`, `meet.rs`, `record.rs`,
 //! `tracking.rs`, `prediction_score.rs`), nodes the launcher does not start (`external.rs`), the
-//! typed summary (`summary.rs`). The mission flown without a file and random towns are
+//! flight in steps (`flight.rs`), its verdict (`verdict.rs`) and its summary (`from_flight.rs`,
+//! of the typed `crate::summary`). The mission flown without a file and random towns are
 //! `oats-mission`'s (`DEFAULT_MISSION`, `random_town`).
 
 mod external;
@@ -22,13 +23,12 @@ mod record;
 mod restart_budget;
 mod run_dir;
 mod run_lock;
-pub(crate) mod summary;
 mod supervise;
 mod tracking;
 mod verdict;
 mod watchdog;
 
-use crate::mission::summary::{Outcome, Summary};
+use crate::summary::{Outcome, Summary};
 use crate::sys::exit::Failure;
 use clap::Args;
 use flight::{Flight, FlightOptions, FlightParts};
@@ -700,7 +700,7 @@ fn cpu_seconds(who: libc::c_int) -> f64 {
     t(u.ru_utime) + t(u.ru_stime)
 }
 
-impl crate::command::Run for StartArgs {
+impl crate::Run for StartArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

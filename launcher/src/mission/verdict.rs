@@ -5,7 +5,7 @@
 //! `Completed` unless it hit a box, broke the safety margin, ended away from its goal or with
 //! its target lost.
 
-use super::summary::Outcome;
+use crate::summary::Outcome;
 
 /// What decides a finished flight's outcome, whatever else it did.
 #[derive(Debug, Clone, PartialEq)]

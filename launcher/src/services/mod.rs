@@ -255,7 +255,7 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
     }
 }
 
-impl crate::command::Run for ServiceCommand {
+impl crate::Run for ServiceCommand {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

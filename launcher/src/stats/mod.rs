@@ -1,7 +1,8 @@
 //! The few statistics the summaries, the inspector and the benchmarks report, written once;
-//! and `paired.rs`, a figure measured side by side in alternating pairs (the benchmarks'
-//! comparisons).
+//! `paired.rs`, a figure measured side by side in alternating pairs (the benchmarks'
+//! comparisons); `histogram.rs`, the report's latency histograms.
 
+pub(crate) mod histogram;
 pub(crate) mod paired;
 
 /// The p-quantile of `v` by nearest rank (0 for an empty list).

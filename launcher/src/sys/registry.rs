@@ -42,7 +42,7 @@ pub fn register(id: &MeshId, mission: &str, run_dir: &Path) -> Result<Registrati
         run_dir: run_dir.clone(),
         restarts: Default::default(),
         iceoryx2_config: run_dir.join("config/iceoryx2.toml"),
-        layout_hash: crate::command::schema::Contract::current().layout_hash,
+        layout_hash: oats_shared::layout::layout_hash(&oats_shared::topic::layouts()),
     };
     id.ensure_dir()?;
     write(id, &r)?;

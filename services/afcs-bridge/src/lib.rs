@@ -3,6 +3,9 @@
 //! go stale, as PX4 does when offboard control is lost. Pure: the caller says how old its
 //! inputs are.
 //!
+//! Its main function is [`command`], with [`BridgeParams`]: a setpoint and the vehicle's state
+//! in, the guarded velocity command out.
+//!
 //! - [`command`]: path following (this file);
 //! - [`navigation`]: the position the bridge and the planner fly from (GPS smoothed by the
 //!   measured velocity);

@@ -1,6 +1,9 @@
 //! `oats-ground-link`: what crosses between the vehicle and the ground, and the decisions the
 //! ground link makes, without the network (the process shell owns the Zenoh session).
 //!
+//! Its main types are [`messages::Message`] (what is sent) and [`desk::Desk`] (what the
+//! ground's commands come to).
+//!
 //! - [`messages`]: the versioned JSON messages (`schema = "oats.ground/1"`), one type for all,
 //!   with its JSON Schema for ground stations in any language;
 //! - [`command`]: a command from the ground, parsed and validated against the world, with the

@@ -1,6 +1,9 @@
 //! `oats-planner`: the 3-D path planner of the OATS paper (§III) as a pure library — no IPC,
 //! no files, no clock.
 //!
+//! Its main types are [`Planner`] (a whole plan from a start to a goal) and
+//! [`IncrementalPlanner`] (a step at a time towards a goal that moves).
+//!
 //! - [`potential`]: the superquadric potential field (eq. 1, 2);
 //! - [`search`]: the directed sampled search (§III-C, eq. 3);
 //! - [`progress`]: the progress monitor that detects traps (§III-D);

@@ -1,5 +1,7 @@
 //! `oats-plant`: the helicopter as the AFCS flies it, the owner of simulated time.
 //!
+//! Its main type is [`Plant`]: a state, stepped by a [`Command`] over a tick.
+//!
 //! The AFCS tracks a commanded velocity and yaw rate with first-order lags, within limits on
 //! horizontal speed, climb rate and acceleration. Wind is a steady part the AFCS compensates
 //! plus gusts it does not (a first-order Gauss-Markov process, seeded). The steady part still

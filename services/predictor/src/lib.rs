@@ -1,6 +1,9 @@
 //! `oats-predictor`: the target trajectory predictor of the OATS paper (§IV) as a pure
 //! library — no IPC, no files, no clock.
 //!
+//! Its main type is [`online::OnlinePredictor`]: a sighting (or none) in, an estimate out,
+//! each tick, its networks trained and retrained as it goes.
+//!
 //! - [`net`]: the 6-10-3 tansig network, one per axis;
 //! - [`dataset`]: training pairs from the coordinate buffer (eq. 4, 5) and their scaling;
 //! - [`init`]: Nguyen-Widrow initialisation;

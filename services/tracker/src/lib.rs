@@ -1,6 +1,9 @@
 //! `oats-tracker`: how the ground target moves. Every behaviour is seeded and deterministic:
 //! the same seed gives the same track, bit for bit.
 //!
+//! Its main types are [`Behaviour`] (a target's motion, stepped a tick at a time) and
+//! [`Track`] (what it drove).
+//!
 //! - [`track`]: a track (times and positions), its CSV form `t,x,y`, and parsing it back;
 //! - [`track_file`]: reading a track file, its errors located (the crate's one file reader);
 //! - [`figure8`]: the figure-of-eight of the paper's Fig. 5, and a circle;

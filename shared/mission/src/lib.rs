@@ -4,6 +4,8 @@
 //! without a file ([`DEFAULT_MISSION`]) and random towns for sweeps over layouts
 //! ([`random_town`]).
 //!
+//! Its main type is [`config::MissionConfig`]: a mission file read, checked and located.
+//!
 //! The algorithm libraries (planner, tracker, AFCS bridge) depend on this crate only, so they
 //! do not link iceoryx2; `oats-shared` re-exports both modules for the processes.
 

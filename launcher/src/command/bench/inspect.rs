@@ -9,8 +9,8 @@
 //! spread of the runs alone (the noise a difference must exceed to count); and whether every
 //! digest matched.
 
-use crate::mission::summary::Summary;
 use crate::stats::paired::{join, Paired};
+use crate::summary::Summary;
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::Args;

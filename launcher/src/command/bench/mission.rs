@@ -10,8 +10,8 @@
 //! (`timing.poll_ahead_us`, `timing.scheduler`, …) compared by one binary the same way. Their
 //! digests are reported; differing ones are then the settings' doing, not an error.
 
-use crate::mission::summary::Summary;
 use crate::stats::paired::Paired;
+use crate::summary::Summary;
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::Args;

@@ -46,7 +46,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     }
 }
 
-impl crate::command::Run for BenchCommand {
+impl crate::Run for BenchCommand {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -9,13 +9,14 @@ pub mod markdown;
 pub mod series;
 
 use crate::charts::flight::{chart, histogram, map};
+use crate::stats::histogram::Histogram;
 use crate::sys::exit::Failure;
 use clap::Args;
 use oats_draw::Scale;
 use oats_shared::config::MissionConfig;
 use oats_shared::flight_log::LogTopic;
 use oats_shared::world::World;
-use series::{FlightSeries, Histogram};
+use series::FlightSeries;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -171,7 +172,7 @@ fn boxes_below(
         .collect()
 }
 
-impl crate::command::Run for ReportArgs {
+impl crate::Run for ReportArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }

@@ -2,6 +2,7 @@
 //! — bounded, however long the flight (each series keeps at most `POINTS` points, spans at
 //! most `SPANS`).
 
+use crate::stats::histogram::Histogram;
 use crate::trace::{Bands, Trace};
 use oats_shared::chain::ChainTimes;
 use oats_shared::flight_log::{LogTopic, Record};
@@ -11,36 +12,6 @@ use std::collections::BTreeMap;
 /// Ticks of publish times kept to pair chain topics (a log is in arrival order, a few ticks
 /// apart at most).
 const CHAIN_MEMORY: usize = 1000;
-
-/// Bins of the latency histograms: log-spaced from 1 µs to 100 ms.
-pub const BINS: usize = 40;
-
-/// Latency samples counted into the histogram's bins.
-#[derive(Debug, Clone)]
-pub struct Histogram([f64; BINS]);
-
-impl Histogram {
-    /// No sample yet.
-    pub fn new() -> Self {
-        Histogram([0.0; BINS])
-    }
-    /// Counts a latency of `us` µs (below 1 µs in the first bin, above 100 ms in the last).
-    pub fn add(&mut self, us: f64) {
-        let i = ((us.max(1.0).log10() / 5.0) * BINS as f64) as usize;
-        self.0[i.min(BINS - 1)] += 1.0;
-    }
-
-    /// The samples of bin `i`.
-    pub fn count(&self, i: usize) -> f64 {
-        self.0[i]
-    }
-}
-
-impl Default for Histogram {
-    fn default() -> Self {
-        Histogram::new()
-    }
-}
 
 /// Points a plotted series keeps (a chart is under 700 pixels wide; a map's path at this
 /// many points is smooth).

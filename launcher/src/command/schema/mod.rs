@@ -114,7 +114,7 @@ fn wrap(text: &str, width: usize) -> Vec<String> {
     lines
 }
 
-impl crate::command::Run for SchemaArgs {
+impl crate::Run for SchemaArgs {
     fn run(self) -> Result<(), Failure> {
         run(self)
     }
