@@ -157,7 +157,14 @@ impl Mission {
         if let Err(e) = self.text.parse::<toml::Table>() {
             panic!("the edited {} is not TOML: {e}\n{}", self.origin, self.text);
         }
-        std::fs::write(&path, &self.text).unwrap();
+        // Whole or not at all: tests that run side by side may write the same mission to the
+        // same path, and a launcher reading it half-written saw an empty file.
+        static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let name = path.file_name().unwrap().to_string_lossy();
+        let part = path.with_file_name(format!(".{name}.{}.{n}.part", std::process::id()));
+        std::fs::write(&part, &self.text).unwrap();
+        std::fs::rename(&part, &path).unwrap();
         path
     }
 
