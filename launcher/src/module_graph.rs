@@ -1,6 +1,6 @@
 //! The launcher's and the wire crate's top-level modules import one another without a circle:
 //! each names (`crate::x`) only modules below it, so any part can be read from its leaves up.
-//! Read from the source, outside tests and comments.
+//! Read from the source (tests included, comment lines not).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -27,19 +27,16 @@ fn imports(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
                 continue;
             }
             let text = std::fs::read_to_string(&path).expect("a source file");
-            let code = text.split("#[cfg(test)]").next().unwrap_or("");
-            for line in code.lines() {
-                let line = line.split("//").next().unwrap_or("");
-                for (i, _) in line.match_indices("crate::") {
-                    let name: String = line[i + 7..]
-                        .chars()
-                        .take_while(|c| c.is_alphanumeric() || *c == '_')
-                        .collect();
-                    // Lower-case names are modules; `crate::Run` and macros are the root's.
-                    let module = name.chars().next().is_some_and(|c| c.is_lowercase());
+            // Tests count too: a test module importing its crate's parts is an import.
+            for line in text.lines() {
+                let code = line.trim_start();
+                if code.starts_with("//") {
+                    continue;
+                }
+                for name in named_modules(code) {
                     let exists =
                         src.join(&name).exists() || src.join(format!("{name}.rs")).exists();
-                    if module && name != top && exists {
+                    if name != top && exists {
                         graph.entry(top.clone()).or_default().insert(name);
                     }
                 }
@@ -47,6 +44,30 @@ fn imports(src: &Path) -> BTreeMap<String, BTreeSet<String>> {
         }
     }
     graph
+}
+
+/// The first segments of every `crate::` path in `line`, the names of a group
+/// (`crate::{a, b::c}`) each.
+fn named_modules(line: &str) -> Vec<String> {
+    let ident = |s: &str| -> String {
+        s.trim_start()
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (i, _) in line.match_indices("crate::") {
+        let rest = &line[i + "crate::".len()..];
+        match rest.strip_prefix('{') {
+            Some(group) => {
+                let group = group.split('}').next().unwrap_or("");
+                out.extend(group.split(',').map(ident));
+            }
+            None => out.push(ident(rest)),
+        }
+    }
+    out.retain(|n| !n.is_empty());
+    out
 }
 
 /// A circle of imports, if the graph has one.
@@ -84,11 +105,30 @@ fn circle(graph: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
 #[test]
 fn no_module_of_the_launcher_or_the_wire_crate_imports_itself_round_a_circle() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    for src in [root.join("src"), root.join("../shared/src")] {
+    // Edges known to be there: the reading sees imports at all.
+    let known = [
+        ("src", "mission", "command"),
+        ("../shared/src", "service_loop", "mesh"),
+    ];
+    for (folder, from, to) in known {
+        let src = root.join(folder);
         let graph = imports(&src);
-        assert!(graph.len() >= 5, "{}: read {graph:?}", src.display());
+        assert!(
+            graph.get(from).is_some_and(|to_| to_.contains(to)),
+            "{}: {from} -> {to} not seen in {graph:?}",
+            src.display()
+        );
         assert_eq!(circle(&graph), None, "{}: {graph:?}", src.display());
     }
+}
+
+#[test]
+fn grouped_and_nested_paths_name_their_first_module() {
+    assert_eq!(
+        named_modules("use crate::{mission, sys::exit::Failure};"),
+        ["mission", "sys"]
+    );
+    assert_eq!(named_modules("x = crate::stats::quantile(&v);"), ["stats"]);
 }
 
 #[test]

@@ -303,8 +303,6 @@ fn poll(inputs: &[Input<'_>], until: u64, events: &mut Vec<LoopEvent>) -> bool {
     }
 }
 
-/// A loop's interval: a timer that fires every `period` on a fixed schedule from its start
-/// (a late pass does not shift the ones after it; passes missed altogether are skipped).
 /// The loop's own timers: the park timer where it polls ahead (it parks on an exact timer
 /// beside its inputs), and the interval's ticker — a timer of its own, not the WaitSet's: that
 /// one rounds each wait up to a whole millisecond, and the plant's ticks would jitter by as
@@ -419,6 +417,8 @@ impl<'w, 'a> Attached<'w, 'a> {
     }
 }
 
+/// A loop's interval: a timer that fires every `period` on a fixed schedule from its start
+/// (a late pass does not shift the ones after it; passes missed altogether are skipped).
 struct Ticker {
     timer: ParkTimer,
     period_ns: u64,

@@ -264,7 +264,8 @@ wire_code!(
 wire_code!(
     /// Commands of the launcher to the mesh.
     ControlCommand {
-        /// Fly: the plant steps up to `total_ticks`, at most a window past `recorded_tick`.
+        /// Fly: the plant steps up to `total_ticks` (in lockstep at most a window past
+        /// `recorded_tick`; in real time on the wall clock).
         Run = 0 => "run",
         /// End the mission: every service stops.
         Stop = 1 => "stop",

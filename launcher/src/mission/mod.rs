@@ -531,6 +531,7 @@ fn fly(
     // `cargo run`, which execs the binary, the compiler's time is already there.
     let cpu_at_start = CpuTimes::now();
     let readers = readers::Readers::open(&mesh)?;
+    let control = mesh.publisher::<oats_shared::topic::MissionControlTopic>()?;
     let log_path = run_dir.join("flight.log");
     let rec = open_recorder(m, log, &log_path)?;
     let mut sup = Supervisor::new(m.launcher);
@@ -540,6 +541,7 @@ fn fly(
         id,
         mesh: &mesh,
         readers: &readers,
+        control,
         rec,
         log_path,
         sup,

@@ -69,6 +69,9 @@ struct Link {
     state_rate: RateLimit,
     health_rate: RateLimit,
     desk: Desk,
+    /// The newest state's tick and simulated time when this pass began: what the pass's
+    /// messages are stamped with and a command is due after.
+    stamp: (u64, f64),
 }
 
 impl Link {
@@ -90,7 +93,13 @@ impl Link {
             events: Events::default(),
             state_rate: RateLimit::new(g.state_rate_hz.0),
             health_rate: RateLimit::new(1.0),
+            stamp: (0, 0.0),
         }
+    }
+
+    /// A pass begins: its messages carry the newest state seen before it.
+    fn begin_pass(&mut self) {
+        self.stamp = self.clock();
     }
 
     /// The newest state's tick and simulated time (0 before the first).
@@ -100,9 +109,9 @@ impl Link {
             .map_or((0, 0.0), |s| (s.header.tick, s.header.sim_time_s))
     }
 
-    /// A message stamped with the newest state's tick.
+    /// A message stamped with the pass's tick.
     fn say(&self, body: Body) -> Message {
-        let (tick, sim) = self.clock();
+        let (tick, sim) = self.stamp;
         Message::new(&self.vehicle, wall_ns(), tick, sim, body)
     }
 
@@ -178,7 +187,7 @@ impl Link {
         now_s: f64,
         dt: f64,
     ) -> (Vec<Message>, Option<GroundCommand>) {
-        let h = self.desk.handle(put_on, bytes, self.clock().0, now_s);
+        let h = self.desk.handle(put_on, bytes, self.stamp.0, now_s);
         for line in &h.log {
             eprintln!("{line}");
         }
@@ -196,6 +205,7 @@ impl Link {
             format!("({:.1}, {:.1}, {:.1})", p.x, p.y, p.z)
         });
         let (accepted, refused) = (self.desk.accepted, self.desk.refused);
+        let say = |body| Message::new(&self.vehicle, wall_ns(), tick, sim, body);
         let body = if mission_ended || !replaced {
             Body::Event {
                 event: "end".into(),
@@ -216,7 +226,7 @@ impl Link {
                 ),
             }
         };
-        self.say(body)
+        say(body)
     }
 }
 
@@ -256,6 +266,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
             return Ok(Flow::Stop);
         }
         let now = monotonic_ns() as f64 * 1e-9;
+        link.begin_pass();
         ground.put_all(&link.on_mesh(&readers)?);
         if let Some(s) = link.seen.state {
             svc.current = s.header;

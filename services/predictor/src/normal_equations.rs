@@ -161,7 +161,7 @@ impl SampleTerms {
             es: DMatrix::<f64>::zeros(n, OUTPUTS),
             sse: 0.0,
         };
-        for (i, act) in acts.iter().enumerate().take(n) {
+        for (i, act) in acts[..n].iter().enumerate() {
             t.add_sample(net, data, prep, act, i);
         }
         t

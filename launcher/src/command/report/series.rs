@@ -46,7 +46,8 @@ pub struct FlightSeries {
     chain: ChainTimes,
     /// Each hop's latency, by the service that published it.
     pub hops: BTreeMap<&'static str, Histogram>,
-    /// The chain's latency, from the tracker's publish to the AFCS command's.
+    /// The chain's latency: the AFCS command's publish after the tick's origin (the plant's
+    /// publish of its state).
     pub end_to_end: Histogram,
     /// The spans of time the camera did not see the target, s.
     pub hidden: Bands,

@@ -10,7 +10,7 @@ pub enum RestartPolicy {
     Never,
     /// `on-failure`: restarted after a non-zero exit, a signal or a forced replacement.
     OnFailure,
-    /// `always`: restarted however it exited.
+    /// `always`: restarted however it exited (but never one that ended the mission itself).
     Always,
 }
 
