@@ -385,14 +385,13 @@ fn auto_switches_models_on_a_track_that_changes_character() {
             "{h}: auto chose the networks for {ann:.2} of the ticks, a Kalman filter for {kalman:.2}: {v}"
         );
     }
-    // At +6d switching is worth it: better than any one model over the whole track (measured
-    // E6d: auto 0.096 m, the networks 0.118, CA 0.233, CV 0.323). (At +2d and +4d it is not:
-    // auto 0.048/0.102 m, CA alone 0.020/0.089 m. The arbiter judges the models over the whole
-    // fill-in window, 2,500 ticks here, so it keeps the networks long after the road began.
-    // Judged over the last 40·d predictions auto beat every model at every horizon here,
-    // 0.004/0.010/0.014 m, but strayed 10-12 % from the best model on random cars, where
-    // `services/predictor/tests/arbitration.rs` allows 10 %: not taken.)
-    for horizon in ["E6d"] {
+    // Switching is worth it at every horizon: better than any one model over the whole
+    // track. Measured: auto 0.0049/0.0125/0.0148 m at +2d/+4d/+6d; the networks
+    // 0.093/0.148/0.118, CV 0.046/0.157/0.323, CA 0.020/0.089/0.233. (Judged over the whole
+    // fill-in window alone, 2,500 ticks here, auto kept the networks long after the road
+    // began: 0.048/0.102/0.096 m, worse than CA at +2d and +4d. The change-point rule of
+    // `oats_predictor::arbiter` switches within 40·d.)
+    for horizon in ["E2d", "E4d", "E6d"] {
         let auto = v[horizon].as_f64().unwrap();
         for m in ["ann", "cv", "ca"] {
             let single = v["models"][m][horizon].as_f64().unwrap();

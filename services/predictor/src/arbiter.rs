@@ -7,6 +7,15 @@
 //! its model until another's running error is below [`SWITCH_RATIO`] of it (hysteresis, so
 //! two models of equal skill do not flicker), and a model is only chosen once it has been
 //! judged on [`Arbiter::min_scored`] predictions.
+//!
+//! The running errors span the whole fill-in window (N_buff · d ticks), so on a track that
+//! changes character (a figure of eight that becomes a straight road) they take that long to
+//! say so. A change-point rule answers sooner: over a full recent window (40·d), a model whose
+//! error is below [`CHANGE_RATIO`] of the incumbent's takes over, and the whole window's
+//! leader does not take a horizon back while the recent window says it is worse. Judging over
+//! the recent window alone strayed 10–12 % from the best model on random cars, a ratio of a
+//! half over it still 8 % and a third 6 % (`tests/predict.rs` allows 5 %); a quarter moves
+//! on strong evidence only.
 
 use serde::{Deserialize, Serialize};
 
@@ -53,6 +62,11 @@ pub enum ModelChoice {
 /// incumbent's.
 pub const SWITCH_RATIO: f64 = 0.9;
 
+/// A challenger also replaces the incumbent when, over a full recent window, its error is
+/// below this share of the incumbent's (a quarter): the track changed character, and the
+/// whole window's errors would take a whole window to say so.
+pub const CHANGE_RATIO: f64 = 0.25;
+
 /// The running state of the choice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arbiter {
@@ -60,7 +74,12 @@ pub struct Arbiter {
     pub choice: ModelChoice,
     /// Scored predictions a model needs before it can be chosen.
     pub min_scored: usize,
+    /// Predictions in a full recent window (0: no change-point rule).
+    pub recent_window: usize,
     chosen: [Option<ModelKind>; 3],
+    /// Per horizon: the incumbent took over by the change-point rule, and the whole window
+    /// has not yet come round to it.
+    by_change: [bool; 3],
 }
 
 /// What the arbiter knows of one model at one horizon.
@@ -72,6 +91,10 @@ pub struct Standing {
     pub error: f64,
     /// How many of its predictions were scored into `error`.
     pub scored: usize,
+    /// Its error over the recent window only, metres.
+    pub recent_error: f64,
+    /// How many predictions were scored into `recent_error`.
+    pub recent_scored: usize,
 }
 
 impl Arbiter {
@@ -80,8 +103,16 @@ impl Arbiter {
         Arbiter {
             choice,
             min_scored,
+            recent_window: 0,
             chosen: [None; 3],
+            by_change: [false; 3],
         }
+    }
+
+    /// With the change-point rule over a recent window of `n` predictions.
+    pub fn with_recent_window(mut self, n: usize) -> Self {
+        self.recent_window = n;
+        self
     }
 
     /// The model chosen last for each horizon.
@@ -94,13 +125,20 @@ impl Arbiter {
         for k in 0..3 {
             self.chosen[k] = match self.choice {
                 ModelChoice::Only(m) => standings[m.index()][k].available.then_some(m),
-                ModelChoice::Auto => self.best(k, standings),
+                ModelChoice::Auto => self.auto(k, standings),
             };
         }
         self.chosen
     }
 
-    fn best(&self, k: usize, standings: &[[Standing; 3]; 3]) -> Option<ModelKind> {
+    /// The best model of horizon `k`, and whether the change-point rule chose it.
+    fn auto(&mut self, k: usize, standings: &[[Standing; 3]; 3]) -> Option<ModelKind> {
+        let (choice, by_change) = self.best(k, standings);
+        self.by_change[k] = by_change;
+        choice
+    }
+
+    fn best(&self, k: usize, standings: &[[Standing; 3]; 3]) -> (Option<ModelKind>, bool) {
         let at = |m: ModelKind| standings[m.index()][k];
         let judged = |m: ModelKind| at(m).available && at(m).scored >= self.min_scored;
         let leader = ModelKind::ALL
@@ -110,18 +148,51 @@ impl Arbiter {
         match (self.chosen[k], leader) {
             // The incumbent stays unless the leader beats it clearly.
             (Some(c), Some(l)) if judged(c) => {
-                if at(l).error < SWITCH_RATIO * at(c).error {
-                    Some(l)
+                // After a change point, never back to a model the recent window says is
+                // worse now (the whole window still remembers the track before).
+                let worse_now = self.by_change[k]
+                    && self.recent_full(k, l, standings)
+                    && self.recent_full(k, c, standings)
+                    && at(l).recent_error > at(c).recent_error;
+                if at(l).error < SWITCH_RATIO * at(c).error && !worse_now {
+                    (Some(l), false)
                 } else {
-                    Some(c)
+                    match self.changed(k, c, standings) {
+                        Some(m) => (Some(m), true),
+                        None => (Some(c), self.by_change[k] && l != c),
+                    }
                 }
             }
-            (_, Some(l)) => Some(l),
+            (_, Some(l)) => (Some(l), false),
             // Nobody judged yet: any that predicts, the simplest first.
-            (_, None) => [ModelKind::Cv, ModelKind::Ca, ModelKind::Ann]
-                .into_iter()
-                .find(|m| at(*m).available),
+            (_, None) => (
+                [ModelKind::Cv, ModelKind::Ca, ModelKind::Ann]
+                    .into_iter()
+                    .find(|m| at(*m).available),
+                false,
+            ),
         }
+    }
+
+    /// The model that has been far better than the incumbent `c` over a whole recent window,
+    /// if any (the best such).
+    fn changed(&self, k: usize, c: ModelKind, standings: &[[Standing; 3]; 3]) -> Option<ModelKind> {
+        let at = |m: ModelKind| standings[m.index()][k];
+        let full = |m: ModelKind| self.recent_full(k, m, standings);
+        if !full(c) {
+            return None;
+        }
+        ModelKind::ALL
+            .into_iter()
+            .filter(|m| *m != c && full(*m))
+            .filter(|m| at(*m).recent_error < CHANGE_RATIO * at(c).recent_error)
+            .min_by(|a, b| at(*a).recent_error.total_cmp(&at(*b).recent_error))
+    }
+
+    /// Whether model `m` predicts and has a full recent window at horizon `k`.
+    fn recent_full(&self, k: usize, m: ModelKind, standings: &[[Standing; 3]; 3]) -> bool {
+        let st = standings[m.index()][k];
+        self.recent_window > 0 && st.available && st.recent_scored >= self.recent_window
     }
 }
 
@@ -134,11 +205,64 @@ mod tests {
             available: true,
             error,
             scored,
+            recent_error: error,
+            recent_scored: scored,
         }
     }
 
     fn table(ann: f64, cv: f64, ca: f64) -> [[Standing; 3]; 3] {
         [[s(ann, 100); 3], [s(cv, 100); 3], [s(ca, 100); 3]]
+    }
+
+    /// Standings whose whole-window errors are `long` and recent ones `recent`, full windows.
+    fn changing(long: [f64; 3], recent: [f64; 3]) -> [[Standing; 3]; 3] {
+        std::array::from_fn(|m| {
+            [Standing {
+                recent_error: recent[m],
+                recent_scored: 40,
+                ..s(long[m], 100)
+            }; 3]
+        })
+    }
+
+    #[test]
+    fn a_model_far_better_over_the_recent_window_takes_over_and_keeps_it() {
+        let mut a = Arbiter::new(ModelChoice::Auto, 10).with_recent_window(40);
+        assert_eq!(
+            a.choose(&changing([0.5, 1.0, 1.2], [0.5, 1.0, 1.2])),
+            [Some(ModelKind::Ann); 3]
+        );
+        // The track changed: CV is a sixth of the networks' error of late, though the whole
+        // window still favours them by far.
+        let changed = changing([0.5, 0.9, 1.2], [0.6, 0.1, 1.2]);
+        assert_eq!(a.choose(&changed), [Some(ModelKind::Cv); 3]);
+        // The whole window's leader does not take it back while it is worse of late.
+        assert_eq!(a.choose(&changed), [Some(ModelKind::Cv); 3]);
+        // Better of late, but not by three quarters: the incumbent stays.
+        let mut b = Arbiter::new(ModelChoice::Auto, 10).with_recent_window(40);
+        b.choose(&changing([0.5, 1.0, 1.2], [0.5, 1.0, 1.2]));
+        assert_eq!(
+            b.choose(&changing([0.5, 0.9, 1.2], [0.6, 0.35, 1.2])),
+            [Some(ModelKind::Ann); 3]
+        );
+    }
+
+    #[test]
+    fn without_full_recent_windows_the_change_point_rule_waits() {
+        let mut a = Arbiter::new(ModelChoice::Auto, 10).with_recent_window(40);
+        a.choose(&changing([0.5, 1.0, 1.2], [0.5, 1.0, 1.2]));
+        let mut t = changing([0.5, 0.9, 1.2], [0.6, 0.1, 1.2]);
+        for h in t[1].iter_mut() {
+            h.recent_scored = 39;
+        }
+        assert_eq!(a.choose(&t), [Some(ModelKind::Ann); 3]);
+        // And an arbiter without the rule never uses it.
+        let mut plain = Arbiter::new(ModelChoice::Auto, 10);
+        plain.choose(&changing([0.5, 1.0, 1.2], [0.5, 1.0, 1.2]));
+        assert_eq!(
+            plain.choose(&changing([0.5, 0.9, 1.2], [0.6, 0.1, 1.2])),
+            [Some(ModelKind::Ann); 3]
+        );
     }
 
     #[test]
@@ -159,8 +283,7 @@ mod tests {
         assert_eq!(a.choose(&t), [Some(ModelKind::Ca); 3]);
         t[0] = [Standing {
             available: false,
-            error: 0.0,
-            scored: 0,
+            ..s(0.0, 0)
         }; 3];
         t[1] = [s(0.0, 0); 3];
         t[2] = [s(0.0, 0); 3];

@@ -168,6 +168,9 @@ pub struct TrainEvent {
     pub ms: f64,
 }
 
+/// Ticks of the arbiter's recent window, in units of d.
+const RECENT_WINDOW: usize = 40;
+
 /// A running mean over the last `window` values.
 #[derive(Debug, Clone)]
 struct RunningMean {
@@ -280,6 +283,9 @@ pub struct OnlinePredictor {
     /// (the retrain rule judges each model on its own predictions; the arbiter judges the
     /// networks, whichever generation made the prediction).
     ann_record: [RunningMean; 3],
+    /// Every model's errors over the last `RECENT_WINDOW` · d ticks, by model and horizon: the
+    /// arbiter's evidence that a track changed character.
+    recent: [[RunningMean; 3]; 3],
     arbiter: Arbiter,
     /// Every model's predictions at the last observed tick, and where that fix was.
     last_models: [Option<[Point2<f64>; 3]>; 3],
@@ -344,7 +350,11 @@ impl OnlinePredictor {
             }),
             published: Default::default(),
             ann_record: std::array::from_fn(|_| RunningMean::new(cfg.fill_ticks())),
-            arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1)),
+            recent: std::array::from_fn(|_| {
+                std::array::from_fn(|_| RunningMean::new(RECENT_WINDOW * cfg.delay.max(1)))
+            }),
+            arbiter: Arbiter::new(cfg.model, 6 * cfg.delay.max(1))
+                .with_recent_window(RECENT_WINDOW * cfg.delay.max(1)),
             last_models: [None; 3],
             reach: None,
         }
@@ -532,12 +542,20 @@ impl OnlinePredictor {
             if let Some(e) = score(&mut self.pending[k], self.tick, z) {
                 self.errors[k].push(e);
                 self.ann_record[k].push(e);
+                self.recent[0][k].push(e);
             }
         }
-        for (queues, errors) in self.filter_pending.iter_mut().zip(&mut self.filter_errors) {
-            for (queue, e) in queues.iter_mut().zip(errors.iter_mut()) {
+        let recent = self.recent[1..].iter_mut();
+        for ((queues, errors), recent) in self
+            .filter_pending
+            .iter_mut()
+            .zip(&mut self.filter_errors)
+            .zip(recent)
+        {
+            for ((queue, e), r) in queues.iter_mut().zip(errors.iter_mut()).zip(recent) {
                 if let Some(v) = score(queue, self.tick, z) {
                     e.push(v);
+                    r.push(v);
                 }
             }
         }
@@ -588,6 +606,8 @@ impl OnlinePredictor {
                 available: models[m].is_some(),
                 error: errors[m][k].mean(),
                 scored: errors[m][k].len(),
+                recent_error: self.recent[m][k].mean(),
+                recent_scored: self.recent[m][k].len(),
             })
         })
     }
@@ -826,7 +846,9 @@ impl OnlinePredictor {
             }
             let c = m.predict(window);
             for k in 0..3 {
-                self.ann_record[k].push((c[k] - h[now + 2 * (k + 1) * d]).norm());
+                let e = (c[k] - h[now + 2 * (k + 1) * d]).norm();
+                self.ann_record[k].push(e);
+                self.recent[0][k].push(e);
             }
         }
     }
