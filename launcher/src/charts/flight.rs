@@ -111,7 +111,7 @@ pub fn map(
         MARGIN.0
     );
     f.axes(&mut s, "x east (m)", "y north (m)", Scale::Linear);
-    obstacles(&mut s, &f, world);
+    super::obstacles(&mut s, &f, world);
     let line = |s: &mut String,
                 pts: &mut dyn Iterator<Item = (f64, f64)>,
                 colour: &str,
@@ -193,29 +193,6 @@ fn map_frame(
         x: (x0, x0 + span),
         y: (y0, y0 + span),
         px: (MARGIN.0, MARGIN.1, MARGIN.0 + side, MARGIN.1 + side),
-    }
-}
-
-/// The boxes' footprints, shaded by height (darker = taller), each with its height.
-fn obstacles(s: &mut String, f: &Frame, world: &World) {
-    let hmax = world
-        .obstacles
-        .iter()
-        .map(|o| o.height)
-        .fold(1e-9, f64::max);
-    for o in &world.obstacles {
-        let shade = (210.0 - 150.0 * o.height / hmax) as u8;
-        let p: Vec<String> = o
-            .footprint_corners()
-            .iter()
-            .map(|c| format!("{:.1},{:.1}", f.px(c.x), f.py(c.y)))
-            .collect();
-        let _ = write!(
-            s,
-            r##"<polygon class="obstacle" data-height="{}" points="{}" fill="rgb({shade},{shade},{shade})" stroke="#333"/>"##,
-            o.height,
-            p.join(" ")
-        );
     }
 }
 

@@ -76,28 +76,10 @@ fn top_frame(world: &World, plan: &Plan, goal: &Point3<f64>) -> Frame {
     }
 }
 
-/// The obstacles, shaded by height (darker is taller).
+/// The obstacles, shaded by height (darker is taller), in one group.
 fn obstacles(s: &mut String, f: &Frame, world: &World) {
-    let hmax = world
-        .obstacles
-        .iter()
-        .map(|o| o.height)
-        .fold(1e-9, f64::max);
     let _ = writeln!(s, r#"<g id="obstacles">"#);
-    for (i, o) in world.obstacles.iter().enumerate() {
-        let shade = (200.0 - 150.0 * o.height / hmax) as u8;
-        let pts: Vec<String> = o
-            .footprint_corners()
-            .iter()
-            .map(|c| format!("{:.1},{:.1}", f.px(c.x), f.py(c.y)))
-            .collect();
-        let _ = writeln!(
-            s,
-            r##"<polygon class="obstacle" data-index="{i}" data-height="{}" points="{}" fill="rgb({shade},{shade},{shade})" stroke="#333"/>"##,
-            o.height,
-            pts.join(" ")
-        );
-    }
+    super::obstacles(s, f, world);
     s.push_str("</g>\n");
 }
 
