@@ -1,7 +1,7 @@
 //! The `AutopilotLink` sample: what the bridge knows of the link now, for the recorder, the
 //! inspector and the launcher's verdict.
 
-use super::link::Link;
+use super::link::Counts;
 use oats_afcs_bridge::engage::{End, Engage, Request};
 use oats_afcs_bridge::plausibility::{Implausible, Plausibility};
 use oats_afcs_bridge::tick_clock::TickClock;
@@ -10,7 +10,10 @@ use oats_shared::wire::{AutopilotLink, Header, LinkEnd, LinkPhase, LinkRequest, 
 pub struct LinkReport<'a> {
     pub phase: LinkPhase,
     pub engage: &'a Engage,
-    pub link: &'a Link,
+    /// What the link took and refused.
+    pub counts: Counts,
+    /// The MAVLink version spoken (0 before the autopilot is known).
+    pub version: u32,
     pub plausibility: &'a Plausibility,
     pub clock: Option<&'a TickClock>,
     pub losses: u64,
@@ -43,7 +46,7 @@ impl LinkReport<'_> {
     pub fn sample(&self, now: f64, now_ns: u64) -> AutopilotLink {
         let e = self.engage;
         let (in_mode, armed) = e.vehicle();
-        let c = &self.link.counts;
+        let c = &self.counts;
         let p = self.plausibility;
         let ended = e.end();
         // An ended sequence names the request it ended on.
@@ -73,7 +76,7 @@ impl LinkReport<'_> {
             in_mode: in_mode as u32,
             armed: armed as u32,
             end: end(ended).code(),
-            mavlink_version: self.link.version(),
+            mavlink_version: self.version,
             silent_s: e.silent_s(now).unwrap_or(0.0),
             frames: c.frames,
             malformed: c.malformed,
