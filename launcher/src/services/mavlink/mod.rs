@@ -16,7 +16,8 @@
 //! mission failed and does not restart it.
 //!
 //! - [`session`]: the flight as pure state (engage, plausibility, clock, ticks, stream): its
-//!   handlers say what to send, publish and persist, and this file's shell does it;
+//!   handlers say what to send, publish and persist, and this file's shell does it (and keeps
+//!   the authority file);
 //! - [`link`]: the sockets (one autopilot address; a flood from elsewhere costs nothing);
 //! - [`persist`]: what a restarted bridge takes over (clock, authority, binding);
 //! - [`report`]: the `AutopilotLink` sample.
@@ -208,8 +209,17 @@ impl Shell<'_> {
             LoopEvent::Input(_) => self.tick_timer.consume(),
             LoopEvent::Interval | LoopEvent::DeadlineMissed(_) => {}
         }
-        self.receive(now)?;
+        let bound = self.receive(now)?;
         self.apply(svc)?;
+        if let Some(b) = bound {
+            eprintln!(
+                "afcs-bridge: the autopilot is {} (system {}, component {}, MAVLink {}): frames from anywhere else are counted and ignored",
+                b.address,
+                b.ids.system,
+                b.ids.component,
+                self.link.version()
+            );
+        }
         if let Some(why) = self.session.ended(now, now_ns, self.facts()) {
             self.apply(svc)?;
             eprintln!("afcs-bridge: {why}; the bridge gives the vehicle back and the mission ends");
@@ -222,21 +232,12 @@ impl Shell<'_> {
         Ok(Flow::Continue)
     }
 
-    /// What the autopilot sent since the last pass, to the session; the autopilot's address
-    /// said once it is bound.
-    fn receive(&mut self, now: f64) -> Result<(), Failure> {
+    /// What the autopilot sent since the last pass, to the session; the binding, if the link
+    /// bound to the autopilot in this read (said after what the frames made the session say,
+    /// as the frames came first).
+    fn receive(&mut self, now: f64) -> Result<Option<link::Binding>, Failure> {
         let Shell { link, session, .. } = self;
-        let bound = link.receive(|frame| session.on_frame(frame.inbound, now))?;
-        if let Some(b) = bound {
-            eprintln!(
-                "afcs-bridge: the autopilot is {} (system {}, component {}, MAVLink {}): frames from anywhere else are counted and ignored",
-                b.address,
-                b.ids.system,
-                b.ids.component,
-                self.link.version()
-            );
-        }
-        Ok(())
+        link.receive(|frame| session.on_frame(frame.inbound, now))
     }
 
     /// Does what the session asked, in order.

@@ -1,9 +1,9 @@
 //! The bridge's flight as pure state: what it knows of the autopilot (the engage sequence,
 //! plausible fixes, attitude), the mission's clock and ticks, the newest guarded command and
 //! the stream between commands. Each handler takes the time and what came in, and queues what
-//! must be done ([`Effect`]: send, publish, persist, wake, say) in the order it is to be done.
-//! The shell (`mod.rs`) owns the socket, the publishers, the restart files and the timer, and
-//! does the effects. So a setpoint while engaged or paused, a loss and a recovery are tested
+//! must be done ([`Effect`]: send, publish, persist the clock, wake, say) in the order it is to
+//! be done. The shell (`mod.rs`) owns the socket, the publishers, the restart files and the
+//! timer, does the effects, and keeps the authority file from [`Session::authority`]. So a setpoint while engaged or paused, a loss and a recovery are tested
 //! here without a socket.
 
 use super::link::Counts;
@@ -596,7 +596,8 @@ fn first_waypoint(sp: &PlannerSetpoint, s: &VehicleState) -> Vector3<f64> {
         .map_or(Vector3::from(s.true_position), |w| Vector3::from(*w))
 }
 
-/// The mesh's state sample of tick `k` from what the autopilot reported, at `now_ns`.
+/// The mesh's state sample of tick `k` from what the autopilot reported; its origin `now_ns`
+/// is the pass's, and the shell stamps the moment it publishes.
 fn vehicle_state(
     k: u64,
     dt: f64,

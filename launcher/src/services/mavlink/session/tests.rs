@@ -247,11 +247,20 @@ fn a_silent_autopilot_stops_the_clock_and_the_setpoints_are_then_only_recorded()
         sends(&e).is_empty(),
         "not sent while the clock stops: {e:?}"
     );
-    // What is streamed is a standstill at the last good fix (its age is past the timeout).
-    let e = sim.pass();
-    for m in sends(&e) {
+    // What is streamed is a standstill at the last good fix (no fix for longer than the
+    // timeout: the position is in doubt), each period.
+    sim.t += DT;
+    let streamed = sends(&sim.pass());
+    assert!(
+        streamed
+            .iter()
+            .any(|m| matches!(m, Message::Standstill { .. })),
+        "the stream goes on during the hold: {streamed:?}"
+    );
+    for m in streamed {
         assert!(
-            matches!(m, Message::Standstill { position, .. } if position == Vector3::from(HERE)),
+            matches!(m, Message::Standstill { position, .. } if position == Vector3::from(HERE))
+                || m == Message::Heartbeat,
             "a standstill at the last fix, not {m:?}"
         );
     }
@@ -277,7 +286,8 @@ fn a_link_whole_again_starts_the_clock_where_it_stopped() {
         "the running clock persisted: {e:?}"
     );
     assert_eq!(sim.said("the link is whole again after").len(), 1);
-    // The next tick is due about now, not in the past (a burst of ticks) nor a pause later.
+    // The tick that was due when the clock stopped is due now: not a pause ago (a burst of
+    // ticks to catch up), nor a period or more from now.
     let wake = e
         .iter()
         .find_map(|x| match x {
@@ -286,8 +296,9 @@ fn a_link_whole_again_starts_the_clock_where_it_stopped() {
         })
         .expect("a wake for the next tick");
     let dt_ns = (DT * 1e9) as i64;
+    let early = sim.now_ns() as i64 - wake as i64;
     assert!(
-        (wake as i64 - sim.now_ns() as i64).abs() <= dt_ns,
+        (0..dt_ns).contains(&early),
         "woken at {wake}, now {}",
         sim.now_ns()
     );
@@ -304,7 +315,9 @@ fn a_setpoint_gone_stale_turns_the_stream_into_a_hold_where_the_vehicle_is() {
     let mut sim = Sim::engaged();
     sim.run(1000);
     sim.fly(0.2, true);
-    sim.setpoint([3.0, 1.0, 10.0]);
+    let sent = sends(&sim.setpoint([3.0, 1.0, 10.0]));
+    let toward = |m: &Message| matches!(m, Message::Setpoint { position, .. } if *position == Vector3::new(3.0, 1.0, 10.0));
+    assert!(sent.iter().any(toward), "tracked at first: {sent:?}");
     // No setpoint for longer than afcs.stale_after_s (0.5 s): the stream fills with holds.
     sim.fly(1.0, true);
     let holds: Vec<_> = sim
@@ -346,10 +359,22 @@ fn an_implausible_fix_is_told_once_per_run_and_makes_the_stream_a_standstill() {
     );
     // Good fixes again: setpoints carry a position again, and a new bad run is told again.
     sim.fly(0.2, true);
-    assert!(matches!(
-        sends(&sim.pass()).last(),
-        Some(Message::Setpoint { .. }) | None
-    ));
+    let from = sim.t;
+    // While the mesh flies the vehicle the stream's own period is a period and a half.
+    sim.fly(0.1, true);
+    let streamed: Vec<Message> = sim
+        .log
+        .iter()
+        .filter(|(t, _)| *t > from)
+        .filter_map(|(_, e)| match e {
+            Effect::Send(m) => Some(*m),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        matches!(streamed.last(), Some(Message::Setpoint { .. })),
+        "a position setpoint again: {streamed:?}"
+    );
     sim.t += DT;
     sim.fix(Vector3::new(f64::NAN, 0.0, 10.0));
     sim.pass();
