@@ -139,7 +139,7 @@ impl Flight {
                 initial_radius: SEARCH_R0,
             },
             cloud: None,
-            motion: target_motion(m),
+            motion: Motion::of_target(m),
             seed: m.mission.seed,
             trusted_ticks: 6 * m.predictor.delay as u64,
             dt: m.timing.dt_s.0,
@@ -423,20 +423,6 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         Ok(PlannerSetpoint { header, ..*sp })
     };
     drive(&ctx, "planner", ServiceId::Planner, flight, inputs, publish)
-}
-
-/// How the mission's target may move while hidden: a car's limits at its typical speed, kept
-/// out of buildings and inside its area for the car-like behaviours.
-fn target_motion(m: &oats_shared::config::MissionConfig) -> Motion {
-    let car = oats_tracker::car::CarLimits::typical(m.target.speed_mps.0);
-    let car_like = matches!(m.target.behaviour.as_str(), "car" | "aversive");
-    Motion {
-        typical_speed: m.target.speed_mps.0,
-        min_turn_radius: car.min_turn_radius,
-        decisions_per_s: car.decisions_per_s,
-        avoids_buildings: car_like,
-        area_radius: car_like.then_some(m.target.area_radius_m.0),
-    }
 }
 
 /// Whether an estimate is an observation: exactly when its uncertainty is zero (a hidden

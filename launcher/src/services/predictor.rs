@@ -2,22 +2,32 @@
 //! deterministic). Its weights are saved to the run folder after each training; a restarted
 //! predictor replays its journal instead of loading them, so that buffer, running errors,
 //! filters and the training's history are exactly those it died with.
+//!
+//! While the target is hidden the published estimate is the fill-in held to what the camera
+//! saw (`oats_tracker::belief`): the predictor reads the helicopter's state of each tick to
+//! know where the camera was.
 
-use super::driver::{drive, Single, Step};
+use super::driver::{drive, Keyed, Step};
 use super::Context;
 use crate::sys::exit::Failure;
-use nalgebra::Point2;
+use nalgebra::{Point2, Point3};
 use oats_predictor::arbiter::{ModelChoice, ModelKind};
 use oats_predictor::lm::LmParams;
 use oats_predictor::model::Model;
 use oats_predictor::online::{
     FillInRule, Mode, OnlineConfig, OnlinePredictor, RetrainPolicy, TrainMode,
 };
-use oats_shared::config::PredictorModel;
-use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic};
+use oats_shared::config::{HiddenEstimate, MissionConfig, PredictorModel};
+use oats_shared::journal::Pair;
+use oats_shared::topic::{TargetEstimateTopic, TargetObservationTopic, VehicleStateTopic};
 use oats_shared::wire::{
     EstimateMode, Header, PredictionModel, ServiceId, TargetEstimate, TargetObservation, Vec2,
+    VehicleState,
 };
+use oats_shared::world::World;
+use oats_tracker::belief::{Belief, HiddenTick};
+use oats_tracker::camera::Camera;
+use oats_tracker::hypotheses::Motion;
 
 pub const WEIGHTS_FILE: &str = "weights.bin";
 
@@ -60,8 +70,9 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         generation: 0,
         weights_path,
         delay_ticks: pc.delay as u64,
+        unseen: (pc.hidden == HiddenEstimate::Held).then(|| Unseen::new(m)),
     };
-    let observations = Single::<TargetObservationTopic>::open(&ctx.mesh)?;
+    let observations = Keyed::<VehicleStateTopic, TargetObservationTopic>::open(&ctx.mesh)?;
     let estimates = ctx.mesh.publisher::<TargetEstimateTopic>()?;
     let publish = |e: &TargetEstimate| {
         let header = estimates.publish(*e)?;
@@ -83,18 +94,89 @@ struct Predictor {
     generation: u32,
     weights_path: std::path::PathBuf,
     delay_ticks: u64,
+    /// What the camera saw while the target was hidden (`predictor.hidden = "held"`).
+    unseen: Option<Unseen>,
+}
+
+/// What the camera saw while the target was hidden: the town, the camera model, and the
+/// belief that holds the fill-in to it.
+struct Unseen {
+    world: World,
+    camera: Camera,
+    belief: Belief,
+    /// The disc the target can have reached: the last fix's uncertainty, and the farthest a
+    /// tick takes it, m.
+    fix_m: f64,
+    reach_per_tick_m: f64,
+}
+
+impl Unseen {
+    fn new(m: &MissionConfig) -> Self {
+        let dt = m.timing.dt_s.0;
+        Unseen {
+            world: m.world.world(),
+            camera: Camera::new(&m.camera, m.target.size_m.0),
+            // The fill-in is trusted as far as its farthest control point (6d).
+            belief: Belief::new(
+                Motion::of_target(m),
+                dt,
+                m.mission.seed,
+                6 * m.predictor.delay as u64,
+            ),
+            fix_m: m.fix_uncertainty_m(),
+            reach_per_tick_m: m.reach_speed_mps() * dt,
+        }
+    }
+
+    /// The estimate of tick `k`: the fix if seen; else the fill-in's `guess` (of uncertainty
+    /// `uncertainty_m`) held to what the camera at `camera_at` saw.
+    fn estimate(
+        &mut self,
+        k: u64,
+        seen: Option<Point2<f64>>,
+        camera_at: Point3<f64>,
+        guess: Point2<f64>,
+        uncertainty_m: f64,
+    ) -> Point2<f64> {
+        if let Some(p) = seen {
+            self.belief.seen(k, p);
+            return guess;
+        }
+        let Some(unseen) = self.belief.unseen_ticks(k) else {
+            return guess;
+        };
+        let tick = HiddenTick {
+            world: &self.world,
+            camera: &self.camera,
+            camera_at,
+            guess,
+            uncertainty_m,
+            reach_m: self.fix_m + self.reach_per_tick_m * unseen as f64,
+            step_m: self.reach_per_tick_m,
+        };
+        self.belief.hidden(k, &tick)
+    }
 }
 
 impl Step for Predictor {
-    type In = TargetObservation;
+    type In = Pair<VehicleState, TargetObservation>;
     type Out = TargetEstimate;
 
-    /// The estimate at observation `o`; new weights are saved to the run folder.
-    fn step(&mut self, o: &TargetObservation) -> Result<TargetEstimate, Failure> {
+    /// The estimate at observation `o`, the helicopter at `s`; new weights are saved to the
+    /// run folder.
+    fn step(&mut self, Pair(s, o): &Self::In) -> Result<TargetEstimate, Failure> {
         let seen = o
             .is_visible()
             .then(|| Point2::new(o.position.x, o.position.y));
-        let e = self.online.step(seen);
+        let mut e = self.online.step(seen);
+        if let Some(unseen) = &mut self.unseen {
+            let camera_at = Point3::from(nalgebra::Vector3::from(s.gps_position));
+            let held = unseen.estimate(o.header.tick, seen, camera_at, e.position, e.uncertainty_m);
+            // The predicted path moves with the estimate: the planner watches one path.
+            let moved = held - e.position;
+            e.position = held;
+            e.control_points = e.control_points.map(|p| p + moved);
+        }
         if let Some(model) = self.online.model() {
             if model.generation != self.generation {
                 self.generation = model.generation;

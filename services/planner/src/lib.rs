@@ -12,10 +12,10 @@
 //!   ([`IncrementalPlanner`]);
 //! - [`viewpoint`]: where to fly to keep a ground target in view;
 //! - [`target_search`]: where to look for a target hidden longer than its prediction holds;
-//! - [`hypotheses`]: where a hidden target can be, what the camera has not ruled out.
+//! - [`hypotheses`]: where a hidden target can be (`oats-tracker`'s cloud, used here too).
 
 pub mod behaviour;
-pub mod hypotheses;
+pub use oats_tracker::hypotheses;
 pub mod overfly;
 pub mod planner;
 pub mod potential;

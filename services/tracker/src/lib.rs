@@ -10,13 +10,18 @@
 //! - [`car`]: the manoeuvring car of Fig. 6;
 //! - [`aversive`]: a target that reverses or dodges at random moments;
 //! - [`behaviour`]: one enum over them all, plus replay of a recorded track;
-//! - [`camera`]: what the gimballed camera sees (footprint and line of sight).
+//! - [`camera`]: what the gimballed camera sees (footprint and line of sight);
+//! - [`hypotheses`]: where a hidden target can be, what the camera has not ruled out;
+//! - [`belief`]: the estimate of a hidden target: the predictor's fill-in, moved to where the
+//!   camera has not ruled the target out.
 
 pub mod aversive;
 pub mod behaviour;
+pub mod belief;
 pub mod camera;
 pub mod car;
 pub mod figure8;
+pub mod hypotheses;
 pub mod track;
 pub mod track_file;
 

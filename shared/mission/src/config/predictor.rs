@@ -65,6 +65,10 @@ pub struct PredictorConfig {
     /// [`TargetConfig::REACH_FACTOR`] × its typical speed) or the paper's (`paper`: a spline
     /// through the published control points, predicted again from itself past +6d).
     pub fill_in: FillInRule,
+    /// What is published while the target is hidden: `held` (the fill-in, moved to where the
+    /// camera has not ruled the target out once the fill-in is past its trusted reach or
+    /// where the camera looks; `oats_tracker::belief`) or `fill_in` (the fill-in as it is).
+    pub hidden: HiddenEstimate,
     /// `[predictor.lm]`: the Levenberg-Marquardt training settings.
     pub lm: LmConfig,
     /// `internal`, or `external`: a node of your own publishes `target_estimate`.
@@ -79,6 +83,16 @@ pub enum FillInRule {
     Bounded,
     /// `paper`: a spline through the published control points, predicted from itself past +6d.
     Paper,
+}
+
+/// `predictor.hidden`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HiddenEstimate {
+    /// `held`: the fill-in held to what the camera saw.
+    Held,
+    /// `fill_in`: the fill-in alone.
+    FillIn,
 }
 
 /// `predictor.model`.
@@ -105,6 +119,7 @@ impl Default for PredictorConfig {
             retrain_max_epochs: 70,
             model: PredictorModel::Auto,
             fill_in: FillInRule::Bounded,
+            hidden: HiddenEstimate::Held,
             lm: LmConfig::default(),
             source: Source::Internal,
         }

@@ -20,9 +20,9 @@
 //! did, and the caller scatters a new cloud over the disc it can have reached.
 //! Pure and deterministic: the caller gives the seed, the time step and the camera's place.
 
+use crate::camera::Camera;
 use nalgebra::{Point2, Point3, Vector2};
 use oats_mission::world::World;
-use oats_tracker::camera::Camera;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -54,6 +54,22 @@ pub struct Motion {
     pub avoids_buildings: bool,
     /// Beyond this distance from the origin it turns back, metres.
     pub area_radius: Option<f64>,
+}
+
+impl Motion {
+    /// How the mission's target may move while hidden: a car's limits at its typical speed,
+    /// kept out of buildings and inside its area for the car-like behaviours.
+    pub fn of_target(m: &oats_mission::config::MissionConfig) -> Self {
+        let car = crate::car::CarLimits::typical(m.target.speed_mps.0);
+        let car_like = matches!(m.target.behaviour.as_str(), "car" | "aversive");
+        Motion {
+            typical_speed: m.target.speed_mps.0,
+            min_turn_radius: car.min_turn_radius,
+            decisions_per_s: car.decisions_per_s,
+            avoids_buildings: car_like,
+            area_radius: car_like.then_some(m.target.area_radius_m.0),
+        }
+    }
 }
 
 /// One place the target may be, and how it is moving there.
