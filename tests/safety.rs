@@ -367,7 +367,7 @@ fn a_go_to_mission_held_away_from_its_goal_fails() {
 fn sweep_table_and_json_agree_with_the_runs_summaries() {
     let out = scratch("sweep");
     let o = out.to_string_lossy();
-    let (code, stdout, stderr) = run(&["sweep", "--seeds", "1..5", "--jobs", "2", "--out", &o]);
+    let (code, stdout, stderr) = run(&["sweep", "--seeds", "26..30", "--jobs", "2", "--out", &o]);
     assert_eq!(code, Some(0), "{stdout}{stderr}");
     let report = json(
         &std::fs::read_to_string(out.join("sweep.json")).unwrap(),
@@ -379,7 +379,7 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
     assert_eq!(lines.len(), 5, "{stdout}");
     let mut completed = 0;
     let mut counted = 0;
-    for (k, f) in (1..=5).zip(flights) {
+    for (k, f) in (26..=30).zip(flights) {
         let s = json(
             &std::fs::read_to_string(out.join(format!("seed-{k}/summary.json"))).unwrap(),
             "summary",
@@ -439,9 +439,9 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
         completed += usize::from(s["outcome"] == "completed");
     }
     assert_eq!(report["aggregate"]["completed"], completed);
-    // Some flight of the five had its commands replaced (seed 2: twice), so the count above
+    // Some flight of the five had its commands replaced (seed 28: twice), so the count above
     // compared something.
-    assert!(counted > 0, "no intervention in seeds 1..5 to count");
+    assert!(counted > 0, "no intervention in seeds 26..30 to count");
     assert_eq!(report["aggregate"]["flights"], 5);
     assert!(stdout.contains("5 flights:"), "{stdout}");
 }
