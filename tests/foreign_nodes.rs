@@ -47,7 +47,8 @@ impl Node {
         self.proc.signal(libc::SIGKILL);
     }
 
-    /// When it said it was ready (its publisher open), CLOCK_MONOTONIC ns.
+    /// When it was about to open its publisher (the stamp its ready line carries),
+    /// CLOCK_MONOTONIC ns.
     fn ready_ns(&self) -> u64 {
         self.first
             .split_whitespace()
@@ -331,7 +332,8 @@ fn a_tracker_in_python_takes_the_simulators_place_in_the_lockstep_chain() {
             Record::TargetObservation(o) => Some(*o),
             _ => None,
         });
-        // Held until the node was there: the first tick was published after it was ready.
+        // Held until the node was there: the first tick was published after the node began to
+        // open its publisher (which the launcher waits to see).
         let first_state = records.iter().find_map(|r| match r {
             Record::VehicleState(v) => Some(v.header.publish_ns),
             _ => None,

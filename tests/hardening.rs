@@ -424,9 +424,11 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
         );
     }
     assert!(read_on >= 18, "read on after only {read_on} of 20 flips");
-    // 4 KB of zeros after the last record (a crash after the file grew): a torn end, every
-    // record read.
-    let mut zero_tail = clean.clone();
+    // 4 KB of zeros after the last record (a crash after the file grew, so no end mark): a
+    // torn end, every record read.
+    let end_mark = oats_shared::flight_log::END.len();
+    assert!(clean.ends_with(&oats_shared::flight_log::END));
+    let mut zero_tail = clean[..clean.len() - end_mark].to_vec();
     zero_tail.extend([0u8; 4096]);
     std::fs::write(&log, &zero_tail).unwrap();
     let (code, stdout, err) = run(&["replay", &log.to_string_lossy(), "--check"]);

@@ -156,6 +156,11 @@ fn inspecting_nothing_or_a_dying_mesh_says_so() {
     echo.wait_for("a VehicleState", Duration::from_secs(20), |l| {
         l.starts_with("VehicleState {")
     });
+    // A snapshot whose window outlives the mesh: what it saw until the end, and says so.
+    let mut snapshot = Proc::start(&["inspect", mesh.trim(), "--once", "--window", "600"]);
+    snapshot.wait_for("the snapshot's window open", Duration::from_secs(20), |l| {
+        l.starts_with("watching mesh")
+    });
     launcher.signal(libc::SIGINT);
     let (status, _, _) = launcher.wait(DONE);
     assert_eq!(status.code(), Some(130));
@@ -163,6 +168,19 @@ fn inspecting_nothing_or_a_dying_mesh_says_so() {
     assert_eq!(status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("ended"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+    let (status, lines, stderr) = snapshot.wait(Duration::from_secs(20));
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("ended while attached") && stderr.contains("s into the 600 s window"),
+        "{stderr}"
+    );
+    // Its table, with the rate it saw: `  vehicle_state   123.4 Hz  latency …`.
+    let row = lines
+        .iter()
+        .find(|l| l.trim_start().starts_with("vehicle_state "))
+        .unwrap_or_else(|| panic!("no vehicle_state row: {lines:?}"));
+    let hz: f64 = row.split_whitespace().nth(1).unwrap().parse().unwrap();
+    assert!(hz > 0.0, "{row}");
     let id = oats_shared::MeshId::new(mesh.trim()).unwrap();
     id.remove_files();
     assert!(id.files().is_empty());
@@ -293,9 +311,10 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
         "--pairs",
         "1",
         "--duration",
-        // 48,000 ticks: seconds of wall time even at 15,000 ticks/s, so the inspector's window
-        // sees the mission fly (at 240 s it once closed on a mission already over: 0 Hz).
-        "2400",
+        // 24,000 ticks: a second or more of wall time even at 15,000 ticks/s, so the
+        // inspector sees the mission fly; a run faster than the one alone ends inside the
+        // window, and the rate is over the part of it the run flew.
+        "1200",
         "--json",
     ]);
     assert_eq!(v["digests_equal"], true, "{v}");
@@ -305,8 +324,7 @@ fn the_inspector_bench_compares_alone_and_watched_runs() {
         assert!(f["watched_median"].as_f64().unwrap() > 0.0, "{v}");
         assert!(f["median_pair_difference_pct"].as_f64().is_some(), "{v}");
     }
-    // The inspector attached to the watched run (its rate is there when its window closed
-    // before the short mission ended).
+    // The inspector attached to the watched run and measured its rate.
     assert_eq!(v["inspector_attached"], 1, "{v}");
     let hz = v["inspector_vehicle_state_hz"][0]
         .as_f64()

@@ -381,12 +381,13 @@ fn a_held_missions_log_is_on_disk_within_a_second_and_survives_its_launchers_sig
     let (status, _, _) = launcher.wait(DONE);
     assert_eq!(status.code(), None, "killed by a signal");
     assert!(newest_state(&log) >= Some(held), "after the SIGKILL too");
-    // The check reads it (a log without its end is said, not an error of its good part), and
-    // the report is made from it.
+    // The check reads it and says it was cut off (never closed, whether it ends between two
+    // records or inside one), and the report is made from it.
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
-    assert!(code == Some(0) || code == Some(1), "{stderr}");
+    assert_eq!(code, Some(1), "{stderr}");
     let check: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert!(check["records"].as_u64().unwrap() > 5000, "{check}");
+    assert_eq!(check["truncated"], true, "{check}");
     let (code, _, stderr) = run(&["report", &d]);
     assert_eq!(code, Some(0), "{stderr}");
     assert!(dir.join("map.svg").exists());

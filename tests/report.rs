@@ -141,19 +141,46 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
     common::copy_run(common::default_flight(), &dir);
     let log = dir.join("flight.log");
     let bytes = std::fs::read(&log).unwrap();
+    let end_mark = oats_shared::flight_log::END.len();
+    assert!(
+        bytes.ends_with(&oats_shared::flight_log::END),
+        "a closed log ends with its mark"
+    );
+    // Cut a third of the way from its end (inside a record or between two: either is cut off).
     std::fs::write(&log, &bytes[..bytes.len() * 2 / 3 + 7]).unwrap();
     let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
     assert_eq!(code, Some(0), "{err}");
     assert!(std::fs::read_to_string(dir.join("report.md"))
         .unwrap()
         .contains("truncated"));
-    // The check fails a log that is not whole, saying how much of it is good.
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("good records, then a torn end"), "{stderr}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["truncated"], true);
     assert!(v["records"].as_u64().unwrap() > 1000);
+    // Inside the last record: a torn end. The check fails it, saying how much of it is good.
+    std::fs::write(&log, &bytes[..bytes.len() - end_mark - 3]).unwrap();
+    let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("good records, then a torn end"), "{stderr}");
+    let torn: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (&torn["truncated"], &torn["unclosed"]),
+        (&true.into(), &false.into())
+    );
+    // Every record but no end mark (a crash right after a flush): cut off all the same.
+    std::fs::write(&log, &bytes[..bytes.len() - end_mark]).unwrap();
+    let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("without the log's end mark"), "{stderr}");
+    let unclosed: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(unclosed["unclosed"], true);
+    assert_eq!(unclosed["records"], torn["records"].as_u64().unwrap() + 1);
+    let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(std::fs::read_to_string(dir.join("report.md"))
+        .unwrap()
+        .contains("truncated"));
     let (code, _, stderr) = run(&["replay", "/nonexistent/flight.log", "--check"]);
     assert_eq!(code, Some(2), "{stderr}");
 }

@@ -98,8 +98,11 @@ class Mesh:
         a repeated tick answered again with the same output, an older one ignored. Returns the
         ticks answered (each once), on Stop, or past `stop_after` as a crashed node would."""
         inputs, woken = self.subscriber(upstream), self.listener(upstream)
+        # Stamped before the publisher exists: a launcher holding the start for this node
+        # (--wait-external) sees the publisher, so every tick it releases comes after the stamp.
+        ready_ns = time.monotonic_ns()
         publisher, wake = self.publisher(output)
-        print(f"ready {time.monotonic_ns()}", flush=True)
+        print(f"ready {ready_ns}", flush=True)
         answered, sequence, last = [], 0, None  # last: (tick, output) answered last
         while not self.stop_requested():
             woken.timed_wait(iox2.Duration.from_millis(50))

@@ -200,6 +200,15 @@ pub fn inspect(a: InspectArgs) -> Result<(), Failure> {
     }
 }
 
+/// What one window saw.
+struct Window {
+    snapshot: serde_json::Value,
+    /// How long it watched, s: the window, or less if the mesh ended.
+    window_s: f64,
+    /// The mesh ended before the window closed.
+    ended: bool,
+}
+
 /// The inspector's readers, kept across windows.
 struct Watch {
     readers: Vec<Box<dyn Polled>>,
@@ -221,12 +230,8 @@ impl Watch {
         })
     }
 
-    /// Watches for `window` seconds; the snapshot, or None if the mesh ended meanwhile.
-    fn window(
-        &mut self,
-        reg: &Registration,
-        window: f64,
-    ) -> Result<Option<serde_json::Value>, Failure> {
+    /// Watches for `window` seconds, or until the mesh ends: the snapshot of what it saw.
+    fn window(&mut self, reg: &Registration, window: f64) -> Result<Window, Failure> {
         let counts = |r: oats_shared::pubsub::ReaderStats| r.received + r.dropped;
         let base: BTreeMap<LogTopic, u64> = self
             .readers
@@ -234,32 +239,36 @@ impl Watch {
             .map(|r| (r.topic(), counts(r.stats())))
             .collect();
         let start = monotonic_ns();
-        let Some((seen, beats)) = self.gather(reg, window)? else {
-            return Ok(None);
-        };
+        let (seen, beats, ended) = self.gather(reg, window)?;
         for (topic, s) in &seen {
             if let Some(l) = &s.latest {
                 self.latest.insert(*topic, l.clone());
             }
         }
         let window_s = (monotonic_ns() - start) as f64 * 1e-9;
-        Ok(Some(serde_json::json!({
+        let snapshot = serde_json::json!({
             "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
             "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
+            "mesh_ended": ended,
             "topics": self.topics_json(&seen, &base, window_s),
             "services": services_json(&beats, reg),
-        })))
+        });
+        Ok(Window {
+            snapshot,
+            window_s,
+            ended,
+        })
     }
 
-    /// What the topics and the heartbeats carried for `window` seconds (polled every 20 ms:
-    /// the inspector attaches no wake-up to the mesh's topics, so it costs the loop nothing
-    /// but the samples it copies); None if the mesh ended meanwhile.
+    /// What the topics and the heartbeats carried for `window` seconds, or until the mesh
+    /// ended (then true), polled every 20 ms: the inspector attaches no wake-up to the mesh's
+    /// topics, so it costs the loop nothing but the samples it copies.
     #[allow(clippy::type_complexity)]
     fn gather(
         &self,
         reg: &Registration,
         window: f64,
-    ) -> Result<Option<(BTreeMap<LogTopic, Seen>, BTreeMap<u32, Heartbeat>)>, Failure> {
+    ) -> Result<(BTreeMap<LogTopic, Seen>, BTreeMap<u32, Heartbeat>, bool), Failure> {
         let mut seen: BTreeMap<LogTopic, Seen> = BTreeMap::new();
         let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
         let mut chain = ChainTimes::new(HOP_MEMORY);
@@ -281,16 +290,15 @@ impl Watch {
             }
             Ok(alive(reg.pid))
         };
+        let mut ended = false;
         while monotonic_ns() < until {
             std::thread::sleep(Duration::from_millis(20));
             if oats_shared::shutdown::requested() || !poll()? {
-                if !alive(reg.pid) {
-                    return Ok(None);
-                }
+                ended = !alive(reg.pid);
                 break;
             }
         }
-        Ok(Some((seen, beats)))
+        Ok((seen, beats, ended))
     }
 
     /// Each topic's row: its rate over the window, counts, latencies, its newest sample.
@@ -363,13 +371,33 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
     }
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
     let mut watch = Watch::new(mesh)?;
-    let Some(out) = watch.window(reg, a.window)? else {
+    if !a.json {
+        // Said at once: a long window is otherwise silent until it closes.
+        println!("watching mesh {} for {} s", reg.mesh, a.window);
+    }
+    let Window {
+        snapshot: out,
+        window_s,
+        ended,
+    } = watch.window(reg, a.window)?;
+    print_snapshot(&out, reg, a.json);
+    if ended {
+        // What it saw is printed: over the part of the window the mesh lived.
         return Err(Failure::with_code(
             1,
-            format!("mesh {} ended while attached", reg.mesh),
+            format!(
+                "mesh {} ended while attached, {window_s:.1} s into the {} s window: the \
+                 figures above are over those {window_s:.1} s",
+                reg.mesh, a.window
+            ),
         ));
-    };
-    if a.json {
+    }
+    Ok(())
+}
+
+/// A snapshot as JSON (one line) or as the table a person reads.
+fn print_snapshot(out: &serde_json::Value, reg: &Registration, json: bool) {
+    if json {
         println!("{out}");
     } else {
         println!(
@@ -379,7 +407,7 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
             reg.pid,
             registry::uptime_s(reg)
         );
-        for (name, t) in chain_order(&out) {
+        for (name, t) in chain_order(out) {
             println!(
                 "  {name:20} {:8.1} Hz  latency p50 {:7.1} µs  hop p50 {:>7} µs  latest {}",
                 t["rate_hz"].as_f64().unwrap_or(0.0),
@@ -400,7 +428,6 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
             );
         }
     }
-    Ok(())
 }
 
 fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
@@ -466,13 +493,13 @@ fn interactive(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
     let mut selected = 0usize;
     let result = 'view: loop {
         let snap = match watch.window(reg, 0.25) {
-            Ok(Some(v)) => v,
-            Ok(None) => {
+            Ok(w) if w.ended => {
                 break Err(Failure::with_code(
                     1,
                     format!("mesh {} ended while attached", reg.mesh),
                 ))
             }
+            Ok(w) => w.snapshot,
             Err(e) => break Err(e),
         };
         if oats_shared::shutdown::requested() {

@@ -77,7 +77,7 @@ fn check(path: &Path) -> Result<LogReader, Failure> {
         serde_json::json!({
             "file": path.display().to_string(),
             "mission": h.mission, "seed": h.seed, "dt_s": h.dt_s, "version": h.version,
-            "records": log.records(), "topics": counts, "last_tick": last_tick, "truncated": log.truncated,
+            "records": log.records(), "topics": counts, "last_tick": last_tick, "truncated": log.truncated, "unclosed": log.unclosed,
             "damaged_at_byte": first.map(|d| d.at),
             "damage": first.map(|d| d.why.clone()),
             "damaged_stretches": log.damaged(),
@@ -152,6 +152,11 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
         };
         return match (log.damage.as_slice(), log.truncated) {
             ([], false) => Ok(()),
+            ([], true) if log.unclosed => say(format!(
+                "{} good records, then the file ends without the log's end mark (the recorder \
+                 never closed it: the run was cut off)",
+                log.records()
+            )),
             ([], true) => say(format!(
                 "{} good records, then a torn end (the writer stopped mid-record)",
                 log.records()
@@ -189,8 +194,13 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
     warn_damage(&a.log, &log);
     if log.truncated {
         eprintln!(
-            "oats: {}: the log ends in a torn record (the run was cut off)",
-            a.log.display()
+            "oats: {}: the log was cut off ({}): the run did not end",
+            a.log.display(),
+            if log.unclosed {
+                "it ends without its end mark"
+            } else {
+                "it ends in a torn record"
+            }
         );
     }
     result

@@ -349,7 +349,7 @@ impl<'a> Flight<'a> {
         })?;
         self.sup.stop_all(Duration::from_secs(2));
         super::wait_for_attached_nodes(self.mesh, Duration::from_secs(2));
-        self.rec.flush().map_err(Failure::runtime)?;
+        self.rec.close().map_err(Failure::runtime)?;
         let verdict = self.verdict();
         let (outcome, failure) = verdict::judge(
             exit == LoopExit::Shutdown,

@@ -219,10 +219,23 @@ impl Recorder {
     }
 
     pub fn flush(&mut self) -> Result<(), LogError> {
+        self.flush_with(LogWriter::flush)
+    }
+
+    /// The last flush: the end mark, then what is buffered, so that a reader can tell this
+    /// log from one cut off between two records.
+    pub fn close(&mut self) -> Result<(), LogError> {
+        self.flush_with(LogWriter::finish)
+    }
+
+    fn flush_with(
+        &mut self,
+        flush: fn(&mut LogWriter<BufWriter<std::fs::File>>) -> Result<(), LogError>,
+    ) -> Result<(), LogError> {
         self.unflushed = 0;
         self.flushed_at = Instant::now();
         if self.log_stopped.is_none() {
-            match self.log.flush() {
+            match flush(&mut self.log) {
                 Ok(()) => self.flushed_tick = self.newest.values().copied().max(),
                 Err(e) => self.stop_logging(e),
             }

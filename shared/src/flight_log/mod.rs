@@ -5,7 +5,9 @@
 //! `#[repr(C)]` bytes. Every [`SYNC_EVERY`] records a sync marker ([`SYNC`], 8 bytes that no
 //! record starts with), as ULog has: a reader that meets a damaged record skips to the next
 //! marker and reads on. Records are written whole and flushed in batches, so after a crash the
-//! file is readable up to its last whole record; [`Reader`] says whether it ended cleanly.
+//! file is readable up to its last whole record. A log the recorder closed ends with an end
+//! mark ([`END`]); a file without one was cut off, even where it ends between two records (a
+//! crash right after a flush), and [`Reader`] says so.
 
 mod reader;
 
@@ -16,12 +18,21 @@ use std::io::{Read, Write};
 /// The tag a flight log starts with, in its header's `magic`.
 pub const MAGIC: &str = "oats-flight-log";
 /// 2: the target estimate carries every prediction model's points; 3: each record carries a
-/// CRC-32 of its topic and bytes; 4: sync markers, the heartbeat says the log's state.
-pub const VERSION: u32 = 4;
+/// CRC-32 of its topic and bytes; 4: sync markers, the heartbeat says the log's state; 5: the
+/// end mark.
+pub const VERSION: u32 = 5;
+
+/// The oldest version this build reads: 4 is 5 without the end mark (so it cannot say whether
+/// a version-4 log that ends between two records was cut off).
+pub const OLDEST_READ: u32 = 4;
 
 /// The sync marker: its first byte is no topic's code, so at a record's start it cannot be
 /// taken for a record.
 pub const SYNC: [u8; 8] = [0xff, 0x4f, 0x41, 0x54, 0x53, 0x2f, 0xbb, 0x12];
+
+/// The end mark, after the last record of a log its recorder closed. Like the sync marker it
+/// starts with a byte that is no topic's code, and it is far from the sync marker in bits.
+pub const END: [u8; 8] = [0xfe, 0x45, 0x4e, 0x44, 0x2f, 0x4f, 0x41, 0x54];
 
 /// Records between two sync markers: what a damaged byte can cost at most (~40 KB of a log).
 pub const SYNC_EVERY: u64 = 256;
@@ -96,6 +107,15 @@ impl<W: Write> LogWriter<W> {
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.out.flush().map_err(|e| LogError::Write(e.to_string()))
     }
+
+    /// Closes the log: the end mark after the last record, then a flush. A record written
+    /// after it is not read back.
+    pub fn finish(&mut self) -> Result<(), LogError> {
+        self.out
+            .write_all(&END)
+            .map_err(|e| LogError::Write(e.to_string()))?;
+        self.flush()
+    }
 }
 
 /// A whole log read back.
@@ -105,9 +125,13 @@ pub struct LogContents {
     pub header: LogHeader,
     /// Every good record, decoded, in the order written.
     pub records: Vec<Record>,
-    /// True when the file ended inside a record (a crash while writing), or in zeros (what a
-    /// crash or preallocation leaves after the last record).
+    /// True when the log was cut off: the file ended inside a record (a crash while
+    /// writing), in zeros (what a crash or preallocation leaves after the last record), or,
+    /// from version 5, without the end mark (see `unclosed`).
     pub truncated: bool,
+    /// True when the file ended between two records but without the end mark: the recorder
+    /// never closed it (a crash right after a flush, a full disk).
+    pub unclosed: bool,
     /// The damaged stretches, skipped: `records` are the good ones around them.
     pub damage: Vec<Damage>,
 }
@@ -133,7 +157,10 @@ impl std::fmt::Display for LogError {
             LogError::Read(e) => write!(f, "cannot read: {e}"),
             LogError::NotALog(why) => write!(f, "not a flight log ({why})"),
             LogError::Version(v) => {
-                write!(f, "flight log version {v} (this build reads {VERSION})")
+                write!(
+                    f,
+                    "flight log version {v} (this build reads {OLDEST_READ} to {VERSION})"
+                )
             }
         }
     }
@@ -204,6 +231,7 @@ pub fn read(input: impl Read) -> Result<LogContents, LogError> {
         header: r.header().clone(),
         records,
         truncated: r.truncated,
+        unclosed: r.unclosed,
         damage: r.damage,
     })
 }
@@ -251,15 +279,54 @@ mod tests {
         }
         s.header.tick = 9;
         w.record(&AfcsCommand::default()).unwrap();
+        let unclosed = w.out.clone();
+        w.finish().unwrap();
         let bytes = w.out.clone();
         let log = read(&bytes[..]).unwrap();
-        assert!(!log.truncated);
+        assert!(!log.truncated && !log.unclosed);
         assert_eq!(log.records.len(), 11);
         assert_eq!(log.records[9], Record::VehicleState(s));
-        let cut = read(&bytes[..bytes.len() - 5]).unwrap();
-        assert!(cut.truncated);
+        // Cut inside the last record, inside the end mark, and between two records.
+        let cut = read(&bytes[..bytes.len() - END.len() - 5]).unwrap();
+        assert!(cut.truncated && !cut.unclosed);
         assert_eq!(cut.records.len(), 10);
+        let cut = read(&bytes[..bytes.len() - 3]).unwrap();
+        assert!(cut.truncated && !cut.unclosed && cut.damage.is_empty());
+        assert_eq!(cut.records.len(), 11);
+        let cut = read(&unclosed[..]).unwrap();
+        assert!(cut.truncated && cut.unclosed && cut.damage.is_empty());
+        assert_eq!(cut.records.len(), 11);
         assert!(read(&b"garbage"[..]).is_err());
+    }
+
+    #[test]
+    fn a_version_4_log_has_no_end_mark_to_miss() {
+        let old = LogHeader {
+            version: 4,
+            ..header()
+        };
+        let mut w = LogWriter::new(Vec::new(), &old).unwrap();
+        w.record(&VehicleState::default()).unwrap();
+        let log = read(&w.out[..]).unwrap();
+        assert!(!log.truncated && !log.unclosed);
+        assert_eq!(log.records.len(), 1);
+        let newer = LogHeader {
+            version: VERSION + 1,
+            ..header()
+        };
+        let w = LogWriter::new(Vec::new(), &newer).unwrap();
+        assert!(matches!(read(&w.out[..]), Err(LogError::Version(v)) if v == VERSION + 1));
+    }
+
+    #[test]
+    fn the_end_mark_is_no_record_and_no_sync_marker() {
+        assert!(LogTopic::from_code(END[0]).is_none());
+        let bits: u32 = END
+            .iter()
+            .zip(SYNC)
+            .map(|(a, b)| (a ^ b).count_ones())
+            .sum();
+        assert!(bits > 8, "{bits} bits apart");
     }
 
     #[test]
@@ -287,6 +354,7 @@ mod tests {
             s.true_position.x = k as f64 * 0.3;
             w.record(&s).unwrap();
         }
+        w.finish().unwrap();
         let clean = w.out.clone();
         // The records start after the header.
         let first = LogWriter::new(Vec::new(), &header()).unwrap().out.len();
@@ -311,8 +379,11 @@ mod tests {
                     assert_eq!(ticks[..d.record], (0..d.record as u64).collect::<Vec<_>>());
                     let lost = n as usize - ticks.len();
                     assert!(lost <= SYNC_EVERY as usize + 1, "{lost} lost");
-                    // Nothing lost: the flip was in a marker, and is named.
-                    assert!(lost > 0 || d.why.contains("sync marker"), "{d}");
+                    // Nothing lost: the flip was in a marker or the end mark, and is named.
+                    assert!(
+                        lost > 0 || d.why.contains("sync marker") || d.why.contains("end mark"),
+                        "{d}"
+                    );
                     if let Some(b) = d.resumed_at {
                         assert!(b > pos);
                         let after = &ticks[d.record..];
@@ -384,6 +455,7 @@ mod reader_tests {
             s.header.tick = k;
             w.record(&s).unwrap();
         }
+        w.finish().unwrap();
         w.out
     }
 
@@ -420,6 +492,7 @@ mod reader_tests {
     #[test]
     fn a_file_of_nothing_but_damage_keeps_a_bounded_list() {
         let mut bytes = log_of(0);
+        bytes.truncate(bytes.len() - END.len());
         for _ in 0..10_000 {
             bytes.extend(SYNC);
             bytes.push(0x77);

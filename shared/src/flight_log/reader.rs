@@ -2,7 +2,9 @@
 //! memory does not grow with the log, and a file that is not a log is refused after its first
 //! bytes, not after reading it whole. A damaged stretch is skipped to the next sync marker.
 
-use super::{checksum, config, longest_record, LogError, LogHeader, MAGIC, SYNC, VERSION};
+use super::{
+    checksum, config, longest_record, LogError, LogHeader, END, MAGIC, OLDEST_READ, SYNC, VERSION,
+};
 use crate::topic::{LogTopic, Record};
 use std::io::Read;
 
@@ -15,13 +17,14 @@ const MAX_HEADER: usize = 64 * 1024;
 /// Damaged stretches listed; more are only counted.
 pub const DAMAGE_KEPT: usize = 64;
 
-/// Bits in which 8 bytes at a record's start may differ from the sync marker and still be
-/// taken for it (a flipped bit or two; a record's first byte is never 0xff).
+/// Bits in which 8 bytes at a record's start may differ from the sync marker (or the end
+/// mark) and still be taken for it (a flipped bit or two; a record's first byte is never 0xff
+/// or 0xfe).
 const SYNC_BITS_OFF: u32 = 2;
 
-fn near_sync(b: &[u8]) -> bool {
+fn near(b: &[u8], mark: [u8; 8]) -> bool {
     b.iter()
-        .zip(SYNC)
+        .zip(mark)
         .map(|(x, y)| (x ^ y).count_ones())
         .sum::<u32>()
         <= SYNC_BITS_OFF
@@ -93,8 +96,13 @@ pub struct Reader<R: Read> {
     eof: bool,
     header: LogHeader,
     records: usize,
-    /// True when the file ended inside a record, or in nothing but zeros.
+    /// True when the log was cut off: the file ended inside a record, in nothing but zeros,
+    /// or (version 5 on) without the end mark.
     pub truncated: bool,
+    /// True when the file ended between two records without the end mark (version 5 on).
+    pub unclosed: bool,
+    /// Whether the end mark was read.
+    closed: bool,
     /// The first damaged stretches found, in file order (at most [`DAMAGE_KEPT`]).
     pub damage: Vec<Damage>,
     damaged: u64,
@@ -118,6 +126,8 @@ impl<R: Read> Reader<R> {
             },
             records: 0,
             truncated: false,
+            unclosed: false,
+            closed: false,
             damage: Vec::new(),
             damaged: 0,
         };
@@ -129,7 +139,7 @@ impl<R: Read> Reader<R> {
         if header.magic != MAGIC {
             return Err(LogError::NotALog(format!("tag {:?}", header.magic)));
         }
-        if header.version != VERSION {
+        if !(OLDEST_READ..=VERSION).contains(&header.version) {
             return Err(LogError::Version(header.version));
         }
         r.header = header;
@@ -147,13 +157,45 @@ impl<R: Read> Reader<R> {
         self.records
     }
 
-    /// The next good record; `None` at the end of the log (its end, a torn end, or damage
-    /// with no sync marker after it). Only an I/O error is an error.
+    /// The next good record; `None` at the end of the log (its end mark, the end of the file,
+    /// a torn end, or damage with no sync marker after it). Only an I/O error is an error.
     pub fn next_record(&mut self) -> Result<Option<Record>, LogError> {
         loop {
+            if self.closed {
+                return Ok(None);
+            }
             self.fill(longest_record() + SYNC.len())?;
             let rest = &self.buf[self.start..];
             if rest.is_empty() {
+                // Between two records, without the end mark: the recorder never closed it.
+                if self.header.version >= 5 {
+                    self.truncated = true;
+                    self.unclosed = true;
+                }
+                return Ok(None);
+            }
+            if rest.starts_with(&END) {
+                self.consume(END.len());
+                self.closed = true;
+                return Ok(None);
+            }
+            // The end mark itself cut short: a torn end.
+            if self.eof && rest.len() < END.len() && END.starts_with(rest) {
+                self.truncated = true;
+                self.skip_to_end();
+                return Ok(None);
+            }
+            // The end mark with a flipped bit: the records before it are whole.
+            if rest.len() >= END.len() && near(&rest[..END.len()], END) {
+                let at = self.offset;
+                self.consume(END.len());
+                self.closed = true;
+                self.note(Damage {
+                    record: self.records,
+                    at,
+                    why: "a damaged end mark".into(),
+                    resumed_at: None,
+                });
                 return Ok(None);
             }
             if rest.starts_with(&SYNC) {
@@ -162,7 +204,7 @@ impl<R: Read> Reader<R> {
             }
             // A marker with a flipped bit: no record starts with its first byte, so it is the
             // marker, damaged; the records after it are whole.
-            if rest.len() >= SYNC.len() && near_sync(&rest[..SYNC.len()]) {
+            if rest.len() >= SYNC.len() && near(&rest[..SYNC.len()], SYNC) {
                 let at = self.offset;
                 self.consume(SYNC.len());
                 self.note(Damage {

@@ -40,8 +40,8 @@ struct Run {
     cpu_us_per_tick: f64,
     wall_s: f64,
     digest: String,
-    /// What the inspector saw: vehicle_state's rate, Hz (watched runs whose inspector's
-    /// window closed before the mission ended).
+    /// What the inspector saw: vehicle_state's rate, Hz, over its window or the part of it
+    /// the mission flew (watched runs).
     seen_hz: Option<f64>,
     /// Watched runs: whether the inspector attached (its snapshot, or the mesh ended while it
     /// was attached — a run shorter than expected).
@@ -124,17 +124,15 @@ fn mission(a: &InspectBenchArgs, dir: &Path, watch_for: Option<f64>) -> Result<R
     let (seen_hz, attached) = match inspector {
         Some(i) => {
             let out = i.finish().map_err(Failure::runtime)?;
+            // A snapshot also when the mission ended inside the window (exit 1): its rate is
+            // over the part of the window the mission flew.
             match serde_json::from_slice::<serde_json::Value>(&out.stdout) {
                 Ok(snap) => (snap["topics"]["vehicle_state"]["rate_hz"].as_f64(), true),
                 Err(_) => {
-                    let why = String::from_utf8_lossy(&out.stderr);
-                    if !why.contains("ended while attached") {
-                        return Err(Failure::runtime(format!(
-                            "the inspector did not attach: {}",
-                            why.trim()
-                        )));
-                    }
-                    (None, true)
+                    return Err(Failure::runtime(format!(
+                        "the inspector did not attach: {}",
+                        String::from_utf8_lossy(&out.stderr).trim()
+                    )))
                 }
             }
         }

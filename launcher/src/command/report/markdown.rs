@@ -34,7 +34,7 @@ pub fn markdown(
         );
     }
     if log.truncated {
-        md.push_str("**The flight log is truncated**: it ends inside a record (the run was cut off); everything up to the last whole record is shown.\n\n");
+        md.push_str("**The flight log is truncated**: it ends inside a record or without its end mark (the run was cut off); everything up to the last whole record is shown.\n\n");
     }
     let _ = writeln!(
         md,
