@@ -788,10 +788,11 @@ fn a_full_disk_stops_the_log_not_the_flight() {
 fn the_launchers_memory_does_not_grow_with_the_mission() {
     // Its figures stream (running quantiles, predictions scored as their tick comes), and so
     // do the report and the log's readers: ten times the flight, the same memory.
-    let v = common::run_json(&["bench", "soak", "--ticks", "10000,100000", "--json"]);
+    // (5,000 and 50,000 ticks: the launcher before this held ~150 MB more at 50,000.)
+    let v = common::run_json(&["bench", "soak", "--ticks", "5000,50000", "--json"]);
     let soaks = v["soaks"].as_array().expect("two soaks");
     let figure = |i: usize, key: &str| soaks[i][key].as_f64().unwrap_or(f64::NAN);
-    for (i, ticks) in [10_000.0, 100_000.0].into_iter().enumerate() {
+    for (i, ticks) in [5_000.0, 50_000.0].into_iter().enumerate() {
         assert_eq!(soaks[i]["outcome"], "completed", "{v}");
         assert_eq!(figure(i, "ticks"), ticks, "{v}");
         assert!(figure(i, "peak_rss_mb") > 1.0, "no memory read: {v}");

@@ -38,9 +38,9 @@ fn flying_in_real_time(name: &str) -> (PathBuf, Proc) {
 
 #[test]
 fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
-    // Long enough (~80,000 ticks, seconds of wall time even at 15,000 ticks/s) for the
-    // inspector and the echo to attach one after the other while it flies.
-    let mission = long_mission(4000);
+    // Held while the echo attaches; then long enough (30,000 ticks, 2 s even at 15,000
+    // ticks/s) for the snapshot's half-second window while it flies.
+    let mission = long_mission(1500);
     let (plain, watched) = (scratch("plain"), scratch("watched"));
     let (code, _, err) = run(&[
         "start",

@@ -17,6 +17,11 @@ pub struct Supervised {
     budget: RestartBudget,
     restart_at: Option<Instant>,
     pub last_heartbeat: Option<Instant>,
+    /// Restarted and not yet heard: it is loading, opening the mesh (and the ground link its
+    /// network), so it is given `busy_timeout_s` for its first heartbeat, not the heartbeat's
+    /// deadline. (On a busy disk a restarted link took over a second to start, idle in page
+    /// faults, and was replaced again and again.)
+    starting: bool,
     pub pid: u32,
     terminating: Option<Instant>,
     pub deadline_misses: u64,
@@ -104,6 +109,12 @@ impl Supervised {
         };
         let pid = child.id();
         let silent = now.duration_since(beat) > timeout;
+        if self.starting && self.terminating.is_none() {
+            if now.duration_since(beat) > busy_timeout {
+                self.replace_silent(pid, now.duration_since(beat), false, events);
+            }
+            return;
+        }
         match self.terminating {
             Some(at) => {
                 if now.duration_since(at) > Duration::from_millis(500) {
@@ -119,19 +130,8 @@ impl Supervised {
                     {
                         let busy = now.duration_since(beat) > busy_timeout;
                         if cpu == Some(before) || busy {
-                            self.deadline_misses += 1;
-                            events.push(Event::Silent {
-                                name: self.name,
-                                for_ms: now.duration_since(beat).as_millis(),
-                                busy: cpu != Some(before),
-                            });
-                            // SAFETY: as above. A stopped process only acts on SIGTERM once
-                            // continued.
-                            unsafe {
-                                libc::kill(pid as i32, libc::SIGTERM);
-                                libc::kill(pid as i32, libc::SIGCONT);
-                            }
-                            self.terminating = Some(now);
+                            let silent_for = now.duration_since(beat);
+                            self.replace_silent(pid, silent_for, cpu != Some(before), events);
                         } else {
                             self.cpu_seen = cpu.map(|c| (now, c));
                         }
@@ -142,6 +142,29 @@ impl Supervised {
             }
             None => self.cpu_seen = None,
         }
+    }
+
+    /// Ends a silent service (SIGTERM, and SIGCONT: a stopped process only acts on SIGTERM
+    /// once continued); `watch_silence` SIGKILLs it if that does not end it.
+    fn replace_silent(
+        &mut self,
+        pid: u32,
+        silent_for: Duration,
+        busy: bool,
+        events: &mut Vec<Event>,
+    ) {
+        self.deadline_misses += 1;
+        events.push(Event::Silent {
+            name: self.name,
+            for_ms: silent_for.as_millis(),
+            busy,
+        });
+        // SAFETY: signalling the PID of a child we own and have not reaped.
+        unsafe {
+            libc::kill(pid as i32, libc::SIGTERM);
+            libc::kill(pid as i32, libc::SIGCONT);
+        }
+        self.terminating = Some(Instant::now());
     }
 
     /// Reaps the service if it ended, and decides by the restart budget and `policy`.
@@ -204,6 +227,7 @@ impl Supervised {
                 self.restarts += 1;
                 self.budget.restarted(now);
                 self.last_heartbeat = Some(now);
+                self.starting = true;
                 events.push(Event::Restarted {
                     name: self.name,
                     pid: self.pid,
@@ -261,6 +285,7 @@ impl Supervisor {
             budget: RestartBudget::new(&self.cfg),
             restart_at: None,
             last_heartbeat: None,
+            starting: false,
             pid,
             terminating: None,
             deadline_misses: 0,
@@ -273,6 +298,7 @@ impl Supervisor {
     pub fn heartbeat(&mut self, pid: u32) {
         if let Some(s) = self.services.iter_mut().find(|s| s.pid == pid) {
             s.last_heartbeat = Some(Instant::now());
+            s.starting = false;
         }
     }
 

@@ -140,15 +140,18 @@ impl AuthorityFile {
     }
 }
 
-/// Writes `bytes` to `path` whole or not at all (a bridge killed mid-write, or a machine that
-/// loses power, leaves the old): a file of its own beside it, synced, then renamed over it.
+/// Writes `bytes` to `path` whole or not at all (a bridge killed mid-write leaves the old): a
+/// file of its own beside it, renamed over it. Not synced: these files serve a restarted
+/// bridge of the same flight, which a power loss ends anyway, and the bridge's loop must not
+/// wait on the disk (an fsync on a busy disk held it for over a second here, in a hold, and
+/// the supervisor replaced it as hung).
 fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     use std::io::Write;
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
     let tmp = PathBuf::from(tmp);
     std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
+        .and_then(|mut f| f.write_all(bytes))
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| Failure::runtime(format!("{}: {e}", path.display())))
 }
