@@ -163,7 +163,8 @@ pub fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// The default mission (`oats start --quiet`, lockstep), flown once per test binary: its run
+/// The default mission (`oats start --quiet`, lockstep), flown once per test process (per
+/// binary under `cargo test`, per test under nextest, which runs each in a process): its run
 /// folder, for the tests that only read what it wrote (they must not change it).
 pub fn default_flight() -> &'static Path {
     static FLOWN: OnceLock<PathBuf> = OnceLock::new();
