@@ -73,6 +73,12 @@ fn verdict(p: Proc) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("{e}: {stdout}"))
 }
 
+/// Makes the Python peers' environment (on a fresh machine, minutes of pip) before a
+/// real-time mission starts, so that the mission is not over before its station runs.
+fn peers_ready() {
+    common::python::python();
+}
+
 /// The Python ground station `tests/peers/ground_client.py` with `args`.
 fn client(args: &[&str]) -> Proc {
     Proc::peer("ground_client.py", args)
@@ -99,6 +105,7 @@ fn station_against_mission(
     let port = free_tcp_port();
     let mission = ground_mission(name, 1.0, &listen_on(port));
     let schema = schema_file();
+    peers_ready();
     let launcher = Proc::start(&[
         "start",
         "--quiet",
@@ -447,6 +454,7 @@ fn a_replaced_ground_link_says_it_restarts_and_only_the_real_end_is_announced() 
     let port = free_tcp_port();
     let mission = ground_mission("replaced.toml", 1.0, &listen_on(port));
     let schema = schema_file();
+    peers_ready();
     let dir = scratch("replaced-run");
     let launcher = Proc::start(&[
         "start",

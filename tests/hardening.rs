@@ -12,7 +12,7 @@ use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
 use std::time::Duration;
 
-/// The root-only tests are `#[ignore]`d, and run by `.ci/run` (as root) with `--ignored`:
+/// The root-only tests are `#[ignore]`d, and run by `.ci/run` (as root) with `--run-ignored all`:
 /// run without root, they fail saying why, never pass unrun.
 fn needs_root(why: &str) {
     // SAFETY: getuid has no preconditions.

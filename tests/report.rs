@@ -158,8 +158,13 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["truncated"], true);
     assert!(v["records"].as_u64().unwrap() > 1000);
-    // Inside the last record: a torn end. The check fails it, saying how much of it is good.
-    std::fs::write(&log, &bytes[..bytes.len() - end_mark - 3]).unwrap();
+    // Inside the last record (past a sync marker, if one follows it): a torn end. The check
+    // fails it, saying how much of it is good.
+    let records = &bytes[..bytes.len() - end_mark];
+    let records = records
+        .strip_suffix(&oats_shared::flight_log::SYNC)
+        .unwrap_or(records);
+    std::fs::write(&log, &records[..records.len() - 3]).unwrap();
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("good records, then a torn end"), "{stderr}");

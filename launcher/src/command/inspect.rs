@@ -239,13 +239,19 @@ impl Watch {
             .map(|r| (r.topic(), counts(r.stats())))
             .collect();
         let start = monotonic_ns();
-        let (seen, beats, ended) = self.gather(reg, window)?;
+        let (seen, beats, ended, last_sample_ns) = self.gather(reg, window)?;
         for (topic, s) in &seen {
             if let Some(l) = &s.latest {
                 self.latest.insert(*topic, l.clone());
             }
         }
-        let window_s = (monotonic_ns() - start) as f64 * 1e-9;
+        // A mesh that ended: the rates are over the time it published (its launcher's wind-down
+        // after the last tick sends nothing), not till the end was seen.
+        let until = match (ended, last_sample_ns) {
+            (true, Some(last)) => last,
+            _ => monotonic_ns(),
+        };
+        let window_s = (until.saturating_sub(start) as f64 * 1e-9).max(1e-3);
         let snapshot = serde_json::json!({
             "mesh": reg.mesh, "mission": reg.mission, "launcher_pid": reg.pid,
             "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
@@ -268,15 +274,26 @@ impl Watch {
         &self,
         reg: &Registration,
         window: f64,
-    ) -> Result<(BTreeMap<LogTopic, Seen>, BTreeMap<u32, Heartbeat>, bool), Failure> {
+    ) -> Result<
+        (
+            BTreeMap<LogTopic, Seen>,
+            BTreeMap<u32, Heartbeat>,
+            bool,
+            Option<u64>,
+        ),
+        Failure,
+    > {
         let mut seen: BTreeMap<LogTopic, Seen> = BTreeMap::new();
         let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
         let mut chain = ChainTimes::new(HOP_MEMORY);
         let until = monotonic_ns() + (window * 1e9) as u64;
+        // When a sample was last taken (at this look's time: polled every 20 ms).
+        let mut last_sample_ns = None;
         let mut poll = || -> Result<bool, Failure> {
             for r in &self.readers {
                 let s = seen.entry(r.topic()).or_default();
                 while let Some(rec) = r.take()? {
+                    last_sample_ns = Some(monotonic_ns());
                     let h = rec.header();
                     s.latency_us.extend(hop_us(h.origin_ns, h.publish_ns));
                     s.hop_us.extend(chain.note(rec.topic(), h).hop_us);
@@ -298,7 +315,7 @@ impl Watch {
                 break;
             }
         }
-        Ok((seen, beats, ended))
+        Ok((seen, beats, ended, last_sample_ns))
     }
 
     /// Each topic's row: its rate over the window, counts, latencies, its newest sample.

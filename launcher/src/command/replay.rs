@@ -154,7 +154,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
             ([], false) => Ok(()),
             ([], true) if log.unclosed => say(format!(
                 "{} good records, then the file ends without the log's end mark (the recorder \
-                 never closed it: the run was cut off)",
+                 never closed it: the run was cut off, or writing the log failed)",
                 log.records()
             )),
             ([], true) => say(format!(
@@ -194,7 +194,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
     warn_damage(&a.log, &log);
     if log.truncated {
         eprintln!(
-            "oats: {}: the log was cut off ({}): the run did not end",
+            "oats: {}: the log is not whole ({}): the run was cut off, or writing it failed",
             a.log.display(),
             if log.unclosed {
                 "it ends without its end mark"

@@ -1,7 +1,8 @@
 //! Supervision of the service processes, with systemd's and dora's vocabulary: a restart
 //! policy (never / on-failure / always), a restart delay doubling up to a maximum, a start
 //! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a service
-//! silent past it that also uses no CPU gets SIGTERM, then SIGKILL, then the restart path).
+//! silent past it that also uses no CPU gets SIGTERM, then SIGKILL, then the restart path; a
+//! restarted one has `busy_timeout_s` for its first heartbeat).
 
 use super::restart_budget::{Decision, RestartBudget};
 use oats_shared::config::LauncherConfig;
@@ -96,7 +97,8 @@ impl Supervised {
     /// A silent service that has used no CPU either for half a second (stopped, or stuck):
     /// SIGTERM, then SIGKILL if that does not end it. A silent service that computes (a long
     /// training on a loaded machine) is busy, not hung — until it has been silent for
-    /// `busy_timeout_s`. `timeouts`: the heartbeat's and the busy one.
+    /// `busy_timeout_s`. A restarted service not yet heard is starting: it has
+    /// `busy_timeout_s` for its first heartbeat. `timeouts`: the heartbeat's and the busy one.
     fn watch_silence(
         &mut self,
         now: Instant,

@@ -296,7 +296,59 @@ mod tests {
         let cut = read(&unclosed[..]).unwrap();
         assert!(cut.truncated && cut.unclosed && cut.damage.is_empty());
         assert_eq!(cut.records.len(), 11);
+        // Zeros after the end mark are what preallocation leaves; anything else is damage.
+        let mut zeros = bytes.clone();
+        zeros.extend([0u8; 100]);
+        let log = read(&zeros[..]).unwrap();
+        assert!(!log.truncated && log.damage.is_empty() && log.records.len() == 11);
+        let mut stray = bytes.clone();
+        stray.extend([0u8, 7, 0]);
+        let log = read(&stray[..]).unwrap();
+        assert_eq!(log.damage.len(), 1, "{:?}", log.damage);
+        assert!(log.damage[0].why.contains("after the end mark"));
+        assert_eq!(log.records.len(), 11);
         assert!(read(&b"garbage"[..]).is_err());
+    }
+
+    #[test]
+    fn a_sync_marker_cut_short_at_the_end_is_a_torn_end() {
+        let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
+        for k in 0..SYNC_EVERY {
+            let mut s = VehicleState::default();
+            s.header.tick = k;
+            w.record(&s).unwrap();
+        }
+        // The last record was the 256th: a sync marker follows it.
+        assert!(w.out.ends_with(&SYNC));
+        for keep in 1..SYNC.len() {
+            let cut = &w.out[..w.out.len() - SYNC.len() + keep];
+            let log = read(cut).unwrap();
+            assert!(
+                log.truncated && log.damage.is_empty(),
+                "{keep}: {:?}",
+                log.damage
+            );
+            assert_eq!(log.records.len(), SYNC_EVERY as usize);
+        }
+    }
+
+    #[test]
+    fn a_flipped_bit_in_the_end_mark_is_named() {
+        let mut w = LogWriter::new(Vec::new(), &header()).unwrap();
+        w.record(&VehicleState::default()).unwrap();
+        w.finish().unwrap();
+        for bit in 0..END.len() * 8 {
+            let mut bad = w.out.clone();
+            let n = bad.len();
+            bad[n - END.len() + bit / 8] ^= 1 << (bit % 8);
+            let log = read(&bad[..]).unwrap();
+            assert_eq!(log.records.len(), 1, "bit {bit}");
+            assert!(
+                log.damage.len() == 1 && log.damage[0].why == "a damaged end mark",
+                "bit {bit}: {:?}",
+                log.damage
+            );
+        }
     }
 
     #[test]

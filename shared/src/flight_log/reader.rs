@@ -174,19 +174,24 @@ impl<R: Read> Reader<R> {
                 }
                 return Ok(None);
             }
-            if rest.starts_with(&END) {
+            let marked = self.header.version >= 5;
+            if marked && rest.starts_with(&END) {
                 self.consume(END.len());
                 self.closed = true;
+                self.after_end()?;
                 return Ok(None);
             }
-            // The end mark itself cut short: a torn end.
-            if self.eof && rest.len() < END.len() && END.starts_with(rest) {
+            // A sync marker or the end mark cut short at the end of the file: a torn end.
+            if self.eof
+                && rest.len() < SYNC.len()
+                && (SYNC.starts_with(rest) || (marked && END.starts_with(rest)))
+            {
                 self.truncated = true;
                 self.skip_to_end();
                 return Ok(None);
             }
             // The end mark with a flipped bit: the records before it are whole.
-            if rest.len() >= END.len() && near(&rest[..END.len()], END) {
+            if marked && rest.len() >= END.len() && near(&rest[..END.len()], END) {
                 let at = self.offset;
                 self.consume(END.len());
                 self.closed = true;
@@ -196,6 +201,7 @@ impl<R: Read> Reader<R> {
                     why: "a damaged end mark".into(),
                     resumed_at: None,
                 });
+                self.after_end()?;
                 return Ok(None);
             }
             if rest.starts_with(&SYNC) {
@@ -286,6 +292,31 @@ impl<R: Read> Reader<R> {
             }
             skip = 0;
         }
+    }
+
+    /// After the end mark the file should end (or hold zeros a crash or preallocation left):
+    /// anything else there is damage, said, not silently dropped.
+    fn after_end(&mut self) -> Result<(), LogError> {
+        let at = self.offset;
+        let mut stray = false;
+        loop {
+            self.fill(CHUNK)?;
+            let rest = &self.buf[self.start..];
+            stray |= rest.iter().any(|b| *b != 0);
+            self.skip_to_end();
+            if self.eof {
+                break;
+            }
+        }
+        if stray {
+            self.note(Damage {
+                record: self.records,
+                at,
+                why: "bytes after the end mark".into(),
+                resumed_at: None,
+            });
+        }
+        Ok(())
     }
 
     /// A damaged stretch: kept among the first [`DAMAGE_KEPT`], counted always (a file of

@@ -15,7 +15,7 @@ pub struct LogFacts<'a> {
     pub records: usize,
     /// Where the log is damaged (the reader skipped to the next good record).
     pub damage: &'a [Damage],
-    /// Whether the log ends inside a record.
+    /// Whether the log is not whole at its end (inside a record, or without its end mark).
     pub truncated: bool,
 }
 
@@ -34,7 +34,7 @@ pub fn markdown(
         );
     }
     if log.truncated {
-        md.push_str("**The flight log is truncated**: it ends inside a record or without its end mark (the run was cut off); everything up to the last whole record is shown.\n\n");
+        md.push_str("**The flight log is truncated**: it ends inside a record or without its end mark (the run was cut off, or writing the log failed); everything up to the last whole record is shown.\n\n");
     }
     let _ = writeln!(
         md,

@@ -28,7 +28,8 @@ pub struct LauncherConfig {
     pub max_restarts: u32,
     /// The window the restart limit counts in, seconds.
     pub restart_window_s: Positive,
-    /// A service whose heartbeat is older than this is replaced (systemd's `WatchdogSec`).
+    /// A service whose heartbeat is older than this (and that uses no CPU) is replaced
+    /// (systemd's `WatchdogSec`); a restarted one has `busy_timeout_s` for its first.
     pub health_check_timeout_s: Positive,
     /// A silent service that keeps using CPU (busy, not stopped) is replaced after this long:
     /// longer than `health_check_timeout_s`, to spare a slow training, but a loop that never
