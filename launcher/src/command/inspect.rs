@@ -399,7 +399,7 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
     } = watch.window(reg, a.window)?;
     print_snapshot(&out, reg, a.json);
     if ended {
-        // What it saw is printed: over the part of the window the mesh lived.
+        // What it saw is printed: its rates over the time its samples came.
         return Err(Failure::with_code(
             1,
             format!(
