@@ -239,6 +239,11 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
 }
 
 /// The PID of the launcher's child running `oats service <name>`.
+/// Seconds of `CLOCK_MONOTONIC`, the clock Python's `time.monotonic()` reads on Linux.
+fn monotonic_s() -> f64 {
+    oats_shared::clock::monotonic_ns() as f64 * 1e-9
+}
+
 fn service_pid(launcher: i32, name: &str) -> Option<i32> {
     common::services(launcher)
         .into_iter()
@@ -248,11 +253,10 @@ fn service_pid(launcher: i32, name: &str) -> Option<i32> {
 /// Flies the default mission over MAVLink for 20 s against a clean peer, doing `fault` to the
 /// running launcher (by its PID) once its progress line says 8 s have flown; asserts it
 /// completed. The launcher's stderr, the summary, the peer's verdict; and when the fault came,
-/// in seconds since the peer was started (the peer's clock starts a little after).
+/// on the peer's clock (both read `CLOCK_MONOTONIC`).
 fn fly_with_fault(name: &str, fault: impl FnOnce(i32)) -> (Flight, f64) {
     let port = free_udp_port();
     let mission = mavlink_mission(&format!("{name}.toml"), port);
-    let peer_started = std::time::Instant::now();
     let peer = peer(port, &[]);
     let dir = scratch(&format!("{name}-run"));
     let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
@@ -260,10 +264,14 @@ fn fly_with_fault(name: &str, fault: impl FnOnce(i32)) -> (Flight, f64) {
     launcher.wait_for("8 s flown", std::time::Duration::from_secs(60), |l| {
         common::tick_of(l).is_some_and(|t| t >= 160)
     });
-    let fault_at_s = peer_started.elapsed().as_secs_f64();
+    let fault_at = monotonic_s();
     fault(launcher.pid());
     let (status, _, stderr) = launcher.wait(std::time::Duration::from_secs(60));
     let verdict = verdict(peer);
+    let origin = verdict["clock_origin_monotonic_s"]
+        .as_f64()
+        .expect("the peer says where its clock starts");
+    let fault_at_s = fault_at - origin;
     assert_eq!(status.code(), Some(0), "{stderr}\npeer: {verdict}");
     let summary = summary(&dir);
     assert_eq!(summary["outcome"], "completed", "{summary}");
@@ -410,14 +418,14 @@ fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
     let verdict = &f.verdict;
     let holds = verdict["holds"].as_array().unwrap();
     eprintln!("holds seen by the autopilot: {holds:?}");
-    // A hold of half a second or more that began while the planner was frozen (the peer's
-    // clock starts up to a second or two after ours).
+    // A hold of half a second or more that began while the planner was frozen: its setpoint
+    // goes stale `afcs.stale_after_s` (0.5 s) into the 2-s freeze.
     let during: Vec<_> = holds
         .iter()
         .filter(|h| h["duration_s"].as_f64().unwrap() >= 0.5)
         .filter(|h| {
             let at = h["start_s"].as_f64().unwrap();
-            (frozen_at - 2.5..=frozen_at + 2.5).contains(&at)
+            (frozen_at..=frozen_at + 2.0).contains(&at)
         })
         .collect();
     assert!(

@@ -284,6 +284,10 @@ def main():
             spoofer.close()
         if conn is not None:
             conn.close()
+    # The peer's clock (every `*_s` above) is CLOCK_MONOTONIC less this origin, so a test can
+    # place its own moments on it: the import of pymavlink before it can take seconds on a
+    # busy machine, and no wall-clock guess of that delay holds.
+    verdict["clock_origin_monotonic_s"] = t0
     verdict["flooded"] = flooder.sent if flooder else 0
     verdict["flood_rate"] = flooder.rate if flooder else None
     verdict["spoof_sent"] = spoofer.sent if spoofer else 0
