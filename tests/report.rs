@@ -62,6 +62,85 @@ fn chart(name: &str, text: &str, series: &[&str]) {
     }
 }
 
+/// A mission whose target drives through a low building (a car park) twice: hidden while
+/// inside, whatever the helicopter does, so its tracking chart has bands to shade.
+fn car_park_flight() -> PathBuf {
+    let track = scratch("car-park.csv");
+    let mut csv = String::from("t,x,y\n");
+    // East along y = 0 at 2 m/s through the building (x from -3 to 3), back west after 15 s.
+    for i in 0..=600 {
+        let t = i as f64 * 0.05;
+        let x = if t < 15.0 {
+            -15.0 + 2.0 * t
+        } else {
+            15.0 - 2.0 * (t - 15.0)
+        };
+        csv.push_str(&format!("{t:.2},{x:.4},0.0\n"));
+    }
+    std::fs::write(&track, csv).unwrap();
+    let mission = scratch("car-park.toml");
+    std::fs::write(
+        &mission,
+        format!(
+            r#"
+[mission]
+name = "car-park"
+kind = "track"
+duration_s = 30.0
+seed = 2
+tracking_offset = [-5.0, -5.0]
+
+[plant]
+start = [-20.0, -5.0, 10.0]
+
+[camera]
+fov_deg = 110.0
+
+[target]
+behaviour = "replay"
+track_file = "{}"
+speed_mps = 2.0
+
+[[world.obstacle]]
+center = [0.0, 0.0]
+size = [6.0, 8.0]
+height = 4.0
+"#,
+            track.display()
+        ),
+    )
+    .unwrap();
+    let dir = scratch("car-park-run");
+    let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
+    let (code, _, stderr) = run(&["start", "--out", &d, &m]);
+    assert!(code == Some(0) || code == Some(1), "{stderr}");
+    dir
+}
+
+#[test]
+fn the_tracking_chart_shades_each_span_the_target_was_hidden() {
+    let dir = car_park_flight();
+    let tracking = std::fs::read_to_string(dir.join("tracking.svg")).unwrap();
+    chart("tracking.svg", &tracking, &["distance"]);
+    let summary = common::summary(&dir);
+    let occlusions = summary["occlusions"].as_u64().unwrap();
+    assert!(
+        occlusions >= 2,
+        "in and out of the building twice: {summary}"
+    );
+    // Each span shaded, under its distance line, and the legend says what the shade is.
+    assert_eq!(
+        tracking.matches(r#"class="band""#).count() as u64,
+        occlusions,
+        "a band per occlusion"
+    );
+    assert!(tracking.find(r#"class="band""#) < tracking.find(r#"class="series""#));
+    assert!(
+        tracking.contains(">target hidden<"),
+        "the legend names the bands"
+    );
+}
+
 #[test]
 fn start_writes_the_report_and_each_plot_shows_the_flight() {
     let dir = common::default_flight();
@@ -108,22 +187,6 @@ fn start_writes_the_report_and_each_plot_shows_the_flight() {
         "the six buildings and the power line"
     );
     assert!(map.contains(r#"class="path PPB""#) && map.contains(r#"class="target""#));
-    // The default mission hides its target a few times: the tracking chart shades each span,
-    // under its distance line, and says what the shade is.
-    let tracking = std::fs::read_to_string(dir.join("tracking.svg")).unwrap();
-    let summary = common::summary(dir);
-    let occlusions = summary["occlusions"].as_u64().unwrap();
-    assert!(occlusions > 0, "{summary}");
-    assert_eq!(
-        tracking.matches(r#"class="band""#).count() as u64,
-        occlusions,
-        "a band per occlusion"
-    );
-    assert!(tracking.find(r#"class="band""#) < tracking.find(r#"class="series""#));
-    assert!(
-        tracking.contains(">target hidden<"),
-        "the legend names the bands"
-    );
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
         md.contains("![map.svg](map.svg)") && md.contains("| outcome | completed |"),

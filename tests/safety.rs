@@ -106,11 +106,12 @@ fn random_towns_keep_the_margin_and_the_target_in_view_in_every_flight() {
                 f["seed"]
             );
         }
-        // And it keeps the target in view: at least 90 % of every flight (measured over 100
-        // random towns: 99 flights at 90 % or more, the worst 87.3 %; these 20: 94.6 % worst).
+        // And it keeps the target in view: at least 95 % of every flight (measured over 100
+        // random towns: the worst 96.6 %; these 20: 99.5 % worst. Until the simulated car
+        // stopped driving through buildings the worst of 100 was 89.3 %).
         let visible = f["visible_fraction"].as_f64().unwrap();
         assert!(
-            visible >= 0.90,
+            visible >= 0.95,
             "seed {}: seen {visible} of the flight",
             f["seed"]
         );
@@ -284,13 +285,13 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     assert_kept_margin(&s, "seed 19", true);
 }
 
-/// The default town's seed 69: its car drives round the far (west) side of the building at
-/// (−32, −2), out past the edge of its area, and back. The search's centre was pulled inside
-/// the area, to the near side of the building, and the search looked there: hidden 9.6 s at
-/// once, searched 1.6 s, 84.8 % seen (until e7f664e). Where the camera has not ruled the car
-/// out is behind the building, and the helicopter looks there: 5.75 s, no search, 92.0 %.
+/// The default town's seed 69: its car drives west past the building at (−32, −2). Until the
+/// simulated car looked along the whole of its way ahead (not only at its far end) it drove
+/// through the building's north-east corner and was hidden in it 79 ticks (92.5 % seen, 5.3 s
+/// at once); the hypotheses of where it was, which drive round buildings, could not follow
+/// it. It now drives round the corner, and the helicopter keeps it in view.
 #[test]
-fn the_default_towns_car_round_the_far_side_of_a_building_is_looked_for_there() {
+fn the_default_towns_car_round_the_corner_of_a_building_stays_in_view() {
     let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
     let (code, s) = fly(&default, "seed-69", &["--seed", "69"]);
     assert_eq!(code, Some(0), "{s}");
@@ -298,8 +299,8 @@ fn the_default_towns_car_round_the_far_side_of_a_building_is_looked_for_there() 
     let longest = s["longest_occlusion_s"]
         .as_f64()
         .expect("longest_occlusion_s");
-    assert!(visible >= 0.90, "seen {visible} of the flight: {s}");
-    assert!(longest <= 7.0, "hidden {longest} s at once: {s}");
+    assert!(visible >= 0.98, "seen {visible} of the flight: {s}");
+    assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
     assert_eq!(s["longest_search_s"], 0.0, "never lost: {s}");
     assert_eq!(s["outcome"], "completed", "{s}");
     assert_kept_margin(&s, "seed 69", true);
@@ -367,7 +368,19 @@ fn a_go_to_mission_held_away_from_its_goal_fails() {
 fn sweep_table_and_json_agree_with_the_runs_summaries() {
     let out = scratch("sweep");
     let o = out.to_string_lossy();
-    let (code, stdout, stderr) = run(&["sweep", "--seeds", "26..30", "--jobs", "2", "--out", &o]);
+    // Random towns 51..55: the guard replaces commands in two of them (52 and 55: 9 ticks
+    // each), so the count below compares something. (The default town's flights have had no
+    // intervention since its car stopped driving into buildings.)
+    let (code, stdout, stderr) = run(&[
+        "sweep",
+        "--random-towns",
+        "--seeds",
+        "51..55",
+        "--jobs",
+        "2",
+        "--out",
+        &o,
+    ]);
     assert_eq!(code, Some(0), "{stdout}{stderr}");
     let report = json(
         &std::fs::read_to_string(out.join("sweep.json")).unwrap(),
@@ -379,7 +392,7 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
     assert_eq!(lines.len(), 5, "{stdout}");
     let mut completed = 0;
     let mut counted = 0;
-    for (k, f) in (26..=30).zip(flights) {
+    for (k, f) in (51..=55).zip(flights) {
         let s = json(
             &std::fs::read_to_string(out.join(format!("seed-{k}/summary.json"))).unwrap(),
             "summary",
@@ -439,9 +452,7 @@ fn sweep_table_and_json_agree_with_the_runs_summaries() {
         completed += usize::from(s["outcome"] == "completed");
     }
     assert_eq!(report["aggregate"]["completed"], completed);
-    // Some flight of the five had its commands replaced (seed 28: twice), so the count above
-    // compared something.
-    assert!(counted > 0, "no intervention in seeds 26..30 to count");
+    assert!(counted > 0, "no intervention in towns 51..55 to count");
     assert_eq!(report["aggregate"]["flights"], 5);
     assert!(stdout.contains("5 flights:"), "{stdout}");
 }

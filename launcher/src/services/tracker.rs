@@ -172,6 +172,7 @@ fn behaviour(
                 .map_err(Failure::usage)
         }
         k => Behaviour::new(k, Point2::from(t.start.0), t.speed_mps.0, dt, seed)
+            .map(|b| b.with_area(t.area_radius_m.0))
             .map_err(Failure::usage),
     }
 }

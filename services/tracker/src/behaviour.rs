@@ -145,12 +145,23 @@ impl Behaviour {
 
     /// Advances `dt`, keeping the car-like behaviours out of the boxes of `world`.
     pub fn advance_in(&mut self, world: &oats_mission::world::World, dt: f64) {
-        match self {
-            Behaviour::Car(c) => c.avoid(world, 3.0 + 2.0 * c.speed),
-            Behaviour::Aversive(a) => a.car.avoid(world, 3.0 + 2.0 * a.car.speed),
-            _ => {}
-        }
+        let before = self.car().map(|c| {
+            c.avoid(world, 3.0 + 2.0 * c.speed);
+            (c.position, c.heading)
+        });
         self.advance(dt);
+        if let (Some(c), Some((from, heading))) = (self.car(), before) {
+            c.keep_out(world, from, heading);
+        }
+    }
+
+    /// The car a car-like behaviour drives.
+    fn car(&mut self) -> Option<&mut Car> {
+        match self {
+            Behaviour::Car(c) => Some(c),
+            Behaviour::Aversive(a) => Some(&mut a.car),
+            _ => None,
+        }
     }
 
     /// `steps` samples, `dt` apart, from t = 0.
@@ -172,6 +183,9 @@ impl Behaviour {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Point3;
+    use oats_mission::random_town::{random_town, TownSpec, TownTarget};
+    use oats_mission::world::BoxObstacle;
 
     #[test]
     fn same_seed_same_track_and_different_seed_differs() {
@@ -184,6 +198,74 @@ mod tests {
             assert_eq!(gen(1), gen(1));
             assert_ne!(gen(1), gen(2));
         }
+    }
+
+    /// The target of random town `seed`, as the tracker service builds it.
+    fn town_target(seed: u64, target: TownTarget) -> (Behaviour, oats_mission::world::World) {
+        let m = random_town(&TownSpec {
+            seed,
+            buildings: 12,
+            target,
+        });
+        let t = &m.target;
+        let kind = t.behaviour.parse().unwrap();
+        let b = Behaviour::new(kind, Point2::from(t.start.0), t.speed_mps.0, 0.05, seed)
+            .unwrap()
+            .with_area(t.area_radius_m.0);
+        (b, m.world.world())
+    }
+
+    #[test]
+    fn a_car_like_target_never_drives_into_a_building() {
+        // Until the look ahead checked the way between, and not only its far end, the default
+        // town's car drove through the block at (−32, −2) in 8 of 100 seeds.
+        for seed in 0..16 {
+            for target in [TownTarget::Car, TownTarget::Aversive] {
+                let (mut b, world) = town_target(seed, target);
+                for tick in 0..2400 {
+                    b.advance_in(&world, 0.05);
+                    let p = b.position();
+                    let clearance = world.clearance(&Point3::new(p.x, p.y, 0.5));
+                    assert!(
+                        clearance > 0.0,
+                        "town {seed}, {target:?}: inside a building at tick {tick}, {p}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_step_into_a_wall_is_undone_and_the_car_turns_a_quarter() {
+        let world = oats_mission::world::World::new(vec![BoxObstacle::new(
+            [5.0, 0.0],
+            [2.0, 20.0],
+            10.0,
+            0.0,
+        )]);
+        let mut car = Car::new(
+            Point2::new(3.0, 0.0),
+            CarLimits::typical(2.0),
+            ChaCha8Rng::seed_from_u64(1),
+        );
+        let (from, heading) = (car.position, car.heading);
+        // The look ahead skipped (a manoeuvre): the step ends 0.4 m from the wall, closer than
+        // half a car.
+        car.advance(0.3);
+        car.keep_out(&world, from, heading);
+        assert_eq!(car.position, from);
+        // A quarter, the way it was turning.
+        assert!((car.heading.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        assert!(car.speed <= 1.0);
+        // On open ground a step stands.
+        let mut free = Car::new(
+            Point2::new(-5.0, 0.0),
+            CarLimits::typical(2.0),
+            ChaCha8Rng::seed_from_u64(1),
+        );
+        free.advance(0.3);
+        free.keep_out(&world, Point2::new(-5.0, 0.0), 0.0);
+        assert!(free.position.x > -5.0);
     }
 
     #[test]

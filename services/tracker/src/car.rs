@@ -1,7 +1,8 @@
 //! The manoeuvring car of the paper's Fig. 6: random changes of heading, speed and
 //! acceleration, within car-like limits (bounded acceleration, turning radius, curvature rate).
 
-use nalgebra::{Point2, Vector2};
+use nalgebra::{Point2, Point3, Vector2};
+use oats_mission::world::World;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -84,23 +85,34 @@ impl Car {
     /// Steers away from boxes of `world` within `lookahead` metres ahead (a driver does not
     /// drive into buildings): the car turns at its tightest radius towards the side with more
     /// room until the way ahead is clear.
-    pub fn avoid(&mut self, world: &oats_mission::world::World, lookahead: f64) {
-        let clear = |heading: f64| {
-            let ahead = self.position + lookahead * Vector2::new(heading.cos(), heading.sin());
-            world.clearance(&nalgebra::Point3::new(ahead.x, ahead.y, 0.5)) > 1.0
-        };
-        if !world.obstacles.is_empty() && !clear(self.heading) {
-            let k = self.max_curvature();
-            let side = if clear(self.heading + 0.6) || !clear(self.heading - 0.6) {
-                1.0
-            } else {
-                -1.0
-            };
-            self.target_curvature = side * k;
-            self.curvature = self.target_curvature;
-            // Slow down while turning away.
-            self.target_speed = self.target_speed.min(0.5 * self.limits.speed);
+    pub fn avoid(&mut self, world: &World, lookahead: f64) {
+        if world.obstacles.is_empty() || way_clear(world, self.position, self.heading, lookahead) {
+            return;
         }
+        let side = turn_side(world, self.position, self.heading, lookahead);
+        self.target_curvature = side * self.max_curvature();
+        self.curvature = self.target_curvature;
+        // Slow down while turning away.
+        self.target_speed = self.target_speed.min(0.5 * self.limits.speed);
+    }
+
+    /// Undoes a step from `from` (heading `heading`) that took the car into a building, as a
+    /// driver stops short of a wall the look ahead missed (a corner passed at the tightest
+    /// turn, a manoeuvre of the aversive driver): it stays at `from` and turns a quarter, the
+    /// way it was turning (left when straight), slowed to half its typical speed.
+    pub fn keep_out(&mut self, world: &World, from: Point2<f64>, heading: f64) {
+        if world.obstacles.is_empty() || !on_open_ground(world, from) {
+            // Nothing to hit, or already inside (a start in a building): it drives out.
+            return;
+        }
+        if on_open_ground(world, self.position) {
+            return;
+        }
+        let side = if self.curvature < 0.0 { -1.0 } else { 1.0 };
+        self.position = from;
+        self.heading = heading + side * std::f64::consts::FRAC_PI_2;
+        self.speed = self.speed.min(0.5 * self.limits.speed);
+        self.target_speed = self.target_speed.min(0.5 * self.limits.speed);
     }
 
     /// Advances `dt` seconds: maybe a new decision of speed and curvature, steering back into
@@ -132,6 +144,38 @@ impl Car {
         self.heading += self.speed * self.curvature * dt;
         self.position += self.speed * dt * Vector2::new(self.heading.cos(), self.heading.sin());
     }
+}
+
+/// How far from every wall a car's centre keeps, metres: half a car's width and a little.
+pub const WALL_CLEARANCE_M: f64 = 1.0;
+
+/// Whether the way along `heading` from `at` is clear of buildings for `lookahead` metres,
+/// by `WALL_CLEARANCE_M`: at a quarter, half, three quarters and the whole of it (the far
+/// point alone misses a building the way passes through and comes out of: the default
+/// town's car drove through the block at (−32, −2) so).
+pub fn way_clear(world: &World, at: Point2<f64>, heading: f64, lookahead: f64) -> bool {
+    let way = Vector2::new(heading.cos(), heading.sin());
+    [0.25, 0.5, 0.75, 1.0].iter().all(|share| {
+        let ahead = at + share * lookahead * way;
+        world.clearance(&Point3::new(ahead.x, ahead.y, 0.5)) > WALL_CLEARANCE_M
+    })
+}
+
+/// The side to turn to from a blocked way (1 left, −1 right): left when the way a little
+/// left is clear, or when the way a little right is not.
+pub fn turn_side(world: &World, at: Point2<f64>, heading: f64, lookahead: f64) -> f64 {
+    if way_clear(world, at, heading + 0.6, lookahead)
+        || !way_clear(world, at, heading - 0.6, lookahead)
+    {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Whether `p` is outside every building, by half a car's width.
+fn on_open_ground(world: &World, p: Point2<f64>) -> bool {
+    world.clearance(&Point3::new(p.x, p.y, 0.5)) > 0.5 * WALL_CLEARANCE_M
 }
 
 #[cfg(test)]

@@ -21,6 +21,7 @@
 //! Pure and deterministic: the caller gives the seed, the time step and the camera's place.
 
 use crate::camera::Camera;
+use crate::car;
 use nalgebra::{Point2, Point3, Vector2};
 use oats_mission::world::World;
 use rand::{Rng, SeedableRng};
@@ -233,21 +234,8 @@ impl Cloud {
 /// its speed: the cloud errs on the side of reaching farther).
 fn avoid(h: &mut Hypothesis, world: &World, k: f64) {
     let lookahead = AVOID_LOOKAHEAD_M + AVOID_LOOKAHEAD_S * h.speed;
-    // Near and far ahead: the far point alone misses a corner the way passes.
-    let clear = |heading: f64| {
-        let way = Vector2::new(heading.cos(), heading.sin());
-        [0.4, 1.0].iter().all(|share| {
-            let ahead = h.position + share * lookahead * way;
-            world.clearance(&Point3::new(ahead.x, ahead.y, 0.5)) > 1.0
-        })
-    };
-    if !clear(h.heading) {
-        let side = if clear(h.heading + 0.6) || !clear(h.heading - 0.6) {
-            1.0
-        } else {
-            -1.0
-        };
-        h.curvature = side * k;
+    if !car::way_clear(world, h.position, h.heading, lookahead) {
+        h.curvature = car::turn_side(world, h.position, h.heading, lookahead) * k;
     }
 }
 
