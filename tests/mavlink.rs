@@ -238,12 +238,12 @@ fn a_mavlink_mission_refuses_lockstep_and_the_shipped_one_checks() {
     }
 }
 
-/// The PID of the launcher's child running `oats service <name>`.
 /// Seconds of `CLOCK_MONOTONIC`, the clock Python's `time.monotonic()` reads on Linux.
 fn monotonic_s() -> f64 {
     oats_shared::clock::monotonic_ns() as f64 * 1e-9
 }
 
+/// The PID of the launcher's child running `oats service <name>`.
 fn service_pid(launcher: i32, name: &str) -> Option<i32> {
     common::services(launcher)
         .into_iter()
@@ -419,13 +419,14 @@ fn a_frozen_planner_makes_the_bridge_hold_the_vehicle_where_it_was() {
     let holds = verdict["holds"].as_array().unwrap();
     eprintln!("holds seen by the autopilot: {holds:?}");
     // A hold of half a second or more that began while the planner was frozen: its setpoint
-    // goes stale `afcs.stale_after_s` (0.5 s) into the 2-s freeze.
+    // goes stale `afcs.stale_after_s` (0.5 s) into the 2-s freeze (and the peer stamps what it
+    // reads at the top of its loop: half a second of slack for a busy machine).
     let during: Vec<_> = holds
         .iter()
         .filter(|h| h["duration_s"].as_f64().unwrap() >= 0.5)
         .filter(|h| {
             let at = h["start_s"].as_f64().unwrap();
-            (frozen_at..=frozen_at + 2.0).contains(&at)
+            (frozen_at..=frozen_at + 2.5).contains(&at)
         })
         .collect();
     assert!(

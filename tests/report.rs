@@ -113,7 +113,9 @@ height = 4.0
     let dir = scratch("car-park-run");
     let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
     let (code, _, stderr) = run(&["start", "--out", &d, &m]);
-    assert!(code == Some(0) || code == Some(1), "{stderr}");
+    // Each spell in the building is 3 s, shorter than `lost_after_s`: the flight completes.
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(common::summary(&dir)["outcome"], "completed");
     dir
 }
 

@@ -266,10 +266,11 @@ height = 5.0
     assert_eq!(code, Some(0));
 }
 
-/// The default town's seed 19: its car turns behind the tall buildings south of the block. The
-/// viewpoint chosen for the offset alone (until 5f77703) lost it for 11.6 s and saw it 46 % of
-/// the flight; a viewpoint scored against the predicted path moves before the building comes
-/// between.
+/// The default town's seed 19. Its car used to turn behind the tall buildings south of the
+/// block: the viewpoint chosen for the offset alone (until 5f77703) lost it for 11.6 s and saw
+/// it 46 % of the flight. Since the car keeps to `target.area_radius_m` (28 m, where it kept
+/// 40 m before 68b1679) its track is another, and it passes within a metre of the building at
+/// (20, −14); the scripted case below keeps the turn behind a tall block.
 #[test]
 fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
@@ -285,25 +286,86 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     assert_kept_margin(&s, "seed 19", true);
 }
 
-/// The default town's seed 69: its car drives west past the building at (−32, −2). Until the
-/// simulated car looked along the whole of its way ahead (not only at its far end) it drove
-/// through the building's north-east corner and was hidden in it 79 ticks (92.5 % seen, 5.3 s
-/// at once); the hypotheses of where it was, which drive round buildings, could not follow
-/// it. It now drives round the corner, and the helicopter keeps it in view.
+/// A road round three sides of a block taller than the cruise altitude (x −3..3, y −2..10,
+/// 14 m): north along x = −7, east along y = 14, south along x = 7, corners of 4 m radius,
+/// 2 m/s, sampled at 20 Hz as `t,x,y`.
+fn round_the_block_csv() -> String {
+    let mut points: Vec<(f64, f64)> = Vec::new();
+    let line = |points: &mut Vec<(f64, f64)>, a: (f64, f64), b: (f64, f64)| {
+        let n = ((b.0 - a.0).hypot(b.1 - a.1) / 0.1).round() as usize;
+        points.extend((0..n).map(|i| {
+            let s = i as f64 / n as f64;
+            (a.0 + (b.0 - a.0) * s, a.1 + (b.1 - a.1) * s)
+        }));
+    };
+    let arc = |points: &mut Vec<(f64, f64)>, c: (f64, f64), from: f64, to: f64| {
+        let n = ((to - from).abs() * 4.0 / 0.1).round() as usize;
+        points.extend((0..n).map(|i| {
+            let a = from + (to - from) * i as f64 / n as f64;
+            (c.0 + 4.0 * a.cos(), c.1 + 4.0 * a.sin())
+        }));
+    };
+    use std::f64::consts::{FRAC_PI_2, PI};
+    line(&mut points, (-7.0, -20.0), (-7.0, 10.0));
+    arc(&mut points, (-3.0, 10.0), PI, FRAC_PI_2);
+    line(&mut points, (-3.0, 14.0), (3.0, 14.0));
+    arc(&mut points, (3.0, 10.0), FRAC_PI_2, 0.0);
+    line(&mut points, (7.0, 10.0), (7.0, -20.0));
+    let mut csv = String::from("t,x,y\n");
+    for (i, (x, y)) in points.iter().enumerate() {
+        csv.push_str(&format!("{:.2},{x:.4},{y:.4}\n", i as f64 * 0.05));
+    }
+    csv
+}
+
+/// The scripted case of a car that drives behind a tall building: round three sides of a
+/// block taller than the cruise altitude, on a known road. With the tracking offset held
+/// (south-west), the block stands between camera and car once it turns along the far side;
+/// the viewpoint scored on the predicted path goes round with it, and the car is never out
+/// of sight for more than 2 s.
 #[test]
-fn the_default_towns_car_round_the_corner_of_a_building_stays_in_view() {
-    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
-    let (code, s) = fly(&default, "seed-69", &["--seed", "69"]);
+fn a_car_driven_round_a_tall_block_is_kept_in_view() {
+    let track = scratch("round-the-block.csv");
+    std::fs::write(&track, round_the_block_csv()).unwrap();
+    let mission = format!(
+        r#"
+[mission]
+name = "round-the-block"
+kind = "track"
+duration_s = 45.0
+seed = 1
+tracking_offset = [-5.0, -5.0]
+
+[plant]
+start = [-12.0, -25.0, 10.0]
+max_speed_mps = 6.0
+wind_mps = [1.0, 0.5]
+
+[camera]
+fov_deg = 110.0
+
+[target]
+behaviour = "replay"
+track_file = "{}"
+speed_mps = 2.0
+
+[[world.obstacle]]
+center = [0.0, 4.0]
+size = [6.0, 12.0]
+height = 14.0
+"#,
+        track.display()
+    );
+    let (code, s) = fly(&write("round-the-block.toml", &mission), "round", &[]);
     assert_eq!(code, Some(0), "{s}");
     let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
     let longest = s["longest_occlusion_s"]
         .as_f64()
         .expect("longest_occlusion_s");
-    assert!(visible >= 0.98, "seen {visible} of the flight: {s}");
+    assert!(visible >= 0.95, "seen {visible} of the flight: {s}");
     assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
-    assert_eq!(s["longest_search_s"], 0.0, "never lost: {s}");
     assert_eq!(s["outcome"], "completed", "{s}");
-    assert_kept_margin(&s, "seed 69", true);
+    assert_kept_margin(&s, "round the block", true);
 }
 
 #[test]

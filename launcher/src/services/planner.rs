@@ -276,7 +276,8 @@ impl Flight {
                 // in nearer than where it was last seen or is estimated: it turns back at its
                 // own radius, and going round a building on the way out it may be far past
                 // the edge (the area's edge itself pulled the search 14 m the wrong side of a
-                // building in the default town's seed 69).
+                // building in the default town's seed 69; then the simulated car kept a 40-m
+                // area while `target.area_radius_m` said 28, and drove into buildings).
                 // (The paper's fill-in may run away: its estimate does not widen the area.)
                 let seen_at = self.last_seen.at.map_or(target, |(_, p)| p);
                 let estimated = if self.bounded_fill_in {

@@ -215,24 +215,68 @@ mod tests {
         (b, m.world.world())
     }
 
+    /// Drives `b` for 2400 ticks in `world`: the first tick it is inside a building, if any,
+    /// and how far it drove.
+    fn drive(b: &mut Behaviour, world: &oats_mission::world::World) -> (Option<usize>, f64) {
+        let mut driven = 0.0;
+        for tick in 0..2400 {
+            let before = b.position();
+            b.advance_in(world, 0.05);
+            driven += (b.position() - before).norm();
+            let p = b.position();
+            if world.ground_clearance(p.x, p.y) <= 0.0 {
+                return (Some(tick), driven);
+            }
+        }
+        (None, driven)
+    }
+
     #[test]
     fn a_car_like_target_never_drives_into_a_building() {
         // Until the look ahead checked the way between, and not only its far end, the default
-        // town's car drove through the block at (−32, −2) in 8 of 100 seeds.
-        for seed in 0..16 {
-            for target in [TownTarget::Car, TownTarget::Aversive] {
-                let (mut b, world) = town_target(seed, target);
-                for tick in 0..2400 {
-                    b.advance_in(&world, 0.05);
-                    let p = b.position();
-                    let clearance = world.clearance(&Point3::new(p.x, p.y, 0.5));
-                    assert!(
-                        clearance > 0.0,
-                        "town {seed}, {target:?}: inside a building at tick {tick}, {p}"
-                    );
-                }
-            }
+        // town's car drove through the block at (−32, −2) in 8 of 100 seeds (69 among them).
+        let default = oats_mission::config::MissionConfig::parse(
+            std::path::Path::new("<default mission>"),
+            oats_mission::DEFAULT_MISSION,
+        )
+        .unwrap();
+        let t = &default.target;
+        let towns = (1..=100).map(|seed| {
+            let b = Behaviour::new(BehaviourKind::Car, Point2::from(t.start.0), 2.0, 0.05, seed)
+                .unwrap()
+                .with_area(t.area_radius_m.0);
+            (format!("default town, seed {seed}"), b, default.world.world())
+        });
+        let random = (0..16).flat_map(|seed| {
+            [TownTarget::Car, TownTarget::Aversive].map(|target| {
+                let (b, world) = town_target(seed, target);
+                (format!("town {seed}, {target:?}"), b, world)
+            })
+        });
+        for (what, mut b, world) in towns.chain(random) {
+            let (inside, driven) = drive(&mut b, &world);
+            assert_eq!(inside, None, "{what}: inside a building at that tick");
+            // Not stopped at a wall: two minutes at its slowest (0.3 of 2 m/s) is 72 m.
+            assert!(driven > 72.0, "{what}: drove only {driven} m");
         }
+    }
+
+    #[test]
+    fn a_car_drives_under_a_power_line() {
+        // A see-through box across its way hangs overhead: the car does not turn from it.
+        let line = BoxObstacle::new([10.0, 0.0], [0.3, 80.0], 14.0, 0.0).seen_through();
+        let world = oats_mission::world::World::new(vec![line]);
+        let mut car = Car::new(
+            Point2::origin(),
+            CarLimits::typical(2.0),
+            ChaCha8Rng::seed_from_u64(3),
+        );
+        car.limits.decisions_per_s = 0.0;
+        let mut b = Behaviour::Car(car);
+        for _ in 0..200 {
+            b.advance_in(&world, 0.05);
+        }
+        assert!(b.position().x > 15.0, "{}", b.position());
     }
 
     #[test]
@@ -254,9 +298,29 @@ mod tests {
         car.advance(0.3);
         car.keep_out(&world, from, heading);
         assert_eq!(car.position, from);
-        // A quarter, the way it was turning.
-        assert!((car.heading.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        // A quarter, to the side with more room (here both: left).
+        assert!((car.heading - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
         assert!(car.speed <= 1.0);
+        // Beside a wall on its right, it turns left; beside one on its left, right.
+        for (wall_y, turned) in [(-2.0, 1.0), (2.0, -1.0)] {
+            let beside = BoxObstacle::new([5.0, wall_y], [2.0, 2.0], 10.0, 0.0);
+            let world = oats_mission::world::World::new(vec![beside]);
+            let from = Point2::new(4.5, 0.0);
+            let mut car = Car::new(from, CarLimits::typical(2.0), ChaCha8Rng::seed_from_u64(1));
+            car.position = Point2::new(4.5, wall_y * 0.8);
+            car.keep_out(&world, from, 0.0);
+            assert_eq!(car.position, from, "wall at y = {wall_y}");
+            assert!((car.heading - turned * std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        }
+        // A car put 0.3 m from a wall goes no nearer, and may leave.
+        let near = Point2::new(3.7, 0.0);
+        let mut car = Car::new(near, CarLimits::typical(2.0), ChaCha8Rng::seed_from_u64(1));
+        car.position = Point2::new(3.9, 0.0);
+        car.keep_out(&world, near, 0.0);
+        assert_eq!(car.position, near);
+        car.position = Point2::new(3.5, 0.0);
+        car.keep_out(&world, near, std::f64::consts::PI);
+        assert_eq!(car.position, Point2::new(3.5, 0.0));
         // On open ground a step stands.
         let mut free = Car::new(
             Point2::new(-5.0, 0.0),

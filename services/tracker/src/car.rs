@@ -1,7 +1,10 @@
 //! The manoeuvring car of the paper's Fig. 6: random changes of heading, speed and
 //! acceleration, within car-like limits (bounded acceleration, turning radius, curvature rate).
+//! Among buildings it looks ahead and turns away from them; a step the look ahead let into one
+//! is undone and the car turns a quarter on the spot (a driver's stop and turn, the one
+//! motion outside those limits).
 
-use nalgebra::{Point2, Point3, Vector2};
+use nalgebra::{Point2, Vector2};
 use oats_mission::world::World;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -98,19 +101,27 @@ impl Car {
 
     /// Undoes a step from `from` (heading `heading`) that took the car into a building, as a
     /// driver stops short of a wall the look ahead missed (a corner passed at the tightest
-    /// turn, a manoeuvre of the aversive driver): it stays at `from` and turns a quarter, the
-    /// way it was turning (left when straight), slowed to half its typical speed.
+    /// turn, a manoeuvre of the aversive driver): it stays at `from` and turns a quarter, to
+    /// the side with more room, slowed to half its typical speed. A step is checked along its
+    /// length (a long step may cross a thin wall). A car that is inside a building (it was put
+    /// there) drives out; one nearer a wall than `CAR_HALF_WIDTH_M` may not go nearer.
     pub fn keep_out(&mut self, world: &World, from: Point2<f64>, heading: f64) {
-        if world.obstacles.is_empty() || !on_open_ground(world, from) {
-            // Nothing to hit, or already inside (a start in a building): it drives out.
+        let room = world.ground_clearance(from.x, from.y);
+        if room <= 0.0 || step_clear(world, from, self.position, room.min(CAR_HALF_WIDTH_M)) {
             return;
         }
-        if on_open_ground(world, self.position) {
-            return;
-        }
-        let side = if self.curvature < 0.0 { -1.0 } else { 1.0 };
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let room_at = |h: f64| {
+            let ahead = from + Vector2::new(h.cos(), h.sin());
+            world.ground_clearance(ahead.x, ahead.y)
+        };
+        let side = if room_at(heading + quarter) >= room_at(heading - quarter) {
+            1.0
+        } else {
+            -1.0
+        };
         self.position = from;
-        self.heading = heading + side * std::f64::consts::FRAC_PI_2;
+        self.heading = heading + side * quarter;
         self.speed = self.speed.min(0.5 * self.limits.speed);
         self.target_speed = self.target_speed.min(0.5 * self.limits.speed);
     }
@@ -146,18 +157,23 @@ impl Car {
     }
 }
 
-/// How far from every wall a car's centre keeps, metres: half a car's width and a little.
+/// How far from every wall a car's centre keeps as it looks ahead, metres: half a car's
+/// width and a little.
 pub const WALL_CLEARANCE_M: f64 = 1.0;
+/// Half the width of a car (the default `target.size_m`, 1.8 m): nearer a wall than this, its
+/// side is in the wall.
+pub const CAR_HALF_WIDTH_M: f64 = 0.9;
 
 /// Whether the way along `heading` from `at` is clear of buildings for `lookahead` metres,
 /// by `WALL_CLEARANCE_M`: at a quarter, half, three quarters and the whole of it (the far
 /// point alone misses a building the way passes through and comes out of: the default
-/// town's car drove through the block at (−32, −2) so).
+/// town's car drove through the block at (−32, −2) so). A power line is no building: a car
+/// drives under it.
 pub fn way_clear(world: &World, at: Point2<f64>, heading: f64, lookahead: f64) -> bool {
     let way = Vector2::new(heading.cos(), heading.sin());
     [0.25, 0.5, 0.75, 1.0].iter().all(|share| {
         let ahead = at + share * lookahead * way;
-        world.clearance(&Point3::new(ahead.x, ahead.y, 0.5)) > WALL_CLEARANCE_M
+        world.ground_clearance(ahead.x, ahead.y) > WALL_CLEARANCE_M
     })
 }
 
@@ -173,9 +189,14 @@ pub fn turn_side(world: &World, at: Point2<f64>, heading: f64, lookahead: f64) -
     }
 }
 
-/// Whether `p` is outside every building, by half a car's width.
-fn on_open_ground(world: &World, p: Point2<f64>) -> bool {
-    world.clearance(&Point3::new(p.x, p.y, 0.5)) > 0.5 * WALL_CLEARANCE_M
+/// Whether the step from `from` to `to` keeps more than `room` metres from every building,
+/// sampled every 0.25 m.
+fn step_clear(world: &World, from: Point2<f64>, to: Point2<f64>, room: f64) -> bool {
+    let n = (((to - from).norm() / 0.25).ceil() as usize).max(1);
+    (1..=n).all(|i| {
+        let p = from + (to - from) * (i as f64 / n as f64);
+        world.ground_clearance(p.x, p.y) > room
+    })
 }
 
 #[cfg(test)]

@@ -174,7 +174,7 @@ impl Cloud {
             // farther than they look and drive (then nothing ahead is near one: the same
             // flight, without the look).
             let clearance = if m.avoids_buildings {
-                world.clearance(&Point3::new(h.position.x, h.position.y, 0.5))
+                world.ground_clearance(h.position.x, h.position.y)
             } else {
                 f64::INFINITY
             };
@@ -241,13 +241,16 @@ fn avoid(h: &mut Hypothesis, world: &World, k: f64) {
 
 /// Whether `p` is on open ground, outside every building.
 fn outside_buildings(world: &World, p: Point2<f64>) -> bool {
-    world.clearance(&Point3::new(p.x, p.y, 0.5)) > 0.0
+    world.ground_clearance(p.x, p.y) > 0.0
 }
 
 /// The way out of the building `p` is in, through its nearest wall (a unit vector), if any.
 fn way_out(world: &World, p: Point2<f64>) -> Option<Vector2<f64>> {
     let at = Point3::new(p.x, p.y, 0.5);
-    let building = world.obstacles.iter().find(|o| o.distance(&at) == 0.0)?;
+    let building = world
+        .obstacles
+        .iter()
+        .find(|o| !o.see_through && o.distance(&at) == 0.0)?;
     let local = building.to_local(&at);
     let half = building.half_extents();
     let (s, c) = building.rotation();
@@ -419,7 +422,7 @@ mod tests {
             for _ in 0..400 {
                 c.drive(&world, 0.05);
                 for p in c.points() {
-                    prop_assert!(world.clearance(&Point3::new(p.x, p.y, 0.5)) > 0.0, "{p} {:?}", c);
+                    prop_assert!(world.ground_clearance(p.x, p.y) > 0.0, "{p} {:?}", c);
                 }
             }
         }

@@ -190,6 +190,18 @@ impl World {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Distance on the ground from `(x, y)` to the nearest box a car cannot drive through
+    /// (infinite when there is none): a see-through box (a power line) hangs overhead, and a
+    /// car drives under it.
+    pub fn ground_clearance(&self, x: f64, y: f64) -> f64 {
+        let at = Point3::new(x, y, 0.5);
+        self.obstacles
+            .iter()
+            .filter(|o| !o.see_through)
+            .map(|o| o.distance(&at))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     /// Smallest clearance along the segment, sampled every `step` metres (and at both ends).
     pub fn segment_clearance(&self, a: &Point3<f64>, b: &Point3<f64>, step: f64) -> f64 {
         let len = (b - a).norm();
