@@ -245,7 +245,11 @@ mod tests {
             let b = Behaviour::new(BehaviourKind::Car, Point2::from(t.start.0), 2.0, 0.05, seed)
                 .unwrap()
                 .with_area(t.area_radius_m.0);
-            (format!("default town, seed {seed}"), b, default.world.world())
+            (
+                format!("default town, seed {seed}"),
+                b,
+                default.world.world(),
+            )
         });
         let random = (0..16).flat_map(|seed| {
             [TownTarget::Car, TownTarget::Aversive].map(|target| {
