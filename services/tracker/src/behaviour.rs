@@ -183,7 +183,6 @@ impl Behaviour {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Point3;
     use oats_mission::random_town::{random_town, TownSpec, TownTarget};
     use oats_mission::world::BoxObstacle;
 
