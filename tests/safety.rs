@@ -267,6 +267,20 @@ height = 5.0
     assert_eq!(code, Some(0));
 }
 
+/// Asserts a flight among buildings completed (exit 0) with its margin kept and its target in
+/// view: seen 95 % of the flight or more, never hidden longer than 2 s at once.
+fn assert_kept_in_view(code: Option<i32>, s: &serde_json::Value, what: &str) {
+    assert_eq!(code, Some(0), "{what}: {s}");
+    let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
+    let longest = s["longest_occlusion_s"]
+        .as_f64()
+        .expect("longest_occlusion_s");
+    assert!(visible >= 0.95, "{what}: seen {visible} of the flight: {s}");
+    assert!(longest <= 2.0, "{what}: hidden {longest} s at once: {s}");
+    assert_eq!(s["outcome"], "completed", "{what}: {s}");
+    assert_kept_margin(s, what, true);
+}
+
 /// The default town's seed 19. Its car used to turn behind the tall buildings south of the
 /// block: the viewpoint chosen for the offset alone (until 5f77703) lost it for 11.6 s and saw
 /// it 46 % of the flight. Since the car keeps to `target.area_radius_m` (28 m, where it kept
@@ -276,15 +290,7 @@ height = 5.0
 fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/default-mission.toml");
     let (code, s) = fly(&default, "seed-19", &["--seed", "19"]);
-    assert_eq!(code, Some(0), "{s}");
-    let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
-    let longest = s["longest_occlusion_s"]
-        .as_f64()
-        .expect("longest_occlusion_s");
-    assert!(visible >= 0.95, "seen {visible} of the flight: {s}");
-    assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
-    assert_eq!(s["outcome"], "completed", "{s}");
-    assert_kept_margin(&s, "seed 19", true);
+    assert_kept_in_view(code, &s, "seed 19");
 }
 
 /// A road round three sides of a block taller than the cruise altitude (x −3..3, y −2..10,
@@ -358,15 +364,7 @@ height = 14.0
         track.display()
     );
     let (code, s) = fly(&write("round-the-block.toml", &mission), "round", &[]);
-    assert_eq!(code, Some(0), "{s}");
-    let visible = s["visible_fraction"].as_f64().expect("visible_fraction");
-    let longest = s["longest_occlusion_s"]
-        .as_f64()
-        .expect("longest_occlusion_s");
-    assert!(visible >= 0.95, "seen {visible} of the flight: {s}");
-    assert!(longest <= 2.0, "hidden {longest} s at once: {s}");
-    assert_eq!(s["outcome"], "completed", "{s}");
-    assert_kept_margin(&s, "round the block", true);
+    assert_kept_in_view(code, &s, "round the block");
 }
 
 #[test]

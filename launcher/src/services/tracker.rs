@@ -171,9 +171,7 @@ fn behaviour(
             Behaviour::replay(track_file::load(std::path::Path::new(file)).map_err(Failure::usage)?)
                 .map_err(Failure::usage)
         }
-        k => Behaviour::new(k, Point2::from(t.start.0), t.speed_mps.0, dt, seed)
-            .map(|b| b.with_area(t.area_radius_m.0))
-            .map_err(Failure::usage),
+        _ => Behaviour::of_target(t, dt, seed).map_err(Failure::usage),
     }
 }
 

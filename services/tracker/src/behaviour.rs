@@ -103,6 +103,20 @@ impl Behaviour {
         })
     }
 
+    /// The simulated target `[target]` configures (not `replay`, whose track is a file): its
+    /// behaviour at its start and speed, the car-like ones kept to `target.area_radius_m`.
+    pub fn of_target(
+        t: &oats_mission::config::TargetConfig,
+        dt: f64,
+        seed: u64,
+    ) -> Result<Self, String> {
+        let kind: BehaviourKind = t.behaviour.parse()?;
+        Ok(
+            Behaviour::new(kind, Point2::from(t.start.0), t.speed_mps.0, dt, seed)?
+                .with_area(t.area_radius_m.0),
+        )
+    }
+
     /// Keeps the car-like behaviours within `radius` metres of the origin.
     pub fn with_area(mut self, radius: f64) -> Self {
         match &mut self {
@@ -199,19 +213,17 @@ mod tests {
         }
     }
 
-    /// The target of random town `seed`, as the tracker service builds it.
+    /// The target of random town `seed`.
     fn town_target(seed: u64, target: TownTarget) -> (Behaviour, oats_mission::world::World) {
         let m = random_town(&TownSpec {
             seed,
             buildings: 12,
             target,
         });
-        let t = &m.target;
-        let kind = t.behaviour.parse().unwrap();
-        let b = Behaviour::new(kind, Point2::from(t.start.0), t.speed_mps.0, 0.05, seed)
-            .unwrap()
-            .with_area(t.area_radius_m.0);
-        (b, m.world.world())
+        (
+            Behaviour::of_target(&m.target, 0.05, seed).unwrap(),
+            m.world.world(),
+        )
     }
 
     /// Drives `b` for 2400 ticks in `world`: the first tick it is inside a building, if any,
@@ -239,11 +251,8 @@ mod tests {
             oats_mission::DEFAULT_MISSION,
         )
         .unwrap();
-        let t = &default.target;
         let towns = (1..=100).map(|seed| {
-            let b = Behaviour::new(BehaviourKind::Car, Point2::from(t.start.0), 2.0, 0.05, seed)
-                .unwrap()
-                .with_area(t.area_radius_m.0);
+            let b = Behaviour::of_target(&default.target, 0.05, seed).unwrap();
             (
                 format!("default town, seed {seed}"),
                 b,
