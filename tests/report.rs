@@ -81,33 +81,20 @@ fn car_park_flight() -> PathBuf {
     let mission = scratch("car-park.toml");
     std::fs::write(
         &mission,
-        format!(
-            r#"
-[mission]
-name = "car-park"
-kind = "track"
-duration_s = 30.0
-seed = 2
-tracking_offset = [-5.0, -5.0]
-
-[plant]
-start = [-20.0, -5.0, 10.0]
-
-[camera]
-fov_deg = 110.0
-
-[target]
-behaviour = "replay"
-track_file = "{}"
-speed_mps = 2.0
-
-[[world.obstacle]]
+        common::Replay {
+            name: "car-park",
+            duration_s: 30.0,
+            seed: 2,
+            start: [-20.0, -5.0, 10.0],
+            speed_mps: 2.0,
+            plant: "",
+            rest: "[[world.obstacle]]
 center = [0.0, 0.0]
 size = [6.0, 8.0]
 height = 4.0
-"#,
-            track.display()
-        ),
+",
+        }
+        .toml(&track),
     )
     .unwrap();
     let dir = scratch("car-park-run");

@@ -218,37 +218,23 @@ fn a_target_that_drives_through_a_building_is_found_on_its_far_side() {
         csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
     }
     std::fs::write(&track, csv).unwrap();
-    let mission = format!(
-        r#"
-[mission]
-name = "garage"
-kind = "track"
-duration_s = 65.0
-seed = 4
-tracking_offset = [-5.0, -5.0]
-
-[plant]
-start = [-35.0, -5.0, 10.0]
-
-[camera]
-fov_deg = 110.0
-
-[target]
-behaviour = "replay"
-track_file = "{}"
-speed_mps = 1.5
-
-[predictor]
+    let mission = common::Replay {
+        name: "garage",
+        duration_s: 65.0,
+        seed: 4,
+        start: [-35.0, -5.0, 10.0],
+        speed_mps: 1.5,
+        plant: "",
+        rest: "[predictor]
 lost_after_s = 8.0
-
 
 [[world.obstacle]]
 center = [5.0, 0.0]
 size = [30.0, 8.0]
 height = 5.0
-"#,
-        track.display()
-    );
+",
+    }
+    .toml(&track);
     let (code, s) = fly(&write("garage.toml", &mission), "garage", &[]);
     assert!(
         s["longest_occlusion_s"].as_f64().unwrap() >= 15.0,
@@ -334,35 +320,20 @@ fn round_the_block_csv() -> String {
 fn a_car_driven_round_a_tall_block_is_kept_in_view() {
     let track = scratch("round-the-block.csv");
     std::fs::write(&track, round_the_block_csv()).unwrap();
-    let mission = format!(
-        r#"
-[mission]
-name = "round-the-block"
-kind = "track"
-duration_s = 45.0
-seed = 1
-tracking_offset = [-5.0, -5.0]
-
-[plant]
-start = [-12.0, -25.0, 10.0]
-max_speed_mps = 6.0
-wind_mps = [1.0, 0.5]
-
-[camera]
-fov_deg = 110.0
-
-[target]
-behaviour = "replay"
-track_file = "{}"
-speed_mps = 2.0
-
-[[world.obstacle]]
+    let mission = common::Replay {
+        name: "round-the-block",
+        duration_s: 45.0,
+        seed: 1,
+        start: [-12.0, -25.0, 10.0],
+        speed_mps: 2.0,
+        plant: "max_speed_mps = 6.0\nwind_mps = [1.0, 0.5]\n",
+        rest: "[[world.obstacle]]
 center = [0.0, 4.0]
 size = [6.0, 12.0]
 height = 14.0
-"#,
-        track.display()
-    );
+",
+    }
+    .toml(&track);
     let (code, s) = fly(&write("round-the-block.toml", &mission), "round", &[]);
     assert_kept_in_view(code, &s, "round the block");
 }

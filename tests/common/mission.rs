@@ -219,3 +219,59 @@ impl Mission {
         self.text.replace_range(at..end, with);
     }
 }
+
+/// A scripted track mission whose target replays a recorded `t,x,y` track: the default
+/// mission's 110° camera, the south-west tracking offset, the helicopter starting at `start`.
+/// `plant` adds keys to `[plant]`; `rest` adds tables after `[target]` (the world, a
+/// `[predictor]`).
+pub struct Replay<'a> {
+    /// `mission.name`.
+    pub name: &'a str,
+    /// `mission.duration_s`.
+    pub duration_s: f64,
+    /// `mission.seed`.
+    pub seed: u64,
+    /// `plant.start`, metres.
+    pub start: [f64; 3],
+    /// `target.speed_mps`, the track's typical speed.
+    pub speed_mps: f64,
+    /// More `[plant]` keys, one per line.
+    pub plant: &'a str,
+    /// More tables.
+    pub rest: &'a str,
+}
+
+impl Replay<'_> {
+    /// The mission's text, its target replaying `track`.
+    pub fn toml(&self, track: &Path) -> String {
+        let [x, y, z] = self.start;
+        format!(
+            r#"[mission]
+name = "{}"
+kind = "track"
+duration_s = {:?}
+seed = {}
+tracking_offset = [-5.0, -5.0]
+
+[plant]
+start = [{x:?}, {y:?}, {z:?}]
+{}
+[camera]
+fov_deg = 110.0
+
+[target]
+behaviour = "replay"
+track_file = "{}"
+speed_mps = {:?}
+
+{}"#,
+            self.name,
+            self.duration_s,
+            self.seed,
+            self.plant,
+            track.display(),
+            self.speed_mps,
+            self.rest
+        )
+    }
+}

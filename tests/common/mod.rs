@@ -10,7 +10,7 @@ pub mod proc;
 pub mod python;
 
 #[allow(unused_imports)] // each test binary uses its own subset
-pub use mission::{mission, shipped, Mission};
+pub use mission::{mission, shipped, Mission, Replay};
 #[allow(unused_imports)]
 pub use proc::Proc;
 
