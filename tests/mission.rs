@@ -395,7 +395,10 @@ fn a_held_missions_log_is_on_disk_within_a_second_and_survives_its_launchers_sig
 
 /// The digests of the default mission and the Fig. 2 go-to missions: a refactoring of the mesh
 /// must fly the very same flights. (A change meant to alter the flights updates these, and
-/// says so. Last: the simulated car looks along the whole of its way ahead and never steps into
+/// says so. Last: the planner publishes its waypoints up to two steps apart over a path twice
+/// as long (`oats_planner::LOOK_AHEAD_STRIDE`), so the helicopter flies faster, which changes
+/// every mission (before: f17d81dbcb54660d, 4dcfecf1b8e985c5, ed5ca91955ac2763,
+/// 17b7f11cbc5ef23c). Before that: the simulated car looks along the whole of its way ahead and never steps into
 /// a building, drives under a power line, and keeps to `target.area_radius_m`, which changes
 /// the default mission (before: 047220ab27c75f1c) and not the go-to ones. Before that: the viewpoint looks 4 s ahead
 /// instead of 3 s, which changed the default mission (before: eacbe7ca3a2a76fa). Before that: the hidden target's
@@ -409,10 +412,10 @@ fn a_held_missions_log_is_on_disk_within_a_second_and_survives_its_launchers_sig
 /// the way and the path-planning behaviour changed altitude on the way, these missions flew
 /// 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "f17d81dbcb54660d"),
-    ("goto-fig2a.toml", "4dcfecf1b8e985c5"),
-    ("goto-fig2b.toml", "ed5ca91955ac2763"),
-    ("goto-fig2c.toml", "17b7f11cbc5ef23c"),
+    ("", "c3127c06ecc37de5"),
+    ("goto-fig2a.toml", "783fc84accaa65b1"),
+    ("goto-fig2b.toml", "3efd4894643815e4"),
+    ("goto-fig2c.toml", "b5b65e66cbbaef29"),
 ];
 
 #[test]

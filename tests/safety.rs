@@ -106,13 +106,14 @@ fn random_towns_keep_the_margin_and_the_target_in_view_in_every_flight() {
                 f["seed"]
             );
         }
-        // And it keeps the target in view: at least 93 % of every flight (measured over 100
-        // random towns: the worst 93.7 %, town 14, where the car drives under a power line the
-        // helicopter must climb over; the next 97.1 %. Until the simulated car stopped
+        // And it keeps the target in view: at least 95 % of every flight (measured over towns
+        // 1..100: the worst 94.8 %, town 41, where the helicopter climbs over a tall block
+        // the car drives behind; of these twenty the worst 97.8 %, town 14. Before the
+        // waypoints reached twice as far, town 14 was 93.7 %; before the simulated car stopped
         // driving through buildings the worst of 100 was 89.3 %, and 11 were below 95 %).
         let visible = f["visible_fraction"].as_f64().unwrap();
         assert!(
-            visible >= 0.93,
+            visible >= 0.95,
             "seed {}: seen {visible} of the flight",
             f["seed"]
         );

@@ -213,7 +213,7 @@ impl Flight {
             return sp;
         };
         sp.goal = Vec3::new(g.x, g.y, g.z);
-        match self.inc.update(here, g, MAX_WAYPOINTS) {
+        match self.inc.look_ahead(here, g, MAX_WAYPOINTS) {
             Ok(w) => {
                 sp.behaviour = wire_behaviour(w.behaviour).code();
                 sp.waypoint_count = w.points.len() as u32;

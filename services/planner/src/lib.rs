@@ -25,4 +25,7 @@ pub mod target_search;
 pub mod viewpoint;
 
 pub use behaviour::Behaviour;
-pub use planner::{IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints};
+pub use planner::{
+    IncrementalPlanner, PathPoint, Plan, PlanError, Planner, Unreached, Waypoints,
+    LOOK_AHEAD_STRIDE,
+};

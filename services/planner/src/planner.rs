@@ -597,6 +597,29 @@ pub struct IncrementalPlanner {
     cruise: f64,
 }
 
+/// How many steps of λ apart the published waypoints are at most
+/// ([`IncrementalPlanner::look_ahead`]).
+///
+/// The AFCS bridge flies no faster than it can stop at the end of the path it was given
+/// (v² = 2·a·s): eight waypoints a step apart are a 3.2-m path, which held the helicopter to
+/// ≈ 3.6 m/s of its 6 m/s against a 2.8-m/s car, so a helicopter that fell behind (an
+/// overflight, a detour) stayed behind while the car drove out of the camera's footprint. A
+/// path twice as long lets it fly ≈ 5 m/s. An overflight that climbs keeps its waypoints a step
+/// apart: its 45° climbs towards a power line, flown that fast, outran the guard's model (a
+/// twelve-building town came to 1.469 m of the line, inside the 1.5-m margin). The figures,
+/// before and after, are in the README ("The helicopter flies fast enough to catch up").
+pub const LOOK_AHEAD_STRIDE: usize = 2;
+
+/// Whether any step of the path from `from` through `points` climbs.
+fn climbs(from: Point3<f64>, points: &[Point3<f64>]) -> bool {
+    let mut at = from;
+    points.iter().any(|q| {
+        let up = q.z > at.z + ALT_EPS;
+        at = *q;
+        up
+    })
+}
+
 /// The waypoints ahead and the behaviour that chose them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Waypoints {
@@ -646,6 +669,50 @@ impl IncrementalPlanner {
         self.cruise = cruise;
     }
 
+    /// Up to `count` waypoints for the AFCS to follow from `position` towards `goal`, spread
+    /// over as long a look-ahead as is safe to fly fast: a path planned
+    /// `count × LOOK_AHEAD_STRIDE` steps ahead, of which a step is left out wherever the
+    /// straight line that skips it keeps the safety margin (so the waypoints are up to
+    /// `LOOK_AHEAD_STRIDE` steps apart on the straight and a step apart round corners); but
+    /// the next `count` steps, a step apart, while an overflight climbs. The first step is kept
+    /// as the planner's progress, as with [`IncrementalPlanner::update`].
+    pub fn look_ahead(
+        &mut self,
+        position: Point3<f64>,
+        goal: Point3<f64>,
+        count: usize,
+    ) -> Result<Waypoints, PlanError> {
+        let mut w = self.update(position, goal, count * LOOK_AHEAD_STRIDE)?;
+        w.points = if w.behaviour == Behaviour::Oob && climbs(position, &w.points) {
+            w.points.into_iter().take(count).collect()
+        } else {
+            self.thinned(position, &w.points, count)
+        };
+        Ok(w)
+    }
+
+    /// Up to `count` of `points` (a path from `from`): of each `LOOK_AHEAD_STRIDE` in a row the last,
+    /// when the straight line to it from the last point kept keeps the safety margin; the
+    /// first of them otherwise.
+    fn thinned(&self, from: Point3<f64>, points: &[Point3<f64>], count: usize) -> Vec<Point3<f64>> {
+        let margin = self.planner.config.safety_margin.0;
+        let mut kept = Vec::with_capacity(count);
+        let mut at = from;
+        let mut i = 0;
+        while i < points.len() && kept.len() < count {
+            let far = (i + LOOK_AHEAD_STRIDE - 1).min(points.len() - 1);
+            let next = if segment_clear(&self.planner.world, &at, &points[far], margin) {
+                far
+            } else {
+                i
+            };
+            kept.push(points[next]);
+            at = points[next];
+            i = next + 1;
+        }
+        kept
+    }
+
     /// Up to `count` waypoints from the vehicle's `position` towards `goal`. The first step is
     /// kept as the planner's progress; the rest are a look-ahead that is planned again next time.
     pub fn update(
@@ -693,5 +760,50 @@ impl IncrementalPlanner {
             points,
             at_goal,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oats_mission::config::Positive;
+    use oats_mission::world::BoxObstacle;
+
+    /// An incremental planner round a 2 × 2 m tower at the origin, 20 m high, margin 1.5 m.
+    fn round_a_tower() -> IncrementalPlanner {
+        let config = PlannerConfig {
+            safety_margin: Positive(1.5),
+            ..PlannerConfig::default()
+        };
+        let world = World::new(vec![BoxObstacle::new([0.0, 0.0], [2.0, 2.0], 20.0, 0.0)]);
+        IncrementalPlanner::new(Planner::new(world, config).unwrap())
+    }
+
+    #[test]
+    fn a_step_is_left_out_only_where_the_line_that_skips_it_keeps_the_margin() {
+        assert_eq!(
+            LOOK_AHEAD_STRIDE, 2,
+            "the cases are written for waypoints up to two steps apart"
+        );
+        let inc = round_a_tower();
+        // Round the tower's corner at (1, 1), 1.6 m off it: the line from the first point to
+        // the last cuts through the tower, so the corner's point stays.
+        let from = Point3::new(-1.0, 2.6, 10.0);
+        let corner = Point3::new(1.0 + 1.6 * 0.5f64.sqrt(), 1.0 + 1.6 * 0.5f64.sqrt(), 10.0);
+        let after = Point3::new(2.6, -1.0, 10.0);
+        assert_eq!(inc.thinned(from, &[corner, after], 8), vec![corner, after]);
+        // Far from it, on the straight, every other point.
+        let line: Vec<_> = (1..=4)
+            .map(|k| Point3::new(-10.0, 10.0 + k as f64, 10.0))
+            .collect();
+        assert_eq!(
+            inc.thinned(Point3::new(-10.0, 10.0, 10.0), &line, 8),
+            vec![line[1], line[3]]
+        );
+        // No more than asked for.
+        assert_eq!(
+            inc.thinned(Point3::new(-10.0, 10.0, 10.0), &line, 1),
+            vec![line[1]]
+        );
     }
 }

@@ -1,0 +1,148 @@
+//! The waypoints the planner process publishes (`IncrementalPlanner::look_ahead`): on the
+//! straight, in PPB, twice as far ahead as a step apart would reach (the bridge flies no faster
+//! than it can stop at the end of them); round a corner and in an overflight a step apart; and
+//! every straight line between them keeps the safety margin.
+
+use nalgebra::Point3;
+use oats_mission::config::{PlannerConfig, Positive, WorldFile};
+use oats_mission::world::{BoxObstacle, World};
+use oats_planner::{Behaviour, IncrementalPlanner, Planner, LOOK_AHEAD_STRIDE};
+use proptest::prelude::*;
+use std::path::Path;
+
+const COUNT: usize = 8;
+
+fn planner(world: World) -> Planner {
+    let config = PlannerConfig {
+        cruise_altitude: Positive(10.0),
+        safety_margin: Positive(1.5),
+        ..PlannerConfig::default()
+    };
+    Planner::new(world, config).unwrap()
+}
+
+/// Every straight line from `from` through `points` keeps `planner`'s margin to every box.
+fn assert_chords_keep_the_margin(planner: &Planner, from: Point3<f64>, points: &[Point3<f64>]) {
+    let margin = planner.config().safety_margin.0;
+    let mut at = from;
+    for p in points {
+        for (i, o) in planner.world().obstacles.iter().enumerate() {
+            assert!(
+                !o.segment_within(&at, p, margin * 0.999),
+                "{at:?} -> {p:?} comes within {margin} m of box {i}"
+            );
+        }
+        at = *p;
+    }
+}
+
+#[test]
+fn in_open_air_the_waypoints_reach_twice_as_far() {
+    let p = planner(World::default());
+    let lam = p.config().step.0;
+    let from = Point3::new(0.0, 0.0, 10.0);
+    let goal = Point3::new(40.0, 0.0, 10.0);
+    let w = IncrementalPlanner::new(p.clone())
+        .look_ahead(from, goal, COUNT)
+        .unwrap();
+    assert_eq!(w.behaviour, Behaviour::Ppb);
+    assert_eq!(w.points.len(), COUNT);
+    let mut at = from;
+    for q in &w.points {
+        assert!(
+            ((q - at).norm() - LOOK_AHEAD_STRIDE as f64 * lam).abs() < 1e-9,
+            "{at:?} -> {q:?}"
+        );
+        at = *q;
+    }
+}
+
+#[test]
+fn near_the_goal_the_last_step_is_kept() {
+    let p = planner(World::default());
+    let lam = p.config().step.0;
+    let from = Point3::new(0.0, 0.0, 10.0);
+    // Three steps and a bit: the path ends at the goal, which must be among the waypoints.
+    let goal = Point3::new(3.3 * lam, 0.0, 10.0);
+    let w = IncrementalPlanner::new(p)
+        .look_ahead(from, goal, COUNT)
+        .unwrap();
+    let last = w.points.last().unwrap();
+    assert!(
+        (last - goal).norm() < 1e-9,
+        "ends at {last:?}, not {goal:?}"
+    );
+}
+
+#[test]
+fn an_overflight_that_climbs_publishes_every_step() {
+    // The power line of the paper's fig. 2c forces an overflight; while it climbs, the
+    // waypoints are the next steps, λ apart (and thinned, like any other, while it does not).
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fig2c-vtrap-powerline.toml");
+    let f = WorldFile::load(&path).unwrap();
+    let planner = Planner::new(f.world(), f.planner).unwrap();
+    let lam = planner.config().step.0;
+    let mut inc = IncrementalPlanner::new(planner.clone());
+    let mut pos = Point3::from(f.start.unwrap().0);
+    let (mut climbing, mut other) = (0, 0);
+    for tick in 0..2000 {
+        let goal = Point3::new(1.0 + (tick as f64 * 0.002).min(2.0), 18.0, 1.0);
+        let w = inc.look_ahead(pos, goal, COUNT).unwrap();
+        if w.at_goal {
+            continue;
+        }
+        assert!(!w.points.is_empty() && w.points.len() <= COUNT);
+        assert_chords_keep_the_margin(&planner, pos, &w.points);
+        let mut at = pos;
+        let steps: Vec<_> = w
+            .points
+            .iter()
+            .map(|q| {
+                let s = (at, *q);
+                at = *q;
+                s
+            })
+            .collect();
+        if w.behaviour == Behaviour::Oob && steps.iter().any(|(a, b)| b.z > a.z + 1e-9) {
+            climbing += 1;
+            for (a, b) in &steps {
+                assert!((b - a).norm() <= lam + 1e-9, "{a:?} -> {b:?} in a climb");
+            }
+        } else {
+            other += 1;
+        }
+        pos = w.points[0];
+    }
+    assert!(
+        climbing > 0 && other > 0,
+        "climbing {climbing} ticks, other {other}"
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    /// Random towns: the straight lines between the published waypoints keep the margin, as
+    /// the planned steps do, and corners are not cut.
+    #[test]
+    fn the_waypoints_never_cut_a_corner(
+        boxes in prop::collection::vec((4.0..36.0f64, -12.0..12.0f64, 1.0..6.0f64, 1.0..6.0f64, 4.0..14.0f64, 0.0..180.0f64), 1..8),
+        gy in -10.0..10.0f64,
+    ) {
+        let world = World::new(boxes.iter().map(|b| BoxObstacle::new([b.0, b.1], [b.2, b.3], b.4, b.5)).collect());
+        let p = planner(world);
+        let from = Point3::new(0.0, 0.0, 10.0);
+        let goal = Point3::new(40.0, gy, 10.0);
+        prop_assume!(p.check_goal(&goal).is_ok() && p.start(from).is_ok());
+        let mut inc = IncrementalPlanner::new(p.clone());
+        let mut pos = from;
+        for _ in 0..200 {
+            let w = inc.look_ahead(pos, goal, COUNT).unwrap();
+            if w.points.is_empty() {
+                break;
+            }
+            assert_chords_keep_the_margin(&p, pos, &w.points);
+            pos = w.points[0];
+        }
+    }
+}
