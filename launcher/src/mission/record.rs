@@ -581,12 +581,20 @@ mod tests {
 
     /// A recorder writing into a temporary file, unlinked at once (nothing left behind).
     fn recorder(name: &str) -> Recorder {
-        let path = std::env::temp_dir().join(format!(
-            "oats-record-test-{}-{name}.log",
-            std::process::id()
-        ));
+        let path = log_path(name);
         let file = std::fs::File::create(&path).unwrap();
         std::fs::remove_file(&path).unwrap();
+        recorder_into(file)
+    }
+
+    fn log_path(name: &str) -> std::path::PathBuf {
+        std::env::temp_dir().join(format!(
+            "oats-record-test-{}-{name}.log",
+            std::process::id()
+        ))
+    }
+
+    fn recorder_into(file: std::fs::File) -> Recorder {
         let h = LogHeader {
             magic: MAGIC.into(),
             version: VERSION,
@@ -596,6 +604,82 @@ mod tests {
         };
         let tracking = Tracking::new(0.2, 0.5, PAIRING_WINDOW);
         Recorder::create(file, &h, World::default(), tracking).unwrap()
+    }
+
+    /// Records `ticks` AFCS commands into a log at `name`, ends it with `end`, and reads it
+    /// back (the file is removed).
+    fn written_and_read(
+        name: &str,
+        ticks: u64,
+        end: fn(&mut Recorder) -> Result<(), LogError>,
+    ) -> oats_shared::flight_log::LogContents {
+        let path = log_path(name);
+        let mut rec = recorder_into(std::fs::File::create(&path).unwrap());
+        for tick in 0..ticks {
+            rec.record(&Record::AfcsCommand(AfcsCommand {
+                header: header(tick),
+                ..Default::default()
+            }))
+            .unwrap();
+        }
+        end(&mut rec).unwrap();
+        assert!(rec.log_stopped.is_none(), "{:?}", rec.log_stopped);
+        drop(rec);
+        let read = oats_shared::flight_log::read(std::fs::File::open(&path).unwrap());
+        std::fs::remove_file(&path).unwrap();
+        read.unwrap()
+    }
+
+    #[test]
+    fn a_closed_log_reads_back_whole_and_closed() {
+        let log = written_and_read("closed", 300, Recorder::close);
+        assert_eq!(log.records.len(), 300);
+        assert!(!log.truncated && !log.unclosed, "{log:?}");
+        assert!(log.damage.is_empty());
+    }
+
+    #[test]
+    fn a_log_flushed_but_never_closed_reads_as_unclosed_with_every_record() {
+        // A recorder that died after its last flush: every record is there, and the reader
+        // can tell the log was not closed.
+        let log = written_and_read("unclosed", 300, Recorder::flush);
+        assert_eq!(log.records.len(), 300);
+        assert!(log.unclosed && log.truncated, "{log:?}");
+    }
+
+    #[test]
+    fn a_full_disk_stops_the_log_once_and_the_figures_go_on() {
+        // /dev/full fails every write with ENOSPC: the buffered header and records fail at the
+        // first flush (or when the buffer fills), and logging stops there, said once.
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("/dev/full (Linux)");
+        let mut rec = recorder_into(full);
+        for tick in 0..5_000 {
+            rec.record(&Record::AfcsCommand(AfcsCommand {
+                header: header(tick),
+                intervention: if tick % 100 == 0 {
+                    Intervention::Slow.code()
+                } else {
+                    Intervention::None.code()
+                },
+                ..Default::default()
+            }))
+            .expect("a failed write is not the flight's error");
+        }
+        let (at, why) = rec.log_stopped.clone().expect("logging stopped");
+        assert_eq!(
+            at, 0,
+            "nothing was ever flushed: the log is good up to no tick"
+        );
+        assert!(why.contains("No space left"), "{why}");
+        // Closing a stopped log writes nothing more and is no error.
+        rec.close().unwrap();
+        assert_eq!(rec.log_stopped.as_ref().map(|s| s.0), Some(0));
+        // The figures did not stop with the log.
+        assert_eq!(rec.last_command_tick, Some(4_999));
+        assert_eq!(rec.interventions.get("slow"), Some(&50));
     }
 
     fn record_in_order(order: &[Record], n: usize) -> String {
