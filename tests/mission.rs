@@ -412,10 +412,10 @@ fn a_held_missions_log_is_on_disk_within_a_second_and_survives_its_launchers_sig
 /// the way and the path-planning behaviour changed altitude on the way, these missions flew
 /// 4f915d1574ffaf06, 158627ff3e0ba11c, caf9908a247b4ac7, e80d383060da1475.)
 const GOLDEN_DIGESTS: [(&str, &str); 4] = [
-    ("", "c3127c06ecc37de5"),
-    ("goto-fig2a.toml", "783fc84accaa65b1"),
-    ("goto-fig2b.toml", "3efd4894643815e4"),
-    ("goto-fig2c.toml", "b5b65e66cbbaef29"),
+    ("", "cc1bc7f4f3c45300"),
+    ("goto-fig2a.toml", "ee6d8e5488055096"),
+    ("goto-fig2b.toml", "0e49c84cdd29725b"),
+    ("goto-fig2c.toml", "4c4f8908ae5e9731"),
 ];
 
 #[test]

@@ -604,9 +604,10 @@ pub struct IncrementalPlanner {
 /// (v² = 2·a·s): eight waypoints a step apart are a 3.2-m path, which held the helicopter to
 /// ≈ 3.6 m/s of its 6 m/s against a 2.8-m/s car, so a helicopter that fell behind (an
 /// overflight, a detour) stayed behind while the car drove out of the camera's footprint. A
-/// path twice as long lets it fly ≈ 5 m/s. An overflight that climbs keeps its waypoints a step
-/// apart: its 45° climbs towards a power line, flown that fast, outran the guard's model (a
-/// twelve-building town came to 1.469 m of the line, inside the 1.5-m margin). The figures,
+/// path twice as long lets it fly ≈ 5 m/s. A look-ahead that climbs keeps its waypoints a step
+/// apart: an overflight's 45° climbs towards a power line, flown that fast, outran the guard's
+/// model (a twelve-building town came to 1.469 m of the line, inside the 1.5-m margin), and at
+/// 5 m/s along a 45° line the bridge's 3-m/s climb limit would flatten the climb. The figures,
 /// before and after, are in the README ("The helicopter flies fast enough to catch up").
 pub const LOOK_AHEAD_STRIDE: usize = 2;
 
@@ -673,9 +674,10 @@ impl IncrementalPlanner {
     /// over as long a look-ahead as is safe to fly fast: a path planned
     /// `count × LOOK_AHEAD_STRIDE` steps ahead, of which a step is left out wherever the
     /// straight line that skips it keeps the safety margin (so the waypoints are up to
-    /// `LOOK_AHEAD_STRIDE` steps apart on the straight and a step apart round corners); but
-    /// the next `count` steps, a step apart, while an overflight climbs. The first step is kept
-    /// as the planner's progress, as with [`IncrementalPlanner::update`].
+    /// `LOOK_AHEAD_STRIDE` steps apart where nothing is near, a step apart where a box is); but
+    /// the next `count` steps, a step apart, when any step of the look-ahead climbs (an
+    /// overflight's climb, whichever step it starts at, or a climb to a viewpoint). The first
+    /// step is kept as the planner's progress, as with [`IncrementalPlanner::update`].
     pub fn look_ahead(
         &mut self,
         position: Point3<f64>,
@@ -683,7 +685,7 @@ impl IncrementalPlanner {
         count: usize,
     ) -> Result<Waypoints, PlanError> {
         let mut w = self.update(position, goal, count * LOOK_AHEAD_STRIDE)?;
-        w.points = if w.behaviour == Behaviour::Oob && climbs(position, &w.points) {
+        w.points = if climbs(position, &w.points) {
             w.points.into_iter().take(count).collect()
         } else {
             self.thinned(position, &w.points, count)
@@ -691,9 +693,9 @@ impl IncrementalPlanner {
         Ok(w)
     }
 
-    /// Up to `count` of `points` (a path from `from`): of each `LOOK_AHEAD_STRIDE` in a row the last,
-    /// when the straight line to it from the last point kept keeps the safety margin; the
-    /// first of them otherwise.
+    /// Up to `count` of `points` (a path from `from`), each the point `LOOK_AHEAD_STRIDE`
+    /// steps after the last one kept when the straight line to it keeps the safety margin, the
+    /// next step otherwise.
     fn thinned(&self, from: Point3<f64>, points: &[Point3<f64>], count: usize) -> Vec<Point3<f64>> {
         let margin = self.planner.config.safety_margin.0;
         let mut kept = Vec::with_capacity(count);

@@ -1,7 +1,7 @@
 //! The waypoints the planner process publishes (`IncrementalPlanner::look_ahead`): on the
-//! straight, in PPB, twice as far ahead as a step apart would reach (the bridge flies no faster
-//! than it can stop at the end of them); round a corner and in an overflight a step apart; and
-//! every straight line between them keeps the safety margin.
+//! straight, twice as far ahead as a step apart would reach (the bridge flies no faster than it
+//! can stop at the end of them); near a box and whenever the look-ahead climbs, a step apart;
+//! and every straight line between them keeps the safety margin.
 
 use nalgebra::Point3;
 use oats_mission::config::{PlannerConfig, Positive, WorldFile};
@@ -62,22 +62,39 @@ fn near_the_goal_the_last_step_is_kept() {
     let p = planner(World::default());
     let lam = p.config().step.0;
     let from = Point3::new(0.0, 0.0, 10.0);
-    // Three steps and a bit: the path ends at the goal, which must be among the waypoints.
-    let goal = Point3::new(3.3 * lam, 0.0, 10.0);
-    let w = IncrementalPlanner::new(p)
-        .look_ahead(from, goal, COUNT)
-        .unwrap();
-    let last = w.points.last().unwrap();
-    assert!(
-        (last - goal).norm() < 1e-9,
-        "ends at {last:?}, not {goal:?}"
-    );
+    // Paths of three, four and five steps (the last one short) end at the goal, which must be
+    // among the waypoints whether the steps pair up or not.
+    for steps in [2.3, 3.3, 4.3] {
+        let goal = Point3::new(steps * lam, 0.0, 10.0);
+        let w = IncrementalPlanner::new(p.clone())
+            .look_ahead(from, goal, COUNT)
+            .unwrap();
+        let last = w.points.last().unwrap();
+        assert!(
+            (last - goal).norm() < 1e-9,
+            "{steps} steps: ends at {last:?}, not {goal:?}"
+        );
+    }
+}
+
+/// The steps from `from` through `points`.
+fn steps(from: Point3<f64>, points: &[Point3<f64>]) -> Vec<(Point3<f64>, Point3<f64>)> {
+    let mut at = from;
+    points
+        .iter()
+        .map(|q| {
+            let s = (at, *q);
+            at = *q;
+            s
+        })
+        .collect()
 }
 
 #[test]
-fn an_overflight_that_climbs_publishes_every_step() {
-    // The power line of the paper's fig. 2c forces an overflight; while it climbs, the
-    // waypoints are the next steps, λ apart (and thinned, like any other, while it does not).
+fn a_look_ahead_that_climbs_publishes_every_step() {
+    // The power line of the paper's fig. 2c forces an overflight. Whenever a published step
+    // climbs (in whichever step of the look-ahead the overflight begins), every step is at
+    // most λ; where nothing climbs and nothing is near, waypoints are further apart.
     let path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/fig2c-vtrap-powerline.toml");
     let f = WorldFile::load(&path).unwrap();
@@ -85,7 +102,7 @@ fn an_overflight_that_climbs_publishes_every_step() {
     let lam = planner.config().step.0;
     let mut inc = IncrementalPlanner::new(planner.clone());
     let mut pos = Point3::from(f.start.unwrap().0);
-    let (mut climbing, mut other) = (0, 0);
+    let (mut climbing, mut thinned, mut overflying) = (0, 0, 0);
     for tick in 0..2000 {
         let goal = Point3::new(1.0 + (tick as f64 * 0.002).min(2.0), 18.0, 1.0);
         let w = inc.look_ahead(pos, goal, COUNT).unwrap();
@@ -94,38 +111,36 @@ fn an_overflight_that_climbs_publishes_every_step() {
         }
         assert!(!w.points.is_empty() && w.points.len() <= COUNT);
         assert_chords_keep_the_margin(&planner, pos, &w.points);
-        let mut at = pos;
-        let steps: Vec<_> = w
-            .points
-            .iter()
-            .map(|q| {
-                let s = (at, *q);
-                at = *q;
-                s
-            })
-            .collect();
-        if w.behaviour == Behaviour::Oob && steps.iter().any(|(a, b)| b.z > a.z + 1e-9) {
+        let steps = steps(pos, &w.points);
+        if steps.iter().any(|(a, b)| b.z > a.z + 1e-9) {
             climbing += 1;
             for (a, b) in &steps {
-                assert!((b - a).norm() <= lam + 1e-9, "{a:?} -> {b:?} in a climb");
+                assert!(
+                    (b - a).norm() <= lam + 1e-9,
+                    "tick {tick}: {a:?} -> {b:?} in a climb"
+                );
             }
-        } else {
-            other += 1;
+        }
+        if steps.iter().any(|(a, b)| (b - a).norm() > lam + 1e-9) {
+            thinned += 1;
+        }
+        if w.behaviour == Behaviour::Oob {
+            overflying += 1;
         }
         pos = w.points[0];
     }
     assert!(
-        climbing > 0 && other > 0,
-        "climbing {climbing} ticks, other {other}"
+        climbing > 0 && thinned > 0 && overflying > 0,
+        "climbing {climbing} ticks, thinned {thinned}, overflying {overflying}"
     );
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     /// Random towns: the straight lines between the published waypoints keep the margin, as
-    /// the planned steps do, and corners are not cut.
+    /// the planned steps do, and a climb is published a step at a time.
     #[test]
-    fn the_waypoints_never_cut_a_corner(
+    fn the_lines_between_the_waypoints_keep_the_margin(
         boxes in prop::collection::vec((4.0..36.0f64, -12.0..12.0f64, 1.0..6.0f64, 1.0..6.0f64, 4.0..14.0f64, 0.0..180.0f64), 1..8),
         gy in -10.0..10.0f64,
     ) {
@@ -142,6 +157,12 @@ proptest! {
                 break;
             }
             assert_chords_keep_the_margin(&p, pos, &w.points);
+            let steps = steps(pos, &w.points);
+            if steps.iter().any(|(a, b)| b.z > a.z + 1e-9) {
+                for (a, b) in &steps {
+                    prop_assert!((b - a).norm() <= p.config().step.0 + 1e-9, "{a:?} -> {b:?}");
+                }
+            }
             pos = w.points[0];
         }
     }

@@ -250,7 +250,7 @@ impl Session {
         self.effects.push(Effect::Command(cmd));
         self.latest = Some(Latest {
             target: Target {
-                position: first_waypoint(sp, &s),
+                position: guarded_position(&s, &Vector3::from(cmd.velocity), self.dt()),
                 velocity: Vector3::from(cmd.velocity),
             },
             setpoint_s: sp.header.sim_time_s,
@@ -590,10 +590,12 @@ fn ms(now: f64) -> u32 {
     (now * 1e3) as u32
 }
 
-fn first_waypoint(sp: &PlannerSetpoint, s: &VehicleState) -> Vector3<f64> {
-    sp.waypoints()
-        .first()
-        .map_or(Vector3::from(s.true_position), |w| Vector3::from(*w))
+/// The position target sent with the guarded `velocity`: where flying it for a tick takes the
+/// vehicle from where it reported itself. (It was the planner's first waypoint, up to two steps
+/// ahead: the autopilot's position loop pulled towards a point the guard never checked, and
+/// went on pulling while the guard braked.)
+fn guarded_position(s: &VehicleState, velocity: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    Vector3::from(s.true_position) + velocity * dt
 }
 
 /// The mesh's state sample of tick `k` from what the autopilot reported; its origin `now_ns`

@@ -194,12 +194,14 @@ fn a_setpoint_while_engaged_is_published_and_sent_at_once() {
         [Message::Setpoint {
             position, velocity, ..
         }] => {
-            assert_eq!(
-                position,
-                Vector3::new(3.0, 1.0, 10.0),
-                "toward the waypoint"
-            );
             assert!(velocity.x > 0.0, "moving toward it: {velocity:?}");
+            // The position target is a tick of that velocity from where the vehicle is, not
+            // the waypoint: the autopilot's position loop pulls towards what the guard checked.
+            let want = Vector3::from(HERE) + velocity * DT;
+            assert!(
+                (position - want).norm() < 1e-9,
+                "a tick of the command from here: {position:?}, not {want:?}"
+            );
         }
         ref other => panic!("one setpoint sent at once, not {other:?}"),
     }
@@ -316,7 +318,7 @@ fn a_setpoint_gone_stale_turns_the_stream_into_a_hold_where_the_vehicle_is() {
     sim.run(1000);
     sim.fly(0.2, true);
     let sent = sends(&sim.setpoint([3.0, 1.0, 10.0]));
-    let toward = |m: &Message| matches!(m, Message::Setpoint { position, .. } if *position == Vector3::new(3.0, 1.0, 10.0));
+    let toward = |m: &Message| matches!(m, Message::Setpoint { velocity, .. } if velocity.x > 0.0 && velocity.y > 0.0);
     assert!(sent.iter().any(toward), "tracked at first: {sent:?}");
     // No setpoint for longer than afcs.stale_after_s (0.5 s): the stream fills with holds.
     sim.fly(1.0, true);
