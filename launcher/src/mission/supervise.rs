@@ -2,7 +2,7 @@
 //! policy (never / on-failure / always), a restart delay doubling up to a maximum, a start
 //! limit (at most `max_restarts` within `restart_window`), and a heartbeat deadline (a service
 //! silent past it that also uses no CPU gets SIGTERM, then SIGKILL, then the restart path; a
-//! restarted one has `busy_timeout_s` for its first heartbeat).
+//! restarted one has `busy_timeout_s` for its first heartbeat, unless it is stopped).
 
 use super::restart_budget::{Decision, RestartBudget};
 use oats_shared::config::LauncherConfig;
@@ -38,6 +38,18 @@ fn cpu_time(pid: u32) -> Option<u64> {
     let f: Vec<&str> = after.split(' ').collect();
     // Fields 14 and 15 of stat (utime, stime), counted from after the command name.
     Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+/// Whether `pid` is stopped (SIGSTOP, SIGTSTP, a debugger): state `T` or `t` in
+/// /proc/PID/stat, the letter after the command name.
+fn stopped(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .ok()
+        .and_then(|stat| {
+            let after = stat.rfind(')')? + 2;
+            stat[after..].chars().next()
+        })
+        .is_some_and(|state| state == 'T' || state == 't')
 }
 
 /// What the supervisor saw in one pass.
@@ -98,7 +110,8 @@ impl Supervised {
     /// SIGTERM, then SIGKILL if that does not end it. A silent service that computes (a long
     /// training on a loaded machine) is busy, not hung — until it has been silent for
     /// `busy_timeout_s`. A restarted service not yet heard is starting: it has
-    /// `busy_timeout_s` for its first heartbeat. `timeouts`: the heartbeat's and the busy one.
+    /// `busy_timeout_s` for its first heartbeat, unless it is stopped (SIGSTOP): then it is
+    /// replaced at the heartbeat's deadline. `timeouts`: the heartbeat's and the busy one.
     fn watch_silence(
         &mut self,
         now: Instant,
@@ -112,7 +125,10 @@ impl Supervised {
         let pid = child.id();
         let silent = now.duration_since(beat) > timeout;
         if self.starting && self.terminating.is_none() {
-            if now.duration_since(beat) > busy_timeout {
+            // Loading from a busy disk it sleeps in page faults and uses no CPU, so the CPU
+            // test below would take it for hung; a stopped one is not loading, and waiting
+            // `busy_timeout` for it held the mission 10 s.
+            if now.duration_since(beat) > busy_timeout || (silent && stopped(pid)) {
                 self.replace_silent(pid, now.duration_since(beat), false, events);
             }
             return;
@@ -376,5 +392,109 @@ impl Supervisor {
 impl Drop for Supervisor {
     fn drop(&mut self) {
         self.stop_all(Duration::from_millis(200));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A supervised `sleep` child, ended (by its PID: it is ours) and reaped on drop, also
+    /// when a test fails with it stopped.
+    struct Sleeper(Supervised);
+
+    impl Drop for Sleeper {
+        fn drop(&mut self) {
+            if let Some(mut child) = self.0.child.take() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+
+    /// A restarted service not yet heard from: a `sleep` child, last "heard" `silent_for` ago.
+    fn starting(silent_for: Duration) -> Sleeper {
+        let child = Command::new("sleep")
+            .arg("30")
+            .stdin(Stdio::null())
+            .spawn()
+            .expect("sleep");
+        let cfg = LauncherConfig::default();
+        Sleeper(Supervised {
+            name: "predictor",
+            args: Vec::new(),
+            pid: child.id(),
+            child: Some(child),
+            restarts: 1,
+            budget: RestartBudget::new(&cfg),
+            restart_at: None,
+            last_heartbeat: Some(Instant::now() - silent_for),
+            starting: true,
+            terminating: None,
+            deadline_misses: 0,
+            cpu_seen: None,
+        })
+    }
+
+    const TIMEOUTS: (Duration, Duration) = (Duration::from_secs(1), Duration::from_secs(10));
+
+    #[test]
+    fn a_starting_service_that_is_loading_has_the_busy_timeout_for_its_first_heartbeat() {
+        // Silent past the heartbeat's deadline, asleep (as in a page fault), not stopped.
+        let mut sleeper = starting(Duration::from_secs(2));
+        let s = &mut sleeper.0;
+        let mut events = Vec::new();
+        s.watch_silence(Instant::now(), TIMEOUTS, &mut events);
+        assert!(events.is_empty(), "{events:?}");
+        assert!(s.terminating.is_none());
+        // Past the busy timeout it is replaced after all.
+        s.watch_silence(
+            Instant::now() + Duration::from_secs(9),
+            TIMEOUTS,
+            &mut events,
+        );
+        assert!(
+            matches!(events[..], [Event::Silent { busy: false, .. }]),
+            "{events:?}"
+        );
+    }
+
+    #[test]
+    fn a_starting_service_that_is_stopped_is_replaced_at_the_heartbeat_s_deadline() {
+        let mut sleeper = starting(Duration::from_secs(2));
+        let s = &mut sleeper.0;
+        // SAFETY: signalling the PID of a child we own and have not reaped.
+        unsafe { libc::kill(s.pid as i32, libc::SIGSTOP) };
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while !stopped(s.pid) {
+            assert!(Instant::now() < deadline, "sleep did not stop");
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let mut events = Vec::new();
+        s.watch_silence(Instant::now(), TIMEOUTS, &mut events);
+        assert!(
+            matches!(
+                events[..],
+                [Event::Silent {
+                    name: "predictor",
+                    busy: false,
+                    ..
+                }]
+            ),
+            "{events:?}"
+        );
+        assert_eq!(s.deadline_misses, 1);
+        // It was sent SIGTERM and SIGCONT: it ends.
+        let status = s.child.as_mut().unwrap().wait().unwrap();
+        assert!(!status.success(), "{status:?}");
+        s.child = None;
+    }
+
+    #[test]
+    fn a_process_state_is_read_from_proc() {
+        let sleeper = starting(Duration::ZERO);
+        let s = &sleeper.0;
+        assert!(!stopped(s.pid), "a sleeping process is not stopped");
+        assert!(!stopped(u32::MAX), "no such process");
     }
 }
