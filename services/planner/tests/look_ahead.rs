@@ -148,7 +148,10 @@ proptest! {
         let p = planner(world);
         let from = Point3::new(0.0, 0.0, 10.0);
         let goal = Point3::new(40.0, gy, 10.0);
+        // From outside the margin: a start inside it (a gust put it there) is allowed steps
+        // that only do not come closer, which the lines checked here need not keep.
         prop_assume!(p.check_goal(&goal).is_ok() && p.start(from).is_ok());
+        prop_assume!(p.world().clearance(&from) >= p.config().safety_margin.0);
         let mut inc = IncrementalPlanner::new(p.clone());
         let mut pos = from;
         for _ in 0..200 {
