@@ -2,20 +2,13 @@
 //! after it) changes altitude on the way to its goal, never standing still for it, and keeps
 //! the safety margin doing so.
 
+mod common;
+
+use common::planner;
 use nalgebra::Point3;
-use oats_mission::config::{PlannerConfig, Positive};
 use oats_mission::world::{BoxObstacle, World};
 use oats_planner::{Behaviour, IncrementalPlanner, Planner};
 use proptest::prelude::*;
-
-fn planner(world: World) -> Planner {
-    let config = PlannerConfig {
-        cruise_altitude: Positive(10.0),
-        safety_margin: Positive(1.5),
-        ..PlannerConfig::default()
-    };
-    Planner::new(world, config).unwrap()
-}
 
 /// Flies the incremental planner from `from` towards `goal` at `cruise` for `ticks` steps,
 /// a waypoint per tick; the positions flown.

@@ -3,8 +3,11 @@
 //! can stop at the end of them); near a box and whenever the look-ahead climbs, a step apart;
 //! and every straight line between them keeps the safety margin.
 
+mod common;
+
+use common::{planner, steps};
 use nalgebra::Point3;
-use oats_mission::config::{PlannerConfig, Positive, WorldFile};
+use oats_mission::config::WorldFile;
 use oats_mission::world::{BoxObstacle, World};
 use oats_planner::{Behaviour, IncrementalPlanner, Planner, LOOK_AHEAD_STRIDE};
 use proptest::prelude::*;
@@ -12,27 +15,16 @@ use std::path::Path;
 
 const COUNT: usize = 8;
 
-fn planner(world: World) -> Planner {
-    let config = PlannerConfig {
-        cruise_altitude: Positive(10.0),
-        safety_margin: Positive(1.5),
-        ..PlannerConfig::default()
-    };
-    Planner::new(world, config).unwrap()
-}
-
 /// Every straight line from `from` through `points` keeps `planner`'s margin to every box.
 fn assert_chords_keep_the_margin(planner: &Planner, from: Point3<f64>, points: &[Point3<f64>]) {
     let margin = planner.config().safety_margin.0;
-    let mut at = from;
-    for p in points {
+    for (at, p) in steps(from, points) {
         for (i, o) in planner.world().obstacles.iter().enumerate() {
             assert!(
-                !o.segment_within(&at, p, margin * 0.999),
+                !o.segment_within(&at, &p, margin * 0.999),
                 "{at:?} -> {p:?} comes within {margin} m of box {i}"
             );
         }
-        at = *p;
     }
 }
 
@@ -47,13 +39,11 @@ fn in_open_air_the_waypoints_reach_twice_as_far() {
         .unwrap();
     assert_eq!(w.behaviour, Behaviour::Ppb);
     assert_eq!(w.points.len(), COUNT);
-    let mut at = from;
-    for q in &w.points {
+    for (at, q) in steps(from, &w.points) {
         assert!(
             ((q - at).norm() - LOOK_AHEAD_STRIDE as f64 * lam).abs() < 1e-9,
             "{at:?} -> {q:?}"
         );
-        at = *q;
     }
 }
 
@@ -75,19 +65,6 @@ fn near_the_goal_the_last_step_is_kept() {
             "{steps} steps: ends at {last:?}, not {goal:?}"
         );
     }
-}
-
-/// The steps from `from` through `points`.
-fn steps(from: Point3<f64>, points: &[Point3<f64>]) -> Vec<(Point3<f64>, Point3<f64>)> {
-    let mut at = from;
-    points
-        .iter()
-        .map(|q| {
-            let s = (at, *q);
-            at = *q;
-            s
-        })
-        .collect()
 }
 
 #[test]
