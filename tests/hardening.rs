@@ -433,12 +433,16 @@ fn a_flipped_byte_in_a_flight_log_is_found_and_the_good_part_still_reads() {
     std::fs::write(&log, &zero_tail).unwrap();
     let (code, stdout, err) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert_eq!(code, Some(1), "a torn end passed the check: {err}");
-    assert!(err.contains("torn end"), "{err}");
+    assert!(
+        err.contains("ends in zeros after its last whole record"),
+        "{err}"
+    );
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
         (v["records"].as_u64(), v["truncated"].as_bool()),
         (Some(records), Some(true))
     );
+    assert_eq!(v["ending"], "zeros", "{v}");
     assert_eq!(v["damaged"], serde_json::json!([]), "{v}");
     std::fs::write(&log, &clean).unwrap();
 }

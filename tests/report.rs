@@ -219,20 +219,35 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
     std::fs::write(&log, &records[..records.len() - 3]).unwrap();
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("good records, then a torn end"), "{stderr}");
+    assert!(
+        stderr.contains("good records; the log ends inside a record"),
+        "{stderr}"
+    );
     let torn: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(
-        (&torn["truncated"], &torn["unclosed"]),
-        (&true.into(), &false.into())
+        (&torn["truncated"], &torn["unclosed"], &torn["ending"]),
+        (&true.into(), &false.into(), &"torn_record".into())
     );
     // Every record but no end mark (a crash right after a flush): cut off all the same.
     std::fs::write(&log, &bytes[..bytes.len() - end_mark]).unwrap();
     let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
     assert_eq!(code, Some(1), "{stderr}");
-    assert!(stderr.contains("without the log's end mark"), "{stderr}");
+    assert!(stderr.contains("without its end mark"), "{stderr}");
     let unclosed: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(unclosed["unclosed"], true);
     assert_eq!(unclosed["records"], torn["records"].as_u64().unwrap() + 1);
+    // Cut inside the end mark (the recorder was closing it): every record whole, and said so,
+    // not called a torn record.
+    std::fs::write(&log, &bytes[..bytes.len() - 3]).unwrap();
+    let (code, stdout, stderr) = run(&["replay", &log.to_string_lossy(), "--check"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("ends inside its end mark: every record is whole"),
+        "{stderr}"
+    );
+    let torn_mark: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(torn_mark["ending"], "torn_end_mark");
+    assert_eq!(torn_mark["records"], unclosed["records"]);
     let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
     assert_eq!(code, Some(0), "{err}");
     assert!(std::fs::read_to_string(dir.join("report.md"))

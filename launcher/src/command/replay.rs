@@ -78,6 +78,7 @@ fn check(path: &Path) -> Result<LogReader, Failure> {
             "file": path.display().to_string(),
             "mission": h.mission, "seed": h.seed, "dt_s": h.dt_s, "version": h.version,
             "records": log.records(), "topics": counts, "last_tick": last_tick, "truncated": log.truncated, "unclosed": log.unclosed,
+            "ending": log.ending().name(),
             "damaged_at_byte": first.map(|d| d.at),
             "damage": first.map(|d| d.why.clone()),
             "damaged_stretches": log.damaged(),
@@ -152,15 +153,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
         };
         return match (log.damage.as_slice(), log.truncated) {
             ([], false) => Ok(()),
-            ([], true) if log.unclosed => say(format!(
-                "{} good records, then the file ends without the log's end mark (the recorder \
-                 never closed it: the run was cut off, or writing the log failed)",
-                log.records()
-            )),
-            ([], true) => say(format!(
-                "{} good records, then a torn end (the writer stopped mid-record)",
-                log.records()
-            )),
+            ([], true) => say(format!("{} good records; {}", log.records(), log.ending())),
             ([d], _) => say(d.to_string()),
             (ds, _) => say(format!(
                 "{}; {} damaged stretches in all, {} good records",
@@ -193,15 +186,7 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
     }
     warn_damage(&a.log, &log);
     if log.truncated {
-        eprintln!(
-            "oats: {}: the log is not whole ({}): the run was cut off, or writing it failed",
-            a.log.display(),
-            if log.unclosed {
-                "it ends without its end mark"
-            } else {
-                "it ends in a torn record"
-            }
-        );
+        eprintln!("oats: {}: {}", a.log.display(), log.ending());
     }
     result
 }

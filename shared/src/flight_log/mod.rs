@@ -9,8 +9,10 @@
 //! mark ([`END`]); a file without one was cut off, even where it ends between two records (a
 //! crash right after a flush), and [`Reader`] says so.
 
+mod ending;
 mod reader;
 
+pub use ending::Ending;
 pub use reader::{Damage, Reader, DAMAGE_KEPT};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Write};
@@ -132,6 +134,8 @@ pub struct LogContents {
     /// True when the file ended between two records but without the end mark: the recorder
     /// never closed it (a crash right after a flush, a full disk).
     pub unclosed: bool,
+    /// How the file ended, in the words the tools print.
+    pub ending: Ending,
     /// The damaged stretches, skipped: `records` are the good ones around them.
     pub damage: Vec<Damage>,
 }
@@ -232,6 +236,7 @@ pub fn read(input: impl Read) -> Result<LogContents, LogError> {
         records,
         truncated: r.truncated,
         unclosed: r.unclosed,
+        ending: r.ending(),
         damage: r.damage,
     })
 }
@@ -284,17 +289,28 @@ mod tests {
         let bytes = w.out.clone();
         let log = read(&bytes[..]).unwrap();
         assert!(!log.truncated && !log.unclosed);
+        assert_eq!(log.ending, Ending::Closed);
         assert_eq!(log.records.len(), 11);
         assert_eq!(log.records[9], Record::VehicleState(s));
         // Cut inside the last record, inside the end mark, and between two records.
         let cut = read(&bytes[..bytes.len() - END.len() - 5]).unwrap();
         assert!(cut.truncated && !cut.unclosed);
+        assert_eq!(cut.ending, Ending::TornRecord);
         assert_eq!(cut.records.len(), 10);
-        let cut = read(&bytes[..bytes.len() - 3]).unwrap();
-        assert!(cut.truncated && !cut.unclosed && cut.damage.is_empty());
-        assert_eq!(cut.records.len(), 11);
+        for keep in 1..END.len() {
+            let cut = read(&bytes[..bytes.len() - END.len() + keep]).unwrap();
+            assert!(cut.truncated && !cut.unclosed && cut.damage.is_empty());
+            // Every record is whole: a torn end mark, not a torn record.
+            assert_eq!(
+                cut.ending,
+                Ending::TornEndMark,
+                "{keep} bytes of the end mark"
+            );
+            assert_eq!(cut.records.len(), 11);
+        }
         let cut = read(&unclosed[..]).unwrap();
         assert!(cut.truncated && cut.unclosed && cut.damage.is_empty());
+        assert_eq!(cut.ending, Ending::Unclosed);
         assert_eq!(cut.records.len(), 11);
         // Zeros after the end mark are what preallocation leaves; anything else is damage.
         let mut zeros = bytes.clone();
@@ -393,6 +409,7 @@ mod tests {
         bytes.extend([0u8; 4096]);
         let log = read(&bytes[..]).unwrap();
         assert!(log.truncated && log.damage.is_empty(), "{:?}", log.damage);
+        assert_eq!(log.ending, Ending::Zeros);
         assert_eq!(log.records.len(), 30);
     }
 
@@ -441,7 +458,12 @@ mod tests {
                         let after = &ticks[d.record..];
                         let from = after.first().copied().unwrap_or(n);
                         assert_eq!(after, (from..n).collect::<Vec<_>>(), "{d}");
-                        assert_eq!(from % SYNC_EVERY, 0, "read on from a marker: {d}");
+                        if after.is_empty() {
+                            // In the last stretch: read on at the end mark, the log closed.
+                            assert_eq!(log.ending, Ending::Closed, "{d}");
+                        } else {
+                            assert_eq!(from % SYNC_EVERY, 0, "read on from a marker: {d}");
+                        }
                         read_on += 1;
                     }
                 }
@@ -524,17 +546,30 @@ mod reader_tests {
     }
 
     #[test]
-    fn damage_in_the_last_bytes_is_damage_not_a_torn_end() {
+    fn damage_in_the_last_bytes_is_damage_not_a_torn_end_and_the_end_mark_after_it_is_read() {
         let clean = log_of(10);
         let record = size_of::<VehicleState>() + 7;
-        // A payload byte of the third record from the end.
+        // A payload byte of the third record from the end: after the log's last sync marker
+        // (there is none in 10 records), so only the end mark can be read on from.
         let mut bad = clean.clone();
-        let pos = clean.len() - 3 * record + 20;
+        let pos = clean.len() - END.len() - 3 * record + 20;
         bad[pos] ^= 0x40;
         let log = read(&bad[..]).unwrap();
         assert!(!log.truncated, "called a torn end");
         assert_eq!(log.damage.len(), 1, "{:?}", log.damage);
         assert_eq!(log.records.len(), 7);
+        assert_eq!(log.ending, Ending::Closed, "the damage hid the end mark");
+        assert_eq!(log.damage[0].resumed_at, Some(clean.len() - END.len()));
+        // Damage with neither a marker nor the end mark after it: the rest is lost.
+        let lost = read(&bad[..bad.len() - END.len()]).unwrap();
+        assert_eq!(lost.ending, Ending::Lost);
+        assert_eq!(lost.damage[0].resumed_at, None);
+        // A sync marker cut short at the end: every record before it is whole.
+        let mut torn = clean[..clean.len() - END.len()].to_vec();
+        torn.extend(&SYNC[..5]);
+        let torn = read(&torn[..]).unwrap();
+        assert_eq!((torn.ending, torn.records.len()), (Ending::TornSync, 10));
+        assert!(torn.truncated && torn.damage.is_empty());
         // Whereas a record cut short at the end is a torn end.
         let cut = read(&clean[..clean.len() - 30]).unwrap();
         assert!(cut.truncated && cut.damage.is_empty());

@@ -1,9 +1,11 @@
 //! Reading a flight log as a stream: one record at a time through a fixed buffer, so a tool's
 //! memory does not grow with the log, and a file that is not a log is refused after its first
-//! bytes, not after reading it whole. A damaged stretch is skipped to the next sync marker.
+//! bytes, not after reading it whole. A damaged stretch is skipped to the next sync marker
+//! (or to the end mark, when the damage is in the last stretch of a closed log).
 
 use super::{
-    checksum, config, longest_record, LogError, LogHeader, END, MAGIC, OLDEST_READ, SYNC, VERSION,
+    checksum, config, longest_record, Ending, LogError, LogHeader, END, MAGIC, OLDEST_READ, SYNC,
+    VERSION,
 };
 use crate::topic::{LogTopic, Record};
 use std::io::Read;
@@ -78,7 +80,7 @@ impl std::fmt::Display for Damage {
 
 /// Where reading goes on after a bad record.
 enum Resync {
-    /// After a sync marker, at this byte.
+    /// After a sync marker, or at the end mark, at this byte.
     At(usize),
     /// Nothing but zeros to the end: a torn end, not damage.
     TornEnd,
@@ -96,13 +98,13 @@ pub struct Reader<R: Read> {
     eof: bool,
     header: LogHeader,
     records: usize,
-    /// True when the log was cut off: the file ended inside a record, in nothing but zeros,
-    /// or (version 5 on) without the end mark.
+    /// True when the log was cut off: the file ended inside a record or a marker, in
+    /// nothing but zeros, or (version 5 on) without the end mark ([`Ending::cut_off`]).
     pub truncated: bool,
     /// True when the file ended between two records without the end mark (version 5 on).
     pub unclosed: bool,
-    /// Whether the end mark was read.
-    closed: bool,
+    /// How the file ended, once it has.
+    ending: Ending,
     /// The first damaged stretches found, in file order (at most [`DAMAGE_KEPT`]).
     pub damage: Vec<Damage>,
     damaged: u64,
@@ -127,7 +129,7 @@ impl<R: Read> Reader<R> {
             records: 0,
             truncated: false,
             unclosed: false,
-            closed: false,
+            ending: Ending::Reading,
             damage: Vec::new(),
             damaged: 0,
         };
@@ -157,44 +159,61 @@ impl<R: Read> Reader<R> {
         self.records
     }
 
+    /// How the file ended ([`Ending::Reading`] until `next_record` has said `None`).
+    pub fn ending(&self) -> Ending {
+        self.ending
+    }
+
+    /// The end of the reading: no record is given after it.
+    fn end(&mut self, how: Ending) -> Result<Option<Record>, LogError> {
+        self.ending = how;
+        self.truncated = how.cut_off();
+        self.unclosed = how == Ending::Unclosed;
+        Ok(None)
+    }
+
     /// The next good record; `None` at the end of the log (its end mark, the end of the file,
     /// a torn end, or damage with no sync marker after it). Only an I/O error is an error.
     pub fn next_record(&mut self) -> Result<Option<Record>, LogError> {
         loop {
-            if self.closed {
+            if self.ending != Ending::Reading {
                 return Ok(None);
             }
             self.fill(longest_record() + SYNC.len())?;
             let rest = &self.buf[self.start..];
+            let marked = self.header.version >= 5;
             if rest.is_empty() {
                 // Between two records, without the end mark: the recorder never closed it.
-                if self.header.version >= 5 {
-                    self.truncated = true;
-                    self.unclosed = true;
-                }
-                return Ok(None);
+                return self.end(if marked {
+                    Ending::Unclosed
+                } else {
+                    Ending::Unmarked
+                });
             }
-            let marked = self.header.version >= 5;
             if marked && rest.starts_with(&END) {
                 self.consume(END.len());
-                self.closed = true;
                 self.after_end()?;
-                return Ok(None);
+                return self.end(Ending::Closed);
             }
-            // A sync marker or the end mark cut short at the end of the file: a torn end.
-            if self.eof
-                && rest.len() < SYNC.len()
-                && (SYNC.starts_with(rest) || (marked && END.starts_with(rest)))
-            {
-                self.truncated = true;
-                self.skip_to_end();
-                return Ok(None);
+            // A sync marker or the end mark cut short at the end of the file: every record
+            // before it is whole.
+            if self.eof && rest.len() < SYNC.len() {
+                let torn = if SYNC.starts_with(rest) {
+                    Some(Ending::TornSync)
+                } else if marked && END.starts_with(rest) {
+                    Some(Ending::TornEndMark)
+                } else {
+                    None
+                };
+                if let Some(torn) = torn {
+                    self.skip_to_end();
+                    return self.end(torn);
+                }
             }
             // The end mark with a flipped bit: the records before it are whole.
             if marked && rest.len() >= END.len() && near(&rest[..END.len()], END) {
                 let at = self.offset;
                 self.consume(END.len());
-                self.closed = true;
                 self.note(Damage {
                     record: self.records,
                     at,
@@ -202,7 +221,7 @@ impl<R: Read> Reader<R> {
                     resumed_at: None,
                 });
                 self.after_end()?;
-                return Ok(None);
+                return self.end(Ending::Closed);
             }
             if rest.starts_with(&SYNC) {
                 self.consume(SYNC.len());
@@ -229,19 +248,15 @@ impl<R: Read> Reader<R> {
                 }
                 // Only the end of the file may hold half a record (a crash while writing).
                 Err(Bad::Short) if self.eof => {
-                    self.truncated = true;
                     self.skip_to_end();
-                    return Ok(None);
+                    return self.end(Ending::TornRecord);
                 }
                 Err(bad) => {
                     let why = bad.to_string();
                     let at = self.offset;
                     let record = self.records;
                     let resumed_at = match self.resync()? {
-                        Resync::TornEnd => {
-                            self.truncated = true;
-                            return Ok(None);
-                        }
+                        Resync::TornEnd => return self.end(Ending::Zeros),
                         Resync::Lost => None,
                         Resync::At(b) => Some(b),
                     };
@@ -252,27 +267,44 @@ impl<R: Read> Reader<R> {
                         resumed_at,
                     });
                     if resumed_at.is_none() {
-                        return Ok(None);
+                        return self.end(Ending::Lost);
                     }
                 }
             }
         }
     }
 
-    /// After a bad record: moves past the next sync marker. The rest of the file may hold
-    /// none: then its end is torn if the rest is all zeros (what a crash after the file grew,
-    /// or preallocation, leaves), and lost otherwise.
+    /// After a bad record: moves past the next sync marker, or to the end mark when that
+    /// comes first (damage in a closed log's last stretch, after its last sync marker, must
+    /// not hide that it was closed). The rest of the file may hold neither: then its end is
+    /// torn if the rest is all zeros (what a crash after the file grew, or preallocation,
+    /// leaves), and lost otherwise.
     fn resync(&mut self) -> Result<Resync, LogError> {
         let mut all_zero = true;
         // Past the bad record's first byte, so that a marker is looked for after it.
         let mut skip = 1;
+        let marked = self.header.version >= 5;
         loop {
             self.fill(CHUNK)?;
             let rest = &self.buf[self.start..];
             let from = skip.min(rest.len());
-            if let Some(i) = find(&rest[from..], &SYNC) {
-                self.consume(from + i + SYNC.len());
-                return Ok(Resync::At(self.offset));
+            let sync = find(&rest[from..], &SYNC);
+            let end = if marked {
+                find(&rest[from..], &END)
+            } else {
+                None
+            };
+            match (sync, end) {
+                // The end mark first: reading goes on at it, and ends there.
+                (s, Some(e)) if s.is_none_or(|s| e < s) => {
+                    self.consume(from + e);
+                    return Ok(Resync::At(self.offset));
+                }
+                (Some(s), _) => {
+                    self.consume(from + s + SYNC.len());
+                    return Ok(Resync::At(self.offset));
+                }
+                _ => {}
             }
             // Keep the last bytes: a marker may straddle two chunks.
             let keep = if self.eof {

@@ -1,7 +1,7 @@
 //! `report.md`: the flight's header, any damage to its log, the summary as a table, and the
 //! charts.
 
-use oats_shared::flight_log::Damage;
+use oats_shared::flight_log::{Damage, Ending};
 use std::fmt::Write as _;
 
 /// What the report says of the log it was made from.
@@ -15,8 +15,8 @@ pub struct LogFacts<'a> {
     pub records: usize,
     /// Where the log is damaged (the reader skipped to the next good record).
     pub damage: &'a [Damage],
-    /// Whether the log is not whole at its end (inside a record, or without its end mark).
-    pub truncated: bool,
+    /// How the log's file ends (cut off: inside a record or a marker, or without its end mark).
+    pub ending: Ending,
 }
 
 /// The report's text: the log's facts, the summary (when the run folder has one) and a link
@@ -33,8 +33,12 @@ pub fn markdown(
             "**The flight log is damaged**: {d}. The records around the damage are shown.\n"
         );
     }
-    if log.truncated {
-        md.push_str("**The flight log is truncated**: it ends inside a record or without its end mark (the run was cut off, or writing the log failed); everything up to the last whole record is shown.\n\n");
+    if log.ending.cut_off() {
+        let _ = writeln!(
+            md,
+            "**The flight log is truncated**: it {}; everything up to the last whole record is shown.\n",
+            log.ending.says()
+        );
     }
     let _ = writeln!(
         md,

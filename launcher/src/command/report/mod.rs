@@ -58,7 +58,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
         dt_s: log.header().dt_s,
         records: log.records(),
         damage: &log.damage,
-        truncated: log.truncated,
+        ending: log.ending(),
     };
     let names: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
     let md = markdown::markdown(&facts, summary.as_ref(), &names);
