@@ -7,6 +7,7 @@ mod common;
 use common::{summary, Proc};
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("mavlink-test", name)
@@ -255,15 +256,29 @@ fn service_pid(launcher: i32, name: &str) -> Option<i32> {
 /// completed. The launcher's stderr, the summary, the peer's verdict; and when the fault came,
 /// on the peer's clock (both read `CLOCK_MONOTONIC`).
 fn fly_with_fault(name: &str, fault: impl FnOnce(i32)) -> (Flight, f64) {
+    let eight_s_flown = |launcher: &mut Proc, _: &Path| {
+        launcher.wait_for("8 s flown", std::time::Duration::from_secs(60), |l| {
+            common::tick_of(l).is_some_and(|t| t >= 160)
+        });
+    };
+    fly_with_fault_when(name, &[], eight_s_flown, fault)
+}
+
+/// As [`fly_with_fault`], against a peer started with `options`, the fault done once `wait`
+/// (given the launcher and its run folder) returns.
+fn fly_with_fault_when(
+    name: &str,
+    options: &[&str],
+    wait: impl FnOnce(&mut Proc, &Path),
+    fault: impl FnOnce(i32),
+) -> (Flight, f64) {
     let port = free_udp_port();
     let mission = mavlink_mission(&format!("{name}.toml"), port);
-    let peer = peer(port, &[]);
+    let peer = peer(port, options);
     let dir = scratch(&format!("{name}-run"));
     let (d, m) = (dir.to_string_lossy(), mission.to_string_lossy());
     let mut launcher = Proc::start(&["start", "--duration", "20", "--out", &d, &m]);
-    launcher.wait_for("8 s flown", std::time::Duration::from_secs(60), |l| {
-        common::tick_of(l).is_some_and(|t| t >= 160)
-    });
+    wait(&mut launcher, &dir);
     let fault_at = monotonic_s();
     fault(launcher.pid());
     let (status, _, stderr) = launcher.wait(std::time::Duration::from_secs(60));
@@ -299,6 +314,58 @@ fn a_bridge_killed_mid_flight_comes_back_and_the_autopilot_is_never_disarmed() {
     assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
     // The restarted bridge took over the authority: no second arm.
     assert_eq!(verdict["arm_requests"], 1, "{verdict}");
+}
+
+#[test]
+fn a_bridge_killed_while_the_autopilot_is_silent_comes_back_holding_and_re_engages_without_arming()
+{
+    // The radio is dead for 4 s from the peer's 9th second; the bridge is killed as soon as
+    // it has saved the mission's clock stopped, so its replacement starts in
+    // the hold, with no autopilot to hear.
+    let (f, _) = fly_with_fault_when(
+        "px4-kill-in-hold",
+        &["--silent-at", "9", "--silent-for", "4"],
+        |_, run| {
+            // The stopped clock as the bridge saved it: its origin, then when it stopped.
+            let clock = run.join("restart/afcs-bridge.clock");
+            common::eventually(
+                "the clock stopped and saved",
+                Duration::from_secs(30),
+                || {
+                    let b = std::fs::read(&clock).ok()?;
+                    (b.len() == 16 && b[8..].iter().any(|x| *x != 0)).then_some(())
+                },
+            );
+        },
+        |launcher| {
+            let pid = service_pid(launcher, "afcs-bridge").expect("the bridge runs");
+            // SAFETY: the PID of a process our child (the launcher) started and still runs.
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+        },
+    );
+    let (s, verdict, stderr) = (&f.summary, &f.verdict, &f.stderr);
+    assert_eq!(s["restarts"]["afcs-bridge"], 1, "{}", s["restarts"]);
+    // It took over the stopped clock: no tick while the autopilot was silent, none skipped.
+    assert!(
+        stderr.contains("resuming the mission's clock, stopped (the link was lost)"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("the link is whole again"), "{stderr}");
+    assert_eq!(s["ticks"], 400, "{s}");
+    let link = &s["autopilot"];
+    assert_eq!(link["phase"], "engaged", "{link}");
+    let paused = link["paused_s"].as_f64().unwrap();
+    assert!((1.0..4.5).contains(&paused), "paused {paused} s: {link}");
+    // Engaged again (the peer had left OFFBOARD in the silence), never armed again, never
+    // disarmed.
+    assert_eq!(verdict["mode_entries"], 2, "{verdict}");
+    assert_eq!(verdict["arm_requests"], 1, "{verdict}");
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+    assert_eq!(verdict["frame_error_count"], 0, "{verdict}");
+    // The hold held where the vehicle was.
+    for h in verdict["holds"].as_array().unwrap() {
+        assert!(h["moved_m"].as_f64().unwrap() < 1e-3, "{h}");
+    }
 }
 
 #[test]

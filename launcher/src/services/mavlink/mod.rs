@@ -63,10 +63,13 @@ struct Outputs<'a> {
 pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
     let m = &ctx.mission;
     let kind = autopilot_kind(m);
-    let clock_file = ClockFile(super::restart_file(&ctx, "afcs-bridge.clock")?);
-    let clock = clock_file.read(m.timing.dt_s.0);
-    let mut authority_file = AuthorityFile::new(super::restart_file(&ctx, "afcs-bridge.link")?);
-    let (prior, binding) = authority_file.read(clock_file.exists(), m.afcs.reengage_max);
+    let (clock_file, saved_clock) = ClockFile::open(
+        &super::restart_file(&ctx, "afcs-bridge.clock")?,
+        m.timing.dt_s.0,
+    )?;
+    let clock = saved_clock.clock();
+    let mut authority_file = AuthorityFile::open(&super::restart_file(&ctx, "afcs-bridge.link")?)?;
+    let (prior, binding) = authority_file.read(saved_clock.started(), m.afcs.reengage_max);
     let link = open_link(m, kind, binding)?;
     let mut params = EngageParams::new(kind);
     params.reengage_max = m.afcs.reengage_max;
@@ -81,8 +84,13 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
     let reports = ctx.mesh.publisher::<AutopilotLinkTopic>()?;
     let tick_timer = ParkTimer::new().map_err(Failure::runtime)?;
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
-    if clock.is_some() {
-        eprintln!("afcs-bridge: resuming the mission's clock");
+    if let Some(c) = clock {
+        let paused = if c.paused_since().is_some() {
+            ", stopped (the link was lost): it goes on once the autopilot is heard again"
+        } else {
+            ""
+        };
+        eprintln!("afcs-bridge: resuming the mission's clock{paused}");
     }
     let outputs = Outputs {
         states: &states,

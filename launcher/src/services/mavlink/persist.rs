@@ -3,41 +3,103 @@
 //! authority (whether this mission had engaged the vehicle, the re-engagements spent, the
 //! autopilot it was bound to). Without them a restarted bridge would arm a vehicle that
 //! disarmed itself, or bind to whoever spoke first.
+//!
+//! Both are [`InPlaceFile`]s, opened when the bridge starts: saving in the bridge's loop (a
+//! pause, a resume, an engagement) rewrites them in place, and makes, renames or grows no file.
 
 use super::link::Binding;
 use crate::sys::exit::Failure;
+use crate::sys::in_place_file::InPlaceFile;
 use mavlink::MavlinkVersion;
 use oats_afcs_bridge::engage::Authority;
 use oats_afcs_bridge::mavlink_codec::Ids;
 use oats_afcs_bridge::tick_clock::TickClock;
 use serde::{Deserialize, Serialize};
 use std::net::SocketAddrV4;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// The mission's clock: two little-endian words.
-pub struct ClockFile(pub PathBuf);
+/// Bytes of the clock file: the origin and the pause's start, little-endian nanoseconds.
+const CLOCK_BYTES: usize = 16;
 
-impl ClockFile {
-    /// Whether the mission's clock was started (by this bridge or one before it).
-    pub fn exists(&self) -> bool {
-        self.0.exists()
+/// Bytes of the authority file: its JSON, padded with spaces (it takes about 150).
+const AUTHORITY_BYTES: usize = 256;
+
+fn open(path: &Path, size: usize) -> Result<(InPlaceFile, Vec<u8>), Failure> {
+    InPlaceFile::open(path, size).map_err(|e| Failure::runtime(format!("{}: {e}", path.display())))
+}
+
+/// Nothing saved yet: a new file, or one a bridge opened (its blocks allocated, zeros) and
+/// never wrote.
+fn nothing_saved(bytes: &[u8]) -> bool {
+    bytes.iter().all(|b| *b == 0)
+}
+
+/// What the clock file held when the bridge started.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SavedClock {
+    /// The mission's clock was never started.
+    Fresh,
+    /// Started by a bridge before this one.
+    Resumed(TickClock),
+    /// Something that is not a clock: the mission had started (a fresh clock begins, and the
+    /// authority fails closed).
+    Unreadable,
+}
+
+impl SavedClock {
+    /// Whether the mission's clock had been started (by this bridge's forerunner).
+    pub fn started(self) -> bool {
+        self != SavedClock::Fresh
     }
 
-    pub fn read(&self, dt: f64) -> Option<TickClock> {
-        let b = std::fs::read(&self.0).ok()?;
-        let word = |i: usize| Some(u64::from_le_bytes(b.get(i..i + 8)?.try_into().ok()?));
-        let mut c = TickClock::new(word(0)?, dt);
-        if let Some(p) = word(8).filter(|p| *p != 0) {
-            c.pause(p);
+    pub fn clock(self) -> Option<TickClock> {
+        match self {
+            SavedClock::Resumed(c) => Some(c),
+            _ => None,
         }
-        Some(c)
+    }
+
+    fn of(b: &[u8], dt: f64) -> SavedClock {
+        if nothing_saved(b) {
+            return SavedClock::Fresh;
+        }
+        let word = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
+        if b.len() != CLOCK_BYTES || word(0) == 0 {
+            return SavedClock::Unreadable;
+        }
+        let mut c = TickClock::new(word(0), dt);
+        if word(8) != 0 {
+            c.pause(word(8));
+        }
+        SavedClock::Resumed(c)
+    }
+}
+
+/// The mission's clock.
+pub struct ClockFile(InPlaceFile);
+
+impl ClockFile {
+    /// Opens the clock file at `path` (made if need be) and reads what it held.
+    pub fn open(path: &Path, dt: f64) -> Result<(ClockFile, SavedClock), Failure> {
+        let (file, before) = open(path, CLOCK_BYTES)?;
+        let saved = SavedClock::of(&before, dt);
+        if saved == SavedClock::Unreadable {
+            eprintln!(
+                "afcs-bridge: {}: not a clock ({} bytes): the mission's clock starts again",
+                path.display(),
+                before.len()
+            );
+        }
+        Ok((ClockFile(file), saved))
     }
 
     pub fn write(&self, c: &TickClock) -> Result<(), Failure> {
         let paused_at = c.paused_since().unwrap_or(0);
         let mut bytes = c.origin_ns().to_le_bytes().to_vec();
         bytes.extend(paused_at.to_le_bytes());
-        write_whole(&self.0, &bytes)
+        self.0
+            .write(&bytes, 0)
+            .map_err(|e| Failure::runtime(format!("{}: {e}", self.0.path().display())))
     }
 }
 
@@ -54,20 +116,30 @@ struct Saved {
 }
 
 pub struct AuthorityFile {
-    path: PathBuf,
+    file: InPlaceFile,
+    /// What the file held when the bridge started.
+    before: Vec<u8>,
     saved: Option<(Authority, Option<Binding>)>,
 }
 
 impl AuthorityFile {
-    pub fn new(path: PathBuf) -> Self {
-        AuthorityFile { path, saved: None }
+    /// Opens the authority file at `path` (made if need be); [`AuthorityFile::read`] says what
+    /// it held.
+    pub fn open(path: &Path) -> Result<Self, Failure> {
+        let (file, before) = open(path, AUTHORITY_BYTES)?;
+        Ok(AuthorityFile {
+            file,
+            before,
+            saved: None,
+        })
     }
 
-    /// What the bridge before this one left: nothing for the mission's first bridge (no file,
-    /// and the mission's clock not started). A file that cannot be read, or none although the
-    /// mission had started, is a restart with unknown authority: it fails closed, as if the
-    /// mission had engaged the vehicle and spent its `reengage_max` re-engagements, so the
-    /// vehicle is never armed and the mode never asked for by this bridge.
+    /// What the bridge before this one left: nothing for the mission's first bridge (nothing
+    /// saved, and the mission's clock not started). A file that cannot be read, or nothing
+    /// saved although the mission had started, is a restart with unknown authority: it fails
+    /// closed, as if the mission had engaged the vehicle and spent its `reengage_max`
+    /// re-engagements, so the vehicle is never armed and the mode never asked for by this
+    /// bridge.
     pub fn read(
         &mut self,
         mission_started: bool,
@@ -78,22 +150,21 @@ impl AuthorityFile {
             reengagements: reengage_max,
             ..Default::default()
         };
-        let saved: Saved = match std::fs::read(&self.path) {
-            Ok(b) => serde_json::from_slice(&b).unwrap_or_else(|e| {
+        let path = self.file.path().display();
+        let saved: Saved = if !nothing_saved(&self.before) {
+            serde_json::from_slice(&self.before).unwrap_or_else(|e| {
                 eprintln!(
-                    "afcs-bridge: {}: unreadable ({e}): the vehicle will not be armed or asked for its mode by this bridge",
-                    self.path.display()
+                    "afcs-bridge: {path}: unreadable ({e}): the vehicle will not be armed or asked for its mode by this bridge"
                 );
                 closed
-            }),
-            Err(_) if mission_started => {
-                eprintln!(
-                    "afcs-bridge: {} is missing although the mission started: the vehicle will not be armed or asked for its mode by this bridge",
-                    self.path.display()
-                );
-                closed
-            }
-            Err(_) => Saved::default(),
+            })
+        } else if mission_started {
+            eprintln!(
+                "afcs-bridge: {path} holds nothing although the mission started: the vehicle will not be armed or asked for its mode by this bridge"
+            );
+            closed
+        } else {
+            Saved::default()
         };
         let authority = Authority {
             engaged_before: saved.engaged_before,
@@ -134,31 +205,22 @@ impl AuthorityFile {
             },
         };
         let json = serde_json::to_vec(&saved).map_err(Failure::runtime)?;
-        write_whole(&self.path, &json)?;
+        // Not synced: these files serve a restarted bridge of the same flight, which a power
+        // loss ends anyway, and the bridge's loop must not wait on the disk (an fsync on a
+        // busy disk held it for over a second here, in a hold, and the supervisor replaced it
+        // as hung). Padded with spaces, which JSON reads past.
+        self.file
+            .write(&json, b' ')
+            .map_err(|e| Failure::runtime(format!("{}: {e}", self.file.path().display())))?;
         self.saved = Some((authority, binding));
         Ok(())
     }
 }
 
-/// Writes `bytes` to `path` whole or not at all (a bridge killed mid-write leaves the old): a
-/// file of its own beside it, renamed over it. Not synced: these files serve a restarted
-/// bridge of the same flight, which a power loss ends anyway, and the bridge's loop must not
-/// wait on the disk (an fsync on a busy disk held it for over a second here, in a hold, and
-/// the supervisor replaced it as hung).
-fn write_whole(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
-    use std::io::Write;
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes))
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| Failure::runtime(format!("{}: {e}", path.display())))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn scratch(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("oats-persist-{}-{name}", std::process::id()));
@@ -171,7 +233,7 @@ mod tests {
     fn the_authority_outlives_the_bridge_and_fails_closed_when_unknown() {
         let dir = scratch("authority");
         let path = dir.join("afcs-bridge.link");
-        let mut first = AuthorityFile::new(path.clone());
+        let mut first = AuthorityFile::open(&path).unwrap();
         assert_eq!(
             first.read(false, 1).0,
             Authority::default(),
@@ -192,24 +254,58 @@ mod tests {
         };
         first.keep(engaged, Some(b)).unwrap();
         assert_eq!(
-            AuthorityFile::new(path.clone()).read(true, 1),
+            AuthorityFile::open(&path).unwrap().read(true, 1),
             (engaged, Some(b))
         );
         // Damaged, or gone after the mission started: as if engaged, re-engagements spent.
         std::fs::write(&path, b"{\"engaged_bef").unwrap();
-        let (a, binding) = AuthorityFile::new(path.clone()).read(true, 1);
+        let (a, binding) = AuthorityFile::open(&path).unwrap().read(true, 1);
         assert!(
             a.engaged_before && a.reengagements == 1 && binding.is_none(),
             "{a:?}"
         );
         std::fs::remove_file(&path).unwrap();
         assert!(
-            AuthorityFile::new(path.clone())
+            AuthorityFile::open(&path)
+                .unwrap()
                 .read(true, 1)
                 .0
                 .engaged_before
         );
-        assert!(!AuthorityFile::new(path).read(false, 1).0.engaged_before);
+        assert!(
+            !AuthorityFile::open(&path)
+                .unwrap()
+                .read(false, 1)
+                .0
+                .engaged_before
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_clock_outlives_the_bridge_paused_or_running_and_a_stranger_file_is_no_clock() {
+        let dir = scratch("clock");
+        let path = dir.join("afcs-bridge.clock");
+        let (first, saved) = ClockFile::open(&path, 0.05).unwrap();
+        assert_eq!(saved, SavedClock::Fresh);
+        assert!(!saved.started());
+        // Opened but never written (the mission's first bridge, killed before Run): fresh.
+        assert_eq!(ClockFile::open(&path, 0.05).unwrap().1, SavedClock::Fresh);
+        let mut c = TickClock::new(1_000_000_000, 0.05);
+        first.write(&c).unwrap();
+        assert_eq!(
+            ClockFile::open(&path, 0.05).unwrap().1,
+            SavedClock::Resumed(c)
+        );
+        // Paused (a bridge replaced during a hold): the next one resumes it paused.
+        c.pause(3_000_000_000);
+        first.write(&c).unwrap();
+        let resumed = ClockFile::open(&path, 0.05).unwrap().1.clock().unwrap();
+        assert_eq!(resumed.paused_since(), Some(3_000_000_000));
+        assert_eq!(resumed, c);
+        std::fs::write(&path, b"not a clock").unwrap();
+        let saved = ClockFile::open(&path, 0.05).unwrap().1;
+        assert!(saved == SavedClock::Unreadable && saved.started() && saved.clock().is_none());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
