@@ -4,6 +4,7 @@
 
 mod common;
 
+use common::root::{needs_root, SmallDisk};
 use common::{oats, run, summary, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use std::collections::{BTreeMap, BTreeSet};
@@ -14,15 +15,6 @@ use std::time::Duration;
 
 /// The root-only tests are `#[ignore]`d, and run by `.ci/run` (as root) with `--run-ignored all`:
 /// run without root, they fail saying why, never pass unrun.
-fn needs_root(why: &str) {
-    // SAFETY: getuid has no preconditions.
-    let uid = unsafe { libc::getuid() };
-    assert_eq!(
-        uid, 0,
-        "this test needs root to {why}: run it as root (`.ci/run` does)"
-    );
-}
-
 fn scratch(name: &str) -> PathBuf {
     common::scratch("hardening-test", name)
 }
@@ -685,35 +677,6 @@ fn planted_run_folders_and_a_linked_out_are_refused_and_nothing_is_written_throu
     std::fs::remove_file(&link).unwrap();
     for d in [&shared, &secret, &theirs] {
         std::fs::remove_dir_all(d).unwrap();
-    }
-}
-
-/// A tmpfs of `size` mounted at `dir` for a test, unmounted when dropped.
-struct SmallDisk(PathBuf);
-
-impl SmallDisk {
-    fn mount(dir: PathBuf, size: &str) -> Self {
-        std::fs::create_dir_all(&dir).unwrap();
-        let ok = std::process::Command::new("mount")
-            .args([
-                "-t",
-                "tmpfs",
-                "-o",
-                &format!("size={size},mode=0700"),
-                "tmpfs",
-            ])
-            .arg(&dir)
-            .status()
-            .expect("mount runs");
-        assert!(ok.success(), "mount a {size} tmpfs at {}", dir.display());
-        SmallDisk(dir)
-    }
-}
-
-impl Drop for SmallDisk {
-    fn drop(&mut self) {
-        let _ = std::process::Command::new("umount").arg(&self.0).status();
-        let _ = std::fs::remove_dir(&self.0);
     }
 }
 

@@ -369,6 +369,70 @@ fn a_bridge_killed_while_the_autopilot_is_silent_comes_back_holding_and_re_engag
 }
 
 #[test]
+#[ignore = "needs root: .ci/run runs it (CI runs as root)"]
+fn on_a_disk_that_fills_in_flight_the_bridge_saves_its_stopped_clock_and_flies_on() {
+    common::root::needs_root("mount a small file system");
+    // 400 KB: the flight log fills it in about 6 s of flight, before the radio goes dead
+    // (the peer's 12th second, for 3 s); the bridge saves its stopped clock on the full disk.
+    let disk = common::root::SmallDisk::mount(scratch("small-disk"), "400k");
+    let port = free_udp_port();
+    let mission = mavlink_mission("px4-full-disk.toml", port);
+    let peer = peer(port, &["--silent-at", "12", "--silent-for", "3"]);
+    let out = disk.0.join("run");
+    let (o, m) = (out.to_string_lossy(), mission.to_string_lossy());
+    let (code, stdout, stderr) = Proc::start(&[
+        "start",
+        "--quiet",
+        "--json",
+        "--duration",
+        "20",
+        "--out",
+        &o,
+        &m,
+    ])
+    .finish();
+    let verdict = verdict(peer);
+    assert_eq!(
+        code,
+        Some(5),
+        "the exit says the log is incomplete: {stderr}"
+    );
+    let lines: Vec<String> = stdout.lines().map(String::from).collect();
+    let s = common::last_json(&lines);
+    let _ = std::fs::remove_file(
+        std::env::temp_dir().join(format!("oats-summary-{}.json", s["mesh"].as_str().unwrap())),
+    );
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(s["ticks"], 400, "{s}");
+    // The disk was full before the clock stopped: the stop was saved on a full disk.
+    let full_at = s["log_incomplete_at_tick"]
+        .as_u64()
+        .expect("log_incomplete_at_tick");
+    let stopped_at: u64 = stderr
+        .split("the mission's clock stops at tick ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("the clock never stopped: {stderr}"));
+    assert!(
+        full_at < stopped_at,
+        "full at {full_at}, stopped at {stopped_at}"
+    );
+    // Neither the stop nor the resume failed the bridge (a save that needed a new file or
+    // block did: the bridge ended, was restarted, and resumed a running clock).
+    assert_eq!(
+        s["restarts"]["afcs-bridge"], 0,
+        "{}\n{stderr}",
+        s["restarts"]
+    );
+    assert!(stderr.contains("the link is whole again"), "{stderr}");
+    assert_eq!(s["autopilot"]["losses"], 1, "{}", s["autopilot"]);
+    assert_eq!(s["autopilot"]["phase"], "engaged", "{}", s["autopilot"]);
+    assert_eq!(verdict["arm_requests"], 1, "{verdict}");
+    assert_eq!(verdict["disarms"], 0, "{verdict}");
+}
+
+#[test]
 fn a_lossy_link_then_three_silent_seconds_hold_the_mission_and_it_re_engages() {
     let port = free_udp_port();
     let mission = mavlink_mission("px4-lossy.toml", port);

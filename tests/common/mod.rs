@@ -8,6 +8,7 @@
 pub mod mission;
 pub mod proc;
 pub mod python;
+pub mod root;
 
 #[allow(unused_imports)] // each test binary uses its own subset
 pub use mission::{mission, shipped, Mission, Replay};
