@@ -264,7 +264,9 @@ fn oats_ground_lists_the_vehicle_its_state_advances_and_commands_are_answered() 
 
 #[test]
 fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
-    // Lockstep, long enough for a ground station to come and go while it flies.
+    // Lockstep; the mission is held at tick 1000 while a ground station comes and goes, so
+    // its length need only reach past the hold (it flew 48,000 ticks, twice, before the hold
+    // existed: 52 s of the suite).
     let port = free_tcp_port();
     let plain = common::mission().speed(0.0).write(scratch("plain.toml"));
     let linked = ground_mission("linked.toml", 0.0, &listen_on(port));
@@ -274,7 +276,7 @@ fn a_ground_side_that_leaves_and_comes_back_changes_nothing_onboard() {
             "start",
             "--quiet",
             "--duration",
-            "2400",
+            "120",
             "--out",
             dir.to_str().unwrap(),
             mission.to_str().unwrap(),
