@@ -71,6 +71,8 @@ struct Flight {
     stderr: String,
     summary: serde_json::Value,
     verdict: serde_json::Value,
+    /// The run folder (its flight log).
+    run: PathBuf,
 }
 
 /// Flies `mission` for `seconds` against a peer started with `options`, whatever the end: the
@@ -107,6 +109,7 @@ fn fly_any(
             stderr,
             summary,
             verdict,
+            run: dir,
         },
     )
 }
@@ -114,7 +117,7 @@ fn fly_any(
 /// Flies `mission` for `seconds` against a peer started with `options`; asserts it completed.
 fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) -> Flight {
     let (code, f) = fly_any(name, mission, port, seconds, options);
-    let (stderr, summary, verdict) = (f.stderr, f.summary, f.verdict);
+    let (stderr, summary, verdict, run) = (f.stderr, f.summary, f.verdict, f.run);
     assert_eq!(code, Some(0), "{stderr}\npeer: {verdict}");
     assert_eq!(summary["outcome"], "completed", "{summary}");
     assert_eq!(summary["ticks"], seconds as u64 * 20, "{summary}");
@@ -127,6 +130,7 @@ fn fly(name: &str, mission: &Path, port: u16, seconds: u32, options: &[&str]) ->
         stderr,
         summary,
         verdict,
+        run,
     }
 }
 
@@ -138,6 +142,7 @@ fn a_track_mission_flies_a_px4_like_autopilot_over_mavlink() {
         stderr,
         summary: s,
         verdict,
+        ..
     } = fly("px4-run", &mission, port, 20, &[]);
     let link = &s["autopilot"];
     assert_eq!(link["phase"], "engaged", "{link}");
@@ -295,6 +300,7 @@ fn fly_with_fault_when(
             stderr,
             summary,
             verdict,
+            run: dir,
         },
         fault_at_s,
     )
@@ -346,12 +352,34 @@ fn a_bridge_killed_while_the_autopilot_is_silent_comes_back_holding_and_re_engag
     let (s, verdict, stderr) = (&f.summary, &f.verdict, &f.stderr);
     assert_eq!(s["restarts"]["afcs-bridge"], 1, "{}", s["restarts"]);
     // It took over the stopped clock: no tick while the autopilot was silent, none skipped.
+    // Its replacement started in the silence: it said it resumed the stopped clock before the
+    // link came back.
+    let resumed = stderr
+        .find("resuming the mission's clock, stopped (the link was lost)")
+        .unwrap_or_else(|| panic!("no stopped clock resumed: {stderr}"));
+    let whole = stderr
+        .find("the link is whole again after")
+        .unwrap_or_else(|| panic!("the link never came back: {stderr}"));
     assert!(
-        stderr.contains("resuming the mission's clock, stopped (the link was lost)"),
-        "{stderr}"
+        resumed < whole,
+        "resumed after the link came back: {stderr}"
     );
-    assert!(stderr.contains("the link is whole again"), "{stderr}");
     assert_eq!(s["ticks"], 400, "{s}");
+    // Every tick's state was published, none skipped across the kill and the pause.
+    let log = std::fs::read(f.run.join("flight.log")).unwrap();
+    let log = oats_shared::flight_log::read(&log[..]).unwrap();
+    let mut ticks: Vec<u64> = log
+        .records
+        .iter()
+        .filter(|r| r.topic() == oats_shared::flight_log::LogTopic::VehicleState)
+        .map(|r| r.header().tick)
+        .collect();
+    ticks.dedup();
+    assert_eq!(
+        ticks,
+        (0..400).collect::<Vec<_>>(),
+        "a tick skipped or out of order"
+    );
     let link = &s["autopilot"];
     assert_eq!(link["phase"], "engaged", "{link}");
     let paused = link["paused_s"].as_f64().unwrap();
@@ -418,6 +446,14 @@ fn on_a_disk_that_fills_in_flight_the_bridge_saves_its_stopped_clock_and_flies_o
         full_at < stopped_at,
         "full at {full_at}, stopped at {stopped_at}"
     );
+    let full = stderr
+        .find("the flight log could not be written")
+        .unwrap_or_else(|| panic!("the disk never filled: {stderr}"));
+    let stopped = stderr.find("the mission's clock stops at tick").unwrap();
+    assert!(
+        full < stopped,
+        "the clock stopped before the disk was full: {stderr}"
+    );
     // Neither the stop nor the resume failed the bridge (a save that needed a new file or
     // block did: the bridge ended, was restarted, and resumed a running clock).
     assert_eq!(
@@ -425,7 +461,7 @@ fn on_a_disk_that_fills_in_flight_the_bridge_saves_its_stopped_clock_and_flies_o
         "{}\n{stderr}",
         s["restarts"]
     );
-    assert!(stderr.contains("the link is whole again"), "{stderr}");
+    assert!(stderr.contains("the link is whole again after"), "{stderr}");
     assert_eq!(s["autopilot"]["losses"], 1, "{}", s["autopilot"]);
     assert_eq!(s["autopilot"]["phase"], "engaged", "{}", s["autopilot"]);
     assert_eq!(verdict["arm_requests"], 1, "{verdict}");
@@ -458,7 +494,7 @@ fn a_lossy_link_then_three_silent_seconds_hold_the_mission_and_it_re_engages() {
         "{verdict}"
     );
     assert!(
-        f.stderr.contains("autopilot silent") && f.stderr.contains("the link is whole again"),
+        f.stderr.contains("autopilot silent") && f.stderr.contains("the link is whole again after"),
         "{}",
         f.stderr
     );

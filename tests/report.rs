@@ -248,11 +248,15 @@ fn a_truncated_flight_log_still_reports_and_says_so() {
     let torn_mark: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(torn_mark["ending"], "torn_end_mark");
     assert_eq!(torn_mark["records"], unclosed["records"]);
+    // The report says so too, in the same words, and does not call it truncated.
     let (code, _, err) = run(&["report", &dir.to_string_lossy()]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(std::fs::read_to_string(dir.join("report.md"))
-        .unwrap()
-        .contains("truncated"));
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("was not closed whole") && md.contains("every record is whole"),
+        "{md}"
+    );
+    assert!(!md.contains("truncated"), "{md}");
     let (code, _, stderr) = run(&["replay", "/nonexistent/flight.log", "--check"]);
     assert_eq!(code, Some(2), "{stderr}");
 }

@@ -141,6 +141,15 @@ impl Publishers {
     }
 }
 
+/// "; the log ends …" when it was cut off, for a line that first names its damage.
+fn ending_if_cut(log: &LogReader) -> String {
+    if log.truncated {
+        format!("; {}", log.ending())
+    } else {
+        String::new()
+    }
+}
+
 pub fn run(a: ReplayArgs) -> Result<(), Failure> {
     if a.check {
         let log = check(&a.log)?;
@@ -154,12 +163,13 @@ pub fn run(a: ReplayArgs) -> Result<(), Failure> {
         return match (log.damage.as_slice(), log.truncated) {
             ([], false) => Ok(()),
             ([], true) => say(format!("{} good records; {}", log.records(), log.ending())),
-            ([d], _) => say(d.to_string()),
+            ([d], _) => say(format!("{d}{}", ending_if_cut(&log))),
             (ds, _) => say(format!(
-                "{}; {} damaged stretches in all, {} good records",
+                "{}; {} damaged stretches in all, {} good records{}",
                 ds[0],
                 log.damaged(),
-                log.records()
+                log.records(),
+                ending_if_cut(&log)
             )),
         };
     }

@@ -1,14 +1,17 @@
 //! A small state file of a fixed size, opened once and rewritten in place: one `pwrite` of
 //! the whole record at its start. Its blocks are allocated when it is opened, so a save in a
-//! service's loop makes no file, renames none and needs no new block: a disk that fills up
-//! during the flight cannot fail it, and a planted link is never written through. A process
-//! killed mid-save leaves the old record or the new one (a write of under a page to a regular
-//! file is done whole or not begun); a power loss may tear it, and ends the flight anyway.
+//! service's loop makes no file, renames none and, on a file system that overwrites in place
+//! (ext4, xfs without reflinks, tmpfs), needs no new block: a disk that fills up during the
+//! flight cannot fail it. (A copy-on-write one, btrfs or ZFS, may still need blocks to
+//! overwrite.) Only a regular file of one link is opened: neither a symbolic link, a hard
+//! link nor a FIFO planted in its place is written through or waited on. A process killed
+//! mid-save leaves the old record or the new one (a write of under a page to a regular file
+//! is done whole or not begun); a power loss may tear it, and ends the flight anyway.
 
 use std::fs::File;
 use std::io::Read;
 use std::os::fd::AsRawFd;
-use std::os::unix::fs::{FileExt, OpenOptionsExt};
+use std::os::unix::fs::{FileExt, MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 
 /// The file, open for reading and writing.
@@ -30,8 +33,15 @@ impl InPlaceFile {
             .create(true)
             .truncate(false)
             .mode(0o600)
-            .custom_flags(libc::O_NOFOLLOW)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
             .open(path)?;
+        let meta = file.metadata()?;
+        if !meta.file_type().is_file() || meta.nlink() != 1 {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file of one link: refused",
+            ));
+        }
         let mut before = Vec::new();
         // Bounded: a file grown by someone else is not read whole into memory.
         (&mut file).take(size as u64 + 1).read_to_end(&mut before)?;
@@ -139,6 +149,16 @@ mod tests {
         std::os::unix::fs::symlink(&target, &link).unwrap();
         assert!(InPlaceFile::open(&link, 16).is_err());
         assert_eq!(std::fs::read(&target).unwrap(), b"untouched");
+        // A hard link to someone's file, and a FIFO (which would block a read): refused.
+        std::fs::remove_file(&link).unwrap();
+        std::fs::hard_link(&target, &link).unwrap();
+        assert!(InPlaceFile::open(&link, 16).is_err());
+        assert_eq!(std::fs::read(&target).unwrap(), b"untouched");
+        let fifo = dir.join("fifo");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: a NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        assert!(InPlaceFile::open(&fifo, 16).is_err());
         let long = dir.join("long");
         std::fs::write(&long, vec![b'x'; 1000]).unwrap();
         let (f, before) = InPlaceFile::open(&long, 16).unwrap();

@@ -24,7 +24,8 @@ pub enum Ending {
     TornSync,
     /// Inside the end mark: every record is whole, the recorder stopped while closing.
     TornEndMark,
-    /// In damage with no marker after it: the rest of the file could not be read.
+    /// In damage with neither a sync marker nor the end mark after it: the rest of the file
+    /// could not be read.
     Lost,
 }
 
@@ -72,7 +73,9 @@ impl Ending {
                 "ends inside its end mark: every record is whole, the recorder stopped while \
                  closing the log"
             }
-            Ending::Lost => "ends in damage with no sync marker after it, unread",
+            Ending::Lost => {
+                "ends in damage with neither a sync marker nor the end mark after it, unread"
+            }
         }
     }
 }
@@ -125,6 +128,7 @@ mod tests {
         said.dedup();
         assert_eq!(said.len(), all.len(), "two endings read the same");
         let mut names: Vec<_> = all.iter().map(|e| e.name()).collect();
+        names.sort();
         names.dedup();
         assert_eq!(names.len(), all.len(), "two endings have one name");
         assert!(Ending::TornEndMark.says().contains("every record is whole"));

@@ -128,8 +128,9 @@ pub struct LogContents {
     /// Every good record, decoded, in the order written.
     pub records: Vec<Record>,
     /// True when the log was cut off: the file ended inside a record (a crash while
-    /// writing), in zeros (what a crash or preallocation leaves after the last record), or,
-    /// from version 5, without the end mark (see `unclosed`).
+    /// writing) or inside a marker, in zeros (what a crash or preallocation leaves after the
+    /// last record), or, from version 5, without the end mark (see `unclosed`, and `ending`
+    /// for which). Damage before a closed log's end mark is damage, not a cut.
     pub truncated: bool,
     /// True when the file ended between two records but without the end mark: the recorder
     /// never closed it (a crash right after a flush, a full disk).
@@ -435,12 +436,12 @@ mod tests {
             let log = read(&bad[..]).unwrap();
             let ticks: Vec<u64> = log.records.iter().map(|r| r.header().tick).collect();
             match log.damage.as_slice() {
-                [] => {
-                    // A flip in the last record's length can only cut the file's tail short.
-                    assert!(log.truncated, "a flip at byte {pos} went unnoticed");
-                }
+                // Even a flip in the last record's length, which makes it run past the file,
+                // is damage to a closed log, not a torn end.
+                [] => panic!("a flip at byte {pos} went unnoticed: {:?}", log.ending),
                 [d] => {
                     found += 1;
+                    assert_eq!(log.ending, Ending::Closed, "{d}");
                     // Every record before the damaged one is read, the same as written; what
                     // is lost is one run of at most a marker's stretch; every record after
                     // the next marker is read.
@@ -574,6 +575,72 @@ mod reader_tests {
         let cut = read(&clean[..clean.len() - 30]).unwrap();
         assert!(cut.truncated && cut.damage.is_empty());
         assert_eq!(cut.records.len(), 9);
+    }
+
+    /// A log of `n` records, not closed (the writer's bytes so far).
+    fn unclosed_log_of(n: u64) -> Vec<u8> {
+        let mut w = LogWriter::new(Vec::new(), &header_t()).unwrap();
+        for k in 0..n {
+            let mut s = VehicleState::default();
+            s.header.tick = k;
+            w.record(&s).unwrap();
+        }
+        w.out
+    }
+
+    fn header_t() -> LogHeader {
+        LogHeader {
+            magic: MAGIC.into(),
+            version: VERSION,
+            mission: "t".into(),
+            seed: 1,
+            dt_s: 0.05,
+        }
+    }
+
+    #[test]
+    fn a_last_record_whose_length_runs_past_the_file_is_damage_to_a_closed_log() {
+        let clean = log_of(10);
+        // The tenth record starts where a log of nine ends: its topic, then its length (one
+        // byte, under 251), made longer than what is left of the file.
+        let start = unclosed_log_of(9).len();
+        let mut bad = clean.clone();
+        assert!(usize::from(clean[start + 1]) + 20 < 250);
+        bad[start + 1] = 250;
+        let log = read(&bad[..]).unwrap();
+        assert_eq!(log.ending, Ending::Closed, "{:?}", log.damage);
+        assert!(!log.truncated);
+        assert_eq!(log.records.len(), 9);
+        assert_eq!(log.damage.len(), 1);
+        assert!(log.damage[0]
+            .why
+            .contains("longer than the rest of the file"));
+        // The same record in a log that was never closed: a torn end, as before.
+        let torn = read(&bad[..bad.len() - END.len()]).unwrap();
+        assert_eq!((torn.ending, torn.records.len()), (Ending::TornRecord, 9));
+    }
+
+    #[test]
+    fn the_end_mark_met_by_chance_inside_a_damaged_stretch_is_not_taken_for_the_end() {
+        let clean = log_of(600);
+        let record = unclosed_log_of(2).len() - unclosed_log_of(1).len();
+        let first = unclosed_log_of(0).len();
+        let mut bad = clean.clone();
+        // Record 10 damaged; the end mark's bytes inside record 20's payload, in the stretch
+        // skipped to the next sync marker (after record 255).
+        bad[first + 10 * record + 30] ^= 0x40;
+        let planted = first + 20 * record + 40;
+        bad[planted..planted + END.len()].copy_from_slice(&END);
+        let log = read(&bad[..]).unwrap();
+        assert_eq!(log.ending, Ending::Closed);
+        assert_eq!(log.damage.len(), 1, "{:?}", log.damage);
+        let ticks: Vec<u64> = log.records.iter().map(|r| r.header().tick).collect();
+        assert_eq!(ticks[..10], (0..10).collect::<Vec<_>>());
+        assert_eq!(
+            ticks[10..],
+            (256..600).collect::<Vec<_>>(),
+            "read on from the marker"
+        );
     }
 
     #[test]

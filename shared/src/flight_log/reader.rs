@@ -59,8 +59,8 @@ pub struct Damage {
     pub at: usize,
     /// What was wrong with it, in words (e.g. "a damaged sync marker").
     pub why: String,
-    /// Where reading went on, after the next sync marker (`None`: nothing after it could be
-    /// read).
+    /// Where reading went on: after the next sync marker, or at the end mark when the damage
+    /// was in a closed log's last stretch (`None`: nothing after it could be read).
     pub resumed_at: Option<usize>,
 }
 
@@ -246,13 +246,18 @@ impl<R: Read> Reader<R> {
                     self.records += 1;
                     return Ok(Some(record));
                 }
-                // Only the end of the file may hold half a record (a crash while writing).
-                Err(Bad::Short) if self.eof => {
+                // Only the end of the file may hold half a record (a crash while writing);
+                // one that runs past the file with the end mark after its start is a
+                // damaged length in a closed log.
+                Err(Bad::Short) if self.eof && !(marked && end_mark_in(&rest[1..])) => {
                     self.skip_to_end();
                     return self.end(Ending::TornRecord);
                 }
                 Err(bad) => {
-                    let why = bad.to_string();
+                    let why = match bad {
+                        Bad::Short => "a record longer than the rest of the file".to_string(),
+                        bad => bad.to_string(),
+                    };
                     let at = self.offset;
                     let record = self.records;
                     let resumed_at = match self.resync()? {
@@ -290,7 +295,7 @@ impl<R: Read> Reader<R> {
             let from = skip.min(rest.len());
             let sync = find(&rest[from..], &SYNC);
             let end = if marked {
-                find(&rest[from..], &END)
+                find_end_mark(&rest[from..])
             } else {
                 None
             };
@@ -410,6 +415,25 @@ impl<R: Read> Iterator for Reader<R> {
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
     hay.windows(needle.len()).position(|w| w == needle)
+}
+
+/// The first end mark in `hay` that only zeros follow (to the end of `hay`): the eight bytes
+/// of the mark met by chance inside a record have records after them, and taking them for the
+/// end would drop every record after them as "bytes after the end mark".
+fn find_end_mark(hay: &[u8]) -> Option<usize> {
+    let mut from = 0;
+    while let Some(i) = find(&hay[from..], &END) {
+        let at = from + i;
+        if hay[at + END.len()..].iter().all(|b| *b == 0) {
+            return Some(at);
+        }
+        from = at + 1;
+    }
+    None
+}
+
+fn end_mark_in(hay: &[u8]) -> bool {
+    find_end_mark(hay).is_some()
 }
 
 /// An integer as bincode's standard configuration writes it (see `varint`), and its length.

@@ -33,7 +33,13 @@ pub fn markdown(
             "**The flight log is damaged**: {d}. The records around the damage are shown.\n"
         );
     }
-    if log.ending.cut_off() {
+    if log.ending == Ending::TornEndMark {
+        let _ = writeln!(
+            md,
+            "**The flight log was not closed whole**: it {}; every record is shown.\n",
+            log.ending.says()
+        );
+    } else if log.ending.cut_off() {
         let _ = writeln!(
             md,
             "**The flight log is truncated**: it {}; everything up to the last whole record is shown.\n",

@@ -86,7 +86,7 @@ pub fn run(ctx: Context, bridge: Bridge) -> Result<(), Failure> {
     let mut service = ServiceLoop::new(&ctx.mesh, ServiceId::AfcsBridge)?;
     if let Some(c) = clock {
         let paused = if c.paused_since().is_some() {
-            ", stopped (the link was lost): it goes on once the autopilot is heard again"
+            ", stopped (the link was lost): it goes on once the link is whole again"
         } else {
             ""
         };

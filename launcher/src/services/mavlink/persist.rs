@@ -41,8 +41,8 @@ pub enum SavedClock {
     Fresh,
     /// Started by a bridge before this one.
     Resumed(TickClock),
-    /// Something that is not a clock: the mission had started (a fresh clock begins, and the
-    /// authority fails closed).
+    /// Something that is not a clock: the mission had started (a fresh clock begins, and an
+    /// authority file that holds nothing, or cannot be read, fails closed).
     Unreadable,
 }
 
@@ -84,10 +84,14 @@ impl ClockFile {
         let (file, before) = open(path, CLOCK_BYTES)?;
         let saved = SavedClock::of(&before, dt);
         if saved == SavedClock::Unreadable {
+            let size = if before.len() > CLOCK_BYTES {
+                format!("more than {CLOCK_BYTES} bytes")
+            } else {
+                format!("{} bytes", before.len())
+            };
             eprintln!(
-                "afcs-bridge: {}: not a clock ({} bytes): the mission's clock starts again",
-                path.display(),
-                before.len()
+                "afcs-bridge: {}: not a clock ({size}): the mission's clock starts again",
+                path.display()
             );
         }
         Ok((ClockFile(file), saved))
