@@ -272,3 +272,33 @@ fn bench_ipc_json_reports_both_paths() {
             < 1e-9
     );
 }
+
+#[test]
+fn bench_frame_moves_whole_frames_both_ways_and_leaves_nothing() {
+    // The reader sums a byte of every row and the bench refuses an answer that does not match
+    // the frame sent: a count here is of frames the other process read.
+    let v = run_json(&[
+        "bench",
+        "frame",
+        "--frames",
+        "40",
+        "--realtime-frames",
+        "4",
+        "--rate-hz",
+        "50",
+        "--rounds",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(v["frame_bytes"], 16 + 640 * 480 * 3, "{v}");
+    for (mode, frames) in [("lockstep", 40), ("realtime", 4)] {
+        for transport in ["zero_copy", "unix_socket"] {
+            let s = &v[mode][transport];
+            assert_eq!(s["frames"], frames, "{v}");
+            let (p50, p99) = (s["p50_us"].as_f64().unwrap(), s["p99_us"].as_f64().unwrap());
+            assert!(p50 > 0.0 && p99 >= p50, "{v}");
+        }
+    }
+    let (code, _, stderr) = run(&["bench", "frame", "--rate-hz", "0"]);
+    assert_eq!(code, Some(2), "{stderr}");
+}

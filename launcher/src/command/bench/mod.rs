@@ -4,6 +4,7 @@
 
 mod accuracy;
 mod faults;
+mod frame;
 mod inspect;
 mod ipc;
 mod mission;
@@ -29,6 +30,12 @@ pub enum BenchCommand {
     /// The launcher's memory over missions of growing length (10k, 100k, 1M ticks): in flight,
     /// at its peak, and the flight log's size
     Soak(soak::SoakArgs),
+    /// A 640 x 480 rgb8 camera frame between two processes: zero-copy over iceoryx2 against a
+    /// byte-copying Unix socket, in lockstep and at a camera's rate, side by side
+    Frame(frame::FrameArgs),
+    /// The reading side of `bench frame` (started by it)
+    #[command(hide = true)]
+    FramePeer(frame::FramePeerArgs),
     /// The echoing side of `bench ipc` (started by it)
     #[command(hide = true)]
     IpcPeer(ipc::PeerArgs),
@@ -37,6 +44,8 @@ pub enum BenchCommand {
 pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => ipc::bench(a),
+        BenchCommand::Frame(a) => frame::bench(a),
+        BenchCommand::FramePeer(a) => frame::peer(a),
         BenchCommand::Inspect(a) => inspect::run(a),
         BenchCommand::Mission(a) => mission::run(a),
         BenchCommand::Accuracy(a) => accuracy::run(a),
