@@ -274,7 +274,7 @@ fn bench_ipc_json_reports_both_paths() {
 }
 
 #[test]
-fn bench_frame_moves_whole_frames_both_ways_and_leaves_nothing() {
+fn bench_frame_moves_whole_frames_over_both_transports() {
     // The reader sums a byte of every row and the bench refuses an answer that does not match
     // the frame sent: a count here is of frames the other process read.
     let v = run_json(&[
@@ -293,12 +293,19 @@ fn bench_frame_moves_whole_frames_both_ways_and_leaves_nothing() {
     assert_eq!(v["frame_bytes"], 16 + 640 * 480 * 3, "{v}");
     for (mode, frames) in [("lockstep", 40), ("realtime", 4)] {
         for transport in ["zero_copy", "unix_socket"] {
-            let s = &v[mode][transport];
-            assert_eq!(s["frames"], frames, "{v}");
-            let (p50, p99) = (s["p50_us"].as_f64().unwrap(), s["p99_us"].as_f64().unwrap());
-            assert!(p50 > 0.0 && p99 >= p50, "{v}");
+            for hop in ["handed", "read"] {
+                let s = &v[mode][transport][hop];
+                assert_eq!(s["samples"], frames, "{v}");
+                assert!(s["p50_us"].as_f64().unwrap() > 0.0, "{v}");
+            }
+            // Reading the frame comes after it is handed over.
+            let at = |hop: &str| v[mode][transport][hop]["max_us"].as_f64().unwrap();
+            assert!(at("read") >= at("handed") || frames < 10, "{v}");
         }
     }
-    let (code, _, stderr) = run(&["bench", "frame", "--rate-hz", "0"]);
-    assert_eq!(code, Some(2), "{stderr}");
+    for rate in ["0", "1e-300", "-5"] {
+        let (code, _, stderr) = run(&["bench", "frame", &format!("--rate-hz={rate}")]);
+        assert_eq!(code, Some(2), "--rate-hz {rate}: {stderr}");
+        assert!(stderr.contains("--rate-hz"), "{stderr}");
+    }
 }

@@ -41,7 +41,7 @@ fn frames(c: &mut Criterion) {
     });
     let mut detector = Detector::default();
     c.bench_function("detect 640x480", |b| {
-        b.iter(|| detector.detect(&frame, &cam, 0.3, 20.0))
+        b.iter(|| detector.detect(&frame, &cam, &oats_camera::Gate::new(&k, 0.3, 1.8, 20.0)))
     });
 }
 

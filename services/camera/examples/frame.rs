@@ -48,7 +48,7 @@ fn main() {
     let cam = Pinhole::nadir(k, Point3::new(x, y, z), 0.0);
     let mut frame = vec![0u8; 640 * 480 * CHANNELS];
     render(&Scene::new(&world, Some(target)), &cam, 1, 8, &mut frame);
-    match Detector::default().detect(&frame, &cam, 0.3, 20.0) {
+    match Detector::default().detect(&frame, &cam, &oats_camera::Gate::new(&k, 0.3, 1.8, 20.0)) {
         Some(d) => {
             let [u0, v0, u1, v1] = d.bbox.map(|c| c as usize);
             for u in u0.saturating_sub(2)..=(u1 + 2).min(639) {

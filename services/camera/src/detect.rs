@@ -1,15 +1,18 @@
 //! Finding the target in a frame: the pixels of its colour (whatever the light: red well above
 //! green and blue), grouped into 4-connected components, the largest kept if it is long
-//! enough to be told from a speck (the camera model's `min_target_px`); its centroid's ray is
-//! taken to the plane of the target's roof. What the detector cannot know it does not claim:
-//! a target partly behind a box is a shorter blob, and a blob too short is no detection.
+//! enough to be told from a speck (the camera model's `min_target_px`, counted as the model
+//! counts pixels); its pixels are taken to the plane of the target's roof and the fix is their
+//! mean. What the detector cannot know it does not claim: a target partly behind a box, or cut
+//! by the image's edge, is a shorter blob, and its fix's noise figure grows by half the length
+//! it is short of (how far the hidden part can pull the centre); a blob too short is no
+//! detection.
 
 use crate::pinhole::Pinhole;
 use crate::render::CHANNELS;
 use nalgebra::{Point2, Point3};
 
-/// Whether a pixel is the target's colour: red, whatever its shading and noise; no building,
-/// ground, cable or sky colour is.
+/// Whether a pixel is the target's colour: red, whatever its shading and noise of up to 15
+/// levels; no building, ground, cable or sky colour is.
 pub fn is_target(px: &[u8]) -> bool {
     let (r, g, b) = (i32::from(px[0]), i32::from(px[1]), i32::from(px[2]));
     r >= 60 && r >= 2 * g + 20 && r >= 2 * b + 20
@@ -27,17 +30,49 @@ pub struct Detection {
     /// Its length along its main axis on the plane of the target's roof, metres (√12 σ: a
     /// rectangle's length from its spread).
     pub length_m: f64,
-    /// That length as the camera model counts pixels: over the slant range and a pixel's
-    /// angle at the centre (a pinhole's pixels span less towards the edge, so the blob's own
-    /// pixels would count the same car longer there).
+    /// That length as the camera model counts pixels: over the slant range and the model's
+    /// pixel angle ([`Gate::pixel_rad`]; a pinhole's own pixels span less towards the edge, so
+    /// they would count the same car longer there).
     pub length_px: f64,
     /// Where its pixels lie on the plane of the target's roof, on average: the fix, world
     /// metres.
     pub ground: Point3<f64>,
     /// From the camera to there, metres.
     pub slant_m: f64,
-    /// The fix's standard deviation: a pixel's footprint at the slant range, metres.
+    /// The fix's standard deviation: a pixel's footprint at the slant range, and half of any
+    /// length the blob is short of the target's, metres.
     pub sigma_m: f64,
+}
+
+/// What the detector is told of the target and of the camera model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gate {
+    /// Height of the target's roof above the ground, metres.
+    pub roof_m: f64,
+    /// The target's length, metres: a blob shorter on the roof's plane is a partial view.
+    pub length_m: f64,
+    /// Fewest pixels its length must span (the camera model's `min_target_px`).
+    pub min_length_px: f64,
+    /// The camera model's pixel angle, radians (field of view over pixels).
+    pub pixel_rad: f64,
+}
+
+impl Gate {
+    /// The gate for a car of `length_m` with its roof at `roof_m`, seen by a camera of `k`,
+    /// at least `min_length_px` long.
+    pub fn new(
+        k: &crate::pinhole::Intrinsics,
+        roof_m: f64,
+        length_m: f64,
+        min_length_px: f64,
+    ) -> Gate {
+        Gate {
+            roof_m,
+            length_m,
+            min_length_px,
+            pixel_rad: k.model_pixel_rad(),
+        }
+    }
 }
 
 /// A detector, holding its scratch buffers from frame to frame (a frame's labels are not
@@ -55,6 +90,8 @@ struct Blob {
     su: f64,
     sv: f64,
     bbox: [u32; 4],
+    /// Its pixels that meet the plane.
+    on: usize,
     /// Sums of x, y, x², y², xy on the plane, metres.
     m: [f64; 5],
 }
@@ -76,6 +113,7 @@ impl Blob {
         // A pixel of a nadir camera always meets the plane below it; one that does not is
         // left out of the figures on the plane.
         if let Some(p) = on_plane {
+            self.on += 1;
             self.m[0] += p.x;
             self.m[1] += p.y;
             self.m[2] += p.x * p.x;
@@ -89,15 +127,15 @@ impl Blob {
         Point2::new(self.su / n, self.sv / n)
     }
 
-    /// The mean of its pixels on the plane.
-    fn on_plane(&self, height: f64) -> Point3<f64> {
-        let n = self.n as f64;
-        Point3::new(self.m[0] / n, self.m[1] / n, height)
+    /// The mean of its pixels on the plane (none: no pixel meets it).
+    fn on_plane(&self, height: f64) -> Option<Point3<f64>> {
+        let n = self.on as f64;
+        (self.on > 0).then(|| Point3::new(self.m[0] / n, self.m[1] / n, height))
     }
 
     /// √12 × the standard deviation along the main axis, on the plane.
     fn length(&self) -> f64 {
-        let n = self.n as f64;
+        let n = self.on.max(1) as f64;
         let (cx, cy) = (self.m[0] / n, self.m[1] / n);
         let (a, b, d) = (
             self.m[2] / n - cx * cx,
@@ -110,15 +148,10 @@ impl Blob {
 }
 
 impl Detector {
-    /// The target in `frame` (`rgb8` of `cam`'s size), its roof at `roof_m` above the ground,
-    /// if a blob of its colour at least `min_length_px` long is there.
-    pub fn detect(
-        &mut self,
-        frame: &[u8],
-        cam: &Pinhole,
-        roof_m: f64,
-        min_length_px: f64,
-    ) -> Option<Detection> {
+    /// The target in `frame` (`rgb8` of `cam`'s size), if a blob of its colour long enough
+    /// for `gate` is there.
+    pub fn detect(&mut self, frame: &[u8], cam: &Pinhole, gate: &Gate) -> Option<Detection> {
+        let roof_m = gate.roof_m;
         let (w, h) = (cam.k.width, cam.k.height);
         let n = (w * h) as usize;
         assert_eq!(frame.len(), n * CHANNELS, "a frame of {w} x {h} rgb8");
@@ -137,11 +170,13 @@ impl Detector {
         if best.n == 0 {
             return None;
         }
-        let ground = best.on_plane(roof_m);
+        let ground = best.on_plane(roof_m)?;
         let slant_m = (ground - cam.position).norm();
         let length_m = best.length();
-        let length_px = length_m / (slant_m * cam.k.pixel_rad());
-        (length_px >= min_length_px).then_some(Detection {
+        let length_px = length_m / (slant_m * gate.pixel_rad);
+        let footprint = slant_m * gate.pixel_rad;
+        let short_by = (gate.length_m - length_m).max(0.0);
+        (length_px >= gate.min_length_px).then_some(Detection {
             centroid: best.centroid(),
             pixels: best.n,
             bbox: best.bbox,
@@ -149,7 +184,7 @@ impl Detector {
             length_px,
             ground,
             slant_m,
-            sigma_m: slant_m * cam.k.pixel_rad(),
+            sigma_m: footprint + short_by / 2.0,
         })
     }
 
@@ -190,8 +225,8 @@ impl Detector {
 }
 
 /// [`Detector::detect`] with buffers of its own (a test, a one-off).
-pub fn detect(frame: &[u8], cam: &Pinhole, roof_m: f64, min_length_px: f64) -> Option<Detection> {
-    Detector::default().detect(frame, cam, roof_m, min_length_px)
+pub fn detect(frame: &[u8], cam: &Pinhole, gate: &Gate) -> Option<Detection> {
+    Detector::default().detect(frame, cam, gate)
 }
 
 #[cfg(test)]
@@ -217,6 +252,10 @@ mod tests {
     fn camera(x: f64, y: f64, z: f64) -> Pinhole {
         let k = Intrinsics::from_fov(640, 480, 90f64.to_radians());
         Pinhole::nadir(k, Point3::new(x, y, z), 0.0)
+    }
+
+    fn gate(cam: &Pinhole, min_length_px: f64) -> Gate {
+        Gate::new(&cam.k, 0.3, 1.8, min_length_px)
     }
 
     fn frame(world: &World, target: TargetBox, cam: &Pinhole) -> Vec<u8> {
@@ -264,7 +303,7 @@ mod tests {
             let (x, y) = (fx * z, fy * 0.75 * z);
             let cam = camera(0.0, 0.0, z);
             let target = car(x, y, heading);
-            let d = detect(&frame(&World::default(), target, &cam), &cam, 0.3, 10.0);
+            let d = detect(&frame(&World::default(), target, &cam), &cam, &gate(&cam, 10.0));
             let d = d.expect("the target in plain view");
             let miss = ((d.ground.x - x).powi(2) + (d.ground.y - y).powi(2)).sqrt();
             // From above, the centroid is the roof's and the side walls it sees pull it a
@@ -284,15 +323,58 @@ mod tests {
         let cam = camera(0.0, 0.0, 10.0);
         let car = car(9.0, 0.0, 0.0);
         assert!(
-            detect(&frame(&world, car, &cam), &cam, 0.3, 20.0).is_none(),
+            detect(&frame(&world, car, &cam), &cam, &gate(&cam, 20.0)).is_none(),
             "seen through a box"
         );
-        assert!(detect(&frame(&World::default(), car, &cam), &cam, 0.3, 20.0).is_some());
+        assert!(detect(
+            &frame(&World::default(), car, &cam),
+            &cam,
+            &gate(&cam, 20.0)
+        )
+        .is_some());
         // From 60 m up the car spans 1.8 / (60 × 1/320) ≈ 9.6 px: below the 20 px asked for.
         let high = camera(0.0, 0.0, 60.0);
         let f = frame(&World::default(), self::car(0.0, 0.0, 0.0), &high);
-        assert!(detect(&f, &high, 0.3, 20.0).is_none());
-        assert!(detect(&f, &high, 0.3, 5.0).is_some());
+        assert!(detect(&f, &high, &gate(&high, 20.0)).is_none());
+        assert!(detect(&f, &high, &gate(&high, 5.0)).is_some());
+    }
+
+    #[test]
+    fn the_car_is_seen_out_to_the_camera_models_range_and_not_beyond() {
+        // 90° over 640 px: a pixel is 2.45 mrad to the model, so a 1.8-m car spans 20 px at
+        // 36.7 m (the pinhole's 1/fx at the centre would count it 20 px at 28.8 m).
+        let seen = |z: f64| {
+            let cam = camera(0.0, 0.0, z);
+            detect(
+                &frame(&World::default(), car(0.0, 0.0, 0.0), &cam),
+                &cam,
+                &gate(&cam, 20.0),
+            )
+        };
+        assert!(seen(33.0).is_some(), "at 33 m");
+        assert!(seen(40.0).is_none(), "at 40 m");
+    }
+
+    #[test]
+    fn a_car_half_behind_a_box_is_found_with_a_noise_figure_that_covers_its_miss() {
+        // From 20 m over the origin, a 5-m box at x 6..8 hides the roof's plane out to
+        // x = 10.5 (the ray over its far top edge); a car centred there is half hidden.
+        let world = World::new(vec![BoxObstacle::new([7.0, 0.0], [2.0, 6.0], 5.0, 0.0)]);
+        let cam = camera(0.0, 0.0, 20.0);
+        let d = detect(
+            &frame(&world, car(10.5, 0.0, 0.0), &cam),
+            &cam,
+            &gate(&cam, 10.0),
+        )
+        .expect("the half in view");
+        let miss = ((d.ground.x - 10.5).powi(2) + d.ground.y.powi(2)).sqrt();
+        assert!(d.length_m < 1.2, "{} m long", d.length_m);
+        assert!(miss > 0.2, "the hidden half pulls the fix: {miss}");
+        assert!(
+            miss <= 1.5 * d.sigma_m,
+            "missed by {miss} m, sigma {} m",
+            d.sigma_m
+        );
     }
 
     #[test]
@@ -300,6 +382,6 @@ mod tests {
         let cam = camera(0.0, 0.0, 10.0);
         let mut f = vec![0u8; 640 * 480 * CHANNELS];
         render(&Scene::new(&World::default(), None), &cam, 0, 8, &mut f);
-        assert!(detect(&f, &cam, 0.3, 1.0).is_none());
+        assert!(detect(&f, &cam, &gate(&cam, 1.0)).is_none());
     }
 }

@@ -1,5 +1,5 @@
-//! `oats-camera`: the rendered camera of `[camera] model = "rendered"`, as pure functions (no
-//! IPC, no files, no clock): where the camera is and what a pixel looks along ([`pinhole`]),
+//! `oats-camera`: a rendered camera (what #28's `[camera] model = "rendered"` is to fly; not
+//! yet a setting of a mission), as pure functions (no IPC, no files, no clock): where the camera is and what a pixel looks along ([`pinhole`]),
 //! the frame it sees of the town ([`render`]), and the target found in a frame and put back on
 //! the ground ([`detect`]).
 //!
@@ -14,8 +14,8 @@
 //! - [`render`]: a frame of `rgb8` pixels, written into a buffer the caller owns (a loaned
 //!   sample);
 //! - [`noise`]: the sensor's noise, deterministic per frame and pixel;
-//! - [`detect`]: colour segmentation, connected components, and the centroid's ray to the
-//!   ground.
+//! - [`detect`]: colour segmentation, connected components, and the blob's pixels on the
+//!   plane of the target's roof.
 
 pub mod detect;
 pub mod noise;
@@ -23,7 +23,7 @@ pub mod pinhole;
 pub mod render;
 pub mod scene;
 
-pub use detect::{detect, Detection};
+pub use detect::{detect, Detection, Gate};
 pub use pinhole::{Intrinsics, Pinhole};
 pub use render::render;
 pub use scene::{Scene, TargetBox};

@@ -39,6 +39,12 @@ impl Intrinsics {
     pub fn pixel_rad(&self) -> f64 {
         1.0 / self.fx
     }
+
+    /// The angle a pixel spans on average across the width (field of view over pixels): the
+    /// camera model's pixel (`camera.pixel_rad()`), which counts a target's pixels by angle.
+    pub fn model_pixel_rad(&self) -> f64 {
+        2.0 * (f64::from(self.width) / 2.0 / self.fx).atan() / f64::from(self.width)
+    }
 }
 
 /// A camera: its intrinsics and its pose (where it is; how its frame turns into the world's).
@@ -108,6 +114,7 @@ mod tests {
     fn a_nadir_camera_sees_the_point_below_it_at_the_image_centre_and_east_to_the_right() {
         let k = Intrinsics::from_fov(640, 480, 90f64.to_radians());
         assert!((k.fx - 320.0).abs() < 1e-9);
+        assert!((k.model_pixel_rad() - 90f64.to_radians() / 640.0).abs() < 1e-12);
         let cam = Pinhole::nadir(k, Point3::new(3.0, 4.0, 10.0), 0.0);
         let below = cam.project(&Point3::new(3.0, 4.0, 0.0)).unwrap();
         assert!((below - Point2::new(320.0, 240.0)).norm() < 1e-9);

@@ -1,6 +1,11 @@
 //! A frame: one ray a pixel through the scene, the surface it meets shaded by how it faces
 //! the sun, the sensor's noise added. Pixels are `rgb8`, row by row, written straight into the
-//! caller's buffer (a loaned shared-memory sample: no frame is built on the stack and copied).
+//! caller's buffer (a loaned shared-memory sample: no frame is built on the stack and copied;
+//! a sample loaned uninitialised is filled once, e.g. with zeros, before it is handed here as
+//! bytes).
+//!
+//! Each solid is traced only within its hull's projection; one partly above the camera (a
+//! building taller than it flies, a power line over it) is traced on every pixel.
 
 use crate::noise::offsets;
 use crate::pinhole::Pinhole;
@@ -277,6 +282,30 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_cable_a_few_metres_below_is_drawn_its_whole_width() {
+        // 6 m below at full resolution the cable is 4 px across: every pixel of its band
+        // against a trace through every solid.
+        let line = BoxObstacle::new([0.0, -30.0], [70.0, 0.3], 14.0, 0.0).seen_through();
+        let scene = Scene::new(&World::new(vec![line]), None);
+        let k = Intrinsics::from_fov(640, 480, 90f64.to_radians());
+        let cam = Pinhole::nadir(k, Point3::new(0.0, -30.0, 20.0), 0.0);
+        let mut frame = vec![0u8; 640 * 480 * CHANNELS];
+        render(&scene, &cam, 0, 0, &mut frame);
+        let mut cable_px = 0;
+        for v in 230..250usize {
+            for u in 0..640usize {
+                let d = cam.ray(u as f64 + 0.5, v as f64 + 0.5).into_inner();
+                let hit = scene.trace(&cam.position, &d).map(|(s, _, _)| s);
+                let i = (v * 640 + u) * CHANNELS;
+                let dark = frame[i] < 60;
+                assert_eq!(dark, hit == Some(Surface::Cable(0)), "pixel ({u}, {v})");
+                cable_px += usize::from(dark);
+            }
+        }
+        assert!(cable_px >= 640 * 3, "{cable_px} cable pixels");
     }
 
     #[test]

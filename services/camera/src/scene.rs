@@ -5,7 +5,8 @@
 use nalgebra::{Point3, Vector3};
 use oats_mission::world::{BoxObstacle, World};
 
-/// Radius of a power line's cable, metres (a few pixels across from the cruise altitude).
+/// Radius of a power line's cable, metres (a few pixels across from a few metres above it,
+/// under one from 30 m).
 pub const CABLE_RADIUS_M: f64 = 0.04;
 
 /// The target as the camera sees it: a box on the ground.
@@ -167,8 +168,11 @@ impl Cable {
         if entry <= 0.0 {
             return None;
         }
-        let surface = (o + d * entry) - (self.a + u * s);
-        Some((entry, surface.try_normalize(1e-12).unwrap_or(-d)))
+        // The normal: from the axis to the entry point, across the cable (its part along the
+        // cable dropped).
+        let out = (o + d * entry) - (self.a + u * s);
+        let across_axis = out - u * (out.dot(&u) / c);
+        Some((entry, across_axis.try_normalize(1e-12).unwrap_or(-d)))
     }
 }
 
@@ -190,9 +194,8 @@ impl Solid {
         }
     }
 
-    /// Points whose hull holds it: a box's eight corners, a cable's ends raised and lowered
-    /// by its radius (enough for a bound on the image: a cable is thinner than a pixel's
-    /// rounding).
+    /// Points whose hull holds it: a box's eight corners; the corners of the box round a
+    /// cable (its ends moved by its radius up, down and to either side).
     pub fn hull(&self) -> Vec<Point3<f64>> {
         let slab = |b: &Slab| {
             let mut v = Vec::with_capacity(8);
@@ -209,8 +212,18 @@ impl Solid {
         match self {
             Solid::Building(_, b) | Solid::Target(b) => slab(b),
             Solid::Cable(_, c) => {
-                let r = Vector3::new(0.0, 0.0, CABLE_RADIUS_M);
-                vec![c.a + r, c.a - r, c.b + r, c.b - r]
+                let along = (c.b - c.a).normalize();
+                let side = Vector3::new(-along.y, along.x, 0.0) * CABLE_RADIUS_M;
+                let up = Vector3::new(0.0, 0.0, CABLE_RADIUS_M);
+                let mut v = Vec::with_capacity(8);
+                for end in [c.a, c.b] {
+                    for s in [-1.0, 1.0] {
+                        for z in [-1.0, 1.0] {
+                            v.push(end + side * s + up * z);
+                        }
+                    }
+                }
+                v
             }
         }
     }

@@ -265,7 +265,7 @@ mod tests {
     }
     use crate::wire::{AfcsCommand, VehicleState};
 
-    fn header() -> LogHeader {
+    pub(super) fn header() -> LogHeader {
         LogHeader {
             magic: MAGIC.into(),
             version: VERSION,
@@ -516,20 +516,20 @@ mod reader_tests {
     use super::*;
     use crate::wire::VehicleState;
 
-    fn log_of(n: u64) -> Vec<u8> {
-        let header = LogHeader {
-            magic: MAGIC.into(),
-            version: VERSION,
-            mission: "t".into(),
-            seed: 1,
-            dt_s: 0.05,
-        };
-        let mut w = LogWriter::new(Vec::new(), &header).unwrap();
+    /// A writer that has written `n` vehicle states, ticks 0..n.
+    fn writer_of(n: u64) -> LogWriter<Vec<u8>> {
+        let mut w = LogWriter::new(Vec::new(), &super::tests::header()).unwrap();
         for k in 0..n {
             let mut s = VehicleState::default();
             s.header.tick = k;
             w.record(&s).unwrap();
         }
+        w
+    }
+
+    /// A closed log of `n` records.
+    fn log_of(n: u64) -> Vec<u8> {
+        let mut w = writer_of(n);
         w.finish().unwrap();
         w.out
     }
@@ -579,23 +579,7 @@ mod reader_tests {
 
     /// A log of `n` records, not closed (the writer's bytes so far).
     fn unclosed_log_of(n: u64) -> Vec<u8> {
-        let mut w = LogWriter::new(Vec::new(), &header_t()).unwrap();
-        for k in 0..n {
-            let mut s = VehicleState::default();
-            s.header.tick = k;
-            w.record(&s).unwrap();
-        }
-        w.out
-    }
-
-    fn header_t() -> LogHeader {
-        LogHeader {
-            magic: MAGIC.into(),
-            version: VERSION,
-            mission: "t".into(),
-            seed: 1,
-            dt_s: 0.05,
-        }
+        writer_of(n).out
     }
 
     #[test]

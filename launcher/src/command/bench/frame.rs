@@ -1,13 +1,16 @@
 //! `oats bench frame`: a 640 × 480 `rgb8` camera frame (921,600 bytes) from one process to
 //! another, zero-copy over iceoryx2 against a byte-copying Unix socket, side by side in one
 //! run. Each frame is written in place in the loaned sample (its every pixel, as a camera
-//! would), stamped on `CLOCK_MONOTONIC` just before it is sent; the reader stamps it when the
-//! whole frame is in its hands (the zero-copy reader: the sample received, read in place; the
-//! socket reader: the last byte copied into its buffer) and sends both stamps back. A hop is
-//! the difference, one way. Lockstep sends the next frame once the last one's answer is back;
-//! real time sends one every 1/rate s whatever, as a camera does. The transports alternate by
-//! round, so drift on this noisy machine hits both alike.
+//! would), stamped on `CLOCK_MONOTONIC` just before it is sent. Each reader stamps it twice:
+//! when the frame is handed over (the zero-copy reader: the sample received; the socket reader:
+//! the frame copied whole into its buffer), and once it has read a byte of every cache line of
+//! it, as a detector reading the frame would (where the sample lies; in the buffer). Both hops
+//! are one way, from the send. Lockstep sends the next frame
+//! once the last one's answer is back; real time sends one every 1/rate s (after its answer),
+//! as a camera does. The transports alternate by round, so drift on this noisy machine hits
+//! both alike.
 
+use super::{hop_stats, HopStats};
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::Args;
@@ -41,15 +44,16 @@ pub struct Frame {
     pixels: [u8; PIXEL_BYTES],
 }
 
-/// The reader's answer: which frame, when it was sent, when it was in hand.
+/// The reader's answer: which frame, when it was sent, handed over, and read.
 #[derive(Debug, Clone, Copy, Default, ZeroCopySend)]
 #[repr(C)]
 #[type_name("oats::bench::FrameAck")]
 pub struct Ack {
     seq: u64,
     sent_ns: u64,
-    received_ns: u64,
-    /// A byte of every row, summed: proof the reader read the pixels where they lie.
+    handed_ns: u64,
+    read_ns: u64,
+    /// A byte of every cache line, summed: proof the reader read the pixels.
     checksum: u64,
 }
 
@@ -60,7 +64,7 @@ const WARMUP: usize = 20;
 
 #[derive(Args)]
 pub struct FrameArgs {
-    /// Frames per transport and mode
+    /// Frames of the lockstep mode per transport
     #[arg(long, short = 'n', default_value_t = 1_000)]
     frames: usize,
     /// Frames a second of the real-time mode (a camera's rate)
@@ -195,11 +199,19 @@ fn wait_on<T>(
 }
 
 /// A byte of every row, summed.
+/// A byte of every 64 (every cache line) summed: the reader has the whole frame in hand.
 fn checksum(pixels: &[u8]) -> u64 {
-    pixels
-        .chunks_exact(WIDTH * 3)
-        .map(|row| u64::from(row[0]))
-        .sum()
+    pixels.iter().step_by(64).map(|b| u64::from(*b)).sum()
+}
+
+/// What [`checksum`] gives for a frame of one `shade`.
+fn checksum_of(shade: u8) -> u64 {
+    u64::from(shade) * PIXEL_BYTES.div_ceil(64) as u64
+}
+
+/// The shade of frame `seq`: never 0, so a reader of zeroed memory does not pass.
+fn shade_of(seq: u64) -> u8 {
+    (seq % 255) as u8 + 1
 }
 
 /// The reading side: answers every frame on both transports until stopped, each on a thread
@@ -213,17 +225,24 @@ pub fn peer(a: FramePeerArgs) -> Result<(), Failure> {
     // frame sent before the subscriber exists is delivered to no one).
     let socket = UnixListener::bind(&a.socket)
         .map_err(|e| Failure::runtime(format!("{}: {e}", a.socket.display())))?;
-    // Detached: it ends with the process (its stream closes when the bench's does).
-    std::thread::spawn(move || read_the_socket(&socket));
-    while !shutdown::requested() {
+    // The bench gone (its socket closed, even by a SIGKILL) ends this reader too.
+    let bench_gone = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let gone = bench_gone.clone();
+    std::thread::spawn(move || {
+        let _ = read_the_socket(&socket);
+        gone.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    while !shutdown::requested() && !bench_gone.load(std::sync::atomic::Ordering::SeqCst) {
         while let Some(s) = p.subscriber.receive().map_err(Failure::runtime)? {
-            let received_ns = monotonic_ns();
+            let handed_ns = monotonic_ns();
             let f = s.payload();
+            let checksum = checksum(&f.pixels);
             let ack = Ack {
                 seq: f.seq,
                 sent_ns: f.sent_ns,
-                received_ns,
-                checksum: checksum(&f.pixels),
+                handed_ns,
+                read_ns: monotonic_ns(),
+                checksum,
             };
             drop(s);
             p.publisher
@@ -251,11 +270,14 @@ fn read_the_socket(socket: &UnixListener) -> std::io::Result<()> {
     let mut buf = vec![0u8; 16 + PIXEL_BYTES];
     loop {
         stream.read_exact(&mut buf)?;
-        let received_ns = monotonic_ns();
-        let mut answer = [0u8; 32];
+        let handed_ns = monotonic_ns();
+        let checksum = checksum(&buf[16..]);
+        let read_ns = monotonic_ns();
+        let mut answer = [0u8; 40];
         answer[..16].copy_from_slice(&buf[..16]);
-        answer[16..24].copy_from_slice(&received_ns.to_le_bytes());
-        answer[24..].copy_from_slice(&checksum(&buf[16..]).to_le_bytes());
+        answer[16..24].copy_from_slice(&handed_ns.to_le_bytes());
+        answer[24..32].copy_from_slice(&read_ns.to_le_bytes());
+        answer[32..].copy_from_slice(&checksum.to_le_bytes());
         stream.write_all(&answer)?;
     }
 }
@@ -278,7 +300,7 @@ impl Sender {
             .publisher
             .loan_uninit()
             .map_err(Failure::runtime)?;
-        let shade = self.seq as u8;
+        let shade = shade_of(self.seq);
         let f = s.payload_mut().as_mut_ptr();
         // SAFETY: the loaned sample is a `Frame`'s memory, ours until sent; every field is
         // written before `assume_init` (the pixels byte by byte, in place, no frame on the
@@ -312,14 +334,14 @@ impl Sender {
     /// answer.
     fn copied(&mut self) -> Result<Ack, Failure> {
         self.seq += 1;
-        let shade = self.seq as u8;
+        let shade = shade_of(self.seq);
         self.bytes[16..].fill(shade);
         self.bytes[..8].copy_from_slice(&self.seq.to_le_bytes());
         self.bytes[8..16].copy_from_slice(&monotonic_ns().to_le_bytes());
         self.stream
             .write_all(&self.bytes)
             .map_err(Failure::runtime)?;
-        let mut answer = [0u8; 32];
+        let mut answer = [0u8; 40];
         self.stream
             .read_exact(&mut answer)
             .map_err(Failure::runtime)?;
@@ -327,8 +349,9 @@ impl Sender {
         let ack = Ack {
             seq: word(0),
             sent_ns: word(8),
-            received_ns: word(16),
-            checksum: word(24),
+            handed_ns: word(16),
+            read_ns: word(24),
+            checksum: word(32),
         };
         if ack.seq != self.seq {
             return Err(Failure::runtime(format!(
@@ -341,9 +364,9 @@ impl Sender {
     }
 }
 
-/// The reader saw the pixels sent (every row's first byte).
+/// The reader saw the pixels sent (a byte of every cache line).
 fn check(ack: &Ack, shade: u8) -> Result<(), Failure> {
-    let want = u64::from(shade) * HEIGHT as u64;
+    let want = checksum_of(shade);
     if ack.checksum != want {
         return Err(Failure::runtime(format!(
             "frame {}: the reader summed {} where the frame holds {want}",
@@ -353,39 +376,28 @@ fn check(ack: &Ack, shade: u8) -> Result<(), Failure> {
     Ok(())
 }
 
-/// A transport's hops, µs.
+/// A transport's hops: to the frame handed over, and to it read.
 #[derive(Debug, Clone, serde::Serialize)]
-struct Stats {
-    p50_us: f64,
-    p99_us: f64,
-    max_us: f64,
-    frames: usize,
+struct Hops {
+    handed: HopStats,
+    read: HopStats,
 }
 
-fn stats(mut ns: Vec<u64>) -> Stats {
-    ns.sort_unstable();
-    let q = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
-    Stats {
-        p50_us: q(0.5),
-        p99_us: q(0.99),
-        max_us: q(1.0),
-        frames: ns.len(),
-    }
-}
-
-/// `n` frames in `rounds`, alternating the transports, one every `period` (none: lockstep).
+/// `n` frames in `rounds`, alternating the transports, one every `period` (none: lockstep):
+/// the zero-copy hops, the socket's.
 fn measure(
     s: &mut Sender,
     n: usize,
     rounds: usize,
     period: Option<Duration>,
-) -> Result<(Stats, Stats), Failure> {
-    let (mut zero, mut copy) = (Vec::new(), Vec::new());
-    let per_round = n.div_ceil(rounds);
+) -> Result<(Hops, Hops), Failure> {
+    let (mut zero, mut copy) = ((Vec::new(), Vec::new()), (Vec::new(), Vec::new()));
     for round in 0..rounds {
         let warm = if round == 0 { WARMUP } else { 0 };
+        // n split over the rounds, the first ones taking the remainder.
+        let this_round = n / rounds + usize::from(round < n % rounds);
         for (into, zero_copy) in [(&mut zero, true), (&mut copy, false)] {
-            for i in 0..per_round + warm {
+            for i in 0..this_round + warm {
                 let t0 = std::time::Instant::now();
                 let ack = if zero_copy {
                     s.zero_copy()?
@@ -393,7 +405,8 @@ fn measure(
                     s.copied()?
                 };
                 if i >= warm {
-                    into.push(ack.received_ns.saturating_sub(ack.sent_ns));
+                    into.0.push(ack.handed_ns.saturating_sub(ack.sent_ns));
+                    into.1.push(ack.read_ns.saturating_sub(ack.sent_ns));
                 }
                 if let Some(p) = period {
                     std::thread::sleep(p.saturating_sub(t0.elapsed()));
@@ -404,23 +417,33 @@ fn measure(
             }
         }
     }
-    Ok((stats(zero), stats(copy)))
+    let hops = |(handed, read): (Vec<u64>, Vec<u64>)| Hops {
+        handed: hop_stats(handed),
+        read: hop_stats(read),
+    };
+    Ok((hops(zero), hops(copy)))
 }
 
 pub fn bench(a: FrameArgs) -> Result<(), Failure> {
-    if a.frames == 0
-        || a.realtime_frames == 0
-        || a.rounds == 0
-        || !(a.rate_hz > 0.0 && a.rate_hz.is_finite())
-    {
+    let period = (a.rate_hz > 0.0)
+        .then(|| Duration::try_from_secs_f64(1.0 / a.rate_hz).ok())
+        .flatten()
+        .filter(|p| *p <= Duration::from_secs(10));
+    let Some(period) = period else {
+        return Err(Failure::usage(format!(
+            "--rate-hz {}: expected a rate of 0.1 to any Hz",
+            a.rate_hz
+        )));
+    };
+    if a.frames == 0 || a.realtime_frames == 0 || a.rounds == 0 {
         return Err(Failure::usage(
-            "need --frames, --realtime-frames, --rounds >= 1 and --rate-hz > 0",
+            "need --frames, --realtime-frames and --rounds >= 1",
         ));
     }
     let _signal = shutdown::install().map_err(Failure::runtime)?;
     let id = MeshId::unique("bench-frame");
-    let socket = std::env::temp_dir().join(format!("oats-bench-frame-{}.sock", std::process::id()));
-    let _ = std::fs::remove_file(&socket);
+    // In the mesh's own folder (the user's alone), removed with it.
+    let socket = id.root_dir().join("frame.sock");
     let result = (|| {
         let node = node(&id, "bench-frame")?;
         let ports: Ports<Frame, Ack> = ports(&node, FRAMES, ACKS)?;
@@ -450,8 +473,7 @@ pub fn bench(a: FrameArgs) -> Result<(), Failure> {
             bytes: vec![0u8; 16 + PIXEL_BYTES],
             seq: 0,
         };
-        let lockstep = measure(&mut s, a.frames, a.rounds, None)?;
-        let period = Duration::from_secs_f64(1.0 / a.rate_hz);
+        let lockstep = measure(&mut s, a.frames, a.rounds.min(a.frames), None)?;
         let realtime = measure(
             &mut s,
             a.realtime_frames,
@@ -460,8 +482,8 @@ pub fn bench(a: FrameArgs) -> Result<(), Failure> {
         )?;
         Ok((lockstep, realtime))
     })();
+    // The mesh's folder, the socket in it.
     id.remove_files();
-    let _ = std::fs::remove_file(&socket);
     let ((lz, lc), (rz, rc)) = result?;
     if a.json {
         println!(
@@ -475,22 +497,23 @@ pub fn bench(a: FrameArgs) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "camera frame hop, {WIDTH} x {HEIGHT} rgb8 ({} bytes a sample), one way, reader to its last byte",
+        "camera frame hop, {WIDTH} x {HEIGHT} rgb8 ({} bytes a sample), one way: to the frame handed over | to every cache line of it read",
         std::mem::size_of::<Frame>()
     );
     println!(
-        "{:<22} {:>10} {:>10} {:>10} {:>8}",
-        "", "p50 µs", "p99 µs", "max µs", "frames"
+        "{:<22} {:>9} {:>9} {:>9} | {:>9} {:>9} {:>9} {:>7}",
+        "", "p50 µs", "p99 µs", "max µs", "p50 µs", "p99 µs", "max µs", "frames"
     );
-    for (name, st) in [
+    for (name, h) in [
         ("lockstep, zero-copy", &lz),
         ("lockstep, unix socket", &lc),
         ("real time, zero-copy", &rz),
         ("real time, unix socket", &rc),
     ] {
+        let (a, b) = (&h.handed, &h.read);
         println!(
-            "{name:<22} {:>10.1} {:>10.1} {:>10.1} {:>8}",
-            st.p50_us, st.p99_us, st.max_us, st.frames
+            "{name:<22} {:>9.1} {:>9.1} {:>9.1} | {:>9.1} {:>9.1} {:>9.1} {:>7}",
+            a.p50_us, a.p99_us, a.max_us, b.p50_us, b.p99_us, b.max_us, a.samples
         );
     }
     Ok(())

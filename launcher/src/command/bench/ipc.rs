@@ -8,6 +8,7 @@
 //! serves both paths in turn, so both see the same placement on the cores (two peers would each
 //! land on a core by chance, a 4x difference here). A hop is half a round trip.
 
+use super::{hop_stats, HopStats};
 use crate::sys::child::ChildGuard;
 use crate::sys::exit::Failure;
 use clap::{Args, ValueEnum};
@@ -314,27 +315,6 @@ fn mesh_round(
     Ok(hops)
 }
 
-#[derive(serde::Serialize)]
-struct Stats {
-    p50_us: f64,
-    p90_us: f64,
-    p99_us: f64,
-    max_us: f64,
-    samples: usize,
-}
-
-fn stats(mut ns: Vec<u64>) -> Stats {
-    ns.sort_unstable();
-    let q = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize] as f64 / 1000.0;
-    Stats {
-        p50_us: q(0.5),
-        p90_us: q(0.9),
-        p99_us: q(0.99),
-        max_us: q(1.0),
-        samples: ns.len(),
-    }
-}
-
 /// Sends probes until the peer echoes one: proof that both sides' ports are connected.
 fn await_raw(ports: &RawPorts, ws: &WaitSet<ipc::Service>) -> Result<(), Failure> {
     let until = monotonic_ns() + READY_TIMEOUT.as_nanos() as u64;
@@ -411,7 +391,7 @@ pub fn bench(a: IpcArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn measure(id: &MeshId, a: &IpcArgs) -> Result<(Stats, Stats), Failure> {
+fn measure(id: &MeshId, a: &IpcArgs) -> Result<(HopStats, HopStats), Failure> {
     let node = raw_node(id, "bench-raw")?;
     let raw = raw_ports(&node, RAW_PING, RAW_PONG)?;
     let (ws, signal) = raw_waitset()?;
@@ -440,5 +420,5 @@ fn measure(id: &MeshId, a: &IpcArgs) -> Result<(Stats, Stats), Failure> {
         mesh_round(&mesh, &ping, &pong, SWITCH, 1)?;
         next_id += (n + warm) as u64;
     }
-    Ok((stats(raw_hops), stats(mesh_hops)))
+    Ok((hop_stats(raw_hops), hop_stats(mesh_hops)))
 }

@@ -41,6 +41,29 @@ pub enum BenchCommand {
     IpcPeer(ipc::PeerArgs),
 }
 
+/// Hop times' quantiles, µs: what the latency benchmarks report.
+#[derive(Debug, Clone, serde::Serialize)]
+pub(crate) struct HopStats {
+    pub p50_us: f64,
+    pub p90_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+    pub samples: usize,
+}
+
+/// The quantiles of `ns` (hop times, ns; not empty).
+pub(crate) fn hop_stats(mut ns: Vec<u64>) -> HopStats {
+    ns.sort_unstable();
+    let q = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize] as f64 / 1000.0;
+    HopStats {
+        p50_us: q(0.5),
+        p90_us: q(0.9),
+        p99_us: q(0.99),
+        max_us: q(1.0),
+        samples: ns.len(),
+    }
+}
+
 pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => ipc::bench(a),
