@@ -682,3 +682,61 @@ fn a_sweep_whose_flights_cannot_be_flown_stops_at_the_first() {
         "{failed} seeds tried after the first failed: {stderr}"
     );
 }
+
+/// The rendered camera's verdict on a flown run (`oats bench camera`), every 12th tick.
+fn rendered_against_the_model(run_dir: &Path) -> serde_json::Value {
+    let d = run_dir.to_string_lossy();
+    common::run_json(&["bench", "camera", &d, "--every", "12", "--json"])
+}
+
+#[test]
+fn the_rendered_camera_sees_the_target_where_the_geometric_model_does_and_not_where_it_hides() {
+    // The default flight: the model sees the car throughout.
+    let v = rendered_against_the_model(common::default_flight());
+    let n = &v["agreement"];
+    assert!(n["model_seen"].as_u64().unwrap() >= 150, "{v}");
+    assert!(
+        v["found_within_of_model_seen"].as_f64().unwrap() >= 0.95,
+        "{v}"
+    );
+    // Random town 41: the car behind buildings at times; where the model hides it, so does the
+    // rendered frame.
+    let mission = scratch("town-41.toml");
+    let (code, _, err) = run(&[
+        "world",
+        "random",
+        "--seed",
+        "41",
+        "--out",
+        &mission.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let dir = scratch("town-41-run");
+    let (code, _, err) = run(&[
+        "start",
+        "--quiet",
+        "--out",
+        &dir.to_string_lossy(),
+        &mission.to_string_lossy(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let v = rendered_against_the_model(&dir);
+    let n = &v["agreement"];
+    assert!(
+        v["found_within_of_model_seen"].as_f64().unwrap() >= 0.95,
+        "{v}"
+    );
+    let (hidden, seen_anyway) = (
+        n["hidden_both"].as_u64().unwrap(),
+        n["found_where_model_hid"].as_u64().unwrap(),
+    );
+    assert!(hidden >= 3, "the flight was to hide the car at times: {v}");
+    assert!(seen_anyway * 4 <= hidden, "{v}");
+    for bad in [
+        &["bench", "camera", "/nonexistent"][..],
+        &["bench", "camera", &dir.to_string_lossy(), "--every", "0"],
+    ] {
+        let (code, _, err) = run(bad);
+        assert_eq!(code, Some(2), "{bad:?}: {err}");
+    }
+}

@@ -81,7 +81,15 @@ impl Gate {
 pub struct Detector {
     seen: Vec<bool>,
     stack: Vec<u32>,
+    /// The pixels of the blob being flooded, and of the largest so far.
+    members: Vec<u32>,
+    best_members: Vec<u32>,
 }
+
+/// Of a blob, the pixels at least this share of its brightest red are its roof's: the roof
+/// faces up and is lit most; the walls a camera off to the side also sees are darker, and lie
+/// below the roof's plane, so counted on it they would pull the fix towards the camera.
+const ROOF_SHARE: f64 = 0.85;
 
 /// One connected blob's sums: of its pixels, and of where they lie on the roof's plane.
 #[derive(Debug, Default, Clone, Copy)]
@@ -165,14 +173,17 @@ impl Detector {
             let blob = self.flood(frame, cam, roof_m, start as u32);
             if blob.n > best.n {
                 best = blob;
+                std::mem::swap(&mut self.members, &mut self.best_members);
             }
         }
         if best.n == 0 {
             return None;
         }
-        let ground = best.on_plane(roof_m)?;
+        let roof = self.roof(frame, cam, roof_m);
+        let on_roof = if roof.on >= 4 { &roof } else { &best };
+        let ground = on_roof.on_plane(roof_m)?;
         let slant_m = (ground - cam.position).norm();
-        let length_m = best.length();
+        let length_m = on_roof.length();
         let length_px = length_m / (slant_m * gate.pixel_rad);
         let footprint = slant_m * gate.pixel_rad;
         let short_by = (gate.length_m - length_m).max(0.0);
@@ -188,15 +199,36 @@ impl Detector {
         })
     }
 
-    /// The 4-connected blob of target pixels from `start`, marked seen; its pixels taken to
-    /// the plane at `height`.
+    /// The largest blob's roof: its pixels of at least [`ROOF_SHARE`] of its brightest red.
+    fn roof(&self, frame: &[u8], cam: &Pinhole, height: f64) -> Blob {
+        let red = |i: u32| f64::from(frame[i as usize * CHANNELS]);
+        let brightest = self
+            .best_members
+            .iter()
+            .map(|i| red(*i))
+            .fold(0.0, f64::max);
+        let mut roof = Blob::default();
+        for &i in &self.best_members {
+            if red(i) >= ROOF_SHARE * brightest {
+                let (u, v) = (i % cam.k.width, i / cam.k.width);
+                let on_plane = cam.to_plane(f64::from(u) + 0.5, f64::from(v) + 0.5, height);
+                roof.add(u, v, on_plane);
+            }
+        }
+        roof
+    }
+
+    /// The 4-connected blob of target pixels from `start`, marked seen (its pixels in
+    /// `members`); its pixels taken to the plane at `height`.
     fn flood(&mut self, frame: &[u8], cam: &Pinhole, height: f64, start: u32) -> Blob {
         let (w, h) = (cam.k.width, cam.k.height);
         let mut blob = Blob::default();
+        self.members.clear();
         self.stack.clear();
         self.stack.push(start);
         self.seen[start as usize] = true;
         while let Some(i) = self.stack.pop() {
+            self.members.push(i);
             let (u, v) = (i % w, i / w);
             let on_plane = cam.to_plane(f64::from(u) + 0.5, f64::from(v) + 0.5, height);
             blob.add(u, v, on_plane);
@@ -306,12 +338,11 @@ mod tests {
             let d = detect(&frame(&World::default(), target, &cam), &cam, &gate(&cam, 10.0));
             let d = d.expect("the target in plain view");
             let miss = ((d.ground.x - x).powi(2) + (d.ground.y - y).powi(2)).sqrt();
-            // From above, the centroid is the roof's and the side walls it sees pull it a
-            // little towards the camera.
-            prop_assert!(miss < 3.0 * d.sigma_m + 0.15, "missed by {miss} m (sigma {})", d.sigma_m);
-            // Its length on the roof's plane: the car's 1.8 m, and what of the walls it sees
-            // falls beyond the roof.
-            prop_assert!((d.length_m / 1.8 - 1.0).abs() < 0.15, "{} m", d.length_m);
+            // The roof's pixels alone: the walls the camera sees do not pull the fix.
+            prop_assert!(miss < 3.0 * d.sigma_m, "missed by {miss} m (sigma {})", d.sigma_m);
+            // Its length on the roof's plane: the car's 1.8 m (its roof's pixels; the walls
+            // it sees are left out).
+            prop_assert!((d.length_m / 1.8 - 1.0).abs() < 0.1, "{} m", d.length_m);
         }
     }
 

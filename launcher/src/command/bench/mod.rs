@@ -3,6 +3,7 @@
 //! and a line of [`run`].
 
 mod accuracy;
+mod camera;
 mod faults;
 mod frame;
 mod inspect;
@@ -30,6 +31,9 @@ pub enum BenchCommand {
     /// The launcher's memory over missions of growing length (10k, 100k, 1M ticks): in flight,
     /// at its peak, and the flight log's size
     Soak(soak::SoakArgs),
+    /// A flown mission through the rendered camera: the detector against the geometric
+    /// camera model that flew it, tick by tick; render and detection time
+    Camera(camera::CameraArgs),
     /// A 640 x 480 rgb8 camera frame between two processes: zero-copy over iceoryx2 against a
     /// byte-copying Unix socket, in lockstep and at a camera's rate, side by side
     Frame(frame::FrameArgs),
@@ -68,6 +72,7 @@ pub fn run(cmd: BenchCommand) -> Result<(), Failure> {
     match cmd {
         BenchCommand::Ipc(a) => ipc::bench(a),
         BenchCommand::Frame(a) => frame::bench(a),
+        BenchCommand::Camera(a) => camera::run(a),
         BenchCommand::FramePeer(a) => frame::peer(a),
         BenchCommand::Inspect(a) => inspect::run(a),
         BenchCommand::Mission(a) => mission::run(a),
