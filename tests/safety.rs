@@ -726,11 +726,13 @@ fn the_rendered_camera_sees_the_target_where_the_geometric_model_does_and_not_wh
         v["found_within_of_model_seen"].as_f64().unwrap() >= 0.95,
         "{v}"
     );
-    let (hidden, seen_anyway) = (
-        n["hidden_both"].as_u64().unwrap(),
-        n["found_where_model_hid"].as_u64().unwrap(),
+    // Of the ticks a building hid the car from the model (in its footprint and range).
+    let seen_anyway = n["found_where_occluded"].as_u64().unwrap();
+    let hidden = n["occluded_both"].as_u64().unwrap() + seen_anyway;
+    assert!(
+        hidden >= 3,
+        "the flight was to hide the car behind buildings at times: {v}"
     );
-    assert!(hidden >= 3, "the flight was to hide the car at times: {v}");
     assert!(seen_anyway * 4 <= hidden, "{v}");
     for bad in [
         &["bench", "camera", "/nonexistent"][..],

@@ -3,8 +3,10 @@
 //! rendered from where the helicopter was (640 × 480, the mission's field of view, looking
 //! down) with the target where it truly was, and the detector looks for it. Where the
 //! geometric model saw the target, the detection should be there, within three of its noise
-//! figures of the truth; where the model did not, it should not be. Also the render and
-//! detection time per frame.
+//! figures of the truth; where a building hid it from the model, the frame should not show it
+//! either. (Where the model did not see it for being out of its round footprint or out of
+//! range, the rectangular frame may: those ticks are counted apart.) Also the render and
+//! detection time per frame. One target: the one the tracker followed, drawn alone.
 
 use crate::sys::exit::Failure;
 use clap::Args;
@@ -52,10 +54,16 @@ struct Agreement {
     missed_out_of_frame: usize,
     /// The model saw it, the detector did not, the target in the image.
     missed_in_frame: usize,
-    /// The model did not see it; the detector found it.
-    found_where_model_hid: usize,
-    /// The model did not see it, nor the detector.
-    hidden_both: usize,
+    /// A building hid it from the model (in its footprint and range); the detector found it.
+    found_where_occluded: usize,
+    /// A building hid it from the model, and the detector did not find it.
+    occluded_both: usize,
+    /// Out of the model's footprint or range; the detector found it.
+    found_out_of_model_view: usize,
+    /// Out of the model's footprint or range, and the detector did not find it.
+    out_of_view_both: usize,
+    /// Ticks without the vehicle's state, the target's truth or the observation in the log.
+    skipped: usize,
 }
 
 fn ticks_of(run: &std::path::Path, every: u64) -> Result<BTreeMap<u64, Tick>, Failure> {
@@ -73,7 +81,7 @@ fn ticks_of(run: &std::path::Path, every: u64) -> Result<BTreeMap<u64, Tick>, Fa
                 let p = s.true_position;
                 t.camera = Some(Point3::new(p.x, p.y, p.z));
             }
-            // The first target's (several are logged in turn).
+            // The target the tracker follows (one a tick).
             Record::TargetTruth(s) if t.truth.is_none() => {
                 t.truth = Some(([s.position.x, s.position.y], [s.velocity.x, s.velocity.y]));
             }
@@ -102,14 +110,23 @@ pub fn run(a: CameraArgs) -> Result<(), Failure> {
     let mission_file = a.run.join("mission.toml");
     let mission = MissionConfig::load(&mission_file).map_err(|e| Failure::usage(e.to_string()))?;
     let world = mission.world.world();
+    if mission.target.all().len() > 1 {
+        return Err(Failure::usage(format!(
+            "{}: {} targets; the rendered camera draws one (the comparison would find another car)",
+            mission_file.display(),
+            mission.target.all().len()
+        )));
+    }
     let size = mission.target.all()[0].size_m.0;
     let k = Intrinsics::from_fov(640, 480, mission.camera.fov_deg.0.to_radians());
-    let gate = Gate {
-        roof_m: oats_tracker::camera::CAR_TOP_M,
-        length_m: size,
-        min_length_px: mission.camera.min_target_px.0,
-        pixel_rad: mission.camera.pixel_rad(),
-    };
+    // The frame's own pixels, counted by angle as the model counts its (fov / pixels).
+    let gate = Gate::new(
+        &k,
+        oats_tracker::camera::CAR_TOP_M,
+        size,
+        mission.camera.min_target_px.0,
+    );
+    let model = oats_tracker::camera::Camera::new(&mission.camera, size);
     let ticks = ticks_of(&a.run, a.every)?;
     let mut frame = vec![0u8; 640 * 480 * CHANNELS];
     let mut detector = Detector::default();
@@ -117,6 +134,7 @@ pub fn run(a: CameraArgs) -> Result<(), Failure> {
     let (mut render_ms, mut detect_ms, mut miss_m) = (Vec::new(), Vec::new(), Vec::new());
     for (tick, t) in &ticks {
         let (Some(camera), Some((p, v)), Some(seen)) = (t.camera, t.truth, t.seen) else {
+            n.skipped += 1;
             continue;
         };
         let heading = if v[0].hypot(v[1]) > 0.05 {
@@ -169,8 +187,15 @@ pub fn run(a: CameraArgs) -> Result<(), Failure> {
                     n.missed_out_of_frame += 1;
                 }
             }
-            (false, Some(_)) => n.found_where_model_hid += 1,
-            (false, None) => n.hidden_both += 1,
+            (false, found) => {
+                let occluded = model.in_view(&camera, &nalgebra::Point2::new(p[0], p[1]));
+                match (occluded, found.is_some()) {
+                    (true, true) => n.found_where_occluded += 1,
+                    (true, false) => n.occluded_both += 1,
+                    (false, true) => n.found_out_of_model_view += 1,
+                    (false, false) => n.out_of_view_both += 1,
+                }
+            }
         }
     }
     if n.ticks == 0 {
@@ -193,7 +218,7 @@ pub fn run(a: CameraArgs) -> Result<(), Failure> {
         return Ok(());
     }
     println!(
-        "{} ticks (every {}th): the model saw the target at {}; the rendered camera found it within 3 sigma at {} ({:.1} %), farther at {}; missed {} (out of the 640 x 480 frame: {}); found it where the model did not at {}",
+        "{} ticks (one in {}): the model saw the target at {}; the rendered camera found it within 3 sigma at {} ({:.1} %), farther at {}; missed {} (its centre out of the 640 x 480 frame: {})",
         n.ticks,
         a.every,
         n.model_seen,
@@ -202,7 +227,13 @@ pub fn run(a: CameraArgs) -> Result<(), Failure> {
         n.found_off,
         n.missed_in_frame + n.missed_out_of_frame,
         n.missed_out_of_frame,
-        n.found_where_model_hid
+    );
+    println!(
+        "a building hid it from the model at {}: the frame showed it at {}; out of the model's footprint or range at {}: the frame showed it at {}",
+        n.occluded_both + n.found_where_occluded,
+        n.found_where_occluded,
+        n.out_of_view_both + n.found_out_of_model_view,
+        n.found_out_of_model_view
     );
     println!(
         "miss p50 {:.3} m, p95 {:.3} m; render p50 {:.1} ms p99 {:.1} ms; detect p50 {:.2} ms",

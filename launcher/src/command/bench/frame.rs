@@ -167,7 +167,8 @@ where
 fn node(mesh: &MeshId, name: &str) -> Result<Node<ipc::Service>, Failure> {
     oats_shared::mesh::quiet_iceoryx_logs();
     let config = mesh.iceoryx_config()?;
-    std::fs::create_dir_all(mesh.root_dir()).map_err(Failure::runtime)?;
+    // Owner-only, checked: the socket lies in it.
+    mesh.ensure_dir().map_err(Failure::runtime)?;
     NodeBuilder::new()
         .name(&NodeName::new(name).map_err(|e| err("node name")(&e))?)
         .config(&config)
@@ -198,7 +199,6 @@ fn wait_on<T>(
     }
 }
 
-/// A byte of every row, summed.
 /// A byte of every 64 (every cache line) summed: the reader has the whole frame in hand.
 fn checksum(pixels: &[u8]) -> u64 {
     pixels.iter().step_by(64).map(|b| u64::from(*b)).sum()
@@ -217,6 +217,9 @@ fn shade_of(seq: u64) -> u8 {
 /// The reading side: answers every frame on both transports until stopped, each on a thread
 /// of its own that blocks on its transport (neither polls).
 pub fn peer(a: FramePeerArgs) -> Result<(), Failure> {
+    // The bench's death, before it has even connected, ends this reader too.
+    // SAFETY: prctl with an integer argument, no pointers.
+    unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) };
     let id = MeshId::new(&a.mesh).map_err(Failure::usage)?;
     let _signal = shutdown::install().map_err(Failure::runtime)?;
     let node = node(&id, "bench-frame-peer")?;
