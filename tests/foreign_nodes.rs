@@ -627,13 +627,8 @@ fn the_c_header_compiles_as_c_and_cpp_with_the_mesh_layout() {
         program += &format!(
             "    printf(\"%s %s %zu\\n\", OATS_{upper}_SERVICE, OATS_{upper}_TYPE_NAME, sizeof(OATS_{upper}_STRUCT));\n"
         );
-        let kind = LogTopic::from_name(t["name"].as_str().unwrap()).unwrap();
-        expected += &format!(
-            "{} {} {}\n",
-            kind.service_name(),
-            t["type_name"].as_str().unwrap(),
-            kind.size()
-        );
+        let (service, size) = topic_of_the_mesh(t["name"].as_str().unwrap());
+        expected += &format!("{service} {} {size}\n", t["type_name"].as_str().unwrap());
     }
     program += "    printf(\"%s\\n\", OATS_LAYOUT_HASH);\n    return 0;\n}\n";
     expected += &format!("{}\n", contract["layout_hash"].as_str().unwrap());
@@ -687,14 +682,32 @@ fn every_language_carries_the_same_contract_version_and_layout_hash() {
         "c"
     );
     let topics = contract["topics"].as_array().unwrap();
-    assert_eq!(topics.len(), LogTopic::ALL.len());
+    // The table's topics, and the camera's frames (a topic too large for the table's records).
+    assert_eq!(topics.len(), LogTopic::ALL.len() + 1);
     for t in topics {
-        let kind = LogTopic::from_name(t["name"].as_str().unwrap()).expect("a topic of the table");
-        assert_eq!(t["size"].as_u64(), Some(kind.size() as u64), "{t}");
-        assert_eq!(t["service"].as_str(), Some(kind.service_name()), "{t}");
+        let (service, size) = topic_of_the_mesh(t["name"].as_str().unwrap());
+        assert_eq!(t["size"].as_u64(), Some(size as u64), "{t}");
+        assert_eq!(t["service"].as_str(), Some(service), "{t}");
     }
+    assert_eq!(
+        topic_of_the_mesh("camera_frame"),
+        ("oats/camera_frame", 921_752)
+    );
     // A bad language is a usage error that names the choices.
     let (code, _, err) = run(&["schema", "rust"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("python") && err.contains("json"), "{err}");
+}
+
+/// A topic's service and sample size as the mesh's own code has them: a row of the table, or
+/// the camera's frames.
+fn topic_of_the_mesh(name: &str) -> (&'static str, usize) {
+    match LogTopic::from_name(name) {
+        Some(kind) => (kind.service_name(), kind.size()),
+        None if name == "camera_frame" => (
+            "oats/camera_frame",
+            std::mem::size_of::<oats_shared::wire::CameraFrame>(),
+        ),
+        None => panic!("{name}: not a topic of the mesh"),
+    }
 }

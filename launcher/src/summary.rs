@@ -138,6 +138,48 @@ pub struct AutopilotFigures {
     pub end_s: Option<f64>,
 }
 
+/// The rendered camera against the geometric model (`mission::camera_verdict`), frame by
+/// frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct CameraCounts {
+    /// Ticks a frame was rendered at whose state, truth and observation were all recorded.
+    pub frames: u64,
+    /// Frames the geometric model saw the target in.
+    pub model_seen: u64,
+    /// Of those, the detector found it within three of its noise figures of the truth.
+    pub found_within: u64,
+    /// Of those, the detector found nothing (missed detections).
+    pub missed: u64,
+    /// Frames the model had the target in its footprint and range but a building hid it.
+    pub occluded: u64,
+    /// Of those, the frame showed it (a corner of the car, a line of sight the model's
+    /// sampled ray missed).
+    pub found_where_occluded: u64,
+    /// Frames the target was out of the model's footprint or range.
+    pub out_of_model_view: u64,
+    /// Of those, the detector found it within the bound (the frame's corners reach farther).
+    pub found_out_of_model_view: u64,
+    /// Detections farther than the bound from the truth, at any frame (false positives).
+    pub false_positives: u64,
+}
+
+/// A rendered mission's camera (`[camera] model = "rendered"`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CameraFigures {
+    /// `rendered`.
+    pub model: String,
+    /// Ticks from one frame to the next.
+    pub frame_every_ticks: u64,
+    #[serde(flatten)]
+    pub counts: CameraCounts,
+    /// `found_within` over `model_seen` (null when the model never saw the target).
+    pub found_within_of_model_seen: Option<f64>,
+    /// How far the fixes found within the bound were from the truth, m.
+    pub miss_m: Option<Spread>,
+}
+
 /// Figures per service, by name.
 pub type PerService = BTreeMap<String, u64>;
 
@@ -231,6 +273,9 @@ pub struct Summary {
     /// The autopilot link, on a MAVLink mission.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub autopilot: Option<AutopilotFigures>,
+    /// The rendered camera against the geometric model, on a rendered mission.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraFigures>,
     pub digest: String,
 }
 
@@ -264,7 +309,20 @@ impl Summary {
             self.interventions(),
             self.oob_ticks,
             self.digest
-        ) + &self.autopilot.as_ref().map_or(String::new(), |a| {
+        ) + &self.camera.as_ref().map_or(String::new(), |c| {
+            let n = &c.counts;
+            format!(
+                "; camera rendered, {} frames: the geometric model saw the target in {}, found within 3 sigma {} ({:.1} %), missed {}; hidden behind a building {}, found there {}; false positives {}",
+                n.frames,
+                n.model_seen,
+                n.found_within,
+                100.0 * c.found_within_of_model_seen.unwrap_or(f64::NAN),
+                n.missed,
+                n.occluded,
+                n.found_where_occluded,
+                n.false_positives
+            )
+        }) + &self.autopilot.as_ref().map_or(String::new(), |a| {
             format!(
                 "; autopilot {}{} (MAVLink {}, engaged after {}, {} engagements, {} losses, clock stopped {:.1} s, {} malformed, {} foreign and {} unsigned frames ignored, {} implausible positions rejected)",
                 a.phase,

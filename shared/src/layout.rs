@@ -29,6 +29,8 @@ pub enum Scalar {
     U64,
     /// An unsigned 32-bit integer (also every code).
     U32,
+    /// A byte (a frame's pixels).
+    U8,
 }
 
 impl Scalar {
@@ -38,6 +40,7 @@ impl Scalar {
             Scalar::F64 => "f64",
             Scalar::U64 => "u64",
             Scalar::U32 => "u32",
+            Scalar::U8 => "u8",
         }
     }
 }
@@ -134,6 +137,11 @@ impl WireField for u64 {
 impl WireField for u32 {
     fn element() -> Element {
         Element::Scalar(Scalar::U32)
+    }
+}
+impl WireField for u8 {
+    fn element() -> Element {
+        Element::Scalar(Scalar::U8)
     }
 }
 impl<T: WireField, const N: usize> WireField for [T; N] {

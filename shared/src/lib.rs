@@ -12,6 +12,7 @@
 //!   instance, typed publishers/subscribers that wake readers, and the blocking service loop;
 //! - [`layout`]: the wire contract as data (fields, offsets, units, codes) and its hash, for
 //!   nodes in other languages (`oats schema`);
+//! - [`frame`]: the camera's frames, written and read in place (a topic too large to copy);
 //! - [`journal`]: the per-service input journal a restarted service replays;
 //! - [`config`], [`world`]: the mission configuration (TOML, validated, located errors)
 //!   and the world geometry it describes.
@@ -21,6 +22,7 @@ pub mod chain;
 pub mod clock;
 pub mod error;
 pub mod flight_log;
+pub mod frame;
 pub mod journal;
 pub mod layout;
 pub mod mesh;

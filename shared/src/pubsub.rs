@@ -67,7 +67,7 @@ impl std::ops::AddAssign for ReaderStats {
     }
 }
 
-fn service_name(topic: &str) -> Result<ServiceName, MeshError> {
+pub(crate) fn service_name(topic: &str) -> Result<ServiceName, MeshError> {
     ServiceName::new(topic)
         .map_err(|e| MeshError::new(format!("topic name {topic}"), format!("{e:?}")))
 }
@@ -91,7 +91,7 @@ fn open_pubsub<T: ZeroCopySend + Debug + 'static>(
         .map_err(|e| MeshError::new(format!("open topic {topic}"), e))
 }
 
-fn open_event(
+pub(crate) fn open_event(
     node: &Node<ipc::Service>,
     topic: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, MeshError> {
@@ -386,6 +386,17 @@ fn account<T: Stamped + Validate>(
     next_sequence: &std::cell::RefCell<Vec<(u128, u64)>>,
     (payload, publisher): (T, u128),
 ) -> Option<T> {
+    account_in_place(stats, next_sequence, &payload, publisher).then_some(payload)
+}
+
+/// Counts a sample read in place (and any gap before it from the same publisher); whether it
+/// is valid.
+pub(crate) fn account_in_place<T: Stamped + Validate + ?Sized>(
+    stats: &Cell<ReaderStats>,
+    next_sequence: &std::cell::RefCell<Vec<(u128, u64)>>,
+    payload: &T,
+    publisher: u128,
+) -> bool {
     let mut st = stats.get();
     let seq = payload.header().sequence;
     let mut next = next_sequence.borrow_mut();
@@ -411,5 +422,5 @@ fn account<T: Stamped + Validate>(
         st.rejected += 1;
     }
     stats.set(st);
-    valid.then_some(payload)
+    valid
 }

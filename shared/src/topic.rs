@@ -144,8 +144,8 @@ macro_rules! topic_table {
             }
         )+
 
-        /// Every topic as a node in another language sees it (`oats schema`).
-        pub fn layouts() -> Vec<crate::layout::TopicLayout> {
+        /// Every topic of the table as a node in another language sees it.
+        fn table_layouts() -> Vec<crate::layout::TopicLayout> {
             vec![$(crate::layout::TopicLayout {
                 name: $name,
                 service: concat!("oats/", $name),
@@ -232,6 +232,59 @@ topic_table! {
     /// The ground's commands, validated by the ground link, for the planner.
     GroundCommand = 9, GroundCommandTopic, GroundCommand, "ground_command",
         chain: None, publisher: "ground-link", recorder: Lossless, digest: true;
+}
+
+/// A topic whose samples are too large to copy (a camera frame, 900 KB): written in place into
+/// a loaned sample and read in place ([`crate::frame`]). It has no row in the table above: a
+/// [`Record`] holds samples by value, and the flight log keeps such a topic only decimated and
+/// compressed, by its own path.
+pub trait LargeTopic: 'static {
+    /// The sample type carried: a `#[repr(C)]` struct of `wire`, headed by a `Header`.
+    type Payload: ZeroCopySend + Stamped + Validate + Debug + crate::layout::WireLayout + 'static;
+    /// Short name (inspector, schema, MCAP channel).
+    const SHORT: &'static str;
+    /// Service name, below the mesh's own prefix.
+    const NAME: &'static str;
+    /// The service that publishes it.
+    const PUBLISHER: &'static str;
+    /// Readers the topic allows. Each one costs the publisher `READER_BUFFER + 1` samples of
+    /// shared memory, allocated up front.
+    const MAX_READERS: usize;
+    /// Samples one reader's buffer holds (a ring: the oldest is overwritten).
+    const READER_BUFFER: usize;
+}
+
+/// The rendered camera's frames (`[camera] model = "rendered"`), for the detector.
+pub struct CameraFrameTopic;
+
+impl LargeTopic for CameraFrameTopic {
+    type Payload = wire::CameraFrame;
+    const SHORT: &'static str = "camera_frame";
+    const NAME: &'static str = "oats/camera_frame";
+    const PUBLISHER: &'static str = "camera";
+    // The detector, a replacement detector of the user's, the recorder and an inspector.
+    const MAX_READERS: usize = 4;
+    // Two: the frame read and the next one, written while it is read.
+    const READER_BUFFER: usize = 2;
+}
+
+fn large_layout<T: LargeTopic>() -> crate::layout::TopicLayout {
+    crate::layout::TopicLayout {
+        name: T::SHORT,
+        service: T::NAME,
+        publisher: T::PUBLISHER,
+        chain_position: None,
+        wakes_readers: true,
+        payload: <T::Payload as crate::layout::WireLayout>::layout(),
+    }
+}
+
+/// Every topic as a node in another language sees it (`oats schema`): the table's rows, then
+/// the large topics.
+pub fn layouts() -> Vec<crate::layout::TopicLayout> {
+    let mut all = table_layouts();
+    all.push(large_layout::<CameraFrameTopic>());
+    all
 }
 
 /// Makes one item per row of the table — a reader, a publisher — for [`per_topic`].
@@ -364,7 +417,8 @@ mod tests {
     #[test]
     fn every_layout_tiles_its_struct_and_matches_the_table() {
         let layouts = layouts();
-        assert_eq!(layouts.len(), LogTopic::ALL.len());
+        assert_eq!(layouts.len(), LogTopic::ALL.len() + 1);
+        assert_eq!(layouts.last().map(|t| t.name), Some("camera_frame"));
         let payloads: Vec<_> = layouts.iter().map(|t| t.payload.clone()).collect();
         for s in crate::layout::structs_reached(&payloads) {
             let mut end = 0;

@@ -258,6 +258,10 @@ wire_code!(
         Probe = 6 => "probe",
         /// The ground link (Zenoh) to the ground station.
         GroundLink = 7 => "ground-link",
+        /// The rendered camera (`[camera] model = "rendered"`): frames of the town.
+        Camera = 8 => "camera",
+        /// The detector: the target found in each frame, as the observation.
+        Detector = 9 => "detector",
     }
 );
 
@@ -943,6 +947,11 @@ impl Validate for GroundCommand {
         finite("point", &self.point.floats())
     }
 }
+
+mod camera_frame;
+pub use camera_frame::{
+    CameraFrame, PixelEncoding, FRAME_BYTES, FRAME_CHANNELS, FRAME_HEIGHT, FRAME_WIDTH,
+};
 
 // Layout checks: the documented sizes, no hidden padding.
 const _: () = {

@@ -107,6 +107,7 @@ impl Summary {
             log_error: rec.log_stopped.as_ref().map(|(_, e)| e.clone()),
             ground_commands: rec.ground_commands,
             autopilot: rec.link.map(|l| autopilot_figures(rec, &l)),
+            camera: rec.camera.as_ref().map(|c| c.figures()),
             digest: rec.digest(),
         }
     }

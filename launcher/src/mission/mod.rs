@@ -11,6 +11,7 @@
 //! of the typed `crate::summary`). The mission flown without a file and random towns are
 //! `oats-mission`'s (`DEFAULT_MISSION`, `random_town`).
 
+mod camera_verdict;
 mod external;
 mod flight;
 mod folder;
@@ -496,7 +497,15 @@ fn spawn_services(
     // Over MAVLink the vehicle is real: the AFCS bridge publishes its state, no plant runs.
     let real_vehicle = m.afcs.link == oats_shared::config::AfcsLink::Mavlink;
     let ground = m.ground.enabled.then_some(crate::services::GROUND_LINK);
-    for (name, _) in crate::services::SERVICES.into_iter().chain(ground) {
+    let rendered = (m.camera.model == oats_shared::config::CameraModel::Rendered)
+        .then_some(crate::services::RENDERED_CAMERA)
+        .into_iter()
+        .flatten();
+    for (name, _) in crate::services::SERVICES
+        .into_iter()
+        .chain(rendered)
+        .chain(ground)
+    {
         if (real_vehicle && name == "plant") || !m.launches(name) {
             continue;
         }
@@ -596,8 +605,18 @@ fn open_recorder(
         m.fix_uncertainty_m(),
         record::PAIRING_WINDOW,
     );
-    Recorder::create(log, &header, m.world.world(), tracking)
-        .map_err(|e| Failure::runtime(format!("{}: {e}", log_path.display())))
+    let mut rec = Recorder::create(log, &header, m.world.world(), tracking)
+        .map_err(|e| Failure::runtime(format!("{}: {e}", log_path.display())))?;
+    if m.camera.model == oats_shared::config::CameraModel::Rendered {
+        let target = m.target.all()[0].size_m.0;
+        rec.camera = Some(camera_verdict::CameraVerdict::new(
+            oats_tracker::camera::Camera::new(&m.camera, target),
+            m.world.world(),
+            m.camera.frame_every(dt).unwrap_or(1),
+            record::PAIRING_WINDOW,
+        ));
+    }
+    Ok(rec)
 }
 
 /// A stall's reason, with what the autopilot link says of it on a MAVLink mission (the clock

@@ -1,6 +1,7 @@
 //! The flight recorder: writes every sample to the flight log and keeps what the summary
 //! needs — coverage, estimate errors, clearance, latencies and the run's digest.
 
+use super::camera_verdict::CameraVerdict;
 use super::meet::Meet;
 use super::prediction_score::PredictionScore;
 use super::tracking::Tracking;
@@ -130,6 +131,8 @@ pub struct Recorder {
     pub current_search: u64,
     /// The tracking figures (hidden-tick error, reachable disc, coverage, distance).
     pub tracking: Tracking,
+    /// A rendered mission's camera against the geometric model.
+    pub camera: Option<CameraVerdict>,
     /// Sum of the vehicle's altitude over its states, m (for the mean).
     pub altitude_sum: f64,
     pub states: u64,
@@ -202,6 +205,7 @@ impl Recorder {
             longest_search: 0,
             current_search: 0,
             tracking,
+            camera: None,
             altitude_sum: 0.0,
             states: 0,
         })
@@ -324,6 +328,9 @@ impl Recorder {
         self.altitude_sum += p.z;
         self.states += 1;
         self.tracking.state(s.header.tick, s.true_position);
+        if let Some(c) = &mut self.camera {
+            c.state(s.header.tick, s.true_position);
+        }
         if let Some(last) = self.last_state {
             if s.header.tick == last.header.tick + 1 {
                 let ns = s.header.publish_ns.saturating_sub(last.header.publish_ns);
@@ -346,6 +353,9 @@ impl Recorder {
 
     fn truth(&mut self, t: &TargetTruth) {
         self.tracking.truth(t.header.tick, t.position);
+        if let Some(c) = &mut self.camera {
+            c.truth(t.header.tick, t.position);
+        }
         if let Some((e, t)) = self.estimate_meets_truth.right(t.header.tick, t.position) {
             self.judge_estimate(&e, t);
         }
@@ -366,6 +376,9 @@ impl Recorder {
             self.longest_occlusion = self.longest_occlusion.max(self.current_occlusion);
         }
         self.tracking.observed(o);
+        if let Some(c) = &mut self.camera {
+            c.observed(o);
+        }
         self.last_observation = Some(*o);
     }
 

@@ -7,8 +7,8 @@
 //! A real SIGKILL at an exact tick is what an external `kill -9` cannot give a lockstep
 //! mission that runs thousands of ticks per second.
 
-use super::SERVICES;
 use super::{restart_file, Context};
+use super::{RENDERED_CAMERA, SERVICES};
 use crate::sys::exit::Failure;
 use std::path::PathBuf;
 
@@ -55,14 +55,19 @@ pub fn from_env() -> Result<Option<(String, u64, Moment)>, Failure> {
         return Ok(None);
     }
     match parse(&spec) {
-        Some((service, tick, moment)) if SERVICES.iter().any(|(n, _)| *n == service) => {
+        Some((service, tick, moment)) if faultable().any(|n| n == service) => {
             Ok(Some((service.to_string(), tick, moment)))
         }
         _ => Err(Failure::usage(format!(
             "{ENV}={spec:?}: expected <service>@<tick> or <service>@<tick>:after, the service one of {}",
-            SERVICES.map(|(n, _)| n).join(", ")
+            faultable().collect::<Vec<_>>().join(", ")
         ))),
     }
+}
+
+/// The services a fault can be injected into: the chain's, and the rendered camera's.
+fn faultable() -> impl Iterator<Item = &'static str> {
+    SERVICES.into_iter().chain(RENDERED_CAMERA).map(|(n, _)| n)
 }
 
 fn parse(spec: &str) -> Option<(&str, u64, Moment)> {

@@ -3,7 +3,9 @@
 //!
 //! plant → VehicleState(k) → tracker → TargetObservation(k) → predictor → TargetEstimate(k)
 //! → planner (+ VehicleState(k)) → PlannerSetpoint(k) → afcs-bridge (+ VehicleState(k)) →
-//! AfcsCommand(k) → plant steps to k + 1.
+//! AfcsCommand(k) → plant steps to k + 1. With a rendered camera the tracker publishes only the
+//! target's truth, and tracker → TargetTruth(k) → camera (+ VehicleState(k)) → CameraFrame(k)
+//! → detector → TargetObservation(k) takes the observation's place.
 //!
 //! Every service handles tick k once and answers a repeated input of tick k (the plant
 //! re-publishes state(k) when the chain stalls, e.g. after a service restarted) by publishing
@@ -11,13 +13,15 @@
 //! journal ([`replay_journal`]) and so resumes in the state it died in: a restart changes no
 //! result, to the digest.
 //!
-//! One file per shell (`plant.rs`, `tracker.rs`, `predictor.rs`, `planner.rs`, `afcs.rs`,
-//! `ground_link.rs`), the lockstep driver they share (`driver.rs`), the MAVLink session of the
+//! One file per shell (`plant.rs`, `tracker.rs`, `camera.rs`, `detector.rs`, `predictor.rs`,
+//! `planner.rs`, `afcs.rs`, `ground_link.rs`), the lockstep driver they share (`driver.rs`), the MAVLink session of the
 //! autopilot link (`mavlink/`), fault injection for tests (`fault.rs`), and two pieces the tools
 //! share with the shells: the ground link's Zenoh session (`zenoh_link.rs`, also `oats start`
 //! and `oats ground`). The track-file reader is `oats-tracker`'s (`track_file::load`).
 
 mod afcs;
+mod camera;
+mod detector;
 mod driver;
 pub mod fault;
 mod ground_link;
@@ -55,12 +59,23 @@ pub const SERVICES: [(&str, ServiceId); 5] = [
 /// The ground link, a sixth service when the mission turns it on.
 pub const GROUND_LINK: (&str, ServiceId) = ("ground-link", ServiceId::GroundLink);
 
+/// The rendered camera's two services (`[camera] model = "rendered"`), started after the
+/// tracker: the camera renders frames, the detector makes the observation of them.
+pub const RENDERED_CAMERA: [(&str, ServiceId); 2] = [
+    ("camera", ServiceId::Camera),
+    ("detector", ServiceId::Detector),
+];
+
 #[derive(Subcommand)]
 pub enum ServiceCommand {
     /// The helicopter and the owner of simulated time
     Plant(ServiceArgs),
     /// The camera tracker simulator
     Tracker(ServiceArgs),
+    /// The rendered camera: frames of the town
+    Camera(ServiceArgs),
+    /// The target found in each frame
+    Detector(ServiceArgs),
     /// The trajectory predictor
     Predictor(ServiceArgs),
     /// The path planner
@@ -240,6 +255,8 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
     name_this_process(match &cmd {
         ServiceCommand::Plant(_) => c"oats-plant",
         ServiceCommand::Tracker(_) => c"oats-tracker",
+        ServiceCommand::Camera(_) => c"oats-camera",
+        ServiceCommand::Detector(_) => c"oats-detector",
         ServiceCommand::Predictor(_) => c"oats-predictor",
         ServiceCommand::Planner(_) => c"oats-planner",
         ServiceCommand::AfcsBridge(_) => c"oats-afcs",
@@ -248,6 +265,8 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
     match cmd {
         ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?.in_chain()?),
         ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?.in_chain()?),
+        ServiceCommand::Camera(a) => camera::run(Context::open(a, "camera")?.in_chain()?),
+        ServiceCommand::Detector(a) => detector::run(Context::open(a, "detector")?.in_chain()?),
         ServiceCommand::Predictor(a) => predictor::run(Context::open(a, "predictor")?.in_chain()?),
         ServiceCommand::Planner(a) => planner::run(Context::open(a, "planner")?.in_chain()?),
         ServiceCommand::AfcsBridge(a) => afcs::run(Context::open(a, "afcs-bridge")?.in_chain()?),

@@ -6,7 +6,7 @@ use super::driver::{drive, Commanded, Single, Step};
 use super::Context;
 use crate::sys::exit::Failure;
 use nalgebra::{Point2, Point3};
-use oats_shared::config::Source;
+use oats_shared::config::{CameraModel, Source};
 use oats_shared::journal::With;
 use oats_shared::topic::{TargetObservationTopic, TargetTruthTopic, VehicleStateTopic};
 use oats_shared::wire::{
@@ -180,9 +180,11 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
     let states = Commanded::open(&ctx.mesh, Single::<VehicleStateTopic>::open(&ctx.mesh)?)?;
     // With `[tracker] source = "external"` a node of the user's publishes what the camera
     // sees; the simulator still moves the targets and publishes their truth.
+    // With `[camera] model = "rendered"` the detector publishes it, from the camera's frames.
+    let rendered = ctx.mission.camera.model == CameraModel::Rendered;
     let observations = match ctx.mission.tracker.source {
-        Source::Internal => Some(ctx.mesh.publisher::<TargetObservationTopic>()?),
-        Source::External => None,
+        Source::Internal if !rendered => Some(ctx.mesh.publisher::<TargetObservationTopic>()?),
+        _ => None,
     };
     let truths = ctx.mesh.publisher::<TargetTruthTopic>()?;
     // The truth first: the observation sets off the chain that ends in tick k's command, and

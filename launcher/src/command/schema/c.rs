@@ -85,6 +85,7 @@ fn c_type(f: &FieldDoc) -> String {
         "f64" => "double".to_string(),
         "u64" => "uint64_t".to_string(),
         "u32" => "uint32_t".to_string(),
+        "u8" => "uint8_t".to_string(),
         s => format!("oats_{s}"),
     }
 }

@@ -226,7 +226,21 @@ mod tests {
     #[test]
     fn the_contract_covers_every_topic_with_its_fields_documented() {
         let c = Contract::current();
-        assert_eq!(c.topics.len(), LogTopic::ALL.len());
+        // The table's topics and the camera's frames.
+        assert_eq!(c.topics.len(), LogTopic::ALL.len() + 1);
+        let frame = c.struct_named("CameraFrame").expect("CameraFrame");
+        for f in &frame.fields {
+            assert!(
+                !f.doc.is_empty() || f.name == "_reserved",
+                "CameraFrame.{}",
+                f.name
+            );
+        }
+        let pixels = frame.fields.iter().find(|f| f.name == "pixels").unwrap();
+        assert_eq!(
+            (pixels.r#type.as_str(), pixels.dims.clone()),
+            ("u8", vec![921_600])
+        );
         let state = c.struct_named("VehicleState").expect("VehicleState");
         let gps = state
             .fields

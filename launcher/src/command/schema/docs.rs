@@ -26,6 +26,12 @@ impl Docs {
         }
         let mut c = Collect(Docs::default());
         visit_all(&mut c);
+        // The large topics, which have no row in the table.
+        let frame = serde_json::to_value(schemars::schema_for!(
+            <oats_shared::topic::CameraFrameTopic as oats_shared::topic::LargeTopic>::Payload
+        ))
+        .expect("a schema is JSON");
+        c.0.add(&frame);
         c.0
     }
 

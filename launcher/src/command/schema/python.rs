@@ -76,6 +76,7 @@ fn ctype(f: &FieldDoc) -> String {
         "f64" => "ctypes.c_double".to_string(),
         "u64" => "ctypes.c_uint64".to_string(),
         "u32" => "ctypes.c_uint32".to_string(),
+        "u8" => "ctypes.c_uint8".to_string(),
         s => s.to_string(),
     };
     // dims are outermost first: [3, 2] is 3 arrays of 2.

@@ -1,4 +1,5 @@
-//! The `[camera]` table: the camera model (field of view, pixels, noise).
+//! The `[camera]` table: the camera model (field of view, pixels, noise), and whether the
+//! camera is the tracker's geometry or a rendered frame and a detector.
 
 use super::*;
 
@@ -16,7 +17,29 @@ pub struct CameraConfig {
     /// Fewest pixels the target must span to be detected: a target of `target.size_m` is
     /// seen out to the slant range where it spans this many.
     pub min_target_px: Positive,
+    /// `geometric`: the tracker decides by geometry what the camera sees; `rendered`: a
+    /// camera service renders frames of the town and a detector finds the target in them.
+    pub model: CameraModel,
+    /// Frames a second of the rendered camera. A frame is rendered on every k-th tick, so the
+    /// rate must divide the tick rate (1 / `timing.dt_s`); between frames the detector holds
+    /// its last fix.
+    pub rate_hz: Positive,
 }
+
+/// What makes the tracker's observations: `[camera] model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraModel {
+    /// The tracker's geometric model: footprint, range and line of sight, with noise.
+    #[default]
+    Geometric,
+    /// Frames rendered from the helicopter, and a detector that finds the target in them.
+    Rendered,
+}
+
+/// Pixels across the rendered camera's frame (its size is fixed on the wire): a rendered
+/// mission's `camera.pixels` must be this.
+pub const RENDERED_WIDTH_PX: u32 = 640;
 
 impl Default for CameraConfig {
     /// A 640-pixel stream over 90°: a 1.8-m car spans 20 px at 36.7 m, so 10–15 m is a good
@@ -27,11 +50,21 @@ impl Default for CameraConfig {
             pixels: Positive(640.0),
             noise_px: NonNegative(1.5),
             min_target_px: Positive(20.0),
+            model: CameraModel::Geometric,
+            rate_hz: Positive(20.0),
         }
     }
 }
 
 impl CameraConfig {
+    /// Ticks from one rendered frame to the next, at ticks of `dt_s` seconds; `None` when the
+    /// rate does not divide the tick rate (or is faster).
+    pub fn frame_every(&self, dt_s: f64) -> Option<u64> {
+        let every = 1.0 / (self.rate_hz.0 * dt_s);
+        let whole = every.round();
+        (whole >= 1.0 && (every - whole).abs() < 1e-6).then_some(whole as u64)
+    }
+
     /// The angle one pixel spans, radians.
     pub fn pixel_rad(&self) -> f64 {
         self.fov_deg.0.to_radians() / self.pixels.0
@@ -45,5 +78,55 @@ impl CameraConfig {
     /// The standard deviation of a fix at `slant_m` metres, metres.
     pub fn noise_at_m(&self, slant_m: f64) -> f64 {
         self.noise_px.0 * self.pixel_rad() * slant_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<MissionConfig, String> {
+        MissionConfig::parse(std::path::Path::new("m.toml"), text).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_frame_is_rendered_on_every_kth_tick() {
+        let c = |hz| CameraConfig {
+            rate_hz: Positive(hz),
+            ..CameraConfig::default()
+        };
+        assert_eq!(c(20.0).frame_every(0.05), Some(1));
+        assert_eq!(c(10.0).frame_every(0.05), Some(2));
+        assert_eq!(c(25.0).frame_every(0.02), Some(2));
+        assert_eq!(c(30.0).frame_every(0.05), None);
+        assert_eq!(c(15.0).frame_every(0.05), None);
+    }
+
+    #[test]
+    fn a_rendered_camera_is_refused_where_it_cannot_fly() {
+        let m = parse("[camera]\nmodel = \"rendered\"\nrate_hz = 10\n").unwrap();
+        assert_eq!(m.camera.model, CameraModel::Rendered);
+        assert_eq!(m.camera.frame_every(m.timing.dt_s.0), Some(2));
+        for (text, field, says) in [
+            (
+                "[camera]\nmodel = \"rendered\"\nrate_hz = 15\n",
+                "camera.rate_hz",
+                "divide",
+            ),
+            (
+                "[camera]\nmodel = \"rendered\"\npixels = 320\n",
+                "camera.pixels",
+                "640",
+            ),
+            (
+                "[camera]\nmodel = \"rendered\"\n[tracker]\nsource = \"external\"\n",
+                "camera.model",
+                "twice",
+            ),
+            ("[camera]\nmodel = \"painted\"\n", "model", "rendered"),
+        ] {
+            let e = parse(text).unwrap_err();
+            assert!(e.contains(field) && e.contains(says), "{text}: {e}");
+        }
     }
 }

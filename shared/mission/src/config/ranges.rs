@@ -61,12 +61,62 @@ fn check_combinations(m: &MissionConfig) -> Result<(), (&'static str, String)> {
                 .to_string(),
         ));
     }
+    check_rendered_camera(m)?;
     if m.afcs.link == super::AfcsLink::Mavlink && m.timing.speed.0 != 1.0 {
         return Err((
             "afcs.link",
             format!(
                 "\"mavlink\" flies a real autopilot in real time: timing.speed must be 1, not {} (lockstep and faster-than-real-time runs need the simulated plant)",
                 m.timing.speed.0
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A rendered camera: one target drawn, the frame's width, a rate that divides the tick rate.
+fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)> {
+    let c = &m.camera;
+    if c.model != super::CameraModel::Rendered {
+        return Ok(());
+    }
+    if m.tracker.source == super::Source::External {
+        return Err((
+            "camera.model",
+            "\"rendered\" with tracker.source = \"external\": the detector publishes              target_observation, so an external tracker would publish it twice"
+                .to_string(),
+        ));
+    }
+    let targets = m.target.all().len();
+    if targets > 1 {
+        return Err((
+            "camera.model",
+            format!(
+                "\"rendered\" draws one target, and this mission has {targets} ([[target]]):                  the detector would take another car for the one followed"
+            ),
+        ));
+    }
+    if c.pixels.0 != f64::from(super::RENDERED_WIDTH_PX) {
+        return Err((
+            "camera.pixels",
+            format!(
+                "{}: a rendered frame is {} pixels across (its size is fixed on the wire)",
+                shown(c.pixels.0),
+                super::RENDERED_WIDTH_PX
+            ),
+        ));
+    }
+    within("camera.rate_hz", c.rate_hz.0, 1.0, 60.0)?;
+    let tick_hz = 1.0 / m.timing.dt_s.0;
+    if c.frame_every(m.timing.dt_s.0).is_none() {
+        return Err((
+            "camera.rate_hz",
+            format!(
+                "{}: a frame is rendered on a tick, so the rate must divide the tick rate                  ({} Hz, timing.dt_s = {}): {} / k for a whole k",
+                shown(c.rate_hz.0),
+                shown(tick_hz),
+                shown(m.timing.dt_s.0),
+                shown(tick_hz)
             ),
         ));
     }
