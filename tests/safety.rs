@@ -33,21 +33,10 @@ fn fly(mission: &Path, name: &str, extra: &[&str]) -> (Option<i32>, serde_json::
     (code, json(&stdout, &format!("{name}: {stderr}")))
 }
 
-/// The planner settings every scripted mission here flies with (the default mission's).
-const PLANNER: &str = "
-[planner]
-step = 0.4
-radius = 2.0
-influence = 3.0
-safety_margin = 1.5
-cruise_altitude = 10.0
-goal_tolerance = 0.5
-";
-
-/// Writes a scripted mission, with [`PLANNER`].
+/// Writes a scripted mission, with [`common::mission::SCRIPTED_PLANNER`].
 fn write(name: &str, text: &str) -> PathBuf {
     let p = scratch(name);
-    std::fs::write(&p, format!("{text}{PLANNER}")).unwrap();
+    std::fs::write(&p, format!("{text}{}", common::mission::SCRIPTED_PLANNER)).unwrap();
     p
 }
 
@@ -280,38 +269,6 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
     assert_kept_in_view(code, &s, "seed 19");
 }
 
-/// A road round three sides of a block taller than the cruise altitude (x −3..3, y −2..10,
-/// 14 m): north along x = −7, east along y = 14, south along x = 7, corners of 4 m radius,
-/// 2 m/s, sampled at 20 Hz as `t,x,y`.
-fn round_the_block_csv() -> String {
-    let mut points: Vec<(f64, f64)> = Vec::new();
-    let line = |points: &mut Vec<(f64, f64)>, a: (f64, f64), b: (f64, f64)| {
-        let n = ((b.0 - a.0).hypot(b.1 - a.1) / 0.1).round() as usize;
-        points.extend((0..n).map(|i| {
-            let s = i as f64 / n as f64;
-            (a.0 + (b.0 - a.0) * s, a.1 + (b.1 - a.1) * s)
-        }));
-    };
-    let arc = |points: &mut Vec<(f64, f64)>, c: (f64, f64), from: f64, to: f64| {
-        let n = ((to - from).abs() * 4.0 / 0.1).round() as usize;
-        points.extend((0..n).map(|i| {
-            let a = from + (to - from) * i as f64 / n as f64;
-            (c.0 + 4.0 * a.cos(), c.1 + 4.0 * a.sin())
-        }));
-    };
-    use std::f64::consts::{FRAC_PI_2, PI};
-    line(&mut points, (-7.0, -20.0), (-7.0, 10.0));
-    arc(&mut points, (-3.0, 10.0), PI, FRAC_PI_2);
-    line(&mut points, (-3.0, 14.0), (3.0, 14.0));
-    arc(&mut points, (3.0, 10.0), FRAC_PI_2, 0.0);
-    line(&mut points, (7.0, 10.0), (7.0, -20.0));
-    let mut csv = String::from("t,x,y\n");
-    for (i, (x, y)) in points.iter().enumerate() {
-        csv.push_str(&format!("{:.2},{x:.4},{y:.4}\n", i as f64 * 0.05));
-    }
-    csv
-}
-
 /// The scripted case of a car that drives behind a tall building: round three sides of a
 /// block taller than the cruise altitude, on a known road. With the tracking offset held
 /// (south-west), the block stands between camera and car once it turns along the far side;
@@ -320,7 +277,7 @@ fn round_the_block_csv() -> String {
 #[test]
 fn a_car_driven_round_a_tall_block_is_kept_in_view() {
     let track = scratch("round-the-block.csv");
-    std::fs::write(&track, round_the_block_csv()).unwrap();
+    std::fs::write(&track, common::tracks::round_the_block_csv()).unwrap();
     let mission = common::Replay {
         name: "round-the-block",
         duration_s: 45.0,

@@ -69,9 +69,11 @@ class Mesh:
         self.ports.append(port)
         return port
 
-    def subscriber(self, name, buffer=1024):
-        """A reader of topic `name` keeping up to `buffer` samples it has not read."""
-        return self._keep(self._service(name).subscriber_builder().buffer_size(buffer).create())
+    def subscriber(self, name, buffer=None):
+        """A reader of topic `name` keeping up to `buffer` samples it has not read (by default
+        as many as the topic allows: 1024, the camera's frames 2)."""
+        size = oats.TOPICS[name].reader_buffer if buffer is None else buffer
+        return self._keep(self._service(name).subscriber_builder().buffer_size(size).create())
 
     def listener(self, name):
         """Wakes when topic `name` has a new sample (its publishers notify its event)."""

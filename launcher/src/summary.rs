@@ -139,28 +139,33 @@ pub struct AutopilotFigures {
 }
 
 /// The rendered camera against the geometric model (`mission::camera_verdict`), frame by
-/// frame.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+/// frame: a fix is *within* three pixel footprints of the truth, or *on the car* (within its
+/// length), or a false positive.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct CameraCounts {
     /// Ticks a frame was rendered at whose state, truth and observation were all recorded.
     pub frames: u64,
     /// Frames the geometric model saw the target in.
     pub model_seen: u64,
-    /// Of those, the detector found it within three of its noise figures of the truth.
+    /// Of those, the detector's fix was within the bound.
     pub found_within: u64,
-    /// Of those, the detector found nothing (missed detections).
-    pub missed: u64,
+    /// Of those, the fix was on the car but farther (a view cut by a box or the frame's edge).
+    pub found_off: u64,
+    /// Of those, the detector found nothing, the car's centre in the frame.
+    pub missed_in_frame: u64,
+    /// Of those, the detector found nothing, the car's centre out of the 640 x 480 frame (the
+    /// model's footprint is a disc as wide as the frame).
+    pub missed_out_of_frame: u64,
     /// Frames the model had the target in its footprint and range but a building hid it.
     pub occluded: u64,
-    /// Of those, the frame showed it (a corner of the car, a line of sight the model's
-    /// sampled ray missed).
+    /// Of those, the frame showed the car anyway (a corner the model's one ray missed).
     pub found_where_occluded: u64,
     /// Frames the target was out of the model's footprint or range.
     pub out_of_model_view: u64,
-    /// Of those, the detector found it within the bound (the frame's corners reach farther).
+    /// Of those, the frame showed the car (the frame's corners reach farther).
     pub found_out_of_model_view: u64,
-    /// Detections farther than the bound from the truth, at any frame (false positives).
+    /// Fixes farther than the car's length from the truth, at any frame.
     pub false_positives: u64,
 }
 
@@ -312,12 +317,15 @@ impl Summary {
         ) + &self.camera.as_ref().map_or(String::new(), |c| {
             let n = &c.counts;
             format!(
-                "; camera rendered, {} frames: the geometric model saw the target in {}, found within 3 sigma {} ({:.1} %), missed {}; hidden behind a building {}, found there {}; false positives {}",
+                "; camera rendered, {} frames: the geometric model saw the target in {}, found within 3 pixel footprints {} ({}), farther {}, missed {} (out of the frame {}); hidden behind a building {}, found there {}; false positives {}",
                 n.frames,
                 n.model_seen,
                 n.found_within,
-                100.0 * c.found_within_of_model_seen.unwrap_or(f64::NAN),
-                n.missed,
+                c.found_within_of_model_seen
+                    .map_or("n/a".to_string(), |f| format!("{:.1} %", 100.0 * f)),
+                n.found_off,
+                n.missed_in_frame + n.missed_out_of_frame,
+                n.missed_out_of_frame,
                 n.occluded,
                 n.found_where_occluded,
                 n.false_positives

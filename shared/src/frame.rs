@@ -90,9 +90,8 @@ impl<T: LargeTopic> FramePublisher<T> {
             .loan_uninit()
             .map_err(|e| MeshError::new(format!("loan a sample on {}", T::NAME), e))?;
         let at = loan.payload_mut().as_mut_ptr();
-        // SAFETY: the loaned sample is `T::Payload`'s memory, ours until sent. Every wire type
-        // is made of integers and floats (`LargeTopic`'s payloads follow the wire's rules), so
-        // all zero bytes are a valid value of it.
+        // SAFETY: the loaned sample is `T::Payload`'s memory, ours until sent, and all-zero
+        // bytes are a valid value of it (`LargeTopic`'s safety contract).
         let mut sample = unsafe {
             at.write_bytes(0, 1);
             loan.assume_init()

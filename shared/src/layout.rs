@@ -279,6 +279,10 @@ pub struct TopicLayout {
     pub chain_position: Option<usize>,
     /// Whether a publisher notifies the topic's event service after each sample.
     pub wakes_readers: bool,
+    /// Readers (subscribers) the topic's service allows.
+    pub max_readers: usize,
+    /// The most samples one reader's buffer may hold.
+    pub reader_buffer: usize,
     /// The layout of the sample the topic carries.
     pub payload: StructLayout,
 }
@@ -291,8 +295,13 @@ pub fn layout_hash(topics: &[TopicLayout]) -> String {
     let mut text = format!("contract {CONTRACT_VERSION}\n");
     for t in topics {
         text += &format!(
-            "topic {} {} chain {:?} wakes {}\n",
-            t.service, t.payload.type_name, t.chain_position, t.wakes_readers
+            "topic {} {} chain {:?} wakes {} readers {} buffer {}\n",
+            t.service,
+            t.payload.type_name,
+            t.chain_position,
+            t.wakes_readers,
+            t.max_readers,
+            t.reader_buffer
         );
     }
     for s in &structs {
@@ -369,6 +378,8 @@ mod tests {
             publisher: "p",
             chain_position: None,
             wakes_readers: true,
+            max_readers: 8,
+            reader_buffer: 1024,
             payload,
         }
     }

@@ -20,11 +20,14 @@ use std::fmt::Debug;
 
 /// Largest buffer a reader may ask for, per topic (samples).
 pub const MAX_READER_BUFFER: usize = 1024;
-/// Readers (subscribers) one topic allows: the services, the recorder, inspectors.
-pub const MAX_READERS: usize = 8;
-/// Writers one topic allows: the heartbeat topic has one per process (six in a mission),
-/// plus restarted processes whose dead predecessors are not yet cleaned up.
-pub const MAX_WRITERS: usize = 12;
+/// Readers (subscribers) one topic allows: the services, the recorder, inspectors. The vehicle
+/// state has seven in a rendered mission with a ground link (tracker, camera, planner, AFCS
+/// bridge, recorder, ground link, and one inspector), so twelve leave room for observers.
+pub const MAX_READERS: usize = 12;
+/// Writers one topic allows: the heartbeat topic has one per process (nine in a rendered
+/// mission with a ground link), plus restarted processes whose dead predecessors are not yet
+/// cleaned up.
+pub const MAX_WRITERS: usize = 16;
 /// Processes that may open one topic.
 pub const MAX_NODES: usize = 24;
 /// The largest event id of a topic's wake-up event: the mesh uses one, 0.

@@ -152,11 +152,13 @@ macro_rules! topic_table {
                 publisher: $publisher,
                 chain_position: $chain,
                 wakes_readers: <$marker as Topic>::WAKES_READERS,
+                max_readers: crate::pubsub::MAX_READERS,
+                reader_buffer: crate::pubsub::MAX_READER_BUFFER,
                 payload: <wire::$payload as crate::layout::WireLayout>::layout(),
             }),+]
         }
 
-        /// Every topic name on the mesh, for tools that list it.
+        /// Every topic name of the table, for tools that list the mesh's records.
         pub const ALL_NAMES: &[&str] = &[$(concat!("oats/", $name)),+];
 
         /// One sample of any topic, decoded (serialised as the sample itself).
@@ -207,7 +209,8 @@ topic_table! {
     /// What the camera sees of the target.
     TargetObservation = 1, TargetObservationTopic, TargetObservation, "target_observation",
         chain: Some(1), publisher: "tracker", recorder: Lossless, digest: true;
-    /// Ground truth of the target: evaluation and inspector only.
+    /// Ground truth of the target: evaluation and the inspector; with a rendered camera, where
+    /// the camera draws the car (the detector takes only its tick from it).
     TargetTruth = 2, TargetTruthTopic, TargetTruth, "target_truth",
         chain: None, publisher: "tracker", recorder: Lossless, digest: true;
     /// The predictor's estimate and control points.
@@ -236,9 +239,13 @@ topic_table! {
 
 /// A topic whose samples are too large to copy (a camera frame, 900 KB): written in place into
 /// a loaned sample and read in place ([`crate::frame`]). It has no row in the table above: a
-/// [`Record`] holds samples by value, and the flight log keeps such a topic only decimated and
-/// compressed, by its own path.
-pub trait LargeTopic: 'static {
+/// [`Record`] holds samples by value, and the per-tick flight log does not hold such a topic.
+///
+/// # Safety
+/// `Payload` must follow the wire's rules as the table's payloads do (`#[repr(C)]`, integers
+/// and floats only, enumerations as `u32` codes): [`crate::frame::FramePublisher`] zeroes a
+/// loaned sample and takes it for a valid value, so all-zero bytes must be one.
+pub unsafe trait LargeTopic: 'static {
     /// The sample type carried: a `#[repr(C)]` struct of `wire`, headed by a `Header`.
     type Payload: ZeroCopySend + Stamped + Validate + Debug + crate::layout::WireLayout + 'static;
     /// Short name (inspector, schema, MCAP channel).
@@ -257,12 +264,13 @@ pub trait LargeTopic: 'static {
 /// The rendered camera's frames (`[camera] model = "rendered"`), for the detector.
 pub struct CameraFrameTopic;
 
-impl LargeTopic for CameraFrameTopic {
+// SAFETY: `CameraFrame` is #[repr(C)] of u64, f64, u32 and u8 fields only (wire/camera_frame.rs).
+unsafe impl LargeTopic for CameraFrameTopic {
     type Payload = wire::CameraFrame;
     const SHORT: &'static str = "camera_frame";
     const NAME: &'static str = "oats/camera_frame";
     const PUBLISHER: &'static str = "camera";
-    // The detector, a replacement detector of the user's, the recorder and an inspector.
+    // The detector, and three more (a detector of the user's, a viewer, a bench).
     const MAX_READERS: usize = 4;
     // Two: the frame read and the next one, written while it is read.
     const READER_BUFFER: usize = 2;
@@ -275,6 +283,8 @@ fn large_layout<T: LargeTopic>() -> crate::layout::TopicLayout {
         publisher: T::PUBLISHER,
         chain_position: None,
         wakes_readers: true,
+        max_readers: T::MAX_READERS,
+        reader_buffer: T::READER_BUFFER,
         payload: <T::Payload as crate::layout::WireLayout>::layout(),
     }
 }

@@ -220,6 +220,17 @@ impl Mission {
     }
 }
 
+/// The planner settings the scripted missions fly with (the default mission's).
+pub const SCRIPTED_PLANNER: &str = "
+[planner]
+step = 0.4
+radius = 2.0
+influence = 3.0
+safety_margin = 1.5
+cruise_altitude = 10.0
+goal_tolerance = 0.5
+";
+
 /// A scripted track mission whose target replays a recorded `t,x,y` track: the default
 /// mission's 110° camera, the south-west tracking offset, the helicopter starting at `start`.
 /// `plant` adds keys to `[plant]`; `rest` adds tables after `[target]` (the world, a

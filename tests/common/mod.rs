@@ -9,6 +9,7 @@ pub mod mission;
 pub mod proc;
 pub mod python;
 pub mod root;
+pub mod tracks;
 
 #[allow(unused_imports)] // each test binary uses its own subset
 pub use mission::{mission, shipped, Mission, Replay};

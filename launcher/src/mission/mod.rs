@@ -611,6 +611,11 @@ fn open_recorder(
         let target = m.target.all()[0].size_m.0;
         rec.camera = Some(camera_verdict::CameraVerdict::new(
             oats_tracker::camera::Camera::new(&m.camera, target),
+            camera_verdict::Yardstick {
+                pixel_rad: m.camera.pixel_rad(),
+                fov_rad: m.camera.fov_deg.0.to_radians(),
+                length_m: target,
+            },
             m.world.world(),
             m.camera.frame_every(dt).unwrap_or(1),
             record::PAIRING_WINDOW,

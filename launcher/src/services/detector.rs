@@ -2,13 +2,16 @@
 //! frame, where the frame lies in shared memory, puts the blob's pixels back on the ground
 //! through the frame's own pose and intrinsics, and publishes the fix as the tick's
 //! `target_observation`, its noise figure from the pixel footprint. Between frames (a camera
-//! slower than the tick rate) it publishes its last fix again: the predictor sees an
-//! observation every tick, as from the geometric model, and never a hidden target that was
-//! only not looked at.
+//! slower than the tick rate) it publishes its last fix again, its noise figure grown by how far
+//! the target can have gone since (`target.speed_mps` and its manoeuvres, as the predictor
+//! bounds them): the predictor sees an observation every tick, as from the geometric model,
+//! and never a hidden target that was only not looked at.
 //!
 //! The tick comes from the target's truth, whose content the detector never reads: on a tick
 //! without a frame, the truth's arrival says the tick has begun (the tracker publishes it after
-//! moving the target); on a frame's tick, the frame itself.
+//! moving the target); on a frame's tick, the frame itself. A tick between frames waits for
+//! the frame before it (in real time the next tick's truth can come first, and the frame must
+//! not be dropped as stale).
 
 use super::driver::{drive, Inputs, Ready, Step};
 use super::Context;
@@ -106,6 +109,8 @@ struct Frames {
     every: u64,
     detector: RefCell<Detector>,
     gate: Gate,
+    /// Ticks between frames whose frame has not been handled yet, oldest first.
+    waiting: RefCell<std::collections::VecDeque<Header>>,
 }
 
 impl Frames {
@@ -122,36 +127,19 @@ impl Frames {
             fix: found.map(|d| [d.ground.x, d.ground.y, d.sigma_m]),
         }
     }
-}
 
-impl Inputs for Frames {
-    type In = Sighting;
-    fn waitables(&self) -> Vec<&dyn Waitable> {
-        vec![&self.ticks, &self.frames]
-    }
-    fn take(&self, handled: Option<u64>) -> Result<Vec<Ready<Sighting>>, Failure> {
+    /// The frames waiting, looked at (a frame of a tick already handled is not: its
+    /// observation is cached, and a repeat is answered from it). A frame at a tick that is no
+    /// frame's (a camera of another rate) is skipped.
+    fn frames(&self, handled: Option<u64>) -> Result<Vec<Ready<Sighting>>, Failure> {
         let mut ready = Vec::new();
-        while let Some(t) = self.ticks.take()? {
-            let k = t.header.tick;
-            // A frame's tick is the frame's to start.
-            if !k.is_multiple_of(self.every) {
-                ready.push(Ready {
-                    header: Header::derived_from(&t.header),
-                    inputs: Sighting {
-                        header: Header::derived_from(&t.header),
-                        ..Sighting::default()
-                    },
-                    repeat: handled == Some(k),
-                });
-            }
-        }
         loop {
-            // A frame of a tick already handled is not looked at again: its observation is
-            // cached (a repeat is answered from it).
             let seen = self.frames.read_next(|f| {
                 let k = f.header.tick;
-                let done = handled.is_some_and(|h| k <= h);
-                let sighting = if done {
+                if !k.is_multiple_of(self.every) {
+                    return None;
+                }
+                let sighting = if handled.is_some_and(|h| k <= h) {
                     Sighting {
                         header: Header::derived_from(&f.header),
                         exposed: true,
@@ -160,26 +148,78 @@ impl Inputs for Frames {
                 } else {
                     self.look(f)
                 };
-                Ready {
+                Some(Ready {
                     header: sighting.header,
                     inputs: sighting,
                     repeat: handled == Some(k),
-                }
+                })
             })?;
             match seen {
-                Some(r) => ready.push(r),
-                None => break,
+                Some(Some(r)) => ready.push(r),
+                Some(None) => {}
+                None => return Ok(ready),
             }
         }
+    }
+}
+
+impl Inputs for Frames {
+    type In = Sighting;
+    fn waitables(&self) -> Vec<&dyn Waitable> {
+        vec![&self.ticks, &self.frames]
+    }
+    fn take(&self, handled: Option<u64>) -> Result<Vec<Ready<Sighting>>, Failure> {
+        let mut waiting = self.waiting.borrow_mut();
+        let mut repeats = Vec::new();
+        while let Some(t) = self.ticks.take()? {
+            let k = t.header.tick;
+            // A frame's tick is the frame's to start.
+            if k.is_multiple_of(self.every) {
+                continue;
+            }
+            if handled.is_some_and(|h| k <= h) {
+                repeats.push(Header::derived_from(&t.header));
+            } else {
+                waiting.push_back(Header::derived_from(&t.header));
+            }
+        }
+        let mut ready = self.frames(handled)?;
+        // The newest frame tick handled or about to be: ticks after it may go.
+        let framed = ready.iter().map(|r| r.header.tick).chain(handled).max();
+        while let Some(h) = waiting.front().copied() {
+            let its_frame = h.tick - h.tick % self.every;
+            if framed.is_none_or(|f| f < its_frame) {
+                break;
+            }
+            waiting.pop_front();
+            ready.push(Ready {
+                header: h,
+                inputs: Sighting {
+                    header: h,
+                    ..Sighting::default()
+                },
+                repeat: false,
+            });
+        }
+        ready.extend(repeats.into_iter().map(|h| Ready {
+            header: h,
+            inputs: Sighting {
+                header: h,
+                ..Sighting::default()
+            },
+            repeat: handled == Some(h.tick),
+        }));
         ready.sort_by_key(|r| r.header.tick);
         Ok(ready)
     }
 }
 
-/// The detector's memory: the last fix, held between frames.
-#[derive(Default)]
+/// The detector's memory: the last frame's observation, held between frames.
 struct Hold {
     last: Option<TargetObservation>,
+    /// How far the target can move in a tick, m: a held fix's noise figure grows by this each
+    /// tick it is held.
+    reach_per_tick_m: f64,
 }
 
 impl Step for Hold {
@@ -197,10 +237,15 @@ impl Step for Hold {
             (true, Some(fix)) => observed(true, fix),
             (true, None) => observed(false, [0.0; 3]),
             (false, _) => match self.last {
-                Some(last) => TargetObservation {
-                    header: s.header,
-                    ..last
-                },
+                Some(last) => {
+                    let age = s.header.tick.saturating_sub(last.header.tick) as f64;
+                    TargetObservation {
+                        header: s.header,
+                        noise_std_m: last.noise_std_m
+                            + f64::from(last.visible) * age * self.reach_per_tick_m,
+                        ..last
+                    }
+                }
                 None => observed(false, [0.0; 3]),
             },
         };
@@ -228,6 +273,7 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         frames: FrameReader::<CameraFrameTopic>::open(&ctx.mesh)?,
         every,
         detector: RefCell::new(Detector::default()),
+        waiting: RefCell::default(),
         gate: Gate::new(
             &k,
             oats_tracker::camera::CAR_TOP_M,
@@ -244,7 +290,10 @@ pub fn run(ctx: Context) -> Result<(), Failure> {
         &ctx,
         "detector",
         ServiceId::Detector,
-        Hold::default(),
+        Hold {
+            last: None,
+            reach_per_tick_m: m.reach_speed_mps() * m.timing.dt_s.0,
+        },
         inputs,
         publish,
     )
@@ -290,7 +339,10 @@ mod tests {
 
     #[test]
     fn between_frames_the_last_fix_is_held_and_a_miss_is_not_visible() {
-        let mut hold = Hold::default();
+        let mut hold = Hold {
+            last: None,
+            reach_per_tick_m: 0.25,
+        };
         let between = |k| Sighting {
             header: at(k),
             ..Sighting::default()
@@ -308,7 +360,10 @@ mod tests {
         let held = hold.step(&between(3)).unwrap();
         assert_eq!(held.header.tick, 3);
         assert!(held.is_visible() && held.position == seen.position);
-        assert_eq!(held.noise_std_m, 0.1);
+        assert!(
+            (held.noise_std_m - 0.35).abs() < 1e-12,
+            "grown by a tick's reach"
+        );
         let missed = hold
             .step(&Sighting {
                 header: at(4),

@@ -265,7 +265,9 @@ pub fn run(cmd: ServiceCommand) -> Result<(), Failure> {
     match cmd {
         ServiceCommand::Plant(a) => plant::run(Context::open(a, "plant")?.in_chain()?),
         ServiceCommand::Tracker(a) => tracker::run(Context::open(a, "tracker")?.in_chain()?),
-        ServiceCommand::Camera(a) => camera::run(Context::open(a, "camera")?.in_chain()?),
+        // Not under SCHED_FIFO: a 30-ms render at the chain's priority would starve the
+        // launcher and the recorder on a core they share.
+        ServiceCommand::Camera(a) => camera::run(Context::open(a, "camera")?),
         ServiceCommand::Detector(a) => detector::run(Context::open(a, "detector")?.in_chain()?),
         ServiceCommand::Predictor(a) => predictor::run(Context::open(a, "predictor")?.in_chain()?),
         ServiceCommand::Planner(a) => planner::run(Context::open(a, "planner")?.in_chain()?),

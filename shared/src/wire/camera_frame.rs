@@ -29,9 +29,10 @@ wire_code!(
     }
 );
 
-/// One exposure of the helicopter's camera.
+/// One exposure of the helicopter's camera. Neither `Copy` nor `Clone`: a frame is read where it
+/// lies, never copied onto a stack.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, JsonSchema)]
+#[derive(ZeroCopySend, JsonSchema)]
 #[type_name("oats::CameraFrame")]
 pub struct CameraFrame {
     /// The common header; its tick is the tick of the vehicle state the frame was exposed at.
@@ -88,21 +89,59 @@ impl CameraFrame {
     }
 }
 
+/// Everything of a frame but its pixels (a derived `Debug` would print 921,600 numbers).
+impl std::fmt::Debug for CameraFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CameraFrame")
+            .field("header", &self.header)
+            .field("position", &self.position)
+            .field("attitude", &self.attitude)
+            .field("fx", &self.fx)
+            .field("fy", &self.fy)
+            .field("cx", &self.cx)
+            .field("cy", &self.cy)
+            .field("exposure_ns", &self.exposure_ns)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field("encoding", &self.encoding)
+            .finish_non_exhaustive()
+    }
+}
+
+/// `field`'s value refused, with why.
+fn refused(field: &'static str, value: String) -> Invalid {
+    Invalid { field, value }
+}
+
 impl Validate for CameraFrame {
     fn validate(&self) -> Result<(), Invalid> {
         self.header.validate()?;
-        finite(
-            "position",
-            &[self.position.x, self.position.y, self.position.z],
-        )?;
+        let p = &self.position;
+        finite("position", &[p.x, p.y, p.z])?;
         finite("attitude", &self.attitude)?;
         finite("intrinsics", &[self.fx, self.fy, self.cx, self.cy])?;
         code("encoding", self.encoding, PixelEncoding::COUNT)?;
         if (self.width, self.height) != (FRAME_WIDTH, FRAME_HEIGHT) {
-            return Err(Invalid {
-                field: "width",
-                value: format!("{} x {}", self.width, self.height),
-            });
+            let (w, h) = (self.width, self.height);
+            return Err(refused(
+                "width",
+                format!("{w} x {h} (the frame is {FRAME_WIDTH} x {FRAME_HEIGHT})"),
+            ));
+        }
+        let norm = self.attitude.iter().map(|q| q * q).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-6 {
+            return Err(refused("attitude", format!("of norm {norm}, not 1")));
+        }
+        if self.fx <= 0.0 || self.fy <= 0.0 {
+            return Err(refused("fx", format!("{} and fy {}", self.fx, self.fy)));
+        }
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        if !(0.0..=w).contains(&self.cx) || !(0.0..=h).contains(&self.cy) {
+            let (cx, cy) = (self.cx, self.cy);
+            return Err(refused("cx", format!("{cx}, cy {cy}: outside the image")));
+        }
+        if self._reserved != 0 {
+            return Err(refused("_reserved", self._reserved.to_string()));
         }
         Ok(())
     }
@@ -121,3 +160,39 @@ const _: () = {
     assert!(FRAME_BYTES.is_multiple_of(8));
     assert!(core::mem::size_of::<CameraFrame>() == 40 + 24 + 32 + 4 * 8 + 8 + 4 * 4 + FRAME_BYTES);
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame of a nadir camera over the origin, on the heap (a frame on a test thread's
+    /// stack would overflow it).
+    fn frame() -> Box<CameraFrame> {
+        // SAFETY: all-zero bytes are a valid CameraFrame (integers and floats only).
+        let mut f: Box<CameraFrame> = unsafe { Box::new_zeroed().assume_init() };
+        f.attitude = [0.0, 1.0, 0.0, 0.0];
+        (f.fx, f.fy, f.cx, f.cy) = (224.0, 224.0, 320.0, 240.0);
+        (f.width, f.height) = (FRAME_WIDTH, FRAME_HEIGHT);
+        f
+    }
+
+    #[test]
+    fn a_frame_with_a_pose_it_cannot_have_is_refused_with_its_field() {
+        assert_eq!(frame().validate(), Ok(()));
+        let cases: [(&str, fn(&mut CameraFrame)); 7] = [
+            ("position", |f| f.position.z = f64::NAN),
+            ("attitude", |f| f.attitude = [0.0; 4]),
+            ("fx", |f| f.fx = 0.0),
+            ("cx", |f| f.cx = -1.0),
+            ("width", |f| f.width = 320),
+            ("encoding", |f| f.encoding = 7),
+            ("_reserved", |f| f._reserved = 1),
+        ];
+        for (field, spoil) in cases {
+            let mut f = frame();
+            spoil(&mut f);
+            let e = f.validate().unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+}

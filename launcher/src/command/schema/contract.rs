@@ -82,6 +82,10 @@ pub struct TopicDoc {
     pub publisher: &'static str,
     pub chain_position: Option<usize>,
     pub wakes_readers: bool,
+    /// Readers the topic's service allows, and the most samples a reader's buffer may hold
+    /// (the camera's frames are sized apart: 4 readers of 2).
+    pub max_readers: usize,
+    pub reader_buffer: usize,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -173,6 +177,8 @@ fn topic_doc(t: &TopicLayout) -> TopicDoc {
         publisher: t.publisher,
         chain_position: t.chain_position,
         wakes_readers: t.wakes_readers,
+        max_readers: t.max_readers,
+        reader_buffer: t.reader_buffer,
     }
 }
 

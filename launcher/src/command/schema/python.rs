@@ -114,6 +114,8 @@ class Topic(NamedTuple):
     publisher: str
     chain_position: "int | None"
     wakes_readers: bool
+    max_readers: int
+    reader_buffer: int
 
 
 TOPICS = {
@@ -125,14 +127,16 @@ TOPICS = {
             .map_or_else(|| "None".to_string(), |p| p.to_string());
         let _ = writeln!(
             out,
-            "    \"{}\": Topic(\"{}\", \"{}\", {}, \"{}\", {}, {}),",
+            "    \"{}\": Topic(\"{}\", \"{}\", {}, \"{}\", {}, {}, {}, {}),",
             t.name,
             t.name,
             t.service,
             t.r#struct,
             t.publisher,
             chain,
-            if t.wakes_readers { "True" } else { "False" }
+            if t.wakes_readers { "True" } else { "False" },
+            t.max_readers,
+            t.reader_buffer
         );
     }
     out.push_str("}\n");

@@ -62,7 +62,8 @@ impl CameraConfig {
     pub fn frame_every(&self, dt_s: f64) -> Option<u64> {
         let every = 1.0 / (self.rate_hz.0 * dt_s);
         let whole = every.round();
-        (whole >= 1.0 && (every - whole).abs() < 1e-6).then_some(whole as u64)
+        // Relative: a tick of 1/30 s written as 0.0333333 is still every tick at 30 Hz.
+        (whole >= 1.0 && (every - whole).abs() < 1e-4 * whole).then_some(whole as u64)
     }
 
     /// The angle one pixel spans, radians.
@@ -100,6 +101,7 @@ mod tests {
         assert_eq!(c(25.0).frame_every(0.02), Some(2));
         assert_eq!(c(30.0).frame_every(0.05), None);
         assert_eq!(c(15.0).frame_every(0.05), None);
+        assert_eq!(c(30.0).frame_every(0.0333333), Some(1));
     }
 
     #[test]
@@ -124,6 +126,11 @@ mod tests {
                 "twice",
             ),
             ("[camera]\nmodel = \"painted\"\n", "model", "rendered"),
+            (
+                "[camera]\nmodel = \"rendered\"\n[[target]]\nbehaviour = \"car\"\n[[target]]\nbehaviour = \"car\"\nstart = [20.0, 20.0]\n",
+                "camera.model",
+                "2",
+            ),
         ] {
             let e = parse(text).unwrap_err();
             assert!(e.contains(field) && e.contains(says), "{text}: {e}");

@@ -83,7 +83,8 @@ fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)
     if m.tracker.source == super::Source::External {
         return Err((
             "camera.model",
-            "\"rendered\" with tracker.source = \"external\": the detector publishes              target_observation, so an external tracker would publish it twice"
+            "\"rendered\" with tracker.source = \"external\": the detector publishes \
+             target_observation, so an external tracker would publish it twice"
                 .to_string(),
         ));
     }
@@ -92,7 +93,8 @@ fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)
         return Err((
             "camera.model",
             format!(
-                "\"rendered\" draws one target, and this mission has {targets} ([[target]]):                  the detector would take another car for the one followed"
+                "\"rendered\" draws one target, and this mission has {targets} ([[target]]): \
+                 the detector would take another car for the one followed"
             ),
         ));
     }
@@ -112,7 +114,8 @@ fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)
         return Err((
             "camera.rate_hz",
             format!(
-                "{}: a frame is rendered on a tick, so the rate must divide the tick rate                  ({} Hz, timing.dt_s = {}): {} / k for a whole k",
+                "{}: a frame is rendered on a tick, so the rate must divide the tick rate \
+                 ({} Hz, timing.dt_s = {}): {} / k for a whole k",
                 shown(c.rate_hz.0),
                 shown(tick_hz),
                 shown(m.timing.dt_s.0),

@@ -1,0 +1,300 @@
+//! The rendered camera in flight (`[camera] model = "rendered"`): real camera and detector
+//! processes, frames over shared memory, the detector's observations flown by the predictor
+//! and planner. Judged against the geometric camera model, which stays the ground truth: the
+//! test counts, from the flight log, where that model saw the car and where the detector
+//! found it, independently of the launcher's own figures, and holds both to each other.
+
+mod common;
+
+use common::run;
+use nalgebra::{Point2, Point3};
+use oats_shared::config::MissionConfig;
+use oats_shared::flight_log::{self, Record};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch("camera-test", name)
+}
+
+/// `mission` seen by the rendered camera at `rate_hz`, written as `name`.
+fn rendered(name: &str, mission: String, rate_hz: f64) -> PathBuf {
+    let text = mission.replace(
+        "[camera]\nfov_deg = 110.0\n",
+        &format!("[camera]\nfov_deg = 110.0\nmodel = \"rendered\"\nrate_hz = {rate_hz:?}\n"),
+    );
+    assert!(text.contains("model = \"rendered\""), "{text}");
+    let path = scratch(&format!("{name}.toml"));
+    std::fs::write(&path, text + common::mission::SCRIPTED_PLANNER).unwrap();
+    path
+}
+
+/// The car round three sides of a block taller than the cruise altitude (the scripted case of
+/// `safety.rs`: kept in view throughout), for `duration_s`, at `rate_hz`.
+fn round_the_block(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
+    let track = scratch(&format!("{name}.csv"));
+    std::fs::write(&track, common::tracks::round_the_block_csv()).unwrap();
+    let mission = common::Replay {
+        name: "round-the-block",
+        duration_s,
+        seed: 1,
+        start: [-12.0, -25.0, 10.0],
+        speed_mps: 2.0,
+        plant: "max_speed_mps = 6.0\nwind_mps = [1.0, 0.5]\n",
+        rest: "[[world.obstacle]]
+center = [0.0, 4.0]
+size = [6.0, 12.0]
+height = 14.0
+",
+    }
+    .toml(&track);
+    rendered(name, mission, rate_hz)
+}
+
+/// The car driven east at 1.5 m/s through a 12-m building (a parking garage, as in
+/// `safety.rs`): in sight for 19 s, inside it, hidden by its roof, for 8 s (long enough to be
+/// lost: `lost_after_s`), then out on the far side, found again.
+fn into_the_garage(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
+    let track = scratch(&format!("{name}.csv"));
+    let mut csv = String::from("t,x,y\n");
+    for i in 0..=1300 {
+        let t = i as f64 * 0.05;
+        csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
+    }
+    std::fs::write(&track, csv).unwrap();
+    let mission = common::Replay {
+        name: "garage",
+        duration_s,
+        seed: 4,
+        start: [-35.0, -5.0, 10.0],
+        speed_mps: 1.5,
+        plant: "",
+        rest: "[predictor]
+lost_after_s = 8.0
+
+[[world.obstacle]]
+center = [5.0, 0.0]
+size = [12.0, 8.0]
+height = 5.0
+",
+    }
+    .toml(&track);
+    rendered(name, mission, rate_hz)
+}
+
+/// Flies `mission` in lockstep into a fresh run folder; its exit code, summary and folder.
+fn fly(
+    mission: &Path,
+    name: &str,
+    env: &[(&str, &str)],
+) -> (Option<i32>, serde_json::Value, PathBuf) {
+    let out = scratch(name);
+    let output = common::oats()
+        .args(["start", "--quiet", "--json", "--out"])
+        .arg(&out)
+        .arg(mission)
+        .envs(env.iter().copied())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let summary = serde_json::from_str(&stdout).unwrap_or_else(|e| {
+        panic!(
+            "{name}: {e}: {stdout}\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    (output.status.code(), summary, out)
+}
+
+/// What one frame's tick holds in the flight log.
+#[derive(Default, Clone, Copy)]
+struct FrameTick {
+    heli: Option<Point3<f64>>,
+    truth: Option<Point2<f64>>,
+    /// The detector's fix and its noise figure, or `Some(None)` when it found nothing.
+    observed: Option<Option<(Point2<f64>, f64)>>,
+}
+
+/// The geometric model's verdict on each frame, counted as the summary counts it: a fix within
+/// three pixel footprints (the model's pixel angle at the slant range) of the truth, on the car
+/// (within its length), or neither (a false positive).
+#[derive(Debug, Default, PartialEq)]
+struct Counted {
+    frames: u64,
+    model_seen: u64,
+    found_within: u64,
+    found_off: u64,
+    missed: u64,
+    occluded: u64,
+    found_where_occluded: u64,
+    false_positives: u64,
+}
+
+fn counted_from_the_log(run_dir: &Path, every: u64) -> (Counted, Vec<Record>) {
+    let m = MissionConfig::load(&run_dir.join("mission.toml")).unwrap();
+    let world = m.world.world();
+    let length = m.target.all()[0].size_m.0;
+    let model = oats_tracker::camera::Camera::new(&m.camera, length);
+    let log = flight_log::read(std::fs::File::open(run_dir.join("flight.log")).unwrap()).unwrap();
+    let mut ticks: BTreeMap<u64, FrameTick> = BTreeMap::new();
+    for r in &log.records {
+        let k = r.header().tick;
+        if k % every != 0 {
+            continue;
+        }
+        let t = ticks.entry(k).or_default();
+        match r {
+            Record::VehicleState(s) => {
+                let p = s.true_position;
+                t.heli = Some(Point3::new(p.x, p.y, p.z));
+            }
+            Record::TargetTruth(s) => t.truth = Some(Point2::new(s.position.x, s.position.y)),
+            Record::TargetObservation(o) => {
+                t.observed = Some(
+                    o.is_visible()
+                        .then(|| (Point2::new(o.position.x, o.position.y), o.noise_std_m)),
+                );
+            }
+            _ => {}
+        }
+    }
+    let mut n = Counted::default();
+    for t in ticks.values() {
+        let (Some(heli), Some(truth), Some(observed)) = (t.heli, t.truth, t.observed) else {
+            continue;
+        };
+        n.frames += 1;
+        let roof = Point3::new(truth.x, truth.y, oats_tracker::camera::CAR_TOP_M);
+        let bound = 3.0 * m.camera.pixel_rad() * (heli - roof).norm();
+        let miss = observed.map(|(fix, _)| (fix - truth).norm());
+        let within = miss.is_some_and(|d| d <= bound);
+        let on_car = miss.is_some_and(|d| d <= length);
+        n.false_positives += u64::from(miss.is_some() && !on_car);
+        if model.sees(&world, &heli, &truth) {
+            n.model_seen += 1;
+            n.found_within += u64::from(within);
+            n.found_off += u64::from(on_car && !within);
+            n.missed += u64::from(miss.is_none());
+        } else if model.in_view(&heli, &truth) {
+            n.occluded += 1;
+            n.found_where_occluded += u64::from(on_car);
+        }
+    }
+    (n, log.records)
+}
+
+fn counted_in_the_summary(s: &serde_json::Value) -> Counted {
+    let c = &s["camera"];
+    let n = |k: &str| {
+        c[k].as_u64()
+            .unwrap_or_else(|| panic!("summary camera.{k}: {c}"))
+    };
+    Counted {
+        frames: n("frames"),
+        model_seen: n("model_seen"),
+        found_within: n("found_within"),
+        found_off: n("found_off"),
+        missed: n("missed_in_frame") + n("missed_out_of_frame"),
+        occluded: n("occluded"),
+        found_where_occluded: n("found_where_occluded"),
+        false_positives: n("false_positives"),
+    }
+}
+
+/// The issue's test: a rendered lockstep mission completes, its detections within three pixel
+/// footprints of the truth on at least 95 % of the frames the geometric model saw the car in,
+/// and hidden where that model has the garage's roof between camera and car.
+#[test]
+fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garage() {
+    let mission = into_the_garage("garage", 10.0, 30.0);
+    let (code, s, dir) = fly(&mission, "garage-run", &[]);
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(s["camera"]["frame_every_ticks"], 2, "{s}");
+    let (n, records) = counted_from_the_log(&dir, 2);
+    assert_eq!(
+        n,
+        counted_in_the_summary(&s),
+        "the log against the summary: {s}"
+    );
+    assert_eq!(n.frames, 300, "{n:?}");
+    assert!(n.model_seen >= 150, "in sight for 19 s and after: {n:?}");
+    assert!(
+        n.found_within * 100 >= 95 * n.model_seen,
+        "found within 3 footprints on fewer than 95 % of the frames the model saw the car in: {n:?}"
+    );
+    assert!(n.occluded >= 40, "the car was to be in the garage: {n:?}");
+    assert!(s["reacquisitions"].as_u64().unwrap() >= 1, "and found again: {s}");
+    assert!(
+        n.found_where_occluded * 4 <= n.occluded,
+        "the frame showed the car where the roof hid it from the model: {n:?}"
+    );
+    assert_eq!(n.false_positives, 0, "{n:?}");
+    // Between frames the detector holds its last fix, its noise figure grown.
+    let observations: BTreeMap<u64, _> = records
+        .iter()
+        .filter_map(|r| match r {
+            Record::TargetObservation(o) => Some((o.header.tick, *o)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(observations.len() as u64, s["ticks"].as_u64().unwrap());
+    for (k, o) in &observations {
+        if k % 2 == 1 {
+            let frame = &observations[&(k - 1)];
+            assert_eq!(
+                (o.visible, o.position),
+                (frame.visible, frame.position),
+                "tick {k}"
+            );
+            if o.is_visible() {
+                assert!(o.noise_std_m > frame.noise_std_m, "tick {k}: {o:?}");
+            }
+        }
+    }
+}
+
+/// A camera or detector killed mid-flight is restarted, replays its journal and carries on:
+/// the flight is the one flown without the kill, to the digest.
+#[test]
+fn a_killed_camera_or_detector_changes_nothing_of_the_flight() {
+    // 20 Hz: a frame every tick, the detector keyed on each.
+    let mission = round_the_block("restart", 20.0, 8.0);
+    let (code, clean, _) = fly(&mission, "clean", &[]);
+    assert_eq!(code, Some(0), "{clean}");
+    for (service, tick) in [("camera", "57"), ("detector", "83:after")] {
+        let fault = format!("{service}@{tick}");
+        let (code, s, _) = fly(&mission, service, &[("OATS_FAULT_KILL", &fault)]);
+        assert_eq!(code, Some(0), "{fault}: {s}");
+        assert_eq!(s["restarts"][service], 1, "{fault}: {s}");
+        assert_eq!(s["digest"], clean["digest"], "{fault}: {s}");
+        assert_eq!(s["camera"], clean["camera"], "{fault}");
+    }
+}
+
+/// A rendered camera where it cannot fly is refused before anything starts, with its field.
+#[test]
+fn a_rendered_camera_that_cannot_fly_is_refused_with_its_field() {
+    let base = round_the_block("refused", 10.0, 5.0);
+    let text = std::fs::read_to_string(&base).unwrap();
+    for (edit, field) in [
+        (
+            text.replace("rate_hz = 10.0", "rate_hz = 15.0"),
+            "camera.rate_hz",
+        ),
+        (
+            text.replace("rate_hz = 10.0", "rate_hz = 10.0\npixels = 320.0"),
+            "camera.pixels",
+        ),
+        (
+            format!("{text}\n[tracker]\nsource = \"external\"\n"),
+            "camera.model",
+        ),
+    ] {
+        let path = scratch("refused-edit.toml");
+        std::fs::write(&path, &edit).unwrap();
+        let (code, _, err) = run(&["start", "--quiet", &path.to_string_lossy()]);
+        assert_eq!(code, Some(2), "{field}: {err}");
+        assert!(err.contains(field), "{field}: {err}");
+    }
+}
