@@ -179,7 +179,8 @@ mod tests {
     #[test]
     fn a_frame_with_a_pose_it_cannot_have_is_refused_with_its_field() {
         assert_eq!(frame().validate(), Ok(()));
-        let cases: [(&str, fn(&mut CameraFrame)); 7] = [
+        type Spoil = fn(&mut CameraFrame);
+        let cases: [(&str, Spoil); 7] = [
             ("position", |f| f.position.z = f64::NAN),
             ("attitude", |f| f.attitude = [0.0; 4]),
             ("fx", |f| f.fx = 0.0),
