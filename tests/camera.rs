@@ -82,16 +82,19 @@ height = 5.0
     rendered(name, mission, rate_hz)
 }
 
-/// Flies `mission` in lockstep into a fresh run folder; its exit code, summary and folder.
+/// Flies `mission` in lockstep into a fresh run folder, with `args` to `oats start`; its exit
+/// code, summary and folder.
 fn fly(
     mission: &Path,
     name: &str,
     env: &[(&str, &str)],
+    args: &[&str],
 ) -> (Option<i32>, serde_json::Value, PathBuf) {
     let out = scratch(name);
     let output = common::oats()
         .args(["start", "--quiet", "--json", "--out"])
         .arg(&out)
+        .args(args)
         .arg(mission)
         .envs(env.iter().copied())
         .output()
@@ -207,7 +210,7 @@ fn counted_in_the_summary(s: &serde_json::Value) -> Counted {
 #[test]
 fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garage() {
     let mission = into_the_garage("garage", 10.0, 30.0);
-    let (code, s, dir) = fly(&mission, "garage-run", &[]);
+    let (code, s, dir) = fly(&mission, "garage-run", &[], &["--mcap"]);
     assert_eq!(code, Some(0), "{s}");
     assert_eq!(s["outcome"], "completed", "{s}");
     assert_eq!(s["camera"]["frame_every_ticks"], 2, "{s}");
@@ -224,7 +227,10 @@ fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garag
         "found within 3 footprints on fewer than 95 % of the frames the model saw the car in: {n:?}"
     );
     assert!(n.occluded >= 40, "the car was to be in the garage: {n:?}");
-    assert!(s["reacquisitions"].as_u64().unwrap() >= 1, "and found again: {s}");
+    assert!(
+        s["reacquisitions"].as_u64().unwrap() >= 1,
+        "and found again: {s}"
+    );
     assert!(
         n.found_where_occluded * 4 <= n.occluded,
         "the frame showed the car where the roof hid it from the model: {n:?}"
@@ -252,23 +258,105 @@ fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garag
             }
         }
     }
+    frames_kept_exported_and_shown(&dir, &s, 2 * 10, 0.05);
+}
+
+/// The kept frames (every `camera.record_every`-th, 10 by default: one in `every_ticks`
+/// ticks), their MCAP channel as the reference Python reader sees it, and the report's
+/// contact sheet.
+fn frames_kept_exported_and_shown(dir: &Path, s: &serde_json::Value, every_ticks: u64, dt: f64) {
+    let ticks = s["ticks"].as_u64().unwrap();
+    let mut files: Vec<String> = std::fs::read_dir(dir.join("frames"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let expected: Vec<String> = (0..ticks)
+        .step_by(every_ticks as usize)
+        .map(|k| format!("frame-{k:07}.jpg"))
+        .collect();
+    assert_eq!(files, expected);
+    assert_eq!(s["camera"]["kept_frames"], expected.len() as u64, "{s}");
+    assert_eq!(s["camera"]["kept_missed"], 0, "{s}");
+    let bytes: u64 = files
+        .iter()
+        .map(|f| std::fs::metadata(dir.join("frames").join(f)).unwrap().len())
+        .sum();
+    assert_eq!(s["camera"]["kept_bytes"], bytes, "{s}");
+    // Foxglove's image type, as another reader decodes it.
+    let mcap = dir.join("flight.mcap");
+    let seen = common::python::run_peer("read_images.py", &[mcap.as_os_str()]);
+    let images = &seen["oats/camera_frame"];
+    assert_eq!(images["schema"], "foxglove.CompressedImage", "{seen}");
+    assert_eq!(images["schema_encoding"], "jsonschema", "{seen}");
+    assert_eq!(images["message_encoding"], "json", "{seen}");
+    assert_eq!(images["count"], expected.len() as u64, "{seen}");
+    assert_eq!(images["formats"], serde_json::json!(["jpeg"]), "{seen}");
+    assert_eq!(images["sizes"], serde_json::json!([[640, 480]]), "{seen}");
+    for (i, stamp) in images["stamps"].as_array().unwrap().iter().enumerate() {
+        let ns = (i as u64 * every_ticks) as f64 * dt * 1e9;
+        let ns = ns.round() as u64;
+        assert_eq!(
+            stamp,
+            &serde_json::json!([ns / 1_000_000_000, ns % 1_000_000_000, ns])
+        );
+    }
+    // The contact sheet: six frames, each embedded, each captioned, the found ones boxed.
+    let svg = std::fs::read_to_string(dir.join("camera.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let frames: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.attribute("class") == Some("frame"))
+        .collect();
+    assert_eq!(frames.len(), 6, "{svg:.300}");
+    for f in &frames {
+        let image = f.children().find(|n| n.has_tag_name("image")).unwrap();
+        let href = image.attribute("href").unwrap();
+        assert!(
+            href.starts_with("data:image/jpeg;base64,/9j/"),
+            "{:.60}",
+            href
+        );
+        let caption: String = f
+            .descendants()
+            .filter(|n| n.is_text())
+            .map(|n| n.text().unwrap())
+            .collect();
+        let boxed = f
+            .children()
+            .any(|n| n.attribute("class") == Some("detection"));
+        assert_eq!(caption.contains("found,"), boxed, "{caption}");
+    }
+    assert!(
+        frames.iter().any(|f| f
+            .children()
+            .any(|n| n.attribute("class") == Some("detection"))),
+        "no frame of the sheet has the car boxed"
+    );
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("camera.svg"), "{report}");
 }
 
 /// A camera or detector killed mid-flight is restarted, replays its journal and carries on:
 /// the flight is the one flown without the kill, to the digest.
 #[test]
 fn a_killed_camera_or_detector_changes_nothing_of_the_flight() {
-    // 20 Hz: a frame every tick, the detector keyed on each.
-    let mission = round_the_block("restart", 20.0, 8.0);
-    let (code, clean, _) = fly(&mission, "clean", &[]);
+    // 10 Hz: the camera killed on a frame's tick, the detector after a tick between frames.
+    let mission = round_the_block("restart", 10.0, 6.0);
+    let (code, clean, _) = fly(&mission, "clean", &[], &[]);
     assert_eq!(code, Some(0), "{clean}");
-    for (service, tick) in [("camera", "57"), ("detector", "83:after")] {
+    for (service, tick) in [("camera", "58"), ("detector", "83:after")] {
         let fault = format!("{service}@{tick}");
-        let (code, s, _) = fly(&mission, service, &[("OATS_FAULT_KILL", &fault)]);
+        let (code, s, _) = fly(&mission, service, &[("OATS_FAULT_KILL", &fault)], &[]);
         assert_eq!(code, Some(0), "{fault}: {s}");
         assert_eq!(s["restarts"][service], 1, "{fault}: {s}");
         assert_eq!(s["digest"], clean["digest"], "{fault}: {s}");
-        assert_eq!(s["camera"], clean["camera"], "{fault}");
+        let counts = |s: &serde_json::Value| {
+            let mut c = s["camera"].clone();
+            c.as_object_mut().unwrap().remove("kept_bytes");
+            c
+        };
+        assert_eq!(counts(&s), counts(&clean), "{fault}");
     }
 }
 

@@ -21,13 +21,15 @@ use std::fmt::Debug;
 /// Largest buffer a reader may ask for, per topic (samples).
 pub const MAX_READER_BUFFER: usize = 1024;
 /// Readers (subscribers) one topic allows: the services, the recorder, inspectors. The vehicle
-/// state has seven in a rendered mission with a ground link (tracker, camera, planner, AFCS
-/// bridge, recorder, ground link, and one inspector), so twelve leave room for observers.
-pub const MAX_READERS: usize = 12;
+/// state has six of the mission's in a rendered mission with a ground link (tracker, camera,
+/// planner, AFCS bridge, recorder, ground link): ten leave four for inspectors and observers.
+/// (Each reader costs every publisher its buffer of samples in shared memory, allocated up
+/// front.)
+pub const MAX_READERS: usize = 10;
 /// Writers one topic allows: the heartbeat topic has one per process (nine in a rendered
 /// mission with a ground link), plus restarted processes whose dead predecessors are not yet
 /// cleaned up.
-pub const MAX_WRITERS: usize = 16;
+pub const MAX_WRITERS: usize = 12;
 /// Processes that may open one topic.
 pub const MAX_NODES: usize = 24;
 /// The largest event id of a topic's wake-up event: the mesh uses one, 0.

@@ -1,7 +1,9 @@
 //! `oats export RUN_DIR [--out FILE.mcap]`: a run's flight log as MCAP, the log format the
 //! robotics tools read (Foxglove, the `mcap` CLI and libraries): one channel per topic of the
 //! table, JSON messages described by a JSON Schema derived from the wire type (field names,
-//! and units from the fields' documentation), log time = simulated time.
+//! and units from the fields' documentation), log time = simulated time. A rendered mission's
+//! kept frames (`frames/`) go on one more channel, `oats/camera_frame`, as Foxglove's own
+//! `foxglove.CompressedImage` (JPEG), so Foxglove shows the camera beside the plots.
 
 use crate::sys::exit::Failure;
 use clap::Args;
@@ -25,33 +27,49 @@ pub const MCAP_FILE: &str = "flight.mcap";
 
 pub fn run(a: ExportArgs) -> Result<(), Failure> {
     let out = a.out.unwrap_or_else(|| a.run_dir.join(MCAP_FILE));
-    let written = export(&a.run_dir.join("flight.log"), &out)?;
+    let (written, images) = export(&a.run_dir.join("flight.log"), &out)?;
     crate::say!(
-        "{}: {} messages on {} channels",
+        "{}: {} messages on {} channels{}",
         out.display(),
-        written.values().sum::<u64>(),
-        written.len()
+        written.values().sum::<u64>() + images,
+        written.len() + usize::from(images > 0),
+        if images > 0 {
+            format!(" ({images} camera frames as {IMAGE_SCHEMA})")
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }
 
-/// Streams the flight log at `path` into the MCAP file `out`; warns of damage skipped.
-pub fn export(path: &Path, out: &Path) -> Result<BTreeMap<LogTopic, u64>, Failure> {
+/// Streams the flight log at `path` into the MCAP file `out`, with the frames kept beside it;
+/// warns of damage skipped. Returns the messages written per table topic (and the frames).
+pub fn export(path: &Path, out: &Path) -> Result<(BTreeMap<LogTopic, u64>, u64), Failure> {
     let mut log = crate::command::replay::open(path)?;
     let mission = log.header().mission.clone();
+    let dt = log.header().dt_s;
+    let frames = path
+        .parent()
+        .map(crate::mission::frames::kept_frames)
+        .unwrap_or_default();
     let records = std::iter::from_fn(|| crate::command::replay::next(path, &mut log).transpose());
-    let written = write_mcap(&mission, records, out)?;
+    let written = write_mcap(&mission, records, (&frames, dt), out)?;
     crate::command::replay::warn_damage(path, &log);
     Ok(written)
 }
 
+/// Kept frames by tick, and the seconds of a tick (their log time).
+type Frames<'a> = (&'a [(u64, PathBuf)], f64);
+
 /// Writes a log's records to `out` as MCAP, one at a time (a topic's channel is added at its
-/// first record); returns the messages written per topic.
+/// first record), then the kept frames; returns the messages written per topic, and the
+/// frames.
 pub fn write_mcap(
     mission: &str,
     records: impl Iterator<Item = Result<Record, Failure>>,
+    frames: Frames,
     out: &Path,
-) -> Result<BTreeMap<LogTopic, u64>, Failure> {
+) -> Result<(BTreeMap<LogTopic, u64>, u64), Failure> {
     let fail = |e: mcap::McapError| Failure::runtime(format!("{}: {e}", out.display()));
     let (whole, file) = crate::sys::output_file::Whole::create(out)
         .map_err(|e| Failure::runtime(format!("{}: cannot create: {e}", out.display())))?;
@@ -84,6 +102,10 @@ pub fn write_mcap(
         w.write_to_known_channel(&header, &json).map_err(fail)?;
         *count += 1;
     }
+    let images = write_images(&mut w, mission, frames).map_err(|e| match e {
+        ImageError::Mcap(e) => fail(e),
+        ImageError::Frame(f) => f,
+    })?;
     w.finish().map_err(fail)?;
     // Flushed (and its error seen) before the rename.
     w.into_inner()
@@ -92,7 +114,85 @@ pub fn write_mcap(
     whole
         .commit()
         .map_err(|e| Failure::runtime(format!("{}: {e}", out.display())))?;
-    Ok(written)
+    Ok((written, images))
+}
+
+/// The channel of the kept frames, and its schema's name: exactly Foxglove's.
+pub const IMAGE_SCHEMA: &str = "foxglove.CompressedImage";
+
+/// Foxglove's `foxglove.CompressedImage` as a JSON Schema (its published fields: a timestamp
+/// of seconds and nanoseconds, a frame id, the image bytes as base64, their format).
+fn image_schema() -> serde_json::Value {
+    serde_json::json!({
+        "title": IMAGE_SCHEMA,
+        "description": "A compressed image",
+        "type": "object",
+        "properties": {
+            "timestamp": {
+                "type": "object",
+                "title": "time",
+                "properties": {
+                    "sec": {"type": "integer", "minimum": 0},
+                    "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}
+                }
+            },
+            "frame_id": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"},
+            "format": {"type": "string"}
+        }
+    })
+}
+
+enum ImageError {
+    Mcap(mcap::McapError),
+    Frame(Failure),
+}
+
+/// The kept frames as `foxglove.CompressedImage` messages (JPEG) on `oats/camera_frame`, at
+/// their ticks' simulated time; how many.
+fn write_images<W: std::io::Write + std::io::Seek>(
+    w: &mut mcap::Writer<W>,
+    mission: &str,
+    (frames, dt): Frames,
+) -> Result<u64, ImageError> {
+    use base64::Engine as _;
+    if frames.is_empty() {
+        return Ok(0);
+    }
+    let schema = serde_json::to_vec(&image_schema()).expect("a schema serialises");
+    let metadata = BTreeMap::from([("mission".to_string(), mission.to_string())]);
+    let channel = w
+        .add_schema(IMAGE_SCHEMA, "jsonschema", &schema)
+        .and_then(|id| {
+            w.add_channel(
+                id,
+                <oats_shared::topic::CameraFrameTopic as oats_shared::topic::LargeTopic>::NAME,
+                "json",
+                &metadata,
+            )
+        })
+        .map_err(ImageError::Mcap)?;
+    for (i, (tick, path)) in frames.iter().enumerate() {
+        let image = std::fs::read(path)
+            .map_err(|e| ImageError::Frame(Failure::runtime(format!("{}: {e}", path.display()))))?;
+        let t = sim_time_ns(*tick as f64 * dt);
+        let message = serde_json::json!({
+            "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
+            "frame_id": "camera",
+            "data": base64::engine::general_purpose::STANDARD.encode(&image),
+            "format": crate::mission::frames::FRAME_FORMAT,
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: i as u32,
+            log_time: t,
+            publish_time: t,
+        };
+        let json = serde_json::to_vec(&message).expect("JSON serialises");
+        w.write_to_known_channel(&header, &json)
+            .map_err(ImageError::Mcap)?;
+    }
+    Ok(frames.len() as u64)
 }
 
 /// Simulated seconds as MCAP's nanosecond timestamps (negative or non-finite: 0).
@@ -181,7 +281,7 @@ mod tests {
         }
         records.push(Record::AfcsCommand(Default::default()));
         let out = std::env::temp_dir().join(format!("oats-export-{}.mcap", std::process::id()));
-        let written = write_mcap("t", records.into_iter().map(Ok), &out).unwrap();
+        let (written, _) = write_mcap("t", records.into_iter().map(Ok), (&[], 0.05), &out).unwrap();
         assert_eq!(written[&LogTopic::VehicleState], 5);
         assert_eq!(written[&LogTopic::AfcsCommand], 1);
         let bytes = std::fs::read(&out).unwrap();

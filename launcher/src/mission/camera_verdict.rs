@@ -75,6 +75,7 @@ impl CameraVerdict {
             found_within_of_model_seen: (c.model_seen > 0)
                 .then(|| c.found_within as f64 / c.model_seen as f64),
             miss_m: Spread::of(&self.miss_m),
+            ..CameraFigures::default()
         }
     }
 

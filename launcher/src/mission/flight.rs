@@ -8,6 +8,7 @@
 //! ([`super::verdict`]).
 
 use super::external::ExternalSources;
+use super::frames::FrameKeeper;
 use super::hold::{self, Hold};
 use super::readers::Readers;
 use super::record::Recorder;
@@ -68,6 +69,8 @@ pub struct Flight<'a> {
     /// When the Run command was last repeated on the interval (see `RUN_REPEAT`).
     run_repeated: Option<Instant>,
     cpu_at_start: CpuTimes,
+    /// The rendered camera's frames kept in the run folder.
+    frames: Option<FrameKeeper>,
 }
 
 /// What a flight is made of, before it starts.
@@ -83,6 +86,8 @@ pub struct FlightParts<'a> {
     pub sup: Supervisor,
     pub registration: Registration,
     pub cpu_at_start: CpuTimes,
+    /// The keeper of the rendered camera's frames, made before any service starts.
+    pub frames: Option<FrameKeeper>,
 }
 
 impl<'a> Flight<'a> {
@@ -99,6 +104,7 @@ impl<'a> Flight<'a> {
             sup,
             registration,
             cpu_at_start,
+            frames,
         } = parts;
         let dt = m.timing.dt_s.0;
         let external = ExternalSources::new(m, Instant::now());
@@ -131,6 +137,7 @@ impl<'a> Flight<'a> {
             total: (m.mission.duration_s.0 / dt).round() as u64,
             run_repeated: None,
             cpu_at_start,
+            frames,
         })
     }
 
@@ -172,6 +179,9 @@ impl<'a> Flight<'a> {
                 Ok(())
             },
         )?;
+        if let Some(frames) = &mut self.frames {
+            frames.drain()?;
+        }
         if self.rec.last_command_tick != before {
             if let Some(k) = self.rec.last_command_tick {
                 self.watchdog.progressed(k, Instant::now());
@@ -339,6 +349,9 @@ impl<'a> Flight<'a> {
         let rec = &mut self.rec;
         self.readers
             .drain(|_| true, |r| rec.record(&r).map_err(e))?;
+        if let Some(frames) = &mut self.frames {
+            frames.drain()?;
+        }
         if let Some(name) = self.ended_by {
             let why = super::ended_reason(self.rec.link.as_ref(), self.m);
             self.failure = Some(format!("{name}: {why}"));
@@ -365,9 +378,14 @@ impl<'a> Flight<'a> {
             goal_distance: self.goal_distance(),
             margin: verdict.margin,
         };
-        Ok(Summary::from_flight(
-            &self.rec, &self.sup, self.m, self.id, end,
-        ))
+        let mut summary = Summary::from_flight(&self.rec, &self.sup, self.m, self.id, end);
+        if let (Some(c), Some(f)) = (&mut summary.camera, &self.frames) {
+            c.kept_frames = f.kept.frames;
+            c.kept_bytes = f.kept.bytes;
+            c.kept_missed = f.kept.missed;
+            c.keep_error = f.kept.error.clone();
+        }
+        Ok(summary)
     }
 
     /// A go-to mission's distance from its goal at the end (every mission with a goal has one).

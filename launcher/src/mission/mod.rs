@@ -15,6 +15,7 @@ mod camera_verdict;
 mod external;
 mod flight;
 mod folder;
+pub mod frames;
 mod from_flight;
 pub mod hold;
 mod meet;
@@ -543,6 +544,7 @@ fn fly(
     let control = mesh.publisher::<oats_shared::topic::MissionControlTopic>()?;
     let log_path = run_dir.join("flight.log");
     let rec = open_recorder(m, log, &log_path)?;
+    let frames = frames::FrameKeeper::open(&mesh, m, run_dir)?;
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
     let parts = FlightParts {
@@ -556,6 +558,7 @@ fn fly(
         sup,
         registration,
         cpu_at_start,
+        frames,
     };
     let options = FlightOptions {
         quiet: a.quiet,

@@ -1,10 +1,12 @@
 //! `oats report RUN_DIR`: read a run's flight log and write SVG plots — the map, the altitude
 //! profile, the tracking distance, the prediction errors with retrains marked, per-hop
-//! latency histograms — and `report.md` showing them with the summary. `oats start` calls it.
+//! latency histograms, and for a rendered mission a contact sheet of the camera's kept frames
+//! — and `report.md` showing them with the summary. `oats start` calls it.
 //!
 //! Three steps: [`series::FlightSeries`] gathers what is drawn from the log,
 //! `crate::charts::flight` draws it, [`markdown`] writes the page.
 
+mod contact_sheet;
 pub mod markdown;
 pub mod series;
 
@@ -40,11 +42,25 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
     let mut log = crate::command::replay::open(&path)?;
     let mission = MissionConfig::load(&dir.join("mission.toml"))?;
     let mut series = FlightSeries::new(log.header().dt_s);
+    let mut sheet = contact_sheet::ContactSheet::of(dir);
     while let Some(r) = crate::command::replay::next(&path, &mut log)? {
         series.add(&r);
+        if let Some(sheet) = &mut sheet {
+            sheet.add(&r);
+        }
     }
     crate::command::replay::warn_damage(&path, &log);
-    let files = charts(series, &mission.world.world());
+    let mut files = charts(series, &mission.world.world());
+    if let Some(sheet) = sheet {
+        let svg = sheet
+            .svg(
+                mission.camera.fov_deg.0.to_radians(),
+                mission.target.all()[0].size_m.0,
+                log.header().dt_s,
+            )
+            .map_err(Failure::runtime)?;
+        files.push(("camera.svg", svg));
+    }
     let mut written = Vec::new();
     for (name, svg) in &files {
         written.push(write_file(&dir.join(name), svg)?);

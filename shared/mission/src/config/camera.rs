@@ -24,6 +24,9 @@ pub struct CameraConfig {
     /// rate must divide the tick rate (1 / `timing.dt_s`); between frames the detector holds
     /// its last fix.
     pub rate_hz: Positive,
+    /// Of the rendered frames, every this many is kept in the run folder as a PNG (`frames/`,
+    /// for `oats export` and `oats report`); 0 keeps none.
+    pub record_every: u64,
 }
 
 /// What makes the tracker's observations: `[camera] model`.
@@ -52,6 +55,7 @@ impl Default for CameraConfig {
             min_target_px: Positive(20.0),
             model: CameraModel::Geometric,
             rate_hz: Positive(20.0),
+            record_every: 10,
         }
     }
 }

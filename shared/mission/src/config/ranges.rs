@@ -109,6 +109,7 @@ fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)
         ));
     }
     within("camera.rate_hz", c.rate_hz.0, 1.0, 60.0)?;
+    within("camera.record_every", c.record_every as f64, 0.0, 1e6)?;
     let tick_hz = 1.0 / m.timing.dt_s.0;
     if c.frame_every(m.timing.dt_s.0).is_none() {
         return Err((

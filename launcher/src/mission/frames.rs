@@ -1,0 +1,221 @@
+//! The rendered camera's frames kept with the run: every `camera.record_every`-th frame the
+//! camera publishes is written as a JPEG into the run's `frames/` folder, named by its tick,
+//! encoded straight from the sample where it lies in shared memory. `oats export` puts them
+//! on a `foxglove.CompressedImage` channel and `oats report` draws a contact sheet of them.
+//!
+//! Beside the flight log, not in it: the log is fixed-size, checksummed records at the tick
+//! rate (a 900-KB frame a tick would be 1 GB a mission), while a kept frame is a
+//! variable-size, decimated, compressed image that any viewer opens as it is. A frame that
+//! cannot be written (a full disk) stops the keeping of frames, never the mission.
+
+use crate::sys::exit::Failure;
+use oats_shared::config::MissionConfig;
+use oats_shared::frame::FrameReader;
+use oats_shared::topic::CameraFrameTopic;
+use oats_shared::wire::CameraFrame;
+use oats_shared::Mesh;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The run folder's folder of kept frames.
+pub const FRAMES_DIR: &str = "frames";
+
+/// The kept frames' encoding, as MCAP's `foxglove.CompressedImage` names it, and their files'
+/// extension.
+pub const FRAME_FORMAT: &str = "jpeg";
+const FRAME_EXTENSION: &str = "jpg";
+/// The kept frames' JPEG quality (a 640 x 480 frame of the town is about 50 KB).
+const JPEG_QUALITY: u8 = 85;
+
+/// The file of the frame of `tick` in `dir`.
+pub fn frame_file(dir: &Path, tick: u64) -> PathBuf {
+    dir.join(format!("frame-{tick:07}.{FRAME_EXTENSION}"))
+}
+
+/// The tick of a kept frame's file name (`frame-0000120.jpg`); `None` for another file.
+pub fn frame_tick(path: &Path) -> Option<u64> {
+    let name = path.file_name()?.to_str()?;
+    let stem = name.strip_suffix(FRAME_EXTENSION)?.strip_suffix('.')?;
+    stem.strip_prefix("frame-")?.parse().ok()
+}
+
+/// The kept frames of a run folder, by tick.
+pub fn kept_frames(run_dir: &Path) -> Vec<(u64, PathBuf)> {
+    let Ok(entries) = std::fs::read_dir(run_dir.join(FRAMES_DIR)) else {
+        return Vec::new();
+    };
+    let mut frames: Vec<(u64, PathBuf)> = entries
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            Some((frame_tick(&p)?, p))
+        })
+        .collect();
+    frames.sort();
+    frames
+}
+
+/// Writes `pixels` (`rgb8`, `width` × `height`) as a JPEG into `out`.
+pub fn encode_jpeg(
+    out: impl std::io::Write,
+    width: u32,
+    height: u32,
+    pixels: &[u8],
+) -> Result<(), String> {
+    let too_big = |v: u32| u16::try_from(v).map_err(|_| format!("{v} pixels: too large for JPEG"));
+    jpeg_encoder::Encoder::new(out, JPEG_QUALITY)
+        .encode(
+            pixels,
+            too_big(width)?,
+            too_big(height)?,
+            jpeg_encoder::ColorType::Rgb,
+        )
+        .map_err(|e| e.to_string())
+}
+
+/// What was kept of the frames, for the summary.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Kept {
+    /// Frames written, and their bytes.
+    pub frames: u64,
+    pub bytes: u64,
+    /// Frames due to be kept that the reader never saw (overwritten in its ring while the
+    /// launcher was busy).
+    pub missed: u64,
+    /// Why keeping frames stopped, if it did.
+    pub error: Option<String>,
+}
+
+/// The launcher's reader of the camera's frames and the frames it keeps.
+pub struct FrameKeeper {
+    reader: FrameReader<CameraFrameTopic>,
+    dir: PathBuf,
+    /// A frame is kept when its tick is a multiple of this (ticks between frames × frames
+    /// between kept ones).
+    every_ticks: u64,
+    /// The newest tick due to be kept that was seen.
+    newest_due: Option<u64>,
+    pub kept: Kept,
+}
+
+impl FrameKeeper {
+    /// The keeper of a rendered mission that keeps frames (`camera.record_every` > 0), made
+    /// before the camera starts; `None` otherwise.
+    pub fn open(mesh: &Mesh, m: &MissionConfig, run_dir: &Path) -> Result<Option<Self>, Failure> {
+        let c = &m.camera;
+        let Some(every) = c.frame_every(m.timing.dt_s.0) else {
+            return Ok(None);
+        };
+        if c.model != oats_shared::config::CameraModel::Rendered || c.record_every == 0 {
+            return Ok(None);
+        }
+        let dir = run_dir.join(FRAMES_DIR);
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display())))?;
+        Ok(Some(FrameKeeper {
+            reader: FrameReader::open(mesh)?,
+            dir,
+            every_ticks: every * c.record_every,
+            newest_due: None,
+            kept: Kept::default(),
+        }))
+    }
+
+    /// Reads every frame waiting and keeps those due.
+    pub fn drain(&mut self) -> Result<(), Failure> {
+        loop {
+            let (dir, every, stopped) = (&self.dir, self.every_ticks, self.kept.error.is_some());
+            let seen = self.reader.read_next(|f| {
+                let k = f.header.tick;
+                let due = k.is_multiple_of(every);
+                let written = (due && !stopped).then(|| keep(dir, f));
+                (k, due, written)
+            })?;
+            let Some((tick, due, written)) = seen else {
+                return Ok(());
+            };
+            if !due {
+                continue;
+            }
+            // A repeat (a restarted service downstream) is a frame already kept.
+            if self.newest_due.is_some_and(|n| tick <= n) {
+                continue;
+            }
+            let gap = self
+                .newest_due
+                .map_or(tick / every, |n| (tick - n) / every - 1);
+            self.kept.missed += gap;
+            self.newest_due = Some(tick);
+            match written {
+                Some(Ok(bytes)) => {
+                    self.kept.frames += 1;
+                    self.kept.bytes += bytes;
+                }
+                Some(Err(why)) => {
+                    eprintln!("oats: frames are no longer kept: {why}");
+                    self.kept.error = Some(why);
+                }
+                None => {}
+            }
+        }
+    }
+}
+
+/// Writes frame `f` as its JPEG (whole or not at all: a `.part` file renamed); its bytes.
+fn keep(dir: &Path, f: &CameraFrame) -> Result<u64, String> {
+    let path = frame_file(dir, f.header.tick);
+    let part = path.with_extension("part");
+    let write = || -> Result<u64, String> {
+        let file = std::fs::File::create(&part).map_err(|e| e.to_string())?;
+        let mut out = std::io::BufWriter::new(file);
+        encode_jpeg(&mut out, f.width, f.height, &f.pixels)?;
+        out.flush().map_err(|e| e.to_string())?;
+        let bytes = out.get_ref().metadata().map_err(|e| e.to_string())?.len();
+        std::fs::rename(&part, &path).map_err(|e| e.to_string())?;
+        Ok(bytes)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&part);
+        format!("{}: {e}", path.display())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_file_is_named_by_its_tick_and_read_back() {
+        let p = frame_file(Path::new("/run/frames"), 120);
+        assert_eq!(p, Path::new("/run/frames/frame-0000120.jpg"));
+        assert_eq!(frame_tick(&p), Some(120));
+        assert_eq!(frame_tick(Path::new("frame-0000012.part")), None);
+        assert_eq!(frame_tick(Path::new("report.md")), None);
+    }
+
+    /// The size a JPEG's start-of-frame segment declares, reading the markers.
+    fn jpeg_size(b: &[u8]) -> Option<(u16, u16)> {
+        let mut i = 2;
+        while i + 9 < b.len() {
+            let (marker, len) = (b[i + 1], u16::from_be_bytes([b[i + 2], b[i + 3]]) as usize);
+            if b[i] == 0xFF && (0xC0..=0xC2).contains(&marker) {
+                let h = u16::from_be_bytes([b[i + 5], b[i + 6]]);
+                let w = u16::from_be_bytes([b[i + 7], b[i + 8]]);
+                return Some((w, h));
+            }
+            i += 2 + len;
+        }
+        None
+    }
+
+    #[test]
+    fn a_jpeg_says_its_size_and_ends_where_it_should() {
+        let (w, h) = (64u32, 48u32);
+        let pixels: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let mut bytes = Vec::new();
+        encode_jpeg(&mut bytes, w, h, &pixels).unwrap();
+        assert_eq!(&bytes[..2], &[0xFF, 0xD8], "start of image");
+        assert_eq!(&bytes[bytes.len() - 2..], &[0xFF, 0xD9], "end of image");
+        assert_eq!(jpeg_size(&bytes), Some((64, 48)));
+        assert!(encode_jpeg(&mut Vec::new(), 70_000, 1, &[0; 210_000]).is_err());
+    }
+}
