@@ -337,6 +337,72 @@ fn frames_kept_exported_and_shown(dir: &Path, s: &serde_json::Value, every_ticks
     assert!(report.contains("camera.svg"), "{report}");
 }
 
+/// `examples/python/detector.py` in the Rust detector's place (`[detector] source =
+/// "external"`): it reads every frame in place as a numpy array, answers every tick, and the
+/// flight is judged as the Rust detector's is, from the log, against the geometric model.
+#[test]
+fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model_sees_it() {
+    let module = common::nodes::schema_module(&scratch("python-module"));
+    let garage = into_the_garage("python-detector", 10.0, 30.0);
+    let mission = scratch("python-detector-external.toml");
+    let text = std::fs::read_to_string(&garage).unwrap();
+    std::fs::write(&mission, text + "\n[detector]\nsource = \"external\"\n").unwrap();
+    let run_dir = scratch("python-detector-run");
+    let launcher = common::nodes::start_waiting(&mission, &run_dir, &["--quiet"]);
+    let node = common::nodes::example(
+        "detector.py",
+        &module,
+        &[&run_dir.to_string_lossy()],
+        "ready",
+    );
+    let (status, lines, err) = launcher.wait(std::time::Duration::from_secs(180));
+    assert!(status.success(), "{err}");
+    assert!(
+        err.contains("[detector] source = \"external\""),
+        "the launcher names the node's line: {err}"
+    );
+    let d = common::nodes::finished(node);
+    let s = common::last_json(&lines);
+    assert_eq!(s["outcome"], "completed", "{s}");
+    assert_eq!(d["answered"], 600, "{d}");
+    assert_eq!(d["first"], serde_json::json!([0]), "{d}");
+    assert_eq!(d["frames"], 300, "{d}");
+    assert_eq!(d["read_in_place"], true, "a frame was copied: {d}");
+    let (n, records) = counted_from_the_log(&run_dir, 2);
+    assert_eq!(
+        n,
+        counted_in_the_summary(&s),
+        "the log against the summary: {s}"
+    );
+    assert_eq!(n.frames, 300, "{n:?}");
+    assert!(n.model_seen >= 150, "{n:?}");
+    assert!(
+        n.found_within * 100 >= 95 * n.model_seen,
+        "found within 3 footprints on fewer than 95 % of the frames the model saw the car in: {n:?}"
+    );
+    assert!(
+        n.occluded >= 40 && n.found_where_occluded * 4 <= n.occluded,
+        "{n:?}"
+    );
+    assert_eq!(n.false_positives, 0, "{n:?}");
+    // Every tick answered once, in order, by the node's one publisher (no detector service ran).
+    let observed: Vec<_> = records
+        .iter()
+        .filter_map(|r| match r {
+            Record::TargetObservation(o) => Some(o.header),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        observed.iter().map(|h| h.tick).collect::<Vec<_>>(),
+        (0..600).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        observed.iter().map(|h| h.sequence).collect::<Vec<_>>(),
+        (0..600).collect::<Vec<_>>()
+    );
+}
+
 /// A camera or detector killed mid-flight is restarted, replays its journal and carries on:
 /// the flight is the one flown without the kill, to the digest.
 #[test]
@@ -377,6 +443,13 @@ fn a_rendered_camera_that_cannot_fly_is_refused_with_its_field() {
         (
             format!("{text}\n[tracker]\nsource = \"external\"\n"),
             "camera.model",
+        ),
+        (
+            format!(
+                "{}\n[detector]\nsource = \"external\"\n",
+                text.replace("model = \"rendered\"", "model = \"geometric\"")
+            ),
+            "detector.source",
         ),
     ] {
         let path = scratch("refused-edit.toml");

@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::nodes::{example, example_with, finished, python, start_waiting};
 use common::{run, run_json, scratch, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use oats_shared::topic::Record;
@@ -23,93 +24,7 @@ fn dir(name: &str) -> PathBuf {
 /// `oats schema python` into a fresh folder: where the examples import it from
 /// (`OATS_SCHEMA_DIR`).
 fn python_module(name: &str) -> PathBuf {
-    let module = dir(name);
-    let (code, _, err) = run(&[
-        "schema",
-        "python",
-        "--out",
-        &module.join("oats_schema.py").to_string_lossy(),
-    ]);
-    assert_eq!(code, Some(0), "{err}");
-    module
-}
-
-/// A Python node this test started (ended by its guard if the test fails first).
-struct Node {
-    proc: Proc,
-    /// Its first line (`subscribed`, or `ready <CLOCK_MONOTONIC ns>`).
-    first: String,
-}
-
-impl Node {
-    /// SIGKILL, as a crash would end it (the guard reaps it).
-    fn kill(&self) {
-        self.proc.signal(libc::SIGKILL);
-    }
-
-    /// When it was about to open its publisher (the stamp its ready line carries),
-    /// CLOCK_MONOTONIC ns.
-    fn ready_ns(&self) -> u64 {
-        self.first
-            .split_whitespace()
-            .nth(1)
-            .and_then(|n| n.parse().ok())
-            .expect("ready NS")
-    }
-
-    /// Its stdout lines after the first, once it exited successfully.
-    fn lines(self) -> Vec<String> {
-        let (status, lines, stderr) = self.proc.wait(Duration::from_secs(120));
-        assert!(status.success(), "{status}: {stderr}");
-        lines
-    }
-}
-
-/// A Python command with the venv's interpreter, `module` importable as the examples import
-/// it (`OATS_SCHEMA_DIR`), and no bytecode written into the source tree.
-fn python(module: &Path) -> Command {
-    let mut cmd = Command::new(common::python::python());
-    cmd.env("OATS_SCHEMA_DIR", module)
-        .env("PYTHONDONTWRITEBYTECODE", "1");
-    cmd
-}
-
-/// Starts `examples/python/<example> args` (with `env`) with the module of `module`; returns
-/// it once it printed a first line starting with `first` (subscribed, or its publisher open).
-fn example_with(
-    example: &str,
-    module: &Path,
-    args: &[&str],
-    env: &[(&str, &Path)],
-    first: &str,
-) -> Node {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../examples/python")
-        .join(example);
-    let mut cmd = python(module);
-    cmd.arg(&script).args(args).envs(env.iter().copied());
-    let mut proc = Proc::spawn(cmd);
-    let line = proc.wait_for(
-        &format!("{example}'s first line"),
-        Duration::from_secs(60),
-        |_| true,
-    );
-    assert!(
-        line.starts_with(first),
-        "{example}: its first line is {line:?}"
-    );
-    Node { proc, first: line }
-}
-
-fn example(example: &str, module: &Path, args: &[&str], first: &str) -> Node {
-    example_with(example, module, args, &[], first)
-}
-
-/// The node's last line, parsed, once it exited successfully.
-fn finished(node: Node) -> serde_json::Value {
-    let lines = node.lines();
-    let last = lines.last().cloned().unwrap_or_default();
-    serde_json::from_str(&last).unwrap_or_else(|e| panic!("{e}: {last}"))
+    common::nodes::schema_module(&dir(name))
 }
 
 /// The ticks of headers of one topic, each once, and their publisher's sequence numbers in the
@@ -143,27 +58,6 @@ fn external_mission(dir: &Path, role: &str, launcher: &str) -> PathBuf {
         Err(_) => m.table(role, "source = \"external\""),
     };
     m.write(dir.join(format!("external-{role}.toml")))
-}
-
-/// `oats start MISSION --wait-external --quiet --json --out RUN extra`, once its run folder
-/// holds the files a node attaches with.
-fn start_waiting(mission: &Path, run_dir: &Path, extra: &[&str]) -> Proc {
-    let mission = mission.to_string_lossy();
-    let out = run_dir.to_string_lossy();
-    let mut args = vec![
-        "start",
-        &mission,
-        "--wait-external",
-        "--json",
-        "--out",
-        &out,
-    ];
-    args.extend_from_slice(extra);
-    let launcher = Proc::start(&args);
-    common::eventually("the run folder's schema", Duration::from_secs(30), || {
-        run_dir.join("config/schema.json").is_file().then_some(())
-    });
-    launcher
 }
 
 /// The samples of one kind among `records`, in the order logged.

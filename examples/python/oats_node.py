@@ -8,6 +8,8 @@ The run folder comes from the command line or from OATS_RUN_DIR, which `oats sta
 mission with external sources.
 """
 
+import ctypes
+import json
 import os
 import sys
 import time
@@ -26,6 +28,36 @@ def run_folder(given, program):
     return folder
 
 
+class Stopped(Exception):
+    """The launcher said Stop while a node waited for a sample."""
+
+
+def mission(folder):
+    """The mission flown in `folder` as its services read it (`config/mission.json`): the
+    `mission` with every default filled in, and the figures the services `derived` from it."""
+    with open(os.path.join(folder, "config", "mission.json"), encoding="utf-8") as f:
+        return json.load(f)
+
+
+def pixels(sample):
+    """The pixels of a `camera_frame` sample as a numpy array (rows, columns, channels) of
+    uint8, without a copy: the array's memory is the sample's, in shared memory. Use it before
+    `sample.delete()`, which hands the memory back to the camera."""
+    import numpy as np  # only a node that reads frames needs numpy
+
+    frame = sample.payload().contents
+    if frame.encoding != oats.PixelEncoding.RGB8:
+        raise ValueError(f"a frame of encoding {frame.encoding}: this reader knows rgb8")
+    view = np.ctypeslib.as_array(frame.pixels)
+    return view[: frame.height * frame.width * 3].reshape(frame.height, frame.width, 3)
+
+
+def in_place(array, sample):
+    """Whether `array` lies in `sample`'s own memory (the frame was not copied)."""
+    start = sample.payload_ptr + oats.CameraFrame.pixels.offset
+    return array.ctypes.data == start and array.base is not None
+
+
 class Mesh:
     """One mission's mesh, opened from its run folder (whose layout must be this module's)."""
 
@@ -35,6 +67,7 @@ class Mesh:
         cfg = iox2.config.from_file(iox2.FilePath.new(oats.iceoryx2_config(folder)))
         self.node = iox2.NodeBuilder.new().config(cfg).create(iox2.ServiceType.Ipc)
         self.patience_s = patience_s
+        self.folder = folder
         self.ports = []
         self.control = self.subscriber("mission_control", buffer=64)
 
@@ -86,6 +119,18 @@ class Mesh:
             self._keep(self._event(name).notifier_builder().create()),
         )
 
+    def next_sample(self, subscriber, woken, wanted):
+        """The next sample of `subscriber` for which `wanted(sample)` holds, waiting on its
+        listener `woken`; the samples before it are handed back. Raises Stopped on Stop."""
+        while True:
+            while (sample := subscriber.receive()) is not None:
+                if wanted(sample):
+                    return sample
+                sample.delete()
+            if self.stop_requested():
+                raise Stopped()
+            woken.timed_wait(iox2.Duration.from_millis(50))
+
     def stop_requested(self):
         """Whether the launcher said Stop (the mission is over)."""
         stop = False
@@ -98,7 +143,8 @@ class Mesh:
         """Answers each tick of `upstream` with `make(sample)` on `output`, as the lockstep
         protocol says: the header derived from the cause's, its own sequence, the readers woken;
         a repeated tick answered again with the same output, an older one ignored. Returns the
-        ticks answered (each once), on Stop, or past `stop_after` as a crashed node would."""
+        ticks answered (each once), on Stop (also when `make` raises Stopped), or past
+        `stop_after` as a crashed node would."""
         inputs, woken = self.subscriber(upstream), self.listener(upstream)
         # Stamped before the publisher exists: a launcher holding the start for this node
         # (--wait-external) sees the publisher, so every tick it releases comes after the stamp.
@@ -120,7 +166,11 @@ class Mesh:
                 if last is not None and tick == last[0]:
                     out = last[1]  # a repeat: the same answer
                 else:
-                    out = make(cause)
+                    try:
+                        out = make(cause)
+                    except Stopped:
+                        sample.delete()
+                        return answered
                     out.header = cause.header  # tick, sim_time_s, origin_ns: the tick's
                     last = (tick, out)
                     answered.append(tick)

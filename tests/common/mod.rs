@@ -6,6 +6,7 @@
 #![allow(dead_code)] // each test binary uses its own subset of these helpers
 
 pub mod mission;
+pub mod nodes;
 pub mod proc;
 pub mod python;
 pub mod root;

@@ -213,7 +213,12 @@ mod tests {
     fn every_replaceable_service_publishes_its_topic_in_the_table() {
         for r in oats_shared::config::REPLACEABLE {
             let t = LogTopic::from_name(r.topic).expect(r.topic);
-            assert_eq!(t.publisher(), r.service, "{}", r.topic);
+            // The rendered camera's detector publishes the tracker's topic in its place.
+            let publisher = match r.service {
+                "detector" => "tracker",
+                s => s,
+            };
+            assert_eq!(t.publisher(), publisher, "{}", r.topic);
             assert!(t.chain_position().is_some_and(|p| p > 0), "{}", r.topic);
         }
     }

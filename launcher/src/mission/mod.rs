@@ -217,7 +217,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
     // The mesh exists before anyone can learn its id: a tool attaching first would make the
     // management segment itself, open to all (see `Mesh::create`).
     let mesh = Mesh::create(&id, "launcher").inspect_err(|_| id.remove_files())?;
-    write_attach_files(&folder, &run_dir, &id)?;
+    write_attach_files(&folder, &run_dir, &id, &mission)?;
     // Registered last: what `oats list` shows a foreign node exists by then.
     let registration = crate::sys::registry::register(&id, &mission.mission.name, &run_dir)
         .map_err(Failure::runtime)?;
@@ -448,8 +448,15 @@ const RECORDED_EVERY: u64 = 50;
 /// What a tool, or a node in another language, needs to attach to the mission of a run folder:
 /// the mesh's id (`mesh.id`), iceoryx2's config of its prefix (`config/iceoryx2.toml`, which
 /// `iox2` reads from the folder too) and the wire contract it flies with (`config/schema.json`,
-/// whose layout hash a generated node checks before it opens a topic).
-fn write_attach_files(folder: &Folder, run_dir: &Path, id: &MeshId) -> Result<(), Failure> {
+/// whose layout hash a generated node checks before it opens a topic), and the mission as the
+/// services read it (`config/mission.json`: every default filled in, and the figures the
+/// services derive from it, so a node in another language need not derive them again).
+fn write_attach_files(
+    folder: &Folder,
+    run_dir: &Path,
+    id: &MeshId,
+    m: &MissionConfig,
+) -> Result<(), Failure> {
     let in_folder = |name: &str, e: std::io::Error| {
         Failure::runtime(format!("{}: {e}", run_dir.join(name).display()))
     };
@@ -465,8 +472,28 @@ fn write_attach_files(folder: &Folder, run_dir: &Path, id: &MeshId) -> Result<()
         .publish_new("iceoryx2.toml", iox2_config.as_bytes())
         .map_err(|e| in_folder("config/iceoryx2.toml", e))?;
     config
+        .publish_new("mission.json", resolved_mission(m).as_bytes())
+        .map_err(|e| in_folder("config/mission.json", e))?;
+    // The contract last: a node that finds it finds the rest.
+    config
         .publish_new("schema.json", contract.as_bytes())
         .map_err(|e| in_folder("config/schema.json", e))
+}
+
+/// `config/mission.json`: the mission with its defaults, and what the services derive from it.
+fn resolved_mission(m: &MissionConfig) -> String {
+    let dt = m.timing.dt_s.0;
+    let derived = serde_json::json!({
+        // Ticks from one rendered frame to the next (`camera.rate_hz` over the tick rate).
+        "frame_every_ticks": m.camera.frame_every(dt),
+        // How far a target can move in a tick, m: a held fix's noise grows by it each tick.
+        "reach_per_tick_m": m.reach_speed_mps() * dt,
+        // The first target's length and the height of its roof, m: what the detector looks for.
+        "target_length_m": m.target.all()[0].size_m.0,
+        "target_roof_m": oats_tracker::camera::CAR_TOP_M,
+    });
+    let resolved = serde_json::json!({ "mission": m, "derived": derived });
+    serde_json::to_string_pretty(&resolved).expect("a mission is plain data")
 }
 
 /// Waits (up to `patience`) until no process but this one has a node on the mesh: an external

@@ -24,8 +24,8 @@ pub struct CameraConfig {
     /// rate must divide the tick rate (1 / `timing.dt_s`); between frames the detector holds
     /// its last fix.
     pub rate_hz: Positive,
-    /// Of the rendered frames, every this many is kept in the run folder as a PNG (`frames/`,
-    /// for `oats export` and `oats report`); 0 keeps none.
+    /// Of the rendered frames, every this many is kept in the run folder as a JPEG
+    /// (`frames/`, for `oats export` and `oats report`); 0 keeps none.
     pub record_every: u64,
 }
 
@@ -130,6 +130,11 @@ mod tests {
                 "twice",
             ),
             ("[camera]\nmodel = \"painted\"\n", "model", "rendered"),
+            (
+                "[detector]\nsource = \"external\"\n",
+                "detector.source",
+                "geometric",
+            ),
             (
                 "[camera]\nmodel = \"rendered\"\n[[target]]\nbehaviour = \"car\"\n[[target]]\nbehaviour = \"car\"\nstart = [20.0, 20.0]\n",
                 "camera.model",

@@ -1,7 +1,7 @@
 //! Mission configuration: TOML, every field checked while parsing, unknown fields refused.
 //!
 //! A mission file has the tables `[mission]`, `[timing]`, `[world]` (with `[[world.obstacle]]`),
-//! `[plant]`, `[camera]`, `[tracker]`, `[target]`, `[predictor]` (with `[predictor.lm]`),
+//! `[plant]`, `[camera]`, `[tracker]`, `[detector]`, `[target]`, `[predictor]` (with `[predictor.lm]`),
 //! `[planner]`, `[afcs]` and `[launcher]`; every table and field but the obstacles has a default, shown by
 //! `oats config --defaults`. Units: metres, seconds, radians; `_deg` fields are degrees.
 
@@ -32,7 +32,7 @@ pub use mission_section::*;
 pub use planner::*;
 pub use plant::*;
 pub use predictor::*;
-pub use sources::{Replaceable, Source, TrackerConfig, REPLACEABLE};
+pub use sources::{DetectorConfig, Replaceable, Source, TrackerConfig, REPLACEABLE};
 pub use target::*;
 pub use timing::*;
 pub use world::*;
@@ -57,6 +57,8 @@ pub struct MissionConfig {
     pub camera: CameraConfig,
     /// `[tracker]`: the camera-tracker simulator, or a node of your own in its place.
     pub tracker: TrackerConfig,
+    /// `[detector]`: the rendered camera's detector, or a node of your own in its place.
+    pub detector: DetectorConfig,
     /// `[target]` or `[[target]]`: how the ground targets move.
     pub target: Targets,
     /// `[predictor]`: the trajectory predictor.

@@ -78,6 +78,14 @@ fn check_combinations(m: &MissionConfig) -> Result<(), (&'static str, String)> {
 fn check_rendered_camera(m: &MissionConfig) -> Result<(), (&'static str, String)> {
     let c = &m.camera;
     if c.model != super::CameraModel::Rendered {
+        if m.detector.source == super::Source::External {
+            return Err((
+                "detector.source",
+                "\"external\" with camera.model = \"geometric\": a detector reads rendered \
+                 frames, and only camera.model = \"rendered\" renders them"
+                    .to_string(),
+            ));
+        }
         return Ok(());
     }
     if m.tracker.source == super::Source::External {

@@ -1,5 +1,6 @@
 //! Which chain services the launcher runs, and which a node of another language replaces:
-//! `source = "external"` in `[tracker]`, `[predictor]`, `[planner]` or `[afcs]`. The launcher
+//! `source = "external"` in `[tracker]`, `[detector]`, `[predictor]`, `[planner]` or `[afcs]`.
+//! The launcher
 //! then does not start that service (the tracker still runs, to move the targets and publish
 //! their ground truth) and waits for the node to publish the service's topic.
 
@@ -27,6 +28,16 @@ pub struct TrackerConfig {
     pub source: Source,
 }
 
+/// `[detector]`: the detector of the rendered camera (`[camera] model = "rendered"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorConfig {
+    /// `internal`: the detector service finds the target in each frame; `external`: a node of
+    /// your own reads the frames (`camera_frame`) and publishes `target_observation`
+    /// (`examples/python/detector.py`).
+    pub source: Source,
+}
+
 /// A chain service a mission may replace by an external node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Replaceable {
@@ -46,10 +57,17 @@ impl Replaceable {
 }
 
 /// The chain services, upstream first.
-pub const REPLACEABLE: [Replaceable; 4] = [
+pub const REPLACEABLE: [Replaceable; 5] = [
     Replaceable {
         section: "tracker",
         service: "tracker",
+        topic: "target_observation",
+    },
+    // With the rendered camera the detector publishes the observation (the tracker still
+    // publishes the truth the camera renders).
+    Replaceable {
+        section: "detector",
+        service: "detector",
         topic: "target_observation",
     },
     Replaceable {
@@ -73,6 +91,7 @@ impl MissionConfig {
     fn source_of(&self, r: &Replaceable) -> Source {
         match r.section {
             "tracker" => self.tracker.source,
+            "detector" => self.detector.source,
             "predictor" => self.predictor.source,
             "planner" => self.planner.source,
             "afcs" => self.afcs.source,
