@@ -403,6 +403,63 @@ fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model
     );
 }
 
+/// `oats inspect` on a rendered mission shows the frames: their rate, their latency from the
+/// tick's origin, the hop from a frame to the detector's observation of its tick; and the
+/// camera and the detector among the services.
+#[test]
+fn the_inspector_shows_the_frame_rate_and_the_hop_to_the_detector() {
+    // A minute of flight: at most ~40 ticks/s rendered, it outlasts the window by far; it is
+    // interrupted once inspected.
+    let mission = round_the_block("inspected", 10.0, 60.0);
+    let run_dir = scratch("inspected-run");
+    let launcher = common::Proc::held_at(
+        20,
+        &[
+            "start",
+            "--quiet",
+            "--out",
+            &run_dir.to_string_lossy(),
+            &mission.to_string_lossy(),
+        ],
+    );
+    let mesh = std::fs::read_to_string(run_dir.join("mesh.id")).unwrap();
+    launcher.release();
+    let (code, stdout, err) = run(&["inspect", mesh.trim(), "--once", "--json", "--window", "1"]);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    let f = &v["camera_frame"];
+    let rate = f["rate_hz"].as_f64().unwrap();
+    // 10 Hz of simulated time: a frame every second tick, so half the ticks' rate.
+    let ticks = v["topics"]["vehicle_state"]["rate_hz"].as_f64().unwrap();
+    assert!(
+        rate > 0.0 && rate <= ticks * 0.5 + 2.0,
+        "frames {rate} Hz at {ticks} ticks/s: {f}"
+    );
+    assert!(f["received"].as_u64().unwrap() > 0, "{f}");
+    let latency = f["latency_from_origin_us"]["p50"].as_f64().unwrap();
+    let hop = f["to_observation_us"]["p50"].as_f64().unwrap();
+    assert!(latency > 0.0 && hop > 0.0, "{f}");
+    assert!(
+        f["latest"]["tick"].as_u64().unwrap().is_multiple_of(2),
+        "a frame's tick: {f}"
+    );
+    for service in ["camera", "detector"] {
+        assert_eq!(v["services"][service]["state"], "running", "{service}: {v}");
+    }
+    let (code, stdout, _) = run(&["inspect", mesh.trim(), "--once", "--window", "0.3"]);
+    assert_eq!(code, Some(0));
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.trim_start().starts_with("camera_frame")
+                && l.contains("to the detector's observation")),
+        "{stdout}"
+    );
+    launcher.signal(libc::SIGINT);
+    let (status, _, err) = launcher.wait(std::time::Duration::from_secs(60));
+    assert_eq!(status.code(), Some(130), "interrupted: {err}");
+}
+
 /// A camera or detector killed mid-flight is restarted, replays its journal and carries on:
 /// the flight is the one flown without the kill, to the digest.
 #[test]

@@ -111,6 +111,10 @@ fn an_attached_inspector_sees_every_topic_and_changes_nothing() {
             assert!((0.0..=p99).contains(&hop), "{topic}: hop {hop} µs, {t}");
         }
     }
+    assert!(
+        v.as_object().unwrap().contains_key("camera_frame") && v["camera_frame"].is_null(),
+        "a geometric mission has no frames to show: {v}"
+    );
     for s in ["plant", "tracker", "predictor", "planner", "afcs-bridge"] {
         assert_eq!(
             v["services"][s]["state"], "running",

@@ -1,11 +1,15 @@
 //! `oats list` and `oats inspect`: see the meshes running on this machine, and attach to one
 //! as a pure reader — lossy subscribers that never slow the loop — to show each topic's rate,
-//! latest values and latencies, and each service's heartbeat.
+//! latest values and latencies, and each service's heartbeat; on a rendered mission, the camera's
+//! frames (`frames.rs`).
+
+mod frames;
 
 use crate::stats::quantile;
 use crate::sys::exit::Failure;
 use crate::sys::registry::{self, Registration};
 use clap::{Args, Subcommand};
+use frames::{FrameWatch, FramesSeen};
 use oats_shared::chain::{hop_us, ChainTimes};
 use oats_shared::clock::monotonic_ns;
 use oats_shared::pubsub::PolledReader;
@@ -216,10 +220,23 @@ struct Watch {
     /// Each topic's newest sample, across windows: a topic slower than the window (the
     /// autopilot link reports once a second) still shows its last sample.
     latest: BTreeMap<LogTopic, serde_json::Value>,
+    /// The camera's frames, on a rendered mission.
+    frames: Option<FrameWatch>,
+}
+
+/// What one window gathered.
+struct Gathered {
+    seen: BTreeMap<LogTopic, Seen>,
+    beats: BTreeMap<u32, Heartbeat>,
+    frames: Option<FramesSeen>,
+    /// The mesh ended before the window closed.
+    ended: bool,
+    /// When a sample was last taken.
+    last_sample_ns: Option<u64>,
 }
 
 impl Watch {
-    fn new(mesh: &Mesh) -> Result<Self, Failure> {
+    fn new(mesh: &Mesh, reg: &Registration) -> Result<Self, Failure> {
         let mut readers = watch_list(mesh)?;
         // Heartbeats are the services' table, not a topic row of the snapshot.
         readers.retain(|r| r.topic() != LogTopic::Heartbeat);
@@ -227,6 +244,7 @@ impl Watch {
             readers,
             heartbeats: mesh.polled_reader::<HeartbeatTopic>()?,
             latest: BTreeMap::new(),
+            frames: FrameWatch::open(mesh, &reg.run_dir)?,
         })
     }
 
@@ -239,7 +257,13 @@ impl Watch {
             .map(|r| (r.topic(), counts(r.stats())))
             .collect();
         let start = monotonic_ns();
-        let (seen, beats, ended, last_sample_ns) = self.gather(reg, window)?;
+        let Gathered {
+            seen,
+            beats,
+            frames,
+            ended,
+            last_sample_ns,
+        } = self.gather(reg, window)?;
         for (topic, s) in &seen {
             if let Some(l) = &s.latest {
                 self.latest.insert(*topic, l.clone());
@@ -257,6 +281,7 @@ impl Watch {
             "uptime_s": registry::uptime_s(reg), "run_dir": reg.run_dir, "window_s": window_s,
             "mesh_ended": ended,
             "topics": self.topics_json(&seen, &base, window_s),
+            "camera_frame": frames.map(|f| f.json(window_s)),
             "services": services_json(&beats, reg),
         });
         Ok(Window {
@@ -269,21 +294,9 @@ impl Watch {
     /// What the topics and the heartbeats carried for `window` seconds, or until the mesh
     /// ended (then true), polled every 20 ms: the inspector attaches no wake-up to the mesh's
     /// topics, so it costs the loop nothing but the samples it copies.
-    #[allow(clippy::type_complexity)]
-    fn gather(
-        &self,
-        reg: &Registration,
-        window: f64,
-    ) -> Result<
-        (
-            BTreeMap<LogTopic, Seen>,
-            BTreeMap<u32, Heartbeat>,
-            bool,
-            Option<u64>,
-        ),
-        Failure,
-    > {
+    fn gather(&self, reg: &Registration, window: f64) -> Result<Gathered, Failure> {
         let mut seen: BTreeMap<LogTopic, Seen> = BTreeMap::new();
+        let mut frames = self.frames.as_ref().map(|f| (f, f.window()));
         let mut beats: BTreeMap<u32, Heartbeat> = BTreeMap::new();
         let mut chain = ChainTimes::new(HOP_MEMORY);
         let until = monotonic_ns() + (window * 1e9) as u64;
@@ -298,9 +311,18 @@ impl Watch {
                     s.latency_us.extend(hop_us(h.origin_ns, h.publish_ns));
                     s.hop_us.extend(chain.note(rec.topic(), h).hop_us);
                     s.latest = Some(describe(&rec));
+                    if let (Some((_, f)), LogTopic::TargetObservation) = (&mut frames, rec.topic())
+                    {
+                        f.observation(h);
+                    }
                 }
                 let st = r.stats();
                 (s.received, s.dropped) = (st.received, st.dropped);
+            }
+            if let Some((watch, f)) = &mut frames {
+                if watch.poll(f)? {
+                    last_sample_ns = Some(monotonic_ns());
+                }
             }
             while let Some(h) = self.heartbeats.take()? {
                 beats.insert(h.service, h);
@@ -315,7 +337,13 @@ impl Watch {
                 break;
             }
         }
-        Ok((seen, beats, ended, last_sample_ns))
+        Ok(Gathered {
+            seen,
+            beats,
+            frames: frames.map(|(_, f)| f),
+            ended,
+            last_sample_ns,
+        })
     }
 
     /// Each topic's row: its rate over the window, counts, latencies, its newest sample.
@@ -387,7 +415,7 @@ fn snapshot(mesh: &Mesh, reg: &Registration, a: &InspectArgs) -> Result<(), Fail
         )));
     }
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
-    let mut watch = Watch::new(mesh)?;
+    let mut watch = Watch::new(mesh, reg)?;
     if !a.json {
         // Said at once: a long window is otherwise silent until it closes.
         println!("watching mesh {} for {} s", reg.mesh, a.window);
@@ -435,6 +463,9 @@ fn print_snapshot(out: &serde_json::Value, reg: &Registration, json: bool) {
                 t["latest"]
             );
         }
+        if let Some(line) = frames_line(&out["camera_frame"]) {
+            println!("  {line}");
+        }
         for (name, s) in out["services"].as_object().into_iter().flatten() {
             println!(
                 "  {name:12} pid {:7}  {:10}  restarts {}  heartbeat {:6.1} ms ago",
@@ -445,6 +476,25 @@ fn print_snapshot(out: &serde_json::Value, reg: &Registration, json: bool) {
             );
         }
     }
+}
+
+/// The frames' line of a rendered mission: their rate, the render's latency from the tick's
+/// origin, and the hop to the detector's observation of the same tick.
+fn frames_line(f: &serde_json::Value) -> Option<String> {
+    if f.is_null() {
+        return None;
+    }
+    let us = |v: &serde_json::Value| v.as_f64().map_or("-".into(), |v| format!("{v:.1}"));
+    Some(format!(
+        "{:20} {:8.1} Hz  latency p50 {:>7} µs  to the detector's observation p50 {:>7} µs, \
+         p99 {:>7} µs  dropped {}",
+        "camera_frame",
+        f["rate_hz"].as_f64().unwrap_or(0.0),
+        us(&f["latency_from_origin_us"]["p50"]),
+        us(&f["to_observation_us"]["p50"]),
+        us(&f["to_observation_us"]["p99"]),
+        f["dropped"]
+    ))
 }
 
 fn echo(mesh: &Mesh, reg: &Registration, topic: &str) -> Result<(), Failure> {
@@ -505,7 +555,7 @@ fn echo_topic<T: Topic>(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> 
 fn interactive(mesh: &Mesh, reg: &Registration) -> Result<(), Failure> {
     use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind};
     oats_shared::shutdown::install().map_err(Failure::runtime)?;
-    let mut watch = Watch::new(mesh)?;
+    let mut watch = Watch::new(mesh, reg)?;
     let mut terminal = ratatui::init();
     let mut selected = 0usize;
     let result = 'view: loop {
@@ -557,9 +607,11 @@ fn render(
 ) {
     use ratatui::layout::{Constraint, Layout};
     use ratatui::widgets::{Block, Paragraph};
-    let [head, top, detail, bottom] = Layout::vertical([
+    let frames = frames_line(&snap["camera_frame"]);
+    let [head, top, camera, detail, bottom] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(topics.len() as u16 + 3),
+        Constraint::Length(u16::from(frames.is_some())),
         Constraint::Min(5),
         Constraint::Length(10),
     ])
@@ -575,6 +627,9 @@ fn render(
         head,
     );
     f.render_widget(topics_table(topics, selected), top);
+    if let Some(line) = frames {
+        f.render_widget(Paragraph::new(line), camera);
+    }
     let fields = topics.get(selected).map_or(String::new(), |(name, t)| {
         let latest = serde_json::to_string_pretty(&t["latest"]).unwrap_or_default();
         format!("{name}\n{latest}")
