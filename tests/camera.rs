@@ -283,6 +283,13 @@ fn frames_kept_exported_and_shown(dir: &Path, s: &serde_json::Value, every_ticks
         .map(|f| std::fs::metadata(dir.join("frames").join(f)).unwrap().len())
         .sum();
     assert_eq!(s["camera"]["kept_bytes"], bytes, "{s}");
+    // As private as the rest of the run folder.
+    use std::os::unix::fs::PermissionsExt;
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&dir.join("frames")), 0o700);
+    for f in &files {
+        assert_eq!(mode(&dir.join("frames").join(f)), 0o600, "{f}");
+    }
     // Foxglove's image type, as another reader decodes it.
     let mcap = dir.join("flight.mcap");
     let seen = common::python::run_peer("read_images.py", &[mcap.as_os_str()]);

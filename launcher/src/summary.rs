@@ -248,7 +248,8 @@ pub struct Summary {
     pub min_clearance_m: Option<f64>,
     pub restarts: PerService,
     pub deadline_misses: PerService,
-    /// Per hop ("tracker", "predictor", "planner", "afcs_bridge") and "end_to_end".
+    /// Per hop ("tracker", or "detector" with the rendered camera; "predictor", "planner",
+    /// "afcs_bridge") and "end_to_end".
     pub latency: BTreeMap<String, Latency>,
     /// Wall time from one tick's state to the next's (in real time: the period, and how
     /// evenly the plant keeps it).

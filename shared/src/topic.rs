@@ -206,7 +206,7 @@ topic_table! {
     /// The plant's state, once per tick: the origin of the chain.
     VehicleState = 0, VehicleStateTopic, VehicleState, "vehicle_state",
         chain: Some(0), publisher: "plant", recorder: Lossless, digest: true;
-    /// What the camera sees of the target.
+    /// What the camera sees of the target (with a rendered camera, the detector publishes it).
     TargetObservation = 1, TargetObservationTopic, TargetObservation, "target_observation",
         chain: Some(1), publisher: "tracker", recorder: Lossless, digest: true;
     /// Ground truth of the target: evaluation and the inspector; with a rendered camera, where
@@ -261,7 +261,8 @@ pub unsafe trait LargeTopic: 'static {
     const READER_BUFFER: usize;
 }
 
-/// The rendered camera's frames (`[camera] model = "rendered"`), for the detector.
+/// The rendered camera's frames (`[camera] model = "rendered"`), for the detector, the flight
+/// recorder's kept frames and the inspector.
 pub struct CameraFrameTopic;
 
 // SAFETY: `CameraFrame` is #[repr(C)] of u64, f64, u32 and u8 fields only (wire/camera_frame.rs).
@@ -270,7 +271,8 @@ unsafe impl LargeTopic for CameraFrameTopic {
     const SHORT: &'static str = "camera_frame";
     const NAME: &'static str = "oats/camera_frame";
     const PUBLISHER: &'static str = "camera";
-    // The detector, and three more (a detector of the user's, a viewer, a bench).
+    // The detector (ours or the user's), the recorder keeping frames, the inspector, and one
+    // more (a viewer, a bench).
     const MAX_READERS: usize = 4;
     // Two: the frame read and the next one, written while it is read.
     const READER_BUFFER: usize = 2;

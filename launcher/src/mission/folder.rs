@@ -85,9 +85,19 @@ impl Folder {
     pub fn publish_new(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
         let partial = format!(".{name}.partial");
         self.write_new(&partial, bytes)?;
-        let (from, to) = (c_name(&partial)?, c_name(name)?);
+        let renamed = self.rename(&partial, name);
+        if renamed.is_err() {
+            let _ = self.remove(&partial);
+        }
+        renamed
+    }
+
+    /// Renames the file `from` of this folder to `to`, in this folder (replacing a file of
+    /// that name).
+    pub fn rename(&self, from: &str, to: &str) -> std::io::Result<()> {
+        let (from, to) = (c_name(from)?, c_name(to)?);
         // SAFETY: as above, both names in this folder.
-        let renamed = last_error(
+        last_error(
             unsafe {
                 libc::renameat(
                     self.fd.as_raw_fd(),
@@ -97,11 +107,7 @@ impl Folder {
                 )
             },
             |_| (),
-        );
-        if renamed.is_err() {
-            let _ = self.remove(&partial);
-        }
-        renamed
+        )
     }
 
     /// Removes the file `name` from this folder (not through a path that may have moved).

@@ -6,8 +6,11 @@
 //! Beside the flight log, not in it: the log is fixed-size, checksummed records at the tick
 //! rate (a 900-KB frame a tick would be 1 GB a mission), while a kept frame is a
 //! variable-size, decimated, compressed image that any viewer opens as it is. A frame that
-//! cannot be written (a full disk) stops the keeping of frames, never the mission.
+//! cannot be written (a full disk) stops the keeping of frames, never the mission. The folder
+//! and its files are made as the rest of the run folder is (`folder.rs`: 0700 and 0600, new,
+//! never through a symbolic link).
 
+use super::folder::Folder;
 use crate::sys::exit::Failure;
 use oats_shared::config::MissionConfig;
 use oats_shared::frame::FrameReader;
@@ -27,9 +30,9 @@ const FRAME_EXTENSION: &str = "jpg";
 /// The kept frames' JPEG quality (a 640 x 480 frame of the town is about 50 KB).
 const JPEG_QUALITY: u8 = 85;
 
-/// The file of the frame of `tick` in `dir`.
-pub fn frame_file(dir: &Path, tick: u64) -> PathBuf {
-    dir.join(format!("frame-{tick:07}.{FRAME_EXTENSION}"))
+/// The file name of the frame of `tick`.
+fn frame_name(tick: u64) -> String {
+    format!("frame-{tick:07}.{FRAME_EXTENSION}")
 }
 
 /// The tick of a kept frame's file name (`frame-0000120.jpg`); `None` for another file.
@@ -88,7 +91,7 @@ pub struct Kept {
 /// The launcher's reader of the camera's frames and the frames it keeps.
 pub struct FrameKeeper {
     reader: FrameReader<CameraFrameTopic>,
-    dir: PathBuf,
+    dir: Folder,
     /// A frame is kept when its tick is a multiple of this (ticks between frames × frames
     /// between kept ones).
     every_ticks: u64,
@@ -108,9 +111,11 @@ impl FrameKeeper {
         if c.model != oats_shared::config::CameraModel::Rendered || c.record_every == 0 {
             return Ok(None);
         }
-        let dir = run_dir.join(FRAMES_DIR);
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| Failure::runtime(format!("{}: {e}", dir.display())))?;
+        let dir = Folder::open(run_dir)
+            .and_then(|run| run.subfolder(FRAMES_DIR))
+            .map_err(|e| {
+                Failure::runtime(format!("{}: {e}", run_dir.join(FRAMES_DIR).display()))
+            })?;
         Ok(Some(FrameKeeper {
             reader: FrameReader::open(mesh)?,
             dir,
@@ -161,21 +166,21 @@ impl FrameKeeper {
 }
 
 /// Writes frame `f` as its JPEG (whole or not at all: a `.part` file renamed); its bytes.
-fn keep(dir: &Path, f: &CameraFrame) -> Result<u64, String> {
-    let path = frame_file(dir, f.header.tick);
-    let part = path.with_extension("part");
+fn keep(dir: &Folder, f: &CameraFrame) -> Result<u64, String> {
+    let name = frame_name(f.header.tick);
+    let part = format!(".{name}.part");
     let write = || -> Result<u64, String> {
-        let file = std::fs::File::create(&part).map_err(|e| e.to_string())?;
+        let file = dir.create(&part).map_err(|e| e.to_string())?;
         let mut out = std::io::BufWriter::new(file);
         encode_jpeg(&mut out, f.width, f.height, &f.pixels)?;
         out.flush().map_err(|e| e.to_string())?;
         let bytes = out.get_ref().metadata().map_err(|e| e.to_string())?.len();
-        std::fs::rename(&part, &path).map_err(|e| e.to_string())?;
+        dir.rename(&part, &name).map_err(|e| e.to_string())?;
         Ok(bytes)
     };
     write().map_err(|e| {
-        let _ = std::fs::remove_file(&part);
-        format!("{}: {e}", path.display())
+        let _ = dir.remove(&part);
+        format!("{}: {e}", dir.path().join(&name).display())
     })
 }
 
@@ -185,7 +190,7 @@ mod tests {
 
     #[test]
     fn a_frame_file_is_named_by_its_tick_and_read_back() {
-        let p = frame_file(Path::new("/run/frames"), 120);
+        let p = Path::new("/run/frames").join(frame_name(120));
         assert_eq!(p, Path::new("/run/frames/frame-0000120.jpg"));
         assert_eq!(frame_tick(&p), Some(120));
         assert_eq!(frame_tick(Path::new("frame-0000012.part")), None);

@@ -162,8 +162,15 @@ fn model_figures(rec: &Recorder) -> BTreeMap<String, ModelFigures> {
         .collect()
 }
 
-/// Each hop's latency (p50, p99) by the service that published it, and the whole chain's.
+/// Each hop's latency (p50, p99) by the service that published it, and the whole chain's. With
+/// the rendered camera the observation is the detector's (the hop from the state covers the
+/// truth, the render and the detection).
 fn latencies(rec: &Recorder) -> BTreeMap<String, Latency> {
+    let observer = if rec.camera.is_some() {
+        "detector"
+    } else {
+        "tracker"
+    };
     let none = Quantiles::new();
     let hop = |publisher: &str| rec.hops.by_publisher.get(publisher).unwrap_or(&none);
     let lat = |q: &Quantiles| Latency {
@@ -171,7 +178,7 @@ fn latencies(rec: &Recorder) -> BTreeMap<String, Latency> {
         p99_us: q.quantile(0.99),
     };
     [
-        ("tracker", lat(hop("tracker"))),
+        (observer, lat(hop("tracker"))),
         ("predictor", lat(hop("predictor"))),
         ("planner", lat(hop("planner"))),
         ("afcs_bridge", lat(hop("afcs-bridge"))),

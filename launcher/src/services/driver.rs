@@ -1,5 +1,5 @@
-//! The one lockstep driver of the tick-handling services (tracker, predictor, planner, AFCS
-//! bridge). A shell gives it three things: its [`Step`] (the library behind the mapping from
+//! The one lockstep driver of the tick-handling services (tracker, camera, detector, predictor,
+//! planner, AFCS bridge). A shell gives it three things: its [`Step`] (the library behind the mapping from
 //! and to wire samples), its [`Inputs`] (which topics, and how one tick's inputs are put
 //! together) and how to publish a tick's outputs. The driver does the rest, once for all:
 //! the Stop on the control topic, the journal replay after a restart, stale and repeated

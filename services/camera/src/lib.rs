@@ -1,7 +1,7 @@
-//! `oats-camera`: a rendered camera (what #28's `[camera] model = "rendered"` is to fly; not
-//! yet a setting of a mission), as pure functions (no IPC, no files, no clock): where the camera is and what a pixel looks along ([`pinhole`]),
-//! the frame it sees of the town ([`render`]), and the target found in a frame and put back on
-//! the ground ([`detect`]).
+//! `oats-camera`: the rendered camera (`[camera] model = "rendered"`, flown by the launcher's
+//! `camera` and `detector` services), as pure functions (no IPC, no files, no clock): where the
+//! camera is and what a pixel looks along ([`pinhole`]), the frame it sees of the town
+//! ([`render`]), and the target found in a frame and put back on the ground ([`detect`]).
 //!
 //! Rendering is a ray caster over nalgebra: one ray a pixel, against the ground plane, the
 //! boxes (a slab test in each box's own frame), the power line's cable and the target. No 3-D

@@ -23,7 +23,12 @@ Every sample starts with a Header. A chain topic's publisher answers each tick o
 one sample: the tracker answers vehicle_state (or the simulator's target_truth of the same tick, \
 published just before), the predictor target_observation, the planner target_estimate and the \
 AFCS bridge planner_setpoint; the planner and the AFCS bridge also read the newest \
-vehicle_state, which is always of the key's tick or later. The answer's header is its cause's \
+vehicle_state, which is always of the key's tick or later. With the rendered camera \
+([camera] model = \"rendered\") the camera answers vehicle_state, with the target_truth of its tick, \
+by a camera_frame on every frame's tick (every derived.frame_every_ticks-th of the run folder's \
+config/mission.json), and the detector answers target_truth by target_observation: on a frame's \
+tick from that tick's camera_frame (wait for it), between frames with its last fix held. The \
+answer's header is its cause's \
 with tick, sim_time_s and origin_ns copied, publish_ns set to CLOCK_MONOTONIC in nanoseconds at \
 publication and sequence counting this publisher's samples from 0, repeats included (a reader \
 sees lost samples as gaps). After each sample notify the event service of the same name (event \
