@@ -7,6 +7,7 @@
 
 mod charts;
 mod command;
+mod kept_frames;
 mod mission;
 #[cfg(test)]
 mod module_graph;

@@ -50,7 +50,7 @@ pub fn export(path: &Path, out: &Path) -> Result<(BTreeMap<LogTopic, u64>, u64),
     let dt = log.header().dt_s;
     let frames = path
         .parent()
-        .map(crate::mission::frames::kept_frames)
+        .map(crate::kept_frames::kept_frames)
         .unwrap_or_default();
     let records = std::iter::from_fn(|| crate::command::replay::next(path, &mut log).transpose());
     let written = write_mcap(&mission, records, (&frames, dt), out)?;
@@ -180,7 +180,7 @@ fn write_images<W: std::io::Write + std::io::Seek>(
             "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
             "frame_id": "camera",
             "data": base64::engine::general_purpose::STANDARD.encode(&image),
-            "format": crate::mission::frames::FRAME_FORMAT,
+            "format": crate::kept_frames::FRAME_FORMAT,
         });
         let header = mcap::records::MessageHeader {
             channel_id: channel,

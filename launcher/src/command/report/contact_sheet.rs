@@ -3,7 +3,7 @@
 //! lands in the frame, through the frame's nadir pose) and the truth marked, and a caption of
 //! what the detector said. The frames are embedded (JPEG), so the sheet is one file.
 
-use crate::mission::frames::kept_frames;
+use crate::kept_frames::kept_frames;
 use base64::Engine as _;
 use nalgebra::Point3;
 use oats_camera::{Intrinsics, Pinhole};
