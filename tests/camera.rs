@@ -33,21 +33,7 @@ fn rendered(name: &str, mission: String, rate_hz: f64) -> PathBuf {
 /// `safety.rs`: kept in view throughout), for `duration_s`, at `rate_hz`.
 fn round_the_block(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
     let track = scratch(&format!("{name}.csv"));
-    std::fs::write(&track, common::tracks::round_the_block_csv()).unwrap();
-    let mission = common::Replay {
-        name: "round-the-block",
-        duration_s,
-        seed: 1,
-        start: [-12.0, -25.0, 10.0],
-        speed_mps: 2.0,
-        plant: "max_speed_mps = 6.0\nwind_mps = [1.0, 0.5]\n",
-        rest: "[[world.obstacle]]
-center = [0.0, 4.0]
-size = [6.0, 12.0]
-height = 14.0
-",
-    }
-    .toml(&track);
+    let mission = common::tracks::round_the_block_mission(&track, duration_s);
     rendered(name, mission, rate_hz)
 }
 
@@ -56,29 +42,7 @@ height = 14.0
 /// lost: `lost_after_s`), then out on the far side, found again.
 fn into_the_garage(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
     let track = scratch(&format!("{name}.csv"));
-    let mut csv = String::from("t,x,y\n");
-    for i in 0..=1300 {
-        let t = i as f64 * 0.05;
-        csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
-    }
-    std::fs::write(&track, csv).unwrap();
-    let mission = common::Replay {
-        name: "garage",
-        duration_s,
-        seed: 4,
-        start: [-35.0, -5.0, 10.0],
-        speed_mps: 1.5,
-        plant: "",
-        rest: "[predictor]
-lost_after_s = 8.0
-
-[[world.obstacle]]
-center = [5.0, 0.0]
-size = [12.0, 8.0]
-height = 5.0
-",
-    }
-    .toml(&track);
+    let mission = common::tracks::garage_mission(&track, duration_s, 12.0);
     rendered(name, mission, rate_hz)
 }
 

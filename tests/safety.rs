@@ -202,29 +202,7 @@ fn a_target_that_drives_through_a_building_is_found_on_its_far_side() {
     // 1.5 m/s east along y = 0 through a 30 m long building (a parking garage): hidden for
     // 20 s, longer than the fill-in and than `lost_after_s`, then out on the far side.
     let track = scratch("garage.csv");
-    let mut csv = String::from("t,x,y\n");
-    for i in 0..=1300 {
-        let t = i as f64 * 0.05;
-        csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
-    }
-    std::fs::write(&track, csv).unwrap();
-    let mission = common::Replay {
-        name: "garage",
-        duration_s: 65.0,
-        seed: 4,
-        start: [-35.0, -5.0, 10.0],
-        speed_mps: 1.5,
-        plant: "",
-        rest: "[predictor]
-lost_after_s = 8.0
-
-[[world.obstacle]]
-center = [5.0, 0.0]
-size = [30.0, 8.0]
-height = 5.0
-",
-    }
-    .toml(&track);
+    let mission = common::tracks::garage_mission(&track, 65.0, 30.0);
     let (code, s) = fly(&write("garage.toml", &mission), "garage", &[]);
     assert!(
         s["longest_occlusion_s"].as_f64().unwrap() >= 15.0,
@@ -277,21 +255,7 @@ fn the_default_towns_car_behind_the_tall_buildings_stays_in_view() {
 #[test]
 fn a_car_driven_round_a_tall_block_is_kept_in_view() {
     let track = scratch("round-the-block.csv");
-    std::fs::write(&track, common::tracks::round_the_block_csv()).unwrap();
-    let mission = common::Replay {
-        name: "round-the-block",
-        duration_s: 45.0,
-        seed: 1,
-        start: [-12.0, -25.0, 10.0],
-        speed_mps: 2.0,
-        plant: "max_speed_mps = 6.0\nwind_mps = [1.0, 0.5]\n",
-        rest: "[[world.obstacle]]
-center = [0.0, 4.0]
-size = [6.0, 12.0]
-height = 14.0
-",
-    }
-    .toml(&track);
+    let mission = common::tracks::round_the_block_mission(&track, 45.0);
     let (code, s) = fly(&write("round-the-block.toml", &mission), "round", &[]);
     assert_kept_in_view(code, &s, "round the block");
 }

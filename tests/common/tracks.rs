@@ -31,3 +31,60 @@ pub fn round_the_block_csv() -> String {
     }
     csv
 }
+
+/// The car driven east at 1.5 m/s along y = 0 from x = −30 for 65 s, sampled at 20 Hz as
+/// `t,x,y`: through a building across its road (a parking garage) when a mission has one.
+pub fn east_through_the_garage_csv() -> String {
+    let mut csv = String::from("t,x,y\n");
+    for i in 0..=1300 {
+        let t = i as f64 * 0.05;
+        csv.push_str(&format!("{t:.2},{:.4},0.0\n", -30.0 + 1.5 * t));
+    }
+    csv
+}
+
+/// A mission of `duration_s` whose car replays `track` (written from
+/// [`east_through_the_garage_csv`]) through a 5-m high garage `length_m` long centred at
+/// x = 5, followed from 35 m behind; lost after 8 s unseen.
+pub fn garage_mission(track: &std::path::Path, duration_s: f64, length_m: f64) -> String {
+    std::fs::write(track, east_through_the_garage_csv()).unwrap();
+    super::Replay {
+        name: "garage",
+        duration_s,
+        seed: 4,
+        start: [-35.0, -5.0, 10.0],
+        speed_mps: 1.5,
+        plant: "",
+        rest: &format!(
+            "[predictor]
+lost_after_s = 8.0
+
+[[world.obstacle]]
+center = [5.0, 0.0]
+size = [{length_m:?}, 8.0]
+height = 5.0
+"
+        ),
+    }
+    .toml(track)
+}
+
+/// A mission of `duration_s` whose car replays `track` (written from
+/// [`round_the_block_csv`]) round a 14-m block, in wind, followed from its start.
+pub fn round_the_block_mission(track: &std::path::Path, duration_s: f64) -> String {
+    std::fs::write(track, round_the_block_csv()).unwrap();
+    super::Replay {
+        name: "round-the-block",
+        duration_s,
+        seed: 1,
+        start: [-12.0, -25.0, 10.0],
+        speed_mps: 2.0,
+        plant: "max_speed_mps = 6.0\nwind_mps = [1.0, 0.5]\n",
+        rest: "[[world.obstacle]]
+center = [0.0, 4.0]
+size = [6.0, 12.0]
+height = 14.0
+",
+    }
+    .toml(track)
+}
