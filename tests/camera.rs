@@ -259,6 +259,21 @@ fn frames_kept_exported_and_shown(dir: &Path, s: &serde_json::Value, every_ticks
     let seen = common::python::run_peer("read_images.py", &[mcap.as_os_str()]);
     let images = &seen["oats/camera_frame"];
     assert_eq!(images["schema"], "foxglove.CompressedImage", "{seen}");
+    // Among the samples of their time in the file, as a reader that streams it meets them.
+    let before = images["state_before"].as_array().unwrap();
+    for (stamp, state) in images["stamps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(before)
+        .skip(1)
+    {
+        let (image, state) = (stamp[2].as_u64().unwrap(), state.as_u64().unwrap());
+        assert!(
+            state <= image && image - state <= 200_000_000,
+            "an image at {image} ns after the state of {state} ns: {seen}"
+        );
+    }
     assert_eq!(images["schema_encoding"], "jsonschema", "{seen}");
     assert_eq!(images["message_encoding"], "json", "{seen}");
     assert_eq!(images["count"], expected.len() as u64, "{seen}");

@@ -1,7 +1,11 @@
 //! The run folder's kept frames (`frames/`): how each is named by its tick and encoded, and how
-//! they are listed. The flight recorder writes them (`mission/frames.rs`); `oats export` and
-//! `oats report` read them.
+//! they are listed and read. The flight recorder writes them (`mission/frames.rs`); `oats
+//! export` and `oats report` read them, never through a symbolic link (a run folder may be
+//! another's copy: a planted `frame-0000000.jpg -> ~/.ssh/id_ed25519` must not end up in an
+//! export) and never more than [`MAX_FRAME_BYTES`].
 
+use std::io::Read as _;
+use std::os::unix::fs::OpenOptionsExt as _;
 use std::path::{Path, PathBuf};
 
 /// The run folder's folder of kept frames.
@@ -11,7 +15,7 @@ pub const FRAMES_DIR: &str = "frames";
 /// extension.
 pub const FRAME_FORMAT: &str = "jpeg";
 const FRAME_EXTENSION: &str = "jpg";
-/// The kept frames' JPEG quality (a 640 x 480 frame of the town is about 50 KB).
+/// The kept frames' JPEG quality (a 640 x 480 frame of the town is about 31 KB).
 const JPEG_QUALITY: u8 = 85;
 
 /// The file name of the frame of `tick`.
@@ -39,6 +43,36 @@ pub fn kept_frames(run_dir: &Path) -> Vec<(u64, PathBuf)> {
         .collect();
     frames.sort();
     frames
+}
+
+/// The most a kept frame is read of: a JPEG of a 640 x 480 frame is far smaller than its raw
+/// 921,600 bytes.
+pub const MAX_FRAME_BYTES: u64 = 4 << 20;
+
+/// The bytes of the kept frame at `path`: a regular file (not through a link), at most
+/// [`MAX_FRAME_BYTES`].
+pub fn read_kept(path: &Path) -> Result<Vec<u8>, String> {
+    let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| fail(&e))?;
+    let meta = file.metadata().map_err(|e| fail(&e))?;
+    if !meta.is_file() {
+        return Err(fail(&"not a regular file"));
+    }
+    if meta.len() > MAX_FRAME_BYTES {
+        return Err(fail(&format!(
+            "{} bytes: more than a kept frame's {MAX_FRAME_BYTES}",
+            meta.len()
+        )));
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_FRAME_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| fail(&e))?;
+    Ok(bytes)
 }
 
 /// Writes `pixels` (`rgb8`, `width` × `height`) as a JPEG into `out`.
@@ -85,6 +119,33 @@ mod tests {
             i += 2 + len;
         }
         None
+    }
+
+    #[test]
+    fn a_kept_frame_is_read_only_as_a_regular_file_of_its_size() {
+        let dir = std::env::temp_dir().join(format!("oats-kept-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let real = dir.join(frame_name(0));
+        std::fs::write(&real, b"\xFF\xD8jpeg\xFF\xD9").unwrap();
+        assert_eq!(read_kept(&real).unwrap(), b"\xFF\xD8jpeg\xFF\xD9");
+        let secret = dir.join("secret");
+        std::fs::write(&secret, b"key").unwrap();
+        let planted = dir.join(frame_name(20));
+        std::os::unix::fs::symlink(&secret, &planted).unwrap();
+        let e = read_kept(&planted).unwrap_err();
+        assert!(e.contains("frame-0000020.jpg"), "{e}");
+        let folder = dir.join(frame_name(40));
+        std::fs::create_dir(&folder).unwrap();
+        assert!(read_kept(&folder)
+            .unwrap_err()
+            .contains("not a regular file"));
+        let big = dir.join(frame_name(60));
+        std::fs::File::create(&big)
+            .unwrap()
+            .set_len(MAX_FRAME_BYTES + 1)
+            .unwrap();
+        assert!(read_kept(&big).unwrap_err().contains("more than"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

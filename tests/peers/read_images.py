@@ -2,7 +2,8 @@
 a channel whose schema is foxglove.CompressedImage, its JSON decoded, its base64 data decoded
 and read as the image its `format` names (a JPEG's start-of-frame segment, a PNG's header),
 and prints one JSON object per channel: the schema, the count, the formats, the image sizes
-seen, and each message's timestamp and log time, on stdout."""
+seen, each message's timestamp and log time, and the log time of the newest vehicle state
+before it in the file (where a reader that streams the file meets it), on stdout."""
 
 import base64
 import json
@@ -35,8 +36,12 @@ def png_size(b):
 
 def main(path):
     out = {}
+    state = None
     with open(path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages():
+        # In the file's order, not sorted by the index.
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            if channel.topic == "oats/vehicle_state":
+                state = message.log_time
             if schema.name != "foxglove.CompressedImage":
                 continue
             m = json.loads(message.data)
@@ -52,6 +57,7 @@ def main(path):
                     "formats": [],
                     "sizes": [],
                     "stamps": [],
+                    "state_before": [],
                 },
             )
             entry["count"] += 1
@@ -61,6 +67,7 @@ def main(path):
                 entry["sizes"].append(size)
             t = m["timestamp"]
             entry["stamps"].append([t["sec"], t["nsec"], message.log_time])
+            entry["state_before"].append(state)
     print(json.dumps(out))
 
 

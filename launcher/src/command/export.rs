@@ -62,7 +62,7 @@ pub fn export(path: &Path, out: &Path) -> Result<(BTreeMap<LogTopic, u64>, u64),
 type Frames<'a> = (&'a [(u64, PathBuf)], f64);
 
 /// Writes a log's records to `out` as MCAP, one at a time (a topic's channel is added at its
-/// first record), then the kept frames; returns the messages written per topic, and the
+/// first record), the kept frames among them at their ticks; returns the messages written per topic, and the
 /// frames.
 pub fn write_mcap(
     mission: &str,
@@ -76,8 +76,16 @@ pub fn write_mcap(
     let mut w = mcap::Writer::new(BufWriter::new(file)).map_err(fail)?;
     let mut channels: BTreeMap<LogTopic, u16> = BTreeMap::new();
     let mut written: BTreeMap<LogTopic, u64> = BTreeMap::new();
+    let image_failure = |e: ImageError| match e {
+        ImageError::Mcap(e) => fail(e),
+        ImageError::Frame(f) => f,
+    };
+    let mut images = Images::open(&mut w, mission, frames).map_err(image_failure)?;
     for r in records {
         let r = r?;
+        images
+            .write_until(&mut w, r.header().tick)
+            .map_err(image_failure)?;
         let topic = r.topic();
         let channel_id = match channels.get(&topic) {
             Some(id) => *id,
@@ -102,10 +110,10 @@ pub fn write_mcap(
         w.write_to_known_channel(&header, &json).map_err(fail)?;
         *count += 1;
     }
-    let images = write_images(&mut w, mission, frames).map_err(|e| match e {
-        ImageError::Mcap(e) => fail(e),
-        ImageError::Frame(f) => f,
-    })?;
+    images
+        .write_until(&mut w, u64::MAX)
+        .map_err(image_failure)?;
+    let images = images.written as u64;
     w.finish().map_err(fail)?;
     // Flushed (and its error seen) before the rename.
     w.into_inner()
@@ -149,50 +157,81 @@ enum ImageError {
 }
 
 /// The kept frames as `foxglove.CompressedImage` messages (JPEG) on `oats/camera_frame`, at
-/// their ticks' simulated time; how many.
-fn write_images<W: std::io::Write + std::io::Seek>(
-    w: &mut mcap::Writer<W>,
-    mission: &str,
-    (frames, dt): Frames,
-) -> Result<u64, ImageError> {
-    use base64::Engine as _;
-    if frames.is_empty() {
-        return Ok(0);
-    }
-    let schema = serde_json::to_vec(&image_schema()).expect("a schema serialises");
-    let metadata = BTreeMap::from([("mission".to_string(), mission.to_string())]);
-    let channel = w
-        .add_schema(IMAGE_SCHEMA, "jsonschema", &schema)
-        .and_then(|id| {
-            w.add_channel(
-                id,
-                <oats_shared::topic::CameraFrameTopic as oats_shared::topic::LargeTopic>::NAME,
-                "json",
-                &metadata,
-            )
-        })
-        .map_err(ImageError::Mcap)?;
-    for (i, (tick, path)) in frames.iter().enumerate() {
-        let image = std::fs::read(path)
-            .map_err(|e| ImageError::Frame(Failure::runtime(format!("{}: {e}", path.display()))))?;
-        let t = sim_time_ns(*tick as f64 * dt);
-        let message = serde_json::json!({
-            "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
-            "frame_id": "camera",
-            "data": base64::engine::general_purpose::STANDARD.encode(&image),
-            "format": crate::kept_frames::FRAME_FORMAT,
-        });
-        let header = mcap::records::MessageHeader {
-            channel_id: channel,
-            sequence: i as u32,
-            log_time: t,
-            publish_time: t,
+/// their ticks' simulated time, written among the records in time order (a reader that
+/// streams the file sees the frame with its tick's samples).
+struct Images<'a> {
+    frames: &'a [(u64, PathBuf)],
+    dt: f64,
+    /// The channel (none: no frame kept).
+    channel: Option<u16>,
+    written: usize,
+}
+
+impl<'a> Images<'a> {
+    fn open<W: std::io::Write + std::io::Seek>(
+        w: &mut mcap::Writer<W>,
+        mission: &str,
+        (frames, dt): Frames<'a>,
+    ) -> Result<Self, ImageError> {
+        let channel = if frames.is_empty() {
+            None
+        } else {
+            let schema = serde_json::to_vec(&image_schema()).expect("a schema serialises");
+            let metadata = BTreeMap::from([("mission".to_string(), mission.to_string())]);
+            let id = w
+                .add_schema(IMAGE_SCHEMA, "jsonschema", &schema)
+                .and_then(|id| {
+                    w.add_channel(
+                        id,
+                        <oats_shared::topic::CameraFrameTopic as oats_shared::topic::LargeTopic>::NAME,
+                        "json",
+                        &metadata,
+                    )
+                })
+                .map_err(ImageError::Mcap)?;
+            Some(id)
         };
-        let json = serde_json::to_vec(&message).expect("JSON serialises");
-        w.write_to_known_channel(&header, &json)
-            .map_err(ImageError::Mcap)?;
+        Ok(Images {
+            frames,
+            dt,
+            channel,
+            written: 0,
+        })
     }
-    Ok(frames.len() as u64)
+
+    /// Writes the frames of ticks up to `tick` (all: `u64::MAX`) not yet written.
+    fn write_until<W: std::io::Write + std::io::Seek>(
+        &mut self,
+        w: &mut mcap::Writer<W>,
+        tick: u64,
+    ) -> Result<(), ImageError> {
+        use base64::Engine as _;
+        let Some(channel) = self.channel else {
+            return Ok(());
+        };
+        while let Some((k, path)) = self.frames.get(self.written).filter(|(k, _)| *k <= tick) {
+            let image = crate::kept_frames::read_kept(path)
+                .map_err(|e| ImageError::Frame(Failure::runtime(e)))?;
+            let t = sim_time_ns(*k as f64 * self.dt);
+            let message = serde_json::json!({
+                "timestamp": {"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000},
+                "frame_id": "camera",
+                "data": base64::engine::general_purpose::STANDARD.encode(&image),
+                "format": crate::kept_frames::FRAME_FORMAT,
+            });
+            let header = mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: self.written as u32,
+                log_time: t,
+                publish_time: t,
+            };
+            let json = serde_json::to_vec(&message).expect("JSON serialises");
+            w.write_to_known_channel(&header, &json)
+                .map_err(ImageError::Mcap)?;
+            self.written += 1;
+        }
+        Ok(())
+    }
 }
 
 /// Simulated seconds as MCAP's nanosecond timestamps (negative or non-finite: 0).

@@ -351,6 +351,9 @@ impl<'a> Flight<'a> {
             .drain(|_| true, |r| rec.record(&r).map_err(e))?;
         if let Some(frames) = &mut self.frames {
             frames.drain()?;
+            if let Some(k) = self.rec.last_command_tick {
+                frames.finish(k);
+            }
         }
         if let Some(name) = self.ended_by {
             let why = super::ended_reason(self.rec.link.as_ref(), self.m);

@@ -19,7 +19,6 @@ use oats_shared::topic::CameraFrameTopic;
 use oats_shared::wire::CameraFrame;
 use oats_shared::Mesh;
 use std::io::Write as _;
-use std::path::Path;
 
 /// What was kept of the frames, for the summary.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -49,7 +48,7 @@ pub struct FrameKeeper {
 impl FrameKeeper {
     /// The keeper of a rendered mission that keeps frames (`camera.record_every` > 0), made
     /// before the camera starts; `None` otherwise.
-    pub fn open(mesh: &Mesh, m: &MissionConfig, run_dir: &Path) -> Result<Option<Self>, Failure> {
+    pub fn open(mesh: &Mesh, m: &MissionConfig, run: &Folder) -> Result<Option<Self>, Failure> {
         let c = &m.camera;
         let Some(every) = c.frame_every(m.timing.dt_s.0) else {
             return Ok(None);
@@ -57,11 +56,9 @@ impl FrameKeeper {
         if c.model != oats_shared::config::CameraModel::Rendered || c.record_every == 0 {
             return Ok(None);
         }
-        let dir = Folder::open(run_dir)
-            .and_then(|run| run.subfolder(FRAMES_DIR))
-            .map_err(|e| {
-                Failure::runtime(format!("{}: {e}", run_dir.join(FRAMES_DIR).display()))
-            })?;
+        let dir = run.subfolder(FRAMES_DIR).map_err(|e| {
+            Failure::runtime(format!("{}: {e}", run.path().join(FRAMES_DIR).display()))
+        })?;
         Ok(Some(FrameKeeper {
             reader: FrameReader::open(mesh)?,
             dir,
@@ -75,9 +72,11 @@ impl FrameKeeper {
     pub fn drain(&mut self) -> Result<(), Failure> {
         loop {
             let (dir, every, stopped) = (&self.dir, self.every_ticks, self.kept.error.is_some());
+            let newest = self.newest_due;
             let seen = self.reader.read_next(|f| {
                 let k = f.header.tick;
-                let due = k.is_multiple_of(every);
+                // Due, and not a repeat (a restarted service upstream) of a frame already kept.
+                let due = k.is_multiple_of(every) && newest.is_none_or(|n| k > n);
                 let written = (due && !stopped).then(|| keep(dir, f));
                 (k, due, written)
             })?;
@@ -87,14 +86,7 @@ impl FrameKeeper {
             if !due {
                 continue;
             }
-            // A repeat (a restarted service downstream) is a frame already kept.
-            if self.newest_due.is_some_and(|n| tick <= n) {
-                continue;
-            }
-            let gap = self
-                .newest_due
-                .map_or(tick / every, |n| (tick - n) / every - 1);
-            self.kept.missed += gap;
+            self.kept.missed += self.due_between(tick);
             self.newest_due = Some(tick);
             match written {
                 Some(Ok(bytes)) => {
@@ -107,6 +99,30 @@ impl FrameKeeper {
                 }
                 None => {}
             }
+        }
+    }
+}
+
+/// Frames due (a tick a multiple of `every`) before `tick` and after `newest`, the newest one
+/// seen (none: from tick 0 on).
+fn due_between(newest: Option<u64>, tick: u64, every: u64) -> u64 {
+    match newest {
+        None => tick.div_ceil(every),
+        Some(n) => (tick.saturating_sub(n)).div_ceil(every).saturating_sub(1),
+    }
+}
+
+impl FrameKeeper {
+    fn due_between(&self, tick: u64) -> u64 {
+        due_between(self.newest_due, tick, self.every_ticks)
+    }
+
+    /// The flight ended at `last_tick`: the frames due up to it that were never seen are
+    /// missed too.
+    pub fn finish(&mut self, last_tick: u64) {
+        if self.newest_due.is_none_or(|n| last_tick > n) {
+            self.kept.missed += self.due_between(last_tick + 1);
+            self.newest_due = Some(last_tick);
         }
     }
 }
@@ -128,4 +144,23 @@ fn keep(dir: &Folder, f: &CameraFrame) -> Result<u64, String> {
         let _ = dir.remove(&part);
         format!("{}: {e}", dir.path().join(&name).display())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_frames_due_between_two_seen_are_counted_missed() {
+        // Every 20th tick is due.
+        assert_eq!(due_between(None, 0, 20), 0, "the first frame seen first");
+        assert_eq!(due_between(None, 40, 20), 2, "ticks 0 and 20 never seen");
+        assert_eq!(due_between(Some(40), 60, 20), 0, "the next one");
+        assert_eq!(due_between(Some(40), 100, 20), 2, "60 and 80");
+        // At the end: due ticks up to and with the last one (finish's `last + 1`).
+        assert_eq!(due_between(Some(580), 600, 20), 0);
+        assert_eq!(due_between(Some(560), 600, 20), 1);
+        assert_eq!(due_between(None, 600, 20), 30, "none seen in 600 ticks");
+        assert_eq!(due_between(Some(600), 590, 20), 0, "an older tick: nothing");
+    }
 }

@@ -229,7 +229,7 @@ pub fn run(a: StartArgs) -> Result<(), Failure> {
         &mission,
         &id,
         mesh,
-        (&run_dir, log),
+        (&run_dir, &folder, log),
         &mission_file,
         registration,
     );
@@ -560,7 +560,7 @@ fn fly(
     m: &MissionConfig,
     id: &MeshId,
     mesh: Mesh,
-    (run_dir, log): (&Path, std::fs::File),
+    (run_dir, folder, log): (&Path, &Folder, std::fs::File),
     mission_file: &Path,
     registration: crate::sys::registry::Registration,
 ) -> Result<Summary, Failure> {
@@ -571,7 +571,7 @@ fn fly(
     let control = mesh.publisher::<oats_shared::topic::MissionControlTopic>()?;
     let log_path = run_dir.join("flight.log");
     let rec = open_recorder(m, log, &log_path)?;
-    let frames = frames::FrameKeeper::open(&mesh, m, run_dir)?;
+    let frames = frames::FrameKeeper::open(&mesh, m, folder)?;
     let mut sup = Supervisor::new(m.launcher);
     spawn_services(&mut sup, m, id, mission_file, run_dir)?;
     let parts = FlightParts {

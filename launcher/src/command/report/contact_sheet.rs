@@ -92,7 +92,7 @@ impl ContactSheet {
             escape("The camera's frames: the detector's fix boxed, the truth marked +")
         );
         for (i, (tick, path)) in self.frames.iter().enumerate() {
-            let image = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let image = crate::kept_frames::read_kept(path)?;
             let (x0, y0) = (
                 10.0 + (i % ACROSS) as f64 * (w + 10.0),
                 40.0 + (i / ACROSS) as f64 * (h + caption + 10.0),
