@@ -37,6 +37,11 @@ fn round_the_block(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
     rendered(name, mission, rate_hz)
 }
 
+/// How long the garage flights last: in sight for 19 s, hidden, then out for 5 s.
+const GARAGE_S: f64 = 34.0;
+/// Their ticks (20 Hz).
+const GARAGE_TICKS: u64 = 680;
+
 /// The car driven east at 1.5 m/s through a 12-m building (a parking garage, as in
 /// `safety.rs`): in sight for 19 s, inside it, hidden by its roof, for 8 s (long enough to be
 /// lost: `lost_after_s`), then out on the far side, found again.
@@ -97,7 +102,11 @@ struct Counted {
     false_positives: u64,
 }
 
-fn counted_from_the_log(run_dir: &Path, every: u64) -> (Counted, Vec<Record>) {
+/// [`Counted`] from a run's flight log. It judges with the same geometric model
+/// (`Camera::sees`) and the same bound as the launcher's verdict: held equal to the summary, it
+/// checks the recorder's pairing and counting of every frame, not the model's definitions
+/// (which the camera crate's and the tracker's own tests hold).
+fn counted_from_the_log(run_dir: &Path, every: u64) -> FromTheLog {
     let m = MissionConfig::load(&run_dir.join("mission.toml")).unwrap();
     let world = m.world.world();
     let length = m.target.all()[0].size_m.0;
@@ -126,6 +135,7 @@ fn counted_from_the_log(run_dir: &Path, every: u64) -> (Counted, Vec<Record>) {
         }
     }
     let mut n = Counted::default();
+    let mut found_within_after_hidden = 0;
     for t in ticks.values() {
         let (Some(heli), Some(truth), Some(observed)) = (t.heli, t.truth, t.observed) else {
             continue;
@@ -140,14 +150,28 @@ fn counted_from_the_log(run_dir: &Path, every: u64) -> (Counted, Vec<Record>) {
         if model.sees(&world, &heli, &truth) {
             n.model_seen += 1;
             n.found_within += u64::from(within);
+            found_within_after_hidden += u64::from(within && n.occluded > 0);
             n.found_off += u64::from(on_car && !within);
             n.missed += u64::from(miss.is_none());
         } else if model.in_view(&heli, &truth) {
             n.occluded += 1;
+            found_within_after_hidden = 0;
             n.found_where_occluded += u64::from(on_car);
         }
     }
-    (n, log.records)
+    FromTheLog {
+        counted: n,
+        records: log.records,
+        found_within_after_hidden,
+    }
+}
+
+/// What a flight's log says of its frames.
+struct FromTheLog {
+    counted: Counted,
+    records: Vec<Record>,
+    /// Frames found within the bound after the last one a building hid the car on.
+    found_within_after_hidden: u64,
 }
 
 fn counted_in_the_summary(s: &serde_json::Value) -> Counted {
@@ -173,27 +197,32 @@ fn counted_in_the_summary(s: &serde_json::Value) -> Counted {
 /// and hidden where that model has the garage's roof between camera and car.
 #[test]
 fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garage() {
-    let mission = into_the_garage("garage", 10.0, 30.0);
+    let mission = into_the_garage("garage", 10.0, GARAGE_S);
     let (code, s, dir) = fly(&mission, "garage-run", &[], &["--mcap"]);
     assert_eq!(code, Some(0), "{s}");
     assert_eq!(s["outcome"], "completed", "{s}");
     assert_eq!(s["camera"]["frame_every_ticks"], 2, "{s}");
-    let (n, records) = counted_from_the_log(&dir, 2);
+    let FromTheLog {
+        counted: n,
+        records,
+        found_within_after_hidden,
+    } = counted_from_the_log(&dir, 2);
     assert_eq!(
         n,
         counted_in_the_summary(&s),
         "the log against the summary: {s}"
     );
-    assert_eq!(n.frames, 300, "{n:?}");
+    assert_eq!(n.frames, GARAGE_TICKS / 2, "{n:?}");
     assert!(n.model_seen >= 150, "in sight for 19 s and after: {n:?}");
     assert!(
         n.found_within * 100 >= 95 * n.model_seen,
         "found within 3 footprints on fewer than 95 % of the frames the model saw the car in: {n:?}"
     );
     assert!(n.occluded >= 40, "the car was to be in the garage: {n:?}");
+    // Found again on the far side: the car out of the garage, in sight, fixed within the bound.
     assert!(
-        s["reacquisitions"].as_u64().unwrap() >= 1,
-        "and found again: {s}"
+        s["reacquisitions"].as_u64().unwrap() >= 1 && found_within_after_hidden >= 10,
+        "and found again ({found_within_after_hidden} frames within after the garage): {s}"
     );
     assert!(
         n.found_where_occluded * 4 <= n.occluded,
@@ -201,13 +230,7 @@ fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garag
     );
     assert_eq!(n.false_positives, 0, "{n:?}");
     // Between frames the detector holds its last fix, its noise figure grown.
-    let observations: BTreeMap<u64, _> = records
-        .iter()
-        .filter_map(|r| match r {
-            Record::TargetObservation(o) => Some((o.header.tick, *o)),
-            _ => None,
-        })
-        .collect();
+    let observations = observations(&records);
     assert_eq!(observations.len() as u64, s["ticks"].as_u64().unwrap());
     for (k, o) in &observations {
         if k % 2 == 1 {
@@ -329,7 +352,7 @@ fn frames_kept_exported_and_shown(dir: &Path, s: &serde_json::Value, every_ticks
 #[test]
 fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model_sees_it() {
     let module = common::nodes::schema_module(&scratch("python-module"));
-    let garage = into_the_garage("python-detector", 10.0, 30.0);
+    let garage = into_the_garage("python-detector", 10.0, GARAGE_S);
     let mission = scratch("python-detector-external.toml");
     let text = std::fs::read_to_string(&garage).unwrap();
     std::fs::write(&mission, text + "\n[detector]\nsource = \"external\"\n").unwrap();
@@ -350,17 +373,24 @@ fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model
     let d = common::nodes::finished(node);
     let s = common::last_json(&lines);
     assert_eq!(s["outcome"], "completed", "{s}");
-    assert_eq!(d["answered"], 600, "{d}");
+    assert_eq!(d["answered"], GARAGE_TICKS, "{d}");
     assert_eq!(d["first"], serde_json::json!([0]), "{d}");
-    assert_eq!(d["frames"], 300, "{d}");
+    assert_eq!(d["frames"], GARAGE_TICKS / 2, "{d}");
     assert_eq!(d["read_in_place"], true, "a frame was copied: {d}");
-    let (n, records) = counted_from_the_log(&run_dir, 2);
+    // In lockstep every frame's tick has its frame, and every frame is valid.
+    assert_eq!(d["ticks_without_frame"], 0, "{d}");
+    assert_eq!(d["rejected"], 0, "{d}");
+    let FromTheLog {
+        counted: n,
+        records,
+        found_within_after_hidden,
+    } = counted_from_the_log(&run_dir, 2);
     assert_eq!(
         n,
         counted_in_the_summary(&s),
         "the log against the summary: {s}"
     );
-    assert_eq!(n.frames, 300, "{n:?}");
+    assert_eq!(n.frames, GARAGE_TICKS / 2, "{n:?}");
     assert!(n.model_seen >= 150, "{n:?}");
     assert!(
         n.found_within * 100 >= 95 * n.model_seen,
@@ -369,6 +399,10 @@ fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model
     assert!(
         n.occluded >= 40 && n.found_where_occluded * 4 <= n.occluded,
         "{n:?}"
+    );
+    assert!(
+        found_within_after_hidden >= 10,
+        "found again on the garage's far side: {found_within_after_hidden} frames"
     );
     assert_eq!(n.false_positives, 0, "{n:?}");
     // Every tick answered once, in order, by the node's one publisher (no detector service ran).
@@ -381,12 +415,43 @@ fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model
         .collect();
     assert_eq!(
         observed.iter().map(|h| h.tick).collect::<Vec<_>>(),
-        (0..600).collect::<Vec<_>>()
+        (0..GARAGE_TICKS).collect::<Vec<_>>()
     );
     assert_eq!(
         observed.iter().map(|h| h.sequence).collect::<Vec<_>>(),
-        (0..600).collect::<Vec<_>>()
+        (0..GARAGE_TICKS).collect::<Vec<_>>()
     );
+    // Tick by tick what the Rust detector says of the same flight (the same mission without
+    // the node): the same verdicts, fixes within a millimetre, the same noise figures (the two
+    // differ only in the last bits of their sums, so the flights stay together).
+    let (code, rust, rust_dir) = fly(&garage, "rust-detector", &[], &[]);
+    assert_eq!(code, Some(0), "{rust}");
+    let theirs = observations(&records);
+    let ours = observations(&counted_from_the_log(&rust_dir, 2).records);
+    assert_eq!(theirs.len(), ours.len());
+    for ((k, py), (_, rs)) in theirs.iter().zip(&ours) {
+        assert_eq!(py.visible, rs.visible, "tick {k}: {py:?} against {rs:?}");
+        let apart = (py.position.x - rs.position.x).hypot(py.position.y - rs.position.y);
+        assert!(
+            apart <= 1e-3,
+            "tick {k}: {apart} m apart: {py:?} against {rs:?}"
+        );
+        assert!(
+            (py.noise_std_m - rs.noise_std_m).abs() <= 1e-6,
+            "tick {k}: {py:?} against {rs:?}"
+        );
+    }
+}
+
+/// The observations of a flight's log, by tick.
+fn observations(records: &[Record]) -> BTreeMap<u64, oats_shared::wire::TargetObservation> {
+    records
+        .iter()
+        .filter_map(|r| match r {
+            Record::TargetObservation(o) => Some((o.header.tick, *o)),
+            _ => None,
+        })
+        .collect()
 }
 
 /// `oats inspect` on a rendered mission shows the frames: their rate, their latency from the
@@ -415,10 +480,11 @@ fn the_inspector_shows_the_frame_rate_and_the_hop_to_the_detector() {
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let f = &v["camera_frame"];
     let rate = f["rate_hz"].as_f64().unwrap();
-    // 10 Hz of simulated time: a frame every second tick, so half the ticks' rate.
+    // 10 Hz of simulated time: a frame every second tick, so half the ticks' rate (give or
+    // take the frames at the window's edges).
     let ticks = v["topics"]["vehicle_state"]["rate_hz"].as_f64().unwrap();
     assert!(
-        rate > 0.0 && rate <= ticks * 0.5 + 2.0,
+        ticks > 0.0 && (ticks * 0.5 - 2.0..=ticks * 0.5 + 2.0).contains(&rate),
         "frames {rate} Hz at {ticks} ticks/s: {f}"
     );
     assert!(f["received"].as_u64().unwrap() > 0, "{f}");
@@ -454,7 +520,15 @@ fn a_killed_camera_or_detector_changes_nothing_of_the_flight() {
     let mission = round_the_block("restart", 10.0, 6.0);
     let (code, clean, _) = fly(&mission, "clean", &[], &[]);
     assert_eq!(code, Some(0), "{clean}");
-    for (service, tick) in [("camera", "58"), ("detector", "83:after")] {
+    // Each before and after it records a tick: the camera on frames' ticks (after: a repeated
+    // truth is answered from the cached frame), the detector on a frame's tick (the frame,
+    // read once, is gone: the repeated tick is answered from its journal) and between frames.
+    for (service, tick) in [
+        ("camera", "58"),
+        ("camera", "58:after"),
+        ("detector", "60"),
+        ("detector", "83:after"),
+    ] {
         let fault = format!("{service}@{tick}");
         let (code, s, _) = fly(&mission, service, &[("OATS_FAULT_KILL", &fault)], &[]);
         assert_eq!(code, Some(0), "{fault}: {s}");

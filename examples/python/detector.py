@@ -16,6 +16,7 @@ every frame was read in place, and its detection time per frame.
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -43,10 +44,13 @@ def largest_blob(mask):
     if rows.size == 0:
         return None
     width = mask.shape[1]
-    unseen = set((rows * width + cols).tolist())
+    starts = (rows * width + cols).tolist()  # in raster order, as the Rust detector floods
+    unseen = set(starts)
     best = []
-    while unseen:
-        start = unseen.pop()
+    for start in starts:
+        if start not in unseen:
+            continue
+        unseen.remove(start)
         blob, stack = [start], [start]
         while stack:
             i = stack.pop()
@@ -86,6 +90,24 @@ def on_plane(frame, rows, cols, height):
     return (origin[:, None] + rays * t)[:, meets].T
 
 
+def invalid(frame):
+    """Why `frame` cannot be looked at (the checks the Rust reader makes of a frame), or None."""
+    norm = float(np.linalg.norm(frame.attitude))
+    numbers = [frame.fx, frame.fy, frame.cx, frame.cy, frame.position.x, frame.position.y,
+               frame.position.z, *frame.attitude]
+    if not all(np.isfinite(numbers)):
+        return "a pose or intrinsics that are not finite"
+    if abs(norm - 1.0) > 1e-6:
+        return f"an attitude of norm {norm}"
+    if frame.fx <= 0 or frame.fy <= 0:
+        return f"focal lengths {frame.fx}, {frame.fy}"
+    if frame.width == 0 or frame.height == 0 or frame.width * frame.height * 3 > len(frame.pixels):
+        return f"{frame.width} x {frame.height} pixels in {len(frame.pixels)} bytes"
+    if not (0 <= frame.cx <= frame.width and 0 <= frame.cy <= frame.height):
+        return f"a principal point ({frame.cx}, {frame.cy}) outside the image"
+    return None
+
+
 def detect(frame, px, target):
     """The fix (x, y, sigma) of the target in `frame` (its pixels `px`), or None."""
     blob = largest_blob(target_mask(px))
@@ -94,9 +116,9 @@ def detect(frame, px, target):
     rows, cols = blob
     red = px[rows, cols, 0].astype(float)
     roof = red >= ROOF_SHARE * red.max()
-    if roof.sum() >= 4:
-        rows, cols = rows[roof], cols[roof]
-    points = on_plane(frame, rows, cols, target["roof_m"])
+    points = on_plane(frame, rows[roof], cols[roof], target["roof_m"])
+    if len(points) < 4:  # too few of the roof's pixels meet its plane: all of the blob's
+        points = on_plane(frame, rows, cols, target["roof_m"])
     if len(points) == 0:
         return None
     ground = points.mean(axis=0)
@@ -151,20 +173,41 @@ def main():
     mesh = oats_node.Mesh(folder)
     frames = mesh.subscriber("camera_frame")
     frame_woken = mesh.listener("camera_frame")
-    read = {"frames": 0, "found": 0, "in_place": 0, "detect_ms": []}
+    read = {"frames": 0, "found": 0, "in_place": 0, "rejected": 0, "no_frame": 0,
+            "detect_ms": []}
+    # A frame newer than the tick being answered: in real time the camera may skip a frame's
+    # tick (a render over the tick); that tick is answered without a frame, and the frame kept
+    # for its own tick.
+    ahead = []
 
-    def observe(truth):
-        tick = truth.header.tick
-        if tick % every:
-            return hold.observation(tick, False, None)
-        # A frame's tick: its frame (an older one, a repeat the camera sent again, is skipped).
-        sample = mesh.next_sample(frames, frame_woken,
-                                  lambda s: s.payload().contents.header.tick >= tick)
+    def frame_of(tick):
+        """The sample of the frame of `tick`, or None when the camera skipped it."""
+        if ahead and ahead[0].payload().contents.header.tick > tick:
+            return None
+        if ahead and ahead[0].payload().contents.header.tick == tick:
+            sample = ahead.pop()
+        else:
+            for old in ahead:  # its tick was never asked for
+                old.delete()
+            ahead.clear()
+            # An older frame (a repeat the camera sent again) is skipped.
+            sample = mesh.next_sample(frames, frame_woken,
+                                      lambda s: s.payload().contents.header.tick >= tick)
+        if sample.payload().contents.header.tick > tick:
+            ahead.append(sample)
+            return None
+        return sample
+
+    def look(sample):
+        """The fix in the frame of `sample` (None: not found), its memory handed back after."""
         try:
             frame = sample.payload().contents
-            if frame.header.tick != tick:
-                raise RuntimeError(f"tick {tick}: the camera's next frame is of tick "
-                                   f"{frame.header.tick}")
+            why = invalid(frame)
+            if why is not None:
+                read["rejected"] += 1
+                print(f"detector.py: tick {frame.header.tick}: a frame with {why}: not looked at",
+                      file=sys.stderr)
+                return None
             px = oats_node.pixels(sample)
             read["frames"] += 1
             read["in_place"] += oats_node.in_place(px, sample)
@@ -172,11 +215,23 @@ def main():
             fix = detect(frame, px, target)
             read["detect_ms"].append((time.perf_counter() - began) * 1e3)
             read["found"] += fix is not None
+            return fix
         finally:
             sample.delete()
-        return hold.observation(tick, True, fix)
+
+    def observe(truth):
+        tick = truth.header.tick
+        if tick % every:
+            return hold.observation(tick, False, None)
+        sample = frame_of(tick)
+        if sample is None:
+            read["no_frame"] += 1
+            return hold.observation(tick, False, None)
+        return hold.observation(tick, True, look(sample))
 
     answered = mesh.answer("target_truth", "target_observation", observe)
+    for sample in ahead:
+        sample.delete()
     mesh.close()
     ms = sorted(read["detect_ms"]) or [float("nan")]
     print(json.dumps({
@@ -185,6 +240,8 @@ def main():
         "last": answered[-1:],
         "frames": read["frames"],
         "found": read["found"],
+        "rejected": read["rejected"],
+        "ticks_without_frame": read["no_frame"],
         "read_in_place": read["frames"] > 0 and read["in_place"] == read["frames"],
         "detect_ms_p50": ms[len(ms) // 2],
         "detect_ms_p99": ms[min(len(ms) - 1, int(0.99 * len(ms)))],

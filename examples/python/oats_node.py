@@ -41,21 +41,24 @@ def mission(folder):
 
 def pixels(sample):
     """The pixels of a `camera_frame` sample as a numpy array (rows, columns, channels) of
-    uint8, without a copy: the array's memory is the sample's, in shared memory. Use it before
-    `sample.delete()`, which hands the memory back to the camera."""
+    uint8, without a copy: the array's memory is the sample's, in shared memory, read-only. Use
+    it before `sample.delete()`, which hands the memory back to the camera (which then writes
+    its next frame there): keep a copy (`array.copy()`) of anything needed after."""
     import numpy as np  # only a node that reads frames needs numpy
 
     frame = sample.payload().contents
     if frame.encoding != oats.PixelEncoding.RGB8:
         raise ValueError(f"a frame of encoding {frame.encoding}: this reader knows rgb8")
     view = np.ctypeslib.as_array(frame.pixels)
+    # The camera's memory, read-only to a reader (a write would fault): say so to numpy.
+    view.flags.writeable = False
     return view[: frame.height * frame.width * 3].reshape(frame.height, frame.width, 3)
 
 
 def in_place(array, sample):
     """Whether `array` lies in `sample`'s own memory (the frame was not copied)."""
     start = sample.payload_ptr + oats.CameraFrame.pixels.offset
-    return array.ctypes.data == start and array.base is not None
+    return array.ctypes.data == start
 
 
 class Mesh:

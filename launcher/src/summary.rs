@@ -183,7 +183,7 @@ pub struct CameraFigures {
     pub found_within_of_model_seen: Option<f64>,
     /// How far the fixes found within the bound were from the truth, m.
     pub miss_m: Option<Spread>,
-    /// Frames kept in the run folder as PNG (`camera.record_every`), their bytes, those due
+    /// Frames kept in the run folder as JPEG (`camera.record_every`), their bytes, those due
     /// that the launcher's reader never saw, and why keeping them stopped (a full disk).
     pub kept_frames: u64,
     pub kept_bytes: u64,

@@ -245,7 +245,7 @@ fn check_before_start(a: &StartArgs, mission: &MissionConfig) -> Result<(), Fail
     if a.wait_external && mission.external_sources().is_empty() {
         return Err(Failure::usage(
             "--wait-external: the mission has no external source (source = \"external\" in \
-             [tracker], [predictor], [planner] or [afcs])",
+             [tracker], [detector], [predictor], [planner] or [afcs])",
         ));
     }
     check_scheduler(mission)?;

@@ -24,7 +24,7 @@ one sample: the tracker answers vehicle_state (or the simulator's target_truth o
 published just before), the predictor target_observation, the planner target_estimate and the \
 AFCS bridge planner_setpoint; the planner and the AFCS bridge also read the newest \
 vehicle_state, which is always of the key's tick or later. With the rendered camera \
-([camera] model = \"rendered\") the camera answers vehicle_state, with the target_truth of its tick, \
+([camera] model = \"rendered\") the camera answers target_truth, with the vehicle_state of its tick, \
 by a camera_frame on every frame's tick (every derived.frame_every_ticks-th of the run folder's \
 config/mission.json), and the detector answers target_truth by target_observation: on a frame's \
 tick from that tick's camera_frame (wait for it), between frames with its last fix held. The \
