@@ -1,6 +1,7 @@
 """A node of the OATS mesh in Python: attach to a running mission with iceoryx2's own Python
-bindings and the module `oats schema python` generates, read its topics, and answer a chain
-topic's ticks in a service's place (`source = "external"` in the mission file).
+bindings and the module `oats schema python` generates, read its topics (a camera frame as a
+numpy array where it lies: `pixels`), and answer a chain topic's ticks in a service's place
+(`source = "external"` in the mission file).
 
     oats schema python --out examples/python/oats_schema.py   # or set OATS_SCHEMA_DIR
 
