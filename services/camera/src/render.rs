@@ -4,8 +4,9 @@
 //! a sample loaned uninitialised is filled once, e.g. with zeros, before it is handed here as
 //! bytes).
 //!
-//! Each solid is traced only within its hull's projection; one partly above the camera (a
-//! building taller than it flies, a power line over it) is traced on every pixel.
+//! Each solid is traced only within its hull's projection. Of one partly behind the camera's
+//! image plane (a building taller than it flies, a power line over it) only the part in front
+//! is projected: the hull cut by a plane just in front of the camera.
 
 use crate::noise::offsets;
 use crate::pinhole::Pinhole;
@@ -94,28 +95,53 @@ pub fn render(scene: &Scene, cam: &Pinhole, seed: u64, noise: u8, out: &mut [u8]
     }
 }
 
-/// The part of the image `s` can cover: its hull's projection, a pixel wider each way (the
-/// whole image when part of it is behind the camera).
+/// Depth (along the optical axis) in front of which the camera sees, metres: a surface closer
+/// than this would have the camera inside it.
+const NEAR_M: f64 = 1e-6;
+
+/// The part of the image `s` can cover: the projection of its hull's part in front of the
+/// camera, a pixel wider each way (nothing when none of it is in front).
+///
+/// The hull cut by the plane at depth [`NEAR_M`] is the hull of its points in front and of
+/// where the segments between a point in front and one behind cross the plane (its edges'
+/// crossings among them), so the box of their projections holds every pixel that can see it.
 fn image_bound(s: &Solid, cam: &Pinhole) -> [f64; 4] {
-    let all = [
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
+    let inverse = cam.rotation.inverse();
+    let in_camera: Vec<Vector3<f64>> = s
+        .hull()
+        .iter()
+        .map(|p| inverse * (p - cam.position))
+        .collect();
+    let (front, behind): (Vec<Vector3<f64>>, Vec<Vector3<f64>>) =
+        in_camera.into_iter().partition(|c| c.z >= NEAR_M);
+    let crossings = front.iter().flat_map(|f| {
+        behind.iter().map(move |b| {
+            let t = (NEAR_M - b.z) / (f.z - b.z);
+            b + (f - b) * t
+        })
+    });
+    let mut bound = [
         f64::INFINITY,
         f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
     ];
-    let mut b = [
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    ];
-    for p in s.hull() {
-        let Some(q) = cam.project(&p) else {
-            return all;
-        };
-        b = [b[0].min(q.x), b[1].min(q.y), b[2].max(q.x), b[3].max(q.y)];
+    for c in front.iter().copied().chain(crossings) {
+        let z = c.z.max(NEAR_M);
+        let (u, v) = (cam.k.fx * c.x / z + cam.k.cx, cam.k.fy * c.y / z + cam.k.cy);
+        bound = [
+            bound[0].min(u),
+            bound[1].min(v),
+            bound[2].max(u),
+            bound[3].max(v),
+        ];
     }
-    [b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0]
+    [
+        bound[0] - 1.0,
+        bound[1] - 1.0,
+        bound[2] + 1.0,
+        bound[3] + 1.0,
+    ]
 }
 
 /// The ground's colour at `p`: the grid's lines, or plain.
@@ -259,29 +285,62 @@ mod tests {
             let cam = Pinhole::nadir(k, Point3::new(cam_x, cam_y, cam_z), heading);
             let mut frame = vec![0u8; 160 * 120 * CHANNELS];
             render(&scene, &cam, 0, 0, &mut frame);
-            // Every pixel against a trace through every solid.
-            for v in 0..120usize {
-                for u in 0..160usize {
-                    let d = cam.ray(u as f64 + 0.5, v as f64 + 0.5).into_inner();
-                    let want = scene.trace(&cam.position, &d).map(|(s, t, n)| (s, (t * 1e6).round(), n));
-                    let i = (v * 160 + u) * CHANNELS;
-                    let got = [frame[i], frame[i + 1], frame[i + 2]];
-                    let colour = match want {
-                        None => palette::SKY,
-                        Some((surface, _, n)) => {
-                            let base = match surface {
-                                Surface::Ground => ground(&(cam.position + d * scene.trace(&cam.position, &d).unwrap().1)),
-                                Surface::Building(_) => palette::BUILDING,
-                                Surface::Cable(_) => palette::CABLE,
-                                Surface::Target => palette::TARGET,
-                            };
-                            base.map(|c| (f64::from(c) * shade(&n)) as u8)
-                        }
-                    };
-                    proptest::prop_assert_eq!(got, colour, "pixel ({}, {})", u, v);
+            proptest::prop_assert_eq!(untraced_pixel(&scene, &cam, &frame), None);
+        }
+    }
+
+    /// The first pixel of `frame` (rendered without noise) whose colour is not that of a trace
+    /// through every solid of `scene`.
+    fn untraced_pixel(scene: &Scene, cam: &Pinhole, frame: &[u8]) -> Option<(usize, usize)> {
+        let (w, h) = (cam.k.width as usize, cam.k.height as usize);
+        for v in 0..h {
+            for u in 0..w {
+                let d = cam.ray(u as f64 + 0.5, v as f64 + 0.5).into_inner();
+                let colour = match scene.trace(&cam.position, &d) {
+                    None => palette::SKY,
+                    Some((surface, t, n)) => {
+                        let base = match surface {
+                            Surface::Ground => ground(&(cam.position + d * t)),
+                            Surface::Building(_) => palette::BUILDING,
+                            Surface::Cable(_) => palette::CABLE,
+                            Surface::Target => palette::TARGET,
+                        };
+                        base.map(|c| (f64::from(c) * shade(&n)) as u8)
+                    }
+                };
+                let i = (v * w + u) * CHANNELS;
+                if frame[i..i + CHANNELS] != colour {
+                    return Some((u, v));
                 }
             }
         }
+        None
+    }
+
+    #[test]
+    fn a_block_taller_than_the_camera_is_traced_only_where_its_front_part_projects() {
+        // The camera at 10 m, 6 m west of a 14-m block's west wall: the block rises past the
+        // camera's height, so part of it is behind the image plane; its part in front covers
+        // the image's east side only.
+        let world = World::new(vec![BoxObstacle::new([10.0, 0.0], [8.0, 8.0], 14.0, 0.0)]);
+        let scene = Scene::new(&world, None);
+        let k = Intrinsics::from_fov(160, 120, 90f64.to_radians());
+        let cam = Pinhole::nadir(k, Point3::new(0.0, 0.0, 10.0), 0.0);
+        let bound = image_bound(&scene.solids[0], &cam);
+        assert!(
+            bound[0] > 80.0 && bound[0] < 160.0,
+            "its west edge is in the image's east half, not at its edge: {bound:?}"
+        );
+        let mut frame = vec![0u8; 160 * 120 * CHANNELS];
+        render(&scene, &cam, 0, 0, &mut frame);
+        assert_eq!(untraced_pixel(&scene, &cam, &frame), None);
+        // Wholly behind the image plane (the camera looking down from under a roof's height,
+        // the block behind it): no pixel to trace.
+        let up = World::new(vec![BoxObstacle::new([0.0, 0.0], [2.0, 2.0], 30.0, 0.0)]);
+        let high = Scene::new(&up, None);
+        let under = Pinhole::nadir(k, Point3::new(0.0, 0.0, -1.0), 0.0);
+        let b = image_bound(&high.solids[0], &under);
+        assert!(b[0] > b[2] && b[1] > b[3], "an empty bound: {b:?}");
     }
 
     #[test]
