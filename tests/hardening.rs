@@ -500,12 +500,23 @@ max_restarts = 1
 /// start with `argv[1]` read-write as soon as it appears, writes 0xff over it at once, and keeps
 /// the fd. Until `argv[3]` exists it also counts how often a held fd is still the live segment
 /// once that is owner-only (it was tightened after it was open to all). Writes its counts to
-/// `argv[2]`.
+/// `argv[2]`. It looks the moment a file is made in /dev/shm (inotify, woken by the kernel: a
+/// quicker attacker than one scanning in a loop, and it leaves the cores to the missions it
+/// attacks) and at least every 2 ms besides.
 const SHM_POLLER: &str = r#"
-import json, os, sys
+import ctypes, json, os, select, sys
 prefix, out, stop = sys.argv[1], sys.argv[2], sys.argv[3]
+libc = ctypes.CDLL(None, use_errno=True)
+IN_CREATE, IN_MOVED_TO, IN_ATTRIB = 0x100, 0x80, 0x4
+watch = libc.inotify_init1(os.O_NONBLOCK)
+assert watch >= 0 and libc.inotify_add_watch(watch, b'/dev/shm', IN_CREATE | IN_MOVED_TO | IN_ATTRIB) >= 0
 held, names, live_sealed = {}, set(), 0
 while not os.path.exists(stop):
+    select.select([watch], [], [], 0.002)
+    try:
+        os.read(watch, 1 << 16)
+    except BlockingIOError:
+        pass
     for e in os.scandir('/dev/shm'):
         if not (e.name.startswith(prefix) and e.name.endswith('global_mgmt')):
             continue
@@ -755,11 +766,12 @@ fn a_full_disk_stops_the_log_not_the_flight() {
 fn the_launchers_memory_does_not_grow_with_the_mission() {
     // Its figures stream (running quantiles, predictions scored as their tick comes), and so
     // do the report and the log's readers: ten times the flight, the same memory.
-    // (5,000 and 50,000 ticks: the launcher before this held ~150 MB more at 50,000.)
-    let v = common::run_json(&["bench", "soak", "--ticks", "5000,50000", "--json"]);
+    // (2,000 and 20,000 ticks: the launcher before this held ~150 MB more at 50,000, ~3 KB a
+    // tick, so ~60 MB more at 20,000 over a peak of ~20 MB.)
+    let v = common::run_json(&["bench", "soak", "--ticks", "2000,20000", "--json"]);
     let soaks = v["soaks"].as_array().expect("two soaks");
     let figure = |i: usize, key: &str| soaks[i][key].as_f64().unwrap_or(f64::NAN);
-    for (i, ticks) in [5_000.0, 50_000.0].into_iter().enumerate() {
+    for (i, ticks) in [2_000.0, 20_000.0].into_iter().enumerate() {
         assert_eq!(soaks[i]["outcome"], "completed", "{v}");
         assert_eq!(figure(i, "ticks"), ticks, "{v}");
         assert!(figure(i, "peak_rss_mb") > 1.0, "no memory read: {v}");

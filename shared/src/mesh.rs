@@ -11,11 +11,17 @@ use iceoryx2::prelude::*;
 use std::fmt;
 use std::path::PathBuf;
 
-/// Environment variable that moves every mesh's root folder (default `/tmp/oats-mesh-<uid>`).
+/// Environment variable that moves every mesh's root folder (default
+/// `/dev/shm/oats-mesh-<uid>`).
 pub const ROOT_ENV: &str = "OATS_MESH_ROOT";
 /// Folder under which each mesh instance keeps its iceoryx2 files, one sub-folder per id.
-/// The mesh root is per user: `/tmp/oats-mesh-<uid>` (see [`mesh_root`]).
-pub const DEFAULT_ROOT_PREFIX: &str = "/tmp/oats-mesh-";
+/// The mesh root is per user: `/dev/shm/oats-mesh-<uid>` (see [`mesh_root`]). On tmpfs, beside
+/// the mesh's shared memory, so a mesh never touches the disk: a start makes some 200 files
+/// and sockets there (nodes, services, events) and removes them at the end, which on an ext4
+/// `/tmp` cost its inode allocator more the more files had recently been removed (the test
+/// suite took 17 % less CPU time once the root was on tmpfs), and would wear an onboard
+/// computer's SD card.
+pub const DEFAULT_ROOT_PREFIX: &str = "/dev/shm/oats-mesh-";
 /// Characters of the mission name a mesh id starts with (ids are short: they appear twice in
 /// every socket path, see [`MeshId::ensure_dir`]).
 const STEM_LEN: usize = 4;
@@ -357,7 +363,7 @@ impl NodeInfo {
 use iceoryx2::node::NodeView;
 
 /// The folder under which every mesh of this user lives: `$OATS_MESH_ROOT`, or
-/// `/tmp/oats-mesh-<uid>`. One per user, so no other user owns a folder a mesh writes into.
+/// `/dev/shm/oats-mesh-<uid>`. One per user, so no other user owns a folder a mesh writes into.
 pub fn mesh_root() -> PathBuf {
     std::env::var_os(ROOT_ENV)
         .map(PathBuf::from)
