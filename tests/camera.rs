@@ -17,15 +17,20 @@ fn scratch(name: &str) -> PathBuf {
     common::scratch("camera-test", name)
 }
 
-/// `mission` seen by the rendered camera at `rate_hz`, written as `name`.
-fn rendered(name: &str, mission: String, rate_hz: f64) -> PathBuf {
+/// `mission` seen by the rendered camera at `rate_hz`.
+fn rendered_text(mission: String, rate_hz: f64) -> String {
     let text = mission.replace(
         "[camera]\nfov_deg = 110.0\n",
         &format!("[camera]\nfov_deg = 110.0\nmodel = \"rendered\"\nrate_hz = {rate_hz:?}\n"),
     );
     assert!(text.contains("model = \"rendered\""), "{text}");
+    text + common::mission::SCRIPTED_PLANNER
+}
+
+/// `mission` seen by the rendered camera at `rate_hz`, written as `name`.
+fn rendered(name: &str, mission: String, rate_hz: f64) -> PathBuf {
     let path = scratch(&format!("{name}.toml"));
-    std::fs::write(&path, text + common::mission::SCRIPTED_PLANNER).unwrap();
+    std::fs::write(&path, rendered_text(mission, rate_hz)).unwrap();
     path
 }
 
@@ -51,6 +56,31 @@ fn into_the_garage(name: &str, rate_hz: f64, duration_s: f64) -> PathBuf {
     rendered(name, mission, rate_hz)
 }
 
+/// The garage seen by the Rust detector at 10 Hz, with the MCAP export: flown once for the
+/// suite (`flown_once`), read by the garage test and held against the Python detector's
+/// flight. Its summary and run folder.
+fn garage_flight() -> (serde_json::Value, PathBuf) {
+    const NAME: &str = "camera-garage";
+    // Written here first (the shared folder is written only under its lock), then copied.
+    let track_here = scratch("garage.csv");
+    let here = rendered_text(
+        common::tracks::garage_mission(&track_here, GARAGE_S, 12.0),
+        10.0,
+    );
+    let track = common::flown_once::folder(NAME).join("garage.csv");
+    let text = here.replace(&*track_here.to_string_lossy(), &track.to_string_lossy());
+    assert_ne!(text, here, "the track's path in the mission");
+    let run = common::flown_once(NAME, &format!("--mcap\n{text}"), |folder| {
+        std::fs::copy(&track_here, &track).unwrap();
+        let mission = folder.join("garage.toml");
+        std::fs::write(&mission, &text).unwrap();
+        let (code, s, dir) = fly_into(&mission, &folder.join("run"), &[], &["--mcap"]);
+        assert_eq!(code, Some(0), "{s}");
+        dir
+    });
+    (common::summary(&run), run)
+}
+
 /// Flies `mission` in lockstep into a fresh run folder, with `args` to `oats start`; its exit
 /// code, summary and folder.
 fn fly(
@@ -59,10 +89,20 @@ fn fly(
     env: &[(&str, &str)],
     args: &[&str],
 ) -> (Option<i32>, serde_json::Value, PathBuf) {
-    let out = scratch(name);
+    fly_into(mission, &scratch(name), env, args)
+}
+
+/// [`fly`] into the run folder `out`.
+fn fly_into(
+    mission: &Path,
+    out: &Path,
+    env: &[(&str, &str)],
+    args: &[&str],
+) -> (Option<i32>, serde_json::Value, PathBuf) {
+    let name = out.display();
     let output = common::oats()
         .args(["start", "--quiet", "--json", "--out"])
-        .arg(&out)
+        .arg(out)
         .args(args)
         .arg(mission)
         .envs(env.iter().copied())
@@ -75,7 +115,7 @@ fn fly(
             String::from_utf8_lossy(&output.stderr)
         )
     });
-    (output.status.code(), summary, out)
+    (output.status.code(), summary, out.to_path_buf())
 }
 
 /// What one frame's tick holds in the flight log.
@@ -197,9 +237,7 @@ fn counted_in_the_summary(s: &serde_json::Value) -> Counted {
 /// and hidden where that model has the garage's roof between camera and car.
 #[test]
 fn a_rendered_mission_finds_the_car_where_the_model_sees_it_and_not_in_the_garage() {
-    let mission = into_the_garage("garage", 10.0, GARAGE_S);
-    let (code, s, dir) = fly(&mission, "garage-run", &[], &["--mcap"]);
-    assert_eq!(code, Some(0), "{s}");
+    let (s, dir) = garage_flight();
     assert_eq!(s["outcome"], "completed", "{s}");
     assert_eq!(s["camera"]["frame_every_ticks"], 2, "{s}");
     let FromTheLog {
@@ -424,8 +462,7 @@ fn a_detector_in_python_reads_the_frames_in_place_and_finds_the_car_as_the_model
     // Tick by tick what the Rust detector says of the same flight (the same mission without
     // the node): the same verdicts, fixes within a millimetre, the same noise figures (the two
     // differ only in the last bits of their sums, so the flights stay together).
-    let (code, rust, rust_dir) = fly(&garage, "rust-detector", &[], &[]);
-    assert_eq!(code, Some(0), "{rust}");
+    let (_, rust_dir) = garage_flight();
     let theirs = observations(&records);
     let ours = observations(&counted_from_the_log(&rust_dir, 2).records);
     assert_eq!(theirs.len(), ours.len());

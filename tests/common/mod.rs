@@ -5,6 +5,7 @@
 
 #![allow(dead_code)] // each test binary uses its own subset of these helpers
 
+pub mod flown_once;
 pub mod mission;
 pub mod nodes;
 pub mod proc;
@@ -12,6 +13,8 @@ pub mod python;
 pub mod root;
 pub mod tracks;
 
+#[allow(unused_imports)]
+pub use flown_once::flown_once;
 #[allow(unused_imports)] // each test binary uses its own subset
 pub use mission::{mission, shipped, Mission, Replay};
 #[allow(unused_imports)]
@@ -166,16 +169,18 @@ pub fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// The default mission (`oats start --quiet`, lockstep), flown once per test process (per
-/// binary under `cargo test`, per test under nextest, which runs each in a process): its run
-/// folder, for the tests that only read what it wrote (they must not change it).
+/// The default mission (`oats start --quiet`, lockstep), flown once for the whole suite by
+/// this build ([`flown_once`]): its run folder, for the tests that only read what it wrote
+/// (they must not change it). The mission is built into the binary, so the binary is its key.
 pub fn default_flight() -> &'static Path {
     static FLOWN: OnceLock<PathBuf> = OnceLock::new();
     FLOWN.get_or_init(|| {
-        let dir = scratch_dir("default-flight").join("run");
-        let (code, _, stderr) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
-        assert_eq!(code, Some(0), "the default mission: {stderr}");
-        dir
+        flown_once("default", "oats start --quiet", |folder| {
+            let dir = folder.join("run");
+            let (code, _, stderr) = run(&["start", "--quiet", "--out", &dir.to_string_lossy()]);
+            assert_eq!(code, Some(0), "the default mission: {stderr}");
+            dir
+        })
     })
 }
 
