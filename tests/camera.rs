@@ -4,9 +4,9 @@
 //! test counts, from the flight log, where that model saw the car and where the detector
 //! found it, independently of the launcher's own figures, and holds both to each other.
 
-mod common;
+use crate::common;
 
-use common::run;
+use crate::common::run;
 use nalgebra::{Point2, Point3};
 use oats_shared::config::MissionConfig;
 use oats_shared::flight_log::{self, Record};

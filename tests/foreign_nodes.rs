@@ -4,10 +4,10 @@
 //! tracker and a planner in the lockstep chain in a service's place (`source = "external"`),
 //! and what the launcher makes of one that stops answering.
 
-mod common;
+use crate::common;
 
-use common::nodes::{example, example_with, finished, python, start_waiting};
-use common::{run, run_json, scratch, Proc};
+use crate::common::nodes::{example, example_with, finished, python, start_waiting};
+use crate::common::{run, run_json, scratch, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use oats_shared::topic::Record;
 use std::collections::BTreeMap;

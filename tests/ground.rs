@@ -4,9 +4,9 @@
 //! a ground side that leaves and comes back, two vehicles on one network, TLS with
 //! user/password, and several targets.
 
-mod common;
+use crate::common;
 
-use common::{summary, Proc};
+use crate::common::{summary, Proc};
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

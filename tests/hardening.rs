@@ -2,10 +2,10 @@
 //! start a second launcher into the same run folder, hand it values out of range; and a check
 //! over the flight log itself (not the recorder's counter) that the recorder lost nothing.
 
-mod common;
+use crate::common;
 
-use common::root::{needs_root, SmallDisk};
-use common::{oats, run, summary, Proc};
+use crate::common::root::{needs_root, SmallDisk};
+use crate::common::{oats, run, summary, Proc};
 use oats_shared::flight_log::{self, LogTopic};
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::{BufRead, BufReader};

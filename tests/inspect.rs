@@ -1,8 +1,8 @@
 //! `oats list` and `oats inspect` against real running missions.
 
-mod common;
+use crate::common;
 
-use common::{run, summary, tick_of, Proc};
+use crate::common::{run, summary, tick_of, Proc};
 use std::path::PathBuf;
 use std::time::Duration;
 

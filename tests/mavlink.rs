@@ -2,9 +2,9 @@
 //! a PX4-like peer written with pymavlink (`tests/peers/px4_peer.py`, pinned in
 //! `tests/peers/requirements.txt`), which checks every frame the bridge sends.
 
-mod common;
+use crate::common;
 
-use common::{summary, Proc};
+use crate::common::{summary, Proc};
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

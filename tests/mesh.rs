@@ -1,9 +1,9 @@
 //! Multi-process tests of the mesh runtime: the real `oats` binary, real shared memory,
 //! real signals. Each test has its own mesh instance.
 
-mod common;
+use crate::common;
 
-use common::{last_json, oats, run, run_json, Proc, TestMesh};
+use crate::common::{last_json, oats, run, run_json, Proc, TestMesh};
 use std::time::Duration;
 
 const READY: Duration = Duration::from_secs(20);

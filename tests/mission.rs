@@ -1,9 +1,9 @@
 //! Multi-process mission tests: `oats start` with the real service processes, real shared
 //! memory and real signals; each mission on its own mesh instance and run folder.
 
-mod common;
+use crate::common;
 
-use common::{run, services, summary, tick_of, Proc};
+use crate::common::{run, services, summary, tick_of, Proc};
 use oats_shared::MeshId;
 use std::path::{Path, PathBuf};
 use std::time::Duration;

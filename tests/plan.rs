@@ -1,8 +1,8 @@
 //! `oats plan` as a user runs it: world files in, CSV, JSON and SVG out, exit codes.
 
-mod common;
+use crate::common;
 
-use common::{run, run_json};
+use crate::common::{run, run_json};
 use std::path::PathBuf;
 
 fn config(name: &str) -> PathBuf {

@@ -1,8 +1,8 @@
 //! `oats track`, `oats train` and `oats predict` as a user runs them.
 
-mod common;
+use crate::common;
 
-use common::{run, run_json};
+use crate::common::{run, run_json};
 use std::path::PathBuf;
 
 fn scratch(name: &str) -> String {

@@ -1,9 +1,9 @@
 //! Real-time scheduling of the chain: SCHED_FIFO as a mission option (and its refusal), and
 //! polling ahead of a periodic input, on real processes at `--speed`.
 
-mod common;
+use crate::common;
 
-use common::{run, services, summary, Proc};
+use crate::common::{run, services, summary, Proc};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 

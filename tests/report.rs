@@ -1,8 +1,8 @@
 //! `oats report` and `oats replay` on real run folders.
 
-mod common;
+use crate::common;
 
-use common::{run, run_json, Proc};
+use crate::common::{run, run_json, Proc};
 use std::path::PathBuf;
 use std::time::Duration;
 

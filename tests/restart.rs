@@ -6,9 +6,9 @@
 //! (`OATS_FAULT_KILL`), before a tick's inputs are recorded and after; and `oats bench
 //! faults`, the whole fault campaign, runs here in small.
 
-mod common;
+use crate::common;
 
-use common::oats;
+use crate::common::oats;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

@@ -4,9 +4,9 @@
 //! ground never overflies, a target that hides in a building is found again, every mission in
 //! `configs/` meets its outcome, and `oats sweep` reports what the runs' summaries say.
 
-mod common;
+use crate::common;
 
-use common::run;
+use crate::common::run;
 use std::path::{Path, PathBuf};
 
 fn scratch(name: &str) -> PathBuf {

@@ -3,8 +3,6 @@
 //! when a test fails; missions edited by name ([`mission()`]); scratch folders kept when a
 //! test failed.
 
-#![allow(dead_code)] // each test binary uses its own subset of these helpers
-
 pub mod flown_once;
 pub mod mission;
 pub mod nodes;
@@ -13,11 +11,8 @@ pub mod python;
 pub mod root;
 pub mod tracks;
 
-#[allow(unused_imports)]
 pub use flown_once::flown_once;
-#[allow(unused_imports)] // each test binary uses its own subset
 pub use mission::{mission, shipped, Mission, Replay};
-#[allow(unused_imports)]
 pub use proc::Proc;
 
 use oats_shared::MeshId;
@@ -27,7 +22,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-/// This test binary's scratch folders: removed when it exits if every test passed, kept (and
+/// This test process's scratch folders: removed when it exits if every test passed, kept (and
 /// named on stderr) for a look if one failed. (A suite that left its run folders filled CI's
 /// disk, 1.5 GB a run.) `OATS_KEEP_TEST_DIRS=1` keeps them always.
 static SCRATCH: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
@@ -48,7 +43,7 @@ extern "C" fn remove_scratch() {
     }
 }
 
-/// This test binary's scratch folder `<tmp>/oats-<group>-<pid>/`, made once; removed at exit
+/// This test process's scratch folder `<tmp>/oats-<group>-<pid>/`, made once; removed at exit
 /// if every test passed, kept (and named) if one failed.
 pub fn scratch_dir(group: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("oats-{group}-{}", std::process::id()));
@@ -65,7 +60,7 @@ pub fn scratch_dir(group: &str) -> PathBuf {
     dir
 }
 
-/// A fresh path `name` in this test binary's scratch folder `<tmp>/oats-<group>-<pid>/`.
+/// A fresh path `name` in this test process's scratch folder `<tmp>/oats-<group>-<pid>/`.
 pub fn scratch(group: &str, name: &str) -> std::path::PathBuf {
     let dir = scratch_dir(group);
     let p = dir.join(name);
@@ -96,7 +91,7 @@ pub fn eventually<T>(what: &str, timeout: Duration, mut check: impl FnMut() -> O
     }
 }
 
-/// Marks this test binary failed at its first panic (its scratch folders are then kept); set
+/// Marks this test process failed at its first panic (its scratch folders are then kept); set
 /// before any test can panic, by the first scratch folder or the first `oats` command.
 fn note_failures() {
     static ONCE: std::sync::Once = std::sync::Once::new();
