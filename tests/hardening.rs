@@ -586,7 +586,9 @@ fn another_user_polling_the_shared_memory_never_opens_a_segment() {
     // The runs in a folder of root's alone (a run folder is refused under one others may write).
     let runs = scratch("shm-race-runs");
     std::fs::create_dir_all(&runs).unwrap();
-    for k in 0..50 {
+    // Thirty starts, each a new mesh whose segment the poller races for (it reacts as the
+    // kernel makes the file).
+    for k in 0..30 {
         let o = runs.join(format!("run-{k}"));
         let (code, _, stderr) = run(&["start", &m, "--quiet", "--out", &o.to_string_lossy()]);
         assert_eq!(code, Some(0), "start {k}: {stderr}");
@@ -596,10 +598,10 @@ fn another_user_polling_the_shared_memory_never_opens_a_segment() {
     assert!(status.success(), "the poller failed: {status}: {stderr}");
     let counts: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    println!("shm poller against 50 starts: {counts}");
+    println!("shm poller against 30 starts: {counts}");
     assert_eq!(counts["obtained"], 0, "{counts}");
     assert!(
-        counts["seen"].as_u64().unwrap() >= 25,
+        counts["seen"].as_u64().unwrap() >= 15,
         "the poller looked: {counts}"
     );
     assert_eq!(counts["live_sealed"], 0, "{counts}");

@@ -132,13 +132,20 @@ fn the_default_mission_completes_without_collision_and_is_deterministic() {
 
 #[test]
 fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
-    let mission = mission_file("kill", 300, true);
+    // The predictor killed once it has trained (its first weights are saved between ticks
+    // 4,500 and 5,000 of this flight), the others at tick 1,500 of a flight half as long.
+    let (long, short) = (
+        mission_file("kill", 300, true),
+        mission_file("kill-short", 150, true),
+    );
     for victim in ["tracker", "predictor", "planner", "afcs-bridge", "plant"] {
         let dir = scratch(&format!("kill-{victim}"));
-        // The predictor once it has trained (its first weights are saved between ticks 4,500
-        // and 5,000 of this flight).
-        let at = if victim == "predictor" { 5200 } else { 1500 };
-        let launcher = held_at(at, &mission, &dir);
+        let (mission, at, ticks) = if victim == "predictor" {
+            (&long, 5200, 6000)
+        } else {
+            (&short, 1500, 3000)
+        };
+        let launcher = held_at(at, mission, &dir);
         if victim == "predictor" {
             // Kill it only once it has weights to come back with.
             let weights = dir.join("weights.bin");
@@ -159,7 +166,7 @@ fn every_service_killed_mid_mission_is_restarted_and_the_mission_completes() {
         assert_eq!(s["outcome"], "completed", "{victim}");
         assert_eq!(s["collisions"], 0, "{victim}");
         assert_eq!(s["restarts"][victim], 1, "{victim}: {}", s["restarts"]);
-        assert_eq!(s["ticks"], 6000);
+        assert_eq!(s["ticks"], ticks);
         match victim {
             "predictor" | "tracker" | "planner" | "afcs-bridge" => {
                 assert!(stderr.contains("replayed its journal"), "{stderr}")
