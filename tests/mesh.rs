@@ -178,9 +178,11 @@ fn a_nan_sample_is_rejected_and_counted() {
         &mesh,
         &["--count", "100", "--rate", "2000", "--nan-at", "50"],
     );
-    assert!(publ.wait(DONE).0.success());
-    let (status, lines, _) = sub.wait(DONE);
-    assert!(status.success());
+    let (pstatus, plines, perr) = publ.wait(DONE);
+    assert!(pstatus.success(), "publisher: {pstatus:?} {plines:?} {perr}");
+    let (status, lines, err) = sub.wait(DONE);
+    // Seen once in a loaded CI run (the subscriber waited out its 10 s): say what it got.
+    assert!(status.success(), "subscriber: {status:?} {lines:?} {err}");
     let r = last_json(&lines);
     assert_eq!(
         (r["received"].as_u64(), r["rejected"].as_u64()),
