@@ -179,7 +179,10 @@ fn a_nan_sample_is_rejected_and_counted() {
         &["--count", "100", "--rate", "2000", "--nan-at", "50"],
     );
     let (pstatus, plines, perr) = publ.wait(DONE);
-    assert!(pstatus.success(), "publisher: {pstatus:?} {plines:?} {perr}");
+    assert!(
+        pstatus.success(),
+        "publisher: {pstatus:?} {plines:?} {perr}"
+    );
     let (status, lines, err) = sub.wait(DONE);
     // Seen once in a loaded CI run (the subscriber waited out its 10 s): say what it got.
     assert!(status.success(), "subscriber: {status:?} {lines:?} {err}");
